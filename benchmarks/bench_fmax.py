@@ -38,9 +38,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from uavcine.camera import ZENMUSE_Z30
-from uavcine.constraints import max_focal_length
-from uavcine.io import write_json
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.constraints import max_focal_length
+from uavcine.util.io import write_json
 
 TARGET_RATE = 30e6  # evaluations per second
 TARGET_FLOOR_RATIO = 10.0  # vectorised time / memory-floor time

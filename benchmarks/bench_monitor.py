@@ -23,12 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from uavcine.camera import ZENMUSE_Z30
-from uavcine.io import write_json
-from uavcine.monitor import FeasibilityMonitor
-from uavcine.motions import Motion, MotionType, make_motion
-from uavcine.shots import ShotType
-from uavcine.synthetic import synthetic_cyclist
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.motions import Motion, MotionType, make_motion
+from uavcine.model.shots import ShotType
+from uavcine.planning.monitor import FeasibilityMonitor
+from uavcine.sources.synthetic import synthetic_cyclist
+from uavcine.util.io import write_json
 
 TARGET_MEDIAN_US = 50.0
 FPS = 30.0

@@ -27,9 +27,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from uavcine.camera import ZENMUSE_Z30
-from uavcine.geometry import cam_from_wcs
-from uavcine.shots import focal_length_for_coverage
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.geometry import cam_from_wcs
+from uavcine.model.shots import focal_length_for_coverage
 from uavcine.vision import Renderer, make_ground_texture
 
 RESULTS = Path(__file__).resolve().parent / "results" / "render.json"

@@ -2,8 +2,8 @@
 
 Three figures, single-threaded:
 
-* the vectorised closed loop (:func:`uavcine.simulation.simulate`, geometric ground truth and the
-  rule) in simulated frames per second, on 40 synthetic 30 s clips;
+* the vectorised closed loop (:func:`uavcine.loop.simulation.simulate`, geometric ground truth and
+  the rule) in simulated frames per second, on 40 synthetic 30 s clips;
 * the same frames through the per-frame scalar path an on-board node would run
   (:class:`uavcine.FeasibilityMonitor`, one ``update`` per frame), and the ratio;
 * the default ``uavcine evaluate`` end to end, process start included (median of 3 runs).
@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 
 from uavcine import ZENMUSE_Z30, FeasibilityMonitor, ShotType
-from uavcine.evaluation import protocol_motion
-from uavcine.motions import MotionType
-from uavcine.simulation import SimulationConfig, simulate
-from uavcine.synthetic import synthetic_cyclist
+from uavcine.experiments.evaluation import protocol_motion
+from uavcine.loop.simulation import SimulationConfig, simulate
+from uavcine.model.motions import MotionType
+from uavcine.sources.synthetic import synthetic_cyclist
 
 OUT = Path(__file__).parent / "results" / "simulation.json"
 

@@ -1,7 +1,8 @@
 """Cost of the tracker ground truth: CPU time per judged frame (render + track), per tracker x shot.
 
 One 10 s synthetic cyclist (seed 0), LTS, the default noise (0.25 m), 640x360 renders, one
-thread: :func:`uavcine.tracker_eval.track_cell` for every tracker and LS / MCU / CU, timed with
+thread: :func:`uavcine.experiments.tracker_eval.track_cell` for every tracker and LS / MCU / CU,
+timed with
 ``time.process_time`` (CPU time of this process, which other jobs on a shared machine do not
 inflate), then the cost of ``uavcine evaluate --ground-truth tracker`` for a number of clips,
 6 motions x 3 shots, predicted from it. Prints a table; ``--json PATH`` also writes the numbers.
@@ -18,11 +19,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from uavcine.evaluation import EvaluationConfig, _unit_noise, make_clips
-from uavcine.io import write_json
-from uavcine.motions import MotionType
-from uavcine.shots import ShotType
-from uavcine.tracker_eval import track_cell
+from uavcine.experiments.evaluation import EvaluationConfig, _unit_noise, make_clips
+from uavcine.experiments.tracker_eval import track_cell
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
+from uavcine.util.io import write_json
 from uavcine.vision import TRACKER_NAMES, Renderer
 
 SHOTS = (ShotType.LS, ShotType.MCU, ShotType.CU)

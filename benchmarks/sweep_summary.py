@@ -8,7 +8,7 @@ where each DIR is the ``--out`` of ``uavcine sweep examples/sweep-noise.yaml`` (
 ``examples/sweep-process-noise.yaml``, ``examples/sweep-placement.yaml``). Prints Markdown:
 the mean-cell AUC / AP table, the pooled AUC per noise sigma, the F-measures per shot, the
 per-sigma F, the calibration, and (if given) the process-noise and placement tables. The
-numbers come from :func:`uavcine.sweep_report.summarize` (pooled histograms, macro-averaged
+numbers come from :func:`uavcine.report.sweep.summarize` (pooled histograms, macro-averaged
 precision and recall as in the paper's Mean row) and the per-cell rows.
 """
 
@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from uavcine.estimators import roc_auc_from_counts
-from uavcine.sweep_report import _pooled, load_rows, summarize
+from uavcine.estimation.estimators import roc_auc_from_counts
+from uavcine.report.sweep import _pooled, load_rows, summarize
 
 
 def _f(v: float | None, d: int = 3) -> str:

@@ -1,7 +1,7 @@
 """Independent references for the tests, written from the stated conventions, not from the library.
 
 The camera sits at x in the target-centred frame (TCS) and looks at the predicted target, the
-TCS origin, with zero roll (``docs/model.md``, :mod:`uavcine.geometry`):
+TCS origin, with zero roll (``docs/model.md``, :mod:`uavcine.model.geometry`):
 
 * r3 = -x / |x|                     (optical axis, towards the target)
 * r1 = [-x2, x1, 0] / d             (image x, horizontal; d = sqrt(x1^2 + x2^2))

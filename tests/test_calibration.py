@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavcine.calibration import (
+from uavcine.experiments.calibration import (
     PAPER_W,
     TRACKER_W,
     TRACKER_W_CI,
@@ -21,11 +21,11 @@ from uavcine.calibration import (
     jump_trials,
     r_max_for_tracker,
 )
-from uavcine.evaluation import EvaluationConfig
-from uavcine.feasibility import AdaptiveRMax
-from uavcine.motions import MotionType
-from uavcine.shots import ShotType
-from uavcine.simulation import SimulationConfig
+from uavcine.experiments.evaluation import EvaluationConfig
+from uavcine.loop.simulation import SimulationConfig
+from uavcine.model.feasibility import AdaptiveRMax
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
 from uavcine.vision import TRACKER_NAMES
 
 
@@ -159,7 +159,7 @@ def test_tables_and_doc_blocks(tiny: TrackerCalibration) -> None:
 
 
 def test_compare_w_scores_the_same_tracker_failures_with_two_r_max(tmp_path: Path) -> None:
-    from uavcine.tracker_eval import run_tracker_evaluation
+    from uavcine.experiments.tracker_eval import run_tracker_evaluation
 
     config = EvaluationConfig(
         tracks=(), synthetic=1, duration_s=3.0, motions=(MotionType.LTS,), shots=(ShotType.LS,),

@@ -11,7 +11,7 @@ import pytest
 
 import uavcine
 from uavcine import closed_form_fmax, focal_length_for_coverage, max_focal_length
-from uavcine.cli import main
+from uavcine.cli.app import main
 
 EXE = Path(sys.executable).with_name("uavcine")
 FMAX = ["fmax", "--position", "-30", "0", "10", "--deviation", "0.5", "1", "0.2"]

@@ -22,8 +22,8 @@ from reference import (
     positions,
     search_radii,
 )
-from uavcine import constraints as c
 from uavcine import max_focal_length
+from uavcine.model import constraints as c
 
 SX, SY = 2.9e-6, 4.1e-6  # deliberately non-square pixels [m]
 PX = (SX, SY)
@@ -400,6 +400,9 @@ def test_printed_chase_is_exact_times_phi_over_x1(x1, x3, q, fps, sx, sy):
     exact = float(c.fmax_chase(x1, x3, q, **kw))
     assume(0 < exact < math.inf)
     printed = float(c.fmax_chase_printed(x1, x3, q, **kw))
+    # The printed form's denominator s_x^2 x3^2 q1^2 underflows to 0 for |x3| ~ 1e-157 where the
+    # exact form's does not: the identity holds only where both are representable.
+    assume(math.isfinite(printed))
     assert printed / exact == pytest.approx(math.hypot(x1, x3) / x1, rel=1e-12)
     assert (printed < 0) == (x1 < 0)  # negative for a camera behind the target
 

@@ -7,7 +7,7 @@ import pytest
 from scipy.special import ndtr
 from scipy.stats import ncx2
 
-from uavcine.estimators import (
+from uavcine.estimation.estimators import (
     ESTIMATORS,
     EstimatorSpec,
     average_precision,
@@ -25,10 +25,15 @@ from uavcine.estimators import (
     roc_curve,
     steady_state_gain,
 )
-from uavcine.evaluation import EvaluationConfig, _unit_noise, make_clips, protocol_motion
-from uavcine.motions import MotionType
-from uavcine.shots import ShotType
-from uavcine.simulation import SimulationConfig, simulate_estimators, simulate_variants
+from uavcine.experiments.evaluation import (
+    EvaluationConfig,
+    _unit_noise,
+    make_clips,
+    protocol_motion,
+)
+from uavcine.loop.simulation import SimulationConfig, simulate_estimators, simulate_variants
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
 
 FPS = 30.0
 
@@ -104,7 +109,7 @@ def test_steady_state_filter_equals_the_time_varying_one_after_convergence():
 def test_fixed_gain_iir_filter_equals_the_recursion():
     # The lfilter form of the constant-gain filter against the plain recursion (the private
     # kernel: the public steady-state filter enters it after the warm-up).
-    from uavcine.estimators import _fixed_gain_filter
+    from uavcine.estimation.estimators import _fixed_gain_filter
 
     rng = np.random.default_rng(3)
     z = rng.normal(size=(3, 400, 3)).cumsum(axis=1) + 1000.0

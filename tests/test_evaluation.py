@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavcine.evaluation import EvaluationConfig, _unit_noise, make_clips, run_evaluation
-from uavcine.motions import MotionType
-from uavcine.tracks import data_path
+from uavcine.experiments.evaluation import EvaluationConfig, _unit_noise, make_clips, run_evaluation
+from uavcine.model.motions import MotionType
+from uavcine.sources.tracks import data_path
 
 BOLT = data_path("elemnt-bolt-no-application-id-inside-developer-data-id.fit")
 
@@ -82,7 +82,7 @@ def test_clips_are_cut_to_the_duration(duration: float, frames: int) -> None:
 
 def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "uavcine.cli", *args],
+        [sys.executable, "-m", "uavcine", *args],
         capture_output=True,
         text=True,
         cwd=cwd,

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
 from reference import SETTINGS, camera_coordinates, directions, look_at_rows_np, positions
-from uavcine import geometry as g
+from uavcine.model import geometry as g
 
 angles = st.floats(-4 * math.pi, 4 * math.pi)
 world_points = st.lists(st.floats(-1e4, 1e4), min_size=3, max_size=3).map(np.array)

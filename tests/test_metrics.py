@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavcine.metrics import Confusion, aggregate
+from uavcine.experiments.metrics import Confusion, aggregate
 
 
 def test_counts_from_arrays() -> None:

@@ -1,4 +1,4 @@
-"""Tests of uavcine.monitor: the on-line monitor decides as the batch checker does."""
+"""Tests of uavcine.planning.monitor: the on-line monitor decides as the batch checker does."""
 
 from __future__ import annotations
 
@@ -10,13 +10,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from uavcine.camera import ZENMUSE_Z30
-from uavcine.feasibility import FixedRMax
-from uavcine.monitor import Decision, FeasibilityMonitor, scalar_position
-from uavcine.motions import MotionType, make_motion
-from uavcine.plan_check import PlanCheck, check_plan
-from uavcine.plans import parse_plan
-from uavcine.shots import ShotType
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.feasibility import FixedRMax
+from uavcine.model.motions import MotionType, make_motion
+from uavcine.model.shots import ShotType
+from uavcine.planning.monitor import Decision, FeasibilityMonitor, scalar_position
+from uavcine.planning.plan_check import PlanCheck, check_plan
+from uavcine.planning.plans import parse_plan
 
 SHOTS: list[dict[str, Any]] = [
     {"motion": {"type": "chase"}, "shot": "MCU", "start": 0.5, "duration": 3},

@@ -1,4 +1,5 @@
-"""Tests of uavcine.plan_check (the batch checker), uavcine.plan_report and uavcine.cli_plans."""
+"""Tests of uavcine.planning.plan_check (the batch checker), uavcine.report.plan and
+uavcine.cli.plans."""
 
 from __future__ import annotations
 
@@ -14,12 +15,14 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from uavcine.camera import ZENMUSE_Z30
-from uavcine.cli_plans import register
-from uavcine.constraints import max_focal_length
-from uavcine.feasibility import AdaptiveRMax, FixedRMax
-from uavcine.motions import Motion
-from uavcine.plan_check import (
+from uavcine.cli.plans import register
+from uavcine.loop.simulation import simulate
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.constraints import max_focal_length
+from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
+from uavcine.model.motions import Motion
+from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
+from uavcine.planning.plan_check import (
     SCALE_RANGE,
     TIMELINE_COLUMNS,
     PlanCheck,
@@ -28,9 +31,7 @@ from uavcine.plan_check import (
     write_check,
     write_timeline,
 )
-from uavcine.plans import PlanError, load_plan, parse_plan
-from uavcine.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
-from uavcine.simulation import simulate
+from uavcine.planning.plans import PlanError, load_plan, parse_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -415,8 +416,8 @@ def test_cli_plan_schema() -> None:
 
 
 def test_through_the_main_entry_point(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """uavcine.cli.main: exit 2 with one line for bad input, 1 for an infeasible plan."""
-    from uavcine import cli
+    """uavcine.cli.app.main: exit 2 with one line for bad input, 1 for an infeasible plan."""
+    from uavcine.cli import app as cli
 
     if not any(c.name == "check-plan" for c in cli.app.registered_commands):
         register(cli.app)  # until the lead wires register(app) into cli.py
@@ -436,7 +437,10 @@ def test_through_the_main_entry_point(tmp_path: Path, capsys: pytest.CaptureFixt
     assert info.value.code == 1
 
 
-@pytest.mark.parametrize("module", ["plans", "plan_check", "plan_report", "monitor", "cli_plans"])
+@pytest.mark.parametrize(
+    "module",
+    ["planning.plans", "planning.plan_check", "report.plan", "planning.monitor", "cli.plans"],
+)
 def test_module_all_names_exist(module: str) -> None:
     import importlib
 

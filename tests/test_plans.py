@@ -1,4 +1,5 @@
-"""Tests of uavcine.plans: the plan format, its one-line errors, the schema and the examples."""
+"""Tests of uavcine.planning.plans: the plan format, its one-line errors, the schema and the
+examples."""
 
 from __future__ import annotations
 
@@ -10,10 +11,11 @@ from typing import Any
 
 import pytest
 
-from uavcine.camera import ZENMUSE_Z30
-from uavcine.feasibility import AdaptiveRMax, FixedRMax
-from uavcine.motions import MotionType, Orbit
-from uavcine.plans import (
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
+from uavcine.model.motions import MotionType, Orbit
+from uavcine.model.shots import ShotType
+from uavcine.planning.plans import (
     PACKAGE_PREFIX,
     Plan,
     PlanError,
@@ -22,7 +24,6 @@ from uavcine.plans import (
     parse_plan,
     plan_schema,
 )
-from uavcine.shots import ShotType
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -357,9 +358,9 @@ def test_module_docstring_example_is_a_valid_plan() -> None:
 
     import yaml
 
-    import uavcine.plans
+    import uavcine.planning.plans
 
-    doc = uavcine.plans.__doc__ or ""
+    doc = uavcine.planning.plans.__doc__ or ""
     block = doc.split(".. code-block:: yaml")[1].split("Conventions")[0]
     plan = parse_plan(yaml.safe_load(textwrap.dedent(block)))
     assert plan.shots[0].motion.motion_type is MotionType.CHASE

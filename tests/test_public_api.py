@@ -32,7 +32,11 @@ def test_star_import_gives_exactly_all():
 
 
 @pytest.mark.parametrize(
-    "module", ["camera", "constraints", "feasibility", "geometry", "motions", "shots"]
+    "module",
+    [
+        f"model.{m}"
+        for m in ("camera", "constraints", "feasibility", "geometry", "motions", "shots")
+    ],
 )
 def test_submodule_all_names_exist(module):
     mod = importlib.import_module(f"uavcine.{module}")
@@ -40,7 +44,7 @@ def test_submodule_all_names_exist(module):
 
 
 def test_public_functions_are_the_submodule_objects():
-    from uavcine import constraints, motions, shots
+    from uavcine.model import constraints, motions, shots
 
     assert uavcine.max_focal_length is constraints.max_focal_length
     assert uavcine.closed_form_fmax is motions.closed_form_fmax

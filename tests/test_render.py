@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
-from uavcine.camera import ZENMUSE_Z30
-from uavcine.geometry import cam_from_wcs, project_points, tcs_from_wcs_rotation
-from uavcine.shots import focal_length_for_coverage
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.geometry import cam_from_wcs, project_points, tcs_from_wcs_rotation
+from uavcine.model.shots import focal_length_for_coverage
 from uavcine.vision import (
     Renderer,
     make_ground_texture,

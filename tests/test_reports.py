@@ -1,4 +1,5 @@
-"""Tests of the evaluation report (``uavcine.reports``): files, PNGs, the HTML page, determinism
+"""Tests of the evaluation report (``uavcine.report.evaluation``): files, PNGs, the HTML page,
+determinism
 and all-or-nothing writes."""
 
 from __future__ import annotations
@@ -13,11 +14,16 @@ import numpy as np
 import pytest
 from matplotlib import image as mpimg
 
-from uavcine import reports
-from uavcine.evaluation import EvaluationConfig, EvaluationResult, make_clips, run_evaluation
-from uavcine.motions import MotionType
-from uavcine.shots import ShotType
-from uavcine.tables import PAPER_TABLE_1
+from uavcine.experiments.evaluation import (
+    EvaluationConfig,
+    EvaluationResult,
+    make_clips,
+    run_evaluation,
+)
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
+from uavcine.report import evaluation as reports
+from uavcine.report.tables import PAPER_TABLE_1
 
 MOTIONS = (MotionType.CHASE, MotionType.ORBIT)
 PNGS = ("fmax_chase.png", "fmax_orbit.png", "paths.png", "scores.png")

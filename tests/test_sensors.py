@@ -1,4 +1,4 @@
-"""Tests of the position measurement noise models (``uavcine.sensors``)."""
+"""Tests of the position measurement noise models (``uavcine.sources.sensors``)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavcine._validation import FloatArray
-from uavcine.sensors import GaussMarkovGNSS, PositionNoise, WhiteNoise, measure
+from uavcine.sources.sensors import GaussMarkovGNSS, PositionNoise, WhiteNoise, measure
+from uavcine.util.validation import FloatArray
 
 
 def _rng(seed: int = 0) -> np.random.Generator:

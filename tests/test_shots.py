@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from reference import SETTINGS, camera_coordinates
 from uavcine import SHOT_TYPES, ZENMUSE_Z30, Camera, ShotType
-from uavcine.shots import (
+from uavcine.model.shots import (
     coverage_for_focal_length,
     focal_length_for_coverage,
     shot_indices_for_coverage,

@@ -5,18 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uavcine.evaluation import protocol_motion
-from uavcine.geometry import image_offsets_px, project_points
-from uavcine.motions import MotionType
-from uavcine.shots import ShotType
-from uavcine.simulation import (
+from uavcine.experiments.evaluation import protocol_motion
+from uavcine.loop.simulation import (
     GROUND_TRUTHS,
     Q_ESTIMATORS,
     SimulationConfig,
     simulate,
     simulate_variants,
 )
-from uavcine.synthetic import synthetic_cyclist
+from uavcine.model.geometry import image_offsets_px, project_points
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
+from uavcine.sources.synthetic import synthetic_cyclist
 
 
 def _clips(n_clips: int = 3, seconds: float = 8.0, sigma: float = 0.25) -> tuple[np.ndarray, ...]:
@@ -43,7 +43,7 @@ def test_oracle_rule_equals_ground_truth_without_uav_noise(motion_type: MotionTy
 
 def test_ground_truth_offsets_match_the_public_projection() -> None:
     """Without UAV error the ground truth is the true target's distance from the image centre
-    (uavcine.geometry's projection); with it, the distance between the images of the true and
+    (uavcine.model.geometry's projection); with it, the distance between the images of the true and
     the predicted positions seen from the actual camera."""
     true, measured, uav = _clips()
     motion = protocol_motion(MotionType.ORBIT, 8.0)

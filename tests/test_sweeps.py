@@ -18,11 +18,9 @@ import numpy as np
 import pytest
 import typer
 
-from uavcine.estimators import roc_auc, roc_auc_from_counts
-from uavcine.evaluation import EvaluationConfig, protocol_motion, run_evaluation
-from uavcine.motions import MotionType
-from uavcine.shots import ShotType
-from uavcine.sweeps import (
+from uavcine.estimation.estimators import roc_auc, roc_auc_from_counts
+from uavcine.experiments.evaluation import EvaluationConfig, protocol_motion, run_evaluation
+from uavcine.experiments.sweeps import (
     PARAMETERS,
     Cell,
     SweepError,
@@ -33,6 +31,8 @@ from uavcine.sweeps import (
     sweep_motion,
     thread_report,
 )
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
 
 # The fault-injecting task below is defined here; worker processes cannot import this test
 # module, so cloudpickle ships it by value.
@@ -59,7 +59,7 @@ def _write(tmp_path: Path, text: str, name: str = "sweep.yaml") -> Path:
 @pytest.fixture(scope="module")
 def cluster():
     """A local cluster of 2 worker processes, made by the sweep module; yields its address."""
-    from uavcine.sweeps import _client
+    from uavcine.experiments.sweeps import _client
 
     with _client("local", 2, True) as client:
         yield client
@@ -129,7 +129,7 @@ def test_bad_sweep_files_name_the_field(tmp_path, text, message):
 def test_parameter_choices_are_the_simulations():
     import typing
 
-    from uavcine import simulation
+    from uavcine.loop import simulation
 
     def choices(name: str) -> set[str]:
         return set(typing.get_args(next(p for p in PARAMETERS if p.name == name).annotation))
@@ -400,7 +400,7 @@ def test_failing_cells_are_reported_and_the_rest_kept(tmp_path, cluster):
 
 
 def test_report_is_self_contained_and_deterministic(tmp_path, reference):
-    from uavcine.sweep_report import load_rows, summarize, write_sweep_report
+    from uavcine.report.sweep import load_rows, summarize, write_sweep_report
 
     _, out2 = reference
     results = out2 / "results.parquet"
@@ -433,7 +433,7 @@ def test_report_is_self_contained_and_deterministic(tmp_path, reference):
 
 
 def test_cli_command(tmp_path, cluster, capsys):
-    from uavcine.cli_sweeps import register
+    from uavcine.cli.sweeps import register
 
     app = typer.Typer()
 

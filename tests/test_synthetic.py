@@ -1,4 +1,4 @@
-"""Tests of the seeded synthetic cyclist (``uavcine.synthetic``)."""
+"""Tests of the seeded synthetic cyclist (``uavcine.sources.synthetic``)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavcine._validation import FloatArray
-from uavcine.synthetic import CyclistParams, synthetic_cyclist
-from uavcine.trajectory import Trajectory
+from uavcine.model.trajectory import Trajectory
+from uavcine.sources.synthetic import CyclistParams, synthetic_cyclist
+from uavcine.util.validation import FloatArray
 
 FPS = 30.0
 H = 1.0 / FPS  # frame interval [s]

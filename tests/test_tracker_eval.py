@@ -10,10 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
-from uavcine.evaluation import EvaluationConfig, run_evaluation
-from uavcine.motions import MotionType
-from uavcine.shots import ShotType
-from uavcine.tracker_eval import (
+from uavcine.experiments.evaluation import EvaluationConfig, run_evaluation
+from uavcine.experiments.tracker_eval import (
     TRACKER_GROUND_TRUTH,
     TrackerEvaluationResult,
     annotate_frame,
@@ -23,6 +21,8 @@ from uavcine.tracker_eval import (
     track_clip,
     write_video,
 )
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
 
 SIZE = (320, 180)  # a quarter of the default render: the same geometry, four times cheaper
 
@@ -115,7 +115,7 @@ def test_geometric_cells_match_run_evaluation_on_the_judged_frames(noisy) -> Non
 def test_tables_print(noisy, capsys) -> None:
     from rich.console import Console
 
-    from uavcine.tables import print_evaluation
+    from uavcine.report.tables import print_evaluation
 
     result, _ = noisy
     console = Console(width=120, record=True)
@@ -194,7 +194,7 @@ def test_workers_give_the_same_numbers() -> None:
 
 
 def test_report_accepts_the_tracker_result(noisy, tmp_path: Path) -> None:
-    from uavcine.reports import write_evaluation_report
+    from uavcine.report.evaluation import write_evaluation_report
 
     result, _ = noisy
     index = write_evaluation_report(result, tmp_path / "report")

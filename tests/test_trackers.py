@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from uavcine.geometry import cam_from_wcs
-from uavcine.shots import focal_length_for_coverage
+from uavcine.model.geometry import cam_from_wcs
+from uavcine.model.shots import focal_length_for_coverage
 from uavcine.vision import (
     TRACKER_NAMES,
     Renderer,

@@ -1,4 +1,5 @@
-"""Tests of uavcine.tracks / uavcine.tracks_io on the real recorded tracks shipped with the package.
+"""Tests of uavcine.sources.tracks / uavcine.sources.readers on the real recorded tracks shipped
+with the package.
 
 The facts checked (fix counts, durations, speeds, sessions) are those of
 src/uavcine/data/tracks/SOURCES.md and tests/data/README.md.
@@ -17,7 +18,8 @@ import numpy as np
 import pytest
 from garmin_fit_sdk import Encoder, Profile
 
-from uavcine.tracks import (
+from uavcine.model.trajectory import Trajectory
+from uavcine.sources.tracks import (
     RawTrack,
     TrackError,
     TrackWarning,
@@ -30,7 +32,6 @@ from uavcine.tracks import (
     split_segments,
     to_enu,
 )
-from uavcine.trajectory import Trajectory
 
 DATA = Path(__file__).parent / "data"
 EDGE = "Edge810-Vector-2013-08-16-15-35-10.fit"

@@ -11,17 +11,16 @@ focal length? The model follows "Shot type feasibility in autonomous UAV cinemat
 
 from typing import TYPE_CHECKING
 
-from uavcine.camera import ZENMUSE_Z30, Camera
-from uavcine.constraints import max_focal_length
-from uavcine.feasibility import (
+from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.model.constraints import max_focal_length
+from uavcine.model.feasibility import (
     AdaptiveRMax,
     FixedRMax,
     ShotFeasibility,
     feasible_shots,
     tightest_shot,
 )
-from uavcine.monitor import Decision, FeasibilityMonitor
-from uavcine.motions import (
+from uavcine.model.motions import (
     Chase,
     FlyBy,
     FlyOver,
@@ -32,32 +31,33 @@ from uavcine.motions import (
     closed_form_fmax,
     make_motion,
 )
-from uavcine.shots import (
+from uavcine.model.shots import (
     SHOT_TYPES,
     ShotType,
     coverage_for_focal_length,
     focal_length_for_coverage,
     shot_type_for_coverage,
 )
-from uavcine.trajectory import Trajectory
+from uavcine.model.trajectory import Trajectory
+from uavcine.planning.monitor import Decision, FeasibilityMonitor
 
 __version__ = "0.1.0"
 
 # The plan checker pulls in the whole simulation stack (scipy, pydantic, the track readers):
 # import it on first use, so that `import uavcine` and the small CLI commands stay fast.
 _LAZY = {
-    "Plan": "uavcine.plans",
-    "PlanError": "uavcine.plans",
-    "load_plan": "uavcine.plans",
-    "plan_schema": "uavcine.plans",
-    "PlanCheck": "uavcine.plan_check",
-    "check_plan": "uavcine.plan_check",
-    "run_check_plan": "uavcine.plan_check",
+    "Plan": "uavcine.planning.plans",
+    "PlanError": "uavcine.planning.plans",
+    "load_plan": "uavcine.planning.plans",
+    "plan_schema": "uavcine.planning.plans",
+    "PlanCheck": "uavcine.planning.plan_check",
+    "check_plan": "uavcine.planning.plan_check",
+    "run_check_plan": "uavcine.planning.plan_check",
 }
 
 if TYPE_CHECKING:
-    from uavcine.plan_check import PlanCheck, check_plan, run_check_plan
-    from uavcine.plans import Plan, PlanError, load_plan, plan_schema
+    from uavcine.planning.plan_check import PlanCheck, check_plan, run_check_plan
+    from uavcine.planning.plans import Plan, PlanError, load_plan, plan_schema
 
 
 def __getattr__(name: str) -> object:

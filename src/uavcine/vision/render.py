@@ -1,6 +1,7 @@
 """Synthetic camera views: a textured ground plane, a sky and the target sphere, with exact ROIs.
 
-What the tracker in the loop sees. The scene is the WCS of :mod:`uavcine.geometry` (ENU metres):
+What the tracker in the loop sees. The scene is the WCS of :mod:`uavcine.model.geometry` (ENU
+metres):
 
 * **Ground**: the plane z = 0, covered by a procedurally generated, seeded, *periodic* texture
   (grass and soil parcels, bushes, grain and asphalt roads with lane markings; see
@@ -32,14 +33,15 @@ ratio k = W_out / W_cam::
     f_px_x = f / s_x * k,   f_px_y = f / s_y * k,   principal point ((W_out - 1)/2, (H_out - 1)/2).
 
 Equivalently the render has pixels of size (s_x / k, s_y / k) (:func:`render_pixel_size`), so
-:func:`uavcine.geometry.project_points` with that pixel size and (W_out, H_out) gives render pixels.
+:func:`uavcine.model.geometry.project_points` with that pixel size and (W_out, H_out) gives render
+pixels.
 A 16:9 render of a 16:9 sensor (640x360 of 1920x1080: k = 1/3) keeps the field of view and the
 coverage (ROI height / frame height) of every shot. Another aspect ratio crops or extends the frame
 vertically about the centre.
 
 Pixel and ROI conventions
 -------------------------
-Pixel centres are at integer coordinates (OpenCV; :mod:`uavcine.geometry`). An ROI is OpenCV's
+Pixel centres are at integer coordinates (OpenCV; :mod:`uavcine.model.geometry`). An ROI is OpenCV's
 ``(x, y, w, h)`` [px] in which pixel i spans [i - 0.5, i + 0.5]: a silhouette whose continuous
 extent is [u_min, u_max] x [v_min, v_max] in pixel-centre coordinates has the ROI
 (u_min + 0.5, v_min + 0.5, u_max - u_min, v_max - v_min), and the pixel-mask bounding box
@@ -56,7 +58,7 @@ centre with normal (1, 0, -x0) is at distance R from c, (c_x - x0 c_z)^2 = R^2 (
     x0 = (c_x c_z +- R sqrt(c_x^2 + c_z^2 - R^2)) / (c_z^2 - R^2),
 
 and likewise y0 with c_y. On the optical axis this is the circle of radius f R / sqrt(z^2 - R^2)
-(:func:`uavcine.shots.focal_length_for_coverage` with ``exact=True``).
+(:func:`uavcine.model.shots.focal_length_for_coverage` with ``exact=True``).
 
 Not visible
 -----------
@@ -76,15 +78,15 @@ import numpy as np
 import scipy.fft
 from numpy.typing import ArrayLike, NDArray
 
-from uavcine._validation import (
+from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.model.geometry import project_points
+from uavcine.util.validation import (
     FloatArray,
     as_finite,
     as_positive,
     as_vectors,
     positive_float,
 )
-from uavcine.camera import ZENMUSE_Z30, Camera
-from uavcine.geometry import project_points
 
 __all__ = [
     "GroundTexture",
@@ -197,7 +199,7 @@ def sphere_roi_px(
     camera_position : array_like, shape (..., 3)
         Camera centre in WCS [m].
     cam_from_wcs : array_like, shape (..., 3, 3)
-        Camera rotation, rows r1, r2, r3 (:func:`uavcine.geometry.cam_from_wcs`).
+        Camera rotation, rows r1, r2, r3 (:func:`uavcine.model.geometry.cam_from_wcs`).
     focal_length : array_like, shape (...)
         f [m].
     pixel_size : float or array_like of shape (2,)
@@ -463,7 +465,8 @@ class RenderedFrame:
         ``roi`` intersected with the image [-0.5, W - 0.5] x [-0.5, H - 0.5] (what a tracker can be
         initialised with); NaN when not ``visible``.
     centre_px : ndarray, shape (2,)
-        Projection (u, v) [px] of the sphere's centre (:func:`uavcine.geometry.project_points`);
+        Projection (u, v) [px] of the sphere's centre
+        (:func:`uavcine.model.geometry.project_points`);
         +inf behind the camera. Under perspective it is not the centre of the ROI.
     visible : bool
         The sphere is entirely in front of the camera and its ROI overlaps the image.
@@ -505,7 +508,7 @@ class Renderer:
     Examples
     --------
     >>> import numpy as np
-    >>> from uavcine.geometry import cam_from_wcs
+    >>> from uavcine.model.geometry import cam_from_wcs
     >>> renderer = Renderer(texture=make_ground_texture(0, size_px=256))
     >>> cam, tgt = np.array([-30.0, 0.0, 20.0]), np.array([0.0, 0.0, 1.0])
     >>> frame = renderer.render(cam, cam_from_wcs(cam, tgt, 0.0), 0.02, tgt, 1.0)
@@ -571,7 +574,7 @@ class Renderer:
             Camera centre in WCS [m].
         cam_from_wcs : array_like, shape (3, 3)
             Camera rotation, rows r1 (image x), r2 (image y), r3 (optical axis) in WCS; any
-            rotation (roll allowed), e.g. :func:`uavcine.geometry.cam_from_wcs`.
+            rotation (roll allowed), e.g. :func:`uavcine.model.geometry.cam_from_wcs`.
         focal_length : float
             f [m].
         target_position : array_like of shape (3,), or None
@@ -580,7 +583,8 @@ class Renderer:
             R_t [m].
         target_body_from_wcs : array_like, shape (3, 3), optional
             Rotation of the target's body (rows: body axes in WCS), which carries the checker;
-            e.g. :func:`uavcine.geometry.tcs_from_wcs_rotation` of the heading. Default: WCS axes.
+            e.g. :func:`uavcine.model.geometry.tcs_from_wcs_rotation` of the heading. Default: WCS
+            axes.
         with_mask : bool
             Also return the sphere's pixel mask.
 

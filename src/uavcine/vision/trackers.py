@@ -87,7 +87,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uavcine._validation import as_finite
+from uavcine.util.validation import as_finite
 
 __all__ = [
     "CONSTRUCTORS",

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uavcine._validation import FloatArray, as_finite
+from uavcine.util.validation import FloatArray, as_finite
 from uavcine.vision.trackers import Tracker, make_tracker
 
 __all__ = [

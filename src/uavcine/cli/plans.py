@@ -1,0 +1,147 @@
+"""CLI commands for cinematography plans: ``check-plan`` and ``plan-schema``.
+
+The main app adds them with :func:`register`. Bad input raises a ``ValueError`` subclass
+(:class:`uavcine.planning.plans.PlanError`) with a one-line message, which the app's ``main``
+prints as
+``uavcine: error: ...`` with exit code 2. ``check-plan`` exits with 0 when the plan is feasible
+at every judged frame and 1 when it has infeasible intervals; it raises ``SystemExit`` for that,
+because ``typer.Exit`` codes are swallowed when the app runs with ``standalone_mode=False``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console, JustifyMethod
+from rich.markup import escape
+from rich.table import Table
+
+from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
+from uavcine.planning.plans import load_plan, plan_schema
+
+__all__ = ["check_plan_command", "plan_schema_command", "print_check", "register"]
+
+#: Intervals listed on the terminal; the rest are in summary.json and report.html.
+_MAX_INTERVALS = 12
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``check-plan`` and ``plan-schema`` to a typer app."""
+    app.command("check-plan")(check_plan_command)
+    app.command("plan-schema")(plan_schema_command)
+
+
+def check_plan_command(
+    plan: Annotated[Path, typer.Argument(help="Plan file: .yaml/.yml, or .json.")],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder [default: out/<plan stem>].")
+    ] = None,
+    timeline: Annotated[
+        str, typer.Option(help="Timeline file name in the output folder: .csv or .parquet.")
+    ] = "timeline.csv",
+    merge_gap: Annotated[
+        float, typer.Option(help="Infeasible runs at most this far apart [s] form one interval.")
+    ] = DEFAULT_MERGE_GAP_S,
+    report: Annotated[
+        bool, typer.Option("--report/--no-report", help="Write timeline.png, map.png, report.html.")
+    ] = True,
+) -> None:
+    """Check a cinematography plan frame by frame: exit 0 if feasible throughout, 1 if not."""
+    if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
+        raise ValueError(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
+    if not merge_gap >= 0:
+        raise ValueError(f"--merge-gap must be >= 0 [s]: {merge_gap}")
+    plan_obj = load_plan(plan)
+    check = check_plan(plan_obj, merge_gap_s=merge_gap)
+    folder = out if out is not None else Path("out") / plan.stem
+    paths = write_check(check, folder, timeline=timeline, report=report)
+    print_check(check, Console())
+    typer.echo(f"wrote {', '.join(str(p) for p in paths.values())}", err=True)
+    if check.exit_code:
+        raise SystemExit(check.exit_code)
+
+
+def plan_schema_command() -> None:
+    """Print the JSON Schema of plan files."""
+    typer.echo(json.dumps(plan_schema(), indent=2, sort_keys=True))
+
+
+def print_check(check: PlanCheck, console: Console) -> None:
+    """A short summary: one row per shot, then the infeasible intervals with their fixes."""
+    summary = check.summary()
+    status = (
+        "[green]feasible throughout[/green]"
+        if check.feasible
+        else f"[red]{summary['infeasible_frames']} of {summary['frames']} frames infeasible[/red]"
+    )
+    console.print(
+        f"{escape(str(summary['plan']))}: {escape(str(summary['target']['name']))}: {status}"
+    )
+    table = Table(title_justify="left")
+    columns: tuple[tuple[str, JustifyMethod], ...] = (
+        ("shot", "left"),
+        ("motion", "left"),
+        ("type", "left"),
+        ("time [s]", "right"),
+        ("frames", "right"),
+        ("infeasible", "right"),
+        ("min margin", "right"),
+        ("lost (sim.)", "right"),
+    )
+    for name, justify in columns:
+        table.add_column(name, justify=justify)
+    for s in summary["shots"]:
+        margin = "n/a" if s["min_margin"] is None else f"{s['min_margin']:+.1%}"
+        table.add_row(
+            escape(s["name"]),
+            s["motion"],
+            s["shot_type"],
+            f"{s['start_s']:g}-{s['end_s']:g}",
+            str(s["frames"]),
+            str(s["infeasible_frames"]),
+            margin,
+            str(s["lost_frames"]),
+        )
+    console.print(table)
+    intervals = [(s["name"], iv) for s in summary["shots"] for iv in s["intervals"]]
+    if not intervals:
+        return
+    fixes = Table(title="Infeasible intervals", title_justify="left")
+    for name, justify in (
+        ("shot", "left"),
+        ("interval [s]", "right"),
+        ("why", "left"),
+        ("frames", "right"),
+        ("worst margin", "right"),
+        ("feasible throughout", "left"),
+        ("distance fix", "left"),
+    ):
+        fixes.add_column(name, justify=justify)
+    for name, iv in intervals[:_MAX_INTERVALS]:
+        fix = iv["fix"]
+        distance = (
+            f"{fix['distance_m']:.1f} m ({fix['distance_scale']:.3g}x)"
+            if fix["distance_m"] is not None
+            else "none"
+        )
+        worst = "n/a" if iv["worst_margin"] is None else f"{iv['worst_margin']:+.1%}"
+        fixes.add_row(
+            escape(name),
+            f"{iv['start_s']:.2f}-{iv['end_s']:.2f}",
+            iv["reason"],
+            f"{iv['infeasible_frames']}/{iv['frames']}",
+            worst,
+            fix["shot_type"] or "none",
+            distance,
+        )
+    console.print(fixes)
+    if len(intervals) > _MAX_INTERVALS:
+        console.print(f"... and {len(intervals) - _MAX_INTERVALS} more (summary.json, report.html)")
+    seen = set()
+    for name, iv in intervals:  # the first fix of each shot in words
+        if name not in seen:
+            seen.add(name)
+            console.print(f"{escape(name)}: {escape(iv['fix']['note'])}", highlight=False)

@@ -1,0 +1,100 @@
+"""The ``uavcine sweep`` command: :func:`register` adds it to the main typer app.
+
+Usage::
+
+    uavcine sweep SWEEP.yaml [--scheduler local|tcp://HOST:PORT] [--out DIR] [--workers N]
+                             [--report/--no-report]
+
+Bad input raises :class:`uavcine.experiments.sweeps.SweepError` (a ``ValueError``) with a one-line
+message; the main entry point prints it as ``uavcine: error: <message>`` and exits with code 2.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+__all__ = ["register", "sweep"]
+
+
+def sweep(
+    sweep_file: Annotated[Path, typer.Argument(help="The sweep file (YAML).")],
+    scheduler: Annotated[
+        str,
+        typer.Option(help="'local' (a new local Dask cluster) or a scheduler tcp://HOST:PORT."),
+    ] = "local",
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Output directory (default: sweeps/<sweep file name>)."),
+    ] = None,
+    workers: Annotated[
+        int, typer.Option(help="Worker processes of the local cluster (one thread each).")
+    ] = 2,
+    report: Annotated[bool, typer.Option(help="Write the PNG/HTML report into OUT/report.")] = True,
+) -> None:
+    """Run a parameter sweep on Dask: cells stream to OUT/parts, then OUT/results.parquet.
+
+    Re-running the same sweep skips the cells already done.
+    """
+    from uavcine.experiments.sweeps import SweepError, execute, load_sweep
+
+    if workers < 1:
+        raise SweepError(f"--workers must be >= 1: {workers}")
+    spec = load_sweep(sweep_file)
+    out_dir = out if out is not None else Path("sweeps") / sweep_file.stem
+    run = execute(spec, out_dir, scheduler, workers, progress=True)
+    typer.echo(
+        f"{run.cells} cells: {run.computed} computed, {run.skipped} already done, "
+        f"{len(run.failed)} failed ({run.elapsed_s:.1f} s)",
+        err=True,
+    )
+    if run.failed or run.results is None:
+        cid, msg = next(iter(run.failed.items()))
+        raise SweepError(
+            f"{len(run.failed)} of {run.cells} cells failed (first {cid}: {msg}); "
+            "the others are saved: run the sweep again to retry"
+        )
+    typer.echo(f"wrote {run.results}", err=True)
+    if report:
+        from uavcine.report.sweep import load_rows, summarize, write_sweep_report
+
+        index = write_sweep_report(run.results, out_dir / "report", title=f"sweep {spec.name}")
+        typer.echo(f"wrote {index}", err=True)
+        _print_summary(summarize(load_rows(run.results)))
+
+
+def _print_summary(summary: dict[str, object]) -> None:
+    """ROC AUC of P(failure) and F-measures per estimator and shot type, as a rich table."""
+    from rich.console import Console
+    from rich.table import Table
+
+    shots: list[str] = summary["shots"]  # type: ignore[assignment]
+    estimators: list[str] = summary["estimators"]  # type: ignore[assignment]
+    by_shot: dict[str, dict[str, dict[str, object]]] = summary["by_shot"]  # type: ignore[assignment]
+    table = Table(
+        title="mean cell ROC AUC of P(failure) | F of P > threshold | F of Eq (1)",
+    )
+    table.add_column("estimator")
+    for s in shots:
+        table.add_column(s, justify="right")
+
+    def f(value: object) -> str:
+        return "n/a" if value is None else f"{float(value):.3f}"  # type: ignore[arg-type]
+
+    for e in estimators:
+        cells = []
+        for s in shots:
+            b = by_shot[e][s]
+            prob: dict[str, object] = b.get("prob", {})  # type: ignore[assignment]
+            eq1: dict[str, object] = b.get("eq1", {})  # type: ignore[assignment]
+            auc = f(b.get("mean_cell_auc_prob"))
+            cells.append(f"{auc} | {f(prob.get('f1'))} | {f(eq1.get('f1'))}")
+        table.add_row(e, *cells)
+    Console().print(table)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``sweep`` command to ``app``."""
+    app.command("sweep")(sweep)

@@ -1,0 +1,75 @@
+"""Camera intrinsics: video resolution, pixel size and zoom range.
+
+The default, :data:`ZENMUSE_Z30`, is DJI's Zenmuse Z30 zoom gimbal camera, a real drone zoom camera
+built for following subjects at a distance. Its published figures: 1/2.8" CMOS sensor with 2.13 MP
+effective, 30x optical zoom with f = 4.3-129 mm, video 1920x1080 at 30 fps. DJI publishes no pixel
+pitch; the 1/2.8" 2.13 MP sensor class (e.g. Sony IMX290/IMX327) has 2.9 um square pixels, which
+gives a 5.57 x 3.13 mm active area for 1920x1080. A close-up (coverage 0.85) of a 1 m sphere at 30 m
+then needs f_s = 0.85 * 1080 * 2.9 um * 30 / 2 = 40 mm (Eq 14), well inside the zoom range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from uavcine.util.validation import positive_float
+
+__all__ = ["ZENMUSE_Z30", "Camera"]
+
+
+@dataclass(frozen=True, slots=True)
+class Camera:
+    """A zoom camera on a gimbal.
+
+    Attributes
+    ----------
+    width_px, height_px : int
+        Video resolution W x H [px].
+    pixel_width, pixel_height : float
+        Pixel size s_x, s_y [m].
+    focal_min, focal_max : float
+        Zoom range f_min..f_max [m].
+    name : str
+        Which camera these figures describe.
+    """
+
+    width_px: int
+    height_px: int
+    pixel_width: float
+    pixel_height: float
+    focal_min: float
+    focal_max: float
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        for field in ("width_px", "height_px"):
+            value = getattr(self, field)
+            if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
+                raise ValueError(f"'{field}' must be a positive integer: {value!r}")
+        for field in ("pixel_width", "pixel_height", "focal_min", "focal_max"):
+            object.__setattr__(self, field, positive_float(getattr(self, field), field))
+        if self.focal_min > self.focal_max:
+            raise ValueError(
+                f"'focal_min' must be <= 'focal_max': {self.focal_min!r} > {self.focal_max!r}"
+            )
+
+    @property
+    def pixel_size(self) -> tuple[float, float]:
+        """(s_x, s_y) [m]."""
+        return (self.pixel_width, self.pixel_height)
+
+    @property
+    def image_size_px(self) -> tuple[int, int]:
+        """(W, H) [px]."""
+        return (self.width_px, self.height_px)
+
+
+ZENMUSE_Z30 = Camera(
+    width_px=1920,
+    height_px=1080,
+    pixel_width=2.9e-6,
+    pixel_height=2.9e-6,
+    focal_min=4.3e-3,
+    focal_max=129e-3,
+    name="DJI Zenmuse Z30 (1/2.8in CMOS, 4.3-129 mm, 1920x1080)",
+)

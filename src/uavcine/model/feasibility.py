@@ -1,0 +1,203 @@
+"""Shot feasibility: the rule f_s <= f_max (Eq 6), R_max policies and the feasible set of shots.
+
+A shot is *feasible* at a frame when both hold:
+
+* the tracker limit, f_s <= f_max (Eq 6): the target's next-frame image stays within R_max;
+* the zoom range, f_min <= f_s <= f_max_lens: the lens can reach f_s at all.
+
+They are reported separately, so that a plan checker can say why a shot fails. The *margin* is
+f_max / f_s - 1: how much longer the focal length could be, as a fraction (>= 0 when the tracker
+limit holds, +inf when the target does not move in the image, -1 when f_max = 0).
+
+R_max policies (Section 5): a fixed radius, or the paper's adaptive
+R_max = min(H/2, w k r) with r = R_im / s_y the ROI radius [px], w the tracker's search-region
+factor (1.5, the padding of the original KCF) and k the border factor, which we define as
+
+    k = clip((H/2 - r) / ((w - 1) r), 0, 1):
+
+the fraction of the search padding (w - 1) r that fits between the centred ROI's edge and the
+nearer (top or bottom) frame border. k = 1 while the whole padded region fits; it falls to 0 as the
+ROI grows to fill the frame height. With w = 1.5 and coverages 0.30 / 0.675 / 0.85 on a 1080-line
+frame, R_max = 243 / 526.5 / 243 px.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.model.constraints import max_focal_length
+from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
+from uavcine.util.validation import FloatArray, as_positive, as_vectors, positive_float
+
+__all__ = [
+    "AdaptiveRMax",
+    "FixedRMax",
+    "RMaxPolicy",
+    "ShotFeasibility",
+    "feasible_shots",
+    "tightest_shot",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class FixedRMax:
+    """A fixed search radius [px], whatever the ROI size."""
+
+    radius_px: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radius_px", positive_float(self.radius_px, "radius_px"))
+
+    def __call__(self, roi_radius_px: ArrayLike, image_height_px: int) -> FloatArray:
+        """R_max [px], shape of ``roi_radius_px``."""
+        return np.full(np.shape(roi_radius_px), self.radius_px)
+
+
+@dataclass(frozen=True, slots=True)
+class AdaptiveRMax:
+    """The paper's adaptive R_max = min(H/2, w k r), k the border factor (module docstring)."""
+
+    w: float = 1.5
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "w", positive_float(self.w, "w"))
+        if self.w <= 1:
+            raise ValueError(
+                f"'w' must be > 1 (the search region is larger than the ROI): {self.w}"
+            )
+
+    def border_factor(self, roi_radius_px: ArrayLike, image_height_px: int) -> FloatArray:
+        """k = clip((H/2 - r) / ((w - 1) r), 0, 1), shape of ``roi_radius_px``."""
+        r = as_positive(roi_radius_px, "roi_radius_px")
+        positive_float(image_height_px, "image_height_px")
+        return np.clip((image_height_px / 2 - r) / ((self.w - 1) * r), 0.0, 1.0)
+
+    def __call__(self, roi_radius_px: ArrayLike, image_height_px: int) -> FloatArray:
+        """R_max [px], shape of ``roi_radius_px``; 0 once the ROI fills the frame height."""
+        r = as_positive(roi_radius_px, "roi_radius_px")
+        k = self.border_factor(r, image_height_px)
+        return np.minimum(image_height_px / 2, self.w * k * r)
+
+
+RMaxPolicy = FixedRMax | AdaptiveRMax
+
+
+@dataclass(frozen=True, slots=True)
+class ShotFeasibility:
+    """Feasibility of shots at frames; every array has the same shape (..., S).
+
+    Attributes
+    ----------
+    shots : tuple of ShotType, length S
+        The shots evaluated, in the order of the last axis.
+    focal_length : ndarray
+        f_s [m] for each shot's nominal coverage.
+    f_max : ndarray
+        Tracker limit, Eq (1) [m].
+    r_max_px : ndarray
+        R_max used [px].
+    tracker_ok, zoom_ok : ndarray of bool
+        f_s <= f_max, and f_s within the lens's zoom range.
+    """
+
+    shots: tuple[ShotType, ...]
+    focal_length: FloatArray
+    f_max: FloatArray
+    r_max_px: FloatArray
+    tracker_ok: np.ndarray
+    zoom_ok: np.ndarray
+
+    @property
+    def feasible(self) -> np.ndarray:
+        """Both the tracker limit and the zoom range hold, bool (..., S)."""
+        return self.tracker_ok & self.zoom_ok
+
+    @property
+    def margin(self) -> FloatArray:
+        """f_max / f_s - 1, (..., S)."""
+        return self.f_max / self.focal_length - 1.0
+
+    def tightest(self) -> np.ndarray:
+        """Index into ``shots`` of the tightest feasible shot per frame, -1 where none, (...)."""
+        return tightest_shot(self.feasible)
+
+
+def feasible_shots(
+    x: ArrayLike,
+    q: ArrayLike,
+    *,
+    fps: float,
+    target_radius: float,
+    camera: Camera = ZENMUSE_Z30,
+    r_max: RMaxPolicy | None = None,
+    shots: Sequence[ShotType] = SHOT_TYPES,
+    exact: bool = True,
+) -> ShotFeasibility:
+    """Evaluate Eq (6) for several shot types at once.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., 3)
+        UAV position at t' in TCS [m].
+    q : array_like, shape (..., 3)
+        Velocity deviation in TCS axes [m/s].
+    fps : float
+        Frame rate F [Hz].
+    target_radius : float
+        Sphere radius R_t [m].
+    camera : Camera
+        Resolution, pixel size and zoom range.
+    r_max : FixedRMax or AdaptiveRMax, optional
+        Search radius policy; default the paper's ``AdaptiveRMax(w=1.5)``.
+    shots : sequence of ShotType
+        Which shots, ordered widest first for :meth:`ShotFeasibility.tightest`.
+    exact : bool
+        f_s from the exact silhouette (default) or Eq (14).
+
+    Returns
+    -------
+    ShotFeasibility
+        Arrays of shape (..., len(shots)).
+    """
+    policy = r_max if r_max is not None else AdaptiveRMax()
+    xa = as_vectors(x, "x")
+    qa = as_vectors(q, "q")
+    radius = positive_float(target_radius, "target_radius")
+    try:
+        shape = np.broadcast_shapes(xa.shape, qa.shape)
+    except ValueError:
+        raise ValueError(f"'x' {xa.shape} and 'q' {qa.shape} do not broadcast together") from None
+    xa = np.broadcast_to(xa, shape)
+    dist = np.linalg.norm(xa, axis=-1)
+    if (dist == 0).any():
+        raise ValueError("'x' must be non-zero: the camera is on the target (|x| = 0)")
+    cov = np.array([s.coverage for s in shots])
+    f_s = focal_length_for_coverage(cov, dist[..., None], radius, camera=camera, exact=exact)
+    r_max_px = policy(cov * camera.height_px / 2.0, camera.height_px)
+    r_max_px = np.broadcast_to(r_max_px, f_s.shape)
+    # R_max = 0 once the ROI fills the frame: any motion loses the target, so f_max = 0 there.
+    positive = r_max_px > 0
+    f_max = max_focal_length(
+        xa[..., None, :],
+        qa[..., None, :],
+        fps=fps,
+        r_max=np.where(positive, r_max_px, 1.0),
+        pixel_size=camera.pixel_size,
+    )
+    f_max = np.where(positive, f_max, 0.0)
+    tracker_ok = f_s <= f_max
+    zoom_ok = (f_s >= camera.focal_min) & (f_s <= camera.focal_max)
+    return ShotFeasibility(tuple(shots), f_s, f_max, np.asarray(r_max_px), tracker_ok, zoom_ok)
+
+
+def tightest_shot(feasible: ArrayLike) -> np.ndarray:
+    """Index of the last True along the last axis (the tightest shot), -1 where none; (...)."""
+    ok = np.asarray(feasible, dtype=bool)
+    n = ok.shape[-1]
+    last = n - 1 - np.argmax(ok[..., ::-1], axis=-1)
+    return np.where(ok.any(axis=-1), last, -1)

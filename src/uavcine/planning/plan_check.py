@@ -1,0 +1,912 @@
+"""Check a cinematography plan frame by frame before the flight (the batch checker).
+
+:func:`check_plan` flies the plan in simulation against its target trajectory with the closed loop
+of :mod:`uavcine.loop.simulation` (noisy fixes, prediction by uniform linear motion, TCS from the
+estimated velocity, the UAV at the motion's planned position in it, look-at gimbal), one
+:func:`uavcine.loop.simulation.simulate` run per shot on the frames the shot covers plus the three
+frames of history the estimator needs. For every judged frame t + 1 it records
+
+* the planned shot's focal length f_s (Eq 14 or the exact silhouette, *not* clamped to the lens),
+  its f_max (Eq 1 with the planned x_{t+1}, the estimated q_t and the R_max of the planned
+  coverage) and the margin f_max / f_s - 1;
+* whether the shot is feasible, and if not why: the tracker limit (f_s > f_max), the zoom range
+  (f_s outside [f_min, f_max_lens]) or both;
+* the feasible set of all six shot types (:func:`uavcine.model.feasibility.feasible_shots` at the
+  same x and q), as a bitmask and six columns, and the tightest of them;
+* the simulated ground truth of this noise draw: the true target's offset from the image centre
+  and whether it left the search radius (``lost``), with the focal length clamped to the lens as
+  the real camera would be.
+
+Infeasible frames are grouped into intervals per shot, each with a suggested fix.
+
+Can a change of distance fix the tracker limit?  To first order, no, for *either* R_max policy.
+With the target displaced by q / F in one frame, Eq (1) is, for |q| / F << |x|,
+
+    f_max ~= R_max s F |x| / |q_perp|,       f_s ~= c_s H s_y |x| / (2 R_t)   (Eq 14),
+
+so f_max / f_s ~= 2 R_t R_max F s / (c_s H s_y |q_perp|): |x| cancels. The coverage fixes the ROI
+radius in pixels (c_s H / 2), hence R_max (adaptive: a function of that radius; fixed: a
+constant), hence the one-frame displacement the tracker tolerates, R_t R_max / r_px metres
+whatever the distance. What remains are second-order terms: the depth of the displaced target,
+F |x|^2 - q . x (relative size |q| / (F |x|), ~1e-3 at 30 m), and the exact silhouette,
+sqrt(|x|^2 - R_t^2) / |x|. The checker therefore scales the planned position along the line of
+sight, x -> lambda x (distance and altitude alike, the same view), for lambda in [1/4, 4], and
+reports how much f_max / f_s moves (``tracker_sensitivity``): a tracker-limited interval gets a
+distance only if one really works, and otherwise says so. When one works it is through the
+second-order depth term (the deviation's component along the view), a property of this noise
+draw rather than of the shot, and the note says so. The zoom range is different: f_s grows
+linearly with distance, so the distances that bring f_s into [f_min, f_max_lens] are computed in
+closed form (inverting Eq 14 or the silhouette).
+
+Outputs (:func:`write_check`): the per-frame timeline as CSV (or Parquet when its name ends in
+``.parquet``), ``summary.json``, and with ``report=True`` the pictures of
+:mod:`uavcine.report.plan`. All are written atomically and are byte-identical between runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, cast
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from uavcine.experiments.evaluation import _clip_rng
+from uavcine.loop.simulation import _tcs_from_wcs, simulate
+from uavcine.model.camera import Camera
+from uavcine.model.constraints import max_focal_length
+from uavcine.model.feasibility import AdaptiveRMax, FixedRMax, feasible_shots, tightest_shot
+from uavcine.model.motions import Motion
+from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
+from uavcine.planning.plans import WARMUP_FRAMES, Plan, PlanTarget, ShotSpec, load_plan, load_target
+from uavcine.sources.sensors import GaussMarkovGNSS, measure
+from uavcine.util.io import atomic_path, write_json
+from uavcine.util.validation import FloatArray
+
+__all__ = [
+    "DEFAULT_MERGE_GAP_S",
+    "SCALE_RANGE",
+    "TIMELINE_COLUMNS",
+    "Fix",
+    "Interval",
+    "PlanCheck",
+    "ShotCheck",
+    "check_plan",
+    "run_check_plan",
+    "write_check",
+    "write_timeline",
+]
+
+#: Infeasible runs at most this far apart [s] are reported as one interval (noise makes a
+#: marginal shot flicker frame by frame; a director wants the stretch, not every frame).
+DEFAULT_MERGE_GAP_S = 0.5
+
+#: Range of the distance scale lambda (x -> lambda x) the fix search tries.
+#: Half to twice the distance: a re-plan, not a different shot. The zoom fix (closed form) may
+#: lie outside it and is still reported.
+SCALE_RANGE: tuple[float, float] = (0.5, 2.0)
+_SCALES = 2.0 ** np.linspace(-1.0, 1.0, 61)  # 1/2 .. 2 in steps of 2^(1/30)
+_SCALES[30] = 1.0  # exactly the plan
+
+#: Columns of the per-frame timeline, in file order, with their meaning.
+TIMELINE_COLUMNS: dict[str, str] = {
+    "frame": "plan frame k; the judged frame is at t = k / fps",
+    "t_s": "plan time of the judged frame [s]",
+    "shot_index": "index of the planned shot",
+    "shot": "name of the planned shot",
+    "motion": "its motion type",
+    "shot_type": "its shot type (the type of its coverage)",
+    "coverage": "its coverage c_s",
+    "distance_m": "planned camera-to-target distance |x| [m]",
+    "x1_m": "planned UAV position in the predicted TCS, i [m]",
+    "x2_m": "... j [m]",
+    "x3_m": "... k [m]",
+    "heading_rad": "heading of the predicted TCS [rad]",
+    "q1_mps": "estimated velocity deviation q_t in TCS axes, i [m/s]",
+    "q2_mps": "... j [m/s]",
+    "q3_mps": "... k [m/s]",
+    "f_s_m": "focal length of the planned coverage [m] (not clamped to the lens)",
+    "f_max_m": "Eq (1) for the planned coverage's R_max [m] (inf: no image motion)",
+    "margin": "f_max / f_s - 1",
+    "r_max_px": "search radius R_max of the planned coverage [px]",
+    "tracker_ok": "f_s <= f_max (Eq 6)",
+    "zoom_ok": "f_min <= f_s <= f_max of the lens",
+    "feasible": "tracker_ok and zoom_ok",
+    "reason": "ok, tracker, zoom or both",
+    "feasible_mask": "bit k set when SHOT_TYPES[k] (ELS=bit 0 ... CU=bit 5) is feasible",
+    **{
+        f"ok_{s.value}": f"{s.value} (nominal coverage {s.coverage}) is feasible"
+        for s in SHOT_TYPES
+    },
+    "tightest": "tightest feasible shot type, empty when none",
+    "uav_e_m": "commanded UAV position (= its own fix), WCS east [m]",
+    "uav_n_m": "... north [m]",
+    "uav_u_m": "... up [m]",
+    "target_e_m": "true target position, WCS east [m]",
+    "target_n_m": "... north [m]",
+    "target_u_m": "... up [m]",
+    "offset_px": "simulated: the true target's distance from the image centre [px]",
+    "lost": "simulated: offset_px > R_max with the lens-clamped focal length",
+}
+
+Reason = Literal["tracker", "zoom", "both"]
+
+
+@dataclass(frozen=True, slots=True)
+class Fix:
+    """A suggested fix for an infeasible interval.
+
+    Attributes
+    ----------
+    shot_type : ShotType or None
+        Tightest shot type feasible at every frame of the interval, at the planned distance.
+    distance_scale : float or None
+        lambda closest to 1 such that flying at lambda x (distance and altitude scaled alike)
+        makes the planned shot feasible at every frame; None when no lambda in
+        :data:`SCALE_RANGE` does.
+    distance_m, planned_distance_m : float or None, float
+        Median distance over the interval at that scale and as planned [m].
+    zoom_scales : (float, float) or None
+        The lambda range in which f_s is inside the zoom range at every frame (closed form);
+        None when no single scale brings the whole interval inside it.
+    tracker_sensitivity : float
+        Relative change of f_max / f_s over lambda in :data:`SCALE_RANGE` (the largest over
+        lambda, the median over the interval's frames): second order (module docstring), so
+        small unless the target's one-frame deviation is not small against the distance.
+    deviation_m : float
+        Largest one-frame prediction error across the line of sight, |q_perp| / F, at the
+        infeasible frames [m].
+    tolerance_m : float
+        What the shot tolerates to first order, R_t R_max / r_px [m] (r_px = c_s H / 2 the ROI
+        radius): the same at every distance.
+    note : str
+        The fix in one sentence.
+    """
+
+    shot_type: ShotType | None
+    distance_scale: float | None
+    distance_m: float | None
+    planned_distance_m: float
+    zoom_scales: tuple[float, float] | None
+    tracker_sensitivity: float
+    deviation_m: float
+    tolerance_m: float
+    note: str
+
+
+@dataclass(frozen=True, slots=True)
+class Interval:
+    """A run of consecutive infeasible frames of one shot.
+
+    Attributes
+    ----------
+    start_s, end_s : float
+        Plan time of the first infeasible frame and one frame after the last [s].
+    frames : int
+        Number of frames from the first to the last infeasible one.
+    infeasible_frames : int
+        How many of them are infeasible (runs closer than the merge gap are one interval).
+    worst_margin : float
+        Smallest f_max / f_s - 1 in it (-1 when f_max = 0; positive when only the zoom fails).
+    reason : {"tracker", "zoom", "both"}
+        Which limits fail: only the tracker, only the zoom, or both (at some frame, or each at
+        different frames).
+    counts : dict
+        Frames per frame-level reason.
+    fix : Fix
+        The suggestion.
+    """
+
+    start_s: float
+    end_s: float
+    frames: int
+    infeasible_frames: int
+    worst_margin: float
+    reason: Reason
+    counts: dict[str, int]
+    fix: Fix
+
+
+@dataclass(frozen=True, slots=True)
+class ShotCheck:
+    """Summary of one shot (frames are judged frames; the warm-up ones are not judged)."""
+
+    index: int
+    name: str
+    motion: str
+    shot_type: ShotType
+    coverage: float
+    start_s: float
+    end_s: float
+    frames: int
+    warmup_frames: int
+    infeasible_frames: int
+    lost_frames: int
+    min_margin: float | None
+    intervals: tuple[Interval, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class PlanCheck:
+    """Result of :func:`check_plan`.
+
+    Attributes
+    ----------
+    plan : Plan
+    target_name : str
+        The trajectory's name (file, session and segment, or the synthetic cyclist).
+    timeline : dict of str to ndarray, each of shape (K,)
+        One row per judged frame (:data:`TIMELINE_COLUMNS`).
+    shots : tuple of ShotCheck
+    span_start : int
+        Plan frame of row 0 of the arrays below (negative when history before plan time 0 was
+        used).
+    target_true, target_measured, uav_errors : ndarray, shape (S, 3)
+        True and measured target positions and the UAV's fix errors over the frames the check
+        used, WCS [m] (for the map and for replaying the fixes into the on-line monitor).
+    """
+
+    plan: Plan
+    target_name: str
+    timeline: dict[str, np.ndarray]
+    shots: tuple[ShotCheck, ...]
+    span_start: int
+    target_true: FloatArray
+    target_measured: FloatArray
+    uav_errors: FloatArray
+
+    @property
+    def fps(self) -> float:
+        """Frame rate [Hz]."""
+        return self.plan.estimator.fps
+
+    @property
+    def feasible(self) -> bool:
+        """Every judged frame of every shot is feasible."""
+        return all(s.infeasible_frames == 0 for s in self.shots)
+
+    @property
+    def exit_code(self) -> int:
+        """0 when feasible throughout, 1 with infeasible intervals (2 is bad input: raised)."""
+        return 0 if self.feasible else 1
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON summary (no paths, no times: byte-stable)."""
+        plan = self.plan
+        tl = self.timeline
+        return {
+            "plan": Path(plan.source).name,
+            "description": plan.description,
+            "target": {
+                "name": self.target_name,
+                "kind": "track" if plan.target.track is not None else "synthetic",
+                "start_s": plan.target.start_s,
+                "radius_m": plan.target.radius,
+            },
+            "camera": plan.camera.build().name,
+            "fps": self.fps,
+            "noise": plan.noise.model_dump(mode="json"),
+            "estimator": plan.estimator.model_dump(mode="json"),
+            "feasible": self.feasible,
+            "exit_code": self.exit_code,
+            "frames": len(tl["frame"]),
+            "infeasible_frames": int(np.count_nonzero(~tl["feasible"])),
+            "lost_frames": int(np.count_nonzero(tl["lost"])),
+            "shots": [_shot_json(s) for s in self.shots],
+        }
+
+
+def check_plan(
+    plan: Plan, target: PlanTarget | None = None, *, merge_gap_s: float = DEFAULT_MERGE_GAP_S
+) -> PlanCheck:
+    """Fly a plan in simulation and judge every frame (module docstring).
+
+    Parameters
+    ----------
+    plan : Plan
+        A validated plan (:func:`uavcine.planning.plans.load_plan`).
+    target : PlanTarget, optional
+        Its target trajectory, if already loaded (:func:`uavcine.planning.plans.load_target`).
+    merge_gap_s : float
+        Runs of infeasible frames at most this far apart [s] form one interval (0: every run
+        is its own interval). The timeline keeps every frame.
+
+    Returns
+    -------
+    PlanCheck
+
+    Raises
+    ------
+    PlanError
+        If the target trajectory cannot be loaded or a shot does not fit in it.
+    """
+    tgt = target if target is not None else load_target(plan)
+    traj = tgt.trajectory
+    est = plan.estimator
+    fps = est.fps
+    config = plan.simulation_config()
+    camera = config.camera
+    policy = config.r_max
+    merge = round(merge_gap_s * fps)
+
+    # Trajectory frames [first, last] of each shot, and the judged ones (after the warm-up).
+    spans = []
+    for shot in plan.shots:
+        a, b = shot.frames(fps)
+        spans.append((tgt.index(a), max(tgt.index(a), WARMUP_FRAMES), tgt.index(b)))
+    lo = max(0, min(judged for _, judged, _ in spans) - WARMUP_FRAMES)
+    lo = min(lo, tgt.origin)
+    hi = max(tgt.index(plan.end_frame), max(b for _, _, b in spans))
+
+    # Noise drawn once over the whole span (a correlated receiver stays correlated across shots),
+    # seeded by the plan's seed and the trajectory's name (evaluation.py's clip seeding).
+    times = np.arange(lo, hi + 1) / fps
+    rng = _clip_rng(est.seed, traj.name)
+    model = plan.noise.unit_model()
+    z_target = model.sample(times, rng) * np.asarray(plan.noise.scales("target"))
+    z_uav = model.sample(times, rng) * np.asarray(plan.noise.scales("uav"))
+    true = traj.position[lo : hi + 1]
+    measured = true + z_target
+    if plan.noise.model == "gnss":
+        # As in evaluation.py: a held 10 Hz fix is also late, by up to one receiver period; the
+        # lag is the truth at the held fix's epoch minus the truth now.
+        held = GaussMarkovGNSS(sigma_markov=0.0, sigma_white=0.0)
+        measured = measured + (measure(true, times, held, np.random.default_rng(0)) - true)
+
+    rows: list[dict[str, np.ndarray]] = []
+    shots: list[ShotCheck] = []
+    for i, (shot, (first, judged, last)) in enumerate(zip(plan.shots, spans, strict=True)):
+        name = plan.shot_name(i)
+        motion = shot.motion.build()
+        cov = shot.coverage_value
+        n_judged = max(0, last - judged + 1)
+        if n_judged == 0:
+            shots.append(_empty_shot(i, name, shot, last - first + 1))
+            continue
+        w0 = judged - WARMUP_FRAMES - lo  # window start, local index
+        w1 = last - lo + 1
+        # simulate() judges window frames 3.. at clip times 3/fps..; the shot's clock is 0 at its
+        # first frame, so shift the motion by the frames between the window start and the shot's.
+        clock = _ShiftedMotion(motion, (judged - WARMUP_FRAMES - first) / fps)
+        res = simulate(
+            true[None, w0:w1],
+            measured[None, w0:w1],
+            z_uav[None, w0:w1],
+            cast(Motion, clock),
+            cov,
+            config,
+        )
+        x = res.x_plan
+        heading = res.heading[0]
+        q = _deviation_tcs(measured[w0:w1], true[w0:w1], heading, fps, est.q_estimator)
+        cols = _judge(x, q, cov, camera, policy, plan.target.radius, fps, est.exact_focal)
+        frames = np.arange(judged, last + 1) - tgt.origin
+        m = len(frames)
+        commanded = res.camera_position[0] + z_uav[None, w0 + WARMUP_FRAMES : w1][0]
+        cols.update(
+            {
+                "frame": frames,
+                "t_s": frames / fps,
+                "shot_index": np.full(m, i),
+                "shot": np.full(m, name),
+                "motion": np.full(m, motion.motion_type.value),
+                "shot_type": np.full(m, shot.shot_type.value),
+                "coverage": np.full(m, cov),
+                "heading_rad": heading,
+                "uav_e_m": commanded[:, 0],
+                "uav_n_m": commanded[:, 1],
+                "uav_u_m": commanded[:, 2],
+                "target_e_m": true[w0 + WARMUP_FRAMES : w1, 0],
+                "target_n_m": true[w0 + WARMUP_FRAMES : w1, 1],
+                "target_u_m": true[w0 + WARMUP_FRAMES : w1, 2],
+                "offset_px": res.offset_px[0],
+                "lost": res.failure[0],
+            }
+        )
+        rows.append(cols)
+        ctx = _Shot(cov, camera, policy, plan.target.radius, fps, est.exact_focal)
+        fixes = _intervals(cols, x, q, ctx, merge)
+        shots.append(
+            ShotCheck(
+                index=i,
+                name=name,
+                motion=motion.motion_type.value,
+                shot_type=shot.shot_type,
+                coverage=cov,
+                start_s=shot.start,
+                end_s=shot.end,
+                frames=m,
+                warmup_frames=judged - first,
+                infeasible_frames=int(np.count_nonzero(~cols["feasible"])),
+                lost_frames=int(np.count_nonzero(cols["lost"])),
+                min_margin=float(np.min(cols["margin"])),
+                intervals=fixes,
+            )
+        )
+    timeline = {c: _concat([r[c] for r in rows], c) for c in TIMELINE_COLUMNS}
+    return PlanCheck(
+        plan=plan,
+        target_name=traj.name,
+        timeline=timeline,
+        shots=tuple(shots),
+        span_start=lo - tgt.origin,
+        target_true=true,
+        target_measured=measured,
+        uav_errors=z_uav,
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class _ShiftedMotion:
+    """A motion model on a shifted clock: ``position(t) = motion.position(t + offset)``."""
+
+    motion: Motion
+    offset: float
+
+    def position(self, t: ArrayLike) -> FloatArray:
+        return self.motion.position(np.asarray(t, dtype=np.float64) + self.offset)
+
+
+def _deviation_tcs(
+    measured: FloatArray, true: FloatArray, heading: FloatArray, fps: float, estimator: str
+) -> FloatArray:
+    """q_t in the predicted TCS for each decision of a window, (M, 3) [m/s].
+
+    The same readings, in the same floating-point operations, as
+    :func:`uavcine.loop.simulation.simulate_variants` (which does not return q).
+    """
+    v_hat = np.diff(measured, axis=0) * fps  # v_hat[k] = v^_{k+1}
+    vt = v_hat[1:-1]
+    if estimator == "causal":
+        q_wcs = vt - v_hat[:-2]
+    else:
+        p_pred = measured[2:-1] + vt / fps
+        nxt = measured[3:] if estimator == "lookahead" else true[3:]
+        q_wcs = (nxt - p_pred) * fps
+    return _tcs_from_wcs(q_wcs, np.cos(heading), np.sin(heading))
+
+
+def _planned_fmax(
+    x: FloatArray,
+    q: FloatArray,
+    coverage: float,
+    camera: Camera,
+    policy: AdaptiveRMax | FixedRMax,
+    fps: float,
+) -> tuple[FloatArray, float]:
+    """Eq (1) for one coverage's R_max at positions x (..., 3): (f_max (...), R_max [px])."""
+    r = float(policy(coverage * camera.height_px / 2.0, camera.height_px))
+    if r <= 0:  # the ROI fills the frame: any motion loses it (feasibility.py's policy)
+        return np.zeros(x.shape[:-1]), r
+    return max_focal_length(x, q, fps=fps, r_max=r, pixel_size=camera.pixel_size), r
+
+
+def _judge(
+    x: FloatArray,
+    q: FloatArray,
+    coverage: float,
+    camera: Camera,
+    policy: AdaptiveRMax | FixedRMax,
+    radius: float,
+    fps: float,
+    exact: bool,
+) -> dict[str, np.ndarray]:
+    """The feasibility columns of a window's decisions, x and q (M, 3)."""
+    dist = np.linalg.norm(x, axis=-1)
+    f_s = focal_length_for_coverage(coverage, dist, radius, camera=camera, exact=exact)
+    f_max, r_max = _planned_fmax(x, q, coverage, camera, policy, fps)
+    tracker_ok = f_s <= f_max
+    zoom_ok = (f_s >= camera.focal_min) & (f_s <= camera.focal_max)
+    reason = np.select(
+        [tracker_ok & zoom_ok, zoom_ok, tracker_ok], ["ok", "tracker", "zoom"], default="both"
+    )
+    six = feasible_shots(
+        x, q, fps=fps, target_radius=radius, camera=camera, r_max=policy, exact=exact
+    )
+    ok = six.feasible
+    mask = (ok * (1 << np.arange(len(SHOT_TYPES)))).sum(axis=-1)
+    tight = tightest_shot(ok)
+    names = np.array([s.value for s in SHOT_TYPES] + [""])
+    return {
+        "distance_m": dist,
+        "x1_m": x[:, 0],
+        "x2_m": x[:, 1],
+        "x3_m": x[:, 2],
+        "q1_mps": q[:, 0],
+        "q2_mps": q[:, 1],
+        "q3_mps": q[:, 2],
+        "f_s_m": f_s,
+        "f_max_m": f_max,
+        "margin": f_max / f_s - 1.0,
+        "r_max_px": np.full(len(dist), r_max),
+        "tracker_ok": tracker_ok,
+        "zoom_ok": zoom_ok,
+        "feasible": tracker_ok & zoom_ok,
+        "reason": reason,
+        "feasible_mask": mask.astype(np.int64),
+        **{f"ok_{s.value}": ok[:, k] for k, s in enumerate(SHOT_TYPES)},
+        "tightest": names[tight],
+    }
+
+
+def _distance_for_focal(
+    focal: float, coverage: float, radius: float, camera: Camera, exact: bool
+) -> float:
+    """The distance z at which a coverage needs focal length ``focal`` [m].
+
+    Inverts :func:`uavcine.model.shots.focal_length_for_coverage`: with D = 2 R_t f / (c_s H s_y),
+    z = D (Eq 14) or z = sqrt(D^2 + R_t^2) (the exact silhouette: f_s grows as sqrt(z^2 - R_t^2)).
+    """
+    depth = 2.0 * radius * focal / (coverage * camera.height_px * camera.pixel_height)
+    return math.hypot(depth, radius) if exact else depth
+
+
+@dataclass(frozen=True, slots=True)
+class _Shot:
+    """What judging one shot's frames needs besides x and q."""
+
+    coverage: float
+    camera: Camera
+    policy: AdaptiveRMax | FixedRMax
+    radius: float
+    fps: float
+    exact: bool
+
+
+def _intervals(
+    cols: dict[str, np.ndarray], x: FloatArray, q: FloatArray, ctx: _Shot, merge_gap: int
+) -> tuple[Interval, ...]:
+    """Runs of infeasible frames of one shot (closer than ``merge_gap`` frames: one run)."""
+    bad = ~cols["feasible"]
+    if not bad.any():
+        return ()
+    edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
+    runs: list[list[int]] = []
+    starts: list[int] = np.flatnonzero(edges == 1).tolist()
+    stops: list[int] = np.flatnonzero(edges == -1).tolist()
+    for a, b in zip(starts, stops, strict=True):
+        if runs and a - runs[-1][1] <= merge_gap:
+            runs[-1][1] = b
+        else:
+            runs.append([a, b])
+    out = []
+    for s, e in runs:
+        reasons = cols["reason"][s:e]
+        counts = {r: int(np.count_nonzero(reasons == r)) for r in ("tracker", "zoom", "both")}
+        n_bad = sum(counts.values())
+        kind: Reason = (
+            "tracker"
+            if counts["tracker"] == n_bad
+            else ("zoom" if counts["zoom"] == n_bad else "both")
+        )
+        out.append(
+            Interval(
+                start_s=float(cols["t_s"][s]),
+                end_s=float(cols["t_s"][e - 1]) + 1.0 / ctx.fps,
+                frames=e - s,
+                infeasible_frames=n_bad,
+                worst_margin=float(np.min(cols["margin"][s:e])),
+                reason=kind,
+                counts=counts,
+                fix=_fix(
+                    x[s:e],
+                    q[s:e],
+                    cols["feasible_mask"][s:e],
+                    bad[s:e],
+                    counts,
+                    ctx,
+                ),
+            )
+        )
+    return tuple(out)
+
+
+def _fix(
+    x: FloatArray,
+    q: FloatArray,
+    masks: np.ndarray,
+    bad: np.ndarray,
+    counts: dict[str, int],
+    ctx: _Shot,
+) -> Fix:
+    """The suggested fix of one interval's frames, x and q (F, 3) (module docstring)."""
+    cam, cov, radius = ctx.camera, ctx.coverage, ctx.radius
+    common = int(np.bitwise_and.reduce(masks))
+    shot_type = SHOT_TYPES[common.bit_length() - 1] if common else None
+    z = np.linalg.norm(x, axis=-1)
+    planned = float(np.median(z))
+
+    # Zoom: f_s is inside [f_min, f_max_lens] for z in [z_lo, z_hi], i.e. lambda in this range.
+    z_lo = _distance_for_focal(cam.focal_min, cov, radius, cam, ctx.exact)
+    z_hi = _distance_for_focal(cam.focal_max, cov, radius, cam, ctx.exact)
+    lam_lo, lam_hi = float(np.max(z_lo / z)), float(np.min(z_hi / z))
+    zoom_scales = (lam_lo, lam_hi) if lam_lo <= lam_hi else None
+
+    # Scale the planned position along the line of sight; q (the target's) stays.
+    lam = _SCALES
+    if zoom_scales is not None:
+        # The zoom boundaries themselves, nudged inside (f_s == f_lens is feasible, but rounding).
+        lam = np.union1d(lam, [lam_lo * (1 + 1e-9), lam_hi * (1 - 1e-9)])
+    lam = lam[lam * float(np.min(z)) > radius * (1 + 1e-9)]  # the camera stays outside the target
+    xs = lam[:, None, None] * x[None]
+    f_s = focal_length_for_coverage(
+        cov, lam[:, None] * z[None], radius, camera=cam, exact=ctx.exact
+    )
+    f_max, r_max = _planned_fmax(xs, np.broadcast_to(q, xs.shape), cov, cam, ctx.policy, ctx.fps)
+    ok = (f_s <= f_max) & (f_s >= cam.focal_min) & (f_s <= cam.focal_max)
+    good = ok.all(axis=1)
+    scale = None
+    if good.any():
+        cand = lam[good]
+        scale = float(cand[np.argmin(np.abs(np.log(cand)))])
+
+    # How much f_max / f_s moves with the distance, relative to the plan's, where finite.
+    f_s1 = focal_length_for_coverage(cov, z, radius, camera=cam, exact=ctx.exact)
+    base = _planned_fmax(x, q, cov, cam, ctx.policy, ctx.fps)[0] / f_s1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        change = np.abs((f_max / f_s) / base[None] - 1.0)
+    change = np.where(np.isfinite(change) & (np.isfinite(base) & (base > 0))[None], change, 0.0)
+    sensitivity = float(np.median(np.max(change, axis=0)))  # a typical frame, not the worst
+
+    # First order: a failure is a one-frame prediction error across the view, |q_perp| / F,
+    # above R_t R_max / r_px (the ROI radius r_px = c_s H / 2).
+    u = x / z[:, None]
+    q_perp = q - np.sum(q * u, axis=-1, keepdims=True) * u
+    deviation = float(np.max(np.linalg.norm(q_perp[bad], axis=-1))) / ctx.fps
+    tolerance = radius * r_max / (cov * cam.height_px / 2.0)
+    note = _note(
+        shot_type,
+        scale,
+        planned,
+        zoom_scales,
+        sensitivity,
+        deviation,
+        tolerance,
+        counts["tracker"] + counts["both"],
+        counts["zoom"] + counts["both"],
+    )
+    return Fix(
+        shot_type=shot_type,
+        distance_scale=scale,
+        distance_m=None if scale is None else scale * planned,
+        planned_distance_m=planned,
+        zoom_scales=zoom_scales,
+        tracker_sensitivity=sensitivity,
+        deviation_m=deviation,
+        tolerance_m=tolerance,
+        note=note,
+    )
+
+
+def _note(
+    shot_type: ShotType | None,
+    scale: float | None,
+    planned: float,
+    zoom_scales: tuple[float, float] | None,
+    sensitivity: float,
+    deviation: float,
+    tolerance: float,
+    tracker_frames: int,
+    zoom_frames: int,
+) -> str:
+    """The fix in one sentence."""
+    parts = [
+        f"{shot_type.value} is feasible throughout"
+        if shot_type is not None
+        else "no shot type is feasible throughout"
+    ]
+    if scale is not None:
+        way = "closer" if scale < 1 else "further"
+        text = (
+            f"or fly {way}, at {scale * planned:.1f} m instead of {planned:.1f} m "
+            f"({scale:.3g}x distance and altitude)"
+        )
+        if tracker_frames:
+            text += (
+                " (for the tracker limit only through the second-order depth term, the "
+                "deviation's component along the view: fragile under noise)"
+            )
+        parts.append(text)
+        return "; ".join(parts)
+    if zoom_frames:
+        if zoom_scales is None:
+            parts.append("no single distance brings the whole interval inside the zoom range")
+        else:
+            lo, hi = zoom_scales
+            parts.append(
+                f"the lens reaches f_s only at {lo:.3g}x to {hi:.3g}x the distance "
+                f"({lo * planned:.1f} to {hi * planned:.1f} m)"
+                + (", where the tracker limit still fails" if tracker_frames else "")
+            )
+    if tracker_frames:
+        parts.append(
+            "no camera distance fixes the tracker limit: the target's one-frame prediction "
+            f"error across the view reaches {deviation:.2f} m where the shot tolerates "
+            f"{tolerance:.2f} m at any distance (f_max/f_s moves by {sensitivity:.1%} between "
+            f"{SCALE_RANGE[0]:g}x and {SCALE_RANGE[1]:g}x the distance, on a typical frame)"
+        )
+    return "; ".join(parts)
+
+
+def _empty_shot(index: int, name: str, shot: ShotSpec, warmup: int) -> ShotCheck:
+    """A ShotCheck with no judged frames (the whole shot is in the estimator's warm-up)."""
+    return ShotCheck(
+        index=index,
+        name=name,
+        motion=shot.motion.motion_type.value,
+        shot_type=shot.shot_type,
+        coverage=shot.coverage_value,
+        start_s=shot.start,
+        end_s=shot.end,
+        frames=0,
+        warmup_frames=warmup,
+        infeasible_frames=0,
+        lost_frames=0,
+        min_margin=None,
+        intervals=(),
+    )
+
+
+def _concat(parts: Sequence[np.ndarray], column: str) -> np.ndarray:
+    if parts:
+        return np.concatenate(parts)
+    kinds = {"shot": str, "motion": str, "shot_type": str, "reason": str, "tightest": str}
+    return np.zeros(0, dtype=kinds.get(column, float))
+
+
+# --- JSON ---------------------------------------------------------------------------------------
+
+
+def _num(value: float | None) -> float | None:
+    """A JSON number (9 significant digits, stable), None for inf/nan/None."""
+    if value is None or not math.isfinite(value):
+        return None
+    return float(f"{value:.9g}")
+
+
+def _shot_json(s: ShotCheck) -> dict[str, Any]:
+    return {
+        "index": s.index,
+        "name": s.name,
+        "motion": s.motion,
+        "shot_type": s.shot_type.value,
+        "coverage": s.coverage,
+        "start_s": _num(s.start_s),
+        "end_s": _num(s.end_s),
+        "frames": s.frames,
+        "warmup_frames": s.warmup_frames,
+        "infeasible_frames": s.infeasible_frames,
+        "feasible_fraction": _num(1.0 - s.infeasible_frames / s.frames) if s.frames else None,
+        "lost_frames": s.lost_frames,
+        "min_margin": _num(s.min_margin),
+        "intervals": [_interval_json(iv) for iv in s.intervals],
+    }
+
+
+def _interval_json(iv: Interval) -> dict[str, Any]:
+    f = iv.fix
+    return {
+        "start_s": _num(iv.start_s),
+        "end_s": _num(iv.end_s),
+        "frames": iv.frames,
+        "infeasible_frames": iv.infeasible_frames,
+        "worst_margin": _num(iv.worst_margin),
+        "reason": iv.reason,
+        "counts": iv.counts,
+        "fix": {
+            "shot_type": None if f.shot_type is None else f.shot_type.value,
+            "distance_scale": _num(f.distance_scale),
+            "distance_m": _num(f.distance_m),
+            "planned_distance_m": _num(f.planned_distance_m),
+            "zoom_scales": None if f.zoom_scales is None else [_num(v) for v in f.zoom_scales],
+            "tracker_sensitivity": _num(f.tracker_sensitivity),
+            "deviation_m": _num(f.deviation_m),
+            "tolerance_m": _num(f.tolerance_m),
+            "note": f.note,
+        },
+    }
+
+
+# --- files --------------------------------------------------------------------------------------
+
+
+def write_timeline(timeline: dict[str, np.ndarray], path: str | os.PathLike[str]) -> Path:
+    """Write the per-frame timeline atomically: Parquet if the name ends in ``.parquet``, else CSV.
+
+    CSV: a header row, floats in Python's shortest round-trip form (``inf`` for no image
+    motion), booleans as ``true``/``false``. Returns the path.
+    """
+    target = Path(path)
+    if target.suffix.lower() == ".parquet":
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.table({c: pa.array(timeline[c].tolist()) for c in TIMELINE_COLUMNS})
+        with atomic_path(target) as tmp:
+            pq.write_table(table, tmp)
+        return target
+    columns = [_csv_cells(timeline[c]) for c in TIMELINE_COLUMNS]
+    with atomic_path(target) as tmp, tmp.open("w", encoding="utf-8", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(TIMELINE_COLUMNS)
+        writer.writerows(zip(*columns, strict=True))
+    return target
+
+
+def _csv_cells(values: np.ndarray) -> list[str]:
+    if values.dtype == bool:
+        return ["true" if v else "false" for v in values.tolist()]
+    if values.dtype.kind == "f":
+        return [repr(v) for v in values.tolist()]
+    return [str(v) for v in values.tolist()]
+
+
+def write_check(
+    check: PlanCheck,
+    out_dir: str | os.PathLike[str],
+    *,
+    timeline: str = "timeline.csv",
+    report: bool = True,
+) -> dict[str, Path]:
+    """Write the timeline, ``summary.json`` and (``report``) the pictures into ``out_dir``.
+
+    Returns
+    -------
+    dict of str to Path
+        ``timeline``, ``summary`` and, with ``report``, ``timeline_png``, ``map_png``, ``html``.
+    """
+    out = Path(out_dir)
+    paths = {"timeline": write_timeline(check.timeline, out / timeline)}
+    summary = out / "summary.json"
+    write_json(summary, check.summary())
+    paths["summary"] = summary
+    if report:
+        from uavcine.report.plan import write_plan_report
+
+        paths.update(write_plan_report(check, out))
+    return paths
+
+
+def run_check_plan(
+    plan_path: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str] | None = None,
+    *,
+    timeline: str = "timeline.csv",
+    report: bool = True,
+    merge_gap_s: float = DEFAULT_MERGE_GAP_S,
+) -> int:
+    """Load, check and write a plan's check; the CLI's exit code.
+
+    Parameters
+    ----------
+    plan_path : path
+        The plan file (YAML or JSON).
+    out_dir : path, optional
+        Output folder; default ``out/<plan stem>`` under the working directory.
+    timeline : str
+        File name of the timeline in ``out_dir`` (``.csv`` or ``.parquet``).
+    report : bool
+        Also write the PNG pictures and the HTML report.
+    merge_gap_s : float
+        See :func:`check_plan`.
+
+    Returns
+    -------
+    int
+        0 when the plan is feasible at every judged frame, 1 when it has infeasible intervals.
+
+    Raises
+    ------
+    PlanError
+        Bad input (the CLI's exit code 2).
+    """
+    plan = load_plan(plan_path)
+    check = check_plan(plan, merge_gap_s=merge_gap_s)
+    folder = Path(out_dir) if out_dir is not None else Path("out") / Path(plan_path).stem
+    write_check(check, folder, timeline=timeline, report=report)
+    return check.exit_code

@@ -1,0 +1,328 @@
+"""Pictures of a plan check: a timeline, a top-down map and one self-contained HTML page.
+
+* **Timeline** (:func:`timeline_figure`): the planned shots as coloured bars; the band of
+  feasible shot types over time (y = ELS..CU, shaded where feasible, the planned type drawn as a
+  line); f_s against f_max on a log axis with the lens's zoom range; infeasible intervals shaded
+  red on every panel.
+* **Map** (:func:`map_figure`): east/north in the trajectory's world frame, the target's track over
+  the plan, the UAV's commanded path per shot, infeasible frames in red on both.
+* **HTML** (:func:`write_plan_report`): both PNGs inlined as base64 and the summary tables; no
+  external URLs, scripts or fonts, so it opens anywhere offline.
+
+Figures are :class:`matplotlib.figure.Figure` objects (no pyplot, no global state) and PNGs are
+written with ``metadata={"Software": None}``, so the bytes depend only on the check (and the
+matplotlib version).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import os
+from pathlib import Path
+
+import numpy as np
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+
+from uavcine.model.shots import SHOT_TYPES
+from uavcine.planning.plan_check import PlanCheck
+from uavcine.util.io import atomic_path, write_text
+
+__all__ = ["map_figure", "png_bytes", "timeline_figure", "write_plan_report"]
+
+_PALETTE = (
+    "#4e79a7",
+    "#f28e2b",
+    "#76b7b2",
+    "#edc948",
+    "#b07aa1",
+    "#9c755f",
+    "#bab0ac",
+    "#59a14f",
+)
+_BAD = "#e15759"
+_DPI = 100
+
+
+def _colour(i: int) -> str:
+    return _PALETTE[i % len(_PALETTE)]
+
+
+def _intervals(check: PlanCheck) -> list[tuple[float, float]]:
+    return [(iv.start_s, iv.end_s) for s in check.shots for iv in s.intervals]
+
+
+def timeline_figure(check: PlanCheck) -> Figure:
+    """The timeline of a check (module docstring), 12 x 7.5 in."""
+    fig = Figure(figsize=(12, 7.5), layout="constrained")
+    ax_shots, ax_band, ax_f = fig.subplots(
+        3, 1, sharex=True, gridspec_kw={"height_ratios": [0.7, 1.8, 2.2]}
+    )
+    tl = check.timeline
+    fps = check.fps
+    bad = _intervals(check)
+    for ax in (ax_shots, ax_band, ax_f):
+        for a, b in bad:
+            ax.axvspan(a, b, color=_BAD, alpha=0.18, lw=0)
+
+    # Shots as bars.
+    for s in check.shots:
+        ax_shots.broken_barh(
+            [(s.start_s, s.end_s - s.start_s)], (0.1, 0.8), color=_colour(s.index), alpha=0.85
+        )
+        ax_shots.text(
+            (s.start_s + s.end_s) / 2,
+            0.5,
+            f"{s.name}\n{s.motion} {s.shot_type.value}",
+            ha="center",
+            va="center",
+            fontsize=8,
+            clip_on=True,
+        )
+    ax_shots.set_ylim(0, 1)
+    ax_shots.set_yticks([])
+    ax_shots.set_title(
+        f"{Path(check.plan.source).name}: "
+        + ("feasible throughout" if check.feasible else f"{len(bad)} infeasible interval(s) (red)"),
+        loc="left",
+        fontsize=10,
+    )
+
+    # Band of feasible shot types, per shot so that gaps stay empty.
+    cmap = ListedColormap(["#f0f0f0", "#8cc084"])
+    y_edges = np.arange(len(SHOT_TYPES) + 1) - 0.5
+    for s in check.shots:
+        rows = tl["shot_index"] == s.index
+        if not rows.any():
+            continue
+        t = tl["t_s"][rows]
+        edges = np.concatenate([t - 0.5 / fps, [t[-1] + 0.5 / fps]])
+        ok = np.stack([tl[f"ok_{st.value}"][rows] for st in SHOT_TYPES]).astype(float)
+        ax_band.pcolormesh(edges, y_edges, ok, cmap=cmap, vmin=0, vmax=1, shading="flat")
+        planned = np.full(len(t), s.shot_type.rank, dtype=float)
+        ax_band.plot(t, planned, color="black", lw=1.5)
+        infeasible = ~tl["feasible"][rows]
+        ax_band.plot(t[infeasible], planned[infeasible], "|", color=_BAD, ms=6)
+    ax_band.set_yticks(range(len(SHOT_TYPES)), [st.value for st in SHOT_TYPES])
+    ax_band.set_ylim(-0.5, len(SHOT_TYPES) - 0.5)
+    ax_band.set_ylabel("shot type\n(green: feasible)")
+
+    # f_s against f_max [mm].
+    cam = check.plan.camera.build()
+    for s in check.shots:
+        rows = tl["shot_index"] == s.index
+        if not rows.any():
+            continue
+        t = tl["t_s"][rows]
+        f_max = tl["f_max_m"][rows]
+        shown = np.where(np.isfinite(f_max), f_max, np.nan) * 1e3
+        label = s.index == check.shots[0].index
+        ax_f.plot(t, tl["f_s_m"][rows] * 1e3, color="black", lw=1.4, label="f_s" if label else None)
+        ax_f.plot(t, shown, color=_colour(s.index), lw=0.9, label="f_max" if label else None)
+    for f, text in ((cam.focal_min, "lens f_min"), (cam.focal_max, "lens f_max")):
+        ax_f.axhline(f * 1e3, color="grey", ls="--", lw=0.8)
+        ax_f.annotate(
+            text,
+            (0, f * 1e3),
+            xycoords=("axes fraction", "data"),
+            xytext=(3, 2),
+            textcoords="offset points",
+            fontsize=7,
+        )
+    ax_f.set_yscale("log")
+    ax_f.set_ylabel("focal length [mm]")
+    ax_f.set_xlabel("plan time [s]")
+    ax_f.legend(loc="upper right", fontsize=8)
+    if check.shots:
+        ax_f.set_xlim(check.shots[0].start_s, check.shots[-1].end_s)
+    return fig
+
+
+def map_figure(check: PlanCheck) -> Figure:
+    """Top-down map: target track, UAV path per shot, infeasible stretches in red; 8 x 8 in."""
+    fig = Figure(figsize=(8, 8), layout="constrained")
+    ax = fig.subplots()
+    tl = check.timeline
+    k0 = -check.span_start  # row of plan frame 0
+    k1 = k0 + check.plan.end_frame + 1
+    path = check.target_true[k0:k1]
+    # The target on top of the UAV paths (which zigzag: the TCS heading comes from the noisy
+    # velocity estimate, as in the closed loop).
+    ax.plot(path[:, 0], path[:, 1], color="black", lw=1.6, label="target (true)", zorder=4)
+    bad = ~tl["feasible"]
+    for s in check.shots:
+        rows = tl["shot_index"] == s.index
+        if not rows.any():
+            continue
+        ax.plot(
+            tl["uav_e_m"][rows],
+            tl["uav_n_m"][rows],
+            color=_colour(s.index),
+            lw=0.6,
+            alpha=0.7,
+            label=f"UAV: {s.name} ({s.motion} {s.shot_type.value})",
+        )
+        first = np.flatnonzero(rows)[0]
+        ax.plot(
+            tl["target_e_m"][first],
+            tl["target_n_m"][first],
+            "o",
+            color=_colour(s.index),
+            mec="black",
+            zorder=6,
+        )
+        ax.annotate(
+            s.name,
+            (tl["target_e_m"][first], tl["target_n_m"][first]),
+            xytext=(4, 4),
+            textcoords="offset points",
+            fontsize=8,
+        )
+    if bad.any():
+        ax.plot(tl["uav_e_m"][bad], tl["uav_n_m"][bad], ".", color=_BAD, ms=2, alpha=0.6)
+        ax.plot(
+            tl["target_e_m"][bad],
+            tl["target_n_m"][bad],
+            ".",
+            color=_BAD,
+            ms=4,
+            zorder=5,
+            label="infeasible frames",
+        )
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_title(check.target_name, loc="left", fontsize=10)
+    ax.legend(loc="best", fontsize=7)
+    ax.grid(True, lw=0.3)
+    return fig
+
+
+def png_bytes(fig: Figure) -> bytes:
+    """The figure as PNG bytes, with no software/version metadata (byte-stable)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=_DPI, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _write_png(path: Path, data: bytes) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return path
+
+
+def _html(check: PlanCheck, timeline_png: bytes, map_png: bytes) -> str:
+    esc = html.escape
+    summary = check.summary()
+    rows = []
+    for s in summary["shots"]:
+        margin = "n/a" if s["min_margin"] is None else f"{s['min_margin']:+.1%}"
+        rows.append(
+            "<tr>"
+            + "".join(
+                f"<td>{esc(str(v))}</td>"
+                for v in (
+                    s["name"],
+                    s["motion"],
+                    s["shot_type"],
+                    f"{s['start_s']:g}-{s['end_s']:g} s",
+                    s["frames"],
+                    s["infeasible_frames"],
+                    margin,
+                    s["lost_frames"],
+                )
+            )
+            + "</tr>"
+        )
+    intervals = []
+    for s in summary["shots"]:
+        for iv in s["intervals"]:
+            worst = "n/a" if iv["worst_margin"] is None else f"{iv['worst_margin']:+.1%}"
+            intervals.append(
+                "<tr>"
+                + "".join(
+                    f"<td>{esc(str(v))}</td>"
+                    for v in (
+                        s["name"],
+                        f"{iv['start_s']:.2f}-{iv['end_s']:.2f} s",
+                        iv["frames"],
+                        iv["reason"],
+                        worst,
+                        iv["fix"]["note"],
+                    )
+                )
+                + "</tr>"
+            )
+    status = (
+        "feasible throughout (exit code 0)"
+        if check.feasible
+        else f"{len(intervals)} infeasible interval(s) (exit code 1)"
+    )
+    b64 = {k: base64.b64encode(v).decode("ascii") for k, v in (("t", timeline_png), ("m", map_png))}
+    head = (
+        "<th>shot</th><th>motion</th><th>type</th><th>time</th><th>frames</th>"
+        "<th>infeasible</th><th>min margin</th><th>lost (sim.)</th>"
+    )
+    iv_head = "<th>shot</th><th>interval</th><th>frames</th><th>why</th><th>worst</th><th>fix</th>"
+    iv_table = (
+        f"<h2>Infeasible intervals</h2><table><tr>{iv_head}</tr>{''.join(intervals)}</table>"
+        if intervals
+        else ""
+    )
+    est = check.plan.estimator
+    noise = check.plan.noise
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>Plan check: {esc(summary["plan"])}</title>
+<style>
+body {{ font-family: sans-serif; margin: 2em; max-width: 1250px; color: #222; }}
+table {{ border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }}
+td, th {{ border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; }}
+th {{ background: #f4f4f4; }}
+img {{ max-width: 100%; }}
+.bad {{ color: #b22222; }} .ok {{ color: #2e7d32; }}
+</style>
+</head>
+<body>
+<h1>Plan check: {esc(summary["plan"])}</h1>
+<p>{esc(check.plan.description)}</p>
+<p class="{"ok" if check.feasible else "bad"}"><b>{esc(status)}</b></p>
+<p>Target: {esc(check.target_name)} (radius {check.plan.target.radius:g} m).
+Camera: {esc(summary["camera"])}. {est.fps:g} fps, q_t: {esc(est.q_estimator)},
+R_max: {esc(est.r_max.policy)}, noise: {esc(noise.model)} sigma {esc(str(noise.sigma))} m,
+seed {est.seed}. "Lost (sim.)" counts the frames where the simulated tracker lost the target in
+this noise draw.</p>
+<table><tr>{head}</tr>{"".join(rows)}</table>
+{iv_table}
+<h2>Timeline</h2>
+<img alt="timeline" src="data:image/png;base64,{b64["t"]}">
+<h2>Map</h2>
+<img alt="map" src="data:image/png;base64,{b64["m"]}">
+</body>
+</html>
+"""
+
+
+def write_plan_report(check: PlanCheck, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
+    """Write ``timeline.png``, ``map.png`` and ``report.html`` (self-contained) atomically.
+
+    Returns
+    -------
+    dict of str to Path
+        ``timeline_png``, ``map_png``, ``html``.
+    """
+    out = Path(out_dir)
+    t_png = png_bytes(timeline_figure(check))
+    m_png = png_bytes(map_figure(check))
+    paths = {
+        "timeline_png": _write_png(out / "timeline.png", t_png),
+        "map_png": _write_png(out / "map.png", m_png),
+    }
+    page = out / "report.html"
+    write_text(page, _html(check, t_png, m_png))
+    paths["html"] = page
+    return paths

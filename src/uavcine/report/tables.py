@@ -1,0 +1,79 @@
+"""Terminal tables of an evaluation (rich), in the layout of the paper's Table 1."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from rich.console import Console
+from rich.table import Table
+
+from uavcine.experiments.evaluation import EvaluationResult
+
+__all__ = ["PAPER_TABLE_1", "print_evaluation"]
+
+#: The paper's Table 1 (F-measure, precision, recall), for comparison.
+PAPER_TABLE_1: dict[str, tuple[float, float, float]] = {
+    "LS": (0.992, 0.991, 0.997),
+    "MCU": (0.956, 0.923, 0.993),
+    "CU": (0.926, 0.872, 0.990),
+    "Mean": (0.960, 0.929, 0.994),
+}
+
+
+def _f(value: object) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+def _scores_table(title: str, rows: Mapping[str, Mapping[str, object]], paper: bool) -> Table:
+    table = Table(title=title, title_justify="left")
+    table.add_column("")
+    for name in ("F-measure", "Precision", "Recall"):
+        table.add_column(name, justify="right")
+    if paper:
+        table.add_column("paper F/P/R", justify="right", style="dim", no_wrap=True)
+    table.add_column("frames", justify="right")
+    table.add_column("failures", justify="right")
+    for name, r in rows.items():
+        counts = [int(r[k]) for k in ("tp", "fp", "tn", "fn")]  # type: ignore[call-overload]
+        cells = [_f(r["f1"]), _f(r["precision"]), _f(r["recall"])]
+        if paper:
+            ref = PAPER_TABLE_1.get(name)
+            cells.append("/".join(f"{v:.3f}" for v in ref) if ref else "")
+        failures = counts[0] + counts[3]
+        cells += [str(sum(counts)), f"{failures / max(sum(counts), 1):.1%}"]
+        table.add_row(name, *cells)
+    return table
+
+
+def print_evaluation(result: EvaluationResult, console: Console | None = None) -> None:
+    """Print the per-shot (Table 1), per-motion, readings and noise-sweep tables."""
+    out = console or Console(width=None if Console().is_terminal else 100)
+    doc = result.to_json()
+    p = doc["params"]
+    assert isinstance(p, dict)
+    out.print(
+        f"{doc['clips']} clips, {doc['frames_per_cell']} decisions per cell; noise "
+        f"{p['noise_model']} sigma = {p['noise_sigma_m']} m; q_t: {p['q_estimator']}; "
+        f"ground truth: {p['ground_truth']}; positive = infeasible / tracking failure"
+    )
+    by_shot = dict(doc["by_shot"])  # type: ignore[call-overload]
+    by_shot["Mean"] = doc["mean"]
+    out.print(_scores_table("Per shot type, mean over motion types (Table 1)", by_shot, True))
+    out.print(_scores_table("Per motion type, mean over shot types", doc["by_motion"], False))  # type: ignore[arg-type]
+    variants = {k: v["mean"] for k, v in doc["variants"].items()}  # type: ignore[attr-defined]
+    out.print(_scores_table("Readings of q_t / ground truth (mean row)", variants, False))
+    sweep = doc["sigma_sweep"]
+    if sweep:
+        table = Table(
+            title="Noise sweep: F-measure per shot type (failure rate)", title_justify="left"
+        )
+        table.add_column("sigma [m]", justify="right")
+        for s in p["shots"]:
+            table.add_column(s, justify="right")
+        table.add_column("Mean", justify="right")
+        for sigma, row in sweep.items():  # type: ignore[attr-defined]
+            cells = [
+                f"{_f(row['by_shot'][s]['f1'])} ({row['failure_rate'][s]:.1%})" for s in p["shots"]
+            ]
+            table.add_row(sigma, *cells, _f(row["mean"]["f1"]))
+        out.print(table)

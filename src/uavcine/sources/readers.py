@@ -1,0 +1,462 @@
+"""Readers for recorded target tracks: FIT (bike computers, watches), GPX and CSV.
+
+Every reader returns the fixes as :class:`RawTrack` objects in geodetic coordinates (WGS84
+latitude/longitude in degrees, altitude in metres), with time in seconds since the track's first
+fix. Conversion to the local metric frame, cleaning and resampling live in
+:mod:`uavcine.sources.tracks`.
+
+Problems with the file itself raise :class:`TrackError` (a ``ValueError``) with a one-line message
+that starts with the file; a FIT file cut short is used up to the cut with one
+:class:`TrackWarning`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from importlib import resources
+from itertools import compress
+from pathlib import Path
+from typing import Any, cast
+
+import gpxpy
+import gpxpy.gpx
+import numpy as np
+from garmin_fit_sdk import Decoder, Stream
+
+from uavcine.util.validation import FloatArray
+
+__all__ = ["RawTrack", "TrackError", "TrackWarning", "data_path", "read_track", "shipped_tracks"]
+
+#: FIT stores latitude/longitude as signed 32-bit "semicircles": 2**31 semicircles = 180 degrees.
+SEMICIRCLE_TO_DEG = 180.0 / 2**31
+
+_CSV_REQUIRED = ("t", "lat", "lon")
+
+
+class TrackError(ValueError):
+    """A track file that cannot be used; the one-line message starts with the file."""
+
+
+class TrackWarning(UserWarning):
+    """A track file that is used only in part (e.g. a FIT file cut short)."""
+
+
+@dataclass(frozen=True, slots=True)
+class RawTrack:
+    """The fixes of one recorded track (one FIT session, one GPX track, one CSV file).
+
+    Fixes are in time order with strictly increasing times; fixes without a position are not
+    included. A fix repeated with the same timestamp (Garmin devices write one at every timer
+    stop/start) is kept once.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (N,)
+        Time of each fix [s] since the first fix (so ``time_s[0] == 0``), strictly increasing.
+    lat_deg : ndarray, shape (N,)
+        WGS84 geodetic latitude [deg].
+    lon_deg : ndarray, shape (N,)
+        WGS84 geodetic longitude [deg].
+    alt_m : ndarray, shape (N,)
+        Altitude [m] as recorded (GNSS or barometric; FIT and GPX nominally above mean sea
+        level). Gaps are linearly interpolated in time from the neighbouring fixes; 0 when the
+        file has no altitude at all.
+    source : str
+        File name and track index, e.g. ``nick.fit#0``.
+    sport : str or None
+        The activity type recorded in the file (``'cycling'``, ``'running'``, ...), if any.
+    speed_mps : ndarray, shape (N,), or None
+        Speed over ground reported by the device [m/s] (FIT ``enhanced_speed``, else ``speed``),
+        NaN where not recorded; None when the file has no speed field.
+    """
+
+    time_s: FloatArray
+    lat_deg: FloatArray
+    lon_deg: FloatArray
+    alt_m: FloatArray
+    source: str
+    sport: str | None = None
+    speed_mps: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        if self.time_s.ndim != 1 or self.time_s.size == 0:
+            raise ValueError(f"'time_s' must have shape (N,) with N >= 1: got {self.time_s.shape}")
+        n = self.time_s.shape[0]
+        for field in ("lat_deg", "lon_deg", "alt_m", "speed_mps"):
+            arr = getattr(self, field)
+            if arr is not None and arr.shape != (n,):
+                raise ValueError(f"'{field}' must have shape ({n},): got {arr.shape}")
+        if self.time_s[0] != 0.0 or (np.diff(self.time_s) <= 0).any():
+            raise ValueError(f"'time_s' must start at 0 and strictly increase ({self.source})")
+
+    def __len__(self) -> int:
+        return int(self.time_s.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the first to the last fix [s]."""
+        return float(self.time_s[-1])
+
+
+def read_track(path: str | os.PathLike[str]) -> list[RawTrack]:
+    """Read the tracks recorded in a ``.fit``, ``.gpx`` or ``.csv`` file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file; its suffix (case-insensitive) selects the reader. A CSV file needs a header
+        with columns ``t`` [s], ``lat`` [deg], ``lon`` [deg] and optionally ``alt`` [m].
+
+    Returns
+    -------
+    list of RawTrack
+        One per FIT session (a multisport file gives one per leg, in time order), one per GPX
+        track with timed points, or one for a CSV file. Track sources are ``<name>#<index>``
+        with the index of the session/track in the file.
+
+    Raises
+    ------
+    TrackError
+        If the file is missing, has an unknown suffix, is not a track of its format, or has no
+        usable fix.
+
+    Warns
+    -----
+    TrackWarning
+        Once, if a FIT file is cut short or corrupt: the records decoded before the damage are
+        used.
+
+    Examples
+    --------
+    >>> bolt = data_path("elemnt-bolt-no-application-id-inside-developer-data-id.fit")
+    >>> (track,) = read_track(bolt)
+    >>> len(track), track.duration_s, track.sport
+    (131, 130.0, 'cycling')
+    """
+    file = Path(path)
+    reader = _READERS.get(file.suffix.lower())
+    if reader is None:
+        known = ", ".join(sorted(_READERS))
+        raise TrackError(f"{file}: unknown track format {file.suffix!r} (expected one of {known})")
+    if not file.is_file():
+        raise TrackError(f"{file}: no such file")
+    return reader(file)
+
+
+def data_path(name: str) -> Path:
+    """Path of a track file shipped with the package (``uavcine/data/tracks/<name>``).
+
+    Raises
+    ------
+    TrackError
+        If no shipped track has that name.
+    """
+    path = _tracks_dir() / name
+    if not path.is_file():
+        known = ", ".join(p.name for p in shipped_tracks())
+        raise TrackError(f"{name}: not a shipped track (shipped: {known})")
+    return path
+
+
+def shipped_tracks() -> list[Path]:
+    """The FIT tracks shipped with the package (``uavcine/data/tracks/*.fit``), sorted by name."""
+    return sorted(p for p in _tracks_dir().iterdir() if p.suffix.lower() == ".fit")
+
+
+def _tracks_dir() -> Path:
+    # The package is installed from a directory (pip/editable), so the resource is a real path.
+    return Path(str(resources.files("uavcine").joinpath("data", "tracks")))
+
+
+# --- FIT -------------------------------------------------------------------------------------
+
+
+def _read_fit(path: Path) -> list[RawTrack]:
+    stream = Stream.from_byte_array(bytearray(path.read_bytes()))
+    if not Decoder(stream).is_fit():
+        raise TrackError(f"{path}: not a FIT file (no valid FIT file header)")
+    stream.reset()
+    # Decoder.check_integrity() is not used: it rejects valid files whose optional header CRC is 0
+    # (Edge810). read() reports damage in `errors` and still returns every message decoded before
+    # it. Component expansion would only copy altitude/speed into enhanced_altitude/enhanced_speed
+    # (same values on every shipped file) at ~25 % of the decoding time; enhanced fields a device
+    # stores itself are still decoded, and preferred. Heart-rate merging is not needed.
+    decoded, errors = Decoder(stream).read(expand_components=False, merge_heart_rates=False)
+    # The SDK types messages as TypedDicts; they are read here by field names held in variables.
+    messages = cast("Mapping[str, Any]", decoded)
+    records: Sequence[Mapping[str, Any]] = messages.get("record_mesgs", [])
+    tracks, n_fixes = _fit_tracks(path, records, messages)
+    reason = _one_line(errors[0]) if errors else ""
+    if not tracks:
+        if errors:
+            raise TrackError(f"{path}: FIT data unreadable before any fix ({reason})")
+        raise TrackError(f"{path}: no position records ({len(records)} records, none with a fix)")
+    if errors:
+        warnings.warn(
+            TrackWarning(
+                f"{path}: FIT file cut short or corrupt after {len(records)} records ({reason}); "
+                f"kept the {n_fixes} records with a position decoded before it"
+            ),
+            stacklevel=3,
+        )
+    return tracks
+
+
+def _fit_tracks(
+    path: Path, records: Sequence[Mapping[str, Any]], messages: Mapping[str, Any]
+) -> tuple[list[RawTrack], int]:
+    """Split the decoded records into sessions; also return the number of records with a fix."""
+    # The one unavoidable per-record loop: the SDK returns a list of dicts.
+    t = np.array([_unix_s(r.get("timestamp")) for r in records], dtype=np.float64)
+    lat = _fit_column(records, "position_lat") * SEMICIRCLE_TO_DEG
+    lon = _fit_column(records, "position_long") * SEMICIRCLE_TO_DEG
+    alt = _prefer(_fit_column(records, "enhanced_altitude"), _fit_column(records, "altitude"))
+    speed = _prefer(_fit_column(records, "enhanced_speed"), _fit_column(records, "speed"))
+    n_fixes = int((np.isfinite(lat) & np.isfinite(lon)).sum())
+
+    sessions = _sorted_sessions(messages.get("session_mesgs", []))
+    if sessions:
+        starts = np.array([start for start, _ in sessions], dtype=np.float64)
+        sports = [sport for _, sport in sessions]
+        # A record belongs to the last session started at or before it; records before the first
+        # start go to the first session. Session end times are not used: the fenix2 multisport
+        # file's first session has a start_time 45 min after its first record (its lap and the
+        # session's own timestamp - total_elapsed_time agree on the earlier start).
+        index = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, None)
+    else:  # a file cut before its session messages (nick.fit): one track
+        sports = [_sport(messages.get("sport_mesgs", []) or messages.get("lap_mesgs", []))]
+        index = np.zeros(t.shape, dtype=np.intp)
+
+    tracks = []
+    for k, sport in enumerate(sports):
+        sel = index == k
+        track = _build_track(
+            t[sel], lat[sel], lon[sel], alt[sel], speed[sel], f"{path.name}#{k}", sport
+        )
+        if track is not None:
+            tracks.append(track)
+    return tracks, n_fixes
+
+
+def _fit_column(records: Sequence[Mapping[str, Any]], key: str) -> FloatArray:
+    # Missing fields and the SDK's None for "invalid" values both become NaN.
+    return np.array([r.get(key) for r in records], dtype=np.float64)
+
+
+def _prefer(first: FloatArray, fallback: FloatArray) -> FloatArray:
+    return np.where(np.isfinite(first), first, fallback)
+
+
+def _sorted_sessions(sessions: Sequence[Mapping[str, Any]]) -> list[tuple[float, str | None]]:
+    """(start [unix s], sport) of each session with a known start, sorted by start."""
+    out = []
+    for s in sessions:
+        start = _unix_s(s.get("start_time"))
+        if not np.isfinite(start):  # fall back on the end time minus the elapsed time
+            start = _unix_s(s.get("timestamp")) - float(s.get("total_elapsed_time") or 0.0)
+        if np.isfinite(start):
+            out.append((start, _sport([s])))
+    return sorted(out, key=lambda item: item[0])
+
+
+def _sport(messages: Sequence[Mapping[str, Any]]) -> str | None:
+    for mesg in messages:
+        if mesg.get("sport") is not None:
+            return str(mesg["sport"])
+    return None
+
+
+# --- GPX -------------------------------------------------------------------------------------
+
+
+def _read_gpx(path: Path) -> list[RawTrack]:
+    text = _read_text(path)
+    try:
+        gpx = gpxpy.parse(text)
+    except (gpxpy.gpx.GPXException, ValueError) as exc:
+        raise TrackError(f"{path}: not a GPX file ({_one_line(exc)})") from None
+    tracks = []
+    for k, trk in enumerate(gpx.tracks):
+        # Segments of one <trk> are concatenated: the gap between them is split off later.
+        points = [p for seg in trk.segments for p in seg.points if p.time is not None]
+        if not points:
+            continue
+        track = _build_track(
+            np.array([_unix_s(p.time) for p in points], dtype=np.float64),
+            np.array([p.latitude for p in points], dtype=np.float64),
+            np.array([p.longitude for p in points], dtype=np.float64),
+            np.array([p.elevation for p in points], dtype=np.float64),
+            None,
+            f"{path.name}#{k}",
+            trk.type or None,
+        )
+        if track is not None:
+            tracks.append(track)
+    if not tracks:
+        n = gpx.get_track_points_no()
+        raise TrackError(f"{path}: no GPX track points with a time ({n} track points in the file)")
+    return tracks
+
+
+# --- CSV -------------------------------------------------------------------------------------
+
+
+def _read_csv(path: Path) -> list[RawTrack]:
+    rows = list(csv.reader(io.StringIO(_read_text(path))))
+    if not rows:
+        raise TrackError(f"{path}: empty CSV file (expected a header 't,lat,lon[,alt]')")
+    header = [name.strip().lower() for name in rows[0]]
+    missing = [name for name in _CSV_REQUIRED if name not in header]
+    if missing:
+        raise TrackError(f"{path}: CSV header lacks column(s) {', '.join(missing)}: {rows[0]}")
+    body = rows[1:]
+    lengths = np.fromiter(map(len, body), dtype=np.intp, count=len(body))
+    line_no = np.arange(2, len(body) + 2)  # 1-based, the header is line 1
+    filled = lengths > 0  # csv.reader yields [] for blank lines
+    ragged = filled & (lengths != len(header))
+    if ragged.any():
+        i = int(np.argmax(ragged))
+        raise TrackError(
+            f"{path}: line {line_no[i]} has {lengths[i]} fields, the header has {len(header)}"
+        )
+    if not filled.any():
+        raise TrackError(f"{path}: CSV file has a header but no data rows")
+    table = np.array(list(compress(body, filled)), dtype=str)
+    lines = line_no[filled]
+
+    def column(name: str, empty: str | None = None) -> FloatArray:
+        return _csv_column(path, table[:, header.index(name)], name, lines, empty)
+
+    t, lat, lon = column("t"), column("lat"), column("lon")
+    # An empty alt cell is a missing altitude (filled like a FIT record without one).
+    alt = column("alt", empty="nan") if "alt" in header else np.full(t.shape, np.nan)
+    for name, values, limit in (("lat", lat, 90.0), ("lon", lon, 180.0)):
+        bad = np.abs(values) > limit
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise TrackError(f"{path}: line {lines[i]}: '{name}' out of range: {values[i]!r}")
+    track = _build_track(t, lat, lon, alt, None, f"{path.name}#0", None)
+    assert track is not None  # every row was checked to be a finite, valid fix
+    return [track]
+
+
+def _csv_column(
+    path: Path, cells: np.ndarray, name: str, lines: np.ndarray, empty: str | None
+) -> FloatArray:
+    cells = np.char.strip(cells)
+    if empty is not None:
+        cells = np.where(cells == "", empty, cells)
+    try:
+        values = cells.astype(np.float64)
+    except ValueError:
+        # Error path only: find the first cell that does not parse, to name its line.
+        i = next(i for i, cell in enumerate(cells) if not _parses(str(cell)))
+        raise TrackError(
+            f"{path}: line {lines[i]}: '{name}' is not a number: {str(cells[i])!r}"
+        ) from None
+    bad = ~np.isfinite(values) if empty is None else np.isinf(values)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise TrackError(f"{path}: line {lines[i]}: '{name}' must be finite: {str(cells[i])!r}")
+    return values
+
+
+def _parses(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+# --- shared ----------------------------------------------------------------------------------
+
+
+def _build_track(
+    t_unix: FloatArray,
+    lat: FloatArray,
+    lon: FloatArray,
+    alt: FloatArray,
+    speed: FloatArray | None,
+    source: str,
+    sport: str | None,
+) -> RawTrack | None:
+    """The usable fixes as a RawTrack (None if there are none).
+
+    Arrays are shape (N,): Unix time [s], latitude and longitude [deg], altitude [m] (NaN when
+    missing), device speed [m/s] (NaN when missing).
+    """
+    valid = (
+        np.isfinite(t_unix)
+        & np.isfinite(lat)
+        & np.isfinite(lon)
+        & (np.abs(lat) <= 90.0)
+        & (np.abs(lon) <= 180.0)
+        # (0, 0) is what some receivers log before their first fix, not a position.
+        & ((lat != 0.0) | (lon != 0.0))
+    )
+    keep = np.flatnonzero(valid)
+    keep = keep[np.argsort(t_unix[keep], kind="stable")]
+    # A repeated timestamp (the fix Garmin writes at every timer stop/start) is kept once.
+    first = np.diff(t_unix[keep], prepend=-np.inf) > 0
+    keep = keep[first]
+    if keep.size == 0:
+        return None
+    t = t_unix[keep]
+    speed_kept = None if speed is None or not np.isfinite(speed).any() else speed[keep]
+    return RawTrack(
+        time_s=t - t[0],
+        lat_deg=lat[keep],
+        lon_deg=lon[keep],
+        alt_m=_fill_gaps(t, alt[keep]),
+        source=source,
+        sport=sport,
+        speed_mps=speed_kept,
+    )
+
+
+def _fill_gaps(t: FloatArray, values: FloatArray) -> FloatArray:
+    """Replace NaN values by linear interpolation in time (held constant past the ends).
+
+    All-NaN becomes 0: the track is then treated as flat at the reference altitude. Zero-filling
+    a partial gap instead would put a jump of the full altitude into the track.
+    """
+    ok = np.isfinite(values)
+    if ok.all():
+        return values
+    if not ok.any():
+        return np.zeros_like(values)
+    return np.interp(t, t[ok], values[ok])
+
+
+def _unix_s(value: object) -> float:
+    """Seconds since 1970-01-01 UTC of a timestamp; NaN for None. Naive times are taken as UTC."""
+    if isinstance(value, datetime):
+        return (value if value.tzinfo else value.replace(tzinfo=UTC)).timestamp()
+    return float("nan")
+
+
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise TrackError(
+            f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})"
+        ) from None
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+_READERS: dict[str, Callable[[Path], list[RawTrack]]] = {
+    ".fit": _read_fit,
+    ".gpx": _read_gpx,
+    ".csv": _read_csv,
+}

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from uavcine import ZENMUSE_Z30, FeasibilityMonitor, ShotType
-from uavcine.experiments.evaluation import protocol_motion
+from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import SimulationConfig, simulate
 from uavcine.model.motions import MotionType
 from uavcine.sources.synthetic import synthetic_cyclist

@@ -19,7 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from uavcine.experiments.evaluation import EvaluationConfig, _unit_noise, make_clips
+from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.tracker_eval import track_cell
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
@@ -38,9 +38,9 @@ def main() -> dict[str, object]:
     args = ap.parse_args()
     cv2.setNumThreads(1)
     config = EvaluationConfig(tracks=(), synthetic=1, duration_s=args.duration, sigma_sweep=())
-    clips = make_clips(config)
+    clips = config.clips()
     p = np.stack([c.position for c in clips])
-    zt, zu, lag = _unit_noise(clips, config)
+    zt, zu, lag = config.noise(clips)
     sigma = config.noise_sigma
     renderer = Renderer(config.sim.camera, (640, 360))
     reading = [(config.sim.q_estimator, config.sim.ground_truth)]

@@ -25,12 +25,8 @@ from uavcine.estimation.estimators import (
     roc_curve,
     steady_state_gain,
 )
-from uavcine.experiments.evaluation import (
-    EvaluationConfig,
-    _unit_noise,
-    make_clips,
-    protocol_motion,
-)
+from uavcine.experiments.evaluation import EvaluationConfig
+from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import SimulationConfig, simulate_estimators, simulate_variants
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
@@ -329,9 +325,9 @@ def test_curves():
 @pytest.fixture(scope="module")
 def loop_data():
     cfg = EvaluationConfig(synthetic=3, duration_s=8.0, tracks=())
-    clips = make_clips(cfg)
+    clips = cfg.clips()
     positions = np.stack([c.position for c in clips])
-    z_target, z_uav, _ = _unit_noise(clips, cfg)
+    z_target, z_uav, _ = cfg.noise(clips)
     return positions, z_target, z_uav
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavcine.experiments.evaluation import EvaluationConfig, _unit_noise, make_clips, run_evaluation
+from uavcine.experiments.evaluation import EvaluationConfig, run_evaluation
 from uavcine.model.motions import MotionType
 from uavcine.sources.tracks import data_path
 
@@ -61,9 +61,9 @@ def test_a_clips_noise_does_not_depend_on_the_other_clips() -> None:
     """Per-clip seeds: removing the track leaves the synthetic clips' noise draws unchanged,
     and two clips never share draws."""
     with_track, alone = _small(), _small(tracks=())
-    clips_a, clips_b = make_clips(with_track), make_clips(alone)
-    za, ua, _ = _unit_noise(clips_a, with_track)
-    zb, ub, _ = _unit_noise(clips_b, alone)
+    clips_a, clips_b = with_track.clips(), alone.clips()
+    za, ua, _ = with_track.noise(clips_a)
+    zb, ub, _ = alone.noise(clips_b)
     offset = len(clips_a) - len(clips_b)
     assert [c.name for c in clips_a[offset:]] == [c.name for c in clips_b]
     np.testing.assert_array_equal(za[offset:], zb)
@@ -75,7 +75,7 @@ def test_a_clips_noise_does_not_depend_on_the_other_clips() -> None:
 @pytest.mark.parametrize(("duration", "frames"), [(10.0, 301), (10.02, 301), (9.99, 300)])
 def test_clips_are_cut_to_the_duration(duration: float, frames: int) -> None:
     """Track and synthetic clips share one frame count, floor(d F) + 1, for any duration."""
-    clips = make_clips(_small(duration_s=duration))
+    clips = _small(duration_s=duration).clips()
     assert {c.position.shape for c in clips} == {(frames, 3)}
     assert sum(c.name.startswith("synthetic") for c in clips) == 2
 

@@ -17,7 +17,6 @@ from matplotlib import image as mpimg
 from uavcine.experiments.evaluation import (
     EvaluationConfig,
     EvaluationResult,
-    make_clips,
     run_evaluation,
 )
 from uavcine.model.motions import MotionType
@@ -150,16 +149,16 @@ def test_text_is_escaped_and_target_position_is_used(
 ) -> None:
     """Clip names reach the page escaped (and matplotlib with '$' quoted); a sample's own
     ``target_position`` is used without re-reading the tracks."""
-    target = make_clips(result.config)[0].position
+    target = result.config.clips()[0].position
     samples = {m: {**s, "target_position": target[3:]} for m, s in result.samples.items()}
     odd = dataclasses.replace(
         result, clips=("<b>x & y</b> $1 'q'", *result.clips[1:]), samples=samples
     )
 
     def no_tracks(config: EvaluationConfig) -> None:
-        raise AssertionError("make_clips must not be called")
+        raise AssertionError("the clips must not be cut again")
 
-    monkeypatch.setattr(reports, "make_clips", no_tracks)
+    monkeypatch.setattr(EvaluationConfig, "clips", no_tracks)
     reports.write_evaluation_report(odd, tmp_path)
     page = _page(tmp_path)
     assert "&lt;b&gt;x &amp; y&lt;/b&gt; $1 &#x27;q&#x27;" in page
@@ -168,12 +167,12 @@ def test_text_is_escaped_and_target_position_is_used(
     assert (tmp_path / "paths.png").exists()
 
 
-def test_samples_fall_back_to_make_clips(
+def test_samples_fall_back_to_the_clips(
     result: EvaluationResult, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     samples = reports._samples(result)
     assert [s.motion for s in samples] == list(MOTIONS)
-    target = make_clips(result.config)[0].position[3:]
+    target = result.config.clips()[0].position[3:]
     for s in samples:
         assert s.target_position is not None
         np.testing.assert_array_equal(s.target_position, target)
@@ -182,7 +181,7 @@ def test_samples_fall_back_to_make_clips(
     def broken(config: EvaluationConfig) -> None:
         raise OSError("track gone")
 
-    monkeypatch.setattr(reports, "make_clips", broken)
+    monkeypatch.setattr(EvaluationConfig, "clips", broken)
     assert all(s.target_position is None for s in reports._samples(result))
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uavcine.experiments.evaluation import protocol_motion
+from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import (
     GROUND_TRUTHS,
     Q_ESTIMATORS,
@@ -130,5 +130,5 @@ def test_bad_inputs_name_the_argument() -> None:
         simulate(true[:, :3], measured[:, :3], uav[:, :3], motion, 0.3, SimulationConfig())
     with pytest.raises(ValueError, match="'q_estimator'"):
         SimulationConfig(q_estimator="psychic")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="'fps' must be"):
+    with pytest.raises(ValueError, match=r"'fps': must be in \(0, 1000\]"):
         SimulationConfig(fps=0)

@@ -19,7 +19,7 @@ import pytest
 import typer
 
 from uavcine.estimation.estimators import roc_auc, roc_auc_from_counts
-from uavcine.experiments.evaluation import EvaluationConfig, protocol_motion, run_evaluation
+from uavcine.experiments.evaluation import EvaluationConfig, run_evaluation
 from uavcine.experiments.sweeps import (
     PARAMETERS,
     Cell,
@@ -31,6 +31,7 @@ from uavcine.experiments.sweeps import (
     sweep_motion,
     thread_report,
 )
+from uavcine.loop.protocol import protocol_motion
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 

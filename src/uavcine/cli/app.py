@@ -17,7 +17,7 @@ import numpy as np
 import typer
 from typer.exceptions import TyperException
 
-from uavcine.experiments.evaluation import DEFAULT_NOISE_SIGMA
+from uavcine.loop.params import default
 from uavcine.model.constraints import max_focal_length
 from uavcine.model.motions import MotionType, closed_form_fmax
 from uavcine.model.shots import ShotType, focal_length_for_coverage, shot_type_for_coverage
@@ -136,7 +136,7 @@ def evaluate(
     fps: Annotated[float, typer.Option(help="Frame rate F [Hz].")] = 30.0,
     noise: Annotated[
         float, typer.Option(help="Per-axis position noise sigma, target and UAV [m].")
-    ] = DEFAULT_NOISE_SIGMA,
+    ] = default("noise_sigma"),
     noise_model: Annotated[str, typer.Option(help="white or gnss.")] = "white",
     q_estimator: Annotated[str, typer.Option(help="causal, lookahead or oracle.")] = "causal",
     ground_truth: Annotated[
@@ -168,10 +168,11 @@ def evaluate(
     from uavcine.experiments.evaluation import (
         EvaluationConfig,
         EvaluationResult,
-        default_tracks,
         run_evaluation,
     )
-    from uavcine.loop.simulation import Q_ESTIMATORS, SimulationConfig
+    from uavcine.loop.params import Q_ESTIMATORS
+    from uavcine.loop.protocol import default_tracks
+    from uavcine.loop.simulation import SimulationConfig
     from uavcine.report.tables import print_evaluation
 
     with_tracker = ground_truth == "tracker"

@@ -62,13 +62,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uavcine.experiments.evaluation import (
-    DEFAULT_NOISE_SIGMA,
-    EvaluationConfig,
-    _unit_noise,
-    make_clips,
-)
+from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.metrics import Confusion, aggregate
+from uavcine.loop.params import default
+from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import simulate_variants
 from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.model.feasibility import AdaptiveRMax
@@ -139,7 +136,7 @@ CALIBRATION_RATIOS: tuple[float, ...] = tuple(round(0.25 * k, 2) for k in range(
 #: The comparison run of w = 1.5 against the calibrated w (docs/trackers.md): two 10 s synthetic
 #: cyclists, all six motions x LS, MCU, CU, the default noise, no sweep.
 COMPARISON_CONFIG = EvaluationConfig(
-    tracks=(), synthetic=2, duration_s=10.0, sigma_sweep=(), noise_sigma=DEFAULT_NOISE_SIGMA
+    tracks=(), synthetic=2, duration_s=10.0, sigma_sweep=(), noise_sigma=default("noise_sigma")
 )
 
 _DISTANCE_M = 30.0
@@ -742,12 +739,11 @@ def compare_w(
         ``["agreement_jump"]`` per shot and ``"all"``
         (:func:`uavcine.experiments.tracker_eval.agreement_row`, w = 1.5).
     """
-    from uavcine.experiments.evaluation import protocol_motion
     from uavcine.experiments.tracker_eval import CellJob, agreement_row, run_cell_jobs
 
-    clips = make_clips(config)
+    clips = config.clips()
     positions = np.stack([c.position for c in clips])
-    z_target, z_uav, lag = _unit_noise(clips, config)
+    z_target, z_uav, lag = config.noise(clips)
     sigma = config.noise_sigma
     measured = positions + lag + sigma * z_target
     uav = sigma * z_uav

@@ -7,14 +7,12 @@ scores the rule f_s <= f_max against the geometric ground truth. It also reports
 readings of q_t and of the ground truth, and the scores over a range of noise levels, since the
 numbers depend on the noise far more than on anything else.
 
-Seeds: every clip's noise comes from ``SeedSequence([seed, crc32(clip name)])``, so a clip's draws
-do not depend on which other clips are in the run, nor on the order or the number of workers.
+The protocol itself (motions, clips, noise draws and their seeds) is :mod:`uavcine.loop.protocol`;
+the parameters' defaults and checks are :mod:`uavcine.loop.params`.
 """
 
 from __future__ import annotations
 
-import math
-import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -22,72 +20,26 @@ from pathlib import Path
 import numpy as np
 
 from uavcine.experiments.metrics import Confusion, aggregate
-from uavcine.loop.simulation import GROUND_TRUTHS, Q_ESTIMATORS, SimulationConfig, simulate_variants
-from uavcine.model.motions import Motion, MotionType, make_motion
+from uavcine.loop.params import GROUND_TRUTHS, Q_ESTIMATORS, check, default
+from uavcine.loop.protocol import Clip, cut_clips, protocol_motion, unit_noise
+from uavcine.loop.simulation import SimulationConfig, simulate_variants
+from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.sources.sensors import GaussMarkovGNSS, WhiteNoise, measure
-from uavcine.sources.synthetic import synthetic_cyclist
-from uavcine.sources.tracks import TrackError, load_trajectories
-from uavcine.util.validation import FloatArray, nonnegative_float, positive_float
+from uavcine.util.validation import FloatArray
 
 __all__ = [
     "DEFAULT_MOTIONS",
-    "DEFAULT_NOISE_SIGMA",
     "DEFAULT_SHOTS",
     "DEFAULT_SIGMA_SWEEP",
-    "Clip",
     "EvaluationConfig",
     "EvaluationResult",
-    "make_clips",
-    "protocol_motion",
     "run_evaluation",
 ]
 
 DEFAULT_SHOTS: tuple[ShotType, ...] = (ShotType.LS, ShotType.MCU, ShotType.CU)
 DEFAULT_MOTIONS: tuple[MotionType, ...] = tuple(MotionType)
 
-#: Per-axis standard deviation [m] of the white position noise on the target and on the UAV.
-#: The paper gives none. With the adaptive R_max the failure threshold is a target displacement of
-#: about 1.5 m (LS), 1.44 m (MCU) and 0.53 m (CU) in one frame (docs/model.md), and predicting by
-#: uniform linear motion from white noise errs by about sqrt(5) sigma per axis. At RTK-grade
-#: sigma (a few cm) nothing ever fails and precision/recall are undefined; at 0.25 m every shot
-#: type has both classes (LS and MCU fail in a few per cent of frames, CU in most), so the
-#: protocol discriminates. The sweep below shows how every number moves with sigma.
-DEFAULT_NOISE_SIGMA = 0.25
 DEFAULT_SIGMA_SWEEP: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3, 0.5, 1.0)
-
-
-def protocol_motion(motion_type: MotionType, clip_duration_s: float) -> Motion:
-    """The motion used by the protocol: 30 m mean distance where the distance is constant.
-
-    LTS, CHASE and ORBIT fly at 30 m and 10 m altitude, VTS at 30 m altitude; FLY-OVER (20 m
-    altitude) and FLY-BY (10 m altitude, 18 m to the side) start 40 m behind the target's
-    predicted position and pass it half-way through the clip, for a mean distance of about 31 m
-    and 30 m. ORBIT turns at 0.1 rad/s (2.8 m/s around the target) starting behind it.
-    """
-    half = clip_duration_s / 2
-    params: dict[MotionType, dict[str, float]] = {
-        MotionType.LTS: {"distance": 30.0, "altitude": 10.0},
-        MotionType.VTS: {"altitude": 30.0},
-        MotionType.FLYOVER: {"altitude": 20.0, "start_offset": -40.0, "pass_time": half},
-        MotionType.FLYBY: {
-            "altitude": 10.0,
-            "lateral_offset": 18.0,
-            "start_offset": -40.0,
-            "pass_time": half,
-        },
-        MotionType.CHASE: {"distance": 30.0, "altitude": 10.0},
-        MotionType.ORBIT: {"distance": 30.0, "altitude": 10.0, "angular_speed": 0.1},
-    }
-    return make_motion(motion_type, **params[motion_type])
-
-
-@dataclass(frozen=True, slots=True)
-class Clip:
-    """A stretch of target motion the protocol films: true positions (N, 3) in WCS [m]."""
-
-    name: str
-    position: FloatArray
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,8 +62,8 @@ class EvaluationConfig:
         Per-axis sigma of the target's and the UAV's position noise [m].
     noise_model : {"white", "gnss"}
         White noise, or a Gauss-Markov receiver (:class:`uavcine.sources.sensors.GaussMarkovGNSS`,
-        10 Hz
-        fixes held to the frames) scaled so that its horizontal per-axis sigma is ``noise_sigma``.
+        10 Hz fixes held to the frames) scaled so that its horizontal per-axis sigma is
+        ``noise_sigma``.
     sim : SimulationConfig
         Frame rate, camera, target radius, R_max and the default readings.
     sigma_sweep : tuple of float
@@ -121,30 +73,40 @@ class EvaluationConfig:
     motions: tuple[MotionType, ...] = DEFAULT_MOTIONS
     shots: tuple[ShotType, ...] = DEFAULT_SHOTS
     tracks: tuple[Path, ...] = ()
-    synthetic: int = 6
-    duration_s: float = 30.0
-    clips_per_track: int = 12
-    seed: int = 0
-    noise_sigma: float = DEFAULT_NOISE_SIGMA
-    noise_model: str = "white"
+    synthetic: int = default("synthetic")
+    duration_s: float = default("duration_s")
+    clips_per_track: int = default("clips_per_track")
+    seed: int = default("seed")
+    noise_sigma: float = default("noise_sigma")
+    noise_model: str = default("noise_model")
     sim: SimulationConfig = field(default_factory=SimulationConfig)
     sigma_sweep: tuple[float, ...] = DEFAULT_SIGMA_SWEEP
 
     def __post_init__(self) -> None:
-        positive_float(self.duration_s, "duration")
-        nonnegative_float(self.noise_sigma, "noise")
+        for name in ("synthetic", "duration_s", "clips_per_track", "seed", "noise_sigma"):
+            object.__setattr__(self, name, check(name, getattr(self, name)))
+        check("noise_model", self.noise_model)
         for s in self.sigma_sweep:
-            nonnegative_float(s, "sigma_sweep")
-        if self.synthetic < 0:
-            raise ValueError(f"'synthetic' must be >= 0: {self.synthetic}")
-        if self.clips_per_track < 0:
-            raise ValueError(f"'clips_per_track' must be >= 0: {self.clips_per_track}")
-        if self.noise_model not in ("white", "gnss"):
-            raise ValueError(f"'noise_model' must be 'white' or 'gnss': {self.noise_model!r}")
+            check("noise_sigma", s, where="sigma_sweep")
         if not self.motions or not self.shots:
             raise ValueError("at least one motion and one shot type are needed")
         if not self.tracks and not self.synthetic:
             raise ValueError("no target motion: give a track or a number of synthetic cyclists")
+
+    def clips(self) -> list[Clip]:
+        """The run's clips (:func:`uavcine.loop.protocol.cut_clips`)."""
+        return cut_clips(
+            self.tracks,
+            fps=self.sim.fps,
+            duration_s=self.duration_s,
+            clips_per_track=self.clips_per_track,
+            synthetic=self.synthetic,
+            seed=self.seed,
+        )
+
+    def noise(self, clips: Sequence[Clip]) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Unit noise draws of ``clips`` (:func:`uavcine.loop.protocol.unit_noise`)."""
+        return unit_noise(clips, fps=self.sim.fps, noise_model=self.noise_model, seed=self.seed)
 
     def params(self) -> dict[str, object]:
         """The run's parameters, JSON-ready (file names, not paths, so outputs do not depend on
@@ -259,76 +221,6 @@ def _failure_rates(
     return out
 
 
-def make_clips(config: EvaluationConfig) -> list[Clip]:
-    """Cut the configured tracks and synthetic cyclists into clips of ``duration_s``.
-
-    A track's segments are cut into consecutive non-overlapping windows; up to
-    ``clips_per_track`` of them, evenly spread over the file, are kept.
-
-    Raises
-    ------
-    TrackError
-        If a track has no segment as long as one clip.
-    """
-    fps = config.sim.fps
-    # The synthetic cyclist's own frame count, floor(d F) + 1, so clips of every source agree.
-    n = math.floor(config.duration_s * fps + 1e-9) + 1
-    clips: list[Clip] = []
-    for path in config.tracks:
-        windows = [
-            Clip(f"{traj.name}@{start / fps:g}s", traj.position[start : start + n])
-            for traj in load_trajectories(path, fps, min_duration_s=min(10.0, config.duration_s))
-            for start in range(0, len(traj) - n + 1, n)
-        ]
-        if not windows:
-            raise TrackError(
-                f"{path}: no segment is as long as one clip ({config.duration_s:g} s, --duration)"
-            )
-        k = config.clips_per_track or len(windows)
-        pick = np.unique(np.linspace(0, len(windows) - 1, min(k, len(windows))).round().astype(int))
-        clips.extend(windows[i] for i in pick)
-    for i in range(config.synthetic):
-        traj = synthetic_cyclist(config.duration_s, fps, seed=config.seed + i)
-        clips.append(Clip(traj.name, traj.position[:n]))
-    return clips
-
-
-def _clip_rng(seed: int, name: str) -> np.random.Generator:
-    return np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(name.encode())]))
-
-
-def _unit_noise(
-    clips: Sequence[Clip], config: EvaluationConfig
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Noise draws for sigma = 1 m, each (C, N, 3): the target's and the UAV's receiver errors,
-    and the target's hold lag (the truth at the held fix's epoch minus the truth now; zero for
-    white noise, which has a fix every frame). Measured = truth + lag + sigma * error."""
-    positions = np.stack([c.position for c in clips])
-    n = positions.shape[1]
-    t = np.arange(n) / config.sim.fps
-    model: WhiteNoise | GaussMarkovGNSS = WhiteNoise(1.0)
-    scale = 1.0
-    if config.noise_model == "gnss":
-        model = GaussMarkovGNSS()
-        # Scale the receiver so that its horizontal per-axis sigma is 1 m (vertical keeps its
-        # ratio to horizontal).
-        sm = np.asarray(model.sigma_markov, dtype=float)
-        sw = np.asarray(model.sigma_white, dtype=float)
-        scale = 1.0 / float(np.hypot(sm.flat[0], sw.flat[0]))
-    target = np.empty_like(positions)
-    uav = np.empty_like(positions)
-    for i, clip in enumerate(clips):
-        rng = _clip_rng(config.seed, clip.name)
-        target[i] = model.sample(t, rng) * scale
-        uav[i] = model.sample(t, rng) * scale
-    lag = np.zeros_like(positions)
-    if config.noise_model == "gnss":
-        held = GaussMarkovGNSS(sigma_markov=0.0, sigma_white=0.0)
-        for i, clip in enumerate(clips):
-            lag[i] = measure(clip.position, t, held, np.random.default_rng(0)) - clip.position
-    return target, uav, lag
-
-
 def run_evaluation(
     config: EvaluationConfig,
     *,
@@ -343,9 +235,9 @@ def run_evaluation(
     progress : callable, optional
         Called as ``progress(done, total)`` after each simulated cell.
     """
-    clips = make_clips(config)
+    clips = config.clips()
     positions = np.stack([c.position for c in clips])
-    z_target, z_uav, lag = _unit_noise(clips, config)
+    z_target, z_uav, lag = config.noise(clips)
     readings = [(q, g) for q in Q_ESTIMATORS for g in GROUND_TRUTHS]
     cells: dict[tuple[str, str], dict[tuple[ShotType, MotionType], Confusion]] = {
         r: {} for r in readings
@@ -395,11 +287,3 @@ def run_evaluation(
                     progress(done, total)
     frames = int(positions.shape[0] * (positions.shape[1] - 3))
     return EvaluationResult(config, tuple(c.name for c in clips), frames, cells, sweep, samples)
-
-
-def default_tracks() -> tuple[Path, ...]:
-    """The shipped real cycling tracks (the running track is left out: the protocol films a
-    cyclist)."""
-    from uavcine.sources.tracks import shipped_tracks
-
-    return tuple(p for p in shipped_tracks() if "developer-types" not in p.name)

@@ -125,7 +125,7 @@ __all__ = [
 #: so old part files are then not mistaken for done cells.
 RESULTS_VERSION = 2
 
-#: The protocol's constant distance [m] (:func:`uavcine.experiments.evaluation.protocol_motion`).
+#: The protocol's constant distance [m] (:func:`uavcine.loop.protocol.protocol_motion`).
 PROTOCOL_DISTANCE = 30.0
 
 #: Dask: retries of a task that raised, and (local cluster) how often a task may be on a worker
@@ -613,7 +613,7 @@ def _track_file(track: str, base_dir: Path) -> Path | None:
         candidate = base_dir / candidate
     if candidate.is_file():
         return candidate.resolve()
-    from uavcine.experiments.evaluation import default_tracks
+    from uavcine.loop.protocol import default_tracks
 
     for shipped in default_tracks():
         if shipped.name == track:
@@ -699,7 +699,7 @@ def expand_cells(path: str | os.PathLike[str]) -> tuple[Cell, ...]:
 def sweep_motion(
     motion_type: MotionType | str, duration_s: float, distance: float = PROTOCOL_DISTANCE
 ) -> Motion:
-    """The protocol's motion (:func:`uavcine.experiments.evaluation.protocol_motion`) at another
+    """The protocol's motion (:func:`uavcine.loop.protocol.protocol_motion`) at another
     distance.
 
     Every length (distance, altitude, lateral and start offsets) is scaled by
@@ -730,7 +730,7 @@ def _clips(
     track: str, track_path: str | None, fps: float, data: DataSettings, seed: int
 ) -> tuple[tuple[str, ...], FloatArray]:
     """Clip names and true positions (C, N, 3) [m] (cached per worker process)."""
-    from uavcine.experiments.evaluation import EvaluationConfig, default_tracks, make_clips
+    from uavcine.loop.protocol import cut_clips, default_tracks
     from uavcine.sources.tracks import TrackWarning
 
     if track == "synthetic":
@@ -742,18 +742,16 @@ def _clips(
             raise SweepError(f"no such track file {track!r}")
         tracks = (Path(track_path),)
     synthetic = data.synthetic if track in ("synthetic", "all") else 0
-    config = EvaluationConfig(
-        tracks=tracks,
-        synthetic=synthetic,
-        duration_s=data.duration_s,
-        clips_per_track=data.clips_per_track,
-        seed=seed,
-        sim=SimulationConfig(fps=fps),
-        sigma_sweep=(),
-    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TrackWarning)  # a truncated shipped file; known
-        clips = make_clips(config)
+        clips = cut_clips(
+            tracks,
+            fps=fps,
+            duration_s=data.duration_s,
+            clips_per_track=data.clips_per_track,
+            synthetic=synthetic,
+            seed=seed,
+        )
     positions = np.stack([c.position for c in clips])
     positions.setflags(write=False)
     return tuple(c.name for c in clips), positions
@@ -770,20 +768,11 @@ def _noise(
     noise_seed: int,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Unit noise draws (target, UAV, hold lag), each (C, N, 3): those of run_evaluation."""
-    from uavcine.experiments.evaluation import Clip, EvaluationConfig, _unit_noise
+    from uavcine.loop.protocol import Clip, unit_noise
 
     names, positions = _clips(track, track_path, fps, data, seed)
     clips = [Clip(n, positions[i]) for i, n in enumerate(names)]
-    config = EvaluationConfig(
-        tracks=(),
-        synthetic=1,
-        duration_s=data.duration_s,
-        seed=noise_seed,
-        noise_model=noise_model,
-        sim=SimulationConfig(fps=fps),
-        sigma_sweep=(),
-    )
-    out = _unit_noise(clips, config)
+    out = unit_noise(clips, fps=fps, noise_model=noise_model, seed=noise_seed)
     for a in out:
         a.setflags(write=False)
     return out

@@ -85,14 +85,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from uavcine.experiments.evaluation import (
-    EvaluationConfig,
-    EvaluationResult,
-    _unit_noise,
-    make_clips,
-    protocol_motion,
-)
+from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult
 from uavcine.experiments.metrics import Confusion
+from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import (
     GROUND_TRUTHS,
     Q_ESTIMATORS,
@@ -419,7 +414,7 @@ def track_cell(
         As for :func:`uavcine.loop.simulation.simulate_variants` [m].
     motion_type : MotionType
         The motion; its protocol parameters come from
-        :func:`uavcine.experiments.evaluation.protocol_motion` with ``duration_s`` [s].
+        :func:`uavcine.loop.protocol.protocol_motion` with ``duration_s`` [s].
     shot : ShotType
         The shot type (its coverage).
     sim : SimulationConfig
@@ -781,9 +776,9 @@ def run_tracker_evaluation(
     renderer = Renderer(config.sim.camera, render_size)  # validates render_size
     size = renderer.output_size_px
 
-    clips = make_clips(config)
+    clips = config.clips()
     positions = np.stack([c.position for c in clips])
-    z_target, z_uav, lag = _unit_noise(clips, config)
+    z_target, z_uav, lag = config.noise(clips)
     sim = config.sim
     geometric = tuple((q, g) for q in Q_ESTIMATORS for g in GROUND_TRUTHS)
     main_geo = (sim.q_estimator, sim.ground_truth)

@@ -58,18 +58,16 @@ from uavcine.estimation.estimators import (
     estimate,
     polyfit_weights,
 )
+from uavcine.loop.params import GROUND_TRUTHS, PLACEMENTS, Q_ESTIMATORS, check, default
 from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.model.constraints import max_focal_length
 from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
 from uavcine.model.geometry import headings_from_velocities, look_at_rotation, tcs_from_wcs_rotation
 from uavcine.model.motions import Motion
 from uavcine.model.shots import coverage_for_focal_length, focal_length_for_coverage
-from uavcine.util.validation import FloatArray, positive_float
+from uavcine.util.validation import FloatArray
 
 __all__ = [
-    "GROUND_TRUTHS",
-    "PLACEMENTS",
-    "Q_ESTIMATORS",
     "ClosedLoopResult",
     "EstimatorScores",
     "SimulationConfig",
@@ -82,9 +80,8 @@ __all__ = [
 QEstimator = Literal["causal", "lookahead", "oracle"]
 GroundTruth = Literal["true", "measured"]
 Placement = Literal["ulm", "estimator"]
-Q_ESTIMATORS: tuple[str, ...] = ("causal", "lookahead", "oracle")
-GROUND_TRUTHS: tuple[str, ...] = ("true", "measured")
-PLACEMENTS: tuple[str, ...] = ("ulm", "estimator")
+_DEFAULT_Q: QEstimator = default("q_estimator")
+_DEFAULT_GT: GroundTruth = default("ground_truth")
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,32 +111,30 @@ class SimulationConfig:
         Estimated horizontal speed [m/s] below which the TCS heading is held from the last frame.
     """
 
-    fps: float = 30.0
-    target_radius: float = 1.0
+    fps: float = default("fps")
+    target_radius: float = default("target_radius")
     camera: Camera = ZENMUSE_Z30
     r_max: FixedRMax | AdaptiveRMax = field(default_factory=AdaptiveRMax)
-    q_estimator: QEstimator = "causal"
-    ground_truth: GroundTruth = "true"
-    exact_focal: bool = True
-    min_heading_speed: float = 0.5
-    heading_window_s: float = 1.0
+    q_estimator: QEstimator = _DEFAULT_Q
+    ground_truth: GroundTruth = _DEFAULT_GT
+    exact_focal: bool = default("exact_focal")
+    min_heading_speed: float = default("min_heading_speed")
+    heading_window_s: float = default("heading_window_s")
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "fps", positive_float(self.fps, "fps"))
-        object.__setattr__(
-            self, "target_radius", positive_float(self.target_radius, "target_radius")
-        )
-        object.__setattr__(
-            self, "heading_window_s", positive_float(self.heading_window_s, "heading_window_s")
-        )
-        if self.q_estimator not in Q_ESTIMATORS:
-            raise ValueError(
-                f"'q_estimator' must be one of {', '.join(Q_ESTIMATORS)}: {self.q_estimator!r}"
-            )
-        if self.ground_truth not in GROUND_TRUTHS:
-            raise ValueError(
-                f"'ground_truth' must be one of {', '.join(GROUND_TRUTHS)}: {self.ground_truth!r}"
-            )
+        for name in _CHECKED:
+            object.__setattr__(self, name, check(name, getattr(self, name)))
+
+
+_CHECKED = (
+    "fps",
+    "target_radius",
+    "q_estimator",
+    "ground_truth",
+    "exact_focal",
+    "min_heading_speed",
+    "heading_window_s",
+)
 
 
 @dataclass(frozen=True, slots=True)

@@ -35,6 +35,7 @@ from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
 from uavcine.util.validation import FloatArray, as_positive, as_vectors, positive_float
 
 __all__ = [
+    "PAPER_W",
     "AdaptiveRMax",
     "FixedRMax",
     "RMaxPolicy",
@@ -42,6 +43,10 @@ __all__ = [
     "feasible_shots",
     "tightest_shot",
 ]
+
+
+#: The paper's search-region factor w: the padding of the original KCF (the default everywhere).
+PAPER_W = 1.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,7 +67,7 @@ class FixedRMax:
 class AdaptiveRMax:
     """The paper's adaptive R_max = min(H/2, w k r), k the border factor (module docstring)."""
 
-    w: float = 1.5
+    w: float = PAPER_W
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "w", positive_float(self.w, "w"))

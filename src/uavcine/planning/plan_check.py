@@ -56,7 +56,7 @@ from typing import Any, Literal, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
-from uavcine.experiments.evaluation import _clip_rng
+from uavcine.loop.protocol import clip_rng
 from uavcine.loop.simulation import _tcs_from_wcs, simulate
 from uavcine.model.camera import Camera
 from uavcine.model.constraints import max_focal_length
@@ -346,7 +346,7 @@ def check_plan(
     # Noise drawn once over the whole span (a correlated receiver stays correlated across shots),
     # seeded by the plan's seed and the trajectory's name (evaluation.py's clip seeding).
     times = np.arange(lo, hi + 1) / fps
-    rng = _clip_rng(est.seed, traj.name)
+    rng = clip_rng(est.seed, traj.name)
     model = plan.noise.unit_model()
     z_target = model.sample(times, rng) * np.asarray(plan.noise.scales("target"))
     z_uav = model.sample(times, rng) * np.asarray(plan.noise.scales("uav"))

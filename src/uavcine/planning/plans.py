@@ -46,7 +46,7 @@ Conventions, all in SI units (metres, seconds, radians; focal lengths and pixel 
   scalar
   sigma is its horizontal per-axis standard deviation (the vertical keeps its ratio), three values
   set each axis's stationary standard deviation. The draws are seeded by ``estimator.seed``
-  (:func:`uavcine.experiments.evaluation._clip_rng` with the trajectory's name), so a plan's check
+  (:func:`uavcine.loop.protocol.clip_rng` with the trajectory's name), so a plan's check
   is reproducible bit for bit.
 
 Entry points: :func:`load_plan` (a file), :func:`parse_plan` (a mapping), :func:`load_target`

@@ -45,7 +45,7 @@ from matplotlib.patches import Patch
 from numpy.typing import NDArray
 from PIL import Image
 
-from uavcine.experiments.evaluation import EvaluationResult, make_clips
+from uavcine.experiments.evaluation import EvaluationResult
 from uavcine.experiments.metrics import Confusion
 from uavcine.model.camera import Camera
 from uavcine.model.motions import MotionType
@@ -103,7 +103,7 @@ def write_evaluation_report(result: EvaluationResult, out_dir: str | os.PathLike
         What :func:`uavcine.experiments.evaluation.run_evaluation` returned. Its ``samples`` give
         the
         per-frame plots; the target's path of the sample clip is ``samples[m]["target_position"]``
-        when present, else it is rebuilt with :func:`uavcine.experiments.evaluation.make_clips`
+        when present, else it is rebuilt with :func:`uavcine.loop.protocol.cut_clips`
         (which re-reads the tracks; if that fails the top-down plot shows the UAV paths only).
     out_dir : str or os.PathLike
         Directory to write into (created if needed). Existing files of the same names are
@@ -189,7 +189,7 @@ def _samples(result: EvaluationResult) -> list[_Sample]:
                     with warnings.catch_warnings():
                         # The run has already warned about the same files.
                         warnings.simplefilter("ignore", TrackWarning)
-                        fallback = make_clips(result.config)[0].position
+                        fallback = result.config.clips()[0].position
                 except (OSError, ValueError, IndexError):
                     fallback = None
             target = fallback

@@ -1,0 +1,249 @@
+"""The protocol's parameters, defined once: type, bounds, default, unit and help of each.
+
+Every front end derives from this table: the closed loop's :class:`~uavcine.loop.simulation.
+SimulationConfig` and the evaluation's config take their defaults and checks from it, the CLI its
+option defaults, help texts and validation (:func:`check`, with the flag as the field name), the
+plan and sweep formats their pydantic field types (:attr:`Param.annotation`), and so their JSON
+Schemas. A default changes here and nowhere else.
+
+Bounds are finite on purpose: a frame rate of 1e308 Hz or a sigma of 1e308 m is a typo, and
+refusing it at the front door beats an overflow deep inside a Dask worker.
+
+>>> check("fps", 25)
+25.0
+>>> check("fps", 0, where="--fps")
+Traceback (most recent call last):
+ValueError: --fps: must be in (0, 1000]: 0.0
+>>> PARAMS["noise_sigma"].default
+0.25
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+from typing import Annotated, Any, Literal
+
+from pydantic import AfterValidator, BeforeValidator, TypeAdapter, ValidationError
+
+from uavcine.model.feasibility import PAPER_W
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
+
+__all__ = [
+    "GROUND_TRUTHS",
+    "NOISE_MODELS",
+    "PARAMETERS",
+    "PARAMS",
+    "PLACEMENTS",
+    "Q_ESTIMATORS",
+    "Param",
+    "bounded",
+    "check",
+    "default",
+]
+
+Q_ESTIMATORS: tuple[str, ...] = ("causal", "lookahead", "oracle")
+GROUND_TRUTHS: tuple[str, ...] = ("true", "measured")
+PLACEMENTS: tuple[str, ...] = ("ulm", "estimator")
+NOISE_MODELS: tuple[str, ...] = ("white", "gnss")
+
+
+def _not_bool(v: object) -> object:
+    """Numbers, not booleans: YAML's ``true`` would otherwise pass as 1.0."""
+    if isinstance(v, bool):
+        raise ValueError(f"must be a number, not a boolean: {v!r}")
+    return v
+
+
+def _range_check(
+    lo: float, hi: float, *, lo_open: bool, hi_open: bool, integer: bool
+) -> Callable[[float], float]:
+    left, right = "(" if lo_open else "[", ")" if hi_open else "]"
+    text = (
+        f"must be in {left}{lo:g}, {hi:g}{right}"
+        if not integer
+        else f"must be in {left}{lo}, {hi}{right}"
+    )
+
+    def checker(v: float) -> float:
+        ok = math.isfinite(v) and (lo < v if lo_open else lo <= v)
+        ok = ok and (v < hi if hi_open else v <= hi)
+        if not ok:
+            raise ValueError(f"{text}: {v!r}")
+        return v
+
+    return checker
+
+
+def bounded(
+    lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False, integer: bool = False
+) -> Any:
+    """A pydantic number type (float, or int) refusing booleans, non-finite values and values
+    outside [lo, hi] (open ends as asked), with a one-line message naming the range."""
+    base: type = int if integer else float
+    return Annotated[
+        base,
+        BeforeValidator(_not_bool),
+        AfterValidator(_range_check(lo, hi, lo_open=lo_open, hi_open=hi_open, integer=integer)),
+    ]
+
+
+def _shot(v: str) -> str:
+    return ShotType.parse(v).value
+
+
+def _motion(v: str) -> str:
+    return MotionType.parse(v).value
+
+
+@dataclass(frozen=True, slots=True)
+class Param:
+    """One protocol parameter.
+
+    Attributes
+    ----------
+    name : str
+        Its key in plans, sweeps and the evaluation's JSON ``params``.
+    annotation : type
+        The pydantic type, with its checks.
+    default : object
+        The default everywhere.
+    numeric : bool
+        Whether sweeps may sample it uniformly or log-uniformly.
+    help : str
+        One line, with the unit.
+    cli : str, optional
+        The CLI option that sets it, when not ``--`` + the name with dashes (:attr:`flag`).
+    """
+
+    name: str
+    annotation: Any
+    default: Any
+    numeric: bool
+    help: str
+    cli: str | None = None
+
+    @property
+    def flag(self) -> str:
+        return self.cli or "--" + self.name.replace("_", "-")
+
+
+PARAMETERS: tuple[Param, ...] = (
+    Param("fps", bounded(0, 1000, lo_open=True), 30.0, True, "frame rate F [Hz]"),
+    # The paper gives no noise. With the adaptive R_max the failure threshold is a target
+    # displacement of about 1.5 m (LS), 1.44 m (MCU) and 0.53 m (CU) in one frame (docs/model.md),
+    # and predicting by uniform linear motion from white noise errs by about sqrt(5) sigma per
+    # axis. At RTK-grade sigma (a few cm) nothing ever fails and precision/recall are undefined;
+    # at 0.25 m every shot type has both classes (LS and MCU fail in a few per cent of frames,
+    # CU in most), so the protocol discriminates; the evaluation's sigma sweep shows the rest.
+    Param(
+        "noise_sigma",
+        bounded(0, 100),
+        0.25,
+        True,
+        "per-axis position noise sigma of the target and the UAV [m]",
+        cli="--noise",
+    ),
+    Param("noise_model", Literal["white", "gnss"], "white", False, "white or gnss"),
+    Param(
+        "target_radius", bounded(0, 100, lo_open=True), 1.0, True, "target sphere radius R_t [m]"
+    ),
+    Param(
+        "w",
+        bounded(1, 100, lo_open=True),
+        PAPER_W,
+        True,
+        "search-region factor w of the adaptive R_max (the original KCF's padding)",
+    ),
+    Param(
+        "q_estimator",
+        Literal["causal", "lookahead", "oracle"],
+        "causal",
+        False,
+        "reading of q_t: causal, lookahead or oracle",
+    ),
+    Param(
+        "ground_truth", Literal["true", "measured"], "true", False, "ground truth: true or measured"
+    ),
+    Param(
+        "exact_focal",
+        bool,
+        True,
+        False,
+        "f_s from the exact sphere silhouette (true) or Eq (14) (false)",
+    ),
+    Param(
+        "heading_window_s",
+        bounded(0, 60, lo_open=True),
+        1.0,
+        True,
+        "baseline of the course estimate that orients the TCS [s]",
+    ),
+    Param(
+        "min_heading_speed",
+        bounded(0, 100),
+        0.5,
+        True,
+        "speed below which the TCS heading is held [m/s]",
+    ),
+    Param(
+        "duration_s", bounded(0, 3600, lo_open=True), 30.0, True, "clip length [s]", "--duration"
+    ),
+    Param(
+        "clips_per_track",
+        bounded(0, 10_000, integer=True),
+        12,
+        False,
+        "clips per track file, 0 = all",
+    ),
+    Param("synthetic", bounded(0, 10_000, integer=True), 6, False, "number of synthetic cyclists"),
+    Param("seed", bounded(0, 2**63 - 1, integer=True), 0, False, "seed of the noise draws"),
+    Param(
+        "distance",
+        bounded(0, 10_000, lo_open=True),
+        30.0,
+        True,
+        "mean camera-to-target distance [m]: the protocol motion's lengths scaled by it / 30",
+    ),
+    Param("shot", Annotated[str, AfterValidator(_shot)], "CU", False, "shot type"),
+    Param("motion", Annotated[str, AfterValidator(_motion)], "chase", False, "motion type"),
+    Param(
+        "placement", Literal["ulm", "estimator"], "ulm", False, "UAV placement: ulm or estimator"
+    ),
+    Param(
+        "p_threshold",
+        bounded(0, 1, lo_open=True, hi_open=True),
+        0.5,
+        True,
+        "threshold on P(failure)",
+    ),
+)
+
+PARAMS: dict[str, Param] = {p.name: p for p in PARAMETERS}
+
+
+def default(name: str) -> Any:
+    """The default of parameter ``name``."""
+    return PARAMS[name].default
+
+
+@cache
+def _adapter(name: str) -> TypeAdapter[Any]:
+    return TypeAdapter(PARAMS[name].annotation)
+
+
+def check(name: str, value: object, *, where: str | None = None) -> Any:
+    """Validate ``value`` for parameter ``name``; a ``ValueError`` of one line
+    ``"<where>: <message>"`` (``where`` defaults to the name) otherwise."""
+    try:
+        return _adapter(name).validate_python(value)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        msg = str(err.get("msg", "invalid value"))
+        msg = msg.removeprefix("Value error, ")
+        if err.get("type") in ("literal_error", "bool_parsing", "float_parsing", "int_parsing"):
+            msg = f"{msg}: {value!r}"
+        raise ValueError(f"{where or repr(name)}: {msg}") from None

@@ -130,14 +130,14 @@ def test_bad_sweep_files_name_the_field(tmp_path, text, message):
 def test_parameter_choices_are_the_simulations():
     import typing
 
-    from uavcine.loop import simulation
+    from uavcine.loop import params
 
     def choices(name: str) -> set[str]:
         return set(typing.get_args(next(p for p in PARAMETERS if p.name == name).annotation))
 
-    assert choices("q_estimator") == set(simulation.Q_ESTIMATORS)
-    assert choices("ground_truth") == set(simulation.GROUND_TRUTHS)
-    assert choices("placement") == set(simulation.PLACEMENTS)
+    assert choices("q_estimator") == set(params.Q_ESTIMATORS)
+    assert choices("ground_truth") == set(params.GROUND_TRUTHS)
+    assert choices("placement") == set(params.PLACEMENTS)
 
 
 def test_bad_options(tmp_path):

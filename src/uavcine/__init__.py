@@ -39,13 +39,15 @@ from uavcine.model.shots import (
     shot_type_for_coverage,
 )
 from uavcine.model.trajectory import Trajectory
-from uavcine.planning.monitor import Decision, FeasibilityMonitor
 
 __version__ = "0.1.0"
 
-# The plan checker pulls in the whole simulation stack (scipy, pydantic, the track readers):
-# import it on first use, so that `import uavcine` and the small CLI commands stay fast.
+# The plan checker and the monitor pull in the parameter schema (pydantic), the plan checker the
+# whole simulation stack (scipy, the track readers): import them on first use, so that
+# `import uavcine` and the small CLI commands stay fast.
 _LAZY = {
+    "Decision": "uavcine.planning.monitor",
+    "FeasibilityMonitor": "uavcine.planning.monitor",
     "Plan": "uavcine.planning.plans",
     "PlanError": "uavcine.planning.plans",
     "load_plan": "uavcine.planning.plans",
@@ -56,6 +58,7 @@ _LAZY = {
 }
 
 if TYPE_CHECKING:
+    from uavcine.planning.monitor import Decision, FeasibilityMonitor
     from uavcine.planning.plan_check import PlanCheck, check_plan, run_check_plan
     from uavcine.planning.plans import Plan, PlanError, load_plan, plan_schema
 

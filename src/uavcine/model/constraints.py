@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from uavcine.model.geometry import _pixel_size_pair
+from uavcine.model.geometry import pixel_size_pair
 from uavcine.util.validation import FloatArray, as_finite, as_positive, as_vectors, positive_float
 
 __all__ = [
@@ -110,7 +110,7 @@ def max_focal_length(
     qa = _vectors(q, "q")
     fps_ = positive_float(fps, "fps")
     r = as_positive(r_max, "r_max")
-    sx, sy = _pixel_size_pair(pixel_size)
+    sx, sy = pixel_size_pair(pixel_size)
     try:
         shape = np.broadcast_shapes(xa.shape, qa.shape)
         shape = (*np.broadcast_shapes(shape[:-1], r.shape), 3)
@@ -294,7 +294,7 @@ def _common(
     q: ArrayLike, fps: float, r_max: ArrayLike, pixel_size: ArrayLike
 ) -> tuple[FloatArray, float, FloatArray, float, float]:
     qa = as_vectors(q, "q")
-    sx, sy = _pixel_size_pair(pixel_size)
+    sx, sy = pixel_size_pair(pixel_size)
     return qa, positive_float(fps, "fps"), as_positive(r_max, "r_max"), sx, sy
 
 

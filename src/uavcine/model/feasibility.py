@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -41,8 +42,12 @@ __all__ = [
     "RMaxPolicy",
     "ShotFeasibility",
     "feasible_shots",
+    "judge",
     "tightest_shot",
+    "tracker_limit",
 ]
+
+B = TypeVar("B", bool, np.ndarray)
 
 
 #: The paper's search-region factor w: the padding of the original KCF (the default everywhere).
@@ -132,6 +137,29 @@ class ShotFeasibility:
         return tightest_shot(self.feasible)
 
 
+def tracker_limit(
+    x: ArrayLike, q: ArrayLike, r_max_px: ArrayLike, *, fps: float, pixel_size: ArrayLike
+) -> FloatArray:
+    """f_max of Eq (1) for search radii ``r_max_px`` (broadcast against x[..., 0]) [px]; 0 where
+    R_max = 0: the ROI fills the frame, so any motion loses the target.
+
+    Every batch caller (the closed loop, the plan checker, :func:`feasible_shots`) takes f_max
+    from here; the on-line monitor's scalar path is tested equal to it.
+    """
+    r = np.asarray(r_max_px, dtype=np.float64)
+    positive = r > 0
+    f = max_focal_length(x, q, fps=fps, r_max=np.where(positive, r, 1.0), pixel_size=pixel_size)
+    out: FloatArray = np.where(positive, f, 0.0)
+    return out
+
+
+def judge(f_s: B | float, f_max: B | float, focal_min: float, focal_max: float) -> tuple[B, B]:
+    """The feasibility decision: (tracker_ok, zoom_ok) = (f_s <= f_max (Eq 6),
+    f_min <= f_s <= f_max_lens). Floats or arrays alike: the batch paths and the scalar on-line
+    path decide through this one function."""
+    return f_s <= f_max, (f_s >= focal_min) & (f_s <= focal_max)  # type: ignore[return-value]
+
+
 def feasible_shots(
     x: ArrayLike,
     q: ArrayLike,
@@ -185,18 +213,10 @@ def feasible_shots(
     f_s = focal_length_for_coverage(cov, dist[..., None], radius, camera=camera, exact=exact)
     r_max_px = policy(cov * camera.height_px / 2.0, camera.height_px)
     r_max_px = np.broadcast_to(r_max_px, f_s.shape)
-    # R_max = 0 once the ROI fills the frame: any motion loses the target, so f_max = 0 there.
-    positive = r_max_px > 0
-    f_max = max_focal_length(
-        xa[..., None, :],
-        qa[..., None, :],
-        fps=fps,
-        r_max=np.where(positive, r_max_px, 1.0),
-        pixel_size=camera.pixel_size,
+    f_max = tracker_limit(
+        xa[..., None, :], qa[..., None, :], r_max_px, fps=fps, pixel_size=camera.pixel_size
     )
-    f_max = np.where(positive, f_max, 0.0)
-    tracker_ok = f_s <= f_max
-    zoom_ok = (f_s >= camera.focal_min) & (f_s <= camera.focal_max)
+    tracker_ok, zoom_ok = judge(f_s, f_max, camera.focal_min, camera.focal_max)
     return ShotFeasibility(tuple(shots), f_s, f_max, np.asarray(r_max_px), tracker_ok, zoom_ok)
 
 

@@ -40,7 +40,9 @@ __all__ = [
     "cam_from_wcs",
     "headings_from_velocities",
     "image_offsets_px",
+    "image_size_pair",
     "look_at_rotation",
+    "pixel_size_pair",
     "project_points",
     "tcs_from_wcs_points",
     "tcs_from_wcs_rotation",
@@ -235,8 +237,8 @@ def project_points(
     x = as_vectors(camera_position, "camera_position")
     rot = _as_rotations(cam_from_frame, "cam_from_frame")
     f = as_positive(focal_length, "focal_length")
-    sx, sy = _pixel_size_pair(pixel_size)
-    w, h = _image_size(image_size_px)
+    sx, sy = pixel_size_pair(pixel_size)
+    w, h = image_size_pair(image_size_px)
     pc = np.einsum("...ij,...j->...i", rot, p - x)
     depth = pc[..., 2]
     front = depth > 0
@@ -261,7 +263,7 @@ def image_offsets_px(
     x = as_vectors(camera_position, "camera_position")
     rot = _as_rotations(cam_from_frame, "cam_from_frame")
     f = as_positive(focal_length, "focal_length")
-    sx, sy = _pixel_size_pair(pixel_size)
+    sx, sy = pixel_size_pair(pixel_size)
     pc = np.einsum("...ij,...j->...i", rot, p - x)
     depth = pc[..., 2]
     front = depth > 0
@@ -278,19 +280,19 @@ def _as_rotations(value: ArrayLike, name: str) -> FloatArray:
     return rot
 
 
-def _image_size(value: tuple[int, int]) -> tuple[int, int]:
-    """(W, H) [px], two positive integers."""
+def image_size_pair(value: tuple[int, int], name: str = "image_size_px") -> tuple[int, int]:
+    """(W, H) [px] as two positive ints; a ``ValueError`` naming ``name`` otherwise."""
     try:
         w, h = value
     except (TypeError, ValueError):
-        raise ValueError(f"'image_size_px' must be a pair (W, H): {value!r}") from None
+        raise ValueError(f"'{name}' must be a pair (W, H): {value!r}") from None
     for v in (w, h):
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or v <= 0:
-            raise ValueError(f"'image_size_px' must be two positive integers: {value!r}")
+            raise ValueError(f"'{name}' must be two positive integers: {value!r}")
     return int(w), int(h)
 
 
-def _pixel_size_pair(pixel_size: ArrayLike) -> tuple[float, float]:
+def pixel_size_pair(pixel_size: ArrayLike) -> tuple[float, float]:
     """(s_x, s_y) [m] from a scalar or a pair, validated."""
     s = as_positive(pixel_size, "pixel_size")
     if s.ndim == 0:

@@ -42,8 +42,10 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Literal, NamedTuple
 
+from uavcine.estimation.readings import causal_q, lookahead_q, predict, velocity
+from uavcine.loop.params import default
 from uavcine.model.camera import Camera
-from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
+from uavcine.model.feasibility import AdaptiveRMax, FixedRMax, judge
 from uavcine.model.motions import (
     Chase,
     FlyBy,
@@ -231,13 +233,13 @@ class FeasibilityMonitor:
         shot: ShotType | float,
         motion: Motion,
         *,
-        fps: float = 30.0,
-        target_radius: float = 1.0,
+        fps: float = default("fps"),
+        target_radius: float = default("target_radius"),
         r_max: AdaptiveRMax | FixedRMax = AdaptiveRMax(),
         q_estimator: Literal["causal", "lookahead"] = "causal",
-        exact_focal: bool = True,
-        min_heading_speed: float = 0.5,
-        heading_window_s: float = 1.0,
+        exact_focal: bool = default("exact_focal"),
+        min_heading_speed: float = default("min_heading_speed"),
+        heading_window_s: float = default("heading_window_s"),
     ) -> None:
         if q_estimator not in ("causal", "lookahead"):
             raise ValueError(
@@ -326,12 +328,12 @@ class FeasibilityMonitor:
             self._setpoint = None
             return self._warmup(t, err)
         fps = self._fps
-        # v^_t = F (p~_t - p~_{t-1}), in numpy's order (np.diff then * fps).
-        ve = (pe - self._e_prev) * fps
-        vn = (pn - self._n_prev) * fps
-        vu = (pu - self._u_prev) * fps
+        # v^_t, p^_{t+1} and q_t from uavcine.estimation.readings: the batch loop's formulas.
+        ve = velocity(pe, self._e_prev, fps)
+        vn = velocity(pn, self._n_prev, fps)
+        vu = velocity(pu, self._u_prev, fps)
         self._e_prev, self._n_prev, self._u_prev = pe, pn, pu
-        # The TCS heading: course over the last W frames (simulation._headings).
+        # The TCS heading: course over the last W frames (uavcine.loop.placement.headings).
         back = step - self._window if step > self._window else 0
         span = (step - back) / fps
         he = (pe - self._hist_e[back % ring]) / span
@@ -349,9 +351,9 @@ class FeasibilityMonitor:
             decision = None
             if pending is not None:
                 # q_t = F (p~_{t+1} - p^_{t+1}) for the frame planned at the previous update.
-                qe = (pe - pending[0]) * fps
-                qn = (pn - pending[1]) * fps
-                qu = (pu - pending[2]) * fps
+                qe = lookahead_q(pe, pending[0], fps)
+                qn = lookahead_q(pn, pending[1], fps)
+                qu = lookahead_q(pu, pending[2], fps)
                 pc, ps = pending[3], pending[4]
                 decision = self._decide(t, pc * qe + ps * qn, pc * qn - ps * qe, qu, pending, err)
             if self._have_heading:
@@ -367,10 +369,10 @@ class FeasibilityMonitor:
             return self._warmup(t + self._dt, err)
         geo = self._plan(t + self._dt, pe, pn, pu, ve, vn, vu, c, s)
         self._setpoint = (geo[5], geo[6], geo[7])
-        # q_t = v^_t - v^_{t-1}, in TCS axes (simulation._tcs_from_wcs).
-        qe = ve - v_prev[0]
-        qn = vn - v_prev[1]
-        qu = vu - v_prev[2]
+        # q_t = v^_t - v^_{t-1}, in TCS axes (uavcine.loop.placement.tcs_from_wcs_yaw).
+        qe = causal_q(ve, v_prev[0])
+        qn = causal_q(vn, v_prev[1])
+        qu = causal_q(vu, v_prev[2])
         return self._decide(t + self._dt, c * qe + s * qn, c * qn - s * qe, qu, geo, err)
 
     def _warmup(self, t: float, err: float) -> Decision:
@@ -406,11 +408,11 @@ class FeasibilityMonitor:
     ) -> tuple[float, ...]:
         """Geometry of frame t + 1: (p^ e, n, u, cos, sin, setpoint e, n, u, x1, x2, x3)."""
         fps = self._fps
-        ee = pe + ve / fps  # p^_{t+1} = p~_t + v^_t / F
-        en = pn + vn / fps
-        eu = pu + vu / fps
+        ee = predict(pe, ve, fps)
+        en = predict(pn, vn, fps)
+        eu = predict(pu, vu, fps)
         x1, x2, x3 = self._position(t_next)
-        # Setpoint: p^ + x in WCS axes (simulation._wcs_from_tcs: the inverse yaw).
+        # Setpoint: p^ + x in WCS axes (uavcine.loop.placement.wcs_from_tcs_yaw).
         return (
             ee,
             en,
@@ -461,7 +463,8 @@ class FeasibilityMonitor:
                 if not -_INF < fm < _INF:
                     fm = self._special(x1, x2, x3, q1, q2, q3, r)
             fk = coefs[k] * fd / two_r
-            if fk <= fm and fmin <= fk <= flens:
+            tk, zk = judge(fk, fm, fmin, flens)
+            if tk and zk:
                 mask |= 1 << k
                 tightest = k
         r = self._r_shot
@@ -474,8 +477,7 @@ class FeasibilityMonitor:
             if not -_INF < f_max < _INF:
                 f_max = self._special(x1, x2, x3, q1, q2, q3, r)
         f_s = self._shot_coef * fd / two_r
-        tracker_ok = f_s <= f_max
-        zoom_ok = fmin <= f_s <= flens
+        tracker_ok, zoom_ok = judge(f_s, f_max, fmin, flens)
         reason = _REASONS[tracker_ok][zoom_ok]
         return Decision(
             t,

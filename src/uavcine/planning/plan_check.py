@@ -57,10 +57,16 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uavcine.loop.protocol import clip_rng
-from uavcine.loop.simulation import _tcs_from_wcs, simulate
+from uavcine.loop.simulation import simulate
 from uavcine.model.camera import Camera
-from uavcine.model.constraints import max_focal_length
-from uavcine.model.feasibility import AdaptiveRMax, FixedRMax, feasible_shots, tightest_shot
+from uavcine.model.feasibility import (
+    AdaptiveRMax,
+    FixedRMax,
+    feasible_shots,
+    judge,
+    tightest_shot,
+    tracker_limit,
+)
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
 from uavcine.planning.plans import WARMUP_FRAMES, Plan, PlanTarget, ShotSpec, load_plan, load_target
@@ -383,7 +389,7 @@ def check_plan(
         )
         x = res.x_plan
         heading = res.heading[0]
-        q = _deviation_tcs(measured[w0:w1], true[w0:w1], heading, fps, est.q_estimator)
+        q = res.q[0]
         cols = _judge(x, q, cov, camera, policy, plan.target.radius, fps, est.exact_focal)
         frames = np.arange(judged, last + 1) - tgt.origin
         m = len(frames)
@@ -452,25 +458,6 @@ class _ShiftedMotion:
         return self.motion.position(np.asarray(t, dtype=np.float64) + self.offset)
 
 
-def _deviation_tcs(
-    measured: FloatArray, true: FloatArray, heading: FloatArray, fps: float, estimator: str
-) -> FloatArray:
-    """q_t in the predicted TCS for each decision of a window, (M, 3) [m/s].
-
-    The same readings, in the same floating-point operations, as
-    :func:`uavcine.loop.simulation.simulate_variants` (which does not return q).
-    """
-    v_hat = np.diff(measured, axis=0) * fps  # v_hat[k] = v^_{k+1}
-    vt = v_hat[1:-1]
-    if estimator == "causal":
-        q_wcs = vt - v_hat[:-2]
-    else:
-        p_pred = measured[2:-1] + vt / fps
-        nxt = measured[3:] if estimator == "lookahead" else true[3:]
-        q_wcs = (nxt - p_pred) * fps
-    return _tcs_from_wcs(q_wcs, np.cos(heading), np.sin(heading))
-
-
 def _planned_fmax(
     x: FloatArray,
     q: FloatArray,
@@ -481,9 +468,7 @@ def _planned_fmax(
 ) -> tuple[FloatArray, float]:
     """Eq (1) for one coverage's R_max at positions x (..., 3): (f_max (...), R_max [px])."""
     r = float(policy(coverage * camera.height_px / 2.0, camera.height_px))
-    if r <= 0:  # the ROI fills the frame: any motion loses it (feasibility.py's policy)
-        return np.zeros(x.shape[:-1]), r
-    return max_focal_length(x, q, fps=fps, r_max=r, pixel_size=camera.pixel_size), r
+    return tracker_limit(x, q, r, fps=fps, pixel_size=camera.pixel_size), r
 
 
 def _judge(
@@ -500,8 +485,7 @@ def _judge(
     dist = np.linalg.norm(x, axis=-1)
     f_s = focal_length_for_coverage(coverage, dist, radius, camera=camera, exact=exact)
     f_max, r_max = _planned_fmax(x, q, coverage, camera, policy, fps)
-    tracker_ok = f_s <= f_max
-    zoom_ok = (f_s >= camera.focal_min) & (f_s <= camera.focal_max)
+    tracker_ok, zoom_ok = judge(f_s, f_max, camera.focal_min, camera.focal_max)
     reason = np.select(
         [tracker_ok & zoom_ok, zoom_ok, tracker_ok], ["ok", "tracker", "zoom"], default="both"
     )

@@ -69,24 +69,28 @@ silhouette is unbounded), or whose silhouette's bounding box misses the image, i
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
-import scipy.fft
 from numpy.typing import ArrayLike, NDArray
 
 from uavcine.model.camera import ZENMUSE_Z30, Camera
-from uavcine.model.geometry import project_points
+from uavcine.model.geometry import image_size_pair, project_points
 from uavcine.util.validation import (
     FloatArray,
     as_finite,
-    as_positive,
     as_vectors,
     positive_float,
 )
+from uavcine.vision.intrinsics import (
+    render_intrinsics,
+    render_pixel_size,
+    silhouette_bounds,
+    sphere_roi_px,
+)
+from uavcine.vision.texture import GroundTexture, make_ground_texture
 
 __all__ = [
     "GroundTexture",
@@ -111,338 +115,6 @@ SUN_WCS = (
     math.sin(math.radians(50)),
 )
 AMBIENT = 0.35  # share of the light that reaches the sphere's unlit side
-#: Smallest side of a tiled mip level [texels] (see :class:`GroundTexture`).
-MIN_TILED_PX = 1024
-
-
-# --------------------------------------------------------------------------------------------
-# Intrinsics of the render
-# --------------------------------------------------------------------------------------------
-
-
-def render_pixel_size(
-    pixel_size: ArrayLike, sensor_size_px: tuple[int, int], output_size_px: tuple[int, int]
-) -> tuple[float, float]:
-    """Pixel size of the rendered image, the sensor downscaled by the width ratio.
-
-    Parameters
-    ----------
-    pixel_size : float or array_like of shape (2,)
-        Sensor pixel size (s_x, s_y) [m]; a scalar means square pixels.
-    sensor_size_px : (int, int)
-        Sensor resolution (W_cam, H_cam) [px].
-    output_size_px : (int, int)
-        Render resolution (W_out, H_out) [px].
-
-    Returns
-    -------
-    (float, float)
-        (s_x W_cam / W_out, s_y W_cam / W_out) [m].
-
-    Examples
-    --------
-    >>> [round(s * 1e6, 9) for s in render_pixel_size(2.9e-6, (1920, 1080), (640, 360))]
-    [8.7, 8.7]
-    """
-    sx, sy = _pixel_pair(pixel_size)
-    w_cam, _ = _size_pair(sensor_size_px, "sensor_size_px")
-    w_out, _ = _size_pair(output_size_px, "output_size_px")
-    scale = w_cam / w_out
-    return (sx * scale, sy * scale)
-
-
-def render_intrinsics(
-    focal_length: float,
-    pixel_size: ArrayLike,
-    sensor_size_px: tuple[int, int],
-    output_size_px: tuple[int, int],
-) -> FloatArray:
-    """Pinhole matrix K of the render, shape (3, 3) [px].
-
-    f_px_x = f / s_x * W_out / W_cam, f_px_y = f / s_y * W_out / W_cam, principal point at
-    ((W_out - 1)/2, (H_out - 1)/2) (see the module notes).
-
-    Examples
-    --------
-    >>> k = render_intrinsics(0.0435, 2.9e-6, (1920, 1080), (640, 360))
-    >>> [round(float(v), 6) for v in (k[0, 0], k[1, 1], k[0, 2], k[1, 2])]
-    [5000.0, 5000.0, 319.5, 179.5]
-    """
-    f = positive_float(focal_length, "focal_length")
-    sx, sy = render_pixel_size(pixel_size, sensor_size_px, output_size_px)
-    w, h = _size_pair(output_size_px, "output_size_px")
-    return np.array([[f / sx, 0.0, (w - 1) / 2], [0.0, f / sy, (h - 1) / 2], [0.0, 0.0, 1.0]])
-
-
-# --------------------------------------------------------------------------------------------
-# Exact ROI of the sphere
-# --------------------------------------------------------------------------------------------
-
-
-def sphere_roi_px(
-    target_position: ArrayLike,
-    target_radius: ArrayLike,
-    camera_position: ArrayLike,
-    cam_from_wcs: ArrayLike,
-    focal_length: ArrayLike,
-    pixel_size: ArrayLike,
-    image_size_px: tuple[int, int],
-) -> tuple[FloatArray, BoolArray]:
-    """Exact bounding box of a sphere's silhouette (no rendering; vectorised over time).
-
-    Parameters
-    ----------
-    target_position : array_like, shape (..., 3)
-        Sphere centre in WCS [m].
-    target_radius : array_like, shape (...)
-        R_t [m].
-    camera_position : array_like, shape (..., 3)
-        Camera centre in WCS [m].
-    cam_from_wcs : array_like, shape (..., 3, 3)
-        Camera rotation, rows r1, r2, r3 (:func:`uavcine.model.geometry.cam_from_wcs`).
-    focal_length : array_like, shape (...)
-        f [m].
-    pixel_size : float or array_like of shape (2,)
-        (s_x, s_y) [m] of the image the ROI is for; for a render, :func:`render_pixel_size`.
-    image_size_px : (int, int)
-        (W, H) [px] of that image.
-
-    Returns
-    -------
-    roi : ndarray, shape (..., 4)
-        (x, y, w, h) [px], OpenCV's convention (module notes), *not* clipped to the image; NaN where
-        the sphere is not entirely in front of the camera (c_z <= R_t).
-    visible : ndarray of bool, shape (...)
-        The sphere is entirely in front of the camera and its ROI overlaps the image.
-
-    Examples
-    --------
-    A 1 m sphere 30 m ahead on the optical axis, 40 mm lens, 640x360 render of the Zenmuse Z30:
-
-    >>> import numpy as np
-    >>> roi, vis = sphere_roi_px([0, 30, 0], 1.0, [0, 0, 0], [[1, 0, 0], [0, 0, -1], [0, 1, 0]],
-    ...                          0.04, 8.7e-6, (640, 360))
-    >>> np.round(roi, 3).tolist(), bool(vis)
-    ([166.658, 26.658, 306.684, 306.684], True)
-    """
-    p = as_vectors(target_position, "target_position")
-    radius = as_positive(target_radius, "target_radius")
-    x = as_vectors(camera_position, "camera_position")
-    rot = as_finite(cam_from_wcs, "cam_from_wcs")
-    f = as_positive(focal_length, "focal_length")
-    sx, sy = _pixel_pair(pixel_size)
-    w, h = _size_pair(image_size_px, "image_size_px")
-    c = np.einsum("...ij,...j->...i", rot, p - x)
-    bounds, front = _silhouette_bounds(c, radius, f / sx, f / sy, (w - 1) / 2, (h - 1) / 2)
-    u0, u1, v0, v1 = bounds
-    roi = np.stack([u0 + 0.5, v0 + 0.5, u1 - u0, v1 - v0], axis=-1)
-    visible = front & (u1 >= -0.5) & (u0 <= w - 0.5) & (v1 >= -0.5) & (v0 <= h - 0.5)
-    return roi, visible
-
-
-def _silhouette_bounds(
-    c: FloatArray,
-    radius: FloatArray | float,
-    fx: FloatArray | float,
-    fy: FloatArray | float,
-    ox: float,
-    oy: float,
-) -> tuple[tuple[FloatArray, FloatArray, FloatArray, FloatArray], BoolArray]:
-    """(u_min, u_max, v_min, v_max) [px] of the silhouette (module notes), and c_z > R.
-
-    NaN where c_z <= R; no warnings (the square roots and divisions only see safe values).
-    """
-    cx, cy, cz = c[..., 0], c[..., 1], c[..., 2]
-    r2 = np.square(radius)
-    denom = cz * cz - r2
-    front = (cz > 0) & (denom > 0)
-    safe_denom = np.where(front, denom, 1.0)
-    out = []
-    for ci, fi, oi in ((cx, fx, ox), (cy, fy, oy)):
-        # ci^2 + cz^2 - R^2 > 0 whenever cz^2 > R^2.
-        root = np.sqrt(np.where(front, ci * ci + denom, 1.0)) * radius
-        lo = (ci * cz - root) / safe_denom
-        hi = (ci * cz + root) / safe_denom
-        out.append(np.where(front, oi + fi * lo, np.nan))
-        out.append(np.where(front, oi + fi * hi, np.nan))
-    return (out[0], out[1], out[2], out[3]), np.asarray(front)
-
-
-# --------------------------------------------------------------------------------------------
-# Ground texture
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class GroundTexture:
-    """A periodic ground texture and its mip levels.
-
-    Attributes
-    ----------
-    tiled : tuple of ndarray, each of shape (S_L, S_L, 4), uint8
-        What the renderer warps: mip level L (level 0 first; level L averages 2^L x 2^L texels of
-        level 0, ``INTER_AREA``) repeated k_L x k_L times, S_L = k_L N / 2^L = max(2 N / 2^L,
-        :data:`MIN_TILED_PX`). OpenCV's warp is ~5x slower on pixels that map outside the array
-        (its ``BORDER_WRAP`` path) than inside: the renderer places the view's centre in the middle
-        tile, so a view up to (S_L - N_L) / 2 texels around it stays on the fast path wherever the
-        camera is. BGRA because the wrapped warp has a fast path for four channels that three lack
-        (1.1 ms against 2.4 ms at 640x360, one thread).
-    texel_m : float
-        Ground size of a level-0 texel [m]; level L has texels of texel_m * 2^L.
-    seed : int
-        Seed it was generated from.
-    """
-
-    tiled: tuple[U8Image, ...]
-    texel_m: float
-    seed: int
-    size_px: int
-
-    @property
-    def levels(self) -> tuple[U8Image, ...]:
-        """The mip levels themselves, one tile each, shape (N / 2^L, N / 2^L, 4) (views)."""
-        return tuple(t[: self.size_px >> i, : self.size_px >> i] for i, t in enumerate(self.tiled))
-
-    @property
-    def period_m(self) -> float:
-        """Side of the tile the ground repeats with [m]: N * texel_m."""
-        return self.size_px * self.texel_m
-
-
-@functools.lru_cache(maxsize=4)
-def make_ground_texture(
-    seed: int = 0, size_px: int = 1024, texel_m: float = 0.2, *, min_level_px: int = 32
-) -> GroundTexture:
-    """Procedural, seeded, periodic ground: parcels, bushes, grain and roads.
-
-    Every layer is periodic over the tile (FFT noise, roads along the tile's axes and its diagonal,
-    lane-marking dashes whose period divides the tile), so the wrapped texture has no seams.
-    Cached: the same arguments give the same (read-only) object.
-
-    Parameters
-    ----------
-    seed : int
-        Seed of ``numpy.random.default_rng``: same seed, same texture.
-    size_px : int
-        N, the tile side [texels]; a power of two >= 256 (for the mip levels).
-    texel_m : float
-        Ground size of a texel [m]. The default tile is 204.8 m across; with the tiling of the mip
-        levels the default texture takes 36 MB.
-    min_level_px : int
-        Smallest mip level to build [texels].
-
-    Returns
-    -------
-    GroundTexture
-    """
-    n = int(size_px)
-    if n < 256 or n & (n - 1):
-        raise ValueError(f"'size_px' must be a power of two >= 256: {size_px!r}")
-    texel = positive_float(texel_m, "texel_m")
-    rng = np.random.default_rng(seed)
-
-    # Smooth noise is generated coarse and upsampled (periodically): same look, a fraction of the
-    # FFT work. Parcels are field-sized blobs, bushes ~2-5 m, grain a blurred white noise.
-    parcels = _upsample_periodic(_periodic_noise(rng, n // 8, beta=2.6, k_min=3.0), n)
-    bushes = _upsample_periodic(_periodic_noise(rng, n // 4, beta=2.0, k_min=n * texel / 20), n)
-    white = np.pad(rng.standard_normal((n, n), dtype=np.float32), 2, mode="wrap")
-    grain = cv2.GaussianBlur(white, (5, 5), 0.8)[2:-2, 2:-2]
-    grain = (grain / grain.std()).astype(np.float32)
-
-    # A class per texel, then one palette gather: cheaper than blending full colour planes.
-    grass, dry, soil, tree, asphalt, marking = range(6)
-    palette = np.array(
-        [[55, 125, 75], [75, 150, 160], [60, 95, 125], [35, 75, 40], [85, 85, 88], [225] * 3],
-        np.float32,
-    )
-    grain_gain = np.array([0.12, 0.12, 0.12, 0.12, 0.06, 0.02], np.float32)
-    cls = np.full((n, n), grass, np.uint8)
-    cls[parcels < -0.5] = soil
-    cls[parcels >= 0.4] = dry
-    cls[bushes > 1.3] = tree
-
-    # Roads, 7 m of asphalt with white edge lines and a dashed centre line. Each depends on one
-    # coordinate across it (a 1-D profile) and one along it (the dashes): rows i, columns j and the
-    # diagonal i - j, all periodic over the tile; the dash period n/32 divides the tile.
-    idx = np.arange(n)
-    half_width = 3.5 / texel
-    line = max(1.0, 0.15 / texel)
-
-    def profile(scale: float, centre: float) -> tuple[BoolArray, BoolArray, BoolArray]:
-        """On the road, on an edge line, on the centre line, for the values 0..n-1 across it."""
-        d = np.abs(np.mod(idx - centre + n / 2, n) - n / 2) * scale  # distance [texels]
-        on = d <= half_width
-        edge = on & (d >= half_width - 2.5 * line) & (d <= half_width - 1.5 * line)
-        return on, edge, d <= line / 2 + 0.5
-
-    dash = np.mod(idx, n // 32) < n // 80
-    on, edge, mid = profile(1.0, 0.30 * n)  # along j, at rows i
-    mark = edge[:, None] | (mid[:, None] & dash[None, :])
-    cls = np.where(on[:, None], np.where(mark, marking, asphalt), cls).astype(np.uint8)
-    on, edge, mid = profile(1.0, 0.62 * n)  # along i, at columns j
-    mark = edge[None, :] | (mid[None, :] & dash[:, None])
-    cls = np.where(on[None, :], np.where(mark, marking, asphalt), cls).astype(np.uint8)
-    # Along the diagonal: i - j (mod n) is constant on it and 1 in i - j is 1/sqrt(2) texel across.
-    diff = np.mod(np.subtract.outer(idx, idx), n)
-    on, edge, mid = profile(1.0 / np.sqrt(2.0), 0.15 * n)
-    dash_diag = np.mod(np.add.outer(idx, idx), n // 32) < n // 80
-    mark = edge[diff] | (mid[diff] & dash_diag)
-    cls = np.where(on[diff], np.where(mark, marking, asphalt), cls).astype(np.uint8)
-
-    colour = palette[cls]
-    colour *= (1.0 + grain_gain[cls] * np.clip(grain, -2.5, 2.5))[..., None]
-    # Slight blur with wrapped borders: anti-aliased edges, no seams.
-    pad = 2
-    padded = np.pad(
-        np.clip(colour, 0, 255).astype(np.uint8), ((pad, pad), (pad, pad), (0, 0)), "wrap"
-    )
-    bgr = cv2.GaussianBlur(padded, (3, 3), 0.7)[pad:-pad, pad:-pad]
-    bgra = cv2.cvtColor(np.ascontiguousarray(bgr), cv2.COLOR_BGR2BGRA)
-
-    levels: list[U8Image] = [np.asarray(bgra, dtype=np.uint8)]
-    while levels[-1].shape[0] // 2 >= min_level_px:
-        half = levels[-1].shape[0] // 2
-        coarser = cv2.resize(levels[-1], (half, half), interpolation=cv2.INTER_AREA)
-        levels.append(np.asarray(coarser, dtype=np.uint8))
-    tiled = []
-    for level in levels:
-        side = level.shape[0]
-        reps = max(2, -(-MIN_TILED_PX // side))
-        array = np.tile(level, (reps, reps, 1))
-        array.flags.writeable = False
-        tiled.append(array)
-    return GroundTexture(tiled=tuple(tiled), texel_m=texel, seed=int(seed), size_px=n)
-
-
-def _upsample_periodic(field: NDArray[np.float32], n: int) -> NDArray[np.float32]:
-    """Bicubic upsampling of a periodic (m, m) field to (n, n), periodic too (wrap-padded)."""
-    m = field.shape[0]
-    f = n // m
-    pad = 2
-    padded = np.pad(field, pad, mode="wrap")
-    big = cv2.resize(padded, ((m + 2 * pad) * f,) * 2, interpolation=cv2.INTER_CUBIC)
-    return np.ascontiguousarray(big[pad * f : pad * f + n, pad * f : pad * f + n])
-
-
-def _periodic_noise(
-    rng: np.random.Generator, n: int, *, beta: float, k_min: float = 1.0
-) -> NDArray[np.float32]:
-    """Zero-mean, unit-variance periodic noise with power spectrum 1/k^(2 beta), shape (n, n).
-
-    Frequencies below ``k_min`` cycles per tile are left out (no tile-sized gradient).
-    """
-    white = rng.standard_normal((n, n), dtype=np.float32)
-    spectrum = scipy.fft.rfft2(white, workers=1)
-    ky = np.fft.fftfreq(n, 1.0 / n).astype(np.float32)[:, None]
-    kx = np.fft.rfftfreq(n, 1.0 / n).astype(np.float32)[None, :]
-    k = np.hypot(kx, ky)
-    gain = np.zeros_like(k)
-    band = k >= k_min
-    gain[band] = k[band] ** -beta
-    field = scipy.fft.irfft2(spectrum * gain, s=(n, n), workers=1).astype(np.float32)
-    field -= field.mean()
-    std = float(field.std())
-    return field / std if std > 0 else field
 
 
 # --------------------------------------------------------------------------------------------
@@ -529,7 +201,7 @@ class Renderer:
         sun_wcs: tuple[float, float, float] = SUN_WCS,
     ) -> None:
         self.camera = camera
-        self.output_size_px = _size_pair(output_size_px, "output_size_px")
+        self.output_size_px = image_size_pair(output_size_px, "output_size_px")
         self.texture = texture if texture is not None else make_ground_texture(seed)
         self.far_m = positive_float(far_m, "far_m")
         self.sky_bgr = tuple(int(v) for v in sky_bgr)
@@ -617,7 +289,7 @@ class Renderer:
             else as_finite(target_body_from_wcs, "target_body_from_wcs")
         )
         c = rot @ (tgt - cam)
-        bounds, front = _silhouette_bounds(c, radius, k[0, 0], k[1, 1], k[0, 2], k[1, 2])
+        bounds, front = silhouette_bounds(c, radius, k[0, 0], k[1, 1], k[0, 2], k[1, 2])
         centre = project_points(tgt, cam, rot, focal_length, self.pixel_size, (w, h))
         u0, u1, v0, v1 = (float(b) for b in bounds)
         roi = np.array([u0 + 0.5, v0 + 0.5, u1 - u0, v1 - v0])
@@ -810,25 +482,3 @@ def _clip_rectangle(corners: FloatArray, line: tuple[float, float, float]) -> Fl
         if (vp >= 0) != (vq >= 0):
             out.append(p + (q - p) * (vp / (vp - vq)))
     return np.array(out)
-
-
-def _pixel_pair(pixel_size: ArrayLike) -> tuple[float, float]:
-    """(s_x, s_y) [m] from a scalar or a pair."""
-    s = as_positive(pixel_size, "pixel_size")
-    if s.ndim == 0:
-        return float(s), float(s)
-    if s.shape != (2,):
-        raise ValueError(f"'pixel_size' must be a float or a pair (s_x, s_y): got shape {s.shape}")
-    return float(s[0]), float(s[1])
-
-
-def _size_pair(size: tuple[int, int], name: str) -> tuple[int, int]:
-    """(W, H) as positive ints."""
-    try:
-        w, h = size
-    except (TypeError, ValueError):
-        raise ValueError(f"'{name}' must be a pair (W, H): {size!r}") from None
-    for v in (w, h):
-        if not isinstance(v, int | np.integer) or isinstance(v, bool) or v <= 0:
-            raise ValueError(f"'{name}' must be a pair of positive integers: {size!r}")
-    return int(w), int(h)

@@ -1,0 +1,139 @@
+"""The closed loop's configuration and its typed per-frame record.
+
+:class:`SimulationConfig` holds everything about a run but the target motion and the noise draws,
+its defaults and checks from :mod:`uavcine.loop.params`; :class:`ClosedLoopResult` is what the
+loop returns for every judged frame (see :mod:`uavcine.loop.simulation`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from uavcine.loop.params import check, default
+from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
+from uavcine.model.geometry import tcs_from_wcs_rotation
+from uavcine.util.validation import FloatArray
+
+__all__ = ["ClosedLoopResult", "GroundTruth", "Placement", "QEstimator", "SimulationConfig"]
+
+QEstimator = Literal["causal", "lookahead", "oracle"]
+GroundTruth = Literal["true", "measured"]
+Placement = Literal["ulm", "estimator"]
+_DEFAULT_Q: QEstimator = default("q_estimator")
+_DEFAULT_GT: GroundTruth = default("ground_truth")
+
+
+@dataclass(frozen=True, slots=True)
+class SimulationConfig:
+    """Everything about a closed-loop run except the target motion and the noise draws.
+
+    Attributes
+    ----------
+    fps : float
+        Frame rate F [Hz].
+    target_radius : float
+        Sphere radius R_t [m].
+    camera : Camera
+        Resolution, pixel size, zoom range.
+    r_max : FixedRMax or AdaptiveRMax
+        Search radius policy (default the paper's adaptive one, w = 1.5).
+    q_estimator : {"causal", "lookahead", "oracle"}
+        Reading of q_t (module docstring).
+    ground_truth : {"true", "measured"}
+        Which target position at t+1 the ground truth projects.
+    exact_focal : bool
+        f_s from the exact sphere silhouette (default) or Eq (14).
+    heading_window_s : float
+        Baseline [s] of the course estimate that orients the TCS (see ``_headings``); 1 s by
+        default, ``1 / fps`` for the paper's literal one-frame velocity.
+    min_heading_speed : float
+        Estimated horizontal speed [m/s] below which the TCS heading is held from the last frame.
+    """
+
+    fps: float = default("fps")
+    target_radius: float = default("target_radius")
+    camera: Camera = ZENMUSE_Z30
+    r_max: FixedRMax | AdaptiveRMax = field(default_factory=AdaptiveRMax)
+    q_estimator: QEstimator = _DEFAULT_Q
+    ground_truth: GroundTruth = _DEFAULT_GT
+    exact_focal: bool = default("exact_focal")
+    min_heading_speed: float = default("min_heading_speed")
+    heading_window_s: float = default("heading_window_s")
+
+    def __post_init__(self) -> None:
+        for name in _CHECKED:
+            object.__setattr__(self, name, check(name, getattr(self, name)))
+
+
+_CHECKED = (
+    "fps",
+    "target_radius",
+    "q_estimator",
+    "ground_truth",
+    "exact_focal",
+    "min_heading_speed",
+    "heading_window_s",
+)
+
+
+@dataclass(frozen=True, slots=True)
+class ClosedLoopResult:
+    """Per-frame results of :func:`simulate`; arrays of shape (C, M) for C clips, M decisions.
+
+    Decision m of a clip is made at frame t = m + 2 about frame t + 1.
+
+    Attributes
+    ----------
+    t_next : ndarray, shape (M,)
+        Clip time of the judged frame t + 1 [s].
+    x_plan : ndarray, shape (M, 3)
+        Planned UAV position in the predicted TCS [m].
+    camera_position : ndarray, shape (C, M, 3)
+        Where the camera actually was, WCS [m].
+    predicted_target : ndarray, shape (C, M, 3)
+        The predicted target position p^_{t+1} the UAV was placed for and the gimbal aimed at,
+        WCS [m].
+    look : ndarray, shape (M, 3, 3)
+        Gimbal rotation in the predicted TCS (``cam_from_tcs``); see :attr:`cam_from_wcs`.
+    heading : ndarray, shape (C, M)
+        Predicted TCS heading [rad].
+    focal_length : ndarray, shape (C, M)
+        Focal length used, f_s clamped to the zoom range [m].
+    zoom_clamped : ndarray of bool, shape (C, M)
+        f_s was outside the zoom range.
+    q : ndarray, shape (C, M, 3)
+        The velocity deviation q_t the rule used, in the predicted TCS's axes [m/s]
+        (:mod:`uavcine.estimation.readings`).
+    f_max : ndarray, shape (C, M)
+        Eq (1) from the noisy quantities [m].
+    r_max_px, offset_px : ndarray, shape (C, M)
+        Search radius, and the distance between the images of the judged target position and
+        of the predicted one, seen from the actual camera [px] (the image centre's distance
+        when the UAV is where it was commanded).
+    predicted_failure, failure : ndarray of bool, shape (C, M)
+        The rule's prediction f > f_max, and the ground truth offset > R_max.
+    """
+
+    t_next: FloatArray
+    x_plan: FloatArray
+    camera_position: FloatArray
+    predicted_target: FloatArray
+    look: FloatArray
+    heading: FloatArray
+    focal_length: FloatArray
+    zoom_clamped: np.ndarray
+    q: FloatArray
+    f_max: FloatArray
+    r_max_px: FloatArray
+    offset_px: FloatArray
+    predicted_failure: np.ndarray
+    failure: np.ndarray
+
+    @property
+    def cam_from_wcs(self) -> FloatArray:
+        """Gimbal rotation in WCS, (C, M, 3, 3)."""
+        return self.look @ tcs_from_wcs_rotation(self.heading)

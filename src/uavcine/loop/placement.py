@@ -1,0 +1,205 @@
+"""The geometry of one closed loop, shared by every reading and estimator: where the UAV is sent
+(the motion's planned position in the predicted TCS), where the camera really is, the look-at
+gimbal, the lens (f_s clamped to the zoom range), R_max, and the ground truth's image offsets.
+
+Arrays are (C, M, ...) for C clips and M decisions (frames t = 2 .. N-2 about t + 1), (M, ...)
+where the same for every clip. The TCS differs from WCS by a yaw only, so it is applied with the
+heading's cosine and sine (:func:`tcs_from_wcs_yaw`), cheaper than (C, M, 3, 3) products and the
+same numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavcine.loop.config import ClosedLoopResult, SimulationConfig
+from uavcine.model.feasibility import judge, tracker_limit
+from uavcine.model.geometry import headings_from_velocities, look_at_rotation
+from uavcine.model.motions import Motion
+from uavcine.model.shots import coverage_for_focal_length, focal_length_for_coverage
+from uavcine.util.validation import FloatArray
+
+__all__ = [
+    "Loop",
+    "failure_labels",
+    "headings",
+    "image_offsets",
+    "image_px",
+    "loop_f_max",
+    "place",
+    "tcs_from_wcs_yaw",
+    "wcs_from_tcs_yaw",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class Loop:
+    """The geometry of one closed loop: where the UAV was sent, the camera and the lens.
+
+    Arrays (C, M, ...) for C clips and M decisions, (M, ...) where the same for every clip.
+    """
+
+    t_next: FloatArray  # (M,) clip time of frame t + 1 [s]
+    x_plan: FloatArray  # (M, 3) planned UAV position in the predicted TCS [m]
+    target: FloatArray  # (C, M, 3) predicted target position the UAV is placed for, WCS [m]
+    heading: FloatArray  # (C, M) predicted TCS heading [rad]
+    cos: FloatArray  # (C, M) cos(heading)
+    sin: FloatArray  # (C, M) sin(heading)
+    commanded: FloatArray  # (C, M, 3) commanded camera position, WCS [m]
+    camera_position: FloatArray  # (C, M, 3) actual camera position, WCS [m]
+    look: FloatArray  # (M, 3, 3) cam_from_tcs
+    focal: FloatArray  # (C, M) focal length used [m]
+    zoom_clamped: np.ndarray  # (C, M) bool
+    r_max: FloatArray  # (C, M) [px]
+
+    def result(
+        self,
+        q: FloatArray,
+        f_max: FloatArray,
+        offset_px: FloatArray,
+        labels: tuple[np.ndarray, np.ndarray],
+    ) -> ClosedLoopResult:
+        return ClosedLoopResult(
+            t_next=self.t_next,
+            x_plan=self.x_plan,
+            camera_position=self.camera_position,
+            predicted_target=self.target,
+            look=self.look,
+            heading=self.heading,
+            focal_length=self.focal,
+            zoom_clamped=self.zoom_clamped,
+            q=q,
+            f_max=f_max,
+            r_max_px=self.r_max,
+            offset_px=offset_px,
+            predicted_failure=labels[0],
+            failure=labels[1],
+        )
+
+
+def place(
+    p_pred: FloatArray,
+    heading: FloatArray,
+    uav_errors: FloatArray,
+    motion: Motion,
+    coverage: float,
+    config: SimulationConfig,
+) -> Loop:
+    """Fly to the motion's planned position in the predicted TCS (origin ``p_pred`` (C, M, 3),
+    ``heading`` (C, M)), look at ``p_pred``, zoom to the shot's f_s; the UAV's own error
+    ``uav_errors`` (C, N, 3) displaces the camera."""
+    cam = config.camera
+    n = uav_errors.shape[1]
+    t_next = np.arange(3, n) / config.fps
+    x_plan = motion.position(t_next)  # (M, 3)
+    # The TCS differs from WCS by a yaw only: rotate with its cosine and sine (cheaper than
+    # (C, M, 3, 3) matrix products, and the same numbers).
+    c, sn = np.cos(heading), np.sin(heading)
+    commanded = p_pred + wcs_from_tcs_yaw(x_plan, c, sn)
+    camera_position = commanded - uav_errors[:, 3:]
+    look = look_at_rotation(-x_plan)  # cam_from_tcs, (M, 3, 3)
+
+    distance = np.linalg.norm(x_plan, axis=-1)
+    radius = config.target_radius
+    exact = config.exact_focal
+    f_s = focal_length_for_coverage(coverage, distance, radius, camera=cam, exact=exact)
+    f_used = np.clip(f_s, cam.focal_min, cam.focal_max)
+    achieved = coverage_for_focal_length(f_used, distance, radius, camera=cam, exact=exact)
+    shape = heading.shape
+    r_max = np.broadcast_to(config.r_max(achieved * cam.height_px / 2.0, cam.height_px), shape)
+    focal = np.broadcast_to(f_used, shape)
+    return Loop(
+        t_next=t_next,
+        x_plan=x_plan,
+        target=p_pred,
+        heading=heading,
+        cos=c,
+        sin=sn,
+        commanded=commanded,
+        camera_position=camera_position,
+        look=look,
+        focal=focal,
+        zoom_clamped=np.broadcast_to(f_used != f_s, shape),
+        r_max=r_max,
+    )
+
+
+def image_offsets(loop: Loop, target_next: FloatArray, config: SimulationConfig) -> FloatArray:
+    """The ground truth's image distance [px], (C, M): between the images of ``target_next``
+    (C, M, 3) and of the predicted position the gimbal was pointed at, both seen by the camera
+    actually used (the paper: "compare the 2D projection of the estimated 3D target position"
+    with the actual one). +inf when either is at or behind the camera.
+
+    With the UAV where it was commanded the predicted position is the image centre. A UAV
+    position error shifts both images alike, so a steady receiver offset is not counted as
+    tracker drift (it moves the whole view, which the tracker follows).
+    """
+    ut, vt, front_t = image_px(loop, target_next, config)
+    up, vp, front_p = image_px(loop, loop.target, config)
+    out: FloatArray = np.where(front_t & front_p, np.hypot(ut - up, vt - vp), np.inf)
+    return out
+
+
+def image_px(
+    loop: Loop, points: FloatArray, config: SimulationConfig
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """Image coordinates relative to the principal point [px] (Eqs 7-9) of points (C, M, 3),
+    and whether each is in front of the camera."""
+    sx, sy = config.camera.pixel_size
+    rel = tcs_from_wcs_yaw(points - loop.camera_position, loop.cos, loop.sin)
+    pc = np.einsum("mij,cmj->cmi", loop.look, rel)
+    depth = pc[..., 2]
+    front = depth > 0
+    scale = loop.focal / np.where(front, depth, 1.0)
+    return scale * pc[..., 0] / sx, scale * pc[..., 1] / sy, front
+
+
+def headings(measured: FloatArray, config: SimulationConfig) -> FloatArray:
+    """TCS heading at the decision frames t = 2 .. N-2, (C, M) [rad].
+
+    The course over the ground is estimated from the noisy positions over the last
+    ``heading_window_s``: psi_t = atan2 of p~_t - p~_{t-W} (W frames, fewer at a clip's start).
+    W = 1 frame is the paper's literal reading (the same one-step velocity as the prediction);
+    at sigma = 0.25 m and 30 fps that velocity has ~10 m/s of noise per axis, more than a
+    cyclist's speed, and the UAV's planned position would jump around the target every frame.
+    """
+    fps = config.fps
+    n = measured.shape[1]
+    w = max(1, round(config.heading_window_s * fps))
+    t = np.arange(n)
+    start = np.maximum(t - w, 0)
+    span = np.maximum(t - start, 1) / fps
+    v = (measured - measured[:, start]) / span[:, None]
+    return headings_from_velocities(v, min_speed=config.min_heading_speed)[:, 2:-1]
+
+
+def loop_f_max(loop: Loop, q_tcs: FloatArray, config: SimulationConfig) -> FloatArray:
+    """Eq (1) at the planned position for deviations ``q_tcs`` (C, M, 3) [m/s] in TCS axes."""
+    return tracker_limit(
+        loop.x_plan, q_tcs, loop.r_max, fps=config.fps, pixel_size=config.camera.pixel_size
+    )
+
+
+def failure_labels(
+    loop: Loop, f_max: FloatArray, offset_px: FloatArray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(predicted failure, ground-truth failure), bool (C, M): the rule's verdict on the focal
+    length used (:func:`uavcine.model.feasibility.judge`), and the offset beyond R_max."""
+    tracker_ok, _ = judge(loop.focal, f_max, -np.inf, np.inf)
+    return ~tracker_ok, offset_px > loop.r_max
+
+
+def tcs_from_wcs_yaw(v: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
+    """Yaw a WCS vector (C, M, 3) into TCS axes; c, s = cos, sin of the heading (C, M)."""
+    out = np.empty(np.broadcast_shapes(v.shape, (*c.shape, 3)))
+    out[..., 0] = c * v[..., 0] + s * v[..., 1]
+    out[..., 1] = c * v[..., 1] - s * v[..., 0]
+    out[..., 2] = v[..., 2]
+    return out
+
+
+def wcs_from_tcs_yaw(v: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
+    """The inverse yaw of :func:`tcs_from_wcs_yaw`."""
+    return tcs_from_wcs_yaw(v, c, -s)

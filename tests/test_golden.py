@@ -1,0 +1,68 @@
+"""Golden test: the README's Table 1 and noise-sweep table are what `make demo` computes.
+
+The numbers are read from README.md itself, so neither the code nor the README can drift without
+this test failing. The run is the default `uavcine evaluate` (34 clips of 30 s, ~4 s).
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import pytest
+
+from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
+from uavcine.loop.protocol import default_tracks
+from uavcine.sources.tracks import TrackWarning
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+@pytest.fixture(scope="module")
+def demo() -> EvaluationResult:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TrackWarning)
+        return run_evaluation(EvaluationConfig(tracks=default_tracks()))
+
+
+def _rows(header: str) -> dict[str, list[str]]:
+    """The cells of the Markdown table that follows the line starting with ``header``."""
+    lines = README.read_text(encoding="utf-8").splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip().startswith(header))
+    rows: dict[str, list[str]] = {}
+    for line in lines[start + 2 :]:
+        if not line.strip().startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        rows[cells[0]] = cells[1:]
+    return rows
+
+
+def test_readme_table_1_is_the_demo(demo: EvaluationResult) -> None:
+    out = demo.to_json()
+    rows = _rows("| shot | F-measure | precision | recall | failures |")
+    assert set(rows) == {"LS", "MCU", "CU", "Mean"}
+    rates = out["failure_rate"]
+    for shot in ("LS", "MCU", "CU"):
+        s = out["by_shot"][shot]
+        f, p, r, fail = rows[shot][:4]
+        assert (f, p, r) == (f"{s['f1']:.3f}", f"{s['precision']:.3f}", f"{s['recall']:.3f}")
+        assert fail == f"{100 * rates[shot]:.1f} %"
+    m = out["mean"]
+    f, p, r, fail = rows["Mean"][:4]
+    assert (f, p, r) == (f"{m['f1']:.3f}", f"{m['precision']:.3f}", f"{m['recall']:.3f}")
+    assert fail == f"{100 * sum(rates.values()) / 3:.1f} %"
+
+
+def test_readme_noise_sweep_is_the_demo(demo: EvaluationResult) -> None:
+    sweep = demo.to_json()["sigma_sweep"]
+    rows = _rows("| sigma [m] | LS | MCU | CU |")
+    assert sorted(float(s) for s in rows) == sorted(demo.config.sigma_sweep)
+    for sigma, cells in rows.items():
+        key = f"{float(sigma):g}"
+        for shot, cell in zip(("LS", "MCU", "CU"), cells, strict=True):
+            f1 = sweep[key]["by_shot"][shot]["f1"]
+            rate = sweep[key]["failure_rate"][shot]
+            f_text = "n/a" if f1 is None else f"{f1:.3f}"
+            assert re.fullmatch(rf"{re.escape(f_text)} \({100 * rate:.1f} %\)", cell), cell

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from uavcine.estimation.estimators import roc_auc_from_counts
-from uavcine.report.sweep import _pooled, load_rows, summarize
+from uavcine.report.sweep import load_rows, pooled, summarize
 
 
 def _f(v: float | None, d: int = 3) -> str:
@@ -175,7 +175,7 @@ def placement(out: Path) -> None:
                         continue
                     rate = sum(r["failures"] for r in sel) / sum(r["frames"] for r in sel)
                     per = [100 * r["failures"] / r["frames"] for r in sel]
-                    pp, pn = _pooled(sel, "prob")
+                    pp, pn = pooled(sel, "prob")
                     auc = roc_auc_from_counts(pp, pn)
                     print(
                         f"| {sig:g} | {sh} | {e} | {pl} | {100 * rate:.1f} | "

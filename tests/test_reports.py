@@ -1,11 +1,12 @@
-"""Tests of the evaluation report (``uavcine.report.evaluation``): files, PNGs, the HTML page,
-determinism
-and all-or-nothing writes."""
+"""Tests of the report kit (``uavcine.report.kit``) and of the evaluation report
+(``uavcine.report.evaluation`` and its figures): files, PNGs, the HTML page, determinism and
+all-or-nothing writes."""
 
 from __future__ import annotations
 
 import base64
 import dataclasses
+import io
 import re
 import struct
 from pathlib import Path
@@ -13,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from matplotlib import image as mpimg
+from matplotlib.figure import Figure
+from PIL import Image
 
 from uavcine.experiments.evaluation import (
     EvaluationConfig,
@@ -23,6 +26,8 @@ from uavcine.experiments.evaluation import (
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.report import evaluation as reports
+from uavcine.report import evaluation_figures as figures
+from uavcine.report import kit
 from uavcine.report.tables import PAPER_TABLE_1
 
 MOTIONS = (MotionType.CHASE, MotionType.ORBIT)
@@ -59,6 +64,79 @@ def _png_size(data: bytes) -> tuple[int, int]:
     return width, height
 
 
+# --- the kit -------------------------------------------------------------------------------
+
+
+def test_kit_table_escapes_every_cell_and_marks_numbers() -> None:
+    html = kit.table(["a&b", "n"], [["<x>", 1], ['"q"', 2.5]], classes=["main", ""])
+    assert html.split("\n") == [
+        "<table>",
+        "<tr><th>a&amp;b</th><th>n</th></tr>",
+        '<tr class="main"><td>&lt;x&gt;</td><td class="num">1</td></tr>',
+        '<tr><td>&quot;q&quot;</td><td class="num">2.5</td></tr>',
+        "</table>",
+    ]
+    one_line = kit.table(["a"], [[1], [2]], num_from=None, sep="")
+    assert one_line == "<table><tr><th>a</th></tr><tr><td>1</td></tr><tr><td>2</td></tr></table>"
+
+
+def test_kit_page_is_one_skeleton_with_escaped_title() -> None:
+    html = kit.page("a <b>", ["<p>x</p>", ""], css="\nbody {}\n", head=[kit.VIEWPORT])
+    assert html.startswith('<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n')
+    assert f"{kit.VIEWPORT}\n<title>a &lt;b&gt;</title>\n<style>\nbody {{}}\n</style>\n" in html
+    assert html.endswith("</head>\n<body>\n<p>x</p>\n\n</body>\n</html>\n")
+
+
+def test_kit_figure_embeds_the_bytes_and_names_the_file() -> None:
+    data = PNG_SIGNATURE + b"\x00\xff"
+    html = kit.figure("a&b.png", data, "x < y")
+    uri = re.search(r'src="data:image/png;base64,([^"]*)"', html)
+    assert uri is not None and base64.b64decode(uri.group(1)) == data
+    assert 'data-file="a&amp;b.png"' in html and "x &lt; y</figcaption>" in html
+
+
+def test_kit_fmt_score() -> None:
+    assert kit.fmt_score(None) == "n/a"
+    assert kit.fmt_score(2) == "2.000"
+    assert kit.fmt_score(0.98765, digits=2) == "0.99"
+    with pytest.raises(TypeError, match=re.escape("'0.5'")):
+        kit.fmt_score("0.5")
+
+
+def _line_figure() -> Figure:
+    fig = Figure(figsize=(2.0, 1.5), dpi=kit.DPI)
+    ax = fig.subplots()
+    x = np.linspace(0.0, 1.0, 50)
+    for k in range(12):  # more colours than a line plot needs, shaded by anti-aliasing
+        ax.plot(x, np.sin(x * (k + 1)), lw=1.5)
+    return fig
+
+
+def test_kit_palette_png_is_256_colours_deterministic_and_metadata_free() -> None:
+    data = kit.palette_png(_line_figure())
+    assert data == kit.palette_png(_line_figure())
+    image = Image.open(io.BytesIO(data))
+    assert image.mode == "P" and image.size == (200, 150)
+    assert len(image.getcolors(maxcolors=256) or []) > 12
+    assert not image.info.get("Software") and b"tEXt" not in data and b"iTXt" not in data
+
+
+def test_kit_png_bytes_has_no_software_metadata() -> None:
+    data = kit.png_bytes(_line_figure())
+    image = Image.open(io.BytesIO(data))
+    assert image.mode == "RGBA" and image.size == (200, 150)
+    assert b"matplotlib" not in data.lower()
+    assert data == kit.png_bytes(_line_figure())
+
+
+def test_kit_write_files_writes_each_atomically(tmp_path: Path) -> None:
+    out = tmp_path / "a" / "b"
+    paths = kit.write_files(out, {"x.png": b"1", "y.png": b"22"})
+    assert paths == {"x.png": out / "x.png", "y.png": out / "y.png"}
+    assert [p.read_bytes() for p in paths.values()] == [b"1", b"22"]
+    assert sorted(p.name for p in out.iterdir()) == ["x.png", "y.png"]
+
+
 # --- files ---------------------------------------------------------------------------------
 
 
@@ -72,8 +150,8 @@ def test_pngs_are_valid_with_the_figure_size(report: Path, name: str) -> None:
     assert len(data) > 1000
     width, height = _png_size(data)
     kind = name.split("_")[0].removesuffix(".png")
-    w_in, h_in = reports._figsize(kind, len(MOTIONS))
-    assert (width, height) == (round(w_in * reports.DPI), round(h_in * reports.DPI))
+    w_in, h_in = figures.figure_size(kind, len(MOTIONS))
+    assert (width, height) == (round(w_in * kit.DPI), round(h_in * kit.DPI))
     pixels = mpimg.imread(report / name)
     assert pixels.shape[:2] == (height, width)
     assert pixels.std() > 0.05  # not a blank canvas
@@ -159,7 +237,7 @@ def test_text_is_escaped_and_target_position_is_used(
     def no_tracks(config: EvaluationConfig) -> None:
         raise AssertionError("make_clips must not be called")
 
-    monkeypatch.setattr(reports, "make_clips", no_tracks)
+    monkeypatch.setattr(figures, "make_clips", no_tracks)
     reports.write_evaluation_report(odd, tmp_path)
     page = _page(tmp_path)
     assert "&lt;b&gt;x &amp; y&lt;/b&gt; $1 &#x27;q&#x27;" in page
@@ -171,7 +249,7 @@ def test_text_is_escaped_and_target_position_is_used(
 def test_samples_fall_back_to_make_clips(
     result: EvaluationResult, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    samples = reports._samples(result)
+    samples = figures.load_samples(result)
     assert [s.motion for s in samples] == list(MOTIONS)
     target = make_clips(result.config)[0].position[3:]
     for s in samples:
@@ -182,8 +260,8 @@ def test_samples_fall_back_to_make_clips(
     def broken(config: EvaluationConfig) -> None:
         raise OSError("track gone")
 
-    monkeypatch.setattr(reports, "make_clips", broken)
-    assert all(s.target_position is None for s in reports._samples(result))
+    monkeypatch.setattr(figures, "make_clips", broken)
+    assert all(s.target_position is None for s in figures.load_samples(result))
 
 
 def test_no_noise_run_with_undefined_scores(tmp_path: Path) -> None:
@@ -219,7 +297,7 @@ def test_failure_while_plotting_writes_nothing(
     def boom(*args: object, **kwargs: object) -> None:
         raise RuntimeError("plotting failed")
 
-    monkeypatch.setattr(reports, "_paths_figure", boom)
+    monkeypatch.setattr(reports, "paths_figure", boom)
     out = tmp_path / "rep"
     with pytest.raises(RuntimeError, match="plotting failed"):
         reports.write_evaluation_report(result, out)
@@ -239,8 +317,8 @@ def test_failure_after_the_pngs_writes_nothing(
     def boom(*args: object, **kwargs: object) -> str:
         raise RuntimeError("plotly failed")
 
-    monkeypatch.setattr(reports, "_png", _fast_png)
-    monkeypatch.setattr(reports, "_plotly_div", boom)
+    monkeypatch.setattr(reports, "palette_png", _fast_png)
+    monkeypatch.setattr(reports, "plotly_div", boom)
     with pytest.raises(RuntimeError, match="plotly failed"):
         reports.write_evaluation_report(result, tmp_path)
     assert _leftovers(tmp_path) == []
@@ -259,7 +337,7 @@ def test_failure_while_writing_the_page_leaves_no_partial_file(
         pngs[f"#{len(pngs)}"] = data
         return data
 
-    monkeypatch.setattr(reports, "_png", recording_png)
+    monkeypatch.setattr(reports, "palette_png", recording_png)
 
     def half_then_fail(self: Path, data: str, *args: object, **kwargs: object) -> int:
         real_write_text(self, data[: len(data) // 2], encoding="utf-8")

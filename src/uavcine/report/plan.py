@@ -7,18 +7,16 @@
 * **Map** (:func:`map_figure`): east/north in the trajectory's world frame, the target's track over
   the plan, the UAV's commanded path per shot, infeasible frames in red on both.
 * **HTML** (:func:`write_plan_report`): both PNGs inlined as base64 and the summary tables; no
-  external URLs, scripts or fonts, so it opens anywhere offline.
+  external URLs, scripts or fonts, so it opens anywhere offline. Built with
+  :mod:`uavcine.report.kit`.
 
 Figures are :class:`matplotlib.figure.Figure` objects (no pyplot, no global state) and PNGs are
-written with ``metadata={"Software": None}``, so the bytes depend only on the check (and the
-matplotlib version).
+:func:`uavcine.report.kit.png_bytes` (no metadata), so the bytes depend only on the check (and
+the matplotlib version).
 """
 
 from __future__ import annotations
 
-import base64
-import html
-import io
 import os
 from pathlib import Path
 
@@ -28,7 +26,8 @@ from matplotlib.figure import Figure
 
 from uavcine.model.shots import SHOT_TYPES
 from uavcine.planning.plan_check import PlanCheck
-from uavcine.util.io import atomic_path, write_text
+from uavcine.report.kit import PLAN_CSS, data_uri, esc, page, png_bytes, table, write_files
+from uavcine.util.io import write_text
 
 __all__ = ["map_figure", "png_bytes", "timeline_figure", "write_plan_report"]
 
@@ -43,7 +42,6 @@ _PALETTE = (
     "#59a14f",
 )
 _BAD = "#e15759"
-_DPI = 100
 
 
 def _colour(i: int) -> str:
@@ -200,111 +198,67 @@ def map_figure(check: PlanCheck) -> Figure:
     return fig
 
 
-def png_bytes(fig: Figure) -> bytes:
-    """The figure as PNG bytes, with no software/version metadata (byte-stable)."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_DPI, metadata={"Software": None})
-    return buf.getvalue()
-
-
-def _write_png(path: Path, data: bytes) -> Path:
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
-    return path
-
-
 def _html(check: PlanCheck, timeline_png: bytes, map_png: bytes) -> str:
-    esc = html.escape
     summary = check.summary()
     rows = []
+    intervals = []
     for s in summary["shots"]:
         margin = "n/a" if s["min_margin"] is None else f"{s['min_margin']:+.1%}"
         rows.append(
-            "<tr>"
-            + "".join(
-                f"<td>{esc(str(v))}</td>"
-                for v in (
-                    s["name"],
-                    s["motion"],
-                    s["shot_type"],
-                    f"{s['start_s']:g}-{s['end_s']:g} s",
-                    s["frames"],
-                    s["infeasible_frames"],
-                    margin,
-                    s["lost_frames"],
-                )
+            (
+                s["name"],
+                s["motion"],
+                s["shot_type"],
+                f"{s['start_s']:g}-{s['end_s']:g} s",
+                s["frames"],
+                s["infeasible_frames"],
+                margin,
+                s["lost_frames"],
             )
-            + "</tr>"
         )
-    intervals = []
-    for s in summary["shots"]:
         for iv in s["intervals"]:
             worst = "n/a" if iv["worst_margin"] is None else f"{iv['worst_margin']:+.1%}"
             intervals.append(
-                "<tr>"
-                + "".join(
-                    f"<td>{esc(str(v))}</td>"
-                    for v in (
-                        s["name"],
-                        f"{iv['start_s']:.2f}-{iv['end_s']:.2f} s",
-                        iv["frames"],
-                        iv["reason"],
-                        worst,
-                        iv["fix"]["note"],
-                    )
+                (
+                    s["name"],
+                    f"{iv['start_s']:.2f}-{iv['end_s']:.2f} s",
+                    iv["frames"],
+                    iv["reason"],
+                    worst,
+                    iv["fix"]["note"],
                 )
-                + "</tr>"
             )
     status = (
         "feasible throughout (exit code 0)"
         if check.feasible
         else f"{len(intervals)} infeasible interval(s) (exit code 1)"
     )
-    b64 = {k: base64.b64encode(v).decode("ascii") for k, v in (("t", timeline_png), ("m", map_png))}
-    head = (
-        "<th>shot</th><th>motion</th><th>type</th><th>time</th><th>frames</th>"
-        "<th>infeasible</th><th>min margin</th><th>lost (sim.)</th>"
-    )
-    iv_head = "<th>shot</th><th>interval</th><th>frames</th><th>why</th><th>worst</th><th>fix</th>"
+    head = ("shot", "motion", "type", "time", "frames", "infeasible", "min margin", "lost (sim.)")
+    iv_head = ("shot", "interval", "frames", "why", "worst", "fix")
     iv_table = (
-        f"<h2>Infeasible intervals</h2><table><tr>{iv_head}</tr>{''.join(intervals)}</table>"
+        "<h2>Infeasible intervals</h2>" + table(iv_head, intervals, num_from=None, sep="")
         if intervals
         else ""
     )
     est = check.plan.estimator
     noise = check.plan.noise
-    return f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<title>Plan check: {esc(summary["plan"])}</title>
-<style>
-body {{ font-family: sans-serif; margin: 2em; max-width: 1250px; color: #222; }}
-table {{ border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }}
-td, th {{ border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; }}
-th {{ background: #f4f4f4; }}
-img {{ max-width: 100%; }}
-.bad {{ color: #b22222; }} .ok {{ color: #2e7d32; }}
-</style>
-</head>
-<body>
-<h1>Plan check: {esc(summary["plan"])}</h1>
-<p>{esc(check.plan.description)}</p>
-<p class="{"ok" if check.feasible else "bad"}"><b>{esc(status)}</b></p>
-<p>Target: {esc(check.target_name)} (radius {check.plan.target.radius:g} m).
-Camera: {esc(summary["camera"])}. {est.fps:g} fps, q_t: {esc(est.q_estimator)},
-R_max: {esc(est.r_max.policy)}, noise: {esc(noise.model)} sigma {esc(str(noise.sigma))} m,
-seed {est.seed}. "Lost (sim.)" counts the frames where the simulated tracker lost the target in
-this noise draw.</p>
-<table><tr>{head}</tr>{"".join(rows)}</table>
-{iv_table}
-<h2>Timeline</h2>
-<img alt="timeline" src="data:image/png;base64,{b64["t"]}">
-<h2>Map</h2>
-<img alt="map" src="data:image/png;base64,{b64["m"]}">
-</body>
-</html>
-"""
+    body = [
+        f"<h1>Plan check: {esc(summary['plan'])}</h1>",
+        f"<p>{esc(check.plan.description)}</p>",
+        f'<p class="{"ok" if check.feasible else "bad"}"><b>{esc(status)}</b></p>',
+        f"<p>Target: {esc(check.target_name)} (radius {check.plan.target.radius:g} m).\n"
+        f"Camera: {esc(summary['camera'])}. {est.fps:g} fps, q_t: {esc(est.q_estimator)},\n"
+        f"R_max: {esc(est.r_max.policy)}, noise: {esc(noise.model)} sigma {esc(noise.sigma)} m,\n"
+        f'seed {est.seed}. "Lost (sim.)" counts the frames where the simulated tracker lost the '
+        "target in\nthis noise draw.</p>",
+        table(head, rows, num_from=None, sep=""),
+        iv_table,
+        "<h2>Timeline</h2>",
+        f'<img alt="timeline" src="{data_uri(timeline_png)}">',
+        "<h2>Map</h2>",
+        f'<img alt="map" src="{data_uri(map_png)}">',
+    ]
+    return page(f"Plan check: {summary['plan']}", body, css=PLAN_CSS)
 
 
 def write_plan_report(check: PlanCheck, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
@@ -318,11 +272,11 @@ def write_plan_report(check: PlanCheck, out_dir: str | os.PathLike[str]) -> dict
     out = Path(out_dir)
     t_png = png_bytes(timeline_figure(check))
     m_png = png_bytes(map_figure(check))
-    paths = {
-        "timeline_png": _write_png(out / "timeline.png", t_png),
-        "map_png": _write_png(out / "map.png", m_png),
+    written = write_files(out, {"timeline.png": t_png, "map.png": m_png})
+    html_path = out / "report.html"
+    write_text(html_path, _html(check, t_png, m_png))
+    return {
+        "timeline_png": written["timeline.png"],
+        "map_png": written["map.png"],
+        "html": html_path,
     }
-    page = out / "report.html"
-    write_text(page, _html(check, t_png, m_png))
-    paths["html"] = page
-    return paths

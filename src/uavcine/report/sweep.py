@@ -22,15 +22,14 @@ Pooled curves come from histograms of the scores (bins of 0.025 in log10(f / f_m
 in log10 odds of P): samples in one bin count as ties, which moves a pooled AUC by about 1e-3
 at most against the exact one.
 
-Matplotlib is used through :class:`matplotlib.figure.Figure` (Agg); PNGs are written without
-metadata, so the same results give byte-identical files. Every file is rendered before the
+Matplotlib is used through :class:`matplotlib.figure.Figure` (Agg); the page and the PNGs are
+made with :mod:`uavcine.report.kit` (256-colour PNGs without metadata), so the same results give
+byte-identical files. Every file is rendered before the
 first is written, each written atomically, ``index.html`` last.
 """
 
 from __future__ import annotations
 
-import base64
-import html
 import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
@@ -49,12 +48,21 @@ from uavcine.estimation.estimators import (
 from uavcine.experiments.metrics import Confusion, aggregate
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import SHOT_TYPES
-from uavcine.report.evaluation import _png  # the 256-colour, metadata-free PNG of every report
-from uavcine.util.io import atomic_path, write_json, write_text
+from uavcine.report.kit import (
+    DPI,
+    VIEWPORT,
+    esc,
+    figure,
+    fmt_score,
+    page,
+    palette_png,
+    table,
+    write_files,
+)
+from uavcine.util.io import write_json, write_text
 
-__all__ = ["load_rows", "summarize", "write_sweep_report"]
+__all__ = ["load_rows", "pooled", "summarize", "swept", "write_sweep_report"]
 
-DPI = 100
 _PARAM_ORDER = (
     "noise_sigma",
     "noise_model",
@@ -137,8 +145,23 @@ def _macro(rows: Iterable[Mapping[str, Any]], rule: str) -> dict[str, float | No
     return {"precision": s.precision, "recall": s.recall, "f1": s.f1}
 
 
-def _pooled(rows: Sequence[Mapping[str, Any]], score: str) -> tuple[np.ndarray, np.ndarray]:
-    """Summed histograms (positives, negatives) of a score, highest bin first."""
+def pooled(rows: Sequence[Mapping[str, Any]], score: str) -> tuple[np.ndarray, np.ndarray]:
+    """The summed score histograms of some cells, highest score bin first.
+
+    Parameters
+    ----------
+    rows : sequence of mappings
+        Cells of a ``results.parquet`` (:func:`load_rows`), with the columns
+        ``hist_<score>_pos`` and ``hist_<score>_neg`` (counts of frames per score bin).
+    score : str
+        ``"prob"`` (P(failure)) or ``"ratio"`` (f / f_max).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Counts of positive and of negative frames per bin, (B,) each, in the order that
+        :func:`uavcine.estimation.estimators.roc_auc_from_counts` expects.
+    """
     pos = np.sum([r[f"hist_{score}_pos"] for r in rows], axis=0)[::-1]
     neg = np.sum([r[f"hist_{score}_neg"] for r in rows], axis=0)[::-1]
     return pos, neg
@@ -169,8 +192,8 @@ def summarize(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     def block(sel: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         if not sel:
             return {}
-        pp, pn = _pooled(sel, "prob")
-        rp, rn = _pooled(sel, "ratio")
+        pp, pn = pooled(sel, "prob")
+        rp, rn = pooled(sel, "ratio")
         frames = sum(r["frames"] for r in sel)
         return {
             "cells": len(sel),
@@ -310,7 +333,7 @@ def _pr_figure(rows: Sequence[Mapping[str, Any]]) -> Figure:
                     continue
                 colour = _colour(estimators, est)
                 for score, style in (("prob", "-"), ("ratio", ":")):
-                    precision, recall = pr_curve_from_counts(*_pooled(sel, score))
+                    precision, recall = pr_curve_from_counts(*pooled(sel, score))
                     label = f"{est}, P(failure)" if score == "prob" else f"{est}, f / f_max"
                     ax.plot(recall, precision, style, color=colour, lw=1.2, label=label)
                 for rule, marker in (("eq1", "*" if est == "paper" else "o"), ("prob", "s")):
@@ -347,56 +370,14 @@ def _pr_figure(rows: Sequence[Mapping[str, Any]]) -> Figure:
 
 # --- HTML ---------------------------------------------------------------------------------
 
-_CSS = """
-body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 1300px; padding: 0 1em;
-       color: #222; }
-h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 1.6em; border-bottom: 1px solid #ccc; }
-table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.88em; }
-th, td { border: 1px solid #ccc; padding: 0.2em 0.5em; }
-th { background: #f2f2f2; } td.num { text-align: right; font-variant-numeric: tabular-nums; }
-figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
-figcaption { font-size: 0.9em; color: #444; } .note { color: #555; font-size: 0.9em; }
-"""
-
-
-def _e(value: object) -> str:
-    return html.escape(str(value), quote=True)
-
-
-def _f(value: object) -> str:
-    return "n/a" if value is None else f"{float(value):.3f}"  # type: ignore[arg-type]
-
-
-def _table(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
-    out = ["<table>", "<tr>" + "".join(f"<th>{_e(h)}</th>" for h in header) + "</tr>"]
-    for row in rows:
-        cells = "".join(
-            f"<td>{_e(v)}</td>" if i == 0 else f'<td class="num">{_e(v)}</td>'
-            for i, v in enumerate(row)
-        )
-        out.append(f"<tr>{cells}</tr>")
-    out.append("</table>")
-    return "\n".join(out)
-
-
-def _img(name: str, data: bytes, caption: str) -> str:
-    b64 = base64.b64encode(data).decode("ascii")
-    return (
-        f'<figure id="{_e(name)}"><img src="data:image/png;base64,{b64}" alt="{_e(name)}">'
-        f"<figcaption><code>{_e(name)}</code>: {_e(caption)}</figcaption></figure>"
-    )
-
 
 def _html(summary: Mapping[str, Any], pngs: Mapping[str, bytes], title: str) -> str:
     shots = summary["shots"]
     estimators = summary["estimators"]
     parts = [
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>",
-        f"<h1>{_e(title)}</h1>",
+        f"<h1>{esc(title)}</h1>",
         "<p>"
-        + _e(
+        + esc(
             f"{summary['cells']} cells; swept: {', '.join(summary['swept']) or 'nothing'}. "
             "Positive = tracking failure (geometric ground truth). Pooled numbers sum the "
             "cells' frames; F-measures macro-average the cells' precision and recall."
@@ -418,18 +399,18 @@ def _html(summary: Mapping[str, Any], pngs: Mapping[str, bytes], title: str) -> 
         for s in shots:
             b = summary["by_shot"][e][s]
             row += [
-                _f(b.get("mean_cell_auc_prob")),
-                _f(b.get("mean_cell_auc_ratio")),
-                _f(b.get("mean_cell_ap_prob")),
+                fmt_score(b.get("mean_cell_auc_prob")),
+                fmt_score(b.get("mean_cell_auc_ratio")),
+                fmt_score(b.get("mean_cell_ap_prob")),
             ]
         o = summary["overall"][e]
         row += [
-            _f(o.get("mean_cell_auc_prob")),
-            _f(o.get("mean_cell_auc_ratio")),
-            _f(o.get("pred_rmse_m")),
+            fmt_score(o.get("mean_cell_auc_prob")),
+            fmt_score(o.get("mean_cell_auc_ratio")),
+            fmt_score(o.get("pred_rmse_m")),
         ]
         body.append(row)
-    parts.append(_table(header, body))
+    parts.append(table(header, body))
     parts.append("<h2>F-measure (precision / recall) of the two rules per shot type</h2>")
     header = ["estimator, rule", *shots, "all"]
     body = []
@@ -437,10 +418,12 @@ def _html(summary: Mapping[str, Any], pngs: Mapping[str, bytes], title: str) -> 
         for rule, label in (("eq1", "Eq (1)"), ("prob", "P > threshold")):
             row = [f"{e}, {label}"]
             for block in [summary["by_shot"][e][s] for s in shots] + [summary["overall"][e]]:
-                m = block.get(rule, {})
-                row.append(f"{_f(m.get('f1'))} ({_f(m.get('precision'))} / {_f(m.get('recall'))})")
+                f1, p, r = (
+                    fmt_score(block.get(rule, {}).get(k)) for k in ("f1", "precision", "recall")
+                )
+                row.append(f"{f1} ({p} / {r})")
             body.append(row)
-    parts.append(_table(header, body))
+    parts.append(table(header, body))
     if len(summary["noise_sigma"]) > 1:
         parts.append(
             "<h2>ROC AUC of P(failure) per noise sigma (frames pooled over the other "
@@ -453,9 +436,9 @@ def _html(summary: Mapping[str, Any], pngs: Mapping[str, bytes], title: str) -> 
                 row = [f"{e}, {s}"]
                 for sig in summary["noise_sigma"]:
                     b = summary["by_sigma_shot"][e][f"{sig:g}"][s]
-                    row.append(_f(b.get("auc_prob")))
+                    row.append(fmt_score(b.get("auc_prob")))
                 body.append(row)
-        parts.append(_table(header, body))
+        parts.append(table(header, body))
     parts.append("<h2>Figures</h2>")
     for name, data in pngs.items():
         caption = (
@@ -463,9 +446,8 @@ def _html(summary: Mapping[str, Any], pngs: Mapping[str, bytes], title: str) -> 
             if name == "pr_curves.png"
             else f"F-measure, precision and recall against {name[7:-4]}"
         )
-        parts.append(_img(name, data, caption))
-    parts.append("</body></html>")
-    return "\n".join(parts) + "\n"
+        parts.append(figure(name, data, caption))
+    return page(title, parts, head=[VIEWPORT])
 
 
 def write_sweep_report(
@@ -494,12 +476,10 @@ def write_sweep_report(
     summary = summarize(rows)
     pngs: dict[str, bytes] = {}
     for param in summary["swept"]:
-        pngs[f"scores_{param}.png"] = _png(_scores_figure(rows, param))
-    pngs["pr_curves.png"] = _png(_pr_figure(rows))
+        pngs[f"scores_{param}.png"] = palette_png(_scores_figure(rows, param))
+    pngs["pr_curves.png"] = palette_png(_pr_figure(rows))
     page = _html(summary, pngs, title or "uavcine sweep")
-    for name, data in pngs.items():
-        with atomic_path(out / name) as tmp:
-            tmp.write_bytes(data)
+    write_files(out, pngs)
     write_json(out / "summary.json", summary)
     write_text(out / "index.html", page)
     return out / "index.html"

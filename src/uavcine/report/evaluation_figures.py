@@ -1,0 +1,529 @@
+"""The figures of the evaluation report (:mod:`uavcine.report.evaluation`): the sample clips, typed,
+and the matplotlib figures drawn from them.
+
+* :func:`fmax_figure`: for the sample clip of one motion type (the first clip, the tightest
+  shot of the run), the focal length used f_s against f_max over time, and the target's distance
+  from the image centre against R_max, with the predicted and the ground-truth failures;
+* :func:`paths_figure`: top-down (east-north) paths of the target and of the UAV for those
+  clips, the UAV's positions coloured by the outcome of the rule;
+* :func:`scores_figure`: F-measure, precision and recall per shot type next to the paper's
+  Table 1, and the F-measure and failure rate against the noise sigma.
+
+Figure sizes are multiples of 1/4 inch at :data:`uavcine.report.kit.DPI`, so that the pixel
+sizes are exact (:func:`figure_size`). Matplotlib is used through :class:`matplotlib.figure.Figure`
+(Agg), never pyplot: no global state, no GUI backend.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from numpy.typing import NDArray
+
+from uavcine.experiments.evaluation import EvaluationResult, make_clips
+from uavcine.experiments.metrics import Confusion
+from uavcine.model.camera import Camera
+from uavcine.model.motions import MotionType
+from uavcine.report.kit import DPI, fmt_score, mpl_text
+from uavcine.report.tables import PAPER_TABLE_1
+from uavcine.sources.tracks import TrackWarning
+from uavcine.util.validation import FloatArray
+
+__all__ = [
+    "MOTION_NAMES",
+    "Sample",
+    "figure_size",
+    "fmax_figure",
+    "load_samples",
+    "log_limits",
+    "paths_figure",
+    "scores_figure",
+]
+
+BoolArray = NDArray[np.bool_]
+
+MOTION_NAMES: dict[MotionType, str] = {
+    MotionType.LTS: "LTS",
+    MotionType.VTS: "VTS",
+    MotionType.FLYOVER: "FLY-OVER",
+    MotionType.FLYBY: "FLY-BY",
+    MotionType.CHASE: "CHASE",
+    MotionType.ORBIT: "ORBIT",
+}
+
+# Colours: f_s, f_max, truth and prediction; outcome classes of the top-down plot.
+_C_FS = "tab:blue"
+_C_FMAX = "black"
+_C_TRUTH = "tab:red"
+_C_PRED = "tab:orange"
+_OUTCOMES: tuple[tuple[str, str, str, float], ...] = (
+    # (name, colour, marker, size) in drawing order: the rare classes on top.
+    ("no failure, none predicted (TN)", "tab:blue", "o", 4.0),
+    ("false alarm (FP)", "tab:orange", "o", 12.0),
+    ("failure, predicted (TP)", "tab:red", "o", 12.0),
+    ("failure, missed (FN)", "tab:purple", "X", 26.0),
+)
+_METRICS: tuple[tuple[str, str, int, str], ...] = (
+    # (json key, label, index in PAPER_TABLE_1 tuples, colour)
+    ("f1", "F-measure", 0, "tab:blue"),
+    ("precision", "Precision", 1, "tab:orange"),
+    ("recall", "Recall", 2, "tab:green"),
+)
+
+
+# --- the sample clips --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Sample:
+    """One motion type's sample clip, typed: arrays of M decisions (judged frames t + 1)."""
+
+    motion: MotionType
+    t: FloatArray
+    focal_length: FloatArray
+    f_max: FloatArray
+    offset_px: FloatArray
+    r_max_px: FloatArray
+    predicted: BoolArray
+    failure: BoolArray
+    camera_position: FloatArray
+    target_position: FloatArray | None
+
+    @property
+    def confusion(self) -> Confusion:
+        return Confusion.from_arrays(self.predicted, self.failure)
+
+    def outcome(self) -> NDArray[np.int_]:
+        """Index into :data:`_OUTCOMES` per frame: 0 TN, 1 FP, 2 TP, 3 FN."""
+        p, a = self.predicted, self.failure
+        return np.where(a, np.where(p, 2, 3), np.where(p, 1, 0))
+
+
+def load_samples(result: EvaluationResult) -> list[Sample]:
+    """The samples in the run's motion order, with the target's path where it can be had."""
+    order = [m for m in result.config.motions if m in result.samples]
+    order += [m for m in result.samples if m not in order]
+    fallback: FloatArray | None = None
+    fallback_tried = False
+    out = []
+    for m in order:
+        raw = result.samples[m]
+        t = np.asarray(raw["t"], dtype=np.float64)
+        target = raw.get("target_position")
+        if target is None:
+            if not fallback_tried:
+                fallback_tried = True
+                try:
+                    with warnings.catch_warnings():
+                        # The run has already warned about the same files.
+                        warnings.simplefilter("ignore", TrackWarning)
+                        fallback = make_clips(result.config)[0].position
+                except (OSError, ValueError, IndexError):
+                    fallback = None
+            target = fallback
+        out.append(
+            Sample(
+                motion=m,
+                t=t,
+                focal_length=np.asarray(raw["focal_length"], dtype=np.float64),
+                f_max=np.asarray(raw["f_max"], dtype=np.float64),
+                offset_px=np.asarray(raw["offset_px"], dtype=np.float64),
+                r_max_px=np.asarray(raw["r_max_px"], dtype=np.float64),
+                predicted=np.asarray(raw["predicted_failure"], dtype=bool),
+                failure=np.asarray(raw["failure"], dtype=bool),
+                camera_position=np.asarray(raw["camera_position"], dtype=np.float64),
+                target_position=_align(target, t.size),
+            )
+        )
+    return out
+
+
+def _align(target: object, m: int) -> FloatArray | None:
+    """The target's positions at the judged frames, (M, 3): either given so, or the whole clip
+    (M + 3 frames: decisions are about frames 3 .. N-1)."""
+    if target is None:
+        return None
+    p = np.asarray(target, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        return None
+    if p.shape[0] == m:
+        return p
+    if p.shape[0] == m + 3:
+        return p[3:]
+    return None
+
+
+# --- matplotlib figures ------------------------------------------------------------------------
+
+
+def figure_size(kind: str, n_motions: int = 1) -> tuple[float, float]:
+    """Figure size [in] of each plot; multiples of 1/4 inch, so size * DPI is exact."""
+    if kind == "fmax":
+        return (11.0, 8.5)
+    if kind == "scores":
+        return (14.0, 5.5)
+    if kind == "paths":
+        ncols, nrows = _grid(n_motions)
+        return (4.5 * ncols, 4.25 * nrows + 0.75)
+    raise ValueError(f"unknown figure kind {kind!r}")
+
+
+def _grid(n: int) -> tuple[int, int]:
+    """(columns, rows) of the small multiples for n panels."""
+    ncols = max(1, min(3, n))
+    return ncols, max(1, math.ceil(n / ncols))
+
+
+def log_limits(reference: FloatArray, values: FloatArray) -> tuple[float, float]:
+    """y limits of a log axis showing ``reference`` and ``values`` within two decades of it."""
+    ref = reference[np.isfinite(reference) & (reference > 0)]
+    vals = values[np.isfinite(values) & (values > 0)]
+    both = np.concatenate([ref, vals])
+    if both.size == 0:
+        return 1.0, 1000.0
+    lo, hi = float(both.min()) / 1.3, float(both.max()) * 1.3
+    if ref.size:
+        lo = max(lo, float(ref.min()) / 100.0)
+        hi = min(hi, float(ref.max()) * 100.0)
+    if hi <= lo * 1.5:
+        mid = math.sqrt(lo * hi)
+        lo, hi = mid / 2.0, mid * 2.0
+    return lo, hi
+
+
+def _clip_label(name: str, n_inf: int, n_far: int, bound: str, where: str) -> str:
+    """Legend text of values drawn at an axis edge, e.g. 'f_max = +inf (12 frames) ...'."""
+    parts = []
+    if n_inf:
+        parts.append(f"{'+∞' if where == 'top' else '0'} ({n_inf} frames)")
+    if n_far:
+        parts.append(f"{'>' if where == 'top' else '<'} {bound} ({n_far} frames)")
+    return f"{name} = {' or '.join(parts)}: drawn at the {where}"
+
+
+def fmax_figure(s: Sample, shot: str, clip_name: str, camera: Camera) -> Figure:
+    """f_s vs f_max (log, mm), offset vs R_max (px) and the failure strip for one sample clip."""
+    fig = Figure(figsize=figure_size("fmax"), dpi=DPI, layout="constrained")
+    gs = fig.add_gridspec(3, 1, height_ratios=[3.2, 2.2, 0.9])
+    ax1 = fig.add_subplot(gs[0])
+    ax2 = fig.add_subplot(gs[1], sharex=ax1)
+    ax3 = fig.add_subplot(gs[2], sharex=ax1)
+    t = s.t
+    fs = s.focal_length * 1e3
+    fm = s.f_max * 1e3
+
+    # Panel 1: f_s and f_max [mm], log scale; f_max = inf / 0 (or far off) drawn at the edges.
+    lo, hi = log_limits(fs, fm)
+    fm_plot = np.clip(np.where(np.isnan(fm), hi, fm), lo, hi)
+    ax1.plot(t, fs, color=_C_FS, lw=2.0, label="f_s: focal length used")
+    ax1.plot(t, fm_plot, color=_C_FMAX, lw=0.9, label="f_max (Eq 1, noisy estimate)")
+    above, below = fm > hi, fm < lo
+    n_inf, n_zero = int(np.count_nonzero(np.isposinf(fm))), int(np.count_nonzero(fm <= 0))
+    if above.any():
+        ax1.plot(
+            t[above],
+            np.full(int(above.sum()), hi),
+            "^",
+            color=_C_FMAX,
+            ms=5,
+            clip_on=False,
+            label=_clip_label("f_max", n_inf, int(above.sum()) - n_inf, f"{hi:.3g} mm", "top"),
+        )
+    if below.any():
+        ax1.plot(
+            t[below],
+            np.full(int(below.sum()), lo),
+            "v",
+            color=_C_FMAX,
+            ms=5,
+            clip_on=False,
+            label=_clip_label("f_max", n_zero, int(below.sum()) - n_zero, f"{lo:.3g} mm", "bottom"),
+        )
+    ax1.fill_between(
+        t,
+        lo,
+        hi,
+        where=s.predicted,
+        step="mid",
+        color=_C_PRED,
+        alpha=0.18,
+        lw=0,
+        label="predicted failure (f_s > f_max)",
+    )
+    if s.failure.any():
+        ax1.plot(
+            t[s.failure],
+            np.full(int(s.failure.sum()), 0.035),
+            "|",
+            color=_C_TRUTH,
+            ms=9,
+            mew=1.2,
+            transform=ax1.get_xaxis_transform(),
+            label="ground-truth failure (offset > R_max), ticks at the bottom",
+        )
+    for f, name in ((camera.focal_min, "min"), (camera.focal_max, "max")):
+        if lo < f * 1e3 < hi:
+            ax1.axhline(
+                f * 1e3, color="grey", ls=":", lw=1.0, label=f"zoom {name} ({f * 1e3:g} mm)"
+            )
+    ax1.set_yscale("log")
+    ax1.set_ylim(lo, hi)
+    ax1.set_ylabel("focal length [mm] (log)")
+    ax1.grid(True, which="both", alpha=0.25)
+    ax1.legend(loc="upper left", fontsize=8, ncols=2, framealpha=0.9)
+    ax1.tick_params(labelbottom=False)
+
+    # Panel 2: the target's distance from the image centre vs the search radius [px].
+    off, rmax = s.offset_px, s.r_max_px
+    finite = off[np.isfinite(off)]
+    half_h = camera.height_px / 2.0
+    half_diag = math.hypot(camera.width_px, camera.height_px) / 2.0
+    top_data = max(float(finite.max()) if finite.size else 0.0, float(np.max(rmax, initial=0.0)))
+    top = min(top_data * 1.08, max(1.5 * float(np.max(rmax, initial=0.0)), 1.1 * half_diag))
+    top = max(top, 1.0)
+    off_plot = np.clip(np.where(np.isnan(off), top, off), 0.0, top)
+    ax2.plot(t, off_plot, color="tab:green", lw=1.0, label="target offset from image centre")
+    ax2.plot(t, rmax, color=_C_TRUTH, lw=1.5, ls="--", label="R_max (search radius)")
+    ax2.fill_between(
+        t,
+        0,
+        top,
+        where=s.failure,
+        step="mid",
+        color=_C_TRUTH,
+        alpha=0.12,
+        lw=0,
+        label="ground-truth failure (offset > R_max)",
+    )
+    over = off > top
+    if over.any():
+        n_off_inf = int(np.count_nonzero(np.isposinf(off)))
+        ax2.plot(
+            t[over],
+            np.full(int(over.sum()), top),
+            "^",
+            color="tab:green",
+            ms=5,
+            clip_on=False,
+            label=_clip_label(
+                "offset", n_off_inf, int(over.sum()) - n_off_inf, f"{top:.0f} px", "top"
+            )
+            + (" (+∞: target behind the camera)" if n_off_inf else ""),
+        )
+    if half_h < top:
+        ax2.axhline(half_h, color="grey", ls=":", lw=1.0, label=f"frame edge (H/2 = {half_h:g} px)")
+    ax2.set_ylim(0, top)
+    ax2.set_ylabel("distance from image centre [px]")
+    ax2.grid(True, alpha=0.25)
+    ax2.legend(loc="upper left", fontsize=8, ncols=2, framealpha=0.9)
+    ax2.tick_params(labelbottom=False)
+
+    # Panel 3: one row of ticks per label, coloured by the outcome.
+    outcome = s.outcome()
+    for row, mask in ((1.0, s.failure), (0.0, s.predicted)):
+        for k, (_name, colour, _marker, _size) in enumerate(_OUTCOMES):
+            sel = mask & (outcome == k)
+            if sel.any():
+                ax3.plot(t[sel], np.full(int(sel.sum()), row), "|", color=colour, ms=12, mew=1.5)
+    ax3.set_yticks([0.0, 1.0], ["predicted\n(f_s > f_max)", "ground truth\n(offset > R_max)"])
+    ax3.set_ylim(-0.6, 2.3)
+    ax3.set_xlabel("clip time [s]")
+    ax3.grid(True, axis="x", alpha=0.25)
+    ax3.legend(
+        handles=[
+            Line2D([], [], ls="none", marker="|", ms=10, mew=1.5, color=c, label=n)
+            for n, c, _m, _s in _OUTCOMES[1:]
+        ],
+        loc="upper right",
+        fontsize=8,
+        ncols=3,
+        framealpha=0.9,
+    )
+    if t.size:
+        ax3.set_xlim(float(t[0]), float(t[-1]))
+
+    c = s.confusion
+    fig.suptitle(
+        f"{MOTION_NAMES.get(s.motion, s.motion.value)}, {shot} shot: precision "
+        f"{fmt_score(c.precision)}, recall {fmt_score(c.recall)} on this clip "
+        f"({int(s.failure.sum())} failures, {int(s.predicted.sum())} predicted, {t.size} frames)\n"
+        f"clip {mpl_text(clip_name)}",
+        fontsize=11,
+    )
+    return fig
+
+
+def paths_figure(samples: Sequence[Sample], shot: str, clip_name: str) -> Figure:
+    """Top-down east-north paths of the target and the UAV, one panel per motion type."""
+    ncols, nrows = _grid(len(samples))
+    fig = Figure(figsize=figure_size("paths", len(samples)), dpi=DPI, layout="constrained")
+    axes: list[Axes] = [fig.add_subplot(nrows, ncols, i + 1) for i in range(len(samples))]
+    has_target = False
+    for ax, s in zip(axes, samples, strict=True):
+        cam = s.camera_position
+        target = s.target_position
+        ax.plot(cam[:, 0], cam[:, 1], color="0.6", lw=0.5, alpha=0.5, zorder=1)
+        if target is not None:
+            has_target = True
+            ax.plot(target[:, 0], target[:, 1], color="black", lw=1.6, zorder=10)
+            ax.plot(target[0, 0], target[0, 1], "o", color="black", ms=5, zorder=11)
+            # Lines of sight every 5 s: where the UAV is relative to the target.
+            step = max(1, round(5.0 / float(np.median(np.diff(s.t))))) if s.t.size > 1 else 1
+            for i in range(0, s.t.size, step):
+                ax.plot(
+                    [cam[i, 0], target[i, 0]],
+                    [cam[i, 1], target[i, 1]],
+                    color="0.5",
+                    ls=":",
+                    lw=0.8,
+                    zorder=1,
+                )
+        ax.plot(cam[0, 0], cam[0, 1], "s", color="0.3", ms=5, zorder=4)
+        outcome = s.outcome()
+        for k, (_name, colour, marker, size) in enumerate(_OUTCOMES):
+            sel = outcome == k
+            if sel.any():
+                ax.scatter(
+                    cam[sel, 0], cam[sel, 1], s=size, c=colour, marker=marker, lw=0, zorder=3 + k
+                )
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("east [m]")
+        ax.set_ylabel("north [m]")
+        ax.grid(True, alpha=0.25)
+        c = s.confusion
+        ax.set_title(
+            f"{MOTION_NAMES.get(s.motion, s.motion.value)}: {int(s.failure.sum())} failures, "
+            f"P {fmt_score(c.precision)}, R {fmt_score(c.recall)}",
+            fontsize=10,
+        )
+    handles: list[Line2D | Patch] = [
+        Line2D([], [], color="black", lw=1.6, marker="o", ms=5, label="target (true, o = start)"),
+        Line2D([], [], color="0.6", lw=0.7, marker="s", ms=5, mfc="0.3", label="UAV (s = start)"),
+    ]
+    if has_target:
+        handles.append(
+            Line2D([], [], color="0.5", ls=":", lw=0.8, label="line of sight, every 5 s")
+        )
+    handles += [
+        Line2D([], [], ls="none", marker=m, ms=6, color=c, label=f"UAV: {n}")
+        for n, c, m, _s in _OUTCOMES
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=8)
+    note = "" if has_target else " (target path unavailable: the tracks could not be re-read)"
+    fig.suptitle(
+        f"Top-down view (east-north, metres), {shot} shot, clip {mpl_text(clip_name)}{note}",
+        fontsize=11,
+    )
+    return fig
+
+
+def scores_figure(doc: Mapping[str, Any], noise_sigma: float) -> Figure:
+    """Bars of F/P/R per shot type vs the paper's Table 1, and the scores vs the noise sigma."""
+    fig = Figure(figsize=figure_size("scores"), dpi=DPI, layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2, width_ratios=[1.25, 1.0])
+    shots: list[str] = list(doc["params"]["shots"])
+    rows: dict[str, Mapping[str, Any]] = {s: doc["by_shot"][s] for s in shots}
+    rows["Mean"] = doc["mean"]
+    width = 0.13
+    for i, name in enumerate(rows):
+        paper = PAPER_TABLE_1.get(name)
+        for j, (key, _label, idx, colour) in enumerate(_METRICS):
+            x_ours = i + (2 * j - 2.5) * width
+            ours = rows[name][key]
+            if ours is None:
+                ax1.text(x_ours, 0.02, "n/a", rotation=90, ha="center", va="bottom", fontsize=7)
+            else:
+                ax1.bar(x_ours, ours, width, color=colour, edgecolor=colour)
+                ax1.text(x_ours, ours + 0.01, f"{ours:.3f}", rotation=90, ha="center", fontsize=7)
+            if paper is not None:
+                x_paper = x_ours + width
+                ax1.bar(
+                    x_paper, paper[idx], width, color="white", edgecolor=colour, hatch="///", lw=1
+                )
+                ax1.text(
+                    x_paper,
+                    paper[idx] + 0.01,
+                    f"{paper[idx]:.3f}",
+                    rotation=90,
+                    ha="center",
+                    fontsize=7,
+                    color="0.35",
+                )
+    ax1.set_xticks(range(len(rows)), list(rows))
+    ax1.set_ylim(0, 1.22)
+    ax1.set_yticks(np.linspace(0, 1, 6))
+    ax1.set_ylabel("score (positive = tracking failure)")
+    ax1.set_xlabel("shot type (mean over motion types)")
+    ax1.grid(True, axis="y", alpha=0.25)
+    ax1.legend(
+        handles=[Patch(color=c, label=label) for _k, label, _i, c in _METRICS]
+        + [Patch(facecolor="white", edgecolor="0.3", hatch="///", label="paper, Table 1")],
+        loc="upper center",
+        ncols=4,
+        fontsize=8,
+    )
+    ax1.set_title(f"This run (solid) vs the paper (hatched); noise sigma = {noise_sigma:g} m")
+
+    sweep: Mapping[str, Mapping[str, Any]] = doc["sigma_sweep"]
+    if not sweep:
+        ax2.text(0.5, 0.5, "no noise sweep in this run", ha="center", va="center")
+        ax2.set_axis_off()
+        return fig
+    sigmas = [float(k) for k in sweep]
+    twin = ax2.twinx()
+    colours = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
+    for k, shot in enumerate(shots):
+        colour = colours[k % len(colours)]
+        f1 = [_nan(row["by_shot"][shot]["f1"]) for row in sweep.values()]
+        rate = [100.0 * float(row["failure_rate"][shot]) for row in sweep.values()]
+        ax2.plot(sigmas, f1, "o-", color=colour, lw=1.8, label=f"{shot}: F-measure")
+        twin.plot(sigmas, rate, "s--", color=colour, lw=1.0, ms=4, label=f"{shot}: failure rate")
+    undefined = any(row["by_shot"][shot]["f1"] is None for row in sweep.values() for shot in shots)
+    if undefined:
+        ax2.text(
+            0.02,
+            0.98,
+            "missing points: F-measure undefined (no failure, or none predicted)",
+            transform=ax2.transAxes,
+            va="top",
+            fontsize=8,
+            color="0.35",
+        )
+    mean = [_nan(row["mean"]["f1"]) for row in sweep.values()]
+    ax2.plot(sigmas, mean, "D-", color="black", lw=1.2, ms=4, label="Mean: F-measure")
+    ax2.axvline(noise_sigma, color="grey", ls=":", lw=1.0, label=f"this run ({noise_sigma:g} m)")
+    if min(sigmas) > 0:
+        ax2.set_xscale("log")
+        ax2.set_xticks(sigmas, [f"{s:g}" for s in sigmas])
+        ax2.minorticks_off()
+    ax2.set_ylim(0, 1.05)
+    twin.set_ylim(0, 105)
+    ax2.set_xlabel("per-axis position noise sigma [m]")
+    ax2.set_ylabel("F-measure (solid)")
+    twin.set_ylabel("ground-truth failure rate [% of frames] (dashed)")
+    ax2.grid(True, alpha=0.25)
+    h1, l1 = ax2.get_legend_handles_labels()
+    h2, l2 = twin.get_legend_handles_labels()
+    ax2.legend(
+        h1 + h2,
+        l1 + l2,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.13),
+        fontsize=8,
+        ncols=3,
+    )
+    ax2.set_title("Noise sweep: F-measure and failure rate per shot type")
+    return fig
+
+
+def _nan(value: object) -> float:
+    return float("nan") if value is None else float(value)  # type: ignore[arg-type]

@@ -127,6 +127,7 @@ class Variants:
     q: dict[str, FloatArray]
     f_max: dict[str, FloatArray]
     offset_px: dict[str, FloatArray]
+    target_position: FloatArray
 
     def result(self, reading: tuple[str, str]) -> ClosedLoopResult:
         """The full per-frame result for one reading."""
@@ -143,7 +144,7 @@ class Variants:
 
     def sample(self, clip: int, reading: tuple[str, str]) -> dict[str, object]:
         """One clip's per-frame arrays (for plots): t, focal length, f_max, offset, R_max,
-        labels, camera positions."""
+        labels, camera positions, the predicted and the true target positions."""
         r = self.result(reading)
         return {
             "t": r.t_next,
@@ -155,6 +156,7 @@ class Variants:
             "failure": r.failure[clip],
             "camera_position": r.camera_position[clip],
             "predicted_target": r.predicted_target[clip],
+            "target_position": self.target_position[clip],
         }
 
 
@@ -201,4 +203,4 @@ def simulate_variants(
     labels = {(q, g): failure_labels(loop, f_max[q], offsets[g]) for q, g in readings}
     q0, g0 = readings[0]
     base = loop.result(q_tcs[q0], f_max[q0], offsets[g0], labels[(q0, g0)])
-    return Variants(base, labels, q_tcs, f_max, offsets)
+    return Variants(base, labels, q_tcs, f_max, offsets, p[:, 3:])

@@ -22,8 +22,8 @@ from uavcine.model.constraints import max_focal_length
 from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
+from uavcine.planning.fixes import SCALE_RANGE
 from uavcine.planning.plan_check import (
-    SCALE_RANGE,
     TIMELINE_COLUMNS,
     PlanCheck,
     check_plan,

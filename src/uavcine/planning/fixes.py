@@ -1,0 +1,386 @@
+"""Judging a plan's frames and suggesting fixes for its infeasible intervals.
+
+:func:`judge_frames` gives the per-frame feasibility columns of one shot's decisions (f_s, f_max
+through :func:`uavcine.model.feasibility.tracker_limit` and
+:func:`~uavcine.model.feasibility.judge`, the six shot types' feasible set);
+:func:`infeasible_intervals` groups the infeasible frames and :func:`suggest_fix` proposes the
+tightest shot type that holds over an interval, or a distance
+(see :mod:`uavcine.planning.plan_check` for why a distance rarely fixes the tracker limit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from uavcine.model.camera import Camera
+from uavcine.model.feasibility import (
+    AdaptiveRMax,
+    FixedRMax,
+    feasible_shots,
+    judge,
+    tightest_shot,
+    tracker_limit,
+)
+from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
+from uavcine.util.validation import FloatArray
+
+__all__ = [
+    "SCALE_RANGE",
+    "Fix",
+    "Interval",
+    "Reason",
+    "ShotContext",
+    "distance_for_focal",
+    "fix_note",
+    "infeasible_intervals",
+    "judge_frames",
+    "planned_fmax",
+    "suggest_fix",
+]
+
+Reason = Literal["tracker", "zoom", "both"]
+
+#: Range of the distance scale lambda (x -> lambda x) the fix search tries.
+#: Half to twice the distance: a re-plan, not a different shot. The zoom fix (closed form) may
+#: lie outside it and is still reported.
+SCALE_RANGE: tuple[float, float] = (0.5, 2.0)
+SCALES = 2.0 ** np.linspace(-1.0, 1.0, 61)  # 1/2 .. 2 in steps of 2^(1/30)
+SCALES[30] = 1.0  # exactly the plan
+
+
+@dataclass(frozen=True, slots=True)
+class Fix:
+    """A suggested fix for an infeasible interval.
+
+    Attributes
+    ----------
+    shot_type : ShotType or None
+        Tightest shot type feasible at every frame of the interval, at the planned distance.
+    distance_scale : float or None
+        lambda closest to 1 such that flying at lambda x (distance and altitude scaled alike)
+        makes the planned shot feasible at every frame; None when no lambda in
+        :data:`SCALE_RANGE` does.
+    distance_m, planned_distance_m : float or None, float
+        Median distance over the interval at that scale and as planned [m].
+    zoom_scales : (float, float) or None
+        The lambda range in which f_s is inside the zoom range at every frame (closed form);
+        None when no single scale brings the whole interval inside it.
+    tracker_sensitivity : float
+        Relative change of f_max / f_s over lambda in :data:`SCALE_RANGE` (the largest over
+        lambda, the median over the interval's frames): second order (module docstring), so
+        small unless the target's one-frame deviation is not small against the distance.
+    deviation_m : float
+        Largest one-frame prediction error across the line of sight, |q_perp| / F, at the
+        infeasible frames [m].
+    tolerance_m : float
+        What the shot tolerates to first order, R_t R_max / r_px [m] (r_px = c_s H / 2 the ROI
+        radius): the same at every distance.
+    note : str
+        The fix in one sentence.
+    """
+
+    shot_type: ShotType | None
+    distance_scale: float | None
+    distance_m: float | None
+    planned_distance_m: float
+    zoom_scales: tuple[float, float] | None
+    tracker_sensitivity: float
+    deviation_m: float
+    tolerance_m: float
+    note: str
+
+
+@dataclass(frozen=True, slots=True)
+class Interval:
+    """A run of consecutive infeasible frames of one shot.
+
+    Attributes
+    ----------
+    start_s, end_s : float
+        Plan time of the first infeasible frame and one frame after the last [s].
+    frames : int
+        Number of frames from the first to the last infeasible one.
+    infeasible_frames : int
+        How many of them are infeasible (runs closer than the merge gap are one interval).
+    worst_margin : float
+        Smallest f_max / f_s - 1 in it (-1 when f_max = 0; positive when only the zoom fails).
+    reason : {"tracker", "zoom", "both"}
+        Which limits fail: only the tracker, only the zoom, or both (at some frame, or each at
+        different frames).
+    counts : dict
+        Frames per frame-level reason.
+    fix : Fix
+        The suggestion.
+    """
+
+    start_s: float
+    end_s: float
+    frames: int
+    infeasible_frames: int
+    worst_margin: float
+    reason: Reason
+    counts: dict[str, int]
+    fix: Fix
+
+
+def planned_fmax(
+    x: FloatArray,
+    q: FloatArray,
+    coverage: float,
+    camera: Camera,
+    policy: AdaptiveRMax | FixedRMax,
+    fps: float,
+) -> tuple[FloatArray, float]:
+    """Eq (1) for one coverage's R_max at positions x (..., 3): (f_max (...), R_max [px])."""
+    r = float(policy(coverage * camera.height_px / 2.0, camera.height_px))
+    return tracker_limit(x, q, r, fps=fps, pixel_size=camera.pixel_size), r
+
+
+def judge_frames(
+    x: FloatArray,
+    q: FloatArray,
+    coverage: float,
+    camera: Camera,
+    policy: AdaptiveRMax | FixedRMax,
+    radius: float,
+    fps: float,
+    exact: bool,
+) -> dict[str, np.ndarray]:
+    """The feasibility columns of a window's decisions, x and q (M, 3)."""
+    dist = np.linalg.norm(x, axis=-1)
+    f_s = focal_length_for_coverage(coverage, dist, radius, camera=camera, exact=exact)
+    f_max, r_max = planned_fmax(x, q, coverage, camera, policy, fps)
+    tracker_ok, zoom_ok = judge(f_s, f_max, camera.focal_min, camera.focal_max)
+    reason = np.select(
+        [tracker_ok & zoom_ok, zoom_ok, tracker_ok], ["ok", "tracker", "zoom"], default="both"
+    )
+    six = feasible_shots(
+        x, q, fps=fps, target_radius=radius, camera=camera, r_max=policy, exact=exact
+    )
+    ok = six.feasible
+    mask = (ok * (1 << np.arange(len(SHOT_TYPES)))).sum(axis=-1)
+    tight = tightest_shot(ok)
+    names = np.array([s.value for s in SHOT_TYPES] + [""])
+    return {
+        "distance_m": dist,
+        "x1_m": x[:, 0],
+        "x2_m": x[:, 1],
+        "x3_m": x[:, 2],
+        "q1_mps": q[:, 0],
+        "q2_mps": q[:, 1],
+        "q3_mps": q[:, 2],
+        "f_s_m": f_s,
+        "f_max_m": f_max,
+        "margin": f_max / f_s - 1.0,
+        "r_max_px": np.full(len(dist), r_max),
+        "tracker_ok": tracker_ok,
+        "zoom_ok": zoom_ok,
+        "feasible": tracker_ok & zoom_ok,
+        "reason": reason,
+        "feasible_mask": mask.astype(np.int64),
+        **{f"ok_{s.value}": ok[:, k] for k, s in enumerate(SHOT_TYPES)},
+        "tightest": names[tight],
+    }
+
+
+def distance_for_focal(
+    focal: float, coverage: float, radius: float, camera: Camera, exact: bool
+) -> float:
+    """The distance z at which a coverage needs focal length ``focal`` [m].
+
+    Inverts :func:`uavcine.model.shots.focal_length_for_coverage`: with D = 2 R_t f / (c_s H s_y),
+    z = D (Eq 14) or z = sqrt(D^2 + R_t^2) (the exact silhouette: f_s grows as sqrt(z^2 - R_t^2)).
+    """
+    depth = 2.0 * radius * focal / (coverage * camera.height_px * camera.pixel_height)
+    return math.hypot(depth, radius) if exact else depth
+
+
+@dataclass(frozen=True, slots=True)
+class ShotContext:
+    """What judging one shot's frames needs besides x and q."""
+
+    coverage: float
+    camera: Camera
+    policy: AdaptiveRMax | FixedRMax
+    radius: float
+    fps: float
+    exact: bool
+
+
+def infeasible_intervals(
+    cols: dict[str, np.ndarray], x: FloatArray, q: FloatArray, ctx: ShotContext, merge_gap: int
+) -> tuple[Interval, ...]:
+    """Runs of infeasible frames of one shot (closer than ``merge_gap`` frames: one run)."""
+    bad = ~cols["feasible"]
+    if not bad.any():
+        return ()
+    edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
+    runs: list[list[int]] = []
+    starts: list[int] = np.flatnonzero(edges == 1).tolist()
+    stops: list[int] = np.flatnonzero(edges == -1).tolist()
+    for a, b in zip(starts, stops, strict=True):
+        if runs and a - runs[-1][1] <= merge_gap:
+            runs[-1][1] = b
+        else:
+            runs.append([a, b])
+    out = []
+    for s, e in runs:
+        reasons = cols["reason"][s:e]
+        counts = {r: int(np.count_nonzero(reasons == r)) for r in ("tracker", "zoom", "both")}
+        n_bad = sum(counts.values())
+        kind: Reason = (
+            "tracker"
+            if counts["tracker"] == n_bad
+            else ("zoom" if counts["zoom"] == n_bad else "both")
+        )
+        out.append(
+            Interval(
+                start_s=float(cols["t_s"][s]),
+                end_s=float(cols["t_s"][e - 1]) + 1.0 / ctx.fps,
+                frames=e - s,
+                infeasible_frames=n_bad,
+                worst_margin=float(np.min(cols["margin"][s:e])),
+                reason=kind,
+                counts=counts,
+                fix=suggest_fix(
+                    x[s:e],
+                    q[s:e],
+                    cols["feasible_mask"][s:e],
+                    bad[s:e],
+                    counts,
+                    ctx,
+                ),
+            )
+        )
+    return tuple(out)
+
+
+def suggest_fix(
+    x: FloatArray,
+    q: FloatArray,
+    masks: np.ndarray,
+    bad: np.ndarray,
+    counts: dict[str, int],
+    ctx: ShotContext,
+) -> Fix:
+    """The suggested fix of one interval's frames, x and q (F, 3) (module docstring)."""
+    cam, cov, radius = ctx.camera, ctx.coverage, ctx.radius
+    common = int(np.bitwise_and.reduce(masks))
+    shot_type = SHOT_TYPES[common.bit_length() - 1] if common else None
+    z = np.linalg.norm(x, axis=-1)
+    planned = float(np.median(z))
+
+    # Zoom: f_s is inside [f_min, f_max_lens] for z in [z_lo, z_hi], i.e. lambda in this range.
+    z_lo = distance_for_focal(cam.focal_min, cov, radius, cam, ctx.exact)
+    z_hi = distance_for_focal(cam.focal_max, cov, radius, cam, ctx.exact)
+    lam_lo, lam_hi = float(np.max(z_lo / z)), float(np.min(z_hi / z))
+    zoom_scales = (lam_lo, lam_hi) if lam_lo <= lam_hi else None
+
+    # Scale the planned position along the line of sight; q (the target's) stays.
+    lam = SCALES
+    if zoom_scales is not None:
+        # The zoom boundaries themselves, nudged inside (f_s == f_lens is feasible, but rounding).
+        lam = np.union1d(lam, [lam_lo * (1 + 1e-9), lam_hi * (1 - 1e-9)])
+    lam = lam[lam * float(np.min(z)) > radius * (1 + 1e-9)]  # the camera stays outside the target
+    xs = lam[:, None, None] * x[None]
+    f_s = focal_length_for_coverage(
+        cov, lam[:, None] * z[None], radius, camera=cam, exact=ctx.exact
+    )
+    f_max, r_max = planned_fmax(xs, np.broadcast_to(q, xs.shape), cov, cam, ctx.policy, ctx.fps)
+    ok = (f_s <= f_max) & (f_s >= cam.focal_min) & (f_s <= cam.focal_max)
+    good = ok.all(axis=1)
+    scale = None
+    if good.any():
+        cand = lam[good]
+        scale = float(cand[np.argmin(np.abs(np.log(cand)))])
+
+    # How much f_max / f_s moves with the distance, relative to the plan's, where finite.
+    f_s1 = focal_length_for_coverage(cov, z, radius, camera=cam, exact=ctx.exact)
+    base = planned_fmax(x, q, cov, cam, ctx.policy, ctx.fps)[0] / f_s1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        change = np.abs((f_max / f_s) / base[None] - 1.0)
+    change = np.where(np.isfinite(change) & (np.isfinite(base) & (base > 0))[None], change, 0.0)
+    sensitivity = float(np.median(np.max(change, axis=0)))  # a typical frame, not the worst
+
+    # First order: a failure is a one-frame prediction error across the view, |q_perp| / F,
+    # above R_t R_max / r_px (the ROI radius r_px = c_s H / 2).
+    u = x / z[:, None]
+    q_perp = q - np.sum(q * u, axis=-1, keepdims=True) * u
+    deviation = float(np.max(np.linalg.norm(q_perp[bad], axis=-1))) / ctx.fps
+    tolerance = radius * r_max / (cov * cam.height_px / 2.0)
+    note = fix_note(
+        shot_type,
+        scale,
+        planned,
+        zoom_scales,
+        sensitivity,
+        deviation,
+        tolerance,
+        counts["tracker"] + counts["both"],
+        counts["zoom"] + counts["both"],
+    )
+    return Fix(
+        shot_type=shot_type,
+        distance_scale=scale,
+        distance_m=None if scale is None else scale * planned,
+        planned_distance_m=planned,
+        zoom_scales=zoom_scales,
+        tracker_sensitivity=sensitivity,
+        deviation_m=deviation,
+        tolerance_m=tolerance,
+        note=note,
+    )
+
+
+def fix_note(
+    shot_type: ShotType | None,
+    scale: float | None,
+    planned: float,
+    zoom_scales: tuple[float, float] | None,
+    sensitivity: float,
+    deviation: float,
+    tolerance: float,
+    tracker_frames: int,
+    zoom_frames: int,
+) -> str:
+    """The fix in one sentence."""
+    parts = [
+        f"{shot_type.value} is feasible throughout"
+        if shot_type is not None
+        else "no shot type is feasible throughout"
+    ]
+    if scale is not None:
+        way = "closer" if scale < 1 else "further"
+        text = (
+            f"or fly {way}, at {scale * planned:.1f} m instead of {planned:.1f} m "
+            f"({scale:.3g}x distance and altitude)"
+        )
+        if tracker_frames:
+            text += (
+                " (for the tracker limit only through the second-order depth term, the "
+                "deviation's component along the view: fragile under noise)"
+            )
+        parts.append(text)
+        return "; ".join(parts)
+    if zoom_frames:
+        if zoom_scales is None:
+            parts.append("no single distance brings the whole interval inside the zoom range")
+        else:
+            lo, hi = zoom_scales
+            parts.append(
+                f"the lens reaches f_s only at {lo:.3g}x to {hi:.3g}x the distance "
+                f"({lo * planned:.1f} to {hi * planned:.1f} m)"
+                + (", where the tracker limit still fails" if tracker_frames else "")
+            )
+    if tracker_frames:
+        parts.append(
+            "no camera distance fixes the tracker limit: the target's one-frame prediction "
+            f"error across the view reaches {deviation:.2f} m where the shot tolerates "
+            f"{tolerance:.2f} m at any distance (f_max/f_s moves by {sensitivity:.1%} between "
+            f"{SCALE_RANGE[0]:g}x and {SCALE_RANGE[1]:g}x the distance, on a typical frame)"
+        )
+    return "; ".join(parts)

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from uavcine.estimation.estimators import roc_auc_from_counts
+from uavcine.experiments.metrics import roc_auc_from_counts
 from uavcine.report.sweep import _pooled, load_rows, summarize
 
 

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 import typer
 
-from uavcine.estimation.estimators import roc_auc, roc_auc_from_counts
 from uavcine.experiments.evaluation import EvaluationConfig, run_evaluation
+from uavcine.experiments.metrics import roc_auc, roc_auc_from_counts
 from uavcine.experiments.sweeps import (
     PARAMETERS,
     Cell,

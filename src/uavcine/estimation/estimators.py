@@ -1,4 +1,4 @@
-"""Estimators of the next frame's velocity deviation q, their failure probability, and ROC/PR.
+"""Estimators of the next frame's velocity deviation q and their failure probability.
 
 The paper predicts the target's next position by uniform linear motion (ULM) from the last two
 noisy positions, p^_{t+1} = 2 z_t - z_{t-1}, and estimates the deviation of the next frame from
@@ -78,15 +78,6 @@ freedom; |X| is Hoyt-distributed when m = 0):
 * otherwise an exact 1D integral along S's major axis of the Gaussian density times the
   probability of the chord across the disk, by Gauss-Legendre on pieces split where the
   integrand turns sharply (any anisotropy, any size against the disk; see its Notes).
-
-ROC and precision-recall
-------------------------
-:func:`roc_auc`, :func:`average_precision`, :func:`roc_curve` and :func:`pr_curve` are numpy
-versions of the usual definitions, tie-aware: samples with equal scores enter together (one
-step of the curve), and a tie between a positive and a negative counts 1/2 in the ROC AUC
-(the Mann-Whitney statistic with mid-ranks). The ``*_from_counts`` forms take positive and
-negative counts per distinct score (or per histogram bin), highest score first, so that curves
-can be pooled over many runs from histograms.
 """
 
 from __future__ import annotations
@@ -110,21 +101,13 @@ __all__ = [
     "ESTIMATOR_KINDS",
     "Estimate",
     "EstimatorSpec",
-    "average_precision",
-    "average_precision_from_counts",
     "ca_model",
     "cv_model",
     "disk_exceedance",
     "estimate",
     "kalman_filter",
     "polyfit_weights",
-    "pr_curve",
-    "pr_curve_from_counts",
     "riccati",
-    "roc_auc",
-    "roc_auc_from_counts",
-    "roc_curve",
-    "roc_curve_from_counts",
     "steady_state_gain",
 ]
 
@@ -809,115 +792,3 @@ def _along_major_axis(
         p_in += np.sum(weight * density * inside * du, axis=-1) * half[:, 0]
     out: FloatArray = 1.0 - p_in
     return out
-
-
-# --- ROC and precision-recall --------------------------------------------------------------
-
-
-def _counts(scores: ArrayLike, labels: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Distinct scores (descending) and the positive/negative counts at each."""
-    s = np.asarray(scores, dtype=np.float64).ravel()
-    y = np.asarray(labels, dtype=bool).ravel()
-    if s.shape != y.shape:
-        raise ValueError(f"'scores' and 'labels' must have the same size: {s.size} != {y.size}")
-    if np.isnan(s).any():
-        raise ValueError("'scores' must not contain NaN")
-    values, inverse = np.unique(-s, return_inverse=True)  # ascending -s = descending s
-    pos = np.bincount(inverse, weights=y.astype(np.float64), minlength=values.size).astype(
-        np.float64
-    )
-    neg = np.bincount(inverse, minlength=values.size).astype(np.float64) - pos
-    return -values, pos, neg
-
-
-def _as_counts(pos: ArrayLike, neg: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    p = np.asarray(pos, dtype=np.float64).ravel()
-    n = np.asarray(neg, dtype=np.float64).ravel()
-    if p.shape != n.shape:
-        raise ValueError(f"'pos' and 'neg' must have the same size: {p.size} != {n.size}")
-    if (p < 0).any() or (n < 0).any():
-        raise ValueError("counts must be >= 0")
-    keep = (p + n) > 0  # empty bins are no threshold
-    return p[keep], n[keep]
-
-
-def roc_auc_from_counts(pos: ArrayLike, neg: ArrayLike) -> float | None:
-    """ROC AUC from counts per distinct score, highest score first; ties count 1/2.
-
-    AUC = sum_k neg_k (TP_{<k} + pos_k / 2) / (P N): the probability that a random positive
-    scores above a random negative (Mann-Whitney). None without both classes.
-    """
-    p, n = _as_counts(pos, neg)
-    total_p, total_n = float(p.sum()), float(n.sum())
-    if total_p == 0 or total_n == 0:
-        return None
-    before = np.cumsum(p) - p
-    return float(np.sum(n * (before + 0.5 * p)) / (total_p * total_n))
-
-
-def average_precision_from_counts(pos: ArrayLike, neg: ArrayLike) -> float | None:
-    """Average precision, sum_k (R_k - R_{k-1}) P_k over the thresholds, highest first.
-
-    The step-wise area under the PR curve (scikit-learn's definition); ties enter together.
-    None without positives.
-    """
-    p, n = _as_counts(pos, neg)
-    total_p = float(p.sum())
-    if total_p == 0:
-        return None
-    tp = np.cumsum(p)
-    fp = np.cumsum(n)
-    precision = tp / (tp + fp)
-    return float(np.sum(p / total_p * precision))  # R_k - R_{k-1} = pos_k / P
-
-
-def roc_curve_from_counts(pos: ArrayLike, neg: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """(FPR, TPR), each (T + 1,), from (0, 0) through every threshold, highest first."""
-    p, n = _as_counts(pos, neg)
-    tp = np.concatenate([[0.0], np.cumsum(p)])
-    fp = np.concatenate([[0.0], np.cumsum(n)])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return fp / fp[-1], tp / tp[-1]
-
-
-def pr_curve_from_counts(pos: ArrayLike, neg: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """(precision, recall), each (T,), at every threshold, highest first."""
-    p, n = _as_counts(pos, neg)
-    tp = np.cumsum(p)
-    fp = np.cumsum(n)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return tp / (tp + fp), tp / tp[-1]
-
-
-def roc_auc(scores: ArrayLike, labels: ArrayLike) -> float | None:
-    """Tie-aware ROC AUC of ``scores`` (higher = more likely positive) against ``labels``.
-
-    >>> roc_auc([0.1, 0.4, 0.35, 0.8], [0, 0, 1, 1])
-    0.75
-    """
-    _, p, n = _counts(scores, labels)
-    return roc_auc_from_counts(p, n)
-
-
-def average_precision(scores: ArrayLike, labels: ArrayLike) -> float | None:
-    """Tie-aware average precision (see :func:`average_precision_from_counts`).
-
-    >>> round(average_precision([0.1, 0.4, 0.35, 0.8], [0, 0, 1, 1]), 6)
-    0.833333
-    """
-    _, p, n = _counts(scores, labels)
-    return average_precision_from_counts(p, n)
-
-
-def roc_curve(scores: ArrayLike, labels: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(FPR (T+1,), TPR (T+1,), thresholds (T,)): predicting positive when score >= threshold."""
-    thresholds, p, n = _counts(scores, labels)
-    fpr, tpr = roc_curve_from_counts(p, n)
-    return fpr, tpr, thresholds
-
-
-def pr_curve(scores: ArrayLike, labels: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(precision (T,), recall (T,), thresholds (T,)): positive when score >= threshold."""
-    thresholds, p, n = _counts(scores, labels)
-    precision, recall = pr_curve_from_counts(p, n)
-    return precision, recall, thresholds

@@ -79,14 +79,8 @@ from pydantic import (
     model_validator,
 )
 
-from uavcine.estimation.estimators import (
-    ESTIMATOR_KINDS,
-    ESTIMATORS,
-    EstimatorSpec,
-    average_precision,
-    roc_auc,
-)
-from uavcine.experiments.metrics import Confusion
+from uavcine.estimation.estimators import ESTIMATOR_KINDS, ESTIMATORS, EstimatorSpec
+from uavcine.experiments.metrics import Confusion, average_precision, roc_auc
 from uavcine.loop.simulation import (
     EstimatorScores,
     SimulationConfig,

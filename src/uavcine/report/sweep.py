@@ -40,13 +40,14 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from uavcine.estimation.estimators import (
-    ESTIMATORS,
+from uavcine.estimation.estimators import ESTIMATORS
+from uavcine.experiments.metrics import (
+    Confusion,
+    aggregate,
     average_precision_from_counts,
     pr_curve_from_counts,
     roc_auc_from_counts,
 )
-from uavcine.experiments.metrics import Confusion, aggregate
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import SHOT_TYPES
 from uavcine.report.evaluation import _png  # the 256-colour, metadata-free PNG of every report

@@ -7,15 +7,13 @@ import pytest
 from scipy.special import ndtr
 from scipy.stats import ncx2
 
-from uavcine.estimation.estimators import (
-    ESTIMATORS,
-    EstimatorSpec,
+from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec, estimate, polyfit_weights
+from uavcine.estimation.failure import disk_exceedance
+from uavcine.estimation.kalman import (
     ca_model,
     cv_model,
-    disk_exceedance,
-    estimate,
+    fixed_gain_filter,
     kalman_filter,
-    polyfit_weights,
     riccati,
     steady_state_gain,
 )
@@ -100,7 +98,6 @@ def test_steady_state_filter_equals_the_time_varying_one_after_convergence():
 def test_fixed_gain_iir_filter_equals_the_recursion():
     # The lfilter form of the constant-gain filter against the plain recursion (the private
     # kernel: the public steady-state filter enters it after the warm-up).
-    from uavcine.estimation.estimators import _fixed_gain_filter
 
     rng = np.random.default_rng(3)
     z = rng.normal(size=(3, 400, 3)).cumsum(axis=1) + 1000.0
@@ -108,7 +105,7 @@ def test_fixed_gain_iir_filter_equals_the_recursion():
     k, _ = steady_state_gain(f, qm, 0.04)
     x = rng.normal(size=(3, 3, 3))
     start = 7
-    out = _fixed_gain_filter(z, x, start, f, np.stack([k] * 3))
+    out = fixed_gain_filter(z, x, start, f, np.stack([k] * 3))
     ref = np.empty_like(out)
     ref[:, 0] = x @ f.T
     for kk in range(start + 1, z.shape[1]):

@@ -14,13 +14,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from uavcine.estimation.estimators import (
-    Estimate,
-    EstimatorSpec,
-    disk_exceedance,
-    estimate,
-    polyfit_weights,
-)
+from uavcine.estimation.estimators import Estimate, EstimatorSpec, estimate, polyfit_weights
+from uavcine.estimation.failure import disk_exceedance
 from uavcine.estimation.readings import PaperPrediction, paper_prediction
 from uavcine.estimation.readings import velocity as ulm_velocity
 from uavcine.loop.config import ClosedLoopResult, Placement, SimulationConfig

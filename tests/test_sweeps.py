@@ -20,17 +20,10 @@ import typer
 
 from uavcine.experiments.evaluation import EvaluationConfig, run_evaluation
 from uavcine.experiments.metrics import roc_auc, roc_auc_from_counts
-from uavcine.experiments.sweeps import (
-    PARAMETERS,
-    Cell,
-    SweepError,
-    execute,
-    load_sweep,
-    run_cell,
-    run_sweep,
-    sweep_motion,
-    thread_report,
-)
+from uavcine.experiments.sweep_cell import run_cell, sweep_motion
+from uavcine.experiments.sweep_run import dask_client, execute, run_sweep, thread_report
+from uavcine.experiments.sweep_spec import MAX_CELLS, PARAMETERS, Cell, SweepError, load_sweep
+from uavcine.experiments.sweep_store import done_cells
 from uavcine.loop.protocol import protocol_motion
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
@@ -60,9 +53,7 @@ def _write(tmp_path: Path, text: str, name: str = "sweep.yaml") -> Path:
 @pytest.fixture(scope="module")
 def cluster():
     """A local cluster of 2 worker processes, made by the sweep module; yields its address."""
-    from uavcine.experiments.sweeps import _client
-
-    with _client("local", 2, True) as client:
+    with dask_client("local", 2, True) as client:
         yield client
 
 
@@ -82,10 +73,13 @@ def reference(tmp_path_factory, cluster):
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("grid: {noise_sigma: [0.1, 0.2, -1]}", r"grid\.noise_sigma\[2\]: must be >= 0"),
-        ("grid: {noise_sigma: [0.1, .nan]}", r"grid\.noise_sigma\[1\]: must be finite"),
-        ("grid: {fps: [30, true]}", r"grid\.fps\[1\]: must be a number"),
-        ("grid: {w: [1.5, 1.0]}", r"grid\.w\[1\]: must be > 1"),
+        (
+            "grid: {noise_sigma: [0.1, 0.2, -1]}",
+            r"grid\.noise_sigma\[2\]: must be in \[0, 100\]: -1\.0$",
+        ),
+        ("grid: {noise_sigma: [0.1, .nan]}", r"grid\.noise_sigma\[1\]: must be in \[0, 100\]: nan"),
+        ("grid: {fps: [30, true]}", r"grid\.fps\[1\]: must be a number, not a boolean: True"),
+        ("grid: {w: [1.5, 1.0]}", r"grid\.w\[1\]: must be in \(1, 100\]: 1\.0"),
         ("grid: {shot: [LS, XL]}", r"grid\.shot\[1\]: unknown shot type 'XL'"),
         ("grid: {motion: [chase, hover]}", r"grid\.motion\[1\]: unknown motion type 'hover'"),
         ("grid: {estimator: [kf-ca, kf-xx]}", r"grid\.estimator\[1\]: unknown estimator 'kf-xx'"),
@@ -94,7 +88,10 @@ def reference(tmp_path_factory, cluster):
         ("grid: {track: [nope.fit]}", r"grid\.track\[0\]: no such track file 'nope\.fit'"),
         ("grid: {noise_sigma: []}", r"grid\.noise_sigma: must not be empty"),
         ("seed: 1", r"give a 'grid' or a 'random' section"),
-        ("data: {synthetic: -2}\ngrid: {shot: LS}", r"data\.synthetic: must be >= 0"),
+        (
+            "data: {synthetic: -2}\ngrid: {shot: LS}",
+            r"data\.synthetic: must be in \[0, 10000\]: -2",
+        ),
         ("fixed: {tracker: klt}\ngrid: {shot: LS}", r"fixed\.tracker: unknown tracker 'klt'"),
         (
             "fixed: {tracker: kcf, placement: estimator}\ngrid: {shot: LS}",
@@ -125,6 +122,94 @@ def test_bad_sweep_files_name_the_field(tmp_path, text, message):
     assert str(info.value).startswith(f"{path}: ")
     assert "\n" not in str(info.value)
     assert isinstance(info.value, ValueError)
+
+
+def _axis(value: object, n: int) -> str:
+    return "[" + ", ".join([str(value)] * n) + "]"
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            # 10^9 cells from 3000 values: refused from the axes' lengths, never expanded.
+            f"grid: {{noise_sigma: {_axis(0.1, 1000)}, fps: {_axis(30, 1000)}, "
+            f"w: {_axis(1.5, 1000)}}}",
+            r": grid: 1000000000 cells, over the limit of 1000000 ",
+        ),
+        (
+            f"grid: {{noise_sigma: {_axis(0.1, 1001)}, fps: {_axis(30, 1000)}}}",
+            r": grid: 1001000 cells, over the limit of 1000000 ",
+        ),
+        (
+            "random: {samples: 1e9, shot: {choice: [LS]}}",
+            r": random\.samples: 1000000000 cells, over the limit of 1000000 ",
+        ),
+        (
+            "random: {samples: 1.0e+9, shot: {choice: [LS]}}",
+            r": random\.samples: 1000000000 cells, over the limit of 1000000 ",
+        ),
+        (
+            "grid: {shot: [LS, MCU, CU]}\nrandom: {samples: 400000, w: {uniform: [1.2, 2]}}",
+            r": grid x random: 1200000 cells, over the limit of 1000000 ",
+        ),
+    ],
+)
+def test_sweeps_over_the_cell_limit_are_refused_before_expanding(tmp_path, text, message):
+    assert MAX_CELLS == 10**6
+    path = _write(tmp_path, text)
+    with pytest.raises(SweepError, match=message) as info:
+        load_sweep(path)
+    assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        # Values that used to pass validation and overflow inside a worker: the schema's bounds.
+        ("grid: {fps: [30, 1.0e+308]}", r"grid\.fps\[1\]: must be in \(0, 1000\]: 1e\+308"),
+        ("fixed: {noise_sigma: 1.0e+308}\ngrid: {shot: LS}", r"fixed\.noise_sigma: must be in"),
+        ("grid: {distance: [.inf]}", r"grid\.distance\[0\]: must be in \(0, 10000\]: inf"),
+        (
+            "random: {samples: 2, noise_sigma: {uniform: [0.1, 1.0e+308]}}",
+            r"random\.noise_sigma\.uniform\[1\]: must be in \[0, 100\]",
+        ),
+        ("data: {duration_s: 1.0e+308}\ngrid: {shot: LS}", r"data\.duration_s: must be in"),
+        # Booleans are not numbers (YAML's true would pass as 1).
+        ("fixed: {noise_sigma: true}\ngrid: {shot: LS}", r"fixed\.noise_sigma: must be a number"),
+        ("grid: {w: [true]}", r"grid\.w\[0\]: must be a number, not a boolean"),
+        ("data: {duration_s: true}\ngrid: {shot: LS}", r"data\.duration_s: must be a number"),
+        ("data: {synthetic: true}\ngrid: {shot: LS}", r"data\.synthetic: must be a number"),
+        ("random: {samples: true, shot: {choice: [LS]}}", r"random\.samples: must be an integer"),
+        (
+            "estimators: {mine: {kind: polyfit, window: true}}\ngrid: {estimator: [mine]}",
+            r"estimators\.mine\.window: must be an integer, not a boolean",
+        ),
+        (
+            "estimators: {mine: {kind: kalman-cv, process_noise: true}}\ngrid: {shot: LS}",
+            r"estimators\.mine\.process_noise: must be a number, not a boolean",
+        ),
+        ("seed: true\ngrid: {shot: LS}", r"seed: must be a number, not a boolean"),
+    ],
+)
+def test_huge_values_and_booleans_are_refused_at_validation(tmp_path, text, message):
+    path = _write(tmp_path, text)
+    with pytest.raises(SweepError, match=message) as info:
+        load_sweep(path)
+    assert "\n" not in str(info.value)
+
+
+def test_protocol_parameters_come_from_the_one_schema():
+    from uavcine.loop.params import PARAMS
+
+    names = [p.name for p in PARAMETERS]
+    assert names == [
+        "noise_sigma", "noise_model", "fps", "distance", "shot", "motion", "track", "estimator",
+        "q_estimator", "ground_truth", "w", "placement", "p_threshold", "tracker",
+    ]  # fmt: skip
+    for p in PARAMETERS:
+        if p.name not in ("track", "estimator", "tracker"):
+            assert p is PARAMS[p.name]
 
 
 def test_parameter_choices_are_the_simulations():
@@ -310,7 +395,9 @@ def test_workers_are_pinned_to_one_thread(cluster):
     for report in reports.values():
         assert report["OMP_NUM_THREADS"] == "1"
         assert report["OPENBLAS_NUM_THREADS"] == "1"
-        assert report["openblas_threads"] in (1, None)  # None: numpy without OpenBLAS
+        pools = report["threadpools"]
+        assert any(pool["user_api"] == "blas" for pool in pools)  # numpy's, seen by threadpoolctl
+        assert all(pool["num_threads"] == 1 for pool in pools)
     info = cluster.scheduler_info()
     assert all(w["nthreads"] == 1 for w in info["workers"].values())
 
@@ -350,6 +437,26 @@ def test_rerun_skips_done_cells(tmp_path, reference, cluster):
     (out / "parts" / victim).unlink()
     run = execute(load_sweep(path), out, cluster.scheduler.address)
     assert (run.skipped, run.computed) == (7, 1)
+    assert (out / "results.parquet").read_bytes() == (out2 / "results.parquet").read_bytes()
+
+
+def test_incomplete_parts_are_recomputed_not_reported_as_done(tmp_path, reference, cluster):
+    path, out2 = reference
+    out = tmp_path / "out"
+    (out / "parts").mkdir(parents=True)
+    for part in (out2 / "parts").iterdir():
+        (out / "parts" / part.name).write_bytes(part.read_bytes())
+    names = sorted(p.name for p in (out / "parts").iterdir())
+    empty, truncated, swapped = (out / "parts" / n for n in names[:3])
+    empty.write_bytes(b"")  # a full disk
+    truncated.write_bytes(truncated.read_bytes()[:100])  # a copy cut short
+    swapped.write_bytes((out / "parts" / names[3]).read_bytes())  # another cell's row
+    ids = [n.removesuffix(".parquet") for n in names]
+    assert done_cells(ids, out / "parts") == set(ids[3:])
+    assert not empty.exists() and not truncated.exists() and not swapped.exists()
+    empty.write_bytes(b"")
+    run = execute(load_sweep(path), out, cluster.scheduler.address)
+    assert (run.skipped, run.computed, run.failed) == (5, 3, {})
     assert (out / "results.parquet").read_bytes() == (out2 / "results.parquet").read_bytes()
 
 

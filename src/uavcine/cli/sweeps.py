@@ -5,8 +5,9 @@ Usage::
     uavcine sweep SWEEP.yaml [--scheduler local|tcp://HOST:PORT] [--out DIR] [--workers N]
                              [--report/--no-report]
 
-Bad input raises :class:`uavcine.experiments.sweeps.SweepError` (a ``ValueError``) with a one-line
-message; the main entry point prints it as ``uavcine: error: <message>`` and exits with code 2.
+Bad input raises :class:`uavcine.experiments.sweep_spec.SweepError` (a ``ValueError``) with a
+one-line message; the main entry point prints it as ``uavcine: error: <message>`` and exits with
+code 2.
 """
 
 from __future__ import annotations
@@ -38,10 +39,12 @@ def sweep(
 
     Re-running the same sweep skips the cells already done.
     """
-    from uavcine.experiments.sweeps import SweepError, execute, load_sweep
+    # Imported here, not at the top: dask, pyarrow and the model stack would otherwise load with
+    # every command of the CLI, which registers this one at start-up.
+    from uavcine.experiments.sweep_run import check_options, execute, failure_message
+    from uavcine.experiments.sweep_spec import SweepError, load_sweep
 
-    if workers < 1:
-        raise SweepError(f"--workers must be >= 1: {workers}")
+    check_options(scheduler, workers)
     spec = load_sweep(sweep_file)
     out_dir = out if out is not None else Path("sweeps") / sweep_file.stem
     run = execute(spec, out_dir, scheduler, workers, progress=True)
@@ -51,14 +54,10 @@ def sweep(
         err=True,
     )
     if run.failed or run.results is None:
-        cid, msg = next(iter(run.failed.items()))
-        raise SweepError(
-            f"{len(run.failed)} of {run.cells} cells failed (first {cid}: {msg}); "
-            "the others are saved: run the sweep again to retry"
-        )
+        raise SweepError(failure_message(run))
     typer.echo(f"wrote {run.results}", err=True)
     if report:
-        from uavcine.report.sweep import load_rows, summarize, write_sweep_report
+        from uavcine.report.sweep import load_rows, summarize, write_sweep_report  # as above
 
         index = write_sweep_report(run.results, out_dir / "report", title=f"sweep {spec.name}")
         typer.echo(f"wrote {index}", err=True)

@@ -1,7 +1,8 @@
 """Cost of the tracker ground truth: CPU time per judged frame (render + track), per tracker x shot.
 
 One 10 s synthetic cyclist (seed 0), LTS, the default noise (0.25 m), 640x360 renders, one
-thread: :func:`uavcine.experiments.tracker_eval.track_cell` for every tracker and LS / MCU / CU,
+thread: :func:`uavcine.experiments.tracker_cell.track_cell` for every tracker and LS / MCU / CU
+(the closed loop, run once per shot by :func:`uavcine.loop.simulation.simulate`, is not timed),
 timed with
 ``time.process_time`` (CPU time of this process, which other jobs on a shared machine do not
 inflate), then the cost of ``uavcine evaluate --ground-truth tracker`` for a number of clips,
@@ -20,7 +21,9 @@ import cv2
 import numpy as np
 
 from uavcine.experiments.evaluation import EvaluationConfig
-from uavcine.experiments.tracker_eval import track_cell
+from uavcine.experiments.tracker_cell import track_cell
+from uavcine.loop.protocol import protocol_motion
+from uavcine.loop.simulation import simulate
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.util.io import write_json
@@ -43,7 +46,11 @@ def main() -> dict[str, object]:
     zt, zu, lag = config.noise(clips)
     sigma = config.noise_sigma
     renderer = Renderer(config.sim.camera, (640, 360))
-    reading = [(config.sim.q_estimator, config.sim.ground_truth)]
+    motion = protocol_motion(MotionType.LTS, args.duration)
+    loops = {
+        s: simulate(p, p + lag + sigma * zt, sigma * zu, motion, s.coverage, config.sim)
+        for s in SHOTS
+    }
     frames = p.shape[1] - 3
     out: dict[str, object] = {}
     print(f"{'tracker':<11}" + "".join(f"{s.value + ' ms/frame':>14}" for s in SHOTS)
@@ -53,10 +60,7 @@ def main() -> dict[str, object]:
         fails = []
         for s in SHOTS:
             cpu = time.process_time()
-            cell = track_cell(
-                name, p, p + lag + sigma * zt, sigma * zu, MotionType.LTS, args.duration, s,
-                config.sim, reading, renderer=renderer,
-            )  # fmt: skip
+            cell = track_cell(name, loops[s], p, config.sim, renderer=renderer)
             row[s.value] = (time.process_time() - cpu) / frames * 1e3
             fails.append(float(cell.failure[cell.judged].mean()))
         mean_ms = float(np.mean(list(row.values())))

@@ -11,18 +11,24 @@ import numpy as np
 import pytest
 
 from uavcine.experiments.evaluation import EvaluationConfig, run_evaluation
+from uavcine.experiments.tracker_cell import clip_rois, track_cell, track_clip
 from uavcine.experiments.tracker_eval import (
     TRACKER_GROUND_TRUTH,
     TrackerEvaluationResult,
-    annotate_frame,
-    clip_rois,
-    print_agreement,
     run_tracker_evaluation,
-    track_clip,
-    write_video,
 )
+from uavcine.loop.protocol import protocol_motion
+from uavcine.loop.simulation import simulate
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.report.tracker_tables import print_agreement
+from uavcine.report.video import (
+    annotate_frame,
+    check_video_path,
+    write_tracking_video,
+    write_video,
+)
+from uavcine.vision.render import Renderer
 
 SIZE = (320, 180)  # a quarter of the default render: the same geometry, four times cheaper
 
@@ -45,7 +51,9 @@ def _config(noise: float, **kw: object) -> EvaluationConfig:
 @pytest.fixture(scope="module")
 def noisy(tmp_path_factory: pytest.TempPathFactory) -> tuple[TrackerEvaluationResult, Path]:
     video = tmp_path_factory.mktemp("video") / "clip.mp4"
-    result = run_tracker_evaluation(_config(0.25), "kcf", render_size=SIZE, video=video)
+    result = run_tracker_evaluation(_config(0.25), "kcf", render_size=SIZE, keep_video=True)
+    assert result.video is not None
+    write_tracking_video(video, result.video)
     return result, video
 
 
@@ -174,7 +182,7 @@ def frames_of(shape: tuple[int, int]) -> np.ndarray:
 
 def test_bad_arguments_fail_before_any_rendering(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="must end in"):
-        run_tracker_evaluation(_config(0.0), "kcf", video=tmp_path / "v.avi")
+        check_video_path(tmp_path / "v.avi")  # the CLI checks it before the run
     with pytest.raises(ValueError, match="unknown tracker"):
         run_tracker_evaluation(_config(0.0), "goturn")
     with pytest.raises(ValueError, match="reinit"):
@@ -184,6 +192,24 @@ def test_bad_arguments_fail_before_any_rendering(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no frames"):
         write_video(tmp_path / "v.mp4", [], 30.0)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_track_cell_tracks_the_loop_it_is_given() -> None:
+    """The loop is run once, by the caller; its cameras are the renders' (no second loop)."""
+    config = _config(0.25)
+    clips = config.clips()
+    p = np.stack([c.position for c in clips])
+    zt, zu, lag = config.noise(clips)
+    sim = config.sim
+    loop = simulate(p, p + lag + 0.25 * zt, 0.25 * zu, protocol_motion(MotionType.LTS, 3.0),
+                    ShotType.LS.coverage, sim)  # fmt: skip
+    renderer = Renderer(sim.camera, SIZE)
+    cell = track_cell("mosse", loop, p, sim, renderer=renderer)
+    assert cell.loop is loop
+    assert cell.failure.shape == cell.judged.shape == loop.focal_length.shape
+    assert not cell.judged[:, 0].any() and cell.judged[:, 1:].any()
+    with pytest.raises(ValueError, match="'true_positions' must have shape"):
+        track_cell("mosse", loop, p[:, 1:], sim, renderer=renderer)
 
 
 def test_workers_give_the_same_numbers() -> None:

@@ -183,7 +183,7 @@ def evaluate(
     if video is not None and not with_tracker:
         fail("--video needs --ground-truth tracker")
     if with_tracker:
-        from uavcine.experiments.tracker_eval import RECOMMENDED_CLI_DEFAULTS as tracked
+        from uavcine.experiments.tracker_defaults import RECOMMENDED_CLI_DEFAULTS as tracked
 
         synthetic = tracked.synthetic if synthetic is None else synthetic
         duration = tracked.duration_s if duration is None else duration
@@ -241,20 +241,25 @@ def evaluate(
     )
     result: EvaluationResult
     if with_tracker:
-        from uavcine.experiments.tracker_eval import print_agreement, run_tracker_evaluation
+        from uavcine.experiments.tracker_eval import run_tracker_evaluation
+        from uavcine.report.tracker_tables import print_agreement
+        from uavcine.report.video import check_video_path, write_tracking_video
 
         assert tracker is not None
         name = tracker
+        if video is not None:
+            check_video_path(video)
         tracked_result = _with_progress(
             f"tracking ({name})",
             lambda cb: run_tracker_evaluation(
-                config, name, video=video, progress=cb, workers=workers
+                config, name, keep_video=video is not None, progress=cb, workers=workers
             ),
         )
         print_evaluation(tracked_result)
         print_agreement(tracked_result)
         result = tracked_result
-        if video is not None:
+        if video is not None and tracked_result.video is not None:
+            write_tracking_video(video, tracked_result.video)
             typer.echo(f"wrote {video}", err=True)
     else:
         result = _with_progress("simulating", lambda cb: run_evaluation(config, progress=cb))

@@ -64,6 +64,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.metrics import Confusion, aggregate
+from uavcine.experiments.tracker_eval import agreement_row
+from uavcine.experiments.tracker_pool import CellJob, run_cell_jobs
 from uavcine.loop.params import default
 from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import simulate_variants
@@ -725,7 +727,7 @@ def compare_w(
     render_size : (int, int)
         (W, H) of the renders.
     workers : int
-        Processes (:func:`uavcine.experiments.tracker_eval.run_cell_jobs`).
+        Processes (:func:`uavcine.experiments.tracker_pool.run_cell_jobs`).
     progress : callable, optional
         ``progress(done, total)`` in tracked clips.
 
@@ -739,8 +741,6 @@ def compare_w(
         ``["agreement_jump"]`` per shot and ``"all"``
         (:func:`uavcine.experiments.tracker_eval.agreement_row`, w = 1.5).
     """
-    from uavcine.experiments.tracker_eval import CellJob, agreement_row, run_cell_jobs
-
     clips = config.clips()
     positions = np.stack([c.position for c in clips])
     z_target, z_uav, lag = config.noise(clips)
@@ -777,7 +777,7 @@ def compare_w(
         if progress is not None:
             progress(done, total)
 
-    cells = run_cell_jobs(jobs, render_size=render_size, workers=workers, on_clip=tick)
+    runs = run_cell_jobs(jobs, render_size=render_size, workers=workers, on_clip=tick)
     out: dict[str, dict[str, dict[str, dict[str, float | int | None]]]] = {}
     for i, name in enumerate(names):
         w_cal = max(float(w[name]), 1.01)
@@ -792,8 +792,9 @@ def compare_w(
             "jump": {s: Confusion() for s in config.shots},
         }
         for k, (m, s) in enumerate(grid):
-            cell = cells[i * len(grid) + k]
-            conf["w=1.5"][(s, m)] = cell.judged_pair(cell.variants.labels[reading][0], cell.failure)
+            run = runs[i * len(grid) + k]
+            cell = run.tracked
+            conf["w=1.5"][(s, m)] = cell.judged_pair(run.variants.labels[reading][0], cell.failure)
             other = simulate_variants(
                 positions,
                 measured,
@@ -804,7 +805,7 @@ def compare_w(
                 [reading],
             )
             conf["w=calibrated"][(s, m)] = cell.judged_pair(other.labels[reading][0], cell.failure)
-            geo = cell.judged_pair(cell.variants.labels[reading][1], cell.failure)
+            geo = cell.judged_pair(run.variants.labels[reading][1], cell.failure)
             agree["geometric"][s] = agree["geometric"][s] + geo
             agree["jump"][s] = agree["jump"][s] + cell.judged_pair(cell.jump_failure, cell.failure)
             failures += int(np.count_nonzero(cell.failure & cell.judged))

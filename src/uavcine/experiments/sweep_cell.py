@@ -35,9 +35,9 @@ from uavcine.experiments.sweep_spec import (
     DataSettings,
     SweepError,
 )
-from uavcine.experiments.tracker_eval import track_cell
+from uavcine.experiments.tracker_cell import track_cell
 from uavcine.loop.protocol import Clip, cut_clips, default_tracks, unit_noise
-from uavcine.loop.simulation import EstimatorScores, SimulationConfig, simulate_estimators
+from uavcine.loop.simulation import ClosedLoopResult, SimulationConfig, simulate_estimators
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import AdaptiveRMax
 from uavcine.model.motions import Motion, MotionType, make_motion
@@ -185,32 +185,12 @@ def _renderer(camera: Camera, size: tuple[int, int]) -> Renderer:
 
 
 def _tracker_failures(
-    p: Mapping[str, Any],
-    positions: FloatArray,
-    lag: FloatArray,
-    sigma: float,
-    z_target: FloatArray,
-    z_uav: FloatArray,
-    sim: SimulationConfig,
-    scores: EstimatorScores,
-    duration_s: float,
+    tracker: str, loop: ClosedLoopResult, positions: FloatArray, sim: SimulationConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The tracker's failures and judged frames (C, M) for the cell's closed loop."""
+    """The tracker's failures and judged frames (C, M) in the cell's own closed loop."""
     tracked = track_cell(
-        p["tracker"],
-        positions,
-        positions + lag + sigma * z_target,
-        sigma * z_uav,
-        MotionType.parse(p["motion"]),
-        duration_s,
-        ShotType.parse(p["shot"]),
-        sim,
-        [("causal", "true")],
-        renderer=_renderer(sim.camera, TRACKER_RENDER_SIZE),
+        tracker, loop, positions, sim, renderer=_renderer(sim.camera, TRACKER_RENDER_SIZE)
     )
-    # The tracker ran with the paper's placement: the same cameras as the scores'.
-    if not np.array_equal(tracked.variants.base.camera_position, scores.result.camera_position):
-        raise RuntimeError("the tracker's closed loop differs from the estimator's")
     return np.asarray(tracked.failure, dtype=bool), np.asarray(tracked.judged, dtype=bool)
 
 
@@ -255,9 +235,9 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     failure = scores.result.failure
     judged = np.ones(failure.shape, dtype=bool)
     if p["tracker"] is not None:
-        failure, judged = _tracker_failures(
-            p, positions, lag, sigma, z_target, z_uav, sim, scores, cell.data.duration_s
-        )
+        # The paper's placement (sweep_spec checks it): the loop the tracker films is the one
+        # whose scores its failures judge, run once.
+        failure, judged = _tracker_failures(p["tracker"], scores.result, positions, sim)
     # Score the judged frames (all of them for the geometric ground truth).
     failure = failure[judged]
     predicted = scores.result.predicted_failure[judged]

@@ -1,0 +1,432 @@
+"""One cell of the tracker ground truth: a tracker run through the rendered views of a closed loop.
+
+:func:`track_cell` takes a closed loop already run (:class:`uavcine.loop.simulation.
+ClosedLoopResult`: the camera the loop actually used, position, gimbal rotation and focal length,
+at every judged frame t + 1), renders each judged frame of each clip with that camera and the true
+target (:class:`uavcine.vision.Renderer`), and runs a tracker through the rendered clip
+(:func:`track_clip`). Its per-frame failure (the rules of :mod:`uavcine.vision.tracking`: lost
+flag, IoU < 0.3, centre error above the ROI radius, target out of the frame) is the ground truth
+of :mod:`uavcine.experiments.tracker_eval` and of the sweeps' ``tracker`` cells.
+
+Why consecutive frames, and what the tracker sees
+-------------------------------------------------
+In the geometric protocol each frame is judged on its own: the gimbal re-centres on the
+prediction p^_{t+1} every frame, and the target's distance from the image centre is compared with
+R_max, as if the tracker searched around the image centre. A tracker searches around *its last
+box*, i.e. where the target was in frame t, which is itself off-centre by frame t's prediction
+error. So the tracker must follow the frame-to-frame displacement of the target's image,
+offset_{t+1} - offset_t (the camera's re-centring moves the target in the image between frames),
+not offset_{t+1}. With white noise the two differ in size: the ULM prediction error is
+e_{t+1} = 2 z_t - z_{t-1} - z_{t+1} (variance 6 sigma^2 per axis) and the camera's own error adds
+sigma^2, while the displacement e_{t+1} - e_t = z_{t-2} - 3 z_{t-1} + 3 z_t - z_{t+1} has variance
+20 sigma^2, plus 2 sigma^2 from the camera: a frame-to-frame jump about sqrt(22 / 7) = 1.8 times
+the geometric offset. The ``agreement`` block therefore also reports a *jump* ground truth (the
+true ROI centre moved by more than R_max since the previous frame), which is what the paper's
+R_max would have to bound for the tracker.
+
+Re-initialisation
+-----------------
+Frame 0 of each clip (t + 1 = 3, the first judged frame) initialises the tracker from the true ROI
+and is not judged, neither for the tracker nor for the rule. After a failure at frame n the
+tracker is re-initialised from the true ROI, as a real system would re-detect
+(:mod:`uavcine.vision.tracking`). Where: ``reinit="same"`` (default) re-initialises on frame n
+itself, the frame whose failure was just detected, so that frame n + 1 is tracked from a box on
+the target and judged: every frame after the first is judged, each judgement meaning "the tracker
+held the target from t to t + 1 given it was on it at t", the tracker counterpart of the geometric
+protocol's per-frame judgement. ``reinit="next"`` is :func:`uavcine.vision.run_tracker`'s
+protocol (re-initialise on frame n + 1, which is then not judged); the frames it leaves unjudged
+(up to one per failure) are left out of every score, for the rule and for the agreement alike.
+A target out of the frame (or an OpenCV refusal of the box) is a judged failure; the tracker
+waits for the target to be visible again and re-initialises there (not judged).
+
+Scene. The target is the sphere of R_t at its true position; its checker turns with its true
+heading. The ground plane is put R_t below the target at every frame (the whole scene is shifted
+vertically by the target's altitude minus R_t, which changes neither the camera's view of the
+target nor the ROI): a flat ground under a road whose altitude varies, so that the recorded tracks'
+hills never bury the target or the UAV.
+
+Render size. The render is the camera's sensor downscaled
+(:func:`uavcine.vision.render_pixel_size`); R_max [px of the sensor] is scaled by the width ratio
+for the drawn circle and the jump ground truth. Trackers run at the render's resolution, so their
+costs and their fixed-pixel parameters (MIL's 25 px search radius, KCF's half-resolution switch
+above 6400 px^2) depend on it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavcine.experiments.metrics import Confusion
+from uavcine.loop.simulation import ClosedLoopResult, SimulationConfig
+from uavcine.model.geometry import headings_from_velocities, tcs_from_wcs_rotation
+from uavcine.util.validation import FloatArray
+from uavcine.vision.render import Renderer, render_pixel_size, sphere_roi_px
+from uavcine.vision.trackers import Tracker, make_tracker
+from uavcine.vision.tracking import DEFAULT_IOU_THRESHOLD, failure_mask
+
+__all__ = [
+    "REINIT_MODES",
+    "BoolArray",
+    "ClipTracking",
+    "Reinit",
+    "TrackedCell",
+    "U8Image",
+    "body_rotations",
+    "clip_rois",
+    "render_clip",
+    "track_cell",
+    "track_clip",
+]
+
+BoolArray = NDArray[np.bool_]
+U8Image = NDArray[np.uint8]
+Reinit = Literal["same", "next"]
+
+REINIT_MODES: tuple[str, ...] = ("same", "next")
+
+
+# --------------------------------------------------------------------------------------------
+# One clip
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ClipTracking:
+    """A tracker's run over one rendered clip of M frames.
+
+    Attributes
+    ----------
+    rois : ndarray, shape (M, 4)
+        Tracked box (x, y, w, h) [px]; the true box on frames that only initialise (a judged
+        frame keeps the box the tracker returned, even when it re-initialises there); NaN when
+        untracked.
+    reported_ok : ndarray of bool, shape (M,)
+        The tracker's own flag (True on initialisation frames).
+    failed : ndarray of bool, shape (M,)
+        Tracker failure at the frame (module notes).
+    judged : ndarray of bool, shape (M,)
+        The frame carries a judgement (held or failed); False on initialisation frames that were
+        not judged (the first frame, ``reinit="next"``'s re-initialisations, reappearances).
+    initialised : ndarray of bool, shape (M,)
+        The tracker was (re-)initialised from the true box on this frame.
+    """
+
+    rois: FloatArray
+    reported_ok: BoolArray
+    failed: BoolArray
+    judged: BoolArray
+    initialised: BoolArray
+
+
+def track_clip(
+    tracker: Tracker,
+    frames: Iterable[U8Image],
+    true_rois: FloatArray,
+    visible: BoolArray,
+    *,
+    reinit: Reinit = "same",
+    iou_threshold: float = DEFAULT_IOU_THRESHOLD,
+) -> ClipTracking:
+    """Run a tracker over consecutive frames, judging each frame and re-initialising after failures.
+
+    Parameters
+    ----------
+    tracker : Tracker
+        Re-initialised (a fresh OpenCV object) on the first visible frame and after failures.
+    frames : iterable of ndarray, each of shape (H, W, 3), uint8
+        BGR frames, M of them, consumed once in order (a generator renders lazily).
+    true_rois : ndarray, shape (M, 4)
+        True boxes (x, y, w, h) [px] clipped to the image (:func:`clip_rois`); NaN where not
+        visible.
+    visible : ndarray of bool, shape (M,)
+        The target is in the frame.
+    reinit : {"same", "next"}
+        Where to re-initialise after a failure at frame n: on frame n (the next frame is judged) or
+        on frame n + 1 (not judged), see the module notes.
+    iou_threshold : float
+        IoU below which a box is lost (:func:`uavcine.vision.failure_mask`).
+
+    Returns
+    -------
+    ClipTracking
+    """
+    if reinit not in REINIT_MODES:
+        raise ValueError(f"'reinit' must be one of {', '.join(REINIT_MODES)}: {reinit!r}")
+    truth = np.asarray(true_rois, dtype=np.float64)
+    seen = np.asarray(visible, dtype=bool) & np.isfinite(truth).all(axis=-1)
+    m = truth.shape[0]
+    rois = np.full((m, 4), np.nan)
+    reported = np.zeros(m, dtype=bool)
+    failed = np.zeros(m, dtype=bool)
+    judged = np.zeros(m, dtype=bool)
+    initialised = np.zeros(m, dtype=bool)
+
+    def start(i: int, frame: U8Image) -> bool:
+        try:
+            tracker.init(frame, truth[i])
+        except ValueError:
+            return False  # OpenCV refused the box (too small, off the image)
+        initialised[i] = True
+        if not judged[i]:  # a judged frame keeps the box the tracker returned on it
+            rois[i], reported[i] = truth[i], True
+        return True
+
+    tracking = False
+    count = 0
+    for i, frame in enumerate(frames):
+        if i >= m:
+            raise ValueError(f"'frames' has more than the {m} frames of 'true_rois'")
+        count += 1
+        if not tracking:
+            if seen[i] and start(i, frame):
+                tracking = True
+            else:
+                # Nothing to track with (target out of the frame, box refused): the shot is lost.
+                failed[i] = judged[i] = True
+            continue
+        ok, box = tracker.update(frame)
+        rois[i], reported[i], judged[i] = box, ok, True
+        lost = not seen[i] or bool(failure_mask(rois[i], truth[i], ok, iou_threshold=iou_threshold))
+        if lost:
+            failed[i], tracking = True, False
+            if reinit == "same" and seen[i]:
+                # Re-detect on the failing frame itself: frame i + 1 is then tracked from a box on
+                # the target, as every geometric judgement assumes.
+                tracking = start(i, frame)
+    if count != m:
+        raise ValueError(f"'frames' has {count} frames, 'true_rois' {m}")
+    # A clip's first frame only initialises (never judged), even when the target is visible.
+    return ClipTracking(rois, reported, failed, judged, initialised)
+
+
+def clip_rois(roi: FloatArray, visible: BoolArray, image_size_px: tuple[int, int]) -> FloatArray:
+    """ROIs intersected with the image [-0.5, W - 0.5] x [-0.5, H - 0.5]; NaN where not visible.
+
+    Parameters
+    ----------
+    roi : ndarray, shape (..., 4)
+        Unclipped boxes (x, y, w, h) [px] (:func:`uavcine.vision.sphere_roi_px`).
+    visible : ndarray of bool, shape (...)
+        Where the box overlaps the image.
+    image_size_px : (int, int)
+        (W, H) [px].
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        What :attr:`uavcine.vision.RenderedFrame.roi_clipped` gives frame by frame.
+
+    Examples
+    --------
+    >>> clip_rois(np.array([[-10.0, 5, 30, 20]]), np.array([True]), (640, 360)).tolist()
+    [[0.0, 5.0, 20.0, 20.0]]
+    """
+    w, h = image_size_px
+    x0 = np.maximum(roi[..., 0], 0.0)
+    y0 = np.maximum(roi[..., 1], 0.0)
+    x1 = np.minimum(roi[..., 0] + roi[..., 2], float(w))
+    y1 = np.minimum(roi[..., 1] + roi[..., 3], float(h))
+    out = np.stack([x0, y0, x1 - x0, y1 - y0], axis=-1)
+    result: FloatArray = np.where(np.asarray(visible)[..., None], out, np.nan)
+    return result
+
+
+# --------------------------------------------------------------------------------------------
+# One cell: every clip of one closed loop
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TrackedCell:
+    """A tracker's run over each of the C clips (M judged frames) of one closed loop.
+
+    Attributes
+    ----------
+    loop : ClosedLoopResult
+        The closed loop the views were rendered from (its cameras).
+    true_roi_px : ndarray, shape (C, M, 4)
+        True ROI in the render, clipped to the image; NaN where not visible.
+    visible : ndarray of bool, shape (C, M)
+        Target in the frame.
+    tracked_roi_px : ndarray, shape (C, M, 4)
+        The tracker's box (NaN when untracked).
+    failure : ndarray of bool, shape (C, M)
+        The tracker ground truth.
+    judged : ndarray of bool, shape (C, M)
+        Frames with a judgement; only these are scored.
+    r_max_render_px : ndarray, shape (C, M)
+        R_max in render pixels (the sensor's R_max times the width ratio).
+    jump_failure : ndarray of bool, shape (C, M)
+        The true ROI centre moved by more than R_max since the previous frame, or the target is
+        not visible (module notes); False at frame 0.
+    """
+
+    loop: ClosedLoopResult
+    true_roi_px: FloatArray
+    visible: BoolArray
+    tracked_roi_px: FloatArray
+    failure: BoolArray
+    judged: BoolArray
+    r_max_render_px: FloatArray
+    jump_failure: BoolArray
+
+    def judged_pair(self, predicted: BoolArray, actual: BoolArray) -> Confusion:
+        """Confusion of two (C, M) label arrays over the judged frames."""
+        return Confusion.from_arrays(predicted[self.judged], actual[self.judged])
+
+
+def body_rotations(positions: FloatArray, fps: float) -> FloatArray:
+    """The target body's rotation (its true heading) at the judged frames 3..N-1, (C, M, 3, 3),
+    from true positions (C, N, 3) [m] at ``fps`` [Hz]."""
+    v = np.diff(positions, axis=1) * fps  # v[:, k]: from frame k to k + 1
+    try:
+        heading = headings_from_velocities(v, min_speed=0.5)[:, 2:]  # into frames 3 .. N-1
+    except ValueError:  # a clip that never moves: any fixed body orientation will do
+        heading = np.zeros((positions.shape[0], positions.shape[1] - 3))
+    return tcs_from_wcs_rotation(heading)
+
+
+def _frames(
+    renderer: Renderer,
+    camera_position: FloatArray,
+    cam_from_wcs: FloatArray,
+    focal_length: FloatArray,
+    target: FloatArray,
+    body: FloatArray,
+    radius: float,
+) -> Iterator[U8Image]:
+    """Render one clip's frames lazily: arrays (M, ...) of the clip."""
+    for m in range(target.shape[0]):
+        # The ground sits R_t below the target (module notes): shift the scene vertically.
+        lift = np.array([0.0, 0.0, target[m, 2] - radius])
+        frame = renderer.render(
+            camera_position[m] - lift,
+            cam_from_wcs[m],
+            float(focal_length[m]),
+            target[m] - lift,
+            radius,
+            target_body_from_wcs=body[m],
+        )
+        yield frame.image
+
+
+def render_clip(
+    renderer: Renderer,
+    loop: ClosedLoopResult,
+    clip: int,
+    true_positions: FloatArray,
+    sim: SimulationConfig,
+) -> Iterator[U8Image]:
+    """Render one clip of a closed loop as the tracker saw it, lazily: M BGR frames (H, W, 3).
+
+    Parameters
+    ----------
+    renderer : Renderer
+        The renderer (its ``camera`` should be ``sim.camera``).
+    loop : ClosedLoopResult
+        The closed loop (its cameras at the judged frames).
+    clip : int
+        Which clip of the loop.
+    true_positions : ndarray, shape (N, 3)
+        The clip's true target positions [m].
+    sim : SimulationConfig
+        The loop's configuration (frame rate, R_t).
+    """
+    body = body_rotations(true_positions[None], sim.fps)[0]
+    return _frames(
+        renderer, loop.camera_position[clip], loop.cam_from_wcs[clip], loop.focal_length[clip],
+        true_positions[3:], body, sim.target_radius,
+    )  # fmt: skip
+
+
+def track_cell(
+    tracker: str,
+    loop: ClosedLoopResult,
+    true_positions: FloatArray,
+    sim: SimulationConfig,
+    *,
+    renderer: Renderer,
+    reinit: Reinit = "same",
+    on_clip: Callable[[], None] | None = None,
+) -> TrackedCell:
+    """Run a tracker over each clip of a closed loop, rendered with the loop's cameras.
+
+    The loop is not run again: pass the one whose scores the tracker's failures will judge
+    (:func:`uavcine.loop.simulation.simulate_variants`' ``base``, or an estimator's ``result``
+    from :func:`uavcine.loop.simulation.simulate_estimators`).
+
+    Parameters
+    ----------
+    tracker : str
+        Tracker name (:data:`uavcine.vision.TRACKER_NAMES`).
+    loop : ClosedLoopResult
+        The closed loop, arrays (C, M) for C clips and M = N - 3 judged frames.
+    true_positions : ndarray, shape (C, N, 3)
+        The clips' true target positions the loop filmed [m].
+    sim : SimulationConfig
+        The loop's configuration: frame rate, camera, R_t.
+    renderer : Renderer
+        Renders the views (its ``camera`` should be ``sim.camera``).
+    reinit : {"same", "next"}
+        Re-initialisation after failures (module notes).
+    on_clip : callable, optional
+        Called after each clip.
+
+    Returns
+    -------
+    TrackedCell
+    """
+    c_count, m_count = loop.focal_length.shape
+    if true_positions.shape != (c_count, m_count + 3, 3):
+        raise ValueError(
+            f"'true_positions' must have shape (C, M + 3, 3) = {(c_count, m_count + 3, 3)} for "
+            f"the loop's (C, M) = {(c_count, m_count)}: got {true_positions.shape}"
+        )
+    size = renderer.output_size_px
+    cam = sim.camera
+    pixel = render_pixel_size(cam.pixel_size, cam.image_size_px, size)
+    rot = loop.cam_from_wcs
+    target = true_positions[:, 3:]
+    radius = sim.target_radius
+    # Every ROI of every clip at once; rendering and tracking are per frame by nature.
+    roi, visible = sphere_roi_px(
+        target, radius, loop.camera_position, rot, loop.focal_length, pixel, size
+    )
+    truth = clip_rois(roi, visible, size)
+    scale = size[0] / cam.width_px
+    r_max = loop.r_max_px * scale
+    centre = truth[..., :2] + truth[..., 2:] / 2
+    jump = np.linalg.norm(np.diff(centre, axis=1), axis=-1)  # (C, M - 1), NaN if either unseen
+    jump_failure = np.zeros(visible.shape, dtype=bool)
+    # NaN compares False: a frame whose target (or previous target) is unseen counts as a jump.
+    jump_failure[:, 1:] = ~(jump <= r_max[:, 1:])
+
+    body = body_rotations(true_positions, sim.fps)
+    trk = make_tracker(tracker)
+    tracked = np.full((c_count, m_count, 4), np.nan)
+    failure = np.zeros((c_count, m_count), dtype=bool)
+    judged = np.zeros((c_count, m_count), dtype=bool)
+    for c in range(c_count):
+        frames = _frames(
+            renderer, loop.camera_position[c], rot[c], loop.focal_length[c], target[c], body[c],
+            radius,
+        )  # fmt: skip
+        run = track_clip(trk, frames, truth[c], visible[c], reinit=reinit)
+        tracked[c], failure[c], judged[c] = run.rois, run.failed, run.judged
+        if on_clip is not None:
+            on_clip()
+    return TrackedCell(
+        loop=loop,
+        true_roi_px=truth,
+        visible=np.asarray(visible, dtype=bool),
+        tracked_roi_px=tracked,
+        failure=failure,
+        judged=judged,
+        r_max_render_px=r_max,
+        jump_failure=jump_failure,
+    )

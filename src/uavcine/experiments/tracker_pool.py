@@ -1,0 +1,147 @@
+"""Tracking many cells: each cell's closed loop, then its tracker run, here or in worker processes.
+
+A :class:`CellJob` holds everything one cell needs (picklable); :func:`run_cell_jobs` runs the jobs
+in this process or in a pool of spawned processes, in the order given. No state lives in the
+module: a worker task gets its job and the render size and builds its renderer from them (cheap:
+the ground texture is cached per process by :func:`uavcine.vision.render.make_ground_texture`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+from uavcine.experiments.metrics import Confusion
+from uavcine.experiments.tracker_cell import BoolArray, Reinit, TrackedCell, track_cell
+from uavcine.loop.protocol import protocol_motion
+from uavcine.loop.simulation import SimulationConfig, Variants, simulate_variants
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
+from uavcine.util.validation import FloatArray
+from uavcine.vision.render import Renderer
+
+__all__ = ["CellJob", "TrackedJob", "run_cell_jobs"]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TrackedJob:
+    """A job's closed loop with the geometric labels of its readings, and the tracker's run in
+    that loop (``tracked.loop`` is ``variants.base``)."""
+
+    variants: Variants
+    tracked: TrackedCell
+
+    def judged_pair(self, predicted: BoolArray, actual: BoolArray) -> Confusion:
+        """Confusion of two (C, M) label arrays over the tracker's judged frames."""
+        return self.tracked.judged_pair(predicted, actual)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class CellJob:
+    """One cell to run and track, picklable for worker processes.
+
+    ``kind`` and ``sigma`` only label the job (e.g. "main" or "sweep" and the noise level [m]);
+    the positions (C, N, 3) [m] already carry the noise. The closed loop is the protocol's
+    (:func:`uavcine.loop.protocol.protocol_motion`), labelled for ``readings``.
+    """
+
+    kind: str
+    sigma: float
+    motion: MotionType
+    shot: ShotType
+    tracker: str
+    true_positions: FloatArray
+    measured_positions: FloatArray
+    uav_errors: FloatArray
+    duration_s: float
+    sim: SimulationConfig
+    readings: tuple[tuple[str, str], ...]
+    reinit: Reinit
+
+    @property
+    def key(self) -> tuple[str, float, MotionType, ShotType]:
+        return (self.kind, self.sigma, self.motion, self.shot)
+
+    def run(self, renderer: Renderer, on_clip: Callable[[], None] | None = None) -> TrackedJob:
+        """Run the closed loop once, then the tracker in it (:func:`track_cell`)."""
+        variants = simulate_variants(
+            self.true_positions,
+            self.measured_positions,
+            self.uav_errors,
+            protocol_motion(self.motion, self.duration_s),
+            self.shot.coverage,
+            self.sim,
+            self.readings,
+        )
+        tracked = track_cell(
+            self.tracker,
+            variants.base,
+            self.true_positions,
+            self.sim,
+            renderer=renderer,
+            reinit=self.reinit,
+            on_clip=on_clip,
+        )
+        return TrackedJob(variants, tracked)
+
+
+def _init_worker() -> None:
+    import cv2
+
+    cv2.setNumThreads(1)  # one process per core: no nested thread pools
+
+
+def _run_job(job: CellJob, render_size: tuple[int, int]) -> TrackedJob:
+    """A worker's task: its renderer comes with the job, not from process state."""
+    return job.run(Renderer(job.sim.camera, render_size))
+
+
+def run_cell_jobs(
+    jobs: Sequence[CellJob],
+    *,
+    render_size: tuple[int, int] = (640, 360),
+    workers: int = 1,
+    on_clip: Callable[[int], None] | None = None,
+) -> list[TrackedJob]:
+    """Run and track several cells, in this process or in ``workers`` processes, in order.
+
+    Parameters
+    ----------
+    jobs : sequence of CellJob
+        The cells; all with the same camera (``job.sim.camera``).
+    render_size : (int, int)
+        (W, H) of the renders [px].
+    workers : int
+        Processes (1: this process, clip by clip progress).
+    on_clip : callable, optional
+        ``on_clip(n)`` after n more clips are tracked.
+
+    Returns
+    -------
+    list of TrackedJob
+        One per job, in order.
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"'workers' must be an integer >= 1: {workers!r}")
+    if not jobs:
+        return []
+    if workers == 1 or len(jobs) == 1:
+        renderer = Renderer(jobs[0].sim.camera, render_size)
+        tick = None if on_clip is None else (lambda: on_clip(1))
+        return [j.run(renderer, tick) for j in jobs]
+    results = []
+    # Spawned, not forked: a fork after OpenCV's thread pool has run in this process can leave
+    # the child holding a lock no thread will release (observed: workers idle forever).
+    with ProcessPoolExecutor(
+        max_workers=min(workers, len(jobs)),
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_init_worker,
+    ) as pool:
+        futures = [pool.submit(_run_job, j, render_size) for j in jobs]
+        for j, fut in zip(jobs, futures, strict=True):
+            results.append(fut.result())
+            if on_clip is not None:
+                on_clip(j.true_positions.shape[0])
+    return results

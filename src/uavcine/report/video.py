@@ -1,0 +1,273 @@
+"""The tracking video: a tracked clip's renders with the tracker's box, the true ROI and R_max.
+
+:func:`write_tracking_video` re-renders one clip of a tracker run
+(:class:`uavcine.experiments.tracker_eval.VideoClip`, kept by ``run_tracker_evaluation(...,
+keep_video=True)``) with the camera the loop used, draws the overlay (:func:`annotate_frame`: the
+true ROI in white, the tracker's box green when held, red when failed, amber on a
+(re-)initialisation, the R_max circle about the image centre in magenta, and a caption) and
+writes an MP4 (OpenCV, 'mp4v') or a GIF (Pillow), all or nothing
+(:func:`uavcine.util.io.atomic_path`). :func:`check_video_path` refuses a bad file name before
+any work is done.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+import cv2
+import numpy as np
+from PIL import Image  # Pillow comes with matplotlib
+
+from uavcine.experiments.tracker_cell import U8Image, render_clip
+from uavcine.experiments.tracker_eval import VideoClip
+from uavcine.util.io import atomic_path
+from uavcine.util.validation import FloatArray
+from uavcine.vision.render import Renderer
+
+__all__ = [
+    "VIDEO_SUFFIXES",
+    "annotate_frame",
+    "annotated_frames",
+    "check_video_path",
+    "write_tracking_video",
+    "write_video",
+]
+
+VIDEO_SUFFIXES: tuple[str, ...] = (".mp4", ".gif")
+
+#: BGR colours of the overlay.
+_TRUE_BGR = (255, 255, 255)
+_HELD_BGR = (60, 220, 60)
+_FAILED_BGR = (40, 40, 235)
+_INIT_BGR = (235, 200, 40)
+_RMAX_BGR = (230, 60, 230)
+
+
+def check_video_path(path: Path | str) -> str:
+    """The suffix of a video file name (:data:`VIDEO_SUFFIXES`); ValueError naming the file
+    otherwise."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise ValueError(
+            f"video {str(path)!r}: the name must end in {' or '.join(VIDEO_SUFFIXES)} "
+            f"(got {suffix or 'no suffix'!r})"
+        )
+    return suffix
+
+
+def _box_points(roi: FloatArray) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """Corner points of a box for cv2.rectangle with shift=4 (1/16 px), None for NaN."""
+    if not np.isfinite(roi).all():
+        return None
+    x, y, w, h = (float(v) for v in roi)
+    # Pixel i spans [i - 0.5, i + 0.5]: the box's edges are at x - 0.5 .. x + w - 0.5.
+    p0 = (round((x - 0.5) * 16), round((y - 0.5) * 16))
+    p1 = (round((x + w - 0.5) * 16), round((y + h - 0.5) * 16))
+    return p0, p1
+
+
+def annotate_frame(
+    image: U8Image,
+    *,
+    tracked_roi: FloatArray,
+    true_roi: FloatArray,
+    r_max_px: float,
+    status: str = "held",
+    text: str = "",
+) -> U8Image:
+    """Draw the overlay of the tracking video on a copy of a frame.
+
+    Parameters
+    ----------
+    image : ndarray, shape (H, W, 3), uint8
+        BGR render.
+    tracked_roi, true_roi : ndarray, shape (4,)
+        Tracker box and true ROI (x, y, w, h) [px of the image]; NaN boxes are not drawn.
+    r_max_px : float
+        R_max in pixels of this image, drawn as a circle about the image centre.
+    status : {"held", "failed", "init"}
+        Colour of the tracker box: green, red, or amber for a (re-)initialisation.
+    text : str
+        A caption line at the top left.
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3), uint8
+    """
+    out = image.copy()
+    h, w = out.shape[:2]
+    centre = (round((w - 1) / 2 * 16), round((h - 1) / 2 * 16))
+    if math.isfinite(r_max_px) and r_max_px > 0:
+        cv2.circle(out, centre, round(r_max_px * 16), _RMAX_BGR, 1, cv2.LINE_AA, 4)
+    c0, c1 = (centre[0] >> 4, centre[1] >> 4)
+    cv2.drawMarker(out, (c0, c1), _RMAX_BGR, cv2.MARKER_CROSS, 9, 1, cv2.LINE_AA)
+    pts = _box_points(np.asarray(true_roi, dtype=np.float64))
+    if pts is not None:
+        cv2.rectangle(out, pts[0], pts[1], _TRUE_BGR, 1, cv2.LINE_AA, 4)
+    colour = {"held": _HELD_BGR, "failed": _FAILED_BGR, "init": _INIT_BGR}[status]
+    pts = _box_points(np.asarray(tracked_roi, dtype=np.float64))
+    if pts is not None:
+        cv2.rectangle(out, pts[0], pts[1], colour, 2, cv2.LINE_AA, 4)
+    if text:
+        # White on a darkened band: readable on sky and on ground alike.
+        scale = max(h / 800, 0.35)
+        (_, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        band = out[: th + base + 8]
+        band[...] = (band * 0.45).astype(np.uint8)
+        cv2.putText(
+            out, text, (6, th + 4), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
+            cv2.LINE_AA,
+        )  # fmt: skip
+    return out
+
+
+def annotated_frames(video: VideoClip) -> Iterator[U8Image]:
+    """Re-render a tracked clip with the overlay of :func:`annotate_frame`.
+
+    Parameters
+    ----------
+    video : VideoClip
+        The clip, from a tracker run.
+
+    Yields
+    ------
+    ndarray, shape (H, W, 3), uint8
+        The M annotated frames.
+    """
+    cell, clip = video.cell, video.clip
+    loop = cell.loop
+    renderer = Renderer(video.sim.camera, video.render_size)
+    frames = render_clip(renderer, loop, clip, video.true_positions, video.sim)
+    for m, image in enumerate(frames):
+        if not cell.judged[clip, m]:
+            status, word = "init", "init"
+        elif cell.failure[clip, m]:
+            status, word = "failed", "FAIL"
+        else:
+            status, word = "held", "held"
+        text = (
+            f"t={loop.t_next[m]:5.2f}s  tracker {word}  geometric "
+            f"{'FAIL' if video.geometric_failure[m] else 'ok'}  rule "
+            f"{'infeasible' if video.predicted_failure[m] else 'feasible'}"
+        )
+        yield annotate_frame(
+            image,
+            tracked_roi=cell.tracked_roi_px[clip, m],
+            true_roi=cell.true_roi_px[clip, m],
+            r_max_px=float(cell.r_max_render_px[clip, m]),
+            status=status,
+            text=text,
+        )
+
+
+def write_tracking_video(path: Path | str, video: VideoClip) -> Path:
+    """Write the annotated clip (:func:`annotated_frames`) to ``path`` (:func:`write_video`)."""
+    check_video_path(path)
+    return write_video(path, annotated_frames(video), video.sim.fps)
+
+
+def write_video(path: Path | str, frames: Iterable[U8Image], fps: float) -> Path:
+    """Write BGR frames to an MP4 (OpenCV, 'mp4v') or a GIF (Pillow), all or nothing.
+
+    The file is written under a temporary name beside ``path`` and renamed when complete
+    (:func:`uavcine.util.io.atomic_path`): if a frame fails to render or the encoder fails, nothing
+    is left at ``path`` (and no temporary file).
+
+    Parameters
+    ----------
+    path : Path or str
+        Output, ending in ``.mp4`` or ``.gif``.
+    frames : iterable of ndarray, each of shape (H, W, 3), uint8
+        BGR frames, all the same size; at least one.
+    fps : float
+        Frame rate [Hz] (GIF: frame duration rounded to 10 ms by the format).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ValueError
+        Bad suffix, no frames, or frames of different sizes.
+    OSError
+        The MP4 encoder is unavailable (an OpenCV build without FFMPEG): write a GIF instead.
+    """
+    target = Path(path)
+    suffix = check_video_path(target)
+    if not fps > 0 or not math.isfinite(fps):
+        raise ValueError(f"'fps' must be a finite number > 0: {fps!r}")
+    with atomic_path(target) as tmp:
+        if suffix == ".mp4":
+            _write_mp4(tmp, frames, fps)
+        else:
+            _write_gif(tmp, frames, fps)
+    return target
+
+
+def _checked(frames: Iterable[U8Image]) -> Iterator[U8Image]:
+    """The frames, checked to be (H, W, 3) uint8 of one size; ValueError if none."""
+    shape: tuple[int, ...] | None = None
+    for frame in frames:
+        a = np.asarray(frame)
+        if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
+            raise ValueError(f"video frames must be (H, W, 3) uint8: got {a.shape} {a.dtype}")
+        if shape is None:
+            shape = a.shape
+        elif a.shape != shape:
+            raise ValueError(f"video frames must all have one size: {a.shape} after {shape}")
+        yield a
+    if shape is None:
+        raise ValueError("no frames to write")
+
+
+def _write_mp4(tmp: Path, frames: Iterable[U8Image], fps: float) -> None:
+    # OpenCV's FFMPEG backend picks the container from the file name, and the temporary name
+    # ends in .tmp: encode to a sibling ending in .mp4, then move it over the temporary file.
+    staging = tmp.with_name(tmp.name + ".mp4")
+    writer: cv2.VideoWriter | None = None
+    try:
+        for frame in _checked(frames):
+            if writer is None:
+                h, w = frame.shape[:2]
+                writer = cv2.VideoWriter(
+                    str(staging), cv2.VideoWriter.fourcc(*"mp4v"), float(fps), (w, h)
+                )
+                if not writer.isOpened():
+                    raise OSError(
+                        f"OpenCV {cv2.__version__} cannot write MP4 ('mp4v') here (no FFMPEG "
+                        "video backend?): write a .gif instead"
+                    )
+            writer.write(np.ascontiguousarray(frame))
+        if writer is not None:
+            writer.release()
+            writer = None
+        if not staging.is_file() or staging.stat().st_size == 0:
+            raise OSError(f"OpenCV wrote no MP4 data to {staging}")
+        os.replace(staging, tmp)
+    finally:
+        if writer is not None:
+            writer.release()
+        staging.unlink(missing_ok=True)
+
+
+def _write_gif(tmp: Path, frames: Iterable[U8Image], fps: float) -> None:
+    images = [
+        Image.fromarray(np.ascontiguousarray(f[..., ::-1])).convert(
+            "P", palette=Image.Palette.ADAPTIVE, colors=256
+        )
+        for f in _checked(frames)
+    ]
+    first, rest = images[0], images[1:]
+    first.save(
+        tmp,
+        format="GIF",
+        save_all=True,
+        append_images=rest,
+        duration=max(round(1000 / fps), 20),
+        loop=0,
+    )

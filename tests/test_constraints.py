@@ -395,14 +395,15 @@ def test_printed_forms_stay_positive_behind_the_camera():
     sy=pixel_sizes,
 )
 def test_printed_chase_is_exact_times_phi_over_x1(x1, x3, q, fps, sx, sy):
+    # The printed form's denominator s_x^2 x3^2 q1^2 underflows (to a subnormal or 0) for
+    # |x3| below ~1e-150 where the exact form's does not: the identity holds where both are
+    # representable to full precision.
+    assume(x3 == 0 or abs(x3) > 1e-100)
     q = np.array([q[0], q[1], 0.0])
     kw = {"fps": fps, "r_max": 100.0, "pixel_size": (sx, sy)}
     exact = float(c.fmax_chase(x1, x3, q, **kw))
     assume(0 < exact < math.inf)
     printed = float(c.fmax_chase_printed(x1, x3, q, **kw))
-    # The printed form's denominator s_x^2 x3^2 q1^2 underflows to 0 for |x3| ~ 1e-157 where the
-    # exact form's does not: the identity holds only where both are representable.
-    assume(math.isfinite(printed))
     assert printed / exact == pytest.approx(math.hypot(x1, x3) / x1, rel=1e-12)
     assert (printed < 0) == (x1 < 0)  # negative for a camera behind the target
 

@@ -7,25 +7,25 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import typer
 
+from uavcine.cli.calibrate import register, replace_block
 from uavcine.experiments.calibration import (
     PAPER_W,
     TRACKER_W,
     TRACKER_W_CI,
     TrackerCalibration,
-    _replace_block,
-    calibration_table,
     compare_w,
-    comparison_table,
-    fit_threshold,
-    jump_trials,
     r_max_for_tracker,
 )
 from uavcine.experiments.evaluation import EvaluationConfig
+from uavcine.experiments.jump_trials import jump_trials
+from uavcine.experiments.threshold_fit import fit_threshold, isotonic_crossing
 from uavcine.loop.simulation import SimulationConfig
 from uavcine.model.feasibility import AdaptiveRMax
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.report.tracker_tables import calibration_table, comparison_table
 from uavcine.vision import TRACKER_NAMES
 
 
@@ -75,6 +75,47 @@ def test_censored_samples_give_bounds_only() -> None:
     every = fit_threshold(ratio, np.ones(30, bool))
     assert every.censored == "below" and math.isnan(every.w) and every.ci_high == 0.5
     assert none.as_dict()["w"] is None and every.as_dict()["censored"] == "below"
+
+
+def _pava_crossing(ratio: np.ndarray, failed: np.ndarray) -> float:
+    """The hand-written pool-adjacent-violators crossing this module used before scipy's
+    isotonic_regression: the reference it must reproduce."""
+    order = np.argsort(ratio, kind="stable")
+    xs, ys = ratio[order], failed[order]
+    sums: list[float] = []
+    counts: list[float] = []
+    for yv in ys.tolist():
+        sums.append(yv)
+        counts.append(1.0)
+        while len(sums) > 1 and sums[-2] / counts[-2] >= sums[-1] / counts[-1]:
+            s, c = sums.pop(), counts.pop()
+            sums[-1] += s
+            counts[-1] += c
+    fitted = np.repeat([s / c for s, c in zip(sums, counts, strict=True)], np.asarray(counts, int))
+    above = np.flatnonzero(fitted >= 0.5)
+    if above.size == 0 or above[0] == 0:
+        return math.nan
+    i = int(above[0])
+    x0, x1, f0, f1 = float(xs[i - 1]), float(xs[i]), float(fitted[i - 1]), float(fitted[i])
+    return x1 if x1 == x0 else x0 + (0.5 - f0) / (f1 - f0) * (x1 - x0)
+
+
+def test_isotonic_crossing_is_the_hand_pava_on_random_data() -> None:
+    rng = np.random.default_rng(7)
+    crossed = 0
+    for trial in range(3000):
+        n = int(rng.integers(1, 200))
+        ratio = (
+            rng.integers(1, 10, n) * 0.25 if trial % 3 == 0 else rng.uniform(0.1, 5.0, n)
+        )  # every third sample full of ties
+        w, s = rng.uniform(0.5, 3.0), rng.uniform(0.01, 1.0)
+        p = 1.0 / (1.0 + np.exp(-(np.log(ratio) - math.log(w)) / s))
+        failed = (rng.random(n) < p).astype(np.float64)
+        ours, theirs = isotonic_crossing(ratio, failed), _pava_crossing(ratio, failed)
+        # The same number, bit for bit (blocks of equal failures and successes are exactly 0.5).
+        assert ours == theirs or (math.isnan(ours) and math.isnan(theirs)), (trial, ours, theirs)
+        crossed += not math.isnan(ours)
+    assert crossed > 1500
 
 
 def test_fit_rejects_bad_input() -> None:
@@ -151,9 +192,9 @@ def test_tables_and_doc_blocks(tiny: TrackerCalibration) -> None:
     assert table.splitlines()[0].startswith("| tracker |")
     assert "| kcf |" in table
     text = "# T\n\nintro\n\n<!-- calibration:begin -->\nold\n<!-- calibration:end -->\n\nend\n"
-    new = _replace_block(text, "<!-- calibration:begin -->", "<!-- calibration:end -->", table)
+    new = replace_block(text, "<!-- calibration:begin -->", "<!-- calibration:end -->", table)
     assert "old" not in new and table in new and new.endswith("end\n")
-    assert _replace_block(new, "<!-- calibration:begin -->", "<!-- calibration:end -->", table) == (
+    assert replace_block(new, "<!-- calibration:begin -->", "<!-- calibration:end -->", table) == (
         new
     )
 
@@ -178,3 +219,37 @@ def test_compare_w_scores_the_same_tracker_failures_with_two_r_max(tmp_path: Pat
     assert "| kcf | 2.50 | LS |" in comparison_table(out)
     # The comparison's R_max replaces the configured one.
     assert SimulationConfig().r_max == AdaptiveRMax(PAPER_W)
+
+
+def test_calibrate_command_rewrites_docs_only_when_asked(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    app = typer.Typer()
+
+    @app.command()
+    def other() -> None:  # a second command, so that typer keeps "calibrate" as a subcommand
+        """Unused."""
+
+    register(app)
+    doc = tmp_path / "trackers.md"
+    original = "# T\n\n<!-- calibration:begin -->\nold\n<!-- calibration:end -->\n"
+    doc.write_text(original, encoding="utf-8")
+    args = ["calibrate", "--tracker", "MedianFlow", "--repeats", "1", "--boot", "0", "--doc",
+            str(doc)]  # fmt: skip
+    app(args=[*args, "--json", str(tmp_path / "fits.json")], standalone_mode=False)
+    out = capsys.readouterr().out
+    assert "| medianflow |" in out and "TRACKER_W = {" in out
+    assert doc.read_text(encoding="utf-8") == original  # not asked: left alone
+    assert not (tmp_path / "docs").exists()
+    assert "medianflow" in (tmp_path / "fits.json").read_text(encoding="utf-8")
+    app(args=[*args, "--write-docs"], standalone_mode=False)
+    text = doc.read_text(encoding="utf-8")
+    assert "old" not in text and "| medianflow |" in text
+    assert "Command: `uavcine calibrate --tracker MedianFlow --repeats 1 --boot 0`" in text
+    with pytest.raises(ValueError, match="--repeats must be >= 1"):
+        app(args=["calibrate", "--repeats", "0"], standalone_mode=False)
+    with pytest.raises(ValueError, match="one of --compare and --compare-only"):
+        app(args=["calibrate", "--compare", "--compare-only"], standalone_mode=False)
+    with pytest.raises(ValueError, match="unknown tracker"):
+        app(args=["calibrate", "--tracker", "goturn"], standalone_mode=False)

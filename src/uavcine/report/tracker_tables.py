@@ -1,17 +1,31 @@
-"""Tables of the tracker experiments: the terminal table of a tracker run's agreement.
+"""Tables of the tracker experiments: a tracker run's agreement, the calibration of w.
 
-:func:`print_agreement` prints how the geometric and the jump ground truths agree with the
-tracker's (:attr:`uavcine.experiments.tracker_eval.TrackerEvaluationResult.agreement`).
+:func:`print_agreement` prints (terminal) how the geometric and the jump ground truths agree
+with the tracker's (:attr:`uavcine.experiments.tracker_eval.TrackerEvaluationResult.agreement`).
+:func:`calibration_table`, :func:`comparison_table` and :func:`agreement_table` are the
+markdown tables of :mod:`uavcine.experiments.calibration` (``uavcine calibrate`` prints them and
+writes them into docs/trackers.md when asked).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
+
 from rich.console import Console
 from rich.table import Table
 
+from uavcine.experiments.calibration import TrackerCalibration
+from uavcine.experiments.threshold_fit import ThresholdFit
 from uavcine.experiments.tracker_eval import TrackerEvaluationResult
 
-__all__ = ["print_agreement"]
+__all__ = [
+    "agreement_table",
+    "calibration_table",
+    "comparison_table",
+    "print_agreement",
+    "w_cell",
+]
 
 
 def print_agreement(result: TrackerEvaluationResult, console: object | None = None) -> None:
@@ -61,3 +75,98 @@ def print_agreement(result: TrackerEvaluationResult, console: object | None = No
             pct(j["geometric_failure_rate"]),
         )
     out.print(table)
+
+
+# --- Markdown tables of the calibration -----------------------------------------------------------
+
+
+def _fmt(v: float, digits: int = 2) -> str:
+    return "n/a" if not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def w_cell(fit: ThresholdFit) -> str:
+    """A fitted w as ``w [lo, hi]``, or the bound of a censored fit (``> lo``, ``< hi``)."""
+    if fit.censored == "above" and not math.isfinite(fit.w):
+        return f"> {_fmt(fit.ci_low)}"
+    if fit.censored == "below" and not math.isfinite(fit.w):
+        return f"< {_fmt(fit.ci_high)}"
+    mark = {"above": " (beyond the grid)", "below": " (below the grid)"}.get(fit.censored, "")
+    return f"{_fmt(fit.w)} [{_fmt(fit.ci_low)}, {_fmt(fit.ci_high)}]{mark}"
+
+
+def calibration_table(cal: Mapping[str, TrackerCalibration]) -> str:
+    """The markdown table of a calibration (:func:`uavcine.experiments.calibration.calibrate`;
+    the calibration block of docs/trackers.md)."""
+    covs = sorted({c for tc in cal.values() for c in tc.by_coverage})
+    head = ["tracker", "w [95 % CI] (pooled)", "spread s", "w isotonic"]
+    head += [f"w at c = {c:g}" for c in covs]
+    head += ["trials (fails)", "warm-up losses", "time [s]"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, tc in cal.items():
+        p = tc.pooled
+        row = [name, w_cell(p), _fmt(p.spread), _fmt(p.w_isotonic)]
+        row += [_fmt(tc.by_coverage[c].w) if c in tc.by_coverage else "" for c in covs]
+        row += [f"{p.trials} ({p.failures})", str(tc.invalid), f"{tc.seconds:.0f}"]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def comparison_table(cmp: Mapping[str, Mapping[str, Mapping[str, Mapping[str, object]]]]) -> str:
+    """The markdown table of :func:`uavcine.experiments.calibration.compare_w` (the comparison
+    block of docs/trackers.md)."""
+
+    def f(v: object) -> str:
+        return "n/a" if v is None else f"{float(v):.3f}"  # type: ignore[arg-type]
+
+    head = ["tracker", "w", "row", "tracker fails", "P / R / F (w = 1.5)", "P / R / F (w cal.)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, d in cmp.items():
+        info = d["info"]
+        rows = [k for k in d["w=1.5"] if k != "mean"] + ["mean"]
+        for r in rows:
+            a, b = d["w=1.5"][r], d["w=calibrated"][r]
+            fails = int(a["tp"]) + int(a["fn"])  # type: ignore[call-overload]
+            n = sum(int(a[k]) for k in ("tp", "fp", "tn", "fn"))  # type: ignore[call-overload]
+            cells = [
+                name if r == rows[0] else "",
+                f"{float(info['w']['w']):.2f}" if r == rows[0] else "",  # type: ignore[arg-type]
+                r,
+                f"{fails / n:.1%}" if n else "n/a",
+                " / ".join(f(a[k]) for k in ("precision", "recall", "f1")),
+                " / ".join(f(b[k]) for k in ("precision", "recall", "f1")),
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def agreement_table(cmp: Mapping[str, Mapping[str, Mapping[str, Mapping[str, object]]]]) -> str:
+    """The markdown table of the geometric and jump ground truths against each tracker."""
+
+    def pct(v: object) -> str:
+        return "n/a" if v is None else f"{float(v):.1%}"  # type: ignore[arg-type]
+
+    head = ["tracker", "row", "frames", "agree", "kappa", "geom. fail", "tracker fail",
+            "both", "geom. only", "tracker only", "jump agree", "jump fail"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, d in cmp.items():
+        geo, jump = d["agreement_geometric"], d["agreement_jump"]
+        rows = [k for k in geo if k != "all"] + ["all"]
+        for r in rows:
+            g, j = geo[r], jump[r]
+            kappa = g["kappa"]
+            cells = [
+                name if r == rows[0] else "",
+                r,
+                str(g["frames"]),
+                pct(g["agreement"]),
+                "n/a" if kappa is None else f"{float(kappa):.2f}",  # type: ignore[arg-type]
+                pct(g["geometric_failure_rate"]),
+                pct(g["tracker_failure_rate"]),
+                str(g["both_fail"]),
+                str(g["geometric_only"]),
+                str(g["tracker_only"]),
+                pct(j["agreement"]),
+                pct(j["geometric_failure_rate"]),
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)

@@ -1,0 +1,216 @@
+"""The ``uavcine calibrate`` command: :func:`register` adds it to the main typer app.
+
+Usage::
+
+    uavcine calibrate [--tracker NAME ...] [--repeats 8] [--seed 0] [--boot 500] [--json PATH]
+                      [--compare | --compare-only] [--workers N] [--write-docs [--doc PATH]]
+
+It measures each tracker's search-radius factor w (:func:`uavcine.experiments.calibration.
+calibrate`) and prints the table and the ``TRACKER_W`` literal; ``--compare`` also scores the rule
+with w = 1.5 and with the calibrated w against the trackers' failures (minutes);
+``--compare-only`` does that with the shipped ``TRACKER_W``. The documentation is left alone
+unless ``--write-docs`` is given: then the calibration, comparison and agreement blocks of
+``--doc`` (``docs/trackers.md``) are replaced, each atomically. Progress goes to stderr.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from uavcine.util.io import write_text
+
+__all__ = ["calibrate_command", "register", "replace_block", "update_doc"]
+
+CALIBRATION_BLOCK = ("<!-- calibration:begin -->", "<!-- calibration:end -->")
+COMPARISON_BLOCK = ("<!-- comparison:begin -->", "<!-- comparison:end -->")
+AGREEMENT_BLOCK = ("<!-- agreement:begin -->", "<!-- agreement:end -->")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``calibrate`` to a typer app."""
+    app.command("calibrate")(calibrate_command)
+
+
+def replace_block(text: str, begin: str, end: str, body: str) -> str:
+    """``text`` with the block between the markers ``begin`` and ``end`` replaced by ``body``
+    (the block appended at the end when the markers are missing)."""
+    block = f"{begin}\n{body}\n{end}"
+    if begin in text and end in text:
+        i, j = text.index(begin), text.index(end) + len(end)
+        return text[:i] + block + text[j:]
+    return text.rstrip("\n") + "\n\n" + block + "\n"
+
+
+def update_doc(path: Path, markers: tuple[str, str], body: str) -> None:
+    """Replace one block of a markdown file, atomically (a missing file is started)."""
+    text = path.read_text(encoding="utf-8") if path.is_file() else "# Trackers\n"
+    write_text(path, replace_block(text, *markers, body))
+
+
+def _command(
+    trackers: list[str] | None,
+    repeats: int,
+    seed: int,
+    boot: int,
+    compare: bool,
+    compare_only: bool,
+    workers: int,
+    json_out: Path | None,
+) -> str:
+    """The command line of this run (its non-default options), for the docs' notes."""
+    words = ["uavcine calibrate"]
+    words += [f"--tracker {t}" for t in trackers or ()]
+    for flag, value, default in (
+        ("--repeats", repeats, 8),
+        ("--seed", seed, 0),
+        ("--boot", boot, 500),
+        ("--workers", workers, 1),
+    ):
+        if value != default:
+            words.append(f"{flag} {value}")
+    words += ["--compare"] if compare else []
+    words += ["--compare-only"] if compare_only else []
+    words += [f"--json {json_out}"] if json_out is not None else []
+    return " ".join(words)
+
+
+def _err(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def calibrate_command(
+    tracker: Annotated[
+        list[str] | None,
+        typer.Option(help="Tracker(s) to calibrate: kcf, csrt, mosse, medianflow, mil [all]."),
+    ] = None,
+    repeats: Annotated[int, typer.Option(help="Trials per (coverage, jump ratio).")] = 8,
+    seed: Annotated[int, typer.Option(help="Seed of the trials' scenes and the bootstrap.")] = 0,
+    boot: Annotated[int, typer.Option(help="Bootstrap resamples of each fit (0: none).")] = 500,
+    compare: Annotated[
+        bool, typer.Option("--compare", help="Also score w = 1.5 against the calibrated w.")
+    ] = False,
+    compare_only: Annotated[
+        bool,
+        typer.Option("--compare-only", help="Skip the calibration; compare with TRACKER_W."),
+    ] = False,
+    workers: Annotated[int, typer.Option(help="Processes for the comparison.")] = 1,
+    json_out: Annotated[
+        Path | None, typer.Option("--json", help="Write the fits and comparison here.")
+    ] = None,
+    write_docs: Annotated[
+        bool,
+        typer.Option("--write-docs", help="Replace the tables' blocks in --doc (off by default)."),
+    ] = False,
+    doc: Annotated[Path, typer.Option(help="The markdown file --write-docs rewrites.")] = Path(
+        "docs/trackers.md"
+    ),
+) -> None:
+    """Measure each tracker's search-radius factor w on rendered one-frame jumps."""
+    if repeats < 1:
+        raise ValueError(f"--repeats must be >= 1: {repeats}")
+    if boot < 0:
+        raise ValueError(f"--boot must be >= 0: {boot}")
+    if workers < 1:
+        raise ValueError(f"--workers must be >= 1: {workers}")
+    if compare and compare_only:
+        raise ValueError("give one of --compare and --compare-only")
+    if json_out is not None and json_out.is_dir():
+        raise ValueError(f"--json {json_out}: is a folder")
+    if write_docs and doc.exists() and not doc.is_file():
+        raise ValueError(f"--doc {doc}: is not a file")
+    # Imported here, not at the top: OpenCV and the model stack would otherwise load with every
+    # command of the CLI, which registers this one at start-up.
+    from uavcine.experiments.calibration import (
+        COMPARISON_CONFIG,
+        TRACKER_W,
+        calibrate,
+        compare_w,
+    )
+    from uavcine.experiments.jump_trials import CALIBRATION_COVERAGES, CALIBRATION_RATIOS
+    from uavcine.report.tracker_tables import (
+        agreement_table,
+        calibration_table,
+        comparison_table,
+        w_cell,
+    )
+    from uavcine.vision.trackers import TRACKER_NAMES, make_tracker
+
+    names = [make_tracker(t).name for t in tracker] if tracker else list(TRACKER_NAMES)
+    command = _command(tracker, repeats, seed, boot, compare, compare_only, workers, json_out)
+    t_all = time.perf_counter()
+    w_used: dict[str, float] = {}
+    out: dict[str, object] = {}
+    if not compare_only:
+
+        def report(name: str, done: int, total: int) -> None:
+            if done == total or done % 12 == 0:
+                _err(f"  {name}: {done}/{total}")
+
+        cal = calibrate(names, repeats=repeats, seed=seed, n_boot=boot, progress=report)
+        table = calibration_table(cal)
+        seconds = time.perf_counter() - t_all
+        typer.echo(table)
+        w_used = {n: tc.pooled.w for n, tc in cal.items()}
+        typer.echo("\nTRACKER_W = {")
+        for n, tc in cal.items():
+            typer.echo(f'    "{n}": {tc.pooled.w:.2f},  # 95 % CI {w_cell(tc.pooled)}')
+        typer.echo("}")
+        _err(f"\ncalibration: {seconds:.0f} s")
+        out["calibration"] = {
+            n: {
+                "pooled": tc.pooled.as_dict(),
+                "by_coverage": {f"{c:g}": fit.as_dict() for c, fit in tc.by_coverage.items()},
+                "seconds": round(tc.seconds, 1),
+                "warmup_losses": tc.invalid,
+            }
+            for n, tc in cal.items()
+        }
+        if write_docs:
+            note = (
+                f"Command: `{command}` ({len(CALIBRATION_COVERAGES)} coverages x "
+                f"{len(CALIBRATION_RATIOS)} jump ratios x {repeats} trials per tracker, "
+                f"640x360, {boot} bootstrap resamples); it took {seconds:.0f} s."
+            )
+            update_doc(doc, CALIBRATION_BLOCK, table + "\n\n" + note)
+    else:
+        w_used = {n: TRACKER_W[n] for n in names}
+    if compare or compare_only:
+        finite = {n: v for n, v in w_used.items() if math.isfinite(v)}
+        t0 = time.perf_counter()
+        last = [0.0]
+
+        def tick(done: int, total: int) -> None:
+            now = time.perf_counter()
+            if now - last[0] > 30 or done == total:
+                last[0] = now
+                _err(f"  comparison: {done}/{total} clips")
+
+        cmp = compare_w(list(finite), finite, workers=workers, progress=tick)
+        seconds = time.perf_counter() - t0
+        table = comparison_table(cmp)
+        agreement = agreement_table(cmp)
+        typer.echo(table)
+        typer.echo("")
+        typer.echo(agreement)
+        _err(f"\ncomparison: {seconds:.0f} s")
+        out["comparison"] = cmp
+        if write_docs:
+            cfg = COMPARISON_CONFIG
+            note = (
+                f"Command: `{command}` ({cfg.synthetic} synthetic cyclists x {cfg.duration_s:g} s, "
+                f"{len(cfg.motions)} motions x {len(cfg.shots)} shots, sigma = "
+                f"{cfg.noise_sigma:g} m, reinit 'same', 640x360); it took {seconds:.0f} s "
+                f"with {workers} worker(s)."
+            )
+            update_doc(doc, COMPARISON_BLOCK, table + "\n\n" + note)
+            update_doc(doc, AGREEMENT_BLOCK, agreement + "\n\n" + note)
+    if json_out is not None:
+        write_text(json_out, json.dumps(out, indent=2, sort_keys=True) + "\n")
+        _err(f"wrote {json_out}")

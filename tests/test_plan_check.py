@@ -32,6 +32,7 @@ from uavcine.planning.plan_check import (
     write_timeline,
 )
 from uavcine.planning.plans import PlanError, load_plan, parse_plan
+from uavcine.report.plan import write_plan_report
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -197,10 +198,8 @@ def test_gnss_noise_and_fixed_rmax_run() -> None:
 
 
 def test_exit_codes_on_constructed_plans(tmp_path: Path) -> None:
-    assert (
-        run_check_plan(_write(tmp_path, "wide.json", WIDE_CALM), tmp_path / "w", report=False) == 0
-    )
-    assert run_check_plan(_write(tmp_path, "cu.json", CU_NOISY), tmp_path / "c", report=False) == 1
+    assert run_check_plan(_write(tmp_path, "wide.json", WIDE_CALM), tmp_path / "w") == 0
+    assert run_check_plan(_write(tmp_path, "cu.json", CU_NOISY), tmp_path / "c") == 1
     summary = json.loads((tmp_path / "c" / "summary.json").read_text())
     assert summary["exit_code"] == 1 and summary["feasible"] is False
     assert json.loads((tmp_path / "w" / "summary.json").read_text())["exit_code"] == 0
@@ -335,7 +334,12 @@ def test_csv_and_parquet_round_trip(tmp_path: Path) -> None:
 def test_outputs_are_deterministic(tmp_path: Path) -> None:
     plan = _write(tmp_path, "mixed.json", MIXED)
     for out in ("a", "b"):
-        assert run_check_plan(plan, tmp_path / out, timeline="timeline.parquet") == 1
+        assert (
+            run_check_plan(
+                plan, tmp_path / out, timeline="timeline.parquet", report=write_plan_report
+            )
+            == 1
+        )
     names = sorted(p.name for p in (tmp_path / "a").iterdir())
     assert names == ["map.png", "report.html", "summary.json", "timeline.parquet", "timeline.png"]
     for name in names:
@@ -359,7 +363,7 @@ def test_examples_check(name: str, code: int, tmp_path: Path) -> None:
         assert "tracker" in reasons  # the close-up orbit
         tele = next(s for s in check.shots if s.name == "telephoto")
         assert tele.infeasible_frames == tele.frames  # a CU from 110 m is beyond the lens
-        paths = write_check(check, tmp_path)
+        paths = write_check(check, tmp_path, report=write_plan_report)
         assert paths["html"].stat().st_size > 10_000
         assert paths["timeline_png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -446,3 +450,106 @@ def test_module_all_names_exist(module: str) -> None:
 
     mod = importlib.import_module(f"uavcine.{module}")
     assert [name for name in mod.__all__ if not hasattr(mod, name)] == []
+
+
+# --- the front door: bad input is one line, exit code 2, nothing written -----------------------
+
+
+def _main(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    from uavcine.cli.app import main
+
+    try:
+        main(list(args))
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _one_line_error(err: str) -> str:
+    assert err.startswith("uavcine: error: ") and err.count("\n") == 1, err
+    return err.strip().removeprefix("uavcine: error: ")
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (lambda d: d["shots"][0].update(duration=1.0e308), "shots[0].duration: must be <= 86400"),
+        (lambda d: d["shots"][1].update(start=1.0e308), "shots[1].start: must be <= 86400"),
+        (lambda d: d["target"].update(start_s=1e308), "target.start_s: must be <= 86400"),
+        (lambda d: d["target"].update(radius=True), "target.radius: must be a number, not a"),
+        (
+            lambda d: d["shots"][0]["motion"].update(distance=1e300),
+            "shots[0].motion.distance: must be <= 10000: 1e+300",
+        ),
+    ],
+)
+def test_check_plan_refuses_huge_values_at_their_field(
+    edit: Any, expected: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = json.loads(json.dumps(WIDE_CALM))
+    edit(data)
+    plan = _write(tmp_path, "p.json", data)
+    code, out, err = _main(capsys, "check-plan", str(plan), "--out", str(tmp_path / "o"))
+    assert (code, out) == (2, "")
+    assert _one_line_error(err).startswith(f"{plan}: {expected}")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("gap", ["inf", "nan", "-1", "1e308"])
+def test_check_plan_merge_gap_must_be_finite(
+    gap: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plan = _write(tmp_path, "p.json", WIDE_CALM)
+    code, _, err = _main(
+        capsys, "check-plan", str(plan), "--out", str(tmp_path / "o"), "--merge-gap", gap
+    )
+    assert code == 2
+    assert _one_line_error(err).startswith("--merge-gap: must be a finite number of seconds")
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(PlanError, match="merge_gap_s"):
+        run_check_plan(plan, tmp_path / "o", merge_gap_s=float(gap))
+
+
+def test_check_plan_billion_laughs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = 'a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]\n'
+    for prev, name in zip("abcdefgh", "bcdefghi", strict=True):
+        text += f"{name}: &{name} [{', '.join([f'*{prev}'] * 9)}]\n"
+    plan = tmp_path / "lol.yaml"
+    plan.write_text(text, encoding="utf-8")
+    code, _, err = _main(capsys, "check-plan", str(plan), "--out", str(tmp_path / "o"))
+    assert code == 2
+    assert "aliases expand the document beyond" in _one_line_error(err)
+
+
+@pytest.mark.parametrize("taken", ["summary.json", "timeline.csv", "report.html"])
+def test_an_output_name_taken_by_a_folder_leaves_nothing_behind(
+    taken: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plan = _write(tmp_path, "p.json", WIDE_CALM)
+    out = tmp_path / "D"
+    (out / taken).mkdir(parents=True)
+    code, _, err = _main(capsys, "check-plan", str(plan), "--out", str(out))
+    assert code == 2
+    assert _one_line_error(err).startswith(f"{out / taken}: is a folder")
+    assert sorted(p.name for p in out.iterdir()) == [taken]  # no file, no temporary folder
+    assert not any((out / taken).iterdir())
+
+
+def test_a_failing_report_leaves_nothing_behind(tmp_path: Path) -> None:
+    check = _check("wide")
+
+    def broken(check: PlanCheck, folder: Path) -> dict[str, Path]:
+        (folder / "timeline.png").write_bytes(b"half")
+        raise RuntimeError("plotting failed")
+
+    with pytest.raises(RuntimeError, match="plotting failed"):
+        write_check(check, tmp_path / "new" / "out", report=broken)
+    assert not (tmp_path / "new" / "out").exists()
+    (tmp_path / "kept").mkdir()
+    (tmp_path / "kept" / "summary.json").write_text("old", encoding="utf-8")
+    with pytest.raises(RuntimeError):
+        write_check(check, tmp_path / "kept", report=broken)
+    assert [p.name for p in (tmp_path / "kept").iterdir()] == ["summary.json"]
+    assert (tmp_path / "kept" / "summary.json").read_text(encoding="utf-8") == "old"

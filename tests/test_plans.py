@@ -15,12 +15,12 @@ from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
 from uavcine.model.motions import MotionType, Orbit
 from uavcine.model.shots import ShotType
+from uavcine.planning.plan_target import load_target
 from uavcine.planning.plans import (
     PACKAGE_PREFIX,
     Plan,
     PlanError,
     load_plan,
-    load_target,
     parse_plan,
     plan_schema,
 )
@@ -166,7 +166,7 @@ def test_default_shot_names_and_overrides() -> None:
         ),
         (
             lambda d: d.update(estimator={"r_max": {"w": 0.5}}),
-            "plan.yaml: estimator.r_max.w: must be > 1: 0.5",
+            "plan.yaml: estimator.r_max.w: must be in (1, 100]: 0.5",
         ),
         (
             lambda d: d.update(camera={"focal_max": 129}),
@@ -182,7 +182,7 @@ def test_default_shot_names_and_overrides() -> None:
         ),
         (
             lambda d: d.update(noise={"sigma": -1}),
-            "plan.yaml: noise.sigma: must be a finite number >= 0 [m]: -1",
+            "plan.yaml: noise.sigma: must be in [0, 100]: -1.0",
         ),
         (
             lambda d: d.update(noise={"model": "gps"}),
@@ -212,6 +212,98 @@ def test_default_shot_names_and_overrides() -> None:
 )
 def test_one_line_errors_name_the_field(edit: Any, expected: str) -> None:
     assert _error(_with(edit)).startswith(expected)
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (
+            lambda d: d["shots"][0].update(duration=1.0e308),
+            "plan.yaml: shots[0].duration: must be <= 86400: 1e+308",
+        ),
+        (
+            lambda d: d["shots"][2].update(start=1.0e308),
+            "plan.yaml: shots[2].start: must be <= 86400: 1e+308",
+        ),
+        (
+            lambda d: d["target"].update(start_s=1e308),
+            "plan.yaml: target.start_s: must be <= 86400: 1e+308",
+        ),
+        (
+            lambda d: d["target"].update(radius=True),
+            "plan.yaml: target.radius: must be a number, not a boolean: True",
+        ),
+        (
+            lambda d: d["shots"][1].update(coverage=True),
+            "plan.yaml: shots[1].coverage: must be a number, not a boolean: True",
+        ),
+        (
+            lambda d: d.update(estimator={"seed": True}),
+            "plan.yaml: estimator.seed: must be a number, not a boolean: True",
+        ),
+        (
+            lambda d: d.update(camera={"width_px": False}),
+            "plan.yaml: camera.width_px: must be a number, not a boolean: False",
+        ),
+        (
+            lambda d: d["shots"][0]["motion"].update(distance=1e300),
+            "plan.yaml: shots[0].motion.distance: must be <= 10000: 1e+300",
+        ),
+        (
+            lambda d: d["shots"][1]["motion"].update(altitude=-1e300),
+            "plan.yaml: shots[1].motion.altitude: must be >= -10000: -1e+300",
+        ),
+        (
+            lambda d: d["shots"][0]["motion"].update(distance=True),
+            "plan.yaml: shots[0].motion.distance: must be a number, not a boolean: True",
+        ),
+        (
+            lambda d: d.update(estimator={"fps": 1e308}),
+            "plan.yaml: estimator.fps: must be in (0, 1000]: 1e+308",
+        ),
+        (
+            lambda d: d.update(estimator={"fps": 1000}) or d["shots"][2].update(duration=9000),
+            "plan.yaml: shots[2].duration: the plan needs 9020000 frames of target",
+        ),
+        (
+            lambda d: d.update(noise={"sigma": [0.1, 0.2, 1e308]}),
+            "plan.yaml: noise.sigma: must be in [0, 100]: 1e+308",
+        ),
+        (
+            lambda d: d.update(estimator={"r_max": {"policy": "adaptive", "w": 1e308}}),
+            "plan.yaml: estimator.r_max.w: must be in (1, 100]: 1e+308",
+        ),
+    ],
+)
+def test_huge_numbers_and_booleans_are_refused_at_their_field(edit: Any, expected: str) -> None:
+    assert _error(_with(edit)).startswith(expected)
+
+
+def test_too_many_shots_names_the_count() -> None:
+    shots = [{"motion": "chase", "shot": "LS", "start": i, "duration": 1} for i in range(10_001)]
+    data = {"target": {"synthetic": {"seed": 1}}, "shots": shots}
+    assert _error(data) == "plan.yaml: shots: 10001 shots, more than the limit of 10000"
+    assert len(parse_plan({**data, "shots": shots[:10_000]}).shots) == 10_000
+
+
+def test_protocol_fields_take_the_parameter_schema() -> None:
+    from uavcine.loop.params import PARAMS
+    from uavcine.planning.plan_sections import EstimatorSettings, NoiseSpec, TargetSpec
+
+    for model, field, name in (
+        (EstimatorSettings, "fps", "fps"),
+        (EstimatorSettings, "seed", "seed"),
+        (EstimatorSettings, "q_estimator", "q_estimator"),
+        (EstimatorSettings, "exact_focal", "exact_focal"),
+        (EstimatorSettings, "min_heading_speed", "min_heading_speed"),
+        (NoiseSpec, "model", "noise_model"),
+        (NoiseSpec, "sigma", "noise_sigma"),
+        (TargetSpec, "radius", "target_radius"),
+    ):
+        assert model.model_fields[field].default == PARAMS[name].default, field
+    plan = parse_plan(BASE)
+    assert plan.estimator.r_max.build().w == PARAMS["w"].default
+    assert plan.estimator.r_max.w is None  # summary.json records what the plan says
 
 
 def test_not_a_mapping() -> None:

@@ -20,7 +20,8 @@ from rich.markup import escape
 from rich.table import Table
 
 from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
-from uavcine.planning.plans import load_plan, plan_schema
+from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema
+from uavcine.report.plan import write_plan_report
 
 __all__ = ["check_plan_command", "plan_schema_command", "print_check", "register"]
 
@@ -52,12 +53,13 @@ def check_plan_command(
     """Check a cinematography plan frame by frame: exit 0 if feasible throughout, 1 if not."""
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
         raise ValueError(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
-    if not merge_gap >= 0:
-        raise ValueError(f"--merge-gap must be >= 0 [s]: {merge_gap}")
+    merge_gap = check_merge_gap(merge_gap, where="--merge-gap")
     plan_obj = load_plan(plan)
     check = check_plan(plan_obj, merge_gap_s=merge_gap)
     folder = out if out is not None else Path("out") / plan.stem
-    paths = write_check(check, folder, timeline=timeline, report=report)
+    paths = write_check(
+        check, folder, timeline=timeline, report=write_plan_report if report else None
+    )
     print_check(check, Console())
     typer.echo(f"wrote {', '.join(str(p) for p in paths.values())}", err=True)
     if check.exit_code:

@@ -48,7 +48,9 @@ from __future__ import annotations
 import csv
 import math
 import os
-from collections.abc import Sequence
+import shutil
+import tempfile
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, cast
@@ -63,7 +65,8 @@ from uavcine.model.constraints import max_focal_length
 from uavcine.model.feasibility import AdaptiveRMax, FixedRMax, feasible_shots, tightest_shot
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
-from uavcine.planning.plans import WARMUP_FRAMES, Plan, PlanTarget, ShotSpec, load_plan, load_target
+from uavcine.planning.plan_target import PlanTarget, load_target
+from uavcine.planning.plans import WARMUP_FRAMES, Plan, ShotSpec, check_merge_gap, load_plan
 from uavcine.sources.sensors import GaussMarkovGNSS, measure
 from uavcine.util.io import atomic_path, write_json
 from uavcine.util.validation import FloatArray
@@ -851,25 +854,56 @@ def write_check(
     out_dir: str | os.PathLike[str],
     *,
     timeline: str = "timeline.csv",
-    report: bool = True,
+    report: Callable[[PlanCheck, Path], Mapping[str, Path]] | None = None,
 ) -> dict[str, Path]:
-    """Write the timeline, ``summary.json`` and (``report``) the pictures into ``out_dir``.
+    """Write the timeline, ``summary.json`` and the report's files into ``out_dir``, all or none.
+
+    Every file is first written into a temporary folder inside ``out_dir``; only when all of
+    them are written, and none of their names in ``out_dir`` is taken by a folder, are they
+    renamed into place. A failure leaves ``out_dir`` as it was (and removes it if it was made
+    for this).
+
+    Parameters
+    ----------
+    check : PlanCheck
+        The check to write.
+    out_dir : path
+        The output folder (created if needed).
+    timeline : str
+        File name of the timeline (``.csv`` or ``.parquet``).
+    report : callable, optional
+        ``report(check, folder) -> {key: path}`` writes the pictures into ``folder``, e.g.
+        :func:`uavcine.report.plan.write_plan_report` (the planning layer does not import the
+        report layer: the caller passes it).
 
     Returns
     -------
     dict of str to Path
-        ``timeline``, ``summary`` and, with ``report``, ``timeline_png``, ``map_png``, ``html``.
+        ``timeline``, ``summary`` and the report's keys (``timeline_png``, ``map_png``, ``html``).
     """
     out = Path(out_dir)
-    paths = {"timeline": write_timeline(check.timeline, out / timeline)}
-    summary = out / "summary.json"
-    write_json(summary, check.summary())
-    paths["summary"] = summary
-    if report:
-        from uavcine.report.plan import write_plan_report
-
-        paths.update(write_plan_report(check, out))
-    return paths
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".check-", suffix=".tmp", dir=out))
+    done = False
+    try:
+        staged = {"timeline": write_timeline(check.timeline, staging / timeline)}
+        write_json(staging / "summary.json", check.summary())
+        staged["summary"] = staging / "summary.json"
+        if report:
+            staged.update(report(check, staging))
+        final = {key: out / path.name for key, path in staged.items()}
+        for key, path in final.items():
+            if path.is_dir():
+                raise IsADirectoryError(f"{path}: is a folder, so the {key} cannot be written")
+        for key, path in staged.items():
+            os.replace(path, final[key])
+        done = True
+        return final
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        if created and not done and not any(out.iterdir()):
+            out.rmdir()
 
 
 def run_check_plan(
@@ -877,7 +911,7 @@ def run_check_plan(
     out_dir: str | os.PathLike[str] | None = None,
     *,
     timeline: str = "timeline.csv",
-    report: bool = True,
+    report: Callable[[PlanCheck, Path], Mapping[str, Path]] | None = None,
     merge_gap_s: float = DEFAULT_MERGE_GAP_S,
 ) -> int:
     """Load, check and write a plan's check; the CLI's exit code.
@@ -890,10 +924,11 @@ def run_check_plan(
         Output folder; default ``out/<plan stem>`` under the working directory.
     timeline : str
         File name of the timeline in ``out_dir`` (``.csv`` or ``.parquet``).
-    report : bool
-        Also write the PNG pictures and the HTML report.
+    report : callable, optional
+        Also write the pictures and the HTML report with it (see :func:`write_check`; pass
+        :func:`uavcine.report.plan.write_plan_report`).
     merge_gap_s : float
-        See :func:`check_plan`.
+        See :func:`check_plan`; finite, in [0, :data:`uavcine.planning.plans.MAX_PLAN_TIME_S`].
 
     Returns
     -------
@@ -905,6 +940,7 @@ def run_check_plan(
     PlanError
         Bad input (the CLI's exit code 2).
     """
+    merge_gap_s = check_merge_gap(merge_gap_s)
     plan = load_plan(plan_path)
     check = check_plan(plan, merge_gap_s=merge_gap_s)
     folder = Path(out_dir) if out_dir is not None else Path("out") / Path(plan_path).stem

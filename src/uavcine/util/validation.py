@@ -79,6 +79,16 @@ def nonnegative_float(value: float, name: str) -> float:
     return out
 
 
+def not_bool(value: object) -> object:
+    """``value`` unchanged unless it is a boolean: ``true`` in a YAML file is not the number 1.
+
+    A pydantic ``BeforeValidator`` for number fields (pydantic's lax mode would take it as 1.0).
+    """
+    if isinstance(value, bool):
+        raise ValueError(f"must be a number, not a boolean: {value!r}")
+    return value
+
+
 def _check_finite(arr: FloatArray, name: str) -> None:
     bad = ~np.isfinite(arr)
     if bad.any():

@@ -264,6 +264,7 @@ def test_suffix_is_case_insensitive(tmp_path: Path) -> None:
         ("t,lat,lon\n0,45,7\n1,45\n", "line 3 has 2 fields"),
         ("t,lat,lon\n0,95,7\n", "line 2: 'lat' out of range"),
         ("t,lat,lon\n", "no data rows"),
+        ("t,lat,lon,alt\n0,0,0,100\n1,0,0,100\n2,0.0,-0,100\n", "all 3 rows are at lat 0, lon 0"),
         ("", "empty CSV"),
     ],
 )

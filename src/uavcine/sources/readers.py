@@ -342,7 +342,11 @@ def _read_csv(path: Path) -> list[RawTrack]:
             i = int(np.argmax(bad))
             raise TrackError(f"{path}: line {lines[i]}: '{name}' out of range: {values[i]!r}")
     track = _build_track(t, lat, lon, alt, None, f"{path.name}#0", None)
-    assert track is not None  # every row was checked to be a finite, valid fix
+    if track is None:  # every row is a finite fix in range, so all of them are at (0, 0)
+        raise TrackError(
+            f"{path}: no usable fix: all {len(t)} rows are at lat 0, lon 0 (what a receiver "
+            "logs before its first fix)"
+        )
     return [track]
 
 

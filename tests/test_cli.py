@@ -244,3 +244,94 @@ def test_installed_script():
     assert (
         err_bad == "uavcine: error: 'x' must be non-zero: the camera is on the target (|x| = 0)\n"
     )
+
+
+# --- structure, start-up and unexpected errors --------------------------------------------------
+
+
+def test_help_lists_every_command_without_loading_them(capsys):
+    from uavcine.cli.app import LAZY_COMMANDS
+
+    code, out, err = run(capsys, "--help")
+    assert (code, err) == (0, "")
+    listed = [line.split()[0] for line in out.split("Commands:")[1].splitlines() if line.strip()]
+    assert listed == ["fmax", "shot", "focal", *LAZY_COMMANDS]
+    assert "--debug" in out
+
+
+@pytest.mark.parametrize("name", ["evaluate", "check-plan", "plan-schema", "sweep"])
+def test_lazy_commands_help_is_their_docstring(capsys, name):
+    import importlib
+    import inspect
+
+    import typer
+
+    from uavcine.cli.app import LAZY_COMMANDS
+
+    lazy = LAZY_COMMANDS[name]
+    sub = typer.Typer()
+    importlib.import_module(lazy.module).register(sub)
+    (info,) = [c for c in sub.registered_commands if (c.name or c.callback.__name__) == name]
+    assert (inspect.getdoc(info.callback) or "").splitlines()[0] == lazy.help
+    code, out, _ = run(capsys, name, "--help")
+    assert code == 0 and f"Usage: uavcine {name} [OPTIONS]" in out
+
+
+def test_small_commands_start_without_the_heavy_stack():
+    """A fresh interpreter: ``--help`` and the geometry commands import neither pydantic nor
+    scipy nor the lazily registered command modules (the start-up budget is 0.3 s)."""
+    code = (
+        "import sys\n"
+        "from uavcine.cli.app import main\n"
+        "for args in (['--help'], ['shot', '--coverage', '0.3'], ['focal', '--distance', '30',"
+        " '--target-radius', '1', '--shot', 'CU'], ['fmax', '--position', '-30', '0', '10',"
+        " '--deviation', '0', '1', '0', '--r-max', '100', '--pixel-size', '3e-6', '3e-6'],"
+        " ['shot', '--help']):\n"
+        "    try:\n"
+        "        main(args)\n"
+        "    except SystemExit as exc:\n"
+        "        assert not exc.code, exc.code\n"
+        "heavy = ('pydantic', 'scipy', 'matplotlib', 'cv2', 'rich', 'yaml', 'uavcine.loop',"
+        " 'uavcine.cli.evaluate', 'uavcine.cli.plans', 'uavcine.cli.sweeps')\n"
+        "print(sorted(m for m in sys.modules if m.startswith(heavy)))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"
+    assert "f_max = " in r.stdout and "f_s = " in r.stdout and "\nLS\n" in r.stdout
+
+
+def test_an_unexpected_error_exits_3_with_one_line(capsys, monkeypatch):
+    import uavcine.cli.geometry
+
+    def broken(coverage: float) -> object:
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(uavcine.cli.geometry, "shot_type_for_coverage", broken)
+    code, out, err = run(capsys, "shot", "--coverage", "0.3")
+    assert (code, out) == (3, "")
+    assert err == (
+        "uavcine: internal error: ZeroDivisionError: a bug (run with --debug for the traceback)\n"
+    )
+    code, _, err = run(capsys, "--debug", "shot", "--coverage", "0.3")
+    assert code == 3
+    assert err.startswith("Traceback (most recent call last):")
+    assert 'raise ZeroDivisionError("a bug")' in err
+    assert err.endswith("uavcine: internal error: ZeroDivisionError: a bug\n")
+    # --debug also shows where a user error came from, and the one line still ends the output.
+    monkeypatch.undo()
+    code, _, err = run(capsys, "--debug", "shot", "--coverage", "0")
+    assert code == 2
+    assert err.startswith("Traceback") and err.endswith("'coverage' must be > 0: 0.0\n")
+    assert run(capsys, "shot", "--coverage", "0")[2].count("\n") == 1  # no --debug: one line
+
+
+def test_overflow_is_not_a_user_error_but_never_exit_1(capsys, monkeypatch):
+    import uavcine.cli.geometry
+
+    def overflow(coverage: float) -> object:
+        raise OverflowError("cannot convert float infinity to integer")
+
+    monkeypatch.setattr(uavcine.cli.geometry, "shot_type_for_coverage", overflow)
+    code, _, err = run(capsys, "shot", "--coverage", "0.3")
+    assert code == 3 and err.startswith("uavcine: internal error: OverflowError: ")

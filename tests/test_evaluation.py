@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -80,17 +83,42 @@ def test_clips_are_cut_to_the_duration(duration: float, frames: int) -> None:
     assert sum(c.name.startswith("synthetic") for c in clips) == 2
 
 
-def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "uavcine", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        check=False,
-    )
+@dataclass(frozen=True)
+class _Run:
+    returncode: int
+    stdout: str
+    stderr: str
 
 
-def test_cli_writes_json_and_the_same_seed_gives_the_same_bytes(tmp_path: Path) -> None:
+Cli = Callable[..., _Run]
+
+
+@pytest.fixture
+def cli(capsys: pytest.CaptureFixture[str]) -> Iterator[Cli]:
+    """``uavcine ARGS`` run in this process (``cwd=``: in that folder): code, stdout, stderr."""
+    from uavcine.cli.app import main
+
+    home = Path.cwd()
+
+    def run(*args: str, cwd: Path | None = None) -> _Run:
+        capsys.readouterr()
+        if cwd is not None:
+            os.chdir(cwd)
+        try:
+            main(list(args))
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        finally:
+            os.chdir(home)
+        out, err = capsys.readouterr()
+        return _Run(code, out, err)
+
+    yield run
+    os.chdir(home)
+
+
+def test_cli_writes_json_and_the_same_seed_gives_the_same_bytes(tmp_path: Path, cli: Cli) -> None:
     args = [
         "evaluate",
         "--track",
@@ -105,8 +133,8 @@ def test_cli_writes_json_and_the_same_seed_gives_the_same_bytes(tmp_path: Path) 
         "CU",
         "--no-sweep",
     ]
-    r1 = _cli(*args, "--json", str(tmp_path / "a.json"))
-    r2 = _cli(*args, "--json", str(tmp_path / "b.json"))
+    r1 = cli(*args, "--json", str(tmp_path / "a.json"))
+    r2 = cli(*args, "--json", str(tmp_path / "b.json"))
     assert r1.returncode == 0, r1.stderr
     assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
     doc = json.loads((tmp_path / "a.json").read_text())
@@ -126,10 +154,12 @@ def test_cli_writes_json_and_the_same_seed_gives_the_same_bytes(tmp_path: Path) 
         (["--duration", "500"], "no segment is as long as one clip"),
     ],
 )
-def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str], needle: str) -> None:
+def test_cli_bad_input_is_one_line_and_exit_2(
+    tmp_path: Path, cli: Cli, args: list[str], needle: str
+) -> None:
     out = tmp_path / "out.json"
     base = ["evaluate", "--synthetic", "0", "--track", str(BOLT), "--no-sweep"]
-    r = _cli(*base, *args, "--json", str(out), cwd=tmp_path)
+    r = cli(*base, *args, "--json", str(out), cwd=tmp_path)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert lines[-1].startswith("uavcine: error:") and needle in lines[-1]
@@ -138,19 +168,40 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str], n
     assert not list(tmp_path.glob("*.tmp"))
 
 
-def test_cli_rejects_files_that_are_not_tracks(tmp_path: Path) -> None:
+def test_cli_rejects_files_that_are_not_tracks(tmp_path: Path, cli: Cli) -> None:
     junk = tmp_path / "junk.fit"
     junk.write_bytes(np.random.default_rng(0).bytes(4000))
-    r = _cli("evaluate", "--track", str(junk), "--synthetic", "0", "--no-sweep")
+    r = cli("evaluate", "--track", str(junk), "--synthetic", "0", "--no-sweep")
     assert r.returncode == 2
     assert "junk.fit" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+    # Every fix at (0, 0), what a receiver logs before its first fix: no usable fix at all.
+    zeros = tmp_path / "z.csv"
+    zeros.write_text("t,lat,lon,alt\n" + "".join(f"{i},0,0,100\n" for i in range(600)))
+    r = cli("evaluate", "--track", str(zeros), "--synthetic", "0", "--no-sweep")
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr == (
+        f"uavcine: error: {zeros}: no usable fix: all 600 rows are at lat 0, lon 0 (what a "
+        "receiver logs before its first fix)\n"
+    )
 
 
-def test_cli_tracker_ground_truth_writes_agreement_and_a_video(tmp_path: Path) -> None:
+def test_python_m_uavcine_is_the_entry_point(tmp_path: Path) -> None:
+    """``python -m uavcine`` in a fresh interpreter: a user error is one line and exit code 2."""
+    r = subprocess.run(
+        [sys.executable, "-m", "uavcine", "evaluate", "--track", str(tmp_path / "missing.fit")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert (r.returncode, r.stdout) == (2, "")
+    assert r.stderr == f"uavcine: error: --track {tmp_path / 'missing.fit'}: no such file\n"
+
+
+def test_cli_tracker_ground_truth_writes_agreement_and_a_video(tmp_path: Path, cli: Cli) -> None:
     gpx = Path(__file__).parent / "data" / "bolt-excerpt.gpx"
     out, gif = tmp_path / "t.json", tmp_path / "view.gif"
-    r = _cli(
+    r = cli(
         "evaluate",
         "--ground-truth",
         "tracker",

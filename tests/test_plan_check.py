@@ -423,8 +423,6 @@ def test_through_the_main_entry_point(tmp_path: Path, capsys: pytest.CaptureFixt
     """uavcine.cli.app.main: exit 2 with one line for bad input, 1 for an infeasible plan."""
     from uavcine.cli import app as cli
 
-    if not any(c.name == "check-plan" for c in cli.app.registered_commands):
-        register(cli.app)  # until the lead wires register(app) into cli.py
     bad = _write(
         tmp_path, "bad.json", _plan([{"motion": "orbitt", "shot": "CU", "start": 0, "duration": 1}])
     )

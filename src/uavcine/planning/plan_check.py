@@ -882,6 +882,9 @@ def write_check(
         ``timeline``, ``summary`` and the report's keys (``timeline_png``, ``map_png``, ``html``).
     """
     out = Path(out_dir)
+    for key, name in (("timeline", timeline), ("summary", "summary.json")):
+        if (out / name).is_dir():  # fail before the work (the report's names are checked later)
+            raise IsADirectoryError(f"{out / name}: is a folder, so the {key} cannot be written")
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".check-", suffix=".tmp", dir=out))

@@ -1,0 +1,120 @@
+"""What every command module of the CLI shares: the user-error exception, JSON-or-text output,
+and options that convert their values without pydantic.
+
+typer converts every option value with a pydantic ``TypeAdapter``; importing pydantic costs
+about 0.1 s, a third of the start-up budget of ``uavcine shot``. :func:`plain_options` makes the
+options of a command (and its ``--help``) convert their plain types (numbers, strings, flags,
+lists and tuples of them) with ``float``/``str`` instead; any other type converts as typer does.
+It relies on typer building each option's converter through ``get_runtime_param`` and the help
+option through ``get_help_option``; should a future typer not, the options simply convert as
+typer does (slower, the same values). Kept free of heavy imports: loaded on every start-up.
+"""
+
+from __future__ import annotations
+
+import json
+import types
+import typing
+from collections.abc import Callable
+from typing import Any, NoReturn
+
+import typer
+from typer.core import TyperCommand, TyperGroup, TyperOption
+
+__all__ = ["PlainCommand", "UserError", "emit", "fail", "plain_option", "plain_options"]
+
+
+class UserError(Exception):
+    """A bad input the CLI reports in one line with exit code 2."""
+
+
+def fail(message: str) -> NoReturn:
+    """Stop the command with a one-line user error (exit code 2)."""
+    raise UserError(message)
+
+
+def emit(payload: dict[str, object], as_json: bool, text: str) -> None:
+    """Print ``payload`` as one JSON object (``--json``) or ``text``."""
+    typer.echo(json.dumps(payload, sort_keys=True) if as_json else text)
+
+
+class _PlainConversion:
+    """Converts an option's command-line strings with ``float``/``str`` (typer's RuntimeParam
+    interface: ``coerce(value, param, ctx)``)."""
+
+    def __init__(self, convert: Callable[[Any], Any], as_list: bool) -> None:
+        self.convert = convert
+        self.as_list = as_list
+
+    def coerce(self, value: Any, param: Any, ctx: Any) -> Any:
+        if value is None:
+            return () if param.multiple or param.nargs == -1 else None
+        try:
+            if isinstance(value, list | tuple):
+                items = [self.convert(v) for v in value]
+                return items if self.as_list else tuple(items)
+            return self.convert(value)
+        except ValueError:
+            raise typer.BadParameter(f"not a number: {value!r}", ctx=ctx, param=param) from None
+
+
+def _plain(annotation: Any) -> _PlainConversion | None:
+    """The conversion of a float, str, ``X | None``, ``tuple[X, ...]`` or ``list[X]`` option."""
+    origin = typing.get_origin(annotation)
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if origin in (typing.Union, types.UnionType) and len(args) == 1:
+        return _plain(args[0])
+    if origin in (list, tuple) and args and all(a is args[0] for a in args):
+        inner = _plain(args[0])
+        return None if inner is None else _PlainConversion(inner.convert, origin is list)
+    if annotation is bool:  # flags, --help included
+        return _PlainConversion(_to_bool, False)
+    if annotation is float:
+        return _PlainConversion(float, False)
+    if annotation is str:
+        return _PlainConversion(str, False)
+    return None
+
+
+def _to_bool(value: Any) -> bool:
+    if isinstance(value, bool):
+        return value
+    text = str(value).strip().lower()
+    if text in ("1", "true", "yes", "on", "y", "t"):
+        return True
+    if text in ("0", "false", "no", "off", "n", "f"):
+        return False
+    raise ValueError(value)
+
+
+class _PlainOption(TyperOption):
+    """A typer option converted by :class:`_PlainConversion` when its type allows (else as
+    typer does)."""
+
+    def get_runtime_param(self) -> Any:
+        descriptor = getattr(self, "type_descriptor", None)
+        plain = _plain(getattr(descriptor, "annotation", None))
+        return plain if plain is not None else super().get_runtime_param()
+
+
+def plain_option(option: Any) -> Any:
+    """``option``, converting its values without pydantic if it is a plain typer option."""
+    if type(option) is TyperOption:
+        option.__class__ = _PlainOption
+    return option
+
+
+class PlainCommand(TyperCommand):
+    """A typer command whose help option converts without pydantic."""
+
+    def get_help_option(self, ctx: Any) -> Any:
+        return plain_option(super().get_help_option(ctx))
+
+
+def plain_options(command: TyperCommand | TyperGroup) -> None:
+    """Let the options of ``command`` (a group's: its own) convert their values without
+    pydantic (module docstring); a plain command's help option too."""
+    for param in command.params:
+        plain_option(param)
+    if type(command) is TyperCommand:
+        command.__class__ = PlainCommand

@@ -1,0 +1,230 @@
+"""The ``evaluate`` command: Table 1 of the paper, optionally against a real tracker.
+
+The protocol's options (``--fps``, ``--noise``, ``--noise-model``, ``--q-estimator``, ``--seed``,
+``--synthetic``, ``--duration``, ``--clips-per-track``) take their flag, default, help and
+validation from :data:`uavcine.loop.params.PARAMS` (:func:`uavcine.loop.params.check`), the schema
+the plans and sweeps use too. The main app loads this module only when the command runs (or its
+help is asked for): it pulls in the evaluation stack (scipy, pydantic).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from uavcine.cli.common import fail
+from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
+from uavcine.loop.params import PARAMS, check
+from uavcine.loop.protocol import default_tracks
+from uavcine.loop.simulation import GroundTruth, SimulationConfig
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
+from uavcine.report.tables import print_evaluation
+from uavcine.util.io import write_json
+
+__all__ = ["GROUND_TRUTH_CHOICES", "evaluate", "register"]
+
+T = TypeVar("T")
+
+#: ``--ground-truth``: project the true position, the measured one, or run an OpenCV tracker.
+GROUND_TRUTH_CHOICES = ("geometric", "measured", "tracker")
+
+
+def _help(name: str, note: str = "") -> str:
+    p = PARAMS[name]
+    return f"{p.help[0].upper()}{p.help[1:]}{note}."
+
+
+def _with_tracker_note(name: str) -> str:
+    return _help(name, f" [{PARAMS[name].default}; another with --ground-truth tracker]")
+
+
+def evaluate(
+    motion: Annotated[
+        list[str] | None, typer.Option(help="Motion type(s); default all six.")
+    ] = None,
+    shot_names: Annotated[
+        list[str] | None, typer.Option("--shot", help="Shot type(s); default LS, MCU, CU.")
+    ] = None,
+    track: Annotated[
+        list[Path] | None,
+        typer.Option(help="Track file(s) (.fit/.gpx/.csv); default the shipped cycling tracks."),
+    ] = None,
+    synthetic: Annotated[
+        int | None,
+        typer.Option(PARAMS["synthetic"].flag, help=_with_tracker_note("synthetic")),
+    ] = None,
+    duration: Annotated[
+        float | None,
+        typer.Option(PARAMS["duration_s"].flag, help=_with_tracker_note("duration_s")),
+    ] = None,
+    clips_per_track: Annotated[
+        int | None,
+        typer.Option(PARAMS["clips_per_track"].flag, help=_with_tracker_note("clips_per_track")),
+    ] = None,
+    seed: Annotated[
+        int, typer.Option(PARAMS["seed"].flag, help=_help("seed", " and the synthetic cyclists"))
+    ] = PARAMS["seed"].default,
+    fps: Annotated[float, typer.Option(PARAMS["fps"].flag, help=_help("fps"))] = PARAMS[
+        "fps"
+    ].default,
+    noise: Annotated[
+        float, typer.Option(PARAMS["noise_sigma"].flag, help=_help("noise_sigma"))
+    ] = PARAMS["noise_sigma"].default,
+    noise_model: Annotated[
+        str, typer.Option(PARAMS["noise_model"].flag, help=_help("noise_model"))
+    ] = PARAMS["noise_model"].default,
+    q_estimator: Annotated[
+        str, typer.Option(PARAMS["q_estimator"].flag, help=_help("q_estimator"))
+    ] = PARAMS["q_estimator"].default,
+    ground_truth: Annotated[
+        str,
+        typer.Option(
+            help="geometric (project the true position), measured (project the measured one) "
+            "or tracker (a real OpenCV tracker on rendered frames)."
+        ),
+    ] = "geometric",
+    no_sweep: Annotated[
+        bool, typer.Option("--no-sweep", help="Skip the noise sweep (always with a tracker).")
+    ] = False,
+    tracker: Annotated[
+        str | None,
+        typer.Option(help="kcf, csrt, mosse, medianflow or mil (--ground-truth tracker)."),
+    ] = None,
+    video: Annotated[
+        Path | None, typer.Option(help="Write the first clip's camera view here (.mp4 or .gif).")
+    ] = None,
+    workers: Annotated[
+        int, typer.Option(help="Processes for the tracker ground truth (same numbers).")
+    ] = 1,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the JSON here.")] = None,
+    report: Annotated[Path | None, typer.Option(help="Write PNG plots and an HTML page here.")] = (
+        None
+    ),
+) -> None:
+    """Reproduce Table 1: score the rule f_s <= f_max against the geometric ground truth."""
+    with_tracker = ground_truth == "tracker"
+    if ground_truth not in GROUND_TRUTH_CHOICES:
+        fail(f"--ground-truth must be one of {', '.join(GROUND_TRUTH_CHOICES)}: {ground_truth!r}")
+    if with_tracker != (tracker is not None):
+        fail("--ground-truth tracker and --tracker NAME go together")
+    if workers < 1:
+        fail(f"--workers must be >= 1: {workers}")
+    if video is not None and not with_tracker:
+        fail("--video needs --ground-truth tracker")
+    if with_tracker:
+        # Imported here: the tracker ground truth needs OpenCV, which the other modes do not.
+        from uavcine.experiments.tracker_eval import RECOMMENDED_CLI_DEFAULTS as tracked
+
+        synthetic = tracked.synthetic if synthetic is None else synthetic
+        duration = tracked.duration_s if duration is None else duration
+        clips_per_track = tracked.clips_per_track if clips_per_track is None else clips_per_track
+        no_sweep = no_sweep or not tracked.sweep
+    given = {
+        "synthetic": synthetic,
+        "duration_s": duration,
+        "clips_per_track": clips_per_track,
+        "seed": seed,
+        "fps": fps,
+        "noise_sigma": noise,
+        "noise_model": noise_model,
+        "q_estimator": q_estimator,
+    }
+    values = {
+        name: check(name, PARAMS[name].default if value is None else value, where=PARAMS[name].flag)
+        for name, value in given.items()
+    }
+    if values["duration_s"] * values["fps"] < 4:
+        fail(
+            "--duration x --fps must give at least 4 frames per clip: "
+            f"{values['duration_s']} s x {values['fps']} Hz"
+        )
+    if report is not None and report.exists() and not report.is_dir():
+        fail(f"--report {report}: exists and is not a folder")
+    if json_out is not None and json_out.is_dir():
+        fail(f"--json {json_out}: is a folder")
+    tracks = tuple(track) if track is not None else default_tracks()
+    for path in tracks:
+        if not path.is_file():
+            fail(f"--track {path}: no such file")
+    reading: GroundTruth = "measured" if ground_truth == "measured" else "true"
+    sim = SimulationConfig(
+        fps=values["fps"], q_estimator=values["q_estimator"], ground_truth=reading
+    )
+    grid: dict[str, Any] = {}
+    if motion:  # in the order given, each once
+        grid["motions"] = tuple(dict.fromkeys(MotionType.parse(m) for m in motion))
+    if shot_names:
+        grid["shots"] = tuple(dict.fromkeys(ShotType.parse(s) for s in shot_names))
+    if no_sweep:
+        grid["sigma_sweep"] = ()
+    config = EvaluationConfig(
+        tracks=tracks,
+        synthetic=values["synthetic"],
+        duration_s=values["duration_s"],
+        clips_per_track=values["clips_per_track"],
+        seed=values["seed"],
+        noise_sigma=values["noise_sigma"],
+        noise_model=values["noise_model"],
+        sim=sim,
+        **grid,
+    )
+    result: EvaluationResult
+    if with_tracker:
+        from uavcine.experiments.tracker_eval import print_agreement, run_tracker_evaluation
+
+        assert tracker is not None
+        name = tracker
+        tracked_result = _with_progress(
+            f"tracking ({name})",
+            lambda cb: run_tracker_evaluation(
+                config, name, video=video, progress=cb, workers=workers
+            ),
+        )
+        print_evaluation(tracked_result)
+        print_agreement(tracked_result)
+        result = tracked_result
+        if video is not None:
+            typer.echo(f"wrote {video}", err=True)
+    else:
+        result = _with_progress("simulating", lambda cb: run_evaluation(config, progress=cb))
+        print_evaluation(result)
+    if report is not None:  # before the JSON: a failing report leaves no result behind
+        # Imported here: matplotlib is needed only for the report.
+        from uavcine.report.evaluation import write_evaluation_report
+
+        index = write_evaluation_report(result, report)
+        typer.echo(f"wrote {index}", err=True)
+    if json_out is not None:
+        write_json(json_out, result.to_json())
+        typer.echo(f"wrote {json_out}", err=True)
+
+
+def _with_progress(label: str, job: Callable[[Callable[[int, int], None]], T]) -> T:
+    """Run ``job(callback)`` under a rich progress bar on stderr (hidden when not a terminal)."""
+    console = Console(stderr=True)
+    with Progress(
+        TextColumn(label),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+        disable=not console.is_terminal,
+    ) as bar:
+        task = bar.add_task(label, total=None)
+
+        def callback(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        return job(callback)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``evaluate`` to a typer app."""
+    app.command()(evaluate)

@@ -246,6 +246,18 @@ def test_installed_script():
     )
 
 
+def test_python_m_uavcine_is_the_entry_point() -> None:
+    """``python -m uavcine`` in a fresh interpreter: a user error is one line and exit code 2."""
+    r = subprocess.run(
+        [sys.executable, "-m", "uavcine", "shot", "--coverage", "0"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert (r.returncode, r.stdout) == (2, "")
+    assert r.stderr == "uavcine: error: 'coverage' must be > 0: 0.0\n"
+
+
 # --- structure, start-up and unexpected errors --------------------------------------------------
 
 

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -186,18 +184,6 @@ def test_cli_rejects_files_that_are_not_tracks(tmp_path: Path, cli: Cli) -> None
     )
 
 
-def test_python_m_uavcine_is_the_entry_point(tmp_path: Path) -> None:
-    """``python -m uavcine`` in a fresh interpreter: a user error is one line and exit code 2."""
-    r = subprocess.run(
-        [sys.executable, "-m", "uavcine", "evaluate", "--track", str(tmp_path / "missing.fit")],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    assert (r.returncode, r.stdout) == (2, "")
-    assert r.stderr == f"uavcine: error: --track {tmp_path / 'missing.fit'}: no such file\n"
-
-
 def test_cli_tracker_ground_truth_writes_agreement_and_a_video(tmp_path: Path, cli: Cli) -> None:
     gpx = Path(__file__).parent / "data" / "bolt-excerpt.gpx"
     out, gif = tmp_path / "t.json", tmp_path / "view.gif"
@@ -214,7 +200,7 @@ def test_cli_tracker_ground_truth_writes_agreement_and_a_video(tmp_path: Path, c
         "--synthetic",
         "1",
         "--duration",
-        "3",
+        "2",  # 61 frames per clip: the same files and keys, a third less tracking
         "--motion",
         "chase",
         "--shot",

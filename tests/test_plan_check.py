@@ -535,6 +535,17 @@ def test_an_output_name_taken_by_a_folder_leaves_nothing_behind(
     assert not any((out / taken).iterdir())
 
 
+def test_an_output_folder_that_is_a_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plan = _write(tmp_path, "p.json", WIDE_CALM)
+    (tmp_path / "F").write_text("mine", encoding="utf-8")
+    code, _, err = _main(capsys, "check-plan", str(plan), "--out", str(tmp_path / "F"))
+    assert code == 2
+    assert _one_line_error(err) == f"{tmp_path / 'F'}: exists and is not a folder"
+    assert (tmp_path / "F").read_text(encoding="utf-8") == "mine"
+
+
 def test_a_failing_report_leaves_nothing_behind(tmp_path: Path) -> None:
     check = _check("wide")
 

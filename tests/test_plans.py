@@ -432,6 +432,23 @@ def test_schema() -> None:
     assert defs["CameraSpec"]["properties"]["focal_max"]["default"] == ZENMUSE_Z30.focal_max
     sigma = defs["NoiseSpec"]["properties"]["sigma"]
     assert [alt["type"] for alt in sigma["anyOf"]] == ["number", "array"]
+    # Only JSON Schema's own words for bounds (pydantic can leak its "gt"/"le").
+    keys: set[str] = set()
+
+    def walk(node: Any) -> None:
+        if isinstance(node, dict):
+            keys.update(node)
+            for value in node.values():
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+
+    walk(schema)
+    assert not keys & {"gt", "ge", "lt", "le"}
+    coverage = defs["ShotSpec"]["properties"]["coverage"]["anyOf"][0]
+    assert (coverage["exclusiveMinimum"], coverage["maximum"]) == (0, 1)
+    assert orbit["properties"]["distance"]["maximum"] == 10_000
 
 
 @pytest.mark.parametrize("name", ["plan-ride.yaml", "plan-synthetic.json"])

@@ -882,6 +882,8 @@ def write_check(
         ``timeline``, ``summary`` and the report's keys (``timeline_png``, ``map_png``, ``html``).
     """
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"{out}: exists and is not a folder")
     for key, name in (("timeline", timeline), ("summary", "summary.json")):
         if (out / name).is_dir():  # fail before the work (the report's names are checked later)
             raise IsADirectoryError(f"{out / name}: is a folder, so the {key} cannot be written")

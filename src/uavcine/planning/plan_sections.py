@@ -39,11 +39,13 @@ from uavcine.util.validation import not_bool
 
 __all__ = [
     "MAX_PLAN_TIME_S",
+    "NOT_BOOL",
     "PACKAGE_PREFIX",
     "TIME_EPS",
     "WARMUP_FRAMES",
     "CameraSpec",
     "EstimatorSettings",
+    "Integer",
     "NoiseSpec",
     "Number",
     "PlanError",
@@ -75,10 +77,12 @@ class PlanError(ValueError):
     """A plan that cannot be used. The message is one line: ``file: field: what is wrong``."""
 
 
-#: A float that is not a boolean (YAML's ``true`` would otherwise be taken as 1.0).
-Number = Annotated[float, BeforeValidator(not_bool)]
+#: Refuses a boolean where a number belongs (YAML's ``true`` would otherwise be taken as 1.0).
+NOT_BOOL = BeforeValidator(not_bool)
+#: A float that is not a boolean.
+Number = Annotated[float, NOT_BOOL]
 #: An integer that is not a boolean.
-Integer = Annotated[int, BeforeValidator(not_bool)]
+Integer = Annotated[int, NOT_BOOL]
 
 # The protocol parameters' pydantic types (loop.params); mypy sees their plain types.
 if TYPE_CHECKING:
@@ -174,11 +178,10 @@ class SyntheticSpec(StrictModel):
     """A seeded synthetic cyclist (:func:`uavcine.sources.synthetic.synthetic_cyclist`)."""
 
     seed: Integer = Field(ge=0, description="seed of the road and the rider")
-    duration: Number | None = Field(
-        default=None,
-        gt=0,
-        le=MAX_PLAN_TIME_S,
-        description="length of the ride [s]; default: as long as the plan needs",
+    # An optional number has its bounds inside the type, before the boolean check: else
+    # pydantic's JSON Schema would say "gt" instead of "exclusiveMinimum".
+    duration: Annotated[float, Field(gt=0, le=MAX_PLAN_TIME_S), NOT_BOOL] | None = Field(
+        default=None, description="length of the ride [s]; default: as long as the plan needs"
     )
 
 
@@ -344,9 +347,11 @@ class RMaxSpec(StrictModel):
     # None (not the default itself): summary.json records what the plan says.
     w: SearchFactor | None = Field(
         default=None,
-        description=f"{PARAMS['w'].help} of 'adaptive'; default {PARAMS['w'].default:g}",
+        description=f"{PARAMS['w'].help}; default {PARAMS['w'].default:g} (policy 'adaptive')",
     )
-    radius_px: Number | None = Field(default=None, gt=0, description="the radius of 'fixed' [px]")
+    radius_px: Annotated[float, Field(gt=0), NOT_BOOL] | None = Field(
+        default=None, description="the radius of 'fixed' [px]"
+    )
 
     @model_validator(mode="after")
     def _check(self) -> RMaxSpec:

@@ -26,7 +26,13 @@ from pydantic import (
 
 from uavcine.model.motions import Motion, MotionType, make_motion
 from uavcine.model.shots import SHOT_TYPES, ShotType, shot_type_for_coverage
-from uavcine.planning.plan_sections import MAX_PLAN_TIME_S, TIME_EPS, Number, StrictModel
+from uavcine.planning.plan_sections import (
+    MAX_PLAN_TIME_S,
+    NOT_BOOL,
+    TIME_EPS,
+    Number,
+    StrictModel,
+)
 from uavcine.util.errors import describe_error, suggest
 
 __all__ = [
@@ -186,11 +192,9 @@ class ShotSpec(StrictModel):
     shot: str | None = Field(
         default=None, description=f"shot type ({', '.join(SHOT_NAMES)}): its nominal coverage"
     )
-    coverage: Number | None = Field(
-        default=None,
-        gt=0,
-        le=1,
-        description="target video-frame coverage c_s instead of a shot type",
+    # Bounds before the boolean check: else the JSON Schema would say "gt" (plan_sections).
+    coverage: Annotated[float, Field(gt=0, le=1), NOT_BOOL] | None = Field(
+        default=None, description="target video-frame coverage c_s instead of a shot type"
     )
     start: Number = Field(ge=0, le=MAX_PLAN_TIME_S, description="start [s] of plan time")
     duration: Number = Field(gt=0, le=MAX_PLAN_TIME_S, description="length [s]")

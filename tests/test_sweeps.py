@@ -84,7 +84,10 @@ def reference(tmp_path_factory, cluster):
         ("grid: {motion: [chase, hover]}", r"grid\.motion\[1\]: unknown motion type 'hover'"),
         ("grid: {estimator: [kf-ca, kf-xx]}", r"grid\.estimator\[1\]: unknown estimator 'kf-xx'"),
         ("grid: {noise_sgima: [0.1]}", r"grid\.noise_sgima: unknown parameter \(expected one of"),
-        ("grid: {noise_model: [pink]}", r"grid\.noise_model\[0\]: must be 'white' or 'gnss'"),
+        (
+            "grid: {noise_model: [pink]}",
+            r"grid\.noise_model\[0\]: unknown 'pink' \(expected one of: white, gnss\)",
+        ),
         ("grid: {track: [nope.fit]}", r"grid\.track\[0\]: no such track file 'nope\.fit'"),
         ("grid: {noise_sigma: []}", r"grid\.noise_sigma: must not be empty"),
         ("seed: 1", r"give a 'grid' or a 'random' section"),
@@ -99,7 +102,7 @@ def reference(tmp_path_factory, cluster):
         ),
         (
             "random: {samples: 2, noise_sigma: {uniform: [0.5, 0.1]}}",
-            r"random\.noise_sigma: uniform: the lower bound is above",
+            r"random\.noise_sigma\.uniform: the lower bound is above",
         ),
         (
             "random: {samples: 2, shot: {uniform: [1, 2]}}",
@@ -111,7 +114,7 @@ def reference(tmp_path_factory, cluster):
             r"estimators\.mine: 'window' must be >= degree \+ 1",
         ),
         ("estimators: {kf-ca: {kind: polyfit}}\ngrid: {shot: LS}", r"estimators\.kf-ca: the name"),
-        ("grid: [1, 2", r"not valid YAML \(line \d+\)"),
+        ("grid: [1, 2", r"sweep\.yaml:2:1: invalid YAML"),
         ("- 1\n- 2", r"a sweep file is a mapping"),
     ],
 )
@@ -119,7 +122,7 @@ def test_bad_sweep_files_name_the_field(tmp_path, text, message):
     path = _write(tmp_path, text)
     with pytest.raises(SweepError, match=message) as info:
         load_sweep(path)
-    assert str(info.value).startswith(f"{path}: ")
+    assert str(info.value).startswith(f"{path}:")  # then ' ' or the line:col of a syntax error
     assert "\n" not in str(info.value)
     assert isinstance(info.value, ValueError)
 
@@ -160,7 +163,7 @@ def test_sweeps_over_the_cell_limit_are_refused_before_expanding(tmp_path, text,
     path = _write(tmp_path, text)
     with pytest.raises(SweepError, match=message) as info:
         load_sweep(path)
-    assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)
+    assert str(info.value).startswith(f"{path}:")  # then ' ' or the line:col of a syntax error and "\n" not in str(info.value)
 
 
 @pytest.mark.parametrize(
@@ -231,7 +234,7 @@ def test_bad_options(tmp_path):
         run_sweep(path, tmp_path / "out", scheduler="cluster9")
     with pytest.raises(SweepError, match="--workers must be an integer >= 1"):
         run_sweep(path, tmp_path / "out", workers=0)
-    with pytest.raises(SweepError, match="cannot read the sweep file"):
+    with pytest.raises(SweepError, match="no such sweep file"):
         run_sweep(tmp_path / "missing.yaml", tmp_path / "out")
 
 

@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import (
     AfterValidator,
     BaseModel,
@@ -43,6 +42,8 @@ from pydantic import (
 from uavcine.estimation.estimators import ESTIMATOR_KINDS, ESTIMATORS, EstimatorSpec
 from uavcine.loop.params import PARAMS, Param, bounded, default
 from uavcine.loop.protocol import default_tracks
+from uavcine.util.errors import describe_error, field_path
+from uavcine.util.loader import DocumentError, load_document
 from uavcine.vision.trackers import TRACKER_NAMES
 
 __all__ = [
@@ -319,59 +320,27 @@ class SweepSpec:
     cells: tuple[Cell, ...]
 
 
-def _loc(loc: Sequence[int | str]) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += f".{part}" if out else str(part)
-    return out
-
-
 def _format_error(err: Mapping[str, Any]) -> str:
-    """One pydantic error as ``loc: message``; our validators' messages without the prefix."""
-    loc = [p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-"))]
-    # pydantic inserts the branch of a union ("list[...]", "Distribution_x") in the location.
-    loc = [p for p in loc if not (isinstance(p, str) and ("[" in p or p.startswith("Distr")))]
-    msg = str(err["msg"])
-    kind = err["type"]
-    ctx = err.get("ctx") or {}
-    bounds = {
-        "greater_than_equal": ">=",
-        "greater_than": ">",
-        "less_than_equal": "<=",
-        "less_than": "<",
-    }
-    if kind == "value_error":
-        msg = msg.removeprefix("Value error, ")
-    elif kind in bounds:
-        limit = next(iter(ctx.values()), "?")
-        msg = f"must be {bounds[kind]} {limit}"
-    elif kind in ("float_parsing", "float_type"):
-        msg = "must be a number"
-    elif kind in ("int_parsing", "int_type", "int_from_float"):
-        msg = "must be an integer"
-    elif kind in ("bool_parsing", "bool_type"):
-        msg = "must be true or false"
-    elif kind == "extra_forbidden":
-        msg = "unknown field"
-        if len(loc) == 2 and loc[0] in ("fixed", "grid", "random"):
+    """One pydantic error as ``field.path: message`` (:func:`uavcine.util.errors.describe_error`),
+    with the sweep's own hint for an unknown parameter or distribution."""
+    loc = [
+        p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p.startswith("Distr")))
+    ]
+    if (
+        err["type"] == "extra_forbidden"
+        and len(loc) in (2, 3)
+        and loc[0] in ("fixed", "grid", "random")
+    ):
+        if len(loc) == 2:
             names = [p.name for p in PARAMETERS]
             if loc[0] == "random":
                 names = ["samples", *names]
-            msg = f"unknown parameter (expected one of: {', '.join(names)})"
-        elif len(loc) == 3 and loc[0] == "random":
+            return f"{field_path(loc)}: unknown parameter (expected one of: {', '.join(names)})"
+        if loc[0] == "random":
             numeric = str(loc[1]) in _BY_NAME and _BY_NAME[str(loc[1])].numeric
             kinds = "choice, uniform, log_uniform" if numeric else "choice"
-            msg = f"unknown distribution (expected one of: {kinds})"
-    elif kind == "missing":
-        msg = "required"
-    elif kind == "too_short":
-        msg = "must not be empty"
-    else:
-        msg = msg.replace("Input should be", "must be", 1)
-    return f"{_loc(loc) or '(top level)'}: {msg}"
+            return f"{field_path(loc)}: unknown distribution (expected one of: {kinds})"
+    return describe_error(err, model=_SweepFile)
 
 
 def read_sweep_document(path: str | os.PathLike[str]) -> object:
@@ -382,24 +351,12 @@ def read_sweep_document(path: str | os.PathLike[str]) -> object:
     Raises
     ------
     SweepError
-        ``FILE: cannot read ...`` or ``FILE: not valid YAML (line N): ...``.
+        ``FILE: ...`` or ``FILE:LINE:COL: invalid YAML: ...`` (:mod:`uavcine.util.loader`).
     """
-    p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SweepError(f"{p}: cannot read the sweep file: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise SweepError(
-            f"{p}: cannot read the sweep file: not UTF-8 text ({exc.reason})"
-        ) from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise SweepError(f"{p}: not valid YAML{where}: {problem}") from None
+        return load_document(path, what="sweep")
+    except DocumentError as exc:
+        raise SweepError(str(exc)) from None
 
 
 def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:

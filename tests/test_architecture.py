@@ -1,0 +1,144 @@
+"""Facts about the layout, checked with plain Python (ast): layers, no circle, no private name
+imported across modules, modules of one concern (a few hundred lines).
+
+Layers, lowest first; a module imports its own sub-package or a lower layer, never a higher one:
+
+    util < model < estimation, sources < vision, loop < experiments, planning < report < cli
+
+(the top-level ``uavcine/__init__.py`` re-exports the public API and is above everything but the
+CLI; ``__main__`` is the CLI's).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "uavcine"
+LAYER = {
+    "util": 0,
+    "model": 1,
+    "estimation": 2,
+    "sources": 2,
+    "vision": 3,
+    "loop": 3,
+    "experiments": 4,
+    "planning": 4,
+    "report": 5,
+    "": 6,  # uavcine/__init__.py
+    "cli": 7,
+    "__main__": 8,
+}
+MAX_LINES = 600
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC).with_suffix("")
+        parts = [p for p in rel.parts if p != "__init__"]
+        out[".".join(["uavcine", *parts])] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _package(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def _imports(path: Path) -> list[tuple[str, list[str], bool]]:
+    """(module imported, names imported, at module level) for every uavcine import."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    top = set(map(id, tree.body))
+    for node in tree.body:  # `if TYPE_CHECKING:` blocks count as module level
+        if isinstance(node, ast.If):
+            top |= set(map(id, node.body))
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("uavcine"):
+            out.append((node.module, [a.name for a in node.names], id(node) in top))
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith("uavcine"):
+                    out.append((a.name, [], id(node) in top))
+    return out
+
+
+def _target(module: str, name: str) -> str:
+    """The module an import of ``name`` from ``module`` depends on (a submodule if it is one)."""
+    sub = f"{module}.{name}"
+    return sub if sub in MODULES else module
+
+
+def test_the_layer_table_covers_every_package() -> None:
+    assert {_package(m) for m in MODULES} <= set(LAYER)
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_module_imports_a_higher_layer(module: str) -> None:
+    mine = _package(module)
+    bad = []
+    for imported, names, _ in _imports(MODULES[module]):
+        for target in {_target(imported, n) for n in names} or {imported}:
+            theirs = _package(target)
+            if theirs != mine and LAYER[theirs] >= LAYER[mine]:
+                bad.append(target)
+    assert bad == [], f"{module} imports {bad} (layer {LAYER[mine]})"
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_private_name_is_imported_across_modules(module: str) -> None:
+    bad = [
+        f"{imported}.{n}"
+        for imported, names, _ in _imports(MODULES[module])
+        for n in names
+        if n.startswith("_") and not n.startswith("__")
+    ]
+    assert bad == []
+
+
+def test_no_import_circle() -> None:
+    graph: dict[str, set[str]] = {m: set() for m in MODULES}
+    for module, path in MODULES.items():
+        for imported, names, _ in _imports(path):
+            for target in {_target(imported, n) for n in names} or {imported}:
+                if target in MODULES and target != module:
+                    graph[module].add(target)
+    # A package's __init__ importing its own submodules is not a circle edge back.
+    state: dict[str, int] = {}
+
+    def visit(node: str, stack: list[str]) -> None:
+        state[node] = 1
+        for nxt in sorted(graph[node]):
+            if nxt.startswith(node + "."):
+                continue
+            if state.get(nxt) == 1:
+                raise AssertionError("import circle: " + " -> ".join([*stack, node, nxt]))
+            if nxt not in state:
+                visit(nxt, [*stack, node])
+        state[node] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [])
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_modules_are_of_one_concern(module: str) -> None:
+    lines = len(MODULES[module].read_text(encoding="utf-8").splitlines())
+    assert lines <= MAX_LINES, f"{module}: {lines} lines"
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_function_level_imports_only_where_start_up_needs_them(module: str) -> None:
+    """Imports inside functions hide edges; the CLI and the package's lazy public API may
+    defer their imports so that small commands start fast."""
+    if _package(module) in ("cli", "") or module == "uavcine.__main__":
+        return
+    hidden = [i for i, _, top in _imports(MODULES[module]) if not top]
+    assert hidden == [], f"{module} imports {hidden} inside functions"

@@ -562,3 +562,11 @@ def test_a_failing_report_leaves_nothing_behind(tmp_path: Path) -> None:
         write_check(check, tmp_path / "kept", report=broken)
     assert [p.name for p in (tmp_path / "kept").iterdir()] == ["summary.json"]
     assert (tmp_path / "kept" / "summary.json").read_text(encoding="utf-8") == "old"
+
+
+def test_check_plan_refuses_an_infinite_merge_gap() -> None:
+    """The library entry point checks the gap itself (not only the CLI): one-line PlanError."""
+    from uavcine.planning.plans import PlanError
+
+    with pytest.raises(PlanError, match=r"merge_gap_s: must be a finite number of seconds"):
+        check_plan(load_plan(EXAMPLES / "plan-synthetic.json"), merge_gap_s=math.inf)

@@ -31,6 +31,7 @@ from pydantic import AfterValidator, BeforeValidator, TypeAdapter, ValidationErr
 from uavcine.model.feasibility import PAPER_W
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.util.errors import describe_error
 
 __all__ = [
     "GROUND_TRUTHS",
@@ -241,9 +242,5 @@ def check(name: str, value: object, *, where: str | None = None) -> Any:
     try:
         return _adapter(name).validate_python(value)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        msg = str(err.get("msg", "invalid value"))
-        msg = msg.removeprefix("Value error, ")
-        if err.get("type") in ("literal_error", "bool_parsing", "float_parsing", "int_parsing"):
-            msg = f"{msg}: {value!r}"
-        raise ValueError(f"{where or repr(name)}: {msg}") from None
+        err = exc.errors(include_url=False)[0]
+        raise ValueError(describe_error(err, at=(where or repr(name),))) from None

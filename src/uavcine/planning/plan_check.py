@@ -254,7 +254,7 @@ def check_plan(
     config = plan.simulation_config()
     camera = config.camera
     policy = config.r_max
-    merge = round(merge_gap_s * fps)
+    merge = round(check_merge_gap(merge_gap_s) * fps)
 
     # Trajectory frames [first, last] of each shot, and the judged ones (after the warm-up).
     spans = []

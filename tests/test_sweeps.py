@@ -163,7 +163,7 @@ def test_sweeps_over_the_cell_limit_are_refused_before_expanding(tmp_path, text,
     path = _write(tmp_path, text)
     with pytest.raises(SweepError, match=message) as info:
         load_sweep(path)
-    assert str(info.value).startswith(f"{path}:")  # then ' ' or the line:col of a syntax error and "\n" not in str(info.value)
+    assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)
 
 
 @pytest.mark.parametrize(

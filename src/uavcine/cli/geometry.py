@@ -14,6 +14,7 @@ import numpy as np
 import typer
 
 from uavcine.cli.common import emit, fail
+from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.constraints import max_focal_length
 from uavcine.model.motions import MotionType, closed_form_fmax
 from uavcine.model.shots import ShotType, focal_length_for_coverage, shot_type_for_coverage
@@ -35,7 +36,7 @@ def fmax(
     motion: Annotated[
         str, typer.Option(help="general, lts, vts, flyover, flyby, chase, orbit.")
     ] = ("general"),
-    fps: Annotated[float, typer.Option(help="Frame rate F [Hz].")] = 30.0,
+    fps: Annotated[float, typer.Option(help="Frame rate F [Hz].")] = DEFAULT_FPS,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON object.")] = False,
 ) -> None:
     """Maximum focal length (Eq 1, or a motion type's closed form) for one geometry."""

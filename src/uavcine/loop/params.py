@@ -28,6 +28,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BeforeValidator, TypeAdapter, ValidationError
 
+from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.feasibility import PAPER_W
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
@@ -133,7 +134,7 @@ class Param:
 
 
 PARAMETERS: tuple[Param, ...] = (
-    Param("fps", bounded(0, 1000, lo_open=True), 30.0, True, "frame rate F [Hz]"),
+    Param("fps", bounded(0, 1000, lo_open=True), DEFAULT_FPS, True, "frame rate F [Hz]"),
     # The paper gives no noise. With the adaptive R_max the failure threshold is a target
     # displacement of about 1.5 m (LS), 1.44 m (MCU) and 0.53 m (CU) in one frame (docs/model.md),
     # and predicting by uniform linear motion from white noise errs by about sqrt(5) sigma per

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from uavcine.util.validation import positive_float
 
-__all__ = ["ZENMUSE_Z30", "Camera"]
+__all__ = ["DEFAULT_FPS", "ZENMUSE_Z30", "Camera"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +63,10 @@ class Camera:
         """(W, H) [px]."""
         return (self.width_px, self.height_px)
 
+
+#: The video frame rate F [Hz] of the paper's evaluation, the default of every tool (video at
+#: 30 fps; uavcine.loop.params builds its parameter table from it).
+DEFAULT_FPS = 30.0
 
 ZENMUSE_Z30 = Camera(
     width_px=1920,

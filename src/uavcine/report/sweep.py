@@ -47,6 +47,7 @@ from uavcine.experiments.metrics import (
     pr_curve_from_counts,
     roc_auc_from_counts,
 )
+from uavcine.experiments.sweep_spec import PARAMETERS
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import SHOT_TYPES
 from uavcine.report.kit import (
@@ -64,22 +65,10 @@ from uavcine.util.io import write_json, write_text
 
 __all__ = ["load_rows", "pooled", "summarize", "swept", "write_sweep_report"]
 
-_PARAM_ORDER = (
-    "noise_sigma",
-    "noise_model",
-    "fps",
-    "distance",
-    "shot",
-    "motion",
-    "track",
-    "estimator",
-    "q_estimator",
-    "ground_truth",
-    "w",
-    "placement",
-    "p_threshold",
-)
-_NUMERIC = {"noise_sigma", "fps", "distance", "w", "p_threshold"}
+# The swept parameters in the results' column order (the tracker is a ground truth, not a
+# parameter the pictures plot against), and which of them are numbers.
+_PARAM_ORDER = tuple(p.name for p in PARAMETERS if p.name != "tracker")
+_NUMERIC = {p.name for p in PARAMETERS if p.numeric}
 _LABELS = {
     "noise_sigma": "noise sigma [m]",
     "fps": "frame rate [Hz]",

@@ -22,6 +22,7 @@ from uavcine.loop.config import ClosedLoopResult, Placement, SimulationConfig
 from uavcine.loop.params import PLACEMENTS
 from uavcine.loop.placement import (
     Loop,
+    check_clips,
     failure_labels,
     headings,
     image_offsets,
@@ -133,14 +134,7 @@ def simulate_estimators(
     lookahead sigma^2, oracle 0 (against the true position).
     """
     p, pm = true_positions, measured_positions
-    if p.ndim != 3 or p.shape[-1] != 3 or pm.shape != p.shape or uav_errors.shape != p.shape:
-        raise ValueError(
-            "'true_positions', 'measured_positions' and 'uav_errors' must share a shape (C, N, 3): "
-            f"got {p.shape}, {pm.shape}, {uav_errors.shape}"
-        )
-    n = p.shape[1]
-    if n < 4:
-        raise ValueError(f"a clip needs at least 4 frames: got {n}")
+    check_clips(p, pm, uav_errors)
     if placement not in PLACEMENTS:
         raise ValueError(f"'placement' must be one of {', '.join(PLACEMENTS)}: {placement!r}")
     if not 0.0 < float(p_threshold) < 1.0:

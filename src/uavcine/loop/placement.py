@@ -23,6 +23,7 @@ from uavcine.util.validation import FloatArray
 
 __all__ = [
     "Loop",
+    "check_clips",
     "failure_labels",
     "headings",
     "image_offsets",
@@ -32,6 +33,22 @@ __all__ = [
     "tcs_from_wcs_yaw",
     "wcs_from_tcs_yaw",
 ]
+
+
+def check_clips(true: FloatArray, measured: FloatArray, uav_errors: FloatArray) -> None:
+    """The closed loop's inputs: three arrays of one shape (C, N, 3), N >= 4 frames."""
+    if (
+        true.ndim != 3
+        or true.shape[-1] != 3
+        or measured.shape != true.shape
+        or uav_errors.shape != true.shape
+    ):
+        raise ValueError(
+            "'true_positions', 'measured_positions' and 'uav_errors' must share a shape (C, N, 3): "
+            f"got {true.shape}, {measured.shape}, {uav_errors.shape}"
+        )
+    if true.shape[1] < 4:
+        raise ValueError(f"a clip needs at least 4 frames: got {true.shape[1]}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -54,6 +54,7 @@ from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.estimator_loop import EstimatorScores, simulate_estimators
 from uavcine.loop.params import GROUND_TRUTHS, Q_ESTIMATORS
 from uavcine.loop.placement import (
+    check_clips,
     failure_labels,
     headings,
     image_offsets,
@@ -175,17 +176,10 @@ def simulate_variants(
     reading; each q estimator costs one Eq (1) evaluation and each ground truth one projection.
     """
     p, pm = true_positions, measured_positions
-    if p.ndim != 3 or p.shape[-1] != 3 or pm.shape != p.shape or uav_errors.shape != p.shape:
-        raise ValueError(
-            "'true_positions', 'measured_positions' and 'uav_errors' must share a shape (C, N, 3): "
-            f"got {p.shape}, {pm.shape}, {uav_errors.shape}"
-        )
+    check_clips(p, pm, uav_errors)
     for q, g in readings:
         if q not in Q_ESTIMATORS or g not in GROUND_TRUTHS:
             raise ValueError(f"unknown reading {(q, g)!r}")
-    n = p.shape[1]
-    if n < 4:
-        raise ValueError(f"a clip needs at least 4 frames: got {n}")
     fps = config.fps
 
     prediction = paper_prediction(pm, fps)

@@ -31,7 +31,15 @@ from garmin_fit_sdk import Decoder, Stream
 
 from uavcine.util.validation import FloatArray
 
-__all__ = ["RawTrack", "TrackError", "TrackWarning", "data_path", "read_track", "shipped_tracks"]
+__all__ = [
+    "RawTrack",
+    "TrackError",
+    "TrackWarning",
+    "build_track",
+    "data_path",
+    "read_track",
+    "shipped_tracks",
+]
 
 #: FIT stores latitude/longitude as signed 32-bit "semicircles": 2**31 semicircles = 180 degrees.
 SEMICIRCLE_TO_DEG = 180.0 / 2**31
@@ -74,6 +82,8 @@ class RawTrack:
     speed_mps : ndarray, shape (N,), or None
         Speed over ground reported by the device [m/s] (FIT ``enhanced_speed``, else ``speed``),
         NaN where not recorded; None when the file has no speed field.
+    start_unix_s : float
+        Unix time [s] of the first fix (UTC), NaN when the file does not know the date.
     """
 
     time_s: FloatArray
@@ -83,6 +93,7 @@ class RawTrack:
     source: str
     sport: str | None = None
     speed_mps: FloatArray | None = None
+    start_unix_s: float = float("nan")
 
     def __post_init__(self) -> None:
         if self.time_s.ndim != 1 or self.time_s.size == 0:
@@ -142,7 +153,13 @@ def read_track(path: str | os.PathLike[str]) -> list[RawTrack]:
     file = Path(path)
     reader = _READERS.get(file.suffix.lower())
     if reader is None:
-        known = ", ".join(sorted(_READERS))
+        # NMEA logs are saved as .nmea, .log, .txt or anything: also recognised by content.
+        from uavcine.sources.nmea import NMEA_SUFFIXES, looks_like_nmea, read_nmea
+
+        if file.suffix.lower() in NMEA_SUFFIXES or (file.is_file() and looks_like_nmea(file)):
+            reader = read_nmea
+    if reader is None:
+        known = ", ".join(sorted([*_READERS, ".log", ".nmea", ".txt"]))
         raise TrackError(f"{file}: unknown track format {file.suffix!r} (expected one of {known})")
     if not file.is_file():
         raise TrackError(f"{file}: no such file")
@@ -418,7 +435,12 @@ def _build_track(
         source=source,
         sport=sport,
         speed_mps=speed_kept,
+        start_unix_s=float(t[0]),
     )
+
+
+#: The public name of :func:`_build_track`, for the readers in other modules (NMEA).
+build_track = _build_track
 
 
 def _fill_gaps(t: FloatArray, values: FloatArray) -> FloatArray:

@@ -38,6 +38,7 @@ from uavcine.util.validation import (
 )
 
 __all__ = [
+    "DEFAULT_MAX_GAP_S",
     "DEFAULT_SMOOTHING_S",
     "RawTrack",
     "TrackError",
@@ -63,6 +64,10 @@ BoolArray = NDArray[np.bool_]
 #: Generalised cross-validation (``smoothing=None``) barely smooths these correlated GNSS errors
 #: and is ~30 times slower.
 DEFAULT_SMOOTHING_S = 4.0
+
+#: Default longest time between fixes inside a segment [s] (:func:`split_segments`): 1 Hz
+#: recording with a few fixes missing. Sparse recorders (Garmin smart recording, ~6 s) need more.
+DEFAULT_MAX_GAP_S = 5.0
 
 #: The smoothing spline needs at least this many fixes (scipy's make_smoothing_spline).
 MIN_FIXES = 5
@@ -122,7 +127,7 @@ def split_segments(
     time_s: ArrayLike,
     enu: ArrayLike,
     *,
-    max_gap_s: float = 5.0,
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
     pause_speed: float = 0.5,
     min_pause_s: float = 5.0,
     max_speed: float = 25.0,
@@ -250,6 +255,7 @@ def load_trajectories(
     *,
     min_duration_s: float = 10.0,
     smoothing: float | None = DEFAULT_SMOOTHING_S,
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
     **cleaning: float,
 ) -> list[Trajectory]:
     """Read a track file and return its good segments as smooth trajectories.
@@ -266,9 +272,11 @@ def load_trajectories(
         Shortest segment kept [s].
     smoothing : float or None
         Smoothing period [s] of :func:`resample`.
+    max_gap_s : float
+        Longest time between fixes inside a segment [s] (:func:`split_segments`); raise it for
+        devices that record sparsely (a Garmin in smart recording logs every ~6 s).
     **cleaning : float
-        ``max_gap_s``, ``pause_speed``, ``min_pause_s``, ``max_speed`` of
-        :func:`split_segments`.
+        ``pause_speed``, ``min_pause_s``, ``max_speed`` of :func:`split_segments`.
 
     Returns
     -------
@@ -286,7 +294,9 @@ def load_trajectories(
     out = []
     for raw in raws:
         enu = to_enu(raw, ref)
-        segments = split_segments(raw.time_s, enu, min_duration_s=min_duration_s, **cleaning)
+        segments = split_segments(
+            raw.time_s, enu, min_duration_s=min_duration_s, max_gap_s=max_gap_s, **cleaning
+        )
         for k, idx in enumerate(segments):
             out.append(
                 resample(

@@ -1,0 +1,156 @@
+"""Which reader a flight or track file needs, by its content where the extension is ambiguous.
+
+:func:`detect_format` looks at the first bytes: the ULog magic, a DataFlash FMT message, a
+MAVLink v1/v2 frame after a tlog's 8-byte timestamp, SRT time ranges or DJI fields, NMEA
+sentences; the extension only breaks ties. :func:`read_flight` reads a drone's log with the right
+reader and records which format it took in the log's notes; :func:`read_subject` reads the
+subject's own track (FIT, GPX, CSV, NMEA) as :class:`~uavcine.sources.flight.Fixes` on UTC when
+the file knows it.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from uavcine.sources.flight import Fixes, FlightLog, file_error
+from uavcine.sources.mavlink import DATAFLASH_MAGIC, read_dataflash, read_tlog
+from uavcine.sources.nmea import looks_like_nmea
+from uavcine.sources.readers import read_track
+from uavcine.sources.srt import read_srt
+from uavcine.sources.ulog import ULOG_MAGIC, read_ulog
+
+__all__ = ["FLIGHT_FORMATS", "detect_format", "read_flight", "read_subject"]
+
+#: What :func:`detect_format` returns, and the reader each needs.
+FLIGHT_FORMATS = ("ulog", "dataflash", "tlog", "srt", "nmea", "track")
+
+_SRT_HINT = re.compile(r"-->|\[latitude|\[longt?itude|GPS\s*\(|focal_len|SrtCnt|FrameCnt")
+
+
+def detect_format(path: str | Path) -> str:
+    """One of :data:`FLIGHT_FORMATS` for the file, from its content (module docstring).
+
+    Raises
+    ------
+    FlightError
+        If the file is missing, empty, or of no known format.
+    """
+    file = Path(path)
+    if not file.is_file():
+        raise file_error(file, "no such file")
+    with file.open("rb") as fh:
+        head = fh.read(4096)
+    if not head.strip():
+        raise file_error(file, "empty file")
+    if head.startswith(ULOG_MAGIC):
+        return "ulog"
+    if head.startswith(DATAFLASH_MAGIC):
+        return "dataflash"
+    if len(head) > 9 and head[8] in (0xFE, 0xFD):  # tlog: big-endian us timestamp, then a frame
+        t_us = int.from_bytes(head[:8], "big")
+        if 946684800e6 < t_us < 4102444800e6:  # between 2000 and 2100
+            return "tlog"
+    suffix = file.suffix.lower()
+    if suffix in (".fit", ".gpx", ".csv"):
+        return "track"
+    try:
+        text = head.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = ""
+    if text and looks_like_nmea(file):
+        return "nmea"
+    if suffix == ".srt" or (text and _SRT_HINT.search(text)):
+        return "srt"
+    if suffix == ".ulg":
+        return "ulog"  # let the reader say what is wrong with it
+    if suffix == ".bin":
+        return "dataflash"
+    if suffix == ".tlog":
+        return "tlog"
+    raise file_error(
+        file,
+        "unknown flight log format (expected a PX4 .ulg, ArduPilot .bin, MAVLink .tlog, DJI "
+        ".SRT, NMEA or a FIT/GPX/CSV track)",
+    )
+
+
+def read_flight(
+    path: str | Path, *, camera: str | None = None, crop_factor: float | None = None
+) -> FlightLog:
+    """Read a drone's flight log of any supported format (module docstring).
+
+    Parameters
+    ----------
+    path : path
+    camera, crop_factor
+        For DJI SRT files: see :func:`uavcine.sources.srt.read_srt`.
+
+    Raises
+    ------
+    FlightError
+        Bad input, one line naming the file.
+    """
+    file = Path(path)
+    kind = detect_format(file)
+    if kind == "ulog":
+        log = read_ulog(file)
+    elif kind == "dataflash":
+        log = read_dataflash(file)
+    elif kind == "tlog":
+        log = read_tlog(file)
+    elif kind == "srt":
+        log = read_srt(file, camera=camera, crop_factor=crop_factor)
+    else:
+        raise file_error(
+            file,
+            f"a {kind} track, not a drone's flight log: give it as --target, and the drone's "
+            "log (.ulg, .bin, .tlog, .SRT) as FLIGHT",
+        )
+    how = "by content" if file.suffix.lower() not in _USUAL[log.format] else "by content and name"
+    return FlightLog(
+        path=log.path,
+        format=log.format,
+        vehicle=log.vehicle,
+        subject=log.subject,
+        subject_estimate=log.subject_estimate,
+        gimbal=log.gimbal,
+        focal_m=log.focal_m,
+        utc_offset_s=log.utc_offset_s,
+        notes=(f"read as {log.format} ({how})", *log.notes),
+    )
+
+
+_USUAL = {
+    "PX4 ULog": (".ulg",),
+    "ArduPilot DataFlash": (".bin",),
+    "MAVLink telemetry log": (".tlog",),
+    "DJI SRT": (".srt",),
+}
+
+
+def read_subject(path: str | Path) -> tuple[Fixes, bool]:
+    """The subject's own track (FIT, GPX, CSV, NMEA) as fixes, and whether its times are UTC.
+
+    All sessions/tracks of the file are joined in time order (the replay splits at gaps). Times
+    are Unix seconds when the file knows the date (FIT, GPX, NMEA with RMC), else the file's own
+    clock (CSV ``t``, NMEA times of day).
+
+    Raises
+    ------
+    TrackError, FlightError
+        Bad input, one line naming the file.
+    """
+    file = Path(path)
+    raws = read_track(file)
+    utc = all(np.isfinite(r.start_unix_s) for r in raws)
+    t = np.concatenate([r.time_s + (r.start_unix_s if utc else 0.0) for r in raws])
+    lat = np.concatenate([r.lat_deg for r in raws])
+    lon = np.concatenate([r.lon_deg for r in raws])
+    alt = np.concatenate([r.alt_m for r in raws])
+    fixes = Fixes.clean(t, lat, lon, alt, "msl", raws[0].source.split("#")[0])
+    if fixes is None:  # read_track only returns tracks with fixes
+        raise file_error(file, "no fix")
+    return fixes, utc

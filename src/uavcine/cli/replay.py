@@ -1,0 +1,209 @@
+"""CLI command ``replay``: judge a real flight frame by frame.
+
+The main app adds it with :func:`register`. Bad input raises a ``ValueError`` (a
+:class:`~uavcine.sources.flight.FlightError` or :class:`~uavcine.sources.readers.TrackError`)
+with a one-line message naming the file, which the app's ``main`` prints with exit code 2.
+``replay`` exits with 1 when a recorded zoom exceeded the tracker limit, else 0 (``SystemExit``,
+as ``check-plan`` does).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.planning.replay import Q_READINGS, Replay, ReplayOptions, replay, shot_list
+from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
+from uavcine.sources.detect import read_flight, read_subject
+from uavcine.sources.flight import FlightLog, missing_subject
+from uavcine.sources.srt import DJI_CAMERAS, dji_camera
+from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S
+
+__all__ = ["CAMERAS", "camera_for", "register", "replay_command", "run_replay"]
+
+#: ``--camera`` names: the Zenmuse Z30 (the project's default) and the DJI table's models.
+CAMERAS = ("z30", *DJI_CAMERAS)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``replay`` to a typer app."""
+    app.command("replay")(replay_command)
+
+
+def camera_for(name: str | None, log: FlightLog) -> tuple[Camera, str | None]:
+    """The camera for f_max, and the DJI model name for the SRT crop factor (None if not DJI).
+
+    Default: the Zenmuse Z30, except for a DJI SRT file (the DJI default camera)."""
+    if name is None:
+        return (
+            (ZENMUSE_Z30, None) if log.format != "DJI SRT" else (dji_camera("air2s").camera(), None)
+        )
+    if name.lower() == "z30":
+        return ZENMUSE_Z30, None
+    try:
+        return dji_camera(name).camera(), name
+    except ValueError:
+        raise ValueError(
+            f"--camera: unknown camera {name!r} (known: {', '.join(CAMERAS)})"
+        ) from None
+
+
+def run_replay(
+    flight: Path,
+    *,
+    target: Path | None = None,
+    subject: str = "follow_target",
+    camera: str | None = None,
+    crop_factor: float | None = None,
+    options: ReplayOptions | None = None,
+) -> Replay:
+    """Read the files and replay (what ``uavcine replay`` does before writing)."""
+    opt = options if options is not None else ReplayOptions()
+    dji = camera if camera is not None and camera.lower() != "z30" else None
+    if dji is not None and dji.lower().replace("-", "_") not in DJI_CAMERAS:
+        raise ValueError(f"--camera: unknown camera {camera!r} (known: {', '.join(CAMERAS)})")
+    log = read_flight(flight, camera=dji, crop_factor=crop_factor)
+    cam, _ = camera_for(camera, log)
+    opt = ReplayOptions(
+        fps=opt.fps,
+        offset_s=opt.offset_s,
+        camera=cam,
+        shots=opt.shots,
+        q_estimator=opt.q_estimator,
+        max_gap_s=opt.max_gap_s,
+        smoothing_s=opt.smoothing_s,
+        target_radius=opt.target_radius,
+        r_max=opt.r_max,
+        min_heading_speed=opt.min_heading_speed,
+    )
+    if target is not None:
+        fixes, utc = read_subject(target)
+        return replay(log, fixes, subject_utc=utc, options=opt)
+    chosen = log.subject_estimate if subject == "estimate" else log.subject
+    if chosen is None:
+        raise missing_subject(log)
+    return replay(log, chosen, subject_utc=False, options=opt)
+
+
+def replay_command(
+    flight: Annotated[
+        Path, typer.Argument(help="Drone log: PX4 .ulg, ArduPilot .bin, .tlog, DJI .SRT.")
+    ],
+    target: Annotated[
+        Path | None,
+        typer.Option(
+            "--target",
+            help="Subject's own track (FIT, GPX, CSV, NMEA) [default: the "
+            "log's follow-target topic].",
+        ),
+    ] = None,
+    subject: Annotated[
+        str,
+        typer.Option(
+            help="Without --target: follow_target (ground station) or estimate "
+            "(PX4's follow_target_estimator)."
+        ),
+    ] = "follow_target",
+    offset: Annotated[float, typer.Option(help="Added to the subject's times [s].")] = 0.0,
+    fps: Annotated[float, typer.Option(help="Video frame rate [Hz].")] = 30.0,
+    camera: Annotated[
+        str | None,
+        typer.Option(help=f"Camera: {', '.join(CAMERAS)} [default: z30; for a DJI SRT the air2s]."),
+    ] = None,
+    crop_factor: Annotated[
+        float | None, typer.Option(help="DJI SRT: crop factor converting focal_len (35 mm eq.).")
+    ] = None,
+    shot: Annotated[
+        list[str] | None, typer.Option("--shot", help="Shot type(s) to judge [default: all six].")
+    ] = None,
+    q_estimator: Annotated[
+        str, typer.Option(help=f"q_t reading: {', '.join(Q_READINGS)}.")
+    ] = "causal",
+    max_gap: Annotated[
+        float, typer.Option(help="Longest gap between fixes inside a stretch [s].")
+    ] = DEFAULT_MAX_GAP_S,
+    radius: Annotated[float, typer.Option(help="Subject sphere radius R_t [m].")] = 1.0,
+    smoothing: Annotated[
+        float,
+        typer.Option(help="Smoothing period of the resampled tracks [s] (0: through the fixes)."),
+    ] = DEFAULT_SMOOTHING_S,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Output folder [default: out/replay-<flight stem>]."),
+    ] = None,
+    timeline: Annotated[
+        str, typer.Option(help="Timeline file name in the output folder: .csv or .parquet.")
+    ] = "timeline.csv",
+    report: Annotated[
+        bool, typer.Option("--report/--no-report", help="Write timeline.png, map.png, report.html.")
+    ] = True,
+    json_out: Annotated[
+        str | None, typer.Option("--json", help="Also print the summary as JSON: '-' for stdout.")
+    ] = None,
+) -> None:
+    """Replay a real flight: feasible shots per frame, and where the recorded zoom exceeded f_max
+    (exit 1)."""
+    if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
+        raise ValueError(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
+    if subject not in ("follow_target", "estimate"):
+        raise ValueError(f"--subject must be follow_target or estimate: {subject!r}")
+    if json_out not in (None, "-"):
+        raise ValueError(f"--json takes '-' (stdout): {json_out!r}")
+    try:
+        shots = shot_list(shot)
+    except ValueError as exc:
+        raise ValueError(f"--shot: {exc}") from None
+    options = ReplayOptions(
+        fps=fps,
+        offset_s=offset,
+        shots=shots,
+        q_estimator=q_estimator,
+        max_gap_s=max_gap,
+        target_radius=radius,
+        smoothing_s=smoothing,
+    )
+    rep = run_replay(
+        flight,
+        target=target,
+        subject=subject,
+        camera=camera,
+        crop_factor=crop_factor,
+        options=options,
+    )
+    folder = out if out is not None else Path("out") / f"replay-{flight.stem}"
+    paths = write_replay(rep, folder, timeline=timeline, merge_gap_s=DEFAULT_MERGE_GAP_S)
+    if report:
+        from uavcine.report.replay import write_replay_report
+
+        paths.update(write_replay_report(rep, folder))
+    s = summary(rep)
+    if json_out == "-":
+        typer.echo(json.dumps(s, indent=2, sort_keys=True))
+    else:
+        typer.echo(_text(s))
+    typer.echo(f"wrote {', '.join(str(p) for p in paths.values())}", err=True)
+    if rep.exit_code:
+        raise SystemExit(rep.exit_code)
+
+
+def _text(s: dict[str, object]) -> str:
+    lines = [
+        f"{s['flight']} ({s['format']}) vs {s['subject']}: {s['frames']} frames, "
+        f"aligned on {s['clock']}"
+    ]
+    for note in s["notes"]:  # type: ignore[attr-defined]
+        lines.append(f"  note: {note}")
+    for x in s["shots"]:  # type: ignore[attr-defined]
+        lines.append(f"  {x['shot_type']:>4}: feasible {x['feasible_fraction']:.1%} of the frames")
+    over = s["over_limit"]
+    if over:
+        lines.append(f"  recorded zoom over f_max in {s['over_limit_frames']} frames:")
+        for iv in over[:12]:  # type: ignore[index]
+            lines.append(f"    {iv['start_s']:.2f}-{iv['end_s']:.2f} s: {iv['note']}")
+    elif s["focal_recorded"]:
+        lines.append("  recorded zoom within f_max throughout")
+    return "\n".join(lines)

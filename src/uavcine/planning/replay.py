@@ -1,0 +1,450 @@
+"""Replay a real flight frame by frame: which shots could have been held, and where the zoom that
+was used exceeded what the tracker tolerates.
+
+:func:`replay` takes a drone's :class:`~uavcine.sources.flight.FlightLog` and the subject's fixes
+(from the same log's follow-target topic, or the subject's own track), and
+
+1. **aligns** them in time: both on UTC where both files know it, else on the log's clock (the
+   subject's first fix at the log's t = 0); ``offset_s`` is added to the subject's times;
+2. puts both in **one ENU frame** (origin: the drone's first fix; see :func:`common_frame` for
+   altitudes measured from the take-off point) and splits each at gaps longer than ``max_gap_s``;
+   every stretch where both are recorded is **resampled** at ``fps`` with the tracks' smoothing
+   spline (:func:`uavcine.sources.tracks.resample`);
+3. at every decision frame t of a stretch (the paper's estimator needs frames t-2..t+1):
+   the subject's prediction and q_t by :func:`uavcine.estimation.readings.paper_prediction`
+   (the reading ``q_estimator``), the TCS at the predicted position p^_{t+1} with the heading of
+   the subject's smoothed velocity, the drone's **actual** position there, x_{t+1} (the camera is
+   taken at the drone), f_max by the general Eq (1)
+   (:func:`uavcine.model.feasibility.tracker_limit`) and every shot type's f_s at the actual
+   distance (:func:`uavcine.model.feasibility.feasible_shots`), the feasible types and the
+   tightest; where the log records the focal length used, its f_max (R_max of the coverage that
+   focal length gives) and whether the used zoom was over it
+   (:func:`uavcine.model.feasibility.judge`): the tracker would likely have lost the subject;
+4. labels the motion each stretch resembles (:func:`motion_labels`).
+
+The smoothed subject track stands for the truth (``oracle`` = ``lookahead`` here): a real flight
+has no other.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uavcine.estimation.readings import paper_prediction
+from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.model.feasibility import (
+    AdaptiveRMax,
+    RMaxPolicy,
+    feasible_shots,
+    judge,
+    tightest_shot,
+    tracker_limit,
+)
+from uavcine.model.geometry import headings_from_velocities, tcs_from_wcs_vectors
+from uavcine.model.shots import SHOT_TYPES, ShotType, coverage_for_focal_length
+from uavcine.planning.replay_motion import motion_labels
+from uavcine.sources.flight import Fixes, FlightError, FlightLog, fixes_enu
+from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES, resample
+from uavcine.util.validation import FloatArray, finite_float, positive_float
+
+__all__ = [
+    "Q_READINGS",
+    "Replay",
+    "ReplayOptions",
+    "common_frame",
+    "replay",
+    "shot_list",
+    "split_at_gaps",
+]
+
+#: q readings the replay accepts (``oracle`` is ``lookahead``: the smoothed track is the truth).
+Q_READINGS = ("causal", "lookahead", "oracle")
+
+#: Stretches shorter than this [frames] are skipped: the estimator needs 4 frames, the motion
+#: label a few more.
+MIN_STRETCH_FRAMES = 8
+
+#: Closest camera distance judged, in subject radii (the exact silhouette needs |x| > R_t).
+_CLOSE = 1.01
+
+
+@dataclass(frozen=True, slots=True)
+class ReplayOptions:
+    """How to replay (see :func:`replay`).
+
+    Attributes
+    ----------
+    fps : float
+        Video frame rate F [Hz].
+    offset_s : float
+        Added to the subject's times [s] (positive: the subject's clock runs behind the log's).
+    camera : Camera
+        Resolution, pixel size and zoom range of the drone's camera.
+    shots : tuple of ShotType
+        Shot types judged, widest first.
+    q_estimator : str
+        One of :data:`Q_READINGS`.
+    max_gap_s : float
+        Longest time between fixes of one body inside a stretch [s].
+    smoothing_s : float
+        Smoothing period of the resampling spline [s].
+    target_radius : float
+        Subject sphere radius R_t [m].
+    r_max : FixedRMax or AdaptiveRMax
+        Search-radius policy (default the paper's adaptive one).
+    min_heading_speed : float
+        Below this subject speed [m/s] the TCS heading holds its last value.
+    """
+
+    fps: float = 30.0
+    offset_s: float = 0.0
+    camera: Camera = ZENMUSE_Z30
+    shots: tuple[ShotType, ...] = SHOT_TYPES
+    q_estimator: str = "causal"
+    max_gap_s: float = DEFAULT_MAX_GAP_S
+    smoothing_s: float = DEFAULT_SMOOTHING_S
+    target_radius: float = 1.0
+    r_max: RMaxPolicy = field(default_factory=AdaptiveRMax)
+    min_heading_speed: float = 0.5
+
+    def __post_init__(self) -> None:
+        positive_float(self.fps, "fps")
+        finite_float(self.offset_s, "offset")
+        positive_float(self.max_gap_s, "max_gap")
+        positive_float(self.target_radius, "target_radius")
+        if self.smoothing_s < 0 or not math.isfinite(self.smoothing_s):
+            raise ValueError(f"'smoothing' must be a finite number >= 0 [s]: {self.smoothing_s}")
+        if self.q_estimator not in Q_READINGS:
+            raise ValueError(f"unknown q estimator {self.q_estimator!r} ({', '.join(Q_READINGS)})")
+        if not self.shots:
+            raise ValueError("'shots' must name at least one shot type")
+
+
+@dataclass(frozen=True, slots=True)
+class Replay:
+    """Result of :func:`replay`.
+
+    Attributes
+    ----------
+    timeline : dict of str to ndarray, each (K,)
+        One row per judged frame of every stretch (``TIMELINE_COLUMNS`` of
+        :mod:`uavcine.planning.replay_output`).
+    shots : tuple of ShotType
+    options : ReplayOptions
+    log : FlightLog
+    subject_source : str
+    clock : str
+        ``utc`` or ``log``: how drone and subject were aligned.
+    stretches : tuple of (float, float)
+        (start, end) [s, log clock] of each replayed stretch.
+    notes : tuple of str
+    drone_enu, subject_enu : ndarray, shape (N, 3)
+        The fixes of both in the common ENU frame [m] (for the map).
+    """
+
+    timeline: dict[str, np.ndarray]
+    shots: tuple[ShotType, ...]
+    options: ReplayOptions
+    log: FlightLog
+    subject_source: str
+    clock: str
+    stretches: tuple[tuple[float, float], ...]
+    notes: tuple[str, ...]
+    drone_enu: FloatArray
+    subject_enu: FloatArray
+
+    @property
+    def has_focal(self) -> bool:
+        """The log recorded the focal length used somewhere in the replayed stretches."""
+        return bool(np.isfinite(self.timeline["focal_used_m"]).any())
+
+    @property
+    def over_limit_frames(self) -> int:
+        """Frames where the recorded zoom exceeded f_max."""
+        return int(np.count_nonzero(self.timeline["over_limit"]))
+
+    @property
+    def exit_code(self) -> int:
+        """1 when a recorded zoom exceeded the tracker limit, else 0."""
+        return 1 if self.over_limit_frames else 0
+
+
+def split_at_gaps(time_s: FloatArray, max_gap_s: float) -> list[tuple[int, int]]:
+    """Index ranges [a, b) of ``time_s`` (N,) [s] without a step longer than ``max_gap_s`` [s],
+    each with at least 5 fixes (the smoothing spline's minimum)."""
+    cuts = np.flatnonzero(np.diff(time_s) > max_gap_s) + 1
+    edges = [0, *cuts.tolist(), time_s.size]
+    return [(a, b) for a, b in itertools.pairwise(edges) if b - a >= MIN_FIXES]
+
+
+def common_frame(
+    drone: Fixes, subject: Fixes, t0: float
+) -> tuple[FloatArray, FloatArray, str | None]:
+    """Both bodies' fixes (N, 3), (M, 3) in one ENU frame [m] at the drone's first fix, and a
+    note on altitudes.
+
+    A drone altitude measured from the take-off point (DJI's barometric H) is put on the
+    subject's altitude at ``t0`` [s] (the start of the overlap): the drone took off where the
+    subject was, at its height. Without any drone altitude it flies at that height too.
+    """
+    ref_alt = subject.alt_m[int(np.searchsorted(subject.time_s, t0).clip(0, len(subject) - 1))]
+    note = None
+    ref = (float(drone.lat_deg[0]), float(drone.lon_deg[0]), float(ref_alt))
+    s = fixes_enu(subject, ref)
+    if drone.alt_ref == "msl":
+        d = fixes_enu(drone, ref)
+    else:
+        flat = Fixes(
+            drone.time_s,
+            drone.lat_deg,
+            drone.lon_deg,
+            drone.alt_m * 0 + ref_alt,
+            "msl",
+            drone.source,
+        )
+        d = fixes_enu(flat, ref)
+        d[:, 2] += drone.alt_m
+        note = (
+            "drone altitude measured from its take-off point: taken to be the subject's "
+            "altitude at the start of the overlap"
+            if drone.alt_ref == "takeoff"
+            else "no drone altitude in the log: the drone is put at the subject's altitude"
+        )
+    return d, s, note
+
+
+def replay(
+    log: FlightLog,
+    subject: Fixes,
+    *,
+    subject_utc: bool,
+    options: ReplayOptions | None = None,
+) -> Replay:
+    """Replay a flight against the subject's fixes (module docstring).
+
+    Parameters
+    ----------
+    log : FlightLog
+        The drone's log.
+    subject : Fixes
+        The subject's fixes: on the log's clock when they come from the log, else on UTC
+        (``subject_utc``) or on their own clock.
+    subject_utc : bool
+        Whether ``subject.time_s`` are Unix times (UTC).
+    options : ReplayOptions, optional
+
+    Raises
+    ------
+    FlightError
+        When drone and subject never overlap for long enough.
+    """
+    opt = options if options is not None else ReplayOptions()
+    notes = []
+    t_sub = subject.time_s.copy()
+    from_log = subject.source in (
+        getattr(log.subject, "source", None),
+        getattr(log.subject_estimate, "source", None),
+    )
+    if from_log:
+        clock = "log"
+    elif subject_utc and log.utc_offset_s is not None:
+        clock = "utc"
+        t_sub = t_sub - log.utc_offset_s
+    else:
+        clock = "log"
+        t_sub = t_sub - t_sub[0] + log.vehicle.time_s[0]
+        notes.append(
+            "drone and subject not both on UTC: the subject's first fix is put at the log's "
+            "start (shift it with --offset)"
+        )
+    t_sub = t_sub + opt.offset_s
+    sub = Fixes(
+        t_sub, subject.lat_deg, subject.lon_deg, subject.alt_m, subject.alt_ref, subject.source
+    )
+    drone = log.vehicle
+    lo = max(drone.time_s[0], sub.time_s[0])
+    hi = min(drone.time_s[-1], sub.time_s[-1])
+    if not hi > lo:
+        raise FlightError(
+            f"{log.path}: the drone ({_span(drone.time_s, clock, log)}) and the subject "
+            f"({_span(sub.time_s, clock, log)}) never overlap in time (shift with --offset)"
+        )
+    d_enu, s_enu, alt_note = common_frame(drone, sub, lo)
+    if alt_note:
+        notes.append(alt_note)
+
+    stretches = _stretches(drone.time_s, sub.time_s, opt)
+    parts = []
+    for a, b in stretches:
+        part = _judge(log, drone, sub, d_enu, s_enu, a, b, opt)
+        if part is not None:
+            parts.append(part)
+    if not parts:
+        raise FlightError(
+            f"{log.path}: no stretch of at least {MIN_STRETCH_FRAMES} frames where both the drone "
+            f"and the subject are recorded without a gap over {opt.max_gap_s:g} s"
+        )
+    timeline = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    spans = tuple((float(p["t_s"][0]), float(p["t_s"][-1])) for p in parts)
+    return Replay(
+        timeline=timeline,
+        shots=tuple(opt.shots),
+        options=opt,
+        log=log,
+        subject_source=subject.source,
+        clock=clock,
+        stretches=spans,
+        notes=tuple(notes),
+        drone_enu=d_enu,
+        subject_enu=s_enu,
+    )
+
+
+def _span(t: FloatArray, clock: str, log: FlightLog) -> str:
+    return f"{t[0]:.1f}..{t[-1]:.1f} s" + (" after UTC-offset" if clock == "utc" else "")
+
+
+def _stretches(t_d: FloatArray, t_s: FloatArray, opt: ReplayOptions) -> list[tuple[float, float]]:
+    """(start, end) [s] where both bodies have fixes without a long gap."""
+    out = []
+    for a, b in split_at_gaps(t_d, opt.max_gap_s):
+        for c, d in split_at_gaps(t_s, opt.max_gap_s):
+            lo, hi = max(t_d[a], t_s[c]), min(t_d[b - 1], t_s[d - 1])
+            if (hi - lo) * opt.fps >= MIN_STRETCH_FRAMES:
+                out.append((float(lo), float(hi)))
+    return sorted(out)
+
+
+def _on_grid(
+    t: FloatArray, enu: FloatArray, a: float, b: float, grid: FloatArray, opt: ReplayOptions
+) -> tuple[FloatArray, FloatArray]:
+    """Positions and velocities (K, 3) of the smoothed fixes at ``grid`` times [s]."""
+    sel = np.flatnonzero((t >= a - opt.max_gap_s) & (t <= b + opt.max_gap_s))
+    sel = sel[(sel >= 0)]
+    traj = resample(t[sel], enu[sel], opt.fps, smoothing=opt.smoothing_s)
+    tt = traj.t + t[sel[0]]
+    pos = np.column_stack([np.interp(grid, tt, traj.position[:, i]) for i in range(3)])
+    vel = np.column_stack([np.interp(grid, tt, traj.velocity[:, i]) for i in range(3)])
+    return pos, vel
+
+
+def _judge(
+    log: FlightLog,
+    drone: Fixes,
+    sub: Fixes,
+    d_enu: FloatArray,
+    s_enu: FloatArray,
+    a: float,
+    b: float,
+    opt: ReplayOptions,
+) -> dict[str, np.ndarray] | None:
+    fps = opt.fps
+    cam = opt.camera
+    n = math.floor((b - a) * fps + 1e-9) + 1
+    grid = a + np.arange(n) / fps
+    dsel = (drone.time_s >= a - opt.max_gap_s) & (drone.time_s <= b + opt.max_gap_s)
+    ssel = (sub.time_s >= a - opt.max_gap_s) & (sub.time_s <= b + opt.max_gap_s)
+    if dsel.sum() < MIN_FIXES or ssel.sum() < MIN_FIXES:
+        return None
+    p_d, _ = _on_grid(drone.time_s[dsel], d_enu[dsel], a, b, grid, opt)
+    p_s, v_s = _on_grid(sub.time_s[ssel], s_enu[ssel], a, b, grid, opt)
+
+    pred = paper_prediction(p_s, fps)
+    q_wcs = pred.q(opt.q_estimator, p_s, p_s, fps)  # (M, 3), decisions t = 2 .. n-2
+    try:
+        heading = headings_from_velocities(v_s, min_speed=opt.min_heading_speed)[2:-1]
+    except ValueError:  # the subject never moves: face it from the drone
+        look = p_s - p_d
+        heading = np.arctan2(look[:, 1], look[:, 0])[2:-1]
+    nxt = slice(3, n)
+    x = tcs_from_wcs_vectors(p_d[nxt] - pred.position, heading)
+    x = np.where(np.linalg.norm(x, axis=-1, keepdims=True) > 1e-6, x, [0.0, 0.0, 1e-6])
+    q = tcs_from_wcs_vectors(q_wcs, heading)
+    distance = np.linalg.norm(p_d[nxt] - p_s[nxt], axis=-1)
+    # A camera inside the subject's sphere has no silhouette: judged at the sphere's edge, and
+    # nothing is feasible there.
+    inside_sphere = np.linalg.norm(x, axis=-1) <= _CLOSE * opt.target_radius
+    x = np.where(
+        inside_sphere[:, None],
+        x * (_CLOSE * opt.target_radius / np.linalg.norm(x, axis=-1, keepdims=True)),
+        x,
+    )
+    shots = feasible_shots(
+        x,
+        q,
+        fps=fps,
+        target_radius=opt.target_radius,
+        camera=cam,
+        r_max=opt.r_max,
+        shots=opt.shots,
+    )
+    feasible = shots.feasible & ~inside_sphere[:, None]
+    tight = tightest_shot(feasible)
+    m = len(heading)
+    # f_max of the focal length used (R_max of the coverage it gives), where recorded.
+    focal = np.full(m, np.nan)
+    if log.focal_m is not None and log.focal_m.time_s.size:
+        ft = log.focal_m.time_s
+        inside = (grid[nxt] >= ft[0] - 1.0 / fps) & (grid[nxt] <= ft[-1] + 1.0 / fps)
+        focal[inside] = np.interp(grid[nxt][inside], ft, log.focal_m.values[:, 0])
+    has = np.isfinite(focal)
+    dist_x = np.linalg.norm(x, axis=-1)
+    cov_used = np.where(
+        has,
+        coverage_for_focal_length(
+            np.where(has, focal, 1.0), dist_x, opt.target_radius, camera=cam, exact=True
+        ),
+        np.nan,
+    )
+    # Without a recorded zoom: the limit for the tightest feasible type (widest if none).
+    ref = np.where(tight >= 0, tight, 0)
+    cov_ref = np.array([s.coverage for s in opt.shots])[ref]
+    cov = np.where(has, cov_used, cov_ref)
+    r_px = opt.r_max(np.clip(cov, 1e-9, None) * cam.height_px / 2.0, cam.height_px)
+    f_max = tracker_limit(x, q, r_px, fps=fps, pixel_size=cam.pixel_size)
+    tracker_ok, _ = judge(np.where(has, focal, 0.0), f_max, cam.focal_min, cam.focal_max)
+    over = has & ~tracker_ok
+    names = np.array([s.value for s in opt.shots] + [""])
+    cols: dict[str, np.ndarray] = {
+        "t_s": grid[nxt],
+        "t_utc_s": grid[nxt] + (log.utc_offset_s if log.utc_offset_s is not None else np.nan),
+        "distance_m": distance,
+        "x1_m": x[:, 0],
+        "x2_m": x[:, 1],
+        "x3_m": x[:, 2],
+        "heading_rad": heading,
+        "q1_mps": q[:, 0],
+        "q2_mps": q[:, 1],
+        "q3_mps": q[:, 2],
+        "subject_speed_mps": np.hypot(v_s[nxt, 0], v_s[nxt, 1]),
+        "f_max_m": f_max,
+        "tightest_shot": names[tight],
+        "focal_used_m": focal,
+        "coverage_used": cov_used,
+        "over_limit": over,
+        "motion_like": motion_labels(x, fps),
+        "drone_e_m": p_d[nxt, 0],
+        "drone_n_m": p_d[nxt, 1],
+        "drone_u_m": p_d[nxt, 2],
+        "subject_e_m": p_s[nxt, 0],
+        "subject_n_m": p_s[nxt, 1],
+        "subject_u_m": p_s[nxt, 2],
+    }
+    for k, s in enumerate(opt.shots):
+        cols[f"ok_{s.value}"] = feasible[:, k]
+        cols[f"f_s_{s.value}_m"] = shots.focal_length[:, k]
+        cols[f"f_max_{s.value}_m"] = shots.f_max[:, k]
+    return cols
+
+
+def shot_list(names: Sequence[str] | None) -> tuple[ShotType, ...]:
+    """Shot types by name (widest first), all of them for None/empty."""
+    if not names:
+        return SHOT_TYPES
+    chosen = {ShotType.parse(n) for n in names}
+    return tuple(s for s in SHOT_TYPES if s in chosen)

@@ -1,0 +1,212 @@
+"""The files of a replay: ``timeline.csv`` (or ``.parquet``) and ``summary.json``.
+
+Columns are :func:`timeline_columns`; the summary lists the intervals where the recorded zoom
+exceeded f_max (the tracker would likely have lost the subject there) and where each shot type
+was feasible, as runs of frames merged across gaps of at most ``merge_gap_s``. Both are written
+atomically (:func:`uavcine.util.io.atomic_path`) and depend only on the inputs.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavcine.model.shots import ShotType
+from uavcine.planning.replay import Replay
+from uavcine.util.io import atomic_path, write_json
+
+__all__ = ["DEFAULT_MERGE_GAP_S", "runs", "summary", "timeline_columns", "write_replay"]
+
+#: Runs of frames at most this far apart [s] form one interval.
+DEFAULT_MERGE_GAP_S = 0.5
+
+_BASE = {
+    "t_s": "time on the log's clock [s]",
+    "t_utc_s": "Unix time (UTC) [s], empty when the log does not know UTC",
+    "distance_m": "actual drone-to-subject distance [m] (smoothed tracks)",
+    "x1_m": "drone position at t+1 in the predicted TCS, i (ahead) [m]",
+    "x2_m": "... j (left) [m]",
+    "x3_m": "... k (up) [m]",
+    "heading_rad": "TCS heading: the subject's course [rad from east]",
+    "q1_mps": "velocity deviation q_t in TCS axes, i [m/s]",
+    "q2_mps": "... j [m/s]",
+    "q3_mps": "... k [m/s]",
+    "subject_speed_mps": "subject's horizontal speed [m/s]",
+    "f_max_m": "Eq (1) [m]: R_max of the recorded zoom's coverage, else of the tightest "
+    "feasible shot type (the widest when none)",
+    "tightest_shot": "tightest feasible shot type, empty when none",
+    "focal_used_m": "focal length recorded in the log [m], empty when not recorded",
+    "coverage_used": "coverage the recorded focal length gives",
+    "over_limit": "the recorded focal length exceeded f_max: the tracker would likely have "
+    "lost the subject",
+    "motion_like": "motion type the geometry resembles (heuristic, replay_motion.py)",
+    "drone_e_m": "drone, common ENU east [m]",
+    "drone_n_m": "... north [m]",
+    "drone_u_m": "... up [m]",
+    "subject_e_m": "subject, common ENU east [m]",
+    "subject_n_m": "... north [m]",
+    "subject_u_m": "... up [m]",
+}
+
+
+def timeline_columns(shots: Sequence[ShotType]) -> dict[str, str]:
+    """The timeline's columns in file order, with their meaning."""
+    cols = dict(_BASE)
+    for s in shots:
+        cols[f"ok_{s.value}"] = f"{s.value} (coverage {s.coverage}) feasible: tracker and zoom"
+    for s in shots:
+        cols[f"f_s_{s.value}_m"] = f"focal length of {s.value} at the actual distance [m]"
+    for s in shots:
+        cols[f"f_max_{s.value}_m"] = f"Eq (1) with the R_max of {s.value} [m]"
+    return cols
+
+
+def runs(t: np.ndarray, mask: np.ndarray, fps: float, merge_gap_s: float) -> list[tuple[int, int]]:
+    """Index ranges [a, b] of True runs of ``mask`` (K,), merged across gaps <= ``merge_gap_s``
+    [s] and never across a jump of the frame times ``t`` (K,) [s] (another stretch)."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return []
+    step = np.diff(t[idx])
+    contiguous = np.diff(idx) == 1
+    joined = contiguous | ((step <= merge_gap_s + 1.0 / fps + 1e-9) & _same_stretch(t, idx, fps))
+    cuts = np.flatnonzero(~joined)
+    starts = np.concatenate([[0], cuts + 1])
+    ends = np.concatenate([cuts, [idx.size - 1]])
+    return [(int(idx[a]), int(idx[b])) for a, b in zip(starts, ends, strict=True)]
+
+
+def _same_stretch(t: np.ndarray, idx: np.ndarray, fps: float) -> np.ndarray:
+    """For consecutive True indices: no frame-time jump between them (same stretch)."""
+    jump = np.concatenate([[0], np.cumsum(np.diff(t) > 1.5 / fps)])
+    return jump[idx[1:]] == jump[idx[:-1]]
+
+
+def _num(v: float) -> float | None:
+    return float(f"{v:.9g}") if math.isfinite(v) else None
+
+
+def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, Any]:
+    """The JSON summary of a replay (no paths beyond the file names, no clock: byte-stable)."""
+    tl = rep.timeline
+    t = tl["t_s"]
+    fps = rep.options.fps
+    over = []
+    for a, b in runs(t, tl["over_limit"], fps, merge_gap_s):
+        sl = slice(a, b + 1)
+        with np.errstate(divide="ignore"):  # f_max = 0: the ROI fills the frame
+            ratio = tl["focal_used_m"][sl] / tl["f_max_m"][sl]
+        over.append(
+            {
+                "start_s": _num(float(t[a])),
+                "end_s": _num(float(t[b])),
+                "frames": int(np.count_nonzero(tl["over_limit"][sl])),
+                "worst_focal_over_f_max": _num(float(np.nanmax(ratio))),
+                "note": "the tracker would likely have lost the subject here",
+            }
+        )
+    shots = []
+    for s in rep.shots:
+        ok = tl[f"ok_{s.value}"]
+        shots.append(
+            {
+                "shot_type": s.value,
+                "feasible_frames": int(np.count_nonzero(ok)),
+                "feasible_fraction": _num(float(np.mean(ok))),
+                "intervals": [
+                    {"start_s": _num(float(t[a])), "end_s": _num(float(t[b]))}
+                    for a, b in runs(t, ok, fps, merge_gap_s)
+                ],
+            }
+        )
+    motions = []
+    labels = tl["motion_like"]
+    change = np.flatnonzero((labels[1:] != labels[:-1]) | (np.diff(t) > 1.5 / fps)) + 1
+    for a, b in zip([0, *change.tolist()], [*change.tolist(), t.size], strict=True):
+        if b - a >= round(fps):  # segments of at least 1 s
+            motions.append(
+                {
+                    "start_s": _num(float(t[a])),
+                    "end_s": _num(float(t[b - 1])),
+                    "motion": str(labels[a]),
+                }
+            )
+    opt = rep.options
+    return {
+        "flight": rep.log.path.name,
+        "format": rep.log.format,
+        "subject": rep.subject_source,
+        "clock": rep.clock,
+        "notes": [*rep.log.notes, *rep.notes],
+        "camera": opt.camera.name,
+        "fps": opt.fps,
+        "offset_s": opt.offset_s,
+        "q_estimator": opt.q_estimator,
+        "max_gap_s": opt.max_gap_s,
+        "target_radius_m": opt.target_radius,
+        "frames": int(t.size),
+        "duration_s": _num(float(t.size / fps)),
+        "stretches": [{"start_s": _num(a), "end_s": _num(b)} for a, b in rep.stretches],
+        "focal_recorded": rep.has_focal,
+        "over_limit_frames": rep.over_limit_frames,
+        "over_limit": over,
+        "exit_code": rep.exit_code,
+        "distance_m": {
+            "min": _num(float(np.min(tl["distance_m"]))),
+            "median": _num(float(np.median(tl["distance_m"]))),
+            "max": _num(float(np.max(tl["distance_m"]))),
+        },
+        "shots": shots,
+        "motions": motions,
+    }
+
+
+def write_timeline(rep: Replay, path: str | os.PathLike[str]) -> Path:
+    """The timeline, atomically: Parquet if the name ends in ``.parquet``, else CSV (floats in
+    shortest round-trip form, ``inf`` for no image motion, empty for NaN, ``true``/``false``)."""
+    target = Path(path)
+    cols = timeline_columns(rep.shots)
+    tl = rep.timeline
+    if target.suffix.lower() == ".parquet":
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.table({c: pa.array(tl[c].tolist()) for c in cols})
+        with atomic_path(target) as tmp:
+            pq.write_table(table, tmp)
+        return target
+    cells = [_cells(tl[c]) for c in cols]
+    with atomic_path(target) as tmp, tmp.open("w", encoding="utf-8", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(cols)
+        writer.writerows(zip(*cells, strict=True))
+    return target
+
+
+def _cells(values: np.ndarray) -> list[str]:
+    if values.dtype == bool:
+        return ["true" if v else "false" for v in values.tolist()]
+    if values.dtype.kind == "f":
+        return ["" if v != v else repr(v) for v in values.tolist()]
+    return [str(v) for v in values.tolist()]
+
+
+def write_replay(
+    rep: Replay,
+    out_dir: str | os.PathLike[str],
+    *,
+    timeline: str = "timeline.csv",
+    merge_gap_s: float = DEFAULT_MERGE_GAP_S,
+) -> dict[str, Path]:
+    """Write the timeline and ``summary.json`` into ``out_dir``; returns name -> path."""
+    out = Path(out_dir)
+    paths = {"timeline": write_timeline(rep, out / timeline)}
+    write_json(out / "summary.json", summary(rep, merge_gap_s))
+    paths["summary"] = out / "summary.json"
+    return paths

@@ -1,0 +1,245 @@
+"""Pictures of a replayed flight: a timeline, a top-down map and one self-contained HTML page.
+
+* **Timeline** (:func:`timeline_figure`): the drone-to-subject distance and the subject's speed;
+  the band of feasible shot types over time (y = widest..tightest, green where feasible);
+  f_max (Eq 1) against the focal length recorded in the log, on a log axis with the lens's zoom
+  range; frames where the recorded zoom was over the limit shaded red on every panel.
+* **Map** (:func:`map_figure`): east/north in the replay's common ENU frame, the drone's and the
+  subject's smoothed paths over the replayed frames, over-limit frames in red.
+* **HTML** (:func:`write_replay_report`): both PNGs inlined, the summary tables and the notes
+  saying how the files were read and what was assumed. Built with :mod:`uavcine.report.kit`.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+
+from uavcine.planning.replay import Replay
+from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, runs, summary
+from uavcine.report.kit import PLAN_CSS, esc, figure, mpl_text, page, png_bytes, table, write_files
+from uavcine.util.io import write_text
+
+__all__ = ["map_figure", "timeline_figure", "write_replay_report"]
+
+_BAD = "#e15759"
+_DRONE = "#4e79a7"
+_SUBJECT = "#222222"
+
+
+def _shade(ax: Any, rep: Replay) -> None:
+    tl = rep.timeline
+    for a, b in runs(tl["t_s"], tl["over_limit"], rep.options.fps, DEFAULT_MERGE_GAP_S):
+        ax.axvspan(tl["t_s"][a], tl["t_s"][b], color=_BAD, alpha=0.2, lw=0)
+
+
+def _gapped(t: np.ndarray, v: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """NaN between stretches, so that lines do not join across them."""
+    cut = np.flatnonzero(np.diff(t) > 1.5 / fps) + 1
+    return np.insert(t, cut, np.nan), np.insert(v.astype(float), cut, np.nan)
+
+
+def timeline_figure(rep: Replay) -> Figure:
+    """The timeline of a replay (module docstring), 12 x 7.5 in."""
+    fig = Figure(figsize=(12, 7.5), layout="constrained")
+    ax_d, ax_band, ax_f = fig.subplots(
+        3, 1, sharex=True, gridspec_kw={"height_ratios": [1.2, 1.6, 2.2]}
+    )
+    tl = rep.timeline
+    fps = rep.options.fps
+    t = tl["t_s"]
+    for ax in (ax_d, ax_band, ax_f):
+        _shade(ax, rep)
+    ax_d.plot(*_gapped(t, tl["distance_m"], fps), color=_DRONE, lw=1.2, label="distance [m]")
+    ax_d.set_ylabel("distance [m]")
+    ax_s = ax_d.twinx()
+    ax_s.plot(*_gapped(t, tl["subject_speed_mps"], fps), color="grey", lw=0.8)
+    ax_s.set_ylabel("subject speed [m/s]", color="grey")
+    over = rep.over_limit_frames
+    status = (
+        f"recorded zoom over the tracker limit in {over} frames (red)"
+        if over
+        else ("recorded zoom within the limit" if rep.has_focal else "no zoom recorded")
+    )
+    ax_d.set_title(
+        mpl_text(f"{rep.log.path.name} ({rep.log.format}): {status}"), loc="left", fontsize=10
+    )
+
+    cmap = ListedColormap(["#f0f0f0", "#8cc084"])
+    shots = rep.shots
+    y_edges = np.arange(len(shots) + 1) - 0.5
+    cut = np.flatnonzero(np.diff(t) > 1.5 / fps) + 1
+    for idx in np.split(np.arange(t.size), cut):
+        if idx.size == 0:
+            continue
+        edges = np.concatenate([t[idx] - 0.5 / fps, [t[idx[-1]] + 0.5 / fps]])
+        ok = np.stack([tl[f"ok_{s.value}"][idx] for s in shots]).astype(float)
+        ax_band.pcolormesh(edges, y_edges, ok, cmap=cmap, vmin=0, vmax=1, shading="flat")
+    ax_band.set_yticks(range(len(shots)), [s.value for s in shots])
+    ax_band.set_ylim(-0.5, len(shots) - 0.5)
+    ax_band.set_ylabel("shot type\n(green: feasible)")
+
+    f_max = np.where(np.isfinite(tl["f_max_m"]), tl["f_max_m"], np.nan) * 1e3
+    ax_f.plot(*_gapped(t, f_max, fps), color="#f28e2b", lw=1.0, label="f_max (Eq 1)")
+    if rep.has_focal:
+        ax_f.plot(
+            *_gapped(t, tl["focal_used_m"] * 1e3, fps),
+            color="black",
+            lw=1.4,
+            label="focal length used (log)",
+        )
+    cam = rep.options.camera
+    for f, text in ((cam.focal_min, "lens f_min"), (cam.focal_max, "lens f_max")):
+        ax_f.axhline(f * 1e3, color="grey", ls="--", lw=0.8)
+        ax_f.annotate(
+            text,
+            (0, f * 1e3),
+            xycoords=("axes fraction", "data"),
+            xytext=(3, 2),
+            textcoords="offset points",
+            fontsize=7,
+        )
+    ax_f.set_yscale("log")
+    # f_max is +inf or astronomically large where the subject barely deviates: show the range
+    # around the lens, where the decision is.
+    ax_f.set_ylim(cam.focal_min * 1e3 / 3, cam.focal_max * 1e3 * 100)
+    ax_f.set_ylabel("focal length [mm]")
+    ax_f.set_xlabel(f"time [s] ({'UTC-aligned' if rep.clock == 'utc' else 'log clock'})")
+    ax_f.legend(loc="upper right", fontsize=8)
+    return fig
+
+
+def map_figure(rep: Replay) -> Figure:
+    """Top-down map of the replayed frames (module docstring), 8 x 8 in."""
+    fig = Figure(figsize=(8, 8), layout="constrained")
+    ax = fig.subplots()
+    tl = rep.timeline
+    fps = rep.options.fps
+    t = tl["t_s"]
+    ax.plot(
+        _gapped(t, tl["subject_e_m"], fps)[1],
+        _gapped(t, tl["subject_n_m"], fps)[1],
+        color=_SUBJECT,
+        lw=1.6,
+        label=f"subject ({mpl_text(rep.subject_source)})",
+        zorder=4,
+    )
+    ax.plot(
+        _gapped(t, tl["drone_e_m"], fps)[1],
+        _gapped(t, tl["drone_n_m"], fps)[1],
+        color=_DRONE,
+        lw=1.0,
+        label="drone",
+        zorder=3,
+    )
+    ax.plot(tl["subject_e_m"][0], tl["subject_n_m"][0], "o", color=_SUBJECT, zorder=5)
+    ax.plot(tl["drone_e_m"][0], tl["drone_n_m"][0], "o", color=_DRONE, zorder=5, label="start")
+    bad = tl["over_limit"]
+    if bad.any():
+        ax.plot(
+            tl["drone_e_m"][bad],
+            tl["drone_n_m"][bad],
+            ".",
+            color=_BAD,
+            ms=3,
+            label="zoom over the limit",
+            zorder=6,
+        )
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_title(mpl_text(rep.log.path.name), loc="left", fontsize=10)
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(True, lw=0.3)
+    return fig
+
+
+def _html(rep: Replay, s: dict[str, Any], timeline_png: bytes, map_png: bytes) -> str:
+    over = s["over_limit"]
+    status = (
+        f"the recorded zoom exceeded f_max in {s['over_limit_frames']} frames "
+        f"({len(over)} interval(s)): the tracker would likely have lost the subject there "
+        "(exit code 1)"
+        if over
+        else (
+            "the recorded zoom stayed within f_max (exit code 0)"
+            if s["focal_recorded"]
+            else "the log records no focal length: feasibility only (exit code 0)"
+        )
+    )
+    shot_rows = [
+        (
+            x["shot_type"],
+            x["feasible_frames"],
+            f"{x['feasible_fraction']:.1%}",
+            ", ".join(f"{iv['start_s']:.1f}-{iv['end_s']:.1f}" for iv in x["intervals"][:8])
+            + (" ..." if len(x["intervals"]) > 8 else ""),
+        )
+        for x in s["shots"]
+    ]
+    over_rows = [
+        (
+            f"{iv['start_s']:.2f}-{iv['end_s']:.2f} s",
+            iv["frames"],
+            f"{iv['worst_focal_over_f_max']:.2f}x" if iv["worst_focal_over_f_max"] else "n/a",
+        )
+        for iv in over
+    ]
+    motion_rows = [(f"{m['start_s']:.1f}-{m['end_s']:.1f} s", m["motion"]) for m in s["motions"]]
+    dist = s["distance_m"]
+    body = [
+        f"<h1>Flight replay: {esc(s['flight'])}</h1>",
+        f'<p class="{"bad" if over else "ok"}"><b>{esc(status)}</b></p>',
+        f"<p>Read as {esc(s['format'])}; subject: {esc(s['subject'])}; aligned on "
+        f"{esc('UTC' if s['clock'] == 'utc' else 'the log clock')} (offset {s['offset_s']:g} s). "
+        f"Camera: {esc(s['camera'])}. {s['fps']:g} fps, q_t: {esc(s['q_estimator'])}, subject "
+        f"radius {s['target_radius_m']:g} m. {s['frames']} frames judged; distance "
+        f"{dist['min']:.1f} / {dist['median']:.1f} / {dist['max']:.1f} m (min / median / max)."
+        "</p>",
+        "<h2>How the files were read, what was assumed</h2>",
+        "<ul>" + "".join(f"<li>{esc(n)}</li>" for n in s["notes"]) + "</ul>",
+        "<h2>Shot types</h2>",
+        table(
+            ("shot type", "feasible frames", "fraction", "intervals [s]"),
+            shot_rows,
+            num_from=None,
+            sep="",
+        ),
+    ]
+    if over_rows:
+        body += [
+            "<h2>Recorded zoom over the tracker limit</h2>",
+            table(("interval", "frames", "worst f / f_max"), over_rows, num_from=None, sep=""),
+        ]
+    body += [
+        "<h2>Timeline</h2>",
+        figure("timeline.png", timeline_png, "distance, feasible shot types, f_max and the zoom"),
+        "<h2>Map</h2>",
+        figure("map.png", map_png, "drone and subject in the common ENU frame"),
+        "<h2>Motion the geometry resembles (heuristic)</h2>",
+        table(("interval", "motion"), motion_rows[:40], num_from=None, sep=""),
+    ]
+    return page(f"Flight replay: {s['flight']}", body, css=PLAN_CSS)
+
+
+def write_replay_report(
+    rep: Replay, out_dir: str | os.PathLike[str], *, merge_gap_s: float = DEFAULT_MERGE_GAP_S
+) -> dict[str, Path]:
+    """Write ``timeline.png``, ``map.png`` and ``report.html`` (self-contained) atomically;
+    returns ``timeline_png``, ``map_png``, ``html`` -> path."""
+    out = Path(out_dir)
+    t_png = png_bytes(timeline_figure(rep))
+    m_png = png_bytes(map_figure(rep))
+    written = write_files(out, {"timeline.png": t_png, "map.png": m_png})
+    html_path = out / "report.html"
+    write_text(html_path, _html(rep, summary(rep, merge_gap_s), t_png, m_png))
+    return {
+        "timeline_png": written["timeline.png"],
+        "map_png": written["map.png"],
+        "html": html_path,
+    }

@@ -1,0 +1,275 @@
+"""Tests of the flight replay (uavcine.planning.replay, replay_output, replay_motion, the report
+and the ``replay`` command) on synthetic flights with a known geometry, on ULog and tlog files
+written by the tests, and on the shipped demo (examples/replay-subject.gpx, mavic_pro.SRT)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import typer
+
+from flightlog_writers import write_ulog
+from uavcine.cli.app import app, main
+from uavcine.cli.replay import register
+from uavcine.estimation.readings import paper_prediction
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.feasibility import AdaptiveRMax, tracker_limit
+from uavcine.model.shots import SHOT_TYPES, coverage_for_focal_length
+from uavcine.planning.replay import ReplayOptions, replay, split_at_gaps
+from uavcine.planning.replay_motion import motion_labels
+from uavcine.planning.replay_output import runs, summary, write_replay
+from uavcine.sources.flight import Fixes, FlightError, FlightLog, Series
+
+ROOT = Path(__file__).parent.parent
+DEMO_FLIGHT = ROOT / "src" / "uavcine" / "data" / "flightlogs" / "mavic_pro.SRT"
+DEMO_SUBJECT = ROOT / "examples" / "replay-subject.gpx"
+M_PER_DEG = 111_195.0
+LAT0, LON0 = 47.0, 8.0
+
+
+def _register() -> typer.Typer:
+    if not any(c.name == "replay" for c in app.registered_commands):
+        register(app)  # the integrator adds this line to cli/app.py
+    return app
+
+
+def _fixes(t: np.ndarray, east: np.ndarray, north: np.ndarray, up: np.ndarray, src: str) -> Fixes:
+    lat = LAT0 + north / M_PER_DEG
+    lon = LON0 + east / (M_PER_DEG * np.cos(np.radians(LAT0)))
+    return Fixes(t, lat, lon, 500.0 + up, "msl", src)
+
+
+def _log(drone: Fixes, subject: Fixes | None, focal: Series | None = None) -> FlightLog:
+    return FlightLog(
+        Path("synthetic.ulg"), "PX4 ULog", drone, subject=subject, focal_m=focal, utc_offset_s=1.7e9
+    )
+
+
+def test_chase_geometry_is_recovered() -> None:
+    # Subject north at 5 m/s; the drone 20 m behind and 10 m above, at the same speed.
+    t = np.arange(0, 30, 0.1)
+    subject = _fixes(t, 0 * t, 5 * t, 0 * t, "follow_target")
+    drone = _fixes(t, 0 * t, 5 * t - 20, 10 + 0 * t, "vehicle_global_position")
+    rep = replay(_log(drone, subject), subject, subject_utc=False)
+    tl = rep.timeline
+    inner = slice(60, -60)  # away from the spline's ends
+    np.testing.assert_allclose(tl["distance_m"][inner], np.hypot(20, 10), atol=0.05)
+    np.testing.assert_allclose(tl["x1_m"][inner], -20, atol=0.2)
+    np.testing.assert_allclose(tl["x2_m"][inner], 0, atol=0.05)
+    np.testing.assert_allclose(tl["x3_m"][inner], 10, atol=0.05)
+    np.testing.assert_allclose(tl["heading_rad"][inner], np.pi / 2, atol=1e-3)
+    assert (tl["motion_like"][inner] == "chase").all()
+    assert rep.clock == "log" and rep.exit_code == 0 and not rep.has_focal
+    assert len(tl["t_s"]) == 30 * 29.9 + 1 - 3  # frames 3 .. N-1 of the 29.9 s overlap
+
+
+def test_q_and_f_max_come_from_the_paper_estimator_and_eq1() -> None:
+    # A subject weaving sideways: q != 0. Recompute q and f_max independently from the columns.
+    t = np.arange(0, 20, 0.05)
+    subject = _fixes(t, 3 * np.sin(1.5 * t), 6 * t, 0 * t, "follow_target")
+    drone = _fixes(t, 0 * t + 25, 6 * t, 8 + 0 * t, "vehicle_global_position")
+    opt = ReplayOptions(q_estimator="lookahead")
+    rep = replay(_log(drone, subject), subject, subject_utc=False, options=opt)
+    tl = rep.timeline
+    subj = np.column_stack([tl["subject_e_m"], tl["subject_n_m"], tl["subject_u_m"]])
+    # lookahead q at decision t uses the fix at t+1 = the judged frame: |q| is F |p_{t+1} - p^|.
+    q = np.column_stack([tl["q1_mps"], tl["q2_mps"], tl["q3_mps"]])
+    assert np.abs(q[:, :2]).max() > 0.05
+    x = np.column_stack([tl["x1_m"], tl["x2_m"], tl["x3_m"]])
+    tight = tl["tightest_shot"]
+    cov = np.array(
+        [{s.value: s.coverage for s in SHOT_TYPES}.get(v, SHOT_TYPES[0].coverage) for v in tight]
+    )
+    r = AdaptiveRMax()(cov * ZENMUSE_Z30.height_px / 2, ZENMUSE_Z30.height_px)
+    expected = tracker_limit(x, q, r, fps=30.0, pixel_size=ZENMUSE_Z30.pixel_size)
+    np.testing.assert_allclose(tl["f_max_m"], expected, rtol=1e-12)
+    # The prediction itself: paper_prediction on the replayed subject positions of one stretch.
+    pred = paper_prediction(subj[:50], 30.0)
+    assert pred.position.shape == (47, 3)
+
+
+def test_recorded_zoom_over_the_limit_exits_1(tmp_path: Path) -> None:
+    # A subject circling 3 m around a point at 2 rad/s (12 m/s^2), the drone 30 m away, zoomed in
+    # to 129 mm (the lens's end) for the middle 10 s.
+    t = np.arange(0, 30, 0.1)
+    subject = _fixes(t, 3 * np.cos(2 * t), 3 * np.sin(2 * t), 0 * t, "follow_target")
+    drone = _fixes(t, 30 + 0 * t, 0 * t, 5 + 0 * t, "vehicle_global_position")
+    ft = np.arange(10, 20, 0.5)
+    focal = Series(ft, np.full((ft.size, 1), 0.129), ("focal_m",), "m", "test")
+    rep = replay(_log(drone, subject, focal), subject, subject_utc=False)
+    tl = rep.timeline
+    recorded = np.isfinite(tl["focal_used_m"])
+    assert recorded.any() and not recorded.all()
+    assert rep.over_limit_frames > 0 and rep.exit_code == 1
+    # over_limit is exactly "recorded and f > f_max" (f_max from the used zoom's coverage).
+    np.testing.assert_array_equal(tl["over_limit"], recorded & (tl["focal_used_m"] > tl["f_max_m"]))
+    cov = coverage_for_focal_length(
+        0.129,
+        np.linalg.norm(np.column_stack([tl["x1_m"], tl["x2_m"], tl["x3_m"]]), axis=1),
+        1.0,
+        exact=True,
+    )
+    np.testing.assert_allclose(tl["coverage_used"][recorded], cov[recorded])
+    s = summary(rep)
+    assert s["exit_code"] == 1 and s["over_limit"]
+    # The recorded zoom spans 10..19.5 s (held for up to one frame beyond its samples).
+    assert all(
+        10 - 1 / 30 - 1e-9 <= iv["start_s"] <= iv["end_s"] <= 19.5 + 1 / 30 + 1e-9
+        for iv in s["over_limit"]
+    )
+    assert s["over_limit"][0]["note"] == "the tracker would likely have lost the subject here"
+    paths = write_replay(rep, tmp_path)
+    with paths["timeline"].open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(tl["t_s"])
+    assert {"t_s", "distance_m", "f_max_m", "tightest_shot", "focal_used_m", "over_limit"} <= set(
+        rows[0]
+    )
+    assert all(f"ok_{s.value}" in rows[0] for s in SHOT_TYPES)
+    assert json.loads(paths["summary"].read_text()) == json.loads(json.dumps(s))
+
+
+def test_alignment_utc_and_offset() -> None:
+    t = np.arange(0, 40, 0.2)
+    drone = _fixes(t, 0 * t, 4 * t - 15, 10 + 0 * t, "vehicle_global_position")
+    subject_log = _fixes(t, 0 * t, 4 * t, 0 * t, "track")
+    base = replay(_log(drone, None), Fixes(t + 1.7e9, *_geo(subject_log)), subject_utc=True)
+    assert base.clock == "utc"
+    # The subject's receiver clock 3 s late: --offset -3 puts it back.
+    late = Fixes(t + 1.7e9 + 3.0, *_geo(subject_log))
+    shifted = replay(
+        _log(drone, None), late, subject_utc=True, options=ReplayOptions(offset_s=-3.0)
+    )
+    np.testing.assert_allclose(
+        shifted.timeline["distance_m"][100:-100], base.timeline["distance_m"][100:-100], atol=1e-6
+    )
+    wrong = replay(_log(drone, None), late, subject_utc=True)
+    # Uncorrected, the subject lags 3 s (12 m) behind where it was: 3 m ahead of the drone
+    # instead of 15 m.
+    assert np.median(wrong.timeline["distance_m"]) == pytest.approx(np.hypot(3, 10), abs=0.1)
+    assert np.median(base.timeline["distance_m"]) == pytest.approx(np.hypot(15, 10), abs=0.1)
+    with pytest.raises(FlightError, match="never overlap"):
+        replay(_log(drone, None), Fixes(t + 1.8e9, *_geo(subject_log)), subject_utc=True)
+
+
+def _geo(f: Fixes) -> tuple[np.ndarray, np.ndarray, np.ndarray, str, str]:
+    return f.lat_deg, f.lon_deg, f.alt_m, f.alt_ref, f.source
+
+
+def test_gaps_split_stretches() -> None:
+    assert split_at_gaps(np.array([0, 1, 2, 3, 4, 10, 11, 12, 13, 14, 15.0]), 5.0) == [
+        (0, 5),
+        (5, 11),
+    ]
+    t = np.concatenate([np.arange(0, 20, 1.0), np.arange(26, 50, 1.0)])  # a 6 s gap
+    subject = _fixes(t, 0 * t, 5 * t, 0 * t, "follow_target")
+    drone = _fixes(t, 0 * t + 20, 5 * t, 10 + 0 * t, "vehicle_global_position")
+    two = replay(_log(drone, subject), subject, subject_utc=False)
+    one = replay(
+        _log(drone, subject), subject, subject_utc=False, options=ReplayOptions(max_gap_s=10.0)
+    )
+    assert len(two.stretches) == 2 and len(one.stretches) == 1
+
+
+def test_runs_merge_small_gaps() -> None:
+    t = np.arange(20) / 10.0
+    mask = np.zeros(20, bool)
+    mask[[2, 3, 4, 7, 8, 15]] = True
+    assert runs(t, mask, 10.0, 0.25) == [(2, 8), (15, 15)]
+    assert runs(t, mask, 10.0, 0.0) == [(2, 4), (7, 8), (15, 15)]
+
+
+def test_motion_labels() -> None:
+    fps = 30.0
+    t = np.arange(300) / fps
+    behind = np.column_stack([-20 + 0 * t, 0 * t, 8 + 0 * t])
+    above = np.column_stack([0.5 + 0 * t, 0 * t, 30 + 0 * t])
+    ang = 0.5 * t  # 29 deg/s around the subject at a steady 20 m
+    orbit = np.column_stack([20 * np.cos(ang), 20 * np.sin(ang), 5 + 0 * t])
+    assert (motion_labels(behind, fps) == "chase").all()
+    assert (motion_labels(above, fps) == "vts").all()
+    assert (motion_labels(orbit, fps)[30:-30] == "orbit").all()
+
+
+def _follow_ulog(path: Path, with_target: bool = True) -> None:
+    t = np.arange(0, 30, 0.1)
+    us = (t * 1e6 + 1e6).astype(np.int64)
+    lat = LAT0 + 4 * t / M_PER_DEG
+    pos = [("uint64_t", "timestamp"), ("double", "lat"), ("double", "lon"), ("float", "alt")]
+    topics = {
+        "vehicle_global_position": (
+            pos,
+            np.column_stack([us, lat - 20 / M_PER_DEG, LON0 + 0 * t, 512 + 0 * t]),
+        )
+    }
+    if with_target:
+        topics["follow_target"] = (pos, np.column_stack([us, lat, LON0 + 0 * t, 500 + 0 * t]))
+    write_ulog(path, topics)
+
+
+def test_cli_replay_ulog_with_follow_target(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _register()
+    flight = tmp_path / "follow.ulg"
+    _follow_ulog(flight)
+    main(["replay", str(flight), "--out", str(tmp_path / "out"), "--json", "-"])
+    s = json.loads(capsys.readouterr().out)
+    assert s["format"] == "PX4 ULog" and s["subject"] == "follow_target" and s["exit_code"] == 0
+    assert s["distance_m"]["median"] == pytest.approx(np.hypot(20, 12), abs=0.1)
+    for name in ("timeline.csv", "summary.json", "timeline.png", "map.png", "report.html"):
+        assert (tmp_path / "out" / name).is_file()
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert "http" not in html.replace("http://www.w3.org", "") and "data:image/png;base64," in html
+    assert not list((tmp_path / "out").glob(".*.tmp"))
+
+
+def test_cli_missing_subject_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _register()
+    flight = tmp_path / "alone.ulg"
+    _follow_ulog(flight, with_target=False)
+    with pytest.raises(SystemExit) as exc:
+        main(["replay", str(flight), "--out", str(tmp_path / "out")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"uavcine: error: {flight} has no follow_target topic: give the subject's "
+        "track with --target TRACK"
+    )
+    assert not (tmp_path / "out").exists()
+    for bad in (["--camera", "hasselblad"], ["--q-estimator", "psychic"], ["--shot", "XXL"]):
+        with pytest.raises(SystemExit) as exc:
+            main(["replay", str(flight), "--target", str(DEMO_SUBJECT), *bad])
+        assert exc.value.code == 2
+        assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_cli_demo_on_shipped_data(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _register()
+    main(
+        [
+            "replay",
+            str(DEMO_FLIGHT),
+            "--target",
+            str(DEMO_SUBJECT),
+            "--camera",
+            "mavic_pro",
+            "--out",
+            str(tmp_path),
+            "--no-report",
+            "--json",
+            "-",
+        ]
+    )
+    s = json.loads(capsys.readouterr().out)
+    assert s["format"] == "DJI SRT" and s["clock"] == "utc" and s["exit_code"] == 0
+    assert s["frames"] > 13_000 and not s["focal_recorded"]
+    # The subject leads the drone by 6 s of its own track plus 8 m east.
+    assert 8 < s["distance_m"]["median"] < 200
+    assert any(x["feasible_frames"] > 0 for x in s["shots"])

@@ -273,3 +273,16 @@ def test_cli_demo_on_shipped_data(tmp_path: Path, capsys: pytest.CaptureFixture[
     # The subject leads the drone by 6 s of its own track plus 8 m east.
     assert 8 < s["distance_m"]["median"] < 200
     assert any(x["feasible_frames"] > 0 for x in s["shots"])
+
+
+def test_dense_fixes_are_thinned_without_changing_the_result() -> None:
+    # The same weaving path logged at 30 Hz (a DJI SRT) and at 4 Hz: 0.2 s bins before the spline.
+    def run(rate: float) -> np.ndarray:
+        t = np.arange(0, 60, 1 / rate)
+        subject = _fixes(t, 4 * np.sin(0.5 * t), 6 * t, 0 * t, "follow_target")
+        drone = _fixes(t, 0 * t + 20, 6 * t - 10, 10 + 0 * t, "vehicle_global_position")
+        rep = replay(_log(drone, subject), subject, subject_utc=False)
+        assert rep.timeline["t_s"][0] == 0.1  # both grids start at t = 0 (frame 3 judged)
+        return np.asarray(rep.timeline["distance_m"][90:1500])
+
+    np.testing.assert_allclose(run(30.0), run(4.0), atol=0.05)

@@ -325,12 +325,32 @@ def _on_grid(
 ) -> tuple[FloatArray, FloatArray]:
     """Positions and velocities (K, 3) of the smoothed fixes at ``grid`` times [s]."""
     sel = np.flatnonzero((t >= a - opt.max_gap_s) & (t <= b + opt.max_gap_s))
-    sel = sel[(sel >= 0)]
-    traj = resample(t[sel], enu[sel], opt.fps, smoothing=opt.smoothing_s)
-    tt = traj.t + t[sel[0]]
+    tf, pf = _thin(t[sel], enu[sel], opt.smoothing_s)
+    traj = resample(tf, pf, opt.fps, smoothing=opt.smoothing_s)
+    tt = traj.t + tf[0]
     pos = np.column_stack([np.interp(grid, tt, traj.position[:, i]) for i in range(3)])
     vel = np.column_stack([np.interp(grid, tt, traj.velocity[:, i]) for i in range(3)])
     return pos, vel
+
+
+#: Fixes denser than this [s] are averaged in bins of this width before the smoothing spline
+#: (whose cost is per fix, in Python): a DJI SRT logs every video frame, a PX4 log 10-50 Hz. A
+#: bin average damps a period P by sinc(bin / P): 0.4 % at the 4 s the default spline already
+#: halves, < 0.1 % for the slower motion it keeps.
+THIN_BIN_S = 0.2
+
+
+def _thin(t: FloatArray, enu: FloatArray, smoothing_s: float) -> tuple[FloatArray, FloatArray]:
+    """Fixes (M,), (M, 3) averaged in THIN_BIN_S bins when denser; unchanged when not, or when
+    the spline interpolates (``smoothing_s`` = 0)."""
+    if smoothing_s == 0 or t.size < 4 * MIN_FIXES or np.median(np.diff(t)) >= THIN_BIN_S:
+        return t, enu
+    k = np.floor((t - t[0]) / THIN_BIN_S).astype(np.intp)
+    first = np.flatnonzero(np.diff(k, prepend=-1))
+    counts = np.diff(np.append(first, t.size))
+    tb = np.add.reduceat(t, first) / counts
+    pb = np.add.reduceat(enu, first, axis=0) / counts[:, None]
+    return tb, pb
 
 
 def _judge(

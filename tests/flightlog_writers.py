@@ -50,3 +50,35 @@ def write_tlog(path: Path, messages: Sequence[tuple[float, object]]) -> None:
             conn.write(struct.pack(">Q", int(t * 1e6)) + msg.pack(conn.mav))  # type: ignore[attr-defined]
     finally:
         conn.close()
+
+
+#: struct codes of the DataFlash format characters used here (pymavlink's DFReader table).
+_DF_STRUCT = {"Q": "Q", "B": "B", "I": "I", "H": "H", "L": "i", "f": "f"}
+
+
+def write_dataflash(path: Path, messages: dict[str, tuple[str, str, np.ndarray]]) -> None:
+    """An ArduPilot DataFlash log: ``messages[name] = (format, columns, rows)`` with DataFlash
+    format characters (``L``: degrees stored as int32 1e-7), comma-separated column names and
+    rows (N, len(format)) in the columns' units (degrees for ``L``); ``TimeUS`` first."""
+    out = bytearray()
+    fmt_struct = "<BB4s16s64s"
+    out += b"\xa3\x95\x80" + struct.pack(
+        fmt_struct, 0x80, 89, b"FMT", b"BBnNZ", b"Type,Length,Name,Format,Columns"
+    )
+    items = []
+    for k, (name, (fmt, cols, rows)) in enumerate(messages.items()):
+        msg_id = 0x81 + k
+        code = "<" + "".join(_DF_STRUCT[c] for c in fmt)
+        length = 3 + struct.calcsize(code)
+        out += b"\xa3\x95\x80" + struct.pack(
+            fmt_struct, msg_id, length, name.encode(), fmt.encode(), cols.encode()
+        )
+        for row in rows:
+            values = [
+                round(v * 1e7) if c == "L" else (int(v) if c in "QBIH" else float(v))
+                for c, v in zip(fmt, row, strict=True)
+            ]
+            items.append((int(row[0]), b"\xa3\x95" + bytes([msg_id]) + struct.pack(code, *values)))
+    for _, data in sorted(items, key=lambda item: item[0]):
+        out += data
+    path.write_bytes(bytes(out))

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from flightlog_writers import write_tlog, write_ulog
+from flightlog_writers import write_dataflash, write_tlog, write_ulog
 from uavcine.sources.detect import detect_format, read_flight, read_subject
 from uavcine.sources.flight import FlightError, missing_subject
 from uavcine.sources.readers import TrackError, TrackWarning, read_track
@@ -293,3 +293,68 @@ def test_max_gap_keeps_sparse_recording_in_one_piece(tmp_path: Path) -> None:
         load_trajectories(path)
     (traj,) = load_trajectories(path, max_gap_s=10.0)
     assert traj.duration == pytest.approx(594.0)
+
+
+def _dataflash(path: Path, with_target: bool = True) -> None:
+    t = np.arange(0, 20, 0.2)
+    us = t * 1e6 + 5e6
+    lat = LAT0 + 3.0 * t / 111_195.0
+    # GPS week 2300, ms of week from 100 000 s: UTC = GPS epoch + week + ms - 18 s.
+    gms = 100_000_000 + t * 1000
+    messages = {
+        "GPS": (
+            "QBIHLLf",
+            "TimeUS,Status,GMS,GWk,Lat,Lng,Alt",
+            np.column_stack(
+                [us, 3 + 0 * t, gms, 2300 + 0 * t, lat - 15 / 111_195.0, LON0 + 0 * t, 510 + 0 * t]
+            ),
+        ),
+        "POS": (
+            "QLLf",
+            "TimeUS,Lat,Lng,Alt",
+            np.column_stack([us, lat - 15 / 111_195.0, LON0 + 0 * t, 510 + 0 * t]),
+        ),
+        "MNT": ("Qfff", "TimeUS,Roll,Pitch,Yaw", np.column_stack([us, 0 * t, -30 + 0 * t, 0 * t])),
+    }
+    if with_target:
+        messages["FOLL"] = (
+            "QLLf",
+            "TimeUS,Lat,Lon,Alt",
+            np.column_stack([us, lat, LON0 + 0 * t, 500 + 0 * t]),
+        )
+    write_dataflash(path, messages)
+
+
+def test_written_dataflash_with_follow_target(tmp_path: Path) -> None:
+    path = tmp_path / "00000042.BIN"
+    _dataflash(path)
+    assert detect_format(path) == "dataflash"
+    log = read_flight(path)
+    assert log.format == "ArduPilot DataFlash" and log.vehicle.source == "POS"
+    assert len(log.vehicle) == 100 and log.subject is not None and len(log.subject) == 100
+    np.testing.assert_allclose(log.subject.lat_deg - log.vehicle.lat_deg, 15 / 111_195.0, atol=2e-7)
+    assert log.gimbal is not None
+    np.testing.assert_allclose(log.gimbal.values[0], np.radians([0, -30, 0]), atol=1e-7)
+    expected = 315964800 + 2300 * 604800 + 100_000 - 18 - 5.0  # at TimeUS = 0
+    assert log.utc_offset_s == pytest.approx(expected, abs=1e-3)
+    alone = tmp_path / "alone.bin"
+    _dataflash(alone, with_target=False)
+    assert "has no FOLL topic" in str(missing_subject(read_flight(alone)))
+    cut = tmp_path / "cut.bin"
+    cut.write_bytes(path.read_bytes()[:400])  # the formats only
+    with pytest.raises(FlightError, match="no drone position") as exc:
+        read_flight(cut)
+    assert str(exc.value).startswith(str(cut))
+
+
+def test_csv_subject_clock(tmp_path: Path) -> None:
+    own = tmp_path / "own.csv"
+    own.write_text("t,lat,lon\n" + "".join(f"{k},{LAT0 + k * 1e-5},{LON0}\n" for k in range(10)))
+    fixes, utc = read_subject(own)
+    assert not utc and fixes.time_s[0] == 0.0
+    unix = tmp_path / "unix.csv"
+    unix.write_text(
+        "t,lat,lon\n" + "".join(f"{1.7e9 + k},{LAT0 + k * 1e-5},{LON0}\n" for k in range(10))
+    )
+    fixes, utc = read_subject(unix)
+    assert utc and fixes.time_s[0] == 1.7e9

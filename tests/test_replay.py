@@ -286,3 +286,98 @@ def test_dense_fixes_are_thinned_without_changing_the_result() -> None:
         return np.asarray(rep.timeline["distance_m"][90:1500])
 
     np.testing.assert_allclose(run(30.0), run(4.0), atol=0.05)
+
+
+def _srt(path: Path, seconds: float, focal_tenths: int) -> None:
+    """A per-frame DJI SRT (the air2s layout) of a drone hovering at 47.0 N, 8.0 E, 130 m."""
+    blocks = []
+    for k in range(round(seconds * 30)):
+        a, b = k / 30, (k + 1) / 30
+
+        def stamp(s: float) -> str:
+            return f"00:00:{int(s):02d},{round((s % 1) * 1000):03d}"
+
+        blocks.append(
+            f"{k + 1}\n{stamp(a)} --> {stamp(b)}\n"
+            f'<font size="36">SrtCnt : {k + 1}, DiffTime : 33ms\n'
+            f"2023-05-01 10:00:{int(a):02d},{round((a % 1) * 1000):03d},000\n"
+            f"[iso : 100] [focal_len : {focal_tenths}] [latitude: {LAT0:.6f}] "
+            f"[longitude: {LON0:.6f}] [altitude: 130.000000] </font>\n"
+        )
+    path.write_text("\n".join(blocks))
+
+
+def test_cli_srt_zoom_over_the_limit_exits_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # A Zenmuse H20 zoomed to 556 mm equivalent (120 mm), 30 m above a subject circling 3 m
+    # around a point at 2 rad/s; the subject's CSV on its own clock (aligned to the log's start).
+    _register()
+    flight = tmp_path / "DJI_0001.SRT"
+    _srt(flight, 20.0, 5562)
+    t = np.arange(0, 20, 0.1)
+    east, north = 3 * np.cos(2 * t), 3 * np.sin(2 * t)
+    lat = LAT0 + north / M_PER_DEG
+    lon = LON0 + east / (M_PER_DEG * np.cos(np.radians(LAT0)))
+    track = tmp_path / "subject.csv"
+    track.write_text(
+        "t,lat,lon,alt\n"
+        + "".join(f"{a:.1f},{b:.8f},{c:.8f},100\n" for a, b, c in zip(t, lat, lon, strict=True))
+    )
+    with pytest.raises(SystemExit) as exc:
+        main(
+            [
+                "replay",
+                str(flight),
+                "--target",
+                str(track),
+                "--camera",
+                "zenmuse_h20",
+                "--out",
+                str(tmp_path / "out"),
+                "--no-report",
+                "--json",
+                "-",
+            ]
+        )
+    assert exc.value.code == 1
+    s = json.loads(capsys.readouterr().out)
+    assert s["clock"] == "log" and s["focal_recorded"] and s["over_limit_frames"] > 0
+    assert any("not both on UTC" in n for n in s["notes"])
+    assert s["distance_m"]["median"] == pytest.approx(np.hypot(30, 3), abs=0.5)
+    with (tmp_path / "out" / "timeline.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    used = {round(float(r["focal_used_m"]), 6) for r in rows if r["focal_used_m"]}
+    assert used == {round(556.2e-3 / 4.6, 6)}
+    assert any(r["over_limit"] == "true" for r in rows)
+
+
+def test_cli_tlog_and_estimate_subject(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from flightlog_writers import write_tlog
+    from test_flightlogs import _follow_ulog as follow_ulog
+    from test_flightlogs import _tlog_messages
+
+    _register()
+    tlog = tmp_path / "flight.tlog"
+    write_tlog(tlog, _tlog_messages())
+    main(["replay", str(tlog), "--out", str(tmp_path / "a"), "--no-report", "--json", "-"])
+    s = json.loads(capsys.readouterr().out)
+    assert s["format"] == "MAVLink telemetry log" and s["subject"] == "FOLLOW_TARGET"
+    assert s["distance_m"]["median"] == pytest.approx(np.hypot(15, 10), abs=0.2)
+    ulog = tmp_path / "follow.ulg"
+    follow_ulog(ulog)
+    main(
+        [
+            "replay",
+            str(ulog),
+            "--subject",
+            "estimate",
+            "--out",
+            str(tmp_path / "b"),
+            "--no-report",
+            "--json",
+            "-",
+        ]
+    )
+    s = json.loads(capsys.readouterr().out)
+    assert s["subject"] == "follow_target_estimator"

@@ -13,6 +13,7 @@ that starts with the file; a FIT file cut short is used up to the cut with one
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import os
 import warnings
@@ -45,6 +46,9 @@ __all__ = [
 SEMICIRCLE_TO_DEG = 180.0 / 2**31
 
 _CSV_REQUIRED = ("t", "lat", "lon")
+
+#: A CSV ``t`` column beyond this (2001-09-09) is Unix time (UTC); below, the file's own clock.
+_UNIX_AFTER_S = 1e9
 
 
 class TrackError(ValueError):
@@ -83,7 +87,8 @@ class RawTrack:
         Speed over ground reported by the device [m/s] (FIT ``enhanced_speed``, else ``speed``),
         NaN where not recorded; None when the file has no speed field.
     start_unix_s : float
-        Unix time [s] of the first fix (UTC), NaN when the file does not know the date.
+        Unix time [s] of the first fix (UTC), NaN when the file does not know the date (a CSV
+        whose ``t`` is not Unix time, an NMEA log without RMC dates).
     """
 
     time_s: FloatArray
@@ -360,6 +365,8 @@ def _read_csv(path: Path) -> list[RawTrack]:
             raise TrackError(f"{path}: line {lines[i]}: '{name}' out of range: {values[i]!r}")
     track = _build_track(t, lat, lon, alt, None, f"{path.name}#0", None)
     assert track is not None  # every row was checked to be a finite, valid fix
+    if not track.start_unix_s > _UNIX_AFTER_S:  # 't' on the file's own clock, not Unix time
+        track = dataclasses.replace(track, start_unix_s=float("nan"))
     return [track]
 
 

@@ -138,11 +138,9 @@ def main(argv: list[str] | None = None) -> int:
     load_before = os.getloadavg()[0]
     log, subject = synthetic_log()
     opt = ReplayOptions(fps=FPS)
-    replay(log, subject, subject_utc=False, options=opt)  # warm-up (imports, caches)
-    rep_med, rep_min = median_time(
-        lambda: replay(log, subject, subject_utc=False, options=opt), args.repeats
-    )
-    frames = len(replay(log, subject, subject_utc=False, options=opt).timeline["t_s"])
+    replay(log, subject, options=opt)  # warm-up (imports, caches)
+    rep_med, rep_min = median_time(lambda: replay(log, subject, options=opt), args.repeats)
+    frames = len(replay(log, subject, options=opt).timeline["t_s"])
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.ulg"
         write_ulog(path)
@@ -152,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         tracemalloc.start()
         parsed = read_flight(path)
         assert parsed.subject is not None
-        replay(parsed, parsed.subject, subject_utc=False, options=opt)
+        replay(parsed, parsed.subject, options=opt)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
     ratio = peak / size

@@ -54,7 +54,7 @@ def test_chase_geometry_is_recovered() -> None:
     t = np.arange(0, 30, 0.1)
     subject = _fixes(t, 0 * t, 5 * t, 0 * t, "follow_target")
     drone = _fixes(t, 0 * t, 5 * t - 20, 10 + 0 * t, "vehicle_global_position")
-    rep = replay(_log(drone, subject), subject, subject_utc=False)
+    rep = replay(_log(drone, subject), subject)
     tl = rep.timeline
     inner = slice(60, -60)  # away from the spline's ends
     np.testing.assert_allclose(tl["distance_m"][inner], np.hypot(20, 10), atol=0.05)
@@ -73,7 +73,7 @@ def test_q_and_f_max_come_from_the_paper_estimator_and_eq1() -> None:
     subject = _fixes(t, 3 * np.sin(1.5 * t), 6 * t, 0 * t, "follow_target")
     drone = _fixes(t, 0 * t + 25, 6 * t, 8 + 0 * t, "vehicle_global_position")
     opt = ReplayOptions(q_estimator="lookahead")
-    rep = replay(_log(drone, subject), subject, subject_utc=False, options=opt)
+    rep = replay(_log(drone, subject), subject, options=opt)
     tl = rep.timeline
     subj = np.column_stack([tl["subject_e_m"], tl["subject_n_m"], tl["subject_u_m"]])
     # lookahead q at decision t uses the fix at t+1 = the judged frame: |q| is F |p_{t+1} - p^|.
@@ -100,7 +100,7 @@ def test_recorded_zoom_over_the_limit_exits_1(tmp_path: Path) -> None:
     drone = _fixes(t, 30 + 0 * t, 0 * t, 5 + 0 * t, "vehicle_global_position")
     ft = np.arange(10, 20, 0.5)
     focal = Series(ft, np.full((ft.size, 1), 0.129), ("focal_m",), "m", "test")
-    rep = replay(_log(drone, subject, focal), subject, subject_utc=False)
+    rep = replay(_log(drone, subject, focal), subject)
     tl = rep.timeline
     recorded = np.isfinite(tl["focal_used_m"])
     assert recorded.any() and not recorded.all()
@@ -137,23 +137,23 @@ def test_alignment_utc_and_offset() -> None:
     t = np.arange(0, 40, 0.2)
     drone = _fixes(t, 0 * t, 4 * t - 15, 10 + 0 * t, "vehicle_global_position")
     subject_log = _fixes(t, 0 * t, 4 * t, 0 * t, "track")
-    base = replay(_log(drone, None), Fixes(t + 1.7e9, *_geo(subject_log)), subject_utc=True)
+    base = replay(_log(drone, None), Fixes(t + 1.7e9, *_geo(subject_log)), subject_clock="utc")
     assert base.clock == "utc"
     # The subject's receiver clock 3 s late: --offset -3 puts it back.
     late = Fixes(t + 1.7e9 + 3.0, *_geo(subject_log))
     shifted = replay(
-        _log(drone, None), late, subject_utc=True, options=ReplayOptions(offset_s=-3.0)
+        _log(drone, None), late, subject_clock="utc", options=ReplayOptions(offset_s=-3.0)
     )
     np.testing.assert_allclose(
         shifted.timeline["distance_m"][100:-100], base.timeline["distance_m"][100:-100], atol=1e-6
     )
-    wrong = replay(_log(drone, None), late, subject_utc=True)
+    wrong = replay(_log(drone, None), late, subject_clock="utc")
     # Uncorrected, the subject lags 3 s (12 m) behind where it was: 3 m ahead of the drone
     # instead of 15 m.
     assert np.median(wrong.timeline["distance_m"]) == pytest.approx(np.hypot(3, 10), abs=0.1)
     assert np.median(base.timeline["distance_m"]) == pytest.approx(np.hypot(15, 10), abs=0.1)
     with pytest.raises(FlightError, match="never overlap"):
-        replay(_log(drone, None), Fixes(t + 1.8e9, *_geo(subject_log)), subject_utc=True)
+        replay(_log(drone, None), Fixes(t + 1.8e9, *_geo(subject_log)), subject_clock="utc")
 
 
 def _geo(f: Fixes) -> tuple[np.ndarray, np.ndarray, np.ndarray, str, str]:
@@ -168,10 +168,8 @@ def test_gaps_split_stretches() -> None:
     t = np.concatenate([np.arange(0, 20, 1.0), np.arange(26, 50, 1.0)])  # a 6 s gap
     subject = _fixes(t, 0 * t, 5 * t, 0 * t, "follow_target")
     drone = _fixes(t, 0 * t + 20, 5 * t, 10 + 0 * t, "vehicle_global_position")
-    two = replay(_log(drone, subject), subject, subject_utc=False)
-    one = replay(
-        _log(drone, subject), subject, subject_utc=False, options=ReplayOptions(max_gap_s=10.0)
-    )
+    two = replay(_log(drone, subject), subject)
+    one = replay(_log(drone, subject), subject, options=ReplayOptions(max_gap_s=10.0))
     assert len(two.stretches) == 2 and len(one.stretches) == 1
 
 
@@ -281,7 +279,7 @@ def test_dense_fixes_are_thinned_without_changing_the_result() -> None:
         t = np.arange(0, 60, 1 / rate)
         subject = _fixes(t, 4 * np.sin(0.5 * t), 6 * t, 0 * t, "follow_target")
         drone = _fixes(t, 0 * t + 20, 6 * t - 10, 10 + 0 * t, "vehicle_global_position")
-        rep = replay(_log(drone, subject), subject, subject_utc=False)
+        rep = replay(_log(drone, subject), subject)
         assert rep.timeline["t_s"][0] == 0.1  # both grids start at t = 0 (frame 3 judged)
         return np.asarray(rep.timeline["distance_m"][90:1500])
 
@@ -381,3 +379,33 @@ def test_cli_tlog_and_estimate_subject(tmp_path: Path, capsys: pytest.CaptureFix
     )
     s = json.loads(capsys.readouterr().out)
     assert s["subject"] == "follow_target_estimator"
+
+
+SAMPLES = ROOT / "tests" / "data" / "flightlogs"
+REPLAYABLE = sorted(
+    p.relative_to(SAMPLES).as_posix()
+    for p in SAMPLES.glob("*/*")
+    if p.suffix.lower() in (".srt", ".ulg")
+    and not p.name.startswith("broken_")
+    and p.name not in ("mavic_air.SRT", "sample_appended_multiple.ulg")  # no position at all
+)
+
+
+@pytest.mark.parametrize("name", REPLAYABLE)
+def test_every_shipped_sample_replays(name: str) -> None:
+    # The sample's drone against a synthetic subject 12 m east of it on the ground (20 m below
+    # for an altitude above sea level), on the log's clock: every format reaches the judgement.
+    from uavcine.sources.detect import read_flight
+
+    log = read_flight(SAMPLES / name)
+    v = log.vehicle
+    dlon = 12.0 / (M_PER_DEG * np.cos(np.radians(v.lat_deg)))
+    below = v.alt_m - 20 if v.alt_ref == "msl" else v.alt_m * 0
+    subject = Fixes(v.time_s, v.lat_deg, v.lon_deg + dlon, below, "msl", "synthetic")
+    rep = replay(log, subject, options=ReplayOptions(max_gap_s=30.0))
+    tl = rep.timeline
+    assert tl["t_s"].size >= 8 and np.isfinite(tl["distance_m"]).all()
+    horizontal = np.hypot(tl["drone_e_m"] - tl["subject_e_m"], tl["drone_n_m"] - tl["subject_n_m"])
+    np.testing.assert_allclose(np.median(horizontal), 12.0, atol=0.5)
+    assert rep.has_focal == (log.focal_m is not None)
+    assert set(tl["motion_like"]) <= {"lts", "vts", "flyover", "flyby", "chase", "orbit"}

@@ -19,8 +19,8 @@ from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.planning.replay import Q_READINGS, Replay, ReplayOptions, replay, shot_list
 from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
 from uavcine.sources.detect import read_flight, read_subject
-from uavcine.sources.flight import FlightLog, missing_subject
-from uavcine.sources.srt import DJI_CAMERAS, dji_camera
+from uavcine.sources.flight import missing_subject
+from uavcine.sources.srt import DEFAULT_DJI_CAMERA, DJI_CAMERAS, dji_camera
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S
 
 __all__ = ["CAMERAS", "camera_for", "register", "replay_command", "run_replay"]
@@ -34,18 +34,21 @@ def register(app: typer.Typer) -> None:
     app.command("replay")(replay_command)
 
 
-def camera_for(name: str | None, log: FlightLog) -> tuple[Camera, str | None]:
-    """The camera for f_max, and the DJI model name for the SRT crop factor (None if not DJI).
+def camera_for(name: str | None, log_format: str) -> Camera:
+    """The camera for Eq (1): ``--camera`` (``z30`` or a DJI model), by default the Zenmuse Z30,
+    or for a DJI SRT the default DJI camera (the one whose crop factor converts its focal_len).
 
-    Default: the Zenmuse Z30, except for a DJI SRT file (the DJI default camera)."""
+    Raises
+    ------
+    ValueError
+        Naming ``--camera`` and the known names.
+    """
     if name is None:
-        return (
-            (ZENMUSE_Z30, None) if log.format != "DJI SRT" else (dji_camera("air2s").camera(), None)
-        )
+        return dji_camera(DEFAULT_DJI_CAMERA).camera() if log_format == "DJI SRT" else ZENMUSE_Z30
     if name.lower() == "z30":
-        return ZENMUSE_Z30, None
+        return ZENMUSE_Z30
     try:
-        return dji_camera(name).camera(), name
+        return dji_camera(name).camera()
     except ValueError:
         raise ValueError(
             f"--camera: unknown camera {name!r} (known: {', '.join(CAMERAS)})"
@@ -63,11 +66,10 @@ def run_replay(
 ) -> Replay:
     """Read the files and replay (what ``uavcine replay`` does before writing)."""
     opt = options if options is not None else ReplayOptions()
+    camera_for(camera, "")  # a bad --camera is reported before any file is read
     dji = camera if camera is not None and camera.lower() != "z30" else None
-    if dji is not None and dji.lower().replace("-", "_") not in DJI_CAMERAS:
-        raise ValueError(f"--camera: unknown camera {camera!r} (known: {', '.join(CAMERAS)})")
     log = read_flight(flight, camera=dji, crop_factor=crop_factor)
-    cam, _ = camera_for(camera, log)
+    cam = camera_for(camera, log.format)
     opt = ReplayOptions(
         fps=opt.fps,
         offset_s=opt.offset_s,
@@ -82,11 +84,11 @@ def run_replay(
     )
     if target is not None:
         fixes, utc = read_subject(target)
-        return replay(log, fixes, subject_utc=utc, options=opt)
+        return replay(log, fixes, subject_clock="utc" if utc else "own", options=opt)
     chosen = log.subject_estimate if subject == "estimate" else log.subject
     if chosen is None:
         raise missing_subject(log)
-    return replay(log, chosen, subject_utc=False, options=opt)
+    return replay(log, chosen, options=opt)
 
 
 def replay_command(

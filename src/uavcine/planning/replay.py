@@ -54,6 +54,7 @@ from uavcine.util.validation import FloatArray, finite_float, positive_float
 
 __all__ = [
     "Q_READINGS",
+    "SUBJECT_CLOCKS",
     "Replay",
     "ReplayOptions",
     "common_frame",
@@ -61,6 +62,9 @@ __all__ = [
     "shot_list",
     "split_at_gaps",
 ]
+
+#: What a subject's times can be (:func:`replay`).
+SUBJECT_CLOCKS = ("log", "utc", "own")
 
 #: q readings the replay accepts (``oracle`` is ``lookahead``: the smoothed track is the truth).
 Q_READINGS = ("causal", "lookahead", "oracle")
@@ -222,7 +226,7 @@ def replay(
     log: FlightLog,
     subject: Fixes,
     *,
-    subject_utc: bool,
+    subject_clock: str = "log",
     options: ReplayOptions | None = None,
 ) -> Replay:
     """Replay a flight against the subject's fixes (module docstring).
@@ -232,10 +236,12 @@ def replay(
     log : FlightLog
         The drone's log.
     subject : Fixes
-        The subject's fixes: on the log's clock when they come from the log, else on UTC
-        (``subject_utc``) or on their own clock.
-    subject_utc : bool
-        Whether ``subject.time_s`` are Unix times (UTC).
+        The subject's fixes.
+    subject_clock : str
+        What the subject's times are: ``log`` (the log's clock: the subject comes from the same
+        log), ``utc`` (Unix times, from a track file that knows the date) or ``own`` (the track
+        file's own clock). ``utc`` falls back to ``own`` when the log does not know UTC; ``own``
+        puts the subject's first fix at the log's start.
     options : ReplayOptions, optional
 
     Raises
@@ -244,15 +250,13 @@ def replay(
         When drone and subject never overlap for long enough.
     """
     opt = options if options is not None else ReplayOptions()
+    if subject_clock not in SUBJECT_CLOCKS:
+        raise ValueError(f"'subject_clock' must be one of {SUBJECT_CLOCKS}: {subject_clock!r}")
     notes = []
     t_sub = subject.time_s.copy()
-    from_log = subject.source in (
-        getattr(log.subject, "source", None),
-        getattr(log.subject_estimate, "source", None),
-    )
-    if from_log:
+    if subject_clock == "log":
         clock = "log"
-    elif subject_utc and log.utc_offset_s is not None:
+    elif subject_clock == "utc" and log.utc_offset_s is not None:
         clock = "utc"
         t_sub = t_sub - log.utc_offset_s
     else:
@@ -271,8 +275,8 @@ def replay(
     hi = min(drone.time_s[-1], sub.time_s[-1])
     if not hi > lo:
         raise FlightError(
-            f"{log.path}: the drone ({_span(drone.time_s, clock, log)}) and the subject "
-            f"({_span(sub.time_s, clock, log)}) never overlap in time (shift with --offset)"
+            f"{log.path}: the drone ({_span(drone.time_s)}) and the subject "
+            f"({_span(sub.time_s)}, log clock) never overlap in time (shift with --offset)"
         )
     d_enu, s_enu, alt_note = common_frame(drone, sub, lo)
     if alt_note:
@@ -305,8 +309,8 @@ def replay(
     )
 
 
-def _span(t: FloatArray, clock: str, log: FlightLog) -> str:
-    return f"{t[0]:.1f}..{t[-1]:.1f} s" + (" after UTC-offset" if clock == "utc" else "")
+def _span(t: FloatArray) -> str:
+    return f"{t[0]:.1f}..{t[-1]:.1f} s"
 
 
 def _stretches(t_d: FloatArray, t_s: FloatArray, opt: ReplayOptions) -> list[tuple[float, float]]:
@@ -343,7 +347,8 @@ THIN_BIN_S = 0.2
 def _thin(t: FloatArray, enu: FloatArray, smoothing_s: float) -> tuple[FloatArray, FloatArray]:
     """Fixes (M,), (M, 3) averaged in THIN_BIN_S bins when denser; unchanged when not, or when
     the spline interpolates (``smoothing_s`` = 0)."""
-    if smoothing_s == 0 or t.size < 4 * MIN_FIXES or np.median(np.diff(t)) >= THIN_BIN_S:
+    short = t.size < 2 or (t[-1] - t[0]) < 4 * MIN_FIXES * THIN_BIN_S  # keep >= 20 bins
+    if smoothing_s == 0 or short or np.median(np.diff(t)) >= THIN_BIN_S:
         return t, enu
     k = np.floor((t - t[0]) / THIN_BIN_S).astype(np.intp)
     first = np.flatnonzero(np.diff(k, prepend=-1))

@@ -358,3 +358,40 @@ def test_csv_subject_clock(tmp_path: Path) -> None:
     )
     fixes, utc = read_subject(unix)
     assert utc and fixes.time_s[0] == 1.7e9
+
+
+def test_nmea_gll_and_midnight(tmp_path: Path) -> None:
+    import pynmea2
+
+    lines = [
+        str(
+            pynmea2.RMC(
+                "GN",
+                "RMC",
+                (
+                    "235958.00",
+                    "A",
+                    "4723.8620",
+                    "N",
+                    "00832.7360",
+                    "E",
+                    "1.0",
+                    "0.0",
+                    "311223",
+                    "",
+                    "",
+                    "A",
+                ),
+            )
+        )
+    ]
+    for k, hhmmss in enumerate(["235958.00", "235959.00", "000000.00", "000001.00", "000002.00"]):
+        lat = f"{4723.8620 + k * 0.001:.4f}"
+        lines.append(str(pynmea2.GLL("GN", "GLL", (lat, "N", "00832.7360", "E", hhmmss, "A", "A"))))
+    path = tmp_path / "gll.nmea"
+    path.write_text("\n".join(lines) + "\n")
+    (raw,) = read_track(path)
+    # 2023-12-31 23:59:58 UTC, then across midnight into 2024-01-01: strictly increasing times.
+    assert raw.start_unix_s == 1704067198.0
+    np.testing.assert_array_equal(raw.time_s, [0.0, 1.0, 2.0, 3.0, 4.0])
+    assert raw.lat_deg[1] == pytest.approx(47 + 23.8630 / 60)

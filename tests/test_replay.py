@@ -122,6 +122,9 @@ def test_recorded_zoom_over_the_limit_exits_1(tmp_path: Path) -> None:
         for iv in s["over_limit"]
     )
     assert s["over_limit"][0]["note"] == "the tracker would likely have lost the subject here"
+    # 129 mm at 30 m frames a 1 m subject at coverage 2.7: the ROI fills the frame, R_max = 0.
+    assert s["over_limit"][0]["frames_subject_fills_frame"] == s["over_limit"][0]["frames"]
+    assert "fills the frame" in s["over_limit"][0]["why"]
     paths = write_replay(rep, tmp_path)
     with paths["timeline"].open() as fh:
         rows = list(csv.DictReader(fh))
@@ -409,3 +412,22 @@ def test_every_shipped_sample_replays(name: str) -> None:
     np.testing.assert_allclose(np.median(horizontal), 12.0, atol=0.5)
     assert rep.has_focal == (log.focal_m is not None)
     assert set(tl["motion_like"]) <= {"lts", "vts", "flyover", "flyby", "chase", "orbit"}
+
+
+def test_over_limit_from_the_subjects_deviation() -> None:
+    # Altitude fixes jumping +-1.5 m every frame (a bad receiver), replayed through the raw fixes
+    # (smoothing 0), the drone 30 m behind at the subject's height: |q| ~ 4 * 1.5 m * 30 Hz =
+    # 180 m/s across the line of sight, far beyond the ~45 m/s a 23.5 mm zoom (coverage 0.5 at
+    # 30 m) tolerates. The ROI does not fill the frame: the motion is the cause.
+    t = np.arange(0, 10, 1 / 30)
+    jitter = 1.5 * (-1.0) ** np.arange(t.size)
+    subject = _fixes(t, 0 * t, 5 * t, jitter, "follow_target")
+    drone = _fixes(t, 0 * t, 5 * t - 30, 0 * t, "vehicle_global_position")
+    focal = Series(t, np.full((t.size, 1), 0.0235), ("focal_m",), "m", "test")
+    opt = ReplayOptions(smoothing_s=0.0, q_estimator="lookahead")
+    rep = replay(_log(drone, subject, focal), subject, options=opt)
+    s = summary(rep)
+    assert rep.over_limit_frames > 0.9 * len(rep.timeline["t_s"])
+    assert all(iv["frames_subject_fills_frame"] == 0 for iv in s["over_limit"])
+    assert "deviation" in s["over_limit"][0]["why"]
+    assert (rep.timeline["coverage_used"] < 0.6).all()

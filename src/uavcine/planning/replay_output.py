@@ -92,6 +92,19 @@ def _num(v: float) -> float | None:
     return float(f"{v:.9g}") if math.isfinite(v) else None
 
 
+def _why(fills: int, frames: int) -> str:
+    if fills == frames:
+        return (
+            "zoomed in so far that the subject fills the frame: no search radius left (R_max = 0)"
+        )
+    if fills == 0:
+        return "the subject's deviation from the prediction moves it beyond R_max in one frame"
+    return (
+        f"{fills} frame(s): the subject fills the frame (R_max = 0); the others: its deviation "
+        "moves it beyond R_max"
+    )
+
+
 def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, Any]:
     """The JSON summary of a replay (no paths beyond the file names, no clock: byte-stable)."""
     tl = rep.timeline
@@ -102,13 +115,17 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
         sl = slice(a, b + 1)
         with np.errstate(divide="ignore"):  # f_max = 0: the ROI fills the frame
             ratio = tl["focal_used_m"][sl] / tl["f_max_m"][sl]
+        frames = tl["over_limit"][sl]
+        fills = int(np.count_nonzero(frames & (tl["f_max_m"][sl] == 0)))
         over.append(
             {
                 "start_s": _num(float(t[a])),
                 "end_s": _num(float(t[b])),
-                "frames": int(np.count_nonzero(tl["over_limit"][sl])),
+                "frames": int(np.count_nonzero(frames)),
+                "frames_subject_fills_frame": fills,
                 "worst_focal_over_f_max": _num(float(np.nanmax(ratio))),
                 "note": "the tracker would likely have lost the subject here",
+                "why": _why(fills, int(np.count_nonzero(frames))),
             }
         )
     shots = []

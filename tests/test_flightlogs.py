@@ -26,7 +26,7 @@ NMEA = DATA / "nmea" / "gps.log"
 LAT0, LON0 = 47.3977, 8.5456
 
 
-def _follow_ulog(path: Path, *, with_target: bool = True, seconds: float = 20.0) -> None:
+def follow_ulog(path: Path, *, with_target: bool = True, seconds: float = 20.0) -> None:
     t = np.arange(0, seconds, 0.1)
     us = (t * 1e6 + 1e6).astype(np.int64)
     north = 3.0 * t  # the subject walks north at 3 m/s; the drone 15 m behind, 10 m up
@@ -87,7 +87,7 @@ def _follow_ulog(path: Path, *, with_target: bool = True, seconds: float = 20.0)
 
 def test_written_ulog_with_follow_target(tmp_path: Path) -> None:
     path = tmp_path / "follow.ulg"
-    _follow_ulog(path)
+    follow_ulog(path)
     log = read_flight(path)
     assert log.format == "PX4 ULog" and log.notes[0] == "read as PX4 ULog (by content and name)"
     assert log.vehicle.source == "vehicle_global_position" and len(log.vehicle) == 200
@@ -101,7 +101,7 @@ def test_written_ulog_with_follow_target(tmp_path: Path) -> None:
 
 def test_written_ulog_without_follow_target_names_the_option(tmp_path: Path) -> None:
     path = tmp_path / "nofollow.ulg"
-    _follow_ulog(path, with_target=False)
+    follow_ulog(path, with_target=False)
     log = read_ulog(path)
     assert log.subject is None
     msg = str(missing_subject(log))
@@ -146,7 +146,7 @@ def test_random_bytes_without_a_telling_name(tmp_path: Path) -> None:
 
 def test_truncated_ulog(tmp_path: Path) -> None:
     full = tmp_path / "full.ulg"
-    _follow_ulog(full)
+    follow_ulog(full)
     data = full.read_bytes()
     cut = tmp_path / "cut.ulg"
     cut.write_bytes(data[:300])  # the definitions, no data
@@ -159,7 +159,7 @@ def test_truncated_ulog(tmp_path: Path) -> None:
     assert 50 < len(log.vehicle) < 200 and log.subject is not None
 
 
-def _tlog_messages(with_target: bool = True) -> list[tuple[float, object]]:
+def tlog_messages(with_target: bool = True) -> list[tuple[float, object]]:
     t0 = 1_700_000_000.0
     out: list[tuple[float, object]] = []
     for k in range(100):
@@ -206,7 +206,7 @@ def _tlog_messages(with_target: bool = True) -> list[tuple[float, object]]:
 
 def test_written_tlog_with_follow_target(tmp_path: Path) -> None:
     path = tmp_path / "flight.tlog"
-    write_tlog(path, _tlog_messages())
+    write_tlog(path, tlog_messages())
     assert detect_format(path) == "tlog"
     log = read_flight(path)
     assert log.format == "MAVLink telemetry log" and log.utc_offset_s == 0.0
@@ -223,12 +223,12 @@ def test_written_tlog_with_follow_target(tmp_path: Path) -> None:
 
 def test_tlog_without_target_and_without_position(tmp_path: Path) -> None:
     path = tmp_path / "notarget.tlog"
-    write_tlog(path, _tlog_messages(with_target=False))
+    write_tlog(path, tlog_messages(with_target=False))
     log = read_flight(path)
     assert "no FOLLOW_TARGET topic" in str(missing_subject(log))
     empty = tmp_path / "mount.tlog"
     write_tlog(
-        empty, [m for m in _tlog_messages() if isinstance(m[1], mav.MAVLink_mount_status_message)]
+        empty, [m for m in tlog_messages() if isinstance(m[1], mav.MAVLink_mount_status_message)]
     )
     with pytest.raises(FlightError, match="no drone position"):
         read_flight(empty)

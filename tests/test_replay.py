@@ -355,12 +355,11 @@ def test_cli_srt_zoom_over_the_limit_exits_1(
 
 def test_cli_tlog_and_estimate_subject(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from flightlog_writers import write_tlog
-    from test_flightlogs import _follow_ulog as follow_ulog
-    from test_flightlogs import _tlog_messages
+    from test_flightlogs import follow_ulog, tlog_messages
 
     _register()
     tlog = tmp_path / "flight.tlog"
-    write_tlog(tlog, _tlog_messages())
+    write_tlog(tlog, tlog_messages())
     main(["replay", str(tlog), "--out", str(tmp_path / "a"), "--no-report", "--json", "-"])
     s = json.loads(capsys.readouterr().out)
     assert s["format"] == "MAVLink telemetry log" and s["subject"] == "FOLLOW_TARGET"

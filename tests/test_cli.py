@@ -271,7 +271,9 @@ def test_help_lists_every_command_without_loading_them(capsys):
     assert "--debug" in out
 
 
-@pytest.mark.parametrize("name", ["evaluate", "check-plan", "plan-schema", "sweep", "calibrate"])
+@pytest.mark.parametrize(
+    "name", ["evaluate", "check-plan", "plan-schema", "sweep", "replay", "calibrate"]
+)
 def test_lazy_commands_help_is_their_docstring(capsys, name):
     import importlib
     import inspect

@@ -58,6 +58,10 @@ LAZY_COMMANDS: Mapping[str, LazyCommand] = {
         "uavcine.cli.sweeps",
         "Run a parameter sweep on Dask: cells stream to OUT/parts, then OUT/results.parquet.",
     ),
+    "replay": LazyCommand(
+        "uavcine.cli.replay",
+        "Replay a real flight frame by frame: the feasible shots, and a zoom over f_max (exit 1).",
+    ),
     "calibrate": LazyCommand(
         "uavcine.cli.calibrate",
         "Measure each tracker's search-radius factor w on rendered one-frame jumps.",

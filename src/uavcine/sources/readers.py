@@ -13,11 +13,11 @@ that starts with the file; a FIT file cut short is used up to the cut with one
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import os
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib import resources
 from itertools import compress
@@ -29,79 +29,27 @@ import gpxpy.gpx
 import numpy as np
 from garmin_fit_sdk import Decoder, Stream
 
+from uavcine.sources.nmea import NMEA_SUFFIXES, looks_like_nmea, read_nmea
+from uavcine.sources.raw_track import RawTrack, TrackError, TrackWarning, build_track
 from uavcine.util.validation import FloatArray
 
-__all__ = ["RawTrack", "TrackError", "TrackWarning", "data_path", "read_track", "shipped_tracks"]
+__all__ = [
+    "RawTrack",
+    "TrackError",
+    "TrackWarning",
+    "build_track",
+    "data_path",
+    "read_track",
+    "shipped_tracks",
+]
 
 #: FIT stores latitude/longitude as signed 32-bit "semicircles": 2**31 semicircles = 180 degrees.
 SEMICIRCLE_TO_DEG = 180.0 / 2**31
 
 _CSV_REQUIRED = ("t", "lat", "lon")
 
-
-class TrackError(ValueError):
-    """A track file that cannot be used; the one-line message starts with the file."""
-
-
-class TrackWarning(UserWarning):
-    """A track file that is used only in part (e.g. a FIT file cut short)."""
-
-
-@dataclass(frozen=True, slots=True)
-class RawTrack:
-    """The fixes of one recorded track (one FIT session, one GPX track, one CSV file).
-
-    Fixes are in time order with strictly increasing times; fixes without a position are not
-    included. A fix repeated with the same timestamp (Garmin devices write one at every timer
-    stop/start) is kept once.
-
-    Attributes
-    ----------
-    time_s : ndarray, shape (N,)
-        Time of each fix [s] since the first fix (so ``time_s[0] == 0``), strictly increasing.
-    lat_deg : ndarray, shape (N,)
-        WGS84 geodetic latitude [deg].
-    lon_deg : ndarray, shape (N,)
-        WGS84 geodetic longitude [deg].
-    alt_m : ndarray, shape (N,)
-        Altitude [m] as recorded (GNSS or barometric; FIT and GPX nominally above mean sea
-        level). Gaps are linearly interpolated in time from the neighbouring fixes; 0 when the
-        file has no altitude at all.
-    source : str
-        File name and track index, e.g. ``nick.fit#0``.
-    sport : str or None
-        The activity type recorded in the file (``'cycling'``, ``'running'``, ...), if any.
-    speed_mps : ndarray, shape (N,), or None
-        Speed over ground reported by the device [m/s] (FIT ``enhanced_speed``, else ``speed``),
-        NaN where not recorded; None when the file has no speed field.
-    """
-
-    time_s: FloatArray
-    lat_deg: FloatArray
-    lon_deg: FloatArray
-    alt_m: FloatArray
-    source: str
-    sport: str | None = None
-    speed_mps: FloatArray | None = None
-
-    def __post_init__(self) -> None:
-        if self.time_s.ndim != 1 or self.time_s.size == 0:
-            raise ValueError(f"'time_s' must have shape (N,) with N >= 1: got {self.time_s.shape}")
-        n = self.time_s.shape[0]
-        for field in ("lat_deg", "lon_deg", "alt_m", "speed_mps"):
-            arr = getattr(self, field)
-            if arr is not None and arr.shape != (n,):
-                raise ValueError(f"'{field}' must have shape ({n},): got {arr.shape}")
-        if self.time_s[0] != 0.0 or (np.diff(self.time_s) <= 0).any():
-            raise ValueError(f"'time_s' must start at 0 and strictly increase ({self.source})")
-
-    def __len__(self) -> int:
-        return int(self.time_s.shape[0])
-
-    @property
-    def duration_s(self) -> float:
-        """Time from the first to the last fix [s]."""
-        return float(self.time_s[-1])
+#: A CSV ``t`` column beyond this (2001-09-09) is Unix time (UTC); below, the file's own clock.
+_UNIX_AFTER_S = 1e9
 
 
 def read_track(path: str | os.PathLike[str]) -> list[RawTrack]:
@@ -141,8 +89,12 @@ def read_track(path: str | os.PathLike[str]) -> list[RawTrack]:
     """
     file = Path(path)
     reader = _READERS.get(file.suffix.lower())
+    # NMEA logs are saved as .nmea, .log, .txt or anything: also recognised by content.
+    nmea = file.suffix.lower() in NMEA_SUFFIXES or (file.is_file() and looks_like_nmea(file))
+    if reader is None and nmea:
+        reader = read_nmea
     if reader is None:
-        known = ", ".join(sorted(_READERS))
+        known = ", ".join(sorted([*_READERS, ".log", ".nmea", ".txt"]))
         raise TrackError(f"{file}: unknown track format {file.suffix!r} (expected one of {known})")
     if not file.is_file():
         raise TrackError(f"{file}: no such file")
@@ -236,7 +188,7 @@ def _fit_tracks(
     tracks = []
     for k, sport in enumerate(sports):
         sel = index == k
-        track = _build_track(
+        track = build_track(
             t[sel], lat[sel], lon[sel], alt[sel], speed[sel], f"{path.name}#{k}", sport
         )
         if track is not None:
@@ -287,7 +239,7 @@ def _read_gpx(path: Path) -> list[RawTrack]:
         points = [p for seg in trk.segments for p in seg.points if p.time is not None]
         if not points:
             continue
-        track = _build_track(
+        track = build_track(
             np.array([_unix_s(p.time) for p in points], dtype=np.float64),
             np.array([p.latitude for p in points], dtype=np.float64),
             np.array([p.longitude for p in points], dtype=np.float64),
@@ -341,12 +293,14 @@ def _read_csv(path: Path) -> list[RawTrack]:
         if bad.any():
             i = int(np.argmax(bad))
             raise TrackError(f"{path}: line {lines[i]}: '{name}' out of range: {values[i]!r}")
-    track = _build_track(t, lat, lon, alt, None, f"{path.name}#0", None)
+    track = build_track(t, lat, lon, alt, None, f"{path.name}#0", None)
     if track is None:  # every row is a finite fix in range, so all of them are at (0, 0)
         raise TrackError(
             f"{path}: no usable fix: all {len(t)} rows are at lat 0, lon 0 (what a receiver "
             "logs before its first fix)"
         )
+    if not track.start_unix_s > _UNIX_AFTER_S:  # 't' on the file's own clock, not Unix time
+        track = dataclasses.replace(track, start_unix_s=float("nan"))
     return [track]
 
 
@@ -380,63 +334,6 @@ def _parses(cell: str) -> bool:
 
 
 # --- shared ----------------------------------------------------------------------------------
-
-
-def _build_track(
-    t_unix: FloatArray,
-    lat: FloatArray,
-    lon: FloatArray,
-    alt: FloatArray,
-    speed: FloatArray | None,
-    source: str,
-    sport: str | None,
-) -> RawTrack | None:
-    """The usable fixes as a RawTrack (None if there are none).
-
-    Arrays are shape (N,): Unix time [s], latitude and longitude [deg], altitude [m] (NaN when
-    missing), device speed [m/s] (NaN when missing).
-    """
-    valid = (
-        np.isfinite(t_unix)
-        & np.isfinite(lat)
-        & np.isfinite(lon)
-        & (np.abs(lat) <= 90.0)
-        & (np.abs(lon) <= 180.0)
-        # (0, 0) is what some receivers log before their first fix, not a position.
-        & ((lat != 0.0) | (lon != 0.0))
-    )
-    keep = np.flatnonzero(valid)
-    keep = keep[np.argsort(t_unix[keep], kind="stable")]
-    # A repeated timestamp (the fix Garmin writes at every timer stop/start) is kept once.
-    first = np.diff(t_unix[keep], prepend=-np.inf) > 0
-    keep = keep[first]
-    if keep.size == 0:
-        return None
-    t = t_unix[keep]
-    speed_kept = None if speed is None or not np.isfinite(speed).any() else speed[keep]
-    return RawTrack(
-        time_s=t - t[0],
-        lat_deg=lat[keep],
-        lon_deg=lon[keep],
-        alt_m=_fill_gaps(t, alt[keep]),
-        source=source,
-        sport=sport,
-        speed_mps=speed_kept,
-    )
-
-
-def _fill_gaps(t: FloatArray, values: FloatArray) -> FloatArray:
-    """Replace NaN values by linear interpolation in time (held constant past the ends).
-
-    All-NaN becomes 0: the track is then treated as flat at the reference altitude. Zero-filling
-    a partial gap instead would put a jump of the full altitude into the track.
-    """
-    ok = np.isfinite(values)
-    if ok.all():
-        return values
-    if not ok.any():
-        return np.zeros_like(values)
-    return np.interp(t, t[ok], values[ok])
 
 
 def _unix_s(value: object) -> float:

@@ -215,3 +215,35 @@ def test_cli_tracker_ground_truth_writes_agreement_and_a_video(tmp_path: Path, c
     assert {"by_shot", "by_motion", "by_shot_motion", "mean", "agreement"} <= set(doc)
     assert doc["params"]["motions"] == ["chase"]
     assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+
+
+def _smart_recording(tmp_path: Path) -> Path:
+    """A 10-minute ride logged every 6 s (a Garmin in smart recording), straight at 6 m/s."""
+    t = np.arange(0.0, 600.0, 6.0)
+    lat = 45.0 + 6.0 * t / 111_195.0
+    rows = "\n".join(f"{ti:g},{la:.8f},7.0" for ti, la in zip(t, lat, strict=True))
+    path = tmp_path / "smart.csv"
+    path.write_text("t,lat,lon\n" + rows + "\n")
+    return path
+
+
+def test_max_gap_keeps_a_smart_recording_track_whole(tmp_path: Path) -> None:
+    """With the default 5 s gap limit every 6 s step splits the track (no 30 s clip); with
+    max_gap_s = 10 the ride is one segment, cut into clips."""
+    from uavcine.sources.tracks import TrackError
+
+    path = _smart_recording(tmp_path)
+    with pytest.raises(TrackError, match="no usable segment"):
+        EvaluationConfig(tracks=(path,), synthetic=0).clips()
+    clips = EvaluationConfig(tracks=(path,), synthetic=0, clips_per_track=0, max_gap_s=10).clips()
+    assert len(clips) == 19  # floor(594 s / 30 s) windows of 901 frames
+    assert EvaluationConfig(tracks=(path,), max_gap_s=10).params()["max_gap_s"] == 10.0
+
+
+def test_cli_max_gap_is_checked(capsys: pytest.CaptureFixture[str]) -> None:
+    from uavcine.cli.app import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["evaluate", "--max-gap", "0", "--synthetic", "1", "--no-sweep"])
+    assert exit_info.value.code == 2
+    assert "--max-gap: must be in (0, 86400]: 0.0" in capsys.readouterr().err

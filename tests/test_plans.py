@@ -474,3 +474,14 @@ def test_module_docstring_example_is_a_valid_plan() -> None:
     plan = parse_plan(yaml.safe_load(textwrap.dedent(block)))
     assert plan.shots[0].motion.motion_type is MotionType.CHASE
     assert plan.target.segment == 1 and plan.noise.sigma == 0.1
+
+
+def test_target_max_gap_is_a_protocol_parameter() -> None:
+    """target.max_gap_s: default and bounds from the parameter schema, and in the JSON Schema."""
+    from uavcine.loop.params import PARAMS
+
+    assert parse_plan(BASE).target.max_gap_s == PARAMS["max_gap_s"].default
+    msg = _error(_with(lambda d: d["target"].update(max_gap_s=0)))
+    assert msg == "plan.yaml: target.max_gap_s: must be in (0, 86400]: 0.0"
+    target = plan_schema()["$defs"]["TargetSpec"]["properties"]
+    assert "max_gap_s" in target

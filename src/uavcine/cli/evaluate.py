@@ -79,6 +79,9 @@ def evaluate(
     noise_model: Annotated[
         str, typer.Option(PARAMS["noise_model"].flag, help=_help("noise_model"))
     ] = PARAMS["noise_model"].default,
+    max_gap: Annotated[
+        float, typer.Option(PARAMS["max_gap_s"].flag, help=_help("max_gap_s"))
+    ] = PARAMS["max_gap_s"].default,
     q_estimator: Annotated[
         str, typer.Option(PARAMS["q_estimator"].flag, help=_help("q_estimator"))
     ] = PARAMS["q_estimator"].default,
@@ -133,6 +136,7 @@ def evaluate(
         "fps": fps,
         "noise_sigma": noise,
         "noise_model": noise_model,
+        "max_gap_s": max_gap,
         "q_estimator": q_estimator,
     }
     values = {
@@ -171,6 +175,7 @@ def evaluate(
         seed=values["seed"],
         noise_sigma=values["noise_sigma"],
         noise_model=values["noise_model"],
+        max_gap_s=values["max_gap_s"],
         sim=sim,
         **grid,
     )

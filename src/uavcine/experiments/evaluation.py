@@ -79,11 +79,13 @@ class EvaluationConfig:
     seed: int = default("seed")
     noise_sigma: float = default("noise_sigma")
     noise_model: str = default("noise_model")
+    max_gap_s: float = default("max_gap_s")
     sim: SimulationConfig = field(default_factory=SimulationConfig)
     sigma_sweep: tuple[float, ...] = DEFAULT_SIGMA_SWEEP
 
     def __post_init__(self) -> None:
-        for name in ("synthetic", "duration_s", "clips_per_track", "seed", "noise_sigma"):
+        names = ("synthetic", "duration_s", "clips_per_track", "seed", "noise_sigma", "max_gap_s")
+        for name in names:
             object.__setattr__(self, name, check(name, getattr(self, name)))
         check("noise_model", self.noise_model)
         for s in self.sigma_sweep:
@@ -102,6 +104,7 @@ class EvaluationConfig:
             clips_per_track=self.clips_per_track,
             synthetic=self.synthetic,
             seed=self.seed,
+            max_gap_s=self.max_gap_s,
         )
 
     def noise(self, clips: Sequence[Clip]) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -120,6 +123,7 @@ class EvaluationConfig:
             "synthetic": self.synthetic,
             "duration_s": self.duration_s,
             "clips_per_track": self.clips_per_track,
+            "max_gap_s": self.max_gap_s,
             "seed": self.seed,
             "fps": sim.fps,
             "noise_sigma_m": self.noise_sigma,

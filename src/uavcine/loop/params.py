@@ -32,6 +32,7 @@ from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.feasibility import PAPER_W
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.sources.tracks import DEFAULT_MAX_GAP_S
 from uavcine.util.errors import describe_error
 
 __all__ = [
@@ -202,6 +203,16 @@ PARAMETERS: tuple[Param, ...] = (
         "clips per track file, 0 = all",
     ),
     Param("synthetic", bounded(0, 10_000, integer=True), 6, False, "number of synthetic cyclists"),
+    # A Garmin in smart recording logs every ~6 s: a fixed 5 s limit would cut its rides into
+    # pieces of seconds; the default keeps the shipped tracks' segments as they were.
+    Param(
+        "max_gap_s",
+        bounded(0, 86_400, lo_open=True),
+        DEFAULT_MAX_GAP_S,
+        True,
+        "longest gap between a track's fixes inside one segment [s]; longer gaps split it",
+        "--max-gap",
+    ),
     Param("seed", bounded(0, 2**63 - 1, integer=True), 0, False, "seed of the noise draws"),
     Param(
         "distance",

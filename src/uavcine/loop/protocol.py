@@ -20,7 +20,12 @@ import numpy as np
 from uavcine.model.motions import Motion, MotionType, make_motion
 from uavcine.sources.sensors import GaussMarkovGNSS, WhiteNoise, measure
 from uavcine.sources.synthetic import synthetic_cyclist
-from uavcine.sources.tracks import TrackError, load_trajectories, shipped_tracks
+from uavcine.sources.tracks import (
+    DEFAULT_MAX_GAP_S,
+    TrackError,
+    load_trajectories,
+    shipped_tracks,
+)
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -80,12 +85,14 @@ def cut_clips(
     clips_per_track: int,
     synthetic: int,
     seed: int,
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
 ) -> list[Clip]:
     """Cut track files and synthetic cyclists into clips of ``duration_s`` [s] at ``fps`` [Hz].
 
     A track's segments are cut into consecutive non-overlapping windows; up to
     ``clips_per_track`` of them (0 = all), evenly spread over the file, are kept. Synthetic
-    cyclists have seeds ``seed``, ``seed + 1``, ..., one clip each.
+    cyclists have seeds ``seed``, ``seed + 1``, ..., one clip each. Fixes more than
+    ``max_gap_s`` [s] apart split a track into segments.
 
     Raises
     ------
@@ -97,7 +104,9 @@ def cut_clips(
     for path in tracks:
         windows = [
             Clip(f"{traj.name}@{start / fps:g}s", traj.position[start : start + n])
-            for traj in load_trajectories(path, fps, min_duration_s=min(10.0, duration_s))
+            for traj in load_trajectories(
+                path, fps, min_duration_s=min(10.0, duration_s), max_gap_s=max_gap_s
+            )
             for start in range(0, len(traj) - n + 1, n)
         ]
         if not windows:

@@ -94,6 +94,7 @@ if TYPE_CHECKING:
     NoiseModel = str
     SearchFactor = float
     Radius = float
+    MaxGap = float
     Speed = float
     ExactFocal = bool
 else:
@@ -104,6 +105,7 @@ else:
     NoiseModel = PARAMS["noise_model"].annotation
     SearchFactor = PARAMS["w"].annotation
     Radius = PARAMS["target_radius"].annotation
+    MaxGap = PARAMS["max_gap_s"].annotation
     Speed = PARAMS["min_heading_speed"].annotation
     ExactFocal = PARAMS["exact_focal"].annotation
 
@@ -197,6 +199,7 @@ class TargetSpec(StrictModel):
         ),
     )
     segment: Integer = Field(default=0, ge=0, description="which good segment of the track, from 0")
+    max_gap_s: MaxGap = param_field("max_gap_s")
     start_s: Number = Field(
         default=0.0,
         ge=0,

@@ -59,7 +59,7 @@ def load_target(plan: Plan) -> PlanTarget:
         path = tgt.path
         assert path is not None
         try:
-            segments = load_trajectories(path, fps)
+            segments = load_trajectories(path, fps, max_gap_s=tgt.max_gap_s)
         except ValueError as exc:
             raise PlanError(f"{src}: target.track: {str(exc).splitlines()[0]}") from None
         if tgt.segment >= len(segments):

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uavcine.estimation.readings import paper_prediction
-from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.model.camera import DEFAULT_FPS, ZENMUSE_Z30, Camera
 from uavcine.model.feasibility import (
     AdaptiveRMax,
     RMaxPolicy,
@@ -105,7 +105,7 @@ class ReplayOptions:
         Below this subject speed [m/s] the TCS heading holds its last value.
     """
 
-    fps: float = 30.0
+    fps: float = DEFAULT_FPS
     offset_s: float = 0.0
     camera: Camera = ZENMUSE_Z30
     shots: tuple[ShotType, ...] = SHOT_TYPES

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.signal import fftconvolve
 from scipy.special import ndtr, ndtri
 
+from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.trajectory import Trajectory
 from uavcine.util.validation import FloatArray, nonnegative_float, positive_float
 
@@ -162,7 +163,7 @@ class CyclistParams:
 
 def synthetic_cyclist(
     duration_s: float,
-    fps: float = 30.0,
+    fps: float = DEFAULT_FPS,
     *,
     seed: int,
     params: CyclistParams = CyclistParams(),

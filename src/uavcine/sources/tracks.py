@@ -20,6 +20,7 @@ import pymap3d
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_smoothing_spline
 
+from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.trajectory import Trajectory
 from uavcine.sources.readers import (
     RawTrack,
@@ -251,7 +252,7 @@ def resample(
 
 def load_trajectories(
     path: str | os.PathLike[str],
-    fps: float = 30.0,
+    fps: float = DEFAULT_FPS,
     *,
     min_duration_s: float = 10.0,
     smoothing: float | None = DEFAULT_SMOOTHING_S,

@@ -30,6 +30,7 @@ from uavcine.cli.common import UserError, plain_option, plain_options
 from uavcine.cli.geometry import COMMANDS as GEOMETRY_COMMANDS
 from uavcine.cli.geometry import expand_pixel_size
 from uavcine.cli.geometry import register as register_geometry
+from uavcine.util.extras import MissingExtraError
 
 __all__ = ["LAZY_COMMANDS", "LazyCommand", "UserError", "app", "build_command", "main"]
 
@@ -191,6 +192,11 @@ def main(argv: list[str] | None = None) -> None:
         hint = f" (see '{' '.join(['uavcine', *words, '--help'])}')" if ctx else ""
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
         typer.echo(f"uavcine: error: {' '.join(message.split())}{hint}", err=True)
+        sys.exit(EXIT_USER_ERROR)
+    except MissingExtraError as exc:  # an optional dependency: name the extra that brings it
+        _traceback()
+        command = " ".join(["uavcine", *args[command_at : command_at + 1]])
+        typer.echo(f"uavcine: error: {command}: {_first_line(exc)}", err=True)
         sys.exit(EXIT_USER_ERROR)
     except MemoryError:
         _traceback()

@@ -24,6 +24,7 @@ from typing import Annotated
 
 import typer
 
+from uavcine.util.extras import ensure
 from uavcine.util.io import write_text
 
 __all__ = ["calibrate_command", "register", "replace_block", "update_doc"]
@@ -125,6 +126,7 @@ def calibrate_command(
         raise ValueError(f"--json {json_out}: is a folder")
     if write_docs and doc.exists() and not doc.is_file():
         raise ValueError(f"--doc {doc}: is not a file")
+    ensure("vision", "cv2")
     # Imported here, not at the top: OpenCV and the model stack would otherwise load with every
     # command of the CLI, which registers this one at start-up.
     from uavcine.experiments.calibration import (

@@ -25,6 +25,7 @@ from uavcine.loop.protocol import default_tracks
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.report.tables import print_evaluation
+from uavcine.util.extras import ensure
 from uavcine.util.io import write_json
 
 __all__ = ["GROUND_TRUTH_CHOICES", "evaluate", "register"]
@@ -117,6 +118,10 @@ def evaluate(
         fail(f"--workers must be >= 1: {workers}")
     if video is not None and not with_tracker:
         fail("--video needs --ground-truth tracker")
+    if with_tracker:
+        ensure("vision", "cv2")
+    if report is not None:
+        ensure("report", "plotly")
     if with_tracker:
         # Imported here: the tracker ground truth needs OpenCV, which the other modes do not.
         from uavcine.experiments.tracker_defaults import RECOMMENDED_CLI_DEFAULTS as tracked

@@ -22,6 +22,7 @@ from rich.table import Table
 from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
 from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema
 from uavcine.report.plan import write_plan_report
+from uavcine.util.extras import ensure
 
 __all__ = ["check_plan_command", "plan_schema_command", "print_check", "register"]
 
@@ -53,6 +54,8 @@ def check_plan_command(
     """Check a cinematography plan frame by frame: exit 0 if feasible throughout, 1 if not."""
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
         raise ValueError(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
+    if Path(timeline).suffix.lower() == ".parquet":
+        ensure("parquet", "pyarrow")
     merge_gap = check_merge_gap(merge_gap, where="--merge-gap")
     plan_obj = load_plan(plan)
     check = check_plan(plan_obj, merge_gap_s=merge_gap)

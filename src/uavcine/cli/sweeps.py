@@ -39,6 +39,9 @@ def sweep(
 
     Re-running the same sweep skips the cells already done.
     """
+    from uavcine.util.extras import ensure
+
+    ensure("sweeps", "dask", "distributed", "pyarrow", "threadpoolctl", "cv2")
     # Imported here, not at the top: dask, pyarrow and the model stack would otherwise load with
     # every command of the CLI, which registers this one at start-up.
     from uavcine.experiments.sweep_run import check_options, execute, failure_message

@@ -43,6 +43,7 @@ from uavcine.model.feasibility import AdaptiveRMax
 from uavcine.model.motions import Motion, MotionType, make_motion
 from uavcine.model.shots import ShotType
 from uavcine.sources.tracks import TrackWarning
+from uavcine.util.extras import require
 from uavcine.util.validation import FloatArray
 from uavcine.vision.render import Renderer
 
@@ -178,7 +179,8 @@ def _scores(c: Confusion, prefix: str) -> dict[str, Any]:
 @lru_cache(maxsize=2)
 def _renderer(camera: Camera, size: tuple[int, int]) -> Renderer:
     """The tracker ground truth's renderer (one per worker process); OpenCV on one thread."""
-    import cv2
+    with require("vision"):
+        import cv2
 
     cv2.setNumThreads(1)  # one thread per worker, like BLAS
     return Renderer(camera, size)

@@ -31,9 +31,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import dask
-from distributed import Client, LocalCluster, as_completed
-from distributed.diagnostics.plugin import WorkerPlugin
 from rich.console import Console
 from rich.progress import (
     BarColumn,
@@ -43,12 +40,18 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
-from threadpoolctl import threadpool_info, threadpool_limits  # type: ignore[import-untyped]
 
 from uavcine.experiments.sweep_cell import run_cell
 from uavcine.experiments.sweep_spec import RESULTS_VERSION, Cell, SweepError, SweepSpec, load_sweep
 from uavcine.experiments.sweep_store import consolidate, done_cells, write_part
+from uavcine.util.extras import require
 from uavcine.util.io import write_json
+
+with require("sweeps"):
+    import dask
+    from distributed import Client, LocalCluster, as_completed
+    from distributed.diagnostics.plugin import WorkerPlugin
+    from threadpoolctl import threadpool_info, threadpool_limits  # type: ignore[import-untyped]
 
 __all__ = [
     "ALLOWED_FAILURES",

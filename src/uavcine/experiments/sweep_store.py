@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from uavcine.experiments.sweep_spec import PARAMETERS, SweepError
+from uavcine.util.extras import require
 from uavcine.util.io import atomic_path
 
 __all__ = ["consolidate", "done_cells", "part_path", "results_schema", "write_part"]
@@ -30,7 +31,8 @@ def results_schema() -> Any:
     The parameters' columns are float64 for numbers and strings otherwise, in the order of
     :data:`uavcine.experiments.sweep_spec.PARAMETERS`.
     """
-    import pyarrow as pa
+    with require("parquet"):
+        import pyarrow as pa
 
     f64, i64, s = pa.float64(), pa.int64(), pa.string()
     fields = [pa.field("cell_id", s, nullable=False)]
@@ -66,7 +68,8 @@ def part_path(parts_dir: Path, cell_id: str) -> Path:
 
 def _write_parquet(path: Path, table: Any) -> None:
     """Write a table atomically, with fixed options: the same table gives the same bytes."""
-    import pyarrow.parquet as pq
+    with require("parquet"):
+        import pyarrow.parquet as pq
 
     with atomic_path(path) as tmp:
         pq.write_table(
@@ -80,7 +83,8 @@ def _write_parquet(path: Path, table: Any) -> None:
 
 def write_part(parts_dir: Path, row: Mapping[str, Any]) -> Path:
     """One cell's row as ``parts_dir/<cell id>.parquet`` (atomic)."""
-    import pyarrow as pa
+    with require("parquet"):
+        import pyarrow as pa
 
     table = pa.Table.from_pylist([dict(row)], schema=results_schema())
     path = part_path(parts_dir, str(row["cell_id"]))
@@ -90,8 +94,9 @@ def write_part(parts_dir: Path, row: Mapping[str, Any]) -> Path:
 
 def _read_part(path: Path, cell_id: str, schema: Any) -> Any | None:
     """The part's table if it is one complete row of ``cell_id``, else None."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    with require("parquet"):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
 
     try:
         table = pq.read_table(path, schema=schema)
@@ -139,7 +144,8 @@ def consolidate(cell_ids: Sequence[str], parts_dir: Path, out: Path) -> Path:
     SweepError
         If a part is missing or incomplete.
     """
-    import pyarrow as pa
+    with require("parquet"):
+        import pyarrow as pa
 
     ids = sorted(set(cell_ids))
     missing = [i for i in ids if not part_path(parts_dir, i).is_file()]

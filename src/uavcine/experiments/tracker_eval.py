@@ -39,7 +39,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult
@@ -49,10 +48,14 @@ from uavcine.experiments.tracker_pool import CellJob, run_cell_jobs
 from uavcine.loop.simulation import GROUND_TRUTHS, Q_ESTIMATORS, SimulationConfig
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.util.extras import require
 from uavcine.util.validation import FloatArray
 from uavcine.vision.render import Renderer
 from uavcine.vision.trackers import make_tracker
 from uavcine.vision.tracking import DEFAULT_IOU_THRESHOLD
+
+with require("vision"):
+    import cv2
 
 __all__ = [
     "TRACKER_GROUND_TRUTH",

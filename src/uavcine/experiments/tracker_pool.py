@@ -19,6 +19,7 @@ from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import SimulationConfig, Variants, simulate_variants
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.util.extras import require
 from uavcine.util.validation import FloatArray
 from uavcine.vision.render import Renderer
 
@@ -88,7 +89,8 @@ class CellJob:
 
 
 def _init_worker() -> None:
-    import cv2
+    with require("vision"):
+        import cv2
 
     cv2.setNumThreads(1)  # one process per core: no nested thread pools
 

@@ -72,6 +72,7 @@ from uavcine.planning.fixes import (
 from uavcine.planning.plan_target import PlanTarget, load_target
 from uavcine.planning.plans import WARMUP_FRAMES, Plan, ShotSpec, check_merge_gap, load_plan
 from uavcine.sources.sensors import GaussMarkovGNSS, measure
+from uavcine.util.extras import require
 from uavcine.util.io import atomic_path, write_json
 from uavcine.util.validation import FloatArray
 
@@ -464,8 +465,9 @@ def write_timeline(timeline: dict[str, np.ndarray], path: str | os.PathLike[str]
     """
     target = Path(path)
     if target.suffix.lower() == ".parquet":
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        with require("parquet"):
+            import pyarrow as pa
+            import pyarrow.parquet as pq
 
         table = pa.table({c: pa.array(timeline[c].tolist()) for c in TIMELINE_COLUMNS})
         with atomic_path(target) as tmp:

@@ -55,6 +55,7 @@ from uavcine.report.kit import (
     write_files,
 )
 from uavcine.report.tables import PAPER_TABLE_1
+from uavcine.util.extras import require
 from uavcine.util.io import write_text
 
 __all__ = ["PLOTLY_DIV_ID", "plotly_div", "write_evaluation_report"]
@@ -113,7 +114,8 @@ def write_evaluation_report(result: EvaluationResult, out_dir: str | os.PathLike
 
 def plotly_div(s: Sample, shot: str, clip_name: str) -> str:
     """One interactive f_s vs f_max figure, plotly.js inline (the page's only copy of it)."""
-    import plotly.graph_objects as go
+    with require("report"):
+        import plotly.graph_objects as go
 
     t = [round(float(v), 4) for v in s.t]
     fs = s.focal_length * 1e3

@@ -60,6 +60,7 @@ from uavcine.report.kit import (
     table,
     write_files,
 )
+from uavcine.util.extras import require
 from uavcine.util.io import write_json, write_text
 
 __all__ = ["load_rows", "pooled", "summarize", "swept", "write_sweep_report"]
@@ -105,7 +106,8 @@ _RULES = (("prob", "P(failure) > threshold", "-"), ("eq1", "Eq (1): f > f_max", 
 
 def load_rows(results: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """The rows of a ``results.parquet``, one dict per cell (sorted by cell id)."""
-    import pyarrow.parquet as pq
+    with require("parquet"):
+        import pyarrow.parquet as pq
 
     rows: list[dict[str, Any]] = pq.read_table(results).to_pylist()
     return rows

@@ -17,15 +17,18 @@ import os
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-import cv2
 import numpy as np
-from PIL import Image  # Pillow comes with matplotlib
+from PIL import Image
 
 from uavcine.experiments.tracker_cell import U8Image, render_clip
 from uavcine.experiments.tracker_eval import VideoClip
+from uavcine.util.extras import require
 from uavcine.util.io import atomic_path
 from uavcine.util.validation import FloatArray
 from uavcine.vision.render import Renderer
+
+with require("vision"):
+    import cv2
 
 __all__ = [
     "VIDEO_SUFFIXES",

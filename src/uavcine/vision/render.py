@@ -72,12 +72,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.model.geometry import image_size_pair, project_points
+from uavcine.util.extras import require
 from uavcine.util.validation import (
     FloatArray,
     as_finite,
@@ -91,6 +91,9 @@ from uavcine.vision.intrinsics import (
     sphere_roi_px,
 )
 from uavcine.vision.texture import GroundTexture, make_ground_texture
+
+with require("vision"):
+    import cv2
 
 __all__ = [
     "GroundTexture",

@@ -10,12 +10,15 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 import scipy.fft
 from numpy.typing import NDArray
 
+from uavcine.util.extras import require
 from uavcine.util.validation import positive_float
+
+with require("vision"):
+    import cv2
 
 __all__ = ["MIN_TILED_PX", "GroundTexture", "make_ground_texture"]
 

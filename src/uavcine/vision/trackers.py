@@ -83,11 +83,14 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uavcine.util.extras import require
 from uavcine.util.validation import as_finite
+
+with require("vision"):
+    import cv2
 
 __all__ = [
     "CONSTRUCTORS",

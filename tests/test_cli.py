@@ -271,7 +271,9 @@ def test_help_lists_every_command_without_loading_them(capsys):
     assert "--debug" in out
 
 
-@pytest.mark.parametrize("name", ["evaluate", "check-plan", "plan-schema", "sweep", "calibrate"])
+@pytest.mark.parametrize(
+    "name", ["evaluate", "check-plan", "plan-schema", "sweep", "calibrate", "examples"]
+)
 def test_lazy_commands_help_is_their_docstring(capsys, name):
     import importlib
     import inspect
@@ -347,3 +349,31 @@ def test_overflow_is_not_a_user_error_but_never_exit_1(capsys, monkeypatch):
     monkeypatch.setattr(uavcine.cli.geometry, "shot_type_for_coverage", overflow)
     code, _, err = run(capsys, "shot", "--coverage", "0.3")
     assert code == 3 and err.startswith("uavcine: internal error: OverflowError: ")
+
+
+# --- shipped examples ----------------------------------------------------------------------------
+
+
+def test_examples_are_listed_and_copied_from_the_package(capsys, tmp_path):
+    from uavcine.cli.examples import shipped_examples
+
+    repo_examples = Path(__file__).resolve().parents[1] / "examples"
+    names = sorted(p.name for p in repo_examples.iterdir())
+    assert [f.name for f in shipped_examples()] == names  # the repo's folder is the package's
+    assert "plan-ride.yaml" in names and "sweep-noise.yaml" in names
+    code, out, _ = run(capsys, "examples")
+    assert (code, out.split()) == (0, names)
+    code, _, err = run(capsys, "examples", str(tmp_path / "ex"))
+    assert (code, err) == (0, f"wrote {len(names)} examples to {tmp_path / 'ex'}\n")
+    for name in names:
+        assert (tmp_path / "ex" / name).read_bytes() == (repo_examples / name).read_bytes()
+    (tmp_path / "ex" / "plan-ride.yaml").write_text("mine")
+    code, _, err = run(capsys, "examples", str(tmp_path / "ex"))
+    assert code == 2
+    assert err.startswith(f"uavcine: error: {tmp_path / 'ex'}: would replace ")
+    assert (tmp_path / "ex" / "plan-ride.yaml").read_text() == "mine"  # nothing written
+    code, _, _ = run(capsys, "examples", str(tmp_path / "ex"), "--force")
+    assert code == 0
+    assert (tmp_path / "ex" / "plan-ride.yaml").read_bytes() == (
+        repo_examples / "plan-ride.yaml"
+    ).read_bytes()

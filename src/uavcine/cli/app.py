@@ -63,6 +63,9 @@ LAZY_COMMANDS: Mapping[str, LazyCommand] = {
         "uavcine.cli.calibrate",
         "Measure each tracker's search-radius factor w on rendered one-frame jumps.",
     ),
+    "examples": LazyCommand(
+        "uavcine.cli.examples", "Copy the example plans and sweeps into a folder (or list them)."
+    ),
 }
 
 EXIT_USER_ERROR = 2

@@ -39,6 +39,8 @@ BOLT = "elemnt-bolt-no-application-id-inside-developer-data-id.fit"
 NICK = "nick.fit"
 RUN = "developer-types-sample.fit"
 MULTISPORT = DATA / "activity-large-fenxi2-multisport.fit"
+#: nick.fit as python-fitparse ships it: cut inside its last record (the package ships a clean cut).
+CUT_NICK = DATA / "cut" / NICK
 FPS = 30.0
 
 
@@ -135,7 +137,7 @@ def test_partly_missing_altitude_is_interpolated_not_zeroed() -> None:
 
 
 def test_truncated_nick_fit_warns_once_and_keeps_records_before_the_cut() -> None:
-    (raw,), messages = _read(data_path(NICK))  # _read records the TrackWarnings
+    (raw,), messages = _read(CUT_NICK)  # _read records the TrackWarnings
     assert len(messages) == 1
     assert "nick.fit" in messages[0] and "14391 records" in messages[0]
     assert "\n" not in messages[0]
@@ -143,7 +145,7 @@ def test_truncated_nick_fit_warns_once_and_keeps_records_before_the_cut() -> Non
 
 
 def test_intact_files_do_not_warn() -> None:
-    for name in (EDGE, RUN, BOLT):
+    for name in (EDGE, RUN, BOLT, NICK):  # the shipped nick.fit is a clean cut
         assert _read(data_path(name))[1] == ()
     assert _read(MULTISPORT)[1] == ()
 
@@ -526,9 +528,19 @@ def test_resample_rejects_bad_input() -> None:
 # --- load_trajectories -----------------------------------------------------------------------
 
 
+def test_shipped_nick_is_the_cut_file_up_to_its_last_whole_record() -> None:
+    (shipped,), (cut,) = _read(data_path(NICK))[0], _read(CUT_NICK)[0]
+    assert (shipped.source, shipped.sport, len(shipped)) == (cut.source, cut.sport, 14383)
+    for field in ("time_s", "lat_deg", "lon_deg", "alt_m", "speed_mps"):
+        a, b = getattr(shipped, field), getattr(cut, field)
+        assert (a is None) == (b is None), field
+        if a is not None:
+            np.testing.assert_array_equal(a, b)
+
+
 def test_load_trajectories_nick() -> None:
     with pytest.warns(TrackWarning, match="14391 records"):
-        trajs = load_trajectories(data_path(NICK))
+        trajs = load_trajectories(CUT_NICK)
     assert [tr.name for tr in trajs] == [f"nick.fit#0/seg{k}" for k in range(12)]
     assert all(tr.fps == FPS and tr.t[0] == 0.0 for tr in trajs)
     assert all(tr.duration >= 10.0 for tr in trajs)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -30,7 +31,7 @@ def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
 
 
 def test_fmax_json_matches_the_library(capsys):
-    code, out, err = run(capsys, *FMAX, "--json")
+    code, out, err = run(capsys, *FMAX, "--json", "-")
     assert (code, err) == (0, "")
     payload = json.loads(out)
     expected = max_focal_length(
@@ -62,7 +63,7 @@ def test_fmax_text_is_in_millimetres(capsys):
 
 def test_fmax_closed_form_by_motion(capsys):
     args = ["fmax", "--position", "-28", "0", "10", "--deviation", "1", "-0.5", "0.4"]
-    args += ["--r-max", "200", "--pixel-size", "3e-6", "--motion", "chase", "--json"]
+    args += ["--r-max", "200", "--pixel-size", "3e-6", "--motion", "chase", "--json", "-"]
     code, out, _ = run(capsys, *args)
     assert code == 0
     expected = closed_form_fmax(
@@ -73,7 +74,7 @@ def test_fmax_closed_form_by_motion(capsys):
 
 def test_fmax_unbounded_is_null_in_json(capsys):
     args = ["fmax", "--position", "-30", "0", "0", "--deviation", "0", "0", "0"]
-    code, out, _ = run(capsys, *args, "--r-max", "100", "--pixel-size", "3e-6", "--json")
+    code, out, _ = run(capsys, *args, "--r-max", "100", "--pixel-size", "3e-6", "--json", "-")
     assert code == 0 and json.loads(out)["f_max_m"] is None
     code, out, _ = run(capsys, *args, "--r-max", "100", "--pixel-size", "3e-6")
     assert out.startswith("f_max = inf")
@@ -83,7 +84,7 @@ def test_fmax_unbounded_is_null_in_json(capsys):
     ("coverage", "shot"), [("0.04", "ELS"), ("0.2", "LS"), ("0.7499", "MCU"), ("0.75", "CU")]
 )
 def test_shot(capsys, coverage, shot):
-    code, out, _ = run(capsys, "shot", "--coverage", coverage, "--json")
+    code, out, _ = run(capsys, "shot", "--coverage", coverage, "--json", "-")
     assert code == 0
     assert json.loads(out) == {"shot": shot, "coverage": float(coverage)}
     assert run(capsys, "shot", "--coverage", coverage)[1] == shot + "\n"
@@ -93,7 +94,17 @@ def test_shot(capsys, coverage, shot):
 def test_focal_by_shot_and_by_coverage(capsys, exact):
     flag = ["--exact"] if exact else []
     code, out, _ = run(
-        capsys, "focal", "--distance", "30", "--target-radius", "1", "--shot", "CU", "--json", *flag
+        capsys,
+        "focal",
+        "--distance",
+        "30",
+        "--target-radius",
+        "1",
+        "--shot",
+        "CU",
+        "--json",
+        "-",
+        *flag,
     )
     assert code == 0
     payload = json.loads(out)
@@ -224,7 +235,7 @@ def test_bad_input_is_one_line_and_exit_code_2(capsys, case):
 
 def test_installed_script():
     # Two runs of the console script, started together (each pays the import of the package).
-    ok = [*FMAX, "--json"]
+    ok = [*FMAX, "--json", "-"]
     bad = ["fmax", "--position", "0", "0", "0", "--deviation", "0", "1", "0", "--r-max", "1"]
     bad += ["--pixel-size", "3e-6"]
     procs = [
@@ -300,7 +311,8 @@ def test_small_commands_start_without_the_heavy_stack():
         "for args in (['--help'], ['shot', '--coverage', '0.3'], ['focal', '--distance', '30',"
         " '--target-radius', '1', '--shot', 'CU'], ['fmax', '--position', '-30', '0', '10',"
         " '--deviation', '0', '1', '0', '--r-max', '100', '--pixel-size', '3e-6', '3e-6'],"
-        " ['shot', '--help']):\n"
+        " ['shot', '--help'], ['-h'], ['--version'],"
+        " ['shot', '--coverage', '0.3', '--json', '-']):\n"
         "    try:\n"
         "        main(args)\n"
         "    except SystemExit as exc:\n"
@@ -377,3 +389,113 @@ def test_examples_are_listed_and_copied_from_the_package(capsys, tmp_path):
     assert (tmp_path / "ex" / "plan-ride.yaml").read_bytes() == (
         repo_examples / "plan-ride.yaml"
     ).read_bytes()
+
+
+# --- conventions: --version, -h, completion, --json, metavars, ranges ---------------------------
+
+ALL_COMMANDS = ["fmax", "shot", "focal", "evaluate", "check-plan", "plan-schema", "sweep"]
+ALL_COMMANDS += ["calibrate", "examples"]
+
+
+def test_version_and_short_help(capsys):
+    code, out, err = run(capsys, "--version")
+    assert (code, out, err) == (0, f"uavcine {uavcine.__version__}\n", "")
+    _, long_help, _ = run(capsys, "--help")
+    code, out, _ = run(capsys, "-h")
+    assert (code, out) == (0, long_help)
+    for name in ("shot", "check-plan"):  # a geometry command and a lazy one
+        _, long_help, _ = run(capsys, name, "--help")
+        code, out, _ = run(capsys, name, "-h")
+        assert (code, out) == (0, long_help)
+        assert "-h, --help" in out
+
+
+def test_python_m_uavcine_help_and_version():
+    for args, expect in ((["--help"], "Usage: uavcine"), (["--version"], "uavcine 0.")):
+        r = subprocess.run(
+            [sys.executable, "-m", "uavcine", *args], capture_output=True, text=True, check=False
+        )
+        assert (r.returncode, r.stderr) == (0, "")
+        assert r.stdout.startswith(expect)
+
+
+def test_completion_is_enabled():
+    import os
+
+    env = {**os.environ, "SHELL": "/bin/bash"}
+    r = subprocess.run(
+        [str(EXE), "--show-completion"], capture_output=True, text=True, check=False, env=env
+    )
+    assert r.returncode == 0 and "_UAVCINE_COMPLETE=complete_bash" in r.stdout
+    env |= {"COMP_WORDS": "uavcine check-plan --me", "COMP_CWORD": "2"}
+    env["_UAVCINE_COMPLETE"] = "complete_bash"
+    r = subprocess.run([str(EXE)], capture_output=True, text=True, check=False, env=env)
+    assert (r.returncode, r.stdout.split()) == (0, ["--merge-gap"])
+
+
+@pytest.mark.parametrize("name", ALL_COMMANDS)
+def test_help_has_readable_metavars_and_one_json_meaning(capsys, name):
+    from uavcine.cli.common import JSON_HELP
+
+    code, out, _ = run(capsys, name, "--help")
+    assert code == 0
+    assert not re.search(r"<(\w+|\w+\[\w+\]|\w+(,\w+)+)>", out)  # <list[float]>, <int>, ...
+    text = " ".join(out.split())
+    if name not in ("plan-schema", "examples"):  # the schema is JSON; examples print no result
+        assert "--json PATH" in text
+        assert JSON_HELP in text
+
+
+def test_json_dash_is_stdout_and_a_path_a_file(capsys, tmp_path):
+    code, out, err = run(capsys, "shot", "--coverage", "0.7", "--json", "-")
+    assert (code, err) == (0, "")
+    assert json.loads(out) == {"coverage": 0.7, "shot": "MCU"}
+    assert not Path("-").exists()
+    path = tmp_path / "shot.json"
+    code, out, err = run(capsys, "shot", "--coverage", "0.7", "--json", str(path))
+    assert (code, out, err) == (0, "MCU\n", f"wrote {path}\n")
+    assert json.loads(path.read_text()) == {"coverage": 0.7, "shot": "MCU"}
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["shot", "--coverage", "1.7"],
+        ["focal", "--coverage", "2", "--distance", "30", "--target-radius", "1"],
+    ],
+)
+def test_coverage_outside_its_range_is_refused(capsys, args):
+    code, out, err = run(capsys, *args)
+    assert (code, out) == (2, "")
+    assert err == f"uavcine: error: --coverage must be in (0, 1]: {float(args[2])}\n"
+
+
+def test_no_infinity_in_json(capsys):
+    args = ["focal", "--distance", "1e308", "--target-radius", "1", "--shot", "CU", "--exact"]
+    code, out, err = run(capsys, *args, "--json", "-")
+    assert (code, out) == (2, "")
+    assert err == (
+        "uavcine: error: f_s overflows for these inputs: give values of a realistic size\n"
+    )
+    fmax = ["fmax", "--position", "-30", "0", "0", "--deviation", "0", "0", "0"]
+    code, out, _ = run(capsys, *fmax, "--r-max", "100", "--pixel-size", "3e-6", "--json", "-")
+    assert code == 0 and "Infinity" not in out
+    assert json.loads(out) == {
+        "f_max_m": None,
+        "motion": "general",
+        "note": "unbounded: the target does not move in the image",
+    }
+
+
+def test_check_plan_tables_are_whole_in_a_pipe_and_json_goes_to_stdout(capsys, tmp_path):
+    plan = Path(__file__).resolve().parents[1] / "examples" / "plan-ride.yaml"
+    code, out, _ = run(capsys, "check-plan", str(plan), "--out", str(tmp_path / "a"))
+    assert code == 1
+    assert "…" not in out  # rich cuts cells to 80 columns when stdout is not a terminal
+    assert "30.37-30.60" in out and "3.4 m (0.135x)" in out
+    code, out, err = run(
+        capsys, "check-plan", str(plan), "--out", str(tmp_path / "b"), "--json", "-"
+    )
+    assert code == 1
+    assert json.loads(out) == json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert "Infeasible intervals" in err  # the tables, out of the JSON's way

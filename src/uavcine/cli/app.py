@@ -26,7 +26,8 @@ import typer
 from typer.core import TyperCommand, TyperGroup
 from typer.exceptions import TyperException
 
-from uavcine.cli.common import UserError, plain_option, plain_options
+from uavcine import __version__
+from uavcine.cli.common import UserError, plain_option, plain_options, readable_metavars
 from uavcine.cli.geometry import COMMANDS as GEOMETRY_COMMANDS
 from uavcine.cli.geometry import expand_pixel_size
 from uavcine.cli.geometry import register as register_geometry
@@ -72,11 +73,16 @@ EXIT_USER_ERROR = 2
 EXIT_INTERNAL_ERROR = 3
 
 
-def _typer_app(cls: type[TyperGroup] | None = None) -> typer.Typer:
+#: ``-h`` as well as ``--help``, on every command (click passes it down to sub-contexts).
+CONTEXT_SETTINGS: dict[str, Any] = {"help_option_names": ["-h", "--help"]}
+
+
+def _typer_app(cls: type[TyperGroup] | None = None, completion: bool = False) -> typer.Typer:
     # rich_markup_mode=None: plain click help, without importing rich at start-up.
     return typer.Typer(
         cls=cls,
-        add_completion=False,
+        add_completion=completion,
+        context_settings=CONTEXT_SETTINGS,
         no_args_is_help=True,
         pretty_exceptions_enable=False,
         rich_markup_mode=None,
@@ -116,20 +122,36 @@ class _LazyGroup(TyperGroup):
 def _load(name: str, lazy: LazyCommand) -> Any:
     sub = _typer_app()
     importlib.import_module(lazy.module).register(sub)
-    return typer.main.get_group(sub).commands[name]
+    command = typer.main.get_group(sub).commands[name]
+    readable_metavars(command)
+    return command
 
 
-app = _typer_app(_LazyGroup)
+# Completion (--install-completion, --show-completion) costs nothing at start-up: typer's
+# completion module is loaded by typer itself.
+app = _typer_app(_LazyGroup, completion=True)
 register_geometry(app)
 
 #: Set by the global ``--debug`` option for the run in progress.
 _debug = False
 
 
+def _show_version(value: bool) -> None:
+    if value:
+        typer.echo(f"uavcine {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
 def _root(
     debug: Annotated[
         bool, typer.Option("--debug", help="Show the traceback of an error (for bug reports).")
+    ] = False,
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", is_eager=True, callback=_show_version, help="Print the version and exit."
+        ),
     ] = False,
 ) -> None:
     """Shot-type feasibility for autonomous drone cinematography."""
@@ -140,11 +162,15 @@ def _root(
 def build_command() -> TyperGroup:
     """The click group of :data:`app` with the :data:`LAZY_COMMANDS` placeholders."""
     group = typer.main.get_group(app)
+    if not any(p.name == "install_completion" for p in group.params):
+        # typer adds them in get_command (its __call__), not in get_group.
+        group.params.extend(typer.main.get_install_completion_arguments())
     plain_options(group)
     for name in GEOMETRY_COMMANDS:
         command = group.commands[name]
         if isinstance(command, TyperCommand):
             plain_options(command)
+            readable_metavars(command)
     for name, lazy in LAZY_COMMANDS.items():
         if name not in group.commands:
             group.add_command(_Placeholder(name, lazy))

@@ -15,7 +15,6 @@ unless ``--write-docs`` is given: then the calibration, comparison and agreement
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -24,6 +23,7 @@ from typing import Annotated
 
 import typer
 
+from uavcine.cli.common import JSON_HELP, to_stdout, write_result
 from uavcine.util.extras import ensure
 from uavcine.util.io import write_text
 
@@ -103,7 +103,7 @@ def calibrate_command(
     ] = False,
     workers: Annotated[int, typer.Option(help="Processes for the comparison.")] = 1,
     json_out: Annotated[
-        Path | None, typer.Option("--json", help="Write the fits and comparison here.")
+        Path | None, typer.Option("--json", help=f"The fits and comparison. {JSON_HELP}")
     ] = None,
     write_docs: Annotated[
         bool,
@@ -147,6 +147,7 @@ def calibrate_command(
     names = [make_tracker(t).name for t in tracker] if tracker else list(TRACKER_NAMES)
     command = _command(tracker, repeats, seed, boot, compare, compare_only, workers, json_out)
     t_all = time.perf_counter()
+    say = _err if to_stdout(json_out) else typer.echo  # stdout holds the JSON alone
     w_used: dict[str, float] = {}
     out: dict[str, object] = {}
     if not compare_only:
@@ -158,12 +159,12 @@ def calibrate_command(
         cal = calibrate(names, repeats=repeats, seed=seed, n_boot=boot, progress=report)
         table = calibration_table(cal)
         seconds = time.perf_counter() - t_all
-        typer.echo(table)
+        say(table)
         w_used = {n: tc.pooled.w for n, tc in cal.items()}
-        typer.echo("\nTRACKER_W = {")
+        say("\nTRACKER_W = {")
         for n, tc in cal.items():
-            typer.echo(f'    "{n}": {tc.pooled.w:.2f},  # 95 % CI {w_cell(tc.pooled)}')
-        typer.echo("}")
+            say(f'    "{n}": {tc.pooled.w:.2f},  # 95 % CI {w_cell(tc.pooled)}')
+        say("}")
         _err(f"\ncalibration: {seconds:.0f} s")
         out["calibration"] = {
             n: {
@@ -198,9 +199,9 @@ def calibrate_command(
         seconds = time.perf_counter() - t0
         table = comparison_table(cmp)
         agreement = agreement_table(cmp)
-        typer.echo(table)
-        typer.echo("")
-        typer.echo(agreement)
+        say(table)
+        say("")
+        say(agreement)
         _err(f"\ncomparison: {seconds:.0f} s")
         out["comparison"] = cmp
         if write_docs:
@@ -213,6 +214,4 @@ def calibrate_command(
             )
             update_doc(doc, COMPARISON_BLOCK, table + "\n\n" + note)
             update_doc(doc, AGREEMENT_BLOCK, agreement + "\n\n" + note)
-    if json_out is not None:
-        write_text(json_out, json.dumps(out, indent=2, sort_keys=True) + "\n")
-        _err(f"wrote {json_out}")
+    write_result(json_out, out)

@@ -19,9 +19,21 @@ from collections.abc import Callable
 from typing import Any, NoReturn
 
 import typer
-from typer.core import TyperCommand, TyperGroup, TyperOption
+from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
 
-__all__ = ["PlainCommand", "UserError", "emit", "fail", "plain_option", "plain_options"]
+__all__ = [
+    "JSON_HELP",
+    "PlainCommand",
+    "UserError",
+    "emit",
+    "fail",
+    "plain_option",
+    "plain_options",
+    "readable_metavars",
+    "to_stdout",
+    "wide_console",
+    "write_result",
+]
 
 
 class UserError(Exception):
@@ -33,9 +45,49 @@ def fail(message: str) -> NoReturn:
     raise UserError(message)
 
 
-def emit(payload: dict[str, object], as_json: bool, text: str) -> None:
-    """Print ``payload`` as one JSON object (``--json``) or ``text``."""
-    typer.echo(json.dumps(payload, sort_keys=True) if as_json else text)
+#: The help of every command's ``--json``: one meaning everywhere.
+JSON_HELP = "Also write the result as JSON to PATH; '-' prints it instead of the text."
+
+
+def to_stdout(json_to: object) -> bool:
+    """Whether a ``--json`` value means standard output (``-``)."""
+    return json_to is not None and str(json_to) == "-"
+
+
+def write_result(json_to: object, payload: object, *, indent: int | None = 2) -> None:
+    """Write ``payload`` as the ``--json`` value says: ``-`` prints it, a path gets the file
+    (atomically, ``wrote PATH`` on stderr). Non-finite numbers are refused (JSON has none)."""
+    if json_to is None:
+        return
+    if to_stdout(json_to):
+        typer.echo(json.dumps(payload, indent=indent, sort_keys=True, allow_nan=False))
+        return
+    from uavcine.util.io import write_json  # tempfile is not needed at start-up
+
+    write_json(str(json_to), payload)
+    typer.echo(f"wrote {json_to}", err=True)
+
+
+#: The width of a console that is not a terminal (a pipe, a log): wide enough that no table of
+#: the CLI is cut (rich's default there is 80 columns, which cuts the plan's intervals).
+PIPE_WIDTH = 1000
+
+
+def wide_console(stderr: bool = False) -> Any:
+    """A rich ``Console`` on stdout (or stderr): the terminal's width on a terminal, else
+    :data:`PIPE_WIDTH` columns. rich is imported here, not at start-up."""
+    from rich.console import Console
+
+    console = Console(stderr=stderr)
+    return console if console.is_terminal else Console(stderr=stderr, width=PIPE_WIDTH)
+
+
+def emit(payload: dict[str, object], json_to: str | None, text: str) -> None:
+    """Print ``text``, or ``payload`` as one JSON line for ``--json -``; ``--json PATH`` also
+    writes ``payload`` there."""
+    if not to_stdout(json_to):
+        typer.echo(text)
+    write_result(json_to, payload, indent=None)
 
 
 class _PlainConversion:
@@ -118,3 +170,46 @@ def plain_options(command: TyperCommand | TyperGroup) -> None:
         plain_option(param)
     if type(command) is TyperCommand:
         command.__class__ = PlainCommand
+
+
+#: The metavar of an option by its value type (typer's own reads ``<list[float]>``).
+_METAVARS = {"float": "NUMBER", "int": "INTEGER", "str": "TEXT", "Path": "PATH", "bool": "BOOL"}
+
+
+def _metavar(annotation: Any) -> str | None:
+    origin = typing.get_origin(annotation)
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if origin in (typing.Union, types.UnionType) and len(args) == 1:
+        return _metavar(args[0])
+    if origin is list and len(args) == 1:
+        return _metavar(args[0])  # repeatable: one value per use
+    if origin is tuple and args and Ellipsis not in args:
+        names = [_metavar(a) for a in args]
+        return None if None in names else " ".join(typing.cast("list[str]", names))
+    return _METAVARS.get(getattr(annotation, "__name__", ""))
+
+
+class _NamedArgument(TyperArgument):
+    """An argument listed by its name alone (typer adds its type: ``PLAN <path>``)."""
+
+    def display_type_rich(self, ctx: Any) -> str | None:
+        return None
+
+
+def readable_metavars(command: Any) -> None:
+    """Give each value option of ``command`` that has no metavar of its own one named by its
+    type (``NUMBER``, ``INTEGER``, ``TEXT``, ``PATH``; a tuple's per value), and each argument
+    its name in capitals."""
+    for param in getattr(command, "params", ()):
+        if param.metavar is not None or getattr(param, "is_flag", False):
+            continue
+        if type(param) is TyperArgument:  # named as in the usage line (PLAN), without <path>
+            param.metavar = (param.name or "value").upper()
+            param.__class__ = _NamedArgument
+            continue
+        if not isinstance(param, TyperOption):
+            continue
+        descriptor = getattr(param, "type_descriptor", None)
+        name = _metavar(getattr(descriptor, "annotation", None))
+        if name is not None:
+            param.metavar = name

@@ -17,7 +17,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-from uavcine.cli.common import fail
+from uavcine.cli.common import JSON_HELP, fail, to_stdout, wide_console, write_result
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
 from uavcine.loop.config import GroundTruth, SimulationConfig
 from uavcine.loop.params import PARAMS, check
@@ -26,7 +26,6 @@ from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.report.tables import print_evaluation
 from uavcine.util.extras import ensure
-from uavcine.util.io import write_json
 
 __all__ = ["GROUND_TRUTH_CHOICES", "evaluate", "register"]
 
@@ -103,7 +102,7 @@ def evaluate(
     workers: Annotated[
         int, typer.Option(help="Processes for the tracker ground truth (same numbers).")
     ] = 1,
-    json_out: Annotated[Path | None, typer.Option("--json", help="Write the JSON here.")] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
     report: Annotated[Path | None, typer.Option(help="Write PNG plots and an HTML page here.")] = (
         None
     ),
@@ -180,6 +179,8 @@ def evaluate(
         **grid,
     )
     result: EvaluationResult
+    # With the JSON on stdout, the tables go to stderr.
+    tables = wide_console(stderr=to_stdout(json_out))
     if with_tracker:
         from uavcine.experiments.tracker_eval import run_tracker_evaluation
         from uavcine.report.tracker_tables import print_agreement
@@ -194,43 +195,49 @@ def evaluate(
             lambda cb: run_tracker_evaluation(
                 config, name, keep_video=video is not None, progress=cb, workers=workers
             ),
+            unit="frames",
+            per_step=round(values["duration_s"] * values["fps"]),  # the library counts clips
         )
-        print_evaluation(tracked_result)
-        print_agreement(tracked_result)
+        print_evaluation(tracked_result, tables)
+        print_agreement(tracked_result, tables)
         result = tracked_result
         if video is not None and tracked_result.video is not None:
             write_tracking_video(video, tracked_result.video)
             typer.echo(f"wrote {video}", err=True)
     else:
-        result = _with_progress("simulating", lambda cb: run_evaluation(config, progress=cb))
-        print_evaluation(result)
+        result = _with_progress(
+            "simulating", lambda cb: run_evaluation(config, progress=cb), unit="cells"
+        )
+        print_evaluation(result, tables)
     if report is not None:  # before the JSON: a failing report leaves no result behind
         # Imported here: matplotlib is needed only for the report.
         from uavcine.report.evaluation import write_evaluation_report
 
         index = write_evaluation_report(result, report)
         typer.echo(f"wrote {index}", err=True)
-    if json_out is not None:
-        write_json(json_out, result.to_json())
-        typer.echo(f"wrote {json_out}", err=True)
+    write_result(json_out, result.to_json())
 
 
-def _with_progress(label: str, job: Callable[[Callable[[int, int], None]], T]) -> T:
-    """Run ``job(callback)`` under a rich progress bar on stderr (hidden when not a terminal)."""
+def _with_progress(
+    label: str, job: Callable[[Callable[[int, int], None]], T], unit: str, per_step: int = 1
+) -> T:
+    """Run ``job(callback)`` under a rich progress bar on stderr (hidden when not a terminal),
+    with the time left; the job counts steps of ``per_step`` ``unit`` each."""
     console = Console(stderr=True)
     with Progress(
         TextColumn(label),
         BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
+        TextColumn("{task.fields[count]}"),
         TimeRemainingColumn(),
         console=console,
         transient=True,
         disable=not console.is_terminal,
     ) as bar:
-        task = bar.add_task(label, total=None)
+        task = bar.add_task(label, total=None, count="")
 
         def callback(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
+            done, total = done * per_step, total * per_step
+            bar.update(task, completed=done, total=total, count=f"{done:,}/{total:,} {unit}")
 
         return job(callback)
 

@@ -19,6 +19,7 @@ from rich.console import Console, JustifyMethod
 from rich.markup import escape
 from rich.table import Table
 
+from uavcine.cli.common import JSON_HELP, to_stdout, wide_console, write_result
 from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
 from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema
 from uavcine.report.plan import write_plan_report
@@ -50,6 +51,9 @@ def check_plan_command(
     report: Annotated[
         bool, typer.Option("--report/--no-report", help="Write timeline.png, map.png, report.html.")
     ] = True,
+    json_to: Annotated[
+        Path | None, typer.Option("--json", help=f"The summary (as summary.json). {JSON_HELP}")
+    ] = None,
 ) -> None:
     """Check a cinematography plan frame by frame: exit 0 if feasible throughout, 1 if not."""
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
@@ -63,7 +67,8 @@ def check_plan_command(
     paths = write_check(
         check, folder, timeline=timeline, report=write_plan_report if report else None
     )
-    print_check(check, Console())
+    print_check(check, wide_console(stderr=to_stdout(json_to)))
+    write_result(json_to, check.summary())
     typer.echo(f"wrote {', '.join(str(p) for p in paths.values())}", err=True)
     if check.exit_code:
         raise SystemExit(check.exit_code)

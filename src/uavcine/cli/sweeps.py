@@ -17,6 +17,8 @@ from typing import Annotated
 
 import typer
 
+from uavcine.cli.common import JSON_HELP, to_stdout, wide_console, write_result
+
 __all__ = ["register", "sweep"]
 
 
@@ -34,6 +36,10 @@ def sweep(
         int, typer.Option(help="Worker processes of the local cluster (one thread each).")
     ] = 2,
     report: Annotated[bool, typer.Option(help="Write the PNG/HTML report into OUT/report.")] = True,
+    json_to: Annotated[
+        Path | None,
+        typer.Option("--json", help=f"The summary table's numbers (needs --report). {JSON_HELP}"),
+    ] = None,
 ) -> None:
     """Run a parameter sweep on Dask: cells stream to OUT/parts, then OUT/results.parquet.
 
@@ -46,10 +52,22 @@ def sweep(
     # every command of the CLI, which registers this one at start-up.
     from uavcine.experiments.sweep_run import check_options, execute, failure_message
     from uavcine.experiments.sweep_spec import SweepError, load_sweep
+    from uavcine.experiments.sweep_store import done_cells
 
     check_options(scheduler, workers)
+    if json_to is not None and not report:
+        raise SweepError("--json needs --report (the summary is the report's)")
     spec = load_sweep(sweep_file)
     out_dir = out if out is not None else Path("sweeps") / sweep_file.stem
+    ids = [c.cell_id for c in spec.cells]
+    parts = out_dir / "parts"
+    todo = len(ids) - (len(done_cells(ids, parts)) if parts.is_dir() else 0)
+    if todo:  # starting the workers takes seconds with no output of its own
+        where = f"a local Dask cluster ({workers} workers)" if scheduler == "local" else scheduler
+        typer.echo(
+            f"sweep {spec.name}: {todo} of {len(ids)} cells to compute; starting {where} ...",
+            err=True,
+        )
     run = execute(spec, out_dir, scheduler, workers, progress=True)
     typer.echo(
         f"{run.cells} cells: {run.computed} computed, {run.skipped} already done, "
@@ -64,12 +82,13 @@ def sweep(
 
         index = write_sweep_report(run.results, out_dir / "report", title=f"sweep {spec.name}")
         typer.echo(f"wrote {index}", err=True)
-        _print_summary(summarize(load_rows(run.results)))
+        summary = summarize(load_rows(run.results))
+        _print_summary(summary, stderr=to_stdout(json_to))
+        write_result(json_to, summary)
 
 
-def _print_summary(summary: dict[str, object]) -> None:
+def _print_summary(summary: dict[str, object], stderr: bool = False) -> None:
     """ROC AUC of P(failure) and F-measures per estimator and shot type, as a rich table."""
-    from rich.console import Console
     from rich.table import Table
 
     shots: list[str] = summary["shots"]  # type: ignore[assignment]
@@ -94,7 +113,7 @@ def _print_summary(summary: dict[str, object]) -> None:
             auc = f(b.get("mean_cell_auc_prob"))
             cells.append(f"{auc} | {f(prob.get('f1'))} | {f(eq1.get('f1'))}")
         table.add_row(e, *cells)
-    Console().print(table)
+    wide_console(stderr=stderr).print(table)
 
 
 def register(app: typer.Typer) -> None:

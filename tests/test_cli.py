@@ -499,3 +499,17 @@ def test_check_plan_tables_are_whole_in_a_pipe_and_json_goes_to_stdout(capsys, t
     assert code == 1
     assert json.loads(out) == json.loads((tmp_path / "b" / "summary.json").read_text())
     assert "Infeasible intervals" in err  # the tables, out of the JSON's way
+
+
+def test_evaluate_json_dash_is_the_file_on_stdout(capsys, tmp_path):
+    from uavcine.sources.readers import data_path
+
+    bolt = data_path("elemnt-bolt-no-application-id-inside-developer-data-id.fit")
+    args = ["evaluate", "--synthetic", "1", "--clips-per-track", "1", "--duration", "4"]
+    args += ["--no-sweep", "--motion", "chase", "--shot", "CU", "--track", str(bolt)]
+    code, out, err = run(capsys, *args, "--json", "-")
+    assert code == 0
+    assert "Table 1" in err  # the tables, out of the JSON's way
+    code, text, _ = run(capsys, *args, "--json", str(tmp_path / "e.json"))
+    assert code == 0 and "Table 1" in text
+    assert out == (tmp_path / "e.json").read_text()  # the same bytes as the file

@@ -1,0 +1,47 @@
+"""``uavcine sweep`` through the CLI's entry point: the line while the cluster starts, whole
+tables in a pipe and ``--json -``."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from uavcine.cli.app import main
+
+SWEEP = """\
+name: two
+seed: 3
+data: {synthetic: 1, duration_s: 4, clips_per_track: 1}
+fixed: {track: synthetic, motion: chase, shot: CU}
+grid:
+  estimator: [paper, kf-ca]
+"""
+
+
+def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    try:
+        main(list(args))
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_sweep_says_the_cluster_starts_and_prints_json(tmp_path, capsys):
+    path = tmp_path / "two.yaml"
+    path.write_text(SWEEP, encoding="utf-8")
+    out_dir = tmp_path / "out"
+    args = ["sweep", str(path), "--out", str(out_dir), "--workers", "1", "--json", "-"]
+    code, out, err = _run(capsys, *args)
+    assert code == 0, err
+    assert err.startswith("sweep two: 2 of 2 cells to compute; starting a local Dask cluster")
+    summary = json.loads(out)  # stdout holds the JSON alone; the table went to stderr
+    assert summary["estimators"] == ["paper", "kf-ca"]
+    assert "mean cell ROC AUC" in err
+    # Done already: no cluster to start, so no such line.
+    code, out, err = _run(capsys, *args)
+    assert code == 0 and "starting" not in err
+    assert "2 cells: 0 computed, 2 already done" in err
+    assert json.loads(out) == summary

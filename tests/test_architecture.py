@@ -38,6 +38,8 @@ def _modules() -> dict[str, Path]:
     out = {}
     for path in sorted(SRC.rglob("*.py")):
         rel = path.relative_to(SRC).with_suffix("")
+        if rel.parts[0] == "data":  # package data (the example scripts), not the library
+            continue
         parts = [p for p in rel.parts if p != "__init__"]
         out[".".join(["uavcine", *parts])] = path
     return out

@@ -9,12 +9,12 @@ as ``check-plan`` does).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from uavcine.cli.common import JSON_HELP, to_stdout, write_result
 from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.planning.replay import Q_READINGS, Replay, ReplayOptions, replay, shot_list
 from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
@@ -143,17 +143,13 @@ def replay_command(
     report: Annotated[
         bool, typer.Option("--report/--no-report", help="Write timeline.png, map.png, report.html.")
     ] = True,
-    json_out: Annotated[
-        str | None, typer.Option("--json", help="Also print the summary as JSON: '-' for stdout.")
-    ] = None,
+    json_out: Annotated[str | None, typer.Option("--json", metavar="PATH", help=JSON_HELP)] = None,
 ) -> None:
     """Replay a real flight frame by frame: the feasible shots, and a zoom over f_max (exit 1)."""
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
         raise ValueError(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
     if subject not in ("follow_target", "estimate"):
         raise ValueError(f"--subject must be follow_target or estimate: {subject!r}")
-    if json_out not in (None, "-"):
-        raise ValueError(f"--json takes '-' (stdout): {json_out!r}")
     try:
         shots = shot_list(shot)
     except ValueError as exc:
@@ -182,10 +178,9 @@ def replay_command(
 
         paths.update(write_replay_report(rep, folder))
     s = summary(rep)
-    if json_out == "-":
-        typer.echo(json.dumps(s, indent=2, sort_keys=True))
-    else:
+    if not to_stdout(json_out):
         typer.echo(_text(s))
+    write_result(json_out, s)
     typer.echo(f"wrote {', '.join(str(p) for p in paths.values())}", err=True)
     if rep.exit_code:
         raise SystemExit(rep.exit_code)

@@ -272,7 +272,7 @@ def test_paper_estimator_reproduces_simulate_variants(loop_data):
     for motion in (MotionType.CHASE, MotionType.FLYBY):
         m = protocol_motion(motion, 8.0)
         args = (p, p + sigma * zt, sigma * zu, m, ShotType.CU.coverage)
-        v = simulate_variants(*args, SimulationConfig(), [("causal", "true")])
+        v = simulate_variants(*args, SimulationConfig(), [("causal", "geometric")])
         ests = {"paper": ESTIMATORS["paper"], "polyfit-3": ESTIMATORS["polyfit-3"]}
         out = simulate_estimators(*args, SimulationConfig(), ests, sigma=sigma)
         paper = out["paper"]

@@ -70,7 +70,7 @@ def test_closed_loop_returns_the_q_it_judged_with() -> None:
     config = SimulationConfig()
     motion = protocol_motion(MotionType.ORBIT, 40 / fps)
     out = simulate_variants(
-        true, measured, np.zeros_like(true), motion, 0.85, config, [("causal", "true")]
+        true, measured, np.zeros_like(true), motion, 0.85, config, [("causal", "geometric")]
     )
     res = out.base
     q_wcs = paper_prediction(measured, fps).q("causal", measured, true, fps)

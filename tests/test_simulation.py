@@ -110,7 +110,9 @@ def test_variants_share_geometry_and_match_single_runs() -> None:
         np.testing.assert_array_equal(pred, single.predicted_failure)
         np.testing.assert_array_equal(fail, single.failure)
     # The readings really differ: the lookahead estimate sees the measurement at t+1.
-    assert (out.labels[("causal", "true")][0] != out.labels[("lookahead", "true")][0]).any()
+    assert (
+        out.labels[("causal", "geometric")][0] != out.labels[("lookahead", "geometric")][0]
+    ).any()
 
 
 def test_zoom_range_clamps_the_focal_length() -> None:
@@ -132,3 +134,13 @@ def test_bad_inputs_name_the_argument() -> None:
         SimulationConfig(q_estimator="psychic")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match=r"'fps': must be in \(0, 1000\]"):
         SimulationConfig(fps=0)
+
+
+def test_the_former_name_of_the_geometric_ground_truth_is_read() -> None:
+    """`true` (and YAML's bare true) was the geometric ground truth's name before."""
+    assert SimulationConfig(ground_truth="true").ground_truth == "geometric"  # type: ignore[arg-type]
+    from uavcine.loop.params import check
+
+    assert check("ground_truth", True) == "geometric"
+    with pytest.raises(ValueError, match="unknown 'psychic'"):
+        check("ground_truth", "psychic")

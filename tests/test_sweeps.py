@@ -221,7 +221,10 @@ def test_parameter_choices_are_the_simulations():
     from uavcine.loop import params
 
     def choices(name: str) -> set[str]:
-        return set(typing.get_args(next(p for p in PARAMETERS if p.name == name).annotation))
+        annotation = next(p for p in PARAMETERS if p.name == name).annotation
+        if typing.get_origin(annotation) is typing.Annotated:
+            annotation = typing.get_args(annotation)[0]
+        return set(typing.get_args(annotation))
 
     assert choices("q_estimator") == set(params.Q_ESTIMATORS)
     assert choices("ground_truth") == set(params.GROUND_TRUTHS)
@@ -256,7 +259,7 @@ def test_cells_expand_the_grid_with_stable_ids(tmp_path):
         "track": "synthetic",
         "estimator": "paper",
         "q_estimator": "causal",
-        "ground_truth": "true",
+        "ground_truth": "geometric",
         "w": 1.5,
         "placement": "ulm",
         "p_threshold": 0.5,
@@ -264,7 +267,7 @@ def test_cells_expand_the_grid_with_stable_ids(tmp_path):
     }
     # The id is a hash of the cell's canonical parameters: fixed across runs and machines
     # (if this changes, done cells of old sweeps are recomputed: bump RESULTS_VERSION then).
-    assert first.cell_id == "3cd462ddecdb8327"  # RESULTS_VERSION 2
+    assert first.cell_id == "402e4d36c1ad47db"  # RESULTS_VERSION 3
     # Spelling and order do not matter; the q_t reading does not matter for a Kalman filter.
     other = """\
 seed: 3
@@ -331,7 +334,7 @@ grid: {motion: [chase, flyby], shot: [LS, CU]}
         shots=(ShotType.LS, ShotType.CU),
         sigma_sweep=(),
     )
-    expected = run_evaluation(config).cells[("causal", "true")]
+    expected = run_evaluation(config).cells[("causal", "geometric")]
     for cell in cells:
         row = run_cell(cell)
         c = expected[(ShotType(cell.params["shot"]), MotionType(cell.params["motion"]))]
@@ -535,11 +538,15 @@ def test_report_is_self_contained_and_deterministic(tmp_path, reference):
     assert summary["estimators"] == ["paper", "kf-ca"]
     assert summary["swept"] == ["noise_sigma", "shot", "estimator"]
     assert b.exists()
-    # The pooled AUC of a block equals the exact AUC when one cell is pooled.
+    # The pooled AUC of one cell is its exact AUC up to the pairs that share a bin (counted
+    # as ties, 1/2 each): |AUC_binned - AUC| <= sum_b pos_b neg_b / (2 P N).
     rows = load_rows(results)
-    row = next(r for r in rows if r["failures"] and r["failures"] < r["frames"])
-    pos, neg = np.array(row["hist_prob_pos"])[::-1], np.array(row["hist_prob_neg"])[::-1]
-    assert roc_auc_from_counts(pos, neg) == pytest.approx(row["auc_prob"], abs=5e-3)
+    mixed = [r for r in rows if r["failures"] and r["failures"] < r["frames"]]
+    assert mixed
+    for row in mixed:
+        pos, neg = np.array(row["hist_prob_pos"])[::-1], np.array(row["hist_prob_neg"])[::-1]
+        bound = float(pos @ neg) / (2 * pos.sum() * neg.sum())
+        assert abs(roc_auc_from_counts(pos, neg) - row["auc_prob"]) <= bound + 1e-12
     assert roc_auc([0.0, 1.0], [0, 1]) == 1.0
 
 

@@ -92,7 +92,7 @@ def test_json_has_the_geometric_keys_plus_agreement(noisy) -> None:
     assert doc["params"]["tracker"]["name"] == "kcf"
     assert doc["params"]["tracker"]["render_size"] == list(SIZE)
     # The geometric readings are kept (same judged frames), next to the tracker ones.
-    assert {"causal/true", "causal/tracker", "oracle/tracker"} <= set(doc["variants"])
+    assert {"causal/geometric", "causal/tracker", "oracle/tracker"} <= set(doc["variants"])
     agreement = doc["agreement"]
     assert set(agreement) == {"tracker", "geometric_ground_truth", "unjudged_frames", "geometric",
                               "jump"}  # fmt: skip
@@ -112,8 +112,8 @@ def test_json_has_the_geometric_keys_plus_agreement(noisy) -> None:
 def test_geometric_cells_match_run_evaluation_on_the_judged_frames(noisy) -> None:
     result, _ = noisy
     reference = run_evaluation(_config(0.25))
-    ours = result.cells[("causal", "true")][(ShotType.LS, MotionType.LTS)]
-    theirs = reference.cells[("causal", "true")][(ShotType.LS, MotionType.LTS)]
+    ours = result.cells[("causal", "geometric")][(ShotType.LS, MotionType.LTS)]
+    theirs = reference.cells[("causal", "geometric")][(ShotType.LS, MotionType.LTS)]
     # Same loop, one frame fewer (the tracker's initialisation frame is not judged).
     n_ours, n_theirs = (c.tp + c.fp + c.tn + c.fn for c in (ours, theirs))
     assert n_ours == n_theirs - 1

@@ -160,7 +160,7 @@ def evaluate(
     for path in tracks:
         if not path.is_file():
             fail(f"--track {path}: no such file")
-    reading: GroundTruth = "measured" if ground_truth == "measured" else "true"
+    reading: GroundTruth = "measured" if ground_truth == "measured" else "geometric"
     sim = SimulationConfig(
         fps=values["fps"], q_estimator=values["q_estimator"], ground_truth=reading
     )

@@ -21,7 +21,7 @@ from uavcine.util.validation import FloatArray
 __all__ = ["ClosedLoopResult", "GroundTruth", "Placement", "QEstimator", "SimulationConfig"]
 
 QEstimator = Literal["causal", "lookahead", "oracle"]
-GroundTruth = Literal["true", "measured"]
+GroundTruth = Literal["geometric", "measured"]
 Placement = Literal["ulm", "estimator"]
 _DEFAULT_Q: QEstimator = default("q_estimator")
 _DEFAULT_GT: GroundTruth = default("ground_truth")
@@ -43,7 +43,7 @@ class SimulationConfig:
         Search radius policy (default the paper's adaptive one, w = 1.5).
     q_estimator : {"causal", "lookahead", "oracle"}
         Reading of q_t (module docstring).
-    ground_truth : {"true", "measured"}
+    ground_truth : {"geometric", "measured"}
         Which target position at t+1 the ground truth projects.
     exact_focal : bool
         f_s from the exact sphere silhouette (default) or Eq (14).

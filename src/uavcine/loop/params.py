@@ -49,7 +49,7 @@ __all__ = [
 ]
 
 Q_ESTIMATORS: tuple[str, ...] = ("causal", "lookahead", "oracle")
-GROUND_TRUTHS: tuple[str, ...] = ("true", "measured")
+GROUND_TRUTHS: tuple[str, ...] = ("geometric", "measured")
 PLACEMENTS: tuple[str, ...] = ("ulm", "estimator")
 NOISE_MODELS: tuple[str, ...] = ("white", "gnss")
 
@@ -92,6 +92,12 @@ def bounded(
         BeforeValidator(_not_bool),
         AfterValidator(_range_check(lo, hi, lo_open=lo_open, hi_open=hi_open, integer=integer)),
     ]
+
+
+def _ground_truth(v: object) -> object:
+    """The geometric ground truth was called ``true`` before 0.2 (and YAML reads a bare true as
+    a boolean): both still mean ``geometric``."""
+    return "geometric" if v is True or v == "true" else v
 
 
 def _shot(v: str) -> str:
@@ -169,7 +175,11 @@ PARAMETERS: tuple[Param, ...] = (
         "reading of q_t: causal, lookahead or oracle",
     ),
     Param(
-        "ground_truth", Literal["true", "measured"], "true", False, "ground truth: true or measured"
+        "ground_truth",
+        Annotated[Literal["geometric", "measured"], BeforeValidator(_ground_truth)],
+        "geometric",
+        False,
+        "ground truth: geometric (project the true target position) or measured",
     ),
     Param(
         "exact_focal",

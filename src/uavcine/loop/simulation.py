@@ -27,9 +27,9 @@ Readings of the paper's wording (``q_estimator`` and ``ground_truth``; see ``doc
 * ``lookahead``: q_t = v^_{t+1} - v^_t = F (p~_{t+1} - p^_{t+1}), using the measurement at t+1,
   which an on-board system does not have when it decides.
 * ``oracle``: q_t = F (p_{t+1} - p^_{t+1}) with the true position: the actual deviation. With no
-  UAV noise and ``ground_truth="true"`` the rule is then exact (a test checks this).
-* ground truth ``true`` (default): project the true target position at t+1; ``measured``: project
-  the noisy measured one.
+  UAV noise and ``ground_truth="geometric"`` the rule is then exact (a test checks this).
+* ground truth ``geometric`` (default): project the true target position at t+1;
+  ``measured``: project the noisy measured one.
 
 Other estimators (:func:`simulate_estimators`, :mod:`uavcine.estimation.estimators`): a polynomial
 fit or a Kalman filter predicts the next position p*_{t+1} with a variance. Its q for Eq (1) is
@@ -188,7 +188,7 @@ def simulate_variants(
 
     offsets: dict[str, FloatArray] = {}
     for g in sorted({g for _, g in readings}):
-        offsets[g] = image_offsets(loop, p[:, 3:] if g == "true" else pm[:, 3:], config)
+        offsets[g] = image_offsets(loop, p[:, 3:] if g == "geometric" else pm[:, 3:], config)
     q_tcs: dict[str, FloatArray] = {}
     f_max: dict[str, FloatArray] = {}
     for q in sorted({q for q, _ in readings}):

@@ -16,7 +16,7 @@ data:
   clips_per_track: 12
 fixed:
   track: all
-  ground_truth: "true"
+  ground_truth: geometric
   placement: ulm
   p_threshold: 0.5
 grid:

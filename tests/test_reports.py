@@ -205,13 +205,14 @@ def test_page_embeds_every_png_as_data_uri(report: Path) -> None:
     assert all(s.startswith("data:image/png;base64,") for s in srcs)
 
 
-def test_page_is_self_contained_with_plotly_once(report: Path) -> None:
+def test_page_is_self_contained_small_and_scriptless(report: Path) -> None:
     page = _page(report)
-    assert not re.search(r"<script[^>]*\bsrc\s*=", page, flags=re.IGNORECASE)
+    assert not re.search(r"<script", page, flags=re.IGNORECASE)
     assert not re.search(r"<link[^>]*\bhref\s*=\s*[\"']?https?:", page, flags=re.IGNORECASE)
-    assert page.count("* plotly.js v") == 1  # the library's banner: inline, exactly once
-    assert f'id="{reports.PLOTLY_DIV_ID}"' in page
-    assert "Plotly.newPlot" in page
+    assert "plotly" not in page.lower()
+    assert page.count(f'<svg id="{reports.CHART_ID}"') == 1  # the inline vector chart, once
+    assert "<?xml" not in page and "<!DOCTYPE svg" not in page
+    assert (report / "index.html").stat().st_size <= 1_000_000  # a page read at a glance
 
 
 def test_second_write_is_byte_identical(
@@ -308,7 +309,7 @@ def test_failure_while_plotting_writes_nothing(
     assert _leftovers(out) == []
 
 
-def _fast_png(fig: object) -> bytes:
+def _fast_png(fig: object, colors: int = 256) -> bytes:
     """Stands in for the PNG encoder where the test is not about the pictures (saves seconds)."""
     return PNG_SIGNATURE + repr(id(fig)).encode()
 
@@ -319,11 +320,11 @@ def test_failure_after_the_pngs_writes_nothing(
     """Every PNG rendered, then the page fails: still nothing on disk."""
 
     def boom(*args: object, **kwargs: object) -> str:
-        raise RuntimeError("plotly failed")
+        raise RuntimeError("chart failed")
 
     monkeypatch.setattr(reports, "palette_png", _fast_png)
-    monkeypatch.setattr(reports, "plotly_div", boom)
-    with pytest.raises(RuntimeError, match="plotly failed"):
+    monkeypatch.setattr(reports, "chart_svg", boom)
+    with pytest.raises(RuntimeError, match="chart failed"):
         reports.write_evaluation_report(result, tmp_path)
     assert _leftovers(tmp_path) == []
 
@@ -336,7 +337,7 @@ def test_failure_while_writing_the_page_leaves_no_partial_file(
     real_write_text = Path.write_text
     pngs: dict[str, bytes] = {}
 
-    def recording_png(fig: object) -> bytes:
+    def recording_png(fig: object, colors: int = 256) -> bytes:
         data = _fast_png(fig)
         pngs[f"#{len(pngs)}"] = data
         return data

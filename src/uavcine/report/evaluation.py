@@ -10,8 +10,8 @@
 * ``scores.png``: F-measure, precision and recall per shot type next to the paper's Table 1, and
   the F-measure and failure rate against the noise sigma;
 * ``index.html``: the run's parameters, every table of :meth:`EvaluationResult.to_json`, the PNGs
-  (embedded as data URIs) and one interactive plotly figure, with plotly.js inline: the page
-  needs no other file and no network.
+  (embedded as data URIs) and one inline SVG chart of f_s vs f_max: the page needs no other
+  file, no script and no network, and stays under 1 MB.
 
 Everything is rendered in memory first and the files are written only once all of it succeeded,
 each to a temporary name then renamed (:func:`uavcine.util.io.atomic_path`), ``index.html`` last: a
@@ -24,14 +24,16 @@ PNG encoding come from :mod:`uavcine.report.kit`.
 
 from __future__ import annotations
 
+import io
 import json
-import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
+from matplotlib.figure import Figure
 
 from uavcine.experiments.evaluation import EvaluationResult
 from uavcine.model.motions import MotionType
@@ -41,6 +43,7 @@ from uavcine.report.evaluation_figures import (
     fmax_figure,
     load_samples,
     log_limits,
+    log_ticks,
     paths_figure,
     scores_figure,
 )
@@ -49,19 +52,21 @@ from uavcine.report.kit import (
     esc,
     figure,
     fmt_score,
+    mpl_text,
     page,
     palette_png,
     table,
     write_files,
 )
 from uavcine.report.tables import PAPER_TABLE_1
-from uavcine.util.extras import require
 from uavcine.util.io import write_text
 
-__all__ = ["PLOTLY_DIV_ID", "plotly_div", "write_evaluation_report"]
+__all__ = ["CHART_ID", "chart_svg", "write_evaluation_report"]
 
-#: id of the interactive figure's div (fixed, so that the page is byte-stable).
-PLOTLY_DIV_ID = "uavcine-fmax-interactive"
+#: id of the inline SVG chart (fixed, so that the page is byte-stable).
+CHART_ID = "uavcine-fmax-chart"
+#: palette size of the embedded PNGs (line plots of a few flat colours).
+PAGE_COLOURS = 32
 
 
 def write_evaluation_report(result: EvaluationResult, out_dir: str | os.PathLike[str]) -> Path:
@@ -95,12 +100,14 @@ def write_evaluation_report(result: EvaluationResult, out_dir: str | os.PathLike
     shot = result.config.shots[-1].value
     clip_name = result.clips[0] if result.clips else "?"
 
+    # 32 colours: the page embeds eight PNGs and must stay under 1 MB.
     pngs: dict[str, bytes] = {}
     for s in samples:
-        pngs[f"fmax_{s.motion.value}.png"] = palette_png(fmax_figure(s, shot, clip_name, camera))
-    pngs["paths.png"] = palette_png(paths_figure(samples, shot, clip_name))
-    pngs["scores.png"] = palette_png(scores_figure(doc, result.config.noise_sigma))
-    interactive = plotly_div(samples[0], shot, clip_name) if samples else ""
+        fig = fmax_figure(s, shot, clip_name, camera)
+        pngs[f"fmax_{s.motion.value}.png"] = palette_png(fig, PAGE_COLOURS)
+    pngs["paths.png"] = palette_png(paths_figure(samples, shot, clip_name), PAGE_COLOURS)
+    pngs["scores.png"] = palette_png(scores_figure(doc, result.config.noise_sigma), PAGE_COLOURS)
+    interactive = chart_svg(samples[0], shot, clip_name) if samples else ""
     html = _html_page(result, doc, samples, pngs, interactive)
 
     write_files(out, pngs)
@@ -109,83 +116,69 @@ def write_evaluation_report(result: EvaluationResult, out_dir: str | os.PathLike
     return index
 
 
-# --- plotly ------------------------------------------------------------------------------------
+# --- inline SVG chart ------------------------------------------------------------------------
 
 
-def plotly_div(s: Sample, shot: str, clip_name: str) -> str:
-    """One interactive f_s vs f_max figure, plotly.js inline (the page's only copy of it)."""
-    with require("report"):
-        import plotly.graph_objects as go
+def chart_svg(s: Sample, shot: str, clip_name: str) -> str:
+    """f_s vs f_max over the sample clip as an inline ``<svg>`` (vector: it zooms with the
+    browser, no script, a few hundred kB at most; it replaced a 4.8 MB plotly.js chart).
 
-    t = [round(float(v), 4) for v in s.t]
+    Deterministic: no date in the metadata and a fixed id salt, so the page stays byte-stable.
+    """
     fs = s.focal_length * 1e3
     fm = s.f_max * 1e3
     lo, hi = log_limits(fs, fm)
     fm_plot = np.clip(np.where(np.isnan(fm), hi, fm), lo, hi)
-    fm_text = ["+inf" if math.isinf(v) and v > 0 else f"{v:.4g} mm" for v in (float(x) for x in fm)]
-    fig = go.Figure()
-    fig.add_trace(
-        go.Scatter(
-            x=t,
-            y=[round(float(v), 5) for v in fs],
-            name="f_s (focal length used)",
-            mode="lines",
-            line={"color": "#1f77b4", "width": 3},
-            hovertemplate="t = %{x:.3f} s<br>f_s = %{y:.4g} mm<extra></extra>",
-        )
+    fig = Figure(figsize=(12.0, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    ax.fill_between(
+        s.t,
+        lo,
+        hi,
+        where=s.predicted,
+        step="mid",
+        color="tab:orange",
+        alpha=0.18,
+        lw=0,
+        label="predicted failure (f_s > f_max)",
     )
-    fig.add_trace(
-        go.Scatter(
-            x=t,
-            y=[round(float(v), 5) for v in fm_plot],
-            name="f_max (inf / off-scale clipped to the edges)",
-            mode="lines",
-            line={"color": "black", "width": 1},
-            text=fm_text,
-            hovertemplate="t = %{x:.3f} s<br>f_max = %{text}<extra></extra>",
+    if s.failure.any():
+        ax.plot(
+            s.t[s.failure],
+            np.full(int(s.failure.sum()), 0.03),
+            "|",
+            color="tab:red",
+            ms=8,
+            transform=ax.get_xaxis_transform(),
+            label="ground-truth failure (offset > R_max)",
+            zorder=2,
         )
-    )
-    for mask, name, colour, symbol, ys in (
-        (s.predicted, "predicted failure (f_s > f_max)", "#ff7f0e", "triangle-down", fm_plot),
-        (s.failure, "ground-truth failure (offset > R_max)", "#d62728", "line-ns-open", fs),
-    ):
-        idx = np.flatnonzero(mask)
-        fig.add_trace(
-            go.Scatter(
-                x=[t[i] for i in idx],
-                y=[round(float(ys[i]), 5) for i in idx],
-                name=name,
-                mode="markers",
-                marker={"color": colour, "symbol": symbol, "size": 9, "line": {"width": 2}},
-                hovertemplate="t = %{x:.3f} s<extra>" + esc(name) + "</extra>",
-            )
-        )
+    ax.plot(s.t, fm_plot, color="black", lw=0.9, label="f_max (inf / off-scale: at the edges)")
+    ax.plot(s.t, fs, color="tab:blue", lw=2.0, label="f_s (focal length used)", zorder=5)
+    ax.set_yscale("log")
+    ax.set_ylim(lo, hi)
+    log_ticks(ax)
+    ax.set_xlabel("clip time [s]")
+    ax.set_ylabel("focal length [mm] (log)")
+    ax.grid(True, which="both", alpha=0.25)
+    ax.legend(loc="upper left", fontsize=9, ncols=2, framealpha=0.9)
     c = s.confusion
-    fig.update_layout(
-        title={
-            "text": esc(
-                f"{MOTION_NAMES.get(s.motion, s.motion.value)}, {shot} shot, clip {clip_name}: "
-                f"precision {fmt_score(c.precision)}, recall {fmt_score(c.recall)}"
-            )
-        },
-        xaxis={"title": {"text": "clip time [s]"}},
-        yaxis={
-            "title": {"text": "focal length [mm] (log)"},
-            "type": "log",
-            "range": [math.log10(lo), math.log10(hi)],
-        },
-        template="plotly_white",
-        height=520,
-        legend={"orientation": "h", "y": -0.2},
-        margin={"l": 70, "r": 20, "t": 60, "b": 40},
+    ax.set_title(
+        mpl_text(
+            f"{MOTION_NAMES.get(s.motion, s.motion.value)}, {shot} shot, clip {clip_name}: "
+            f"precision {fmt_score(c.precision)}, recall {fmt_score(c.recall)}"
+        ),
+        fontsize=11,
     )
-    div: str = fig.to_html(
-        full_html=False,
-        include_plotlyjs=True,
-        div_id=PLOTLY_DIV_ID,
-        config={"displaylogo": False, "responsive": True},
+    buf = io.StringIO()
+    with matplotlib.rc_context({"svg.hashsalt": "uavcine", "svg.fonttype": "none"}):
+        fig.savefig(buf, format="svg", metadata={"Date": None})
+    svg = buf.getvalue()
+    # The XML prolog and DOCTYPE are not allowed inside HTML: keep the <svg> element only.
+    svg = svg[svg.index("<svg") :]
+    return svg.replace(
+        "<svg ", f'<svg id="{CHART_ID}" role="img" style="max-width:100%;height:auto" ', 1
     )
-    return div
 
 
 # --- HTML ----------------------------------------------------------------------------------------
@@ -235,8 +228,8 @@ def _html_page(
     pngs: Mapping[str, bytes],
     interactive: str,
 ) -> str:
-    """The whole page (:func:`uavcine.report.kit.page`); every text from the run is escaped, the
-    plotly div is plotly's own."""
+    """The whole page (:func:`uavcine.report.kit.page`); every text from the run is escaped
+    (the SVG's text through matplotlib's own escaping)."""
     p = doc["params"]
     cfg = result.config
     shots: list[str] = list(p["shots"])
@@ -257,7 +250,7 @@ def _html_page(
         '</a> · <a href="#motion">per motion</a> · <a href="#cells">per cell</a> · '
         '<a href="#readings">readings</a> · <a href="#sweep">noise sweep</a> · '
         '<a href="#feasible">positive = feasible</a> · <a href="#figures">figures</a> · '
-        '<a href="#interactive">interactive</a></p>',
+        '<a href="#interactive">vector chart</a></p>',
     ]
 
     parts.append('<h2 id="params">Parameters</h2>')
@@ -372,14 +365,14 @@ def _html_page(
             )
         )
 
-    parts.append('<h2 id="interactive">Interactive: f<sub>s</sub> vs f<sub>max</sub></h2>')
+    parts.append('<h2 id="interactive">Vector chart: f<sub>s</sub> vs f<sub>max</sub></h2>')
     if interactive:
         name = MOTION_NAMES.get(samples[0].motion, samples[0].motion.value)
         parts.append(
-            f'<p class="note">{esc(name)}, sample clip (zoom: drag; reset: double-click). '
-            "plotly.js is embedded in this page: it works offline.</p>"
+            f'<p class="note">{esc(name)}, sample clip, as SVG: zoom with the browser '
+            "(Ctrl +) to read single frames. No script, no network.</p>"
         )
-        parts.append(f'<div style="height:540px">{interactive}</div>')
+        parts.append(f'<div class="chart">{interactive}</div>')
     else:
         parts.append('<p class="note">No sample clip in this result.</p>')
     return page("uavcine evaluation report", parts, head=[VIEWPORT])

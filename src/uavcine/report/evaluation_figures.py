@@ -26,6 +26,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from numpy.typing import NDArray
 
 from uavcine.experiments.evaluation import EvaluationResult
@@ -43,6 +44,7 @@ __all__ = [
     "fmax_figure",
     "load_samples",
     "log_limits",
+    "log_ticks",
     "paths_figure",
     "scores_figure",
 ]
@@ -185,6 +187,15 @@ def log_limits(reference: FloatArray, values: FloatArray) -> tuple[float, float]
     return lo, hi
 
 
+def log_ticks(ax: Axes) -> None:
+    """Label a log y axis at 1-2-5 steps only (matplotlib labels every minor tick of a range
+    under a decade, which piles the labels up)."""
+    ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(float(k) for k in range(1, 10))))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
 def _clip_label(name: str, n_inf: int, n_far: int, bound: str, where: str) -> str:
     """Legend text of values drawn at an axis edge, e.g. 'f_max = +inf (12 frames) ...'."""
     parts = []
@@ -209,7 +220,8 @@ def fmax_figure(s: Sample, shot: str, clip_name: str, camera: Camera) -> Figure:
     # Panel 1: f_s and f_max [mm], log scale; f_max = inf / 0 (or far off) drawn at the edges.
     lo, hi = log_limits(fs, fm)
     fm_plot = np.clip(np.where(np.isnan(fm), hi, fm), lo, hi)
-    ax1.plot(t, fs, color=_C_FS, lw=2.0, label="f_s: focal length used")
+    # f_s on top of everything (the ground-truth ticks at the bottom must not hide it).
+    ax1.plot(t, fs, color=_C_FS, lw=2.0, label="f_s: focal length used", zorder=5)
     ax1.plot(t, fm_plot, color=_C_FMAX, lw=0.9, label="f_max (Eq 1, noisy estimate)")
     above, below = fm > hi, fm < lo
     n_inf, n_zero = int(np.count_nonzero(np.isposinf(fm))), int(np.count_nonzero(fm <= 0))
@@ -254,6 +266,7 @@ def fmax_figure(s: Sample, shot: str, clip_name: str, camera: Camera) -> Figure:
             mew=1.2,
             transform=ax1.get_xaxis_transform(),
             label="ground-truth failure (offset > R_max), ticks at the bottom",
+            zorder=2,
         )
     for f, name in ((camera.focal_min, "min"), (camera.focal_max, "max")):
         if lo < f * 1e3 < hi:
@@ -262,6 +275,7 @@ def fmax_figure(s: Sample, shot: str, clip_name: str, camera: Camera) -> Figure:
             )
     ax1.set_yscale("log")
     ax1.set_ylim(lo, hi)
+    log_ticks(ax1)
     ax1.set_ylabel("focal length [mm] (log)")
     ax1.grid(True, which="both", alpha=0.25)
     ax1.legend(loc="upper left", fontsize=8, ncols=2, framealpha=0.9)
@@ -465,7 +479,8 @@ def scores_figure(doc: Mapping[str, Any], noise_sigma: float) -> Figure:
         return fig
     sigmas = [float(k) for k in sweep]
     twin = ax2.twinx()
-    colours = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
+    # Shot types get colours of their own: blue/orange/green mean F/P/R in the left panel.
+    colours = ["tab:purple", "tab:brown", "tab:cyan", "tab:olive", "tab:pink", "tab:gray"]
     for k, shot in enumerate(shots):
         colour = colours[k % len(colours)]
         f1 = [_nan(row["by_shot"][shot]["f1"]) for row in sweep.values()]

@@ -203,10 +203,11 @@ def png_bytes(fig: Figure, *, dpi: float = DPI) -> bytes:
     return buf.getvalue()
 
 
-def palette_png(fig: Figure) -> bytes:
-    """The figure, at its own dpi, as a 256-colour PNG without metadata.
+def palette_png(fig: Figure, colors: int = 256) -> bytes:
+    """The figure, at its own dpi, as a ``colors``-colour PNG without metadata.
 
-    About half the size of matplotlib's RGBA PNG and no visible difference for line plots; the
+    About half the size of matplotlib's RGBA PNG and no visible difference for line plots (32
+    colours still draw the anti-aliased edges of a few flat colours, at a third less); the
     palette comes from a deterministic octree quantiser without dithering, so the same figure
     gives the same bytes.
     """
@@ -214,7 +215,9 @@ def palette_png(fig: Figure) -> bytes:
     canvas.draw()
     rgba = np.asarray(canvas.buffer_rgba())
     image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]))
-    palette = image.quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+    palette = image.quantize(
+        colors=colors, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
+    )
     buf = io.BytesIO()
     palette.save(buf, format="PNG")
     return buf.getvalue()

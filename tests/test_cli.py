@@ -493,7 +493,7 @@ def test_check_plan_tables_are_whole_in_a_pipe_and_json_goes_to_stdout(capsys, t
     code, out, _ = run(capsys, "check-plan", str(plan), "--out", str(tmp_path / "a"))
     assert code == 1
     assert "…" not in out  # rich cuts cells to 80 columns when stdout is not a terminal
-    assert "30.37-30.60" in out and "3.4 m (0.135x)" in out
+    assert "30.37-30.60" in out and "(5.0 to 96.9 m, never under the 5 m safe distance)" in out
     code, out, err = run(
         capsys, "check-plan", str(plan), "--out", str(tmp_path / "b"), "--json", "-"
     )

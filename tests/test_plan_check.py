@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,7 @@ from uavcine.model.constraints import max_focal_length
 from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
-from uavcine.planning.fixes import SCALE_RANGE
+from uavcine.planning.fixes import DEFAULT_MIN_DISTANCE_M, SCALE_RANGE, ShotContext, suggest_fix
 from uavcine.planning.plan_check import (
     TIMELINE_COLUMNS,
     PlanCheck,
@@ -32,7 +33,7 @@ from uavcine.planning.plan_check import (
     write_timeline,
 )
 from uavcine.planning.plans import PlanError, load_plan, parse_plan
-from uavcine.report.plan import write_plan_report
+from uavcine.report.plan import fold_fixes, write_plan_report
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -366,6 +367,66 @@ def test_examples_check(name: str, code: int, tmp_path: Path) -> None:
         paths = write_check(check, tmp_path, report=write_plan_report)
         assert paths["html"].stat().st_size > 10_000
         assert paths["timeline_png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_no_fix_flies_closer_than_the_minimum_safe_distance() -> None:
+    """The ride's telephoto CU: the lens reaches f_s from 3.4 m, but no fix says under 5 m."""
+    assert DEFAULT_MIN_DISTANCE_M >= 5.0
+    check = check_plan(load_plan(EXAMPLES / "plan-ride.yaml"))
+    for s in check.shots:
+        for iv in s.intervals:
+            z = iv.fix.planned_distance_m  # the median: zoom_scales[0] x the closest is >= min
+            if iv.fix.distance_scale is not None:
+                assert iv.fix.distance_m is not None
+                assert iv.fix.distance_m >= DEFAULT_MIN_DISTANCE_M
+            if iv.fix.zoom_scales is not None:
+                assert iv.fix.zoom_scales[0] * z >= DEFAULT_MIN_DISTANCE_M * (1 - 1e-9)
+            numbers = [
+                float(v) for v in re.findall(r"(\d+(?:\.\d+)?) (?:to [\d.]+ )?m\b", iv.fix.note)
+            ]
+            assert all(v >= DEFAULT_MIN_DISTANCE_M or v < 1.0 for v in numbers), iv.fix.note
+    tele = next(s for s in check.shots if s.name == "telephoto")
+    assert "(5.0 to 96.9 m, never under the 5 m safe distance)" in tele.intervals[0].fix.note
+
+
+def test_min_distance_bounds_the_distance_fix() -> None:
+    """A larger safe distance removes the scale candidates under it."""
+    check = _check("mixed")
+    far = next(s for s in check.shots if s.name == "far")
+    (iv,) = far.intervals
+    rows = check.timeline["shot_index"] == far.index
+    x = np.stack([check.timeline[f"x{k}_m"][rows] for k in (1, 2, 3)], axis=-1)
+    q = np.stack([check.timeline[f"q{k}_mps"][rows] for k in (1, 2, 3)], axis=-1)
+    cam = check.plan.camera.build()
+    cols = check.timeline
+    masks = cols["feasible_mask"][rows]
+    bad = ~cols["feasible"][rows]
+    for min_d in (5.0, 110.0):
+        ctx = ShotContext(ShotType.CU.coverage, cam, AdaptiveRMax(), 1.0, 30.0, True, min_d)
+        fix = suggest_fix(x, q, masks, bad, iv.counts, ctx)
+        if fix.zoom_scales is not None:
+            assert fix.zoom_scales[0] * float(np.min(np.linalg.norm(x, axis=-1))) >= min_d * (
+                1 - 1e-9
+            )
+        if fix.distance_m is not None:
+            assert float(np.min(np.linalg.norm(x, axis=-1))) * fix.distance_scale >= min_d * (
+                1 - 1e-9
+            )
+    assert fix.zoom_scales is None  # 110 m is past the 96.9 m where the lens still reaches f_s
+
+
+def test_report_folds_repeated_fixes(tmp_path: Path) -> None:
+    """The ride's portrait orbit: a dozen tracker-limit intervals, one fix sentence in the page."""
+    check = check_plan(load_plan(EXAMPLES / "plan-ride.yaml"))
+    summary = check.summary()
+    portrait = next(s for s in summary["shots"] if s["name"] == "portrait")
+    groups = fold_fixes(portrait["intervals"])
+    assert len(portrait["intervals"]) >= 10 and len(groups) < len(portrait["intervals"])
+    assert sum(len(g.intervals) for g in groups) == len(portrait["intervals"])
+    paths = write_check(check, tmp_path, report=write_plan_report)
+    page = paths["html"].read_text(encoding="utf-8")
+    assert page.count("no camera distance fixes the tracker limit") == 2  # portrait + telephoto
+    assert re.search(r"reaches \d\.\d\d-\d\.\d\d m", page)
 
 
 # --- CLI -----------------------------------------------------------------------------------------

@@ -29,6 +29,7 @@ from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
 from uavcine.util.validation import FloatArray
 
 __all__ = [
+    "DEFAULT_MIN_DISTANCE_M",
     "SCALE_RANGE",
     "Fix",
     "Interval",
@@ -48,6 +49,11 @@ Reason = Literal["tracker", "zoom", "both"]
 #: Half to twice the distance: a re-plan, not a different shot. The zoom fix (closed form) may
 #: lie outside it and is still reported.
 SCALE_RANGE: tuple[float, float] = (0.5, 2.0)
+#: Default minimum safe distance between the UAV and the target [m] (``check-plan
+#: --min-distance``): no fix suggests flying closer than this, at any frame of the interval.
+#: 5 m is the usual separation from people of a small (C1-class) drone in the EU rules' open
+#: category; set what your operation requires.
+DEFAULT_MIN_DISTANCE_M = 5.0
 SCALES = 2.0 ** np.linspace(-1.0, 1.0, 61)  # 1/2 .. 2 in steps of 2^(1/30)
 SCALES[30] = 1.0  # exactly the plan
 
@@ -209,6 +215,8 @@ class ShotContext:
     radius: float
     fps: float
     exact: bool
+    #: No fix brings the UAV closer than this to the target at any frame [m].
+    min_distance: float = DEFAULT_MIN_DISTANCE_M
 
 
 def infeasible_intervals(
@@ -277,7 +285,9 @@ def suggest_fix(
     # Zoom: f_s is inside [f_min, f_max_lens] for z in [z_lo, z_hi], i.e. lambda in this range.
     z_lo = distance_for_focal(cam.focal_min, cov, radius, cam, ctx.exact)
     z_hi = distance_for_focal(cam.focal_max, cov, radius, cam, ctx.exact)
-    lam_lo, lam_hi = float(np.max(z_lo / z)), float(np.min(z_hi / z))
+    # ... and never closer than the minimum safe distance at any frame.
+    lam_safe = ctx.min_distance / float(np.min(z))
+    lam_lo, lam_hi = max(float(np.max(z_lo / z)), lam_safe), float(np.min(z_hi / z))
     zoom_scales = (lam_lo, lam_hi) if lam_lo <= lam_hi else None
 
     # Scale the planned position along the line of sight; q (the target's) stays.
@@ -286,6 +296,7 @@ def suggest_fix(
         # The zoom boundaries themselves, nudged inside (f_s == f_lens is feasible, but rounding).
         lam = np.union1d(lam, [lam_lo * (1 + 1e-9), lam_hi * (1 - 1e-9)])
     lam = lam[lam * float(np.min(z)) > radius * (1 + 1e-9)]  # the camera stays outside the target
+    lam = lam[lam >= lam_safe * (1 - 1e-12)]  # and at a safe distance
     xs = lam[:, None, None] * x[None]
     f_s = focal_length_for_coverage(
         cov, lam[:, None] * z[None], radius, camera=cam, exact=ctx.exact
@@ -322,6 +333,7 @@ def suggest_fix(
         tolerance,
         counts["tracker"] + counts["both"],
         counts["zoom"] + counts["both"],
+        ctx.min_distance,
     )
     return Fix(
         shot_type=shot_type,
@@ -346,8 +358,9 @@ def fix_note(
     tolerance: float,
     tracker_frames: int,
     zoom_frames: int,
+    min_distance: float = DEFAULT_MIN_DISTANCE_M,
 ) -> str:
-    """The fix in one sentence."""
+    """The fix in one sentence (distances below ``min_distance`` [m] were never considered)."""
     parts = [
         f"{shot_type.value} is feasible throughout"
         if shot_type is not None
@@ -368,12 +381,16 @@ def fix_note(
         return "; ".join(parts)
     if zoom_frames:
         if zoom_scales is None:
-            parts.append("no single distance brings the whole interval inside the zoom range")
+            parts.append(
+                "no single distance at least the minimum safe distance "
+                f"({min_distance:g} m) brings the whole interval inside the zoom range"
+            )
         else:
             lo, hi = zoom_scales
             parts.append(
                 f"the lens reaches f_s only at {lo:.3g}x to {hi:.3g}x the distance "
-                f"({lo * planned:.1f} to {hi * planned:.1f} m)"
+                f"({lo * planned:.1f} to {hi * planned:.1f} m, never under the "
+                f"{min_distance:g} m safe distance)"
                 + (", where the tracker limit still fails" if tracker_frames else "")
             )
     if tracker_frames:

@@ -17,19 +17,37 @@ the matplotlib version).
 
 from __future__ import annotations
 
+import math
 import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from mpl_toolkits.axes_grid1.anchored_artists import (  # type: ignore[import-untyped]
+    AnchoredSizeBar,
+)
 
 from uavcine.model.shots import SHOT_TYPES
 from uavcine.planning.plan_check import PlanCheck
 from uavcine.report.kit import PLAN_CSS, data_uri, esc, page, png_bytes, table, write_files
 from uavcine.util.io import write_text
 
-__all__ = ["map_figure", "png_bytes", "timeline_figure", "write_plan_report"]
+__all__ = [
+    "FixGroup",
+    "fold_fixes",
+    "map_figure",
+    "png_bytes",
+    "timeline_figure",
+    "write_plan_report",
+]
 
 _PALETTE = (
     "#4e79a7",
@@ -106,6 +124,20 @@ def timeline_figure(check: PlanCheck) -> Figure:
     ax_band.set_yticks(range(len(SHOT_TYPES)), [st.value for st in SHOT_TYPES])
     ax_band.set_ylim(-0.5, len(SHOT_TYPES) - 0.5)
     ax_band.set_ylabel("shot type\n(green: feasible)")
+    ax_band.legend(
+        handles=[
+            Patch(color="#8cc084", label="feasible"),
+            Patch(color="#f0f0f0", label="not feasible"),
+            Line2D([], [], color="black", lw=1.5, label="planned shot type"),
+            Line2D([], [], color=_BAD, ls="none", marker="|", ms=6, label="planned, infeasible"),
+        ],
+        loc="lower left",
+        bbox_to_anchor=(0.0, 1.0),  # above the panel: the CU row stays visible
+        ncols=4,
+        fontsize=7,
+        frameon=False,
+        borderaxespad=0.1,
+    )
 
     # f_s against f_max [mm].
     cam = check.plan.camera.build()
@@ -132,7 +164,16 @@ def timeline_figure(check: PlanCheck) -> Figure:
     ax_f.set_yscale("log")
     ax_f.set_ylabel("focal length [mm]")
     ax_f.set_xlabel("plan time [s]")
-    ax_f.legend(loc="upper right", fontsize=8)
+    ax_f.legend(
+        handles=[
+            Line2D([], [], color="black", lw=1.4, label="f_s (focal length used)"),
+            Line2D([], [], color="0.5", lw=0.9, label="f_max (in the shot's colour)"),
+            Patch(color=_BAD, alpha=0.18, label="infeasible interval"),
+        ],
+        loc="upper right",
+        fontsize=8,
+        framealpha=0.95,
+    )
     if check.shots:
         ax_f.set_xlim(check.shots[0].start_s, check.shots[-1].end_s)
     return fig
@@ -146,9 +187,20 @@ def map_figure(check: PlanCheck) -> Figure:
     k0 = -check.span_start  # row of plan frame 0
     k1 = k0 + check.plan.end_frame + 1
     path = check.target_true[k0:k1]
-    # The target on top of the UAV paths (which zigzag: the TCS heading comes from the noisy
-    # velocity estimate, as in the closed loop).
-    ax.plot(path[:, 0], path[:, 1], color="black", lw=1.6, label="target (true)", zorder=4)
+    # The UAV paths on top of the target's line (a path alongside the target would hide under
+    # it otherwise); they zigzag: the TCS heading comes from the noisy velocity estimate.
+    ax.plot(path[:, 0], path[:, 1], color="black", lw=1.4, label="target (true)", zorder=2)
+    if len(path):
+        ax.plot(
+            path[0, 0],
+            path[0, 1],
+            "*",
+            color="gold",
+            mec="black",
+            ms=14,
+            zorder=7,
+            label="start (plan time 0)",
+        )
     bad = ~tl["feasible"]
     for s in check.shots:
         rows = tl["shot_index"] == s.index
@@ -158,8 +210,9 @@ def map_figure(check: PlanCheck) -> Figure:
             tl["uav_e_m"][rows],
             tl["uav_n_m"][rows],
             color=_colour(s.index),
-            lw=0.6,
-            alpha=0.7,
+            lw=1.0,
+            alpha=0.9,
+            zorder=3,
             label=f"UAV: {s.name} ({s.motion} {s.shot_type.value})",
         )
         first = np.flatnonzero(rows)[0]
@@ -179,7 +232,7 @@ def map_figure(check: PlanCheck) -> Figure:
             fontsize=8,
         )
     if bad.any():
-        ax.plot(tl["uav_e_m"][bad], tl["uav_n_m"][bad], ".", color=_BAD, ms=2, alpha=0.6)
+        ax.plot(tl["uav_e_m"][bad], tl["uav_n_m"][bad], ".", color=_BAD, ms=2, alpha=0.6, zorder=4)
         ax.plot(
             tl["target_e_m"][bad],
             tl["target_n_m"][bad],
@@ -193,9 +246,68 @@ def map_figure(check: PlanCheck) -> Figure:
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
     ax.set_title(check.target_name, loc="left", fontsize=10)
-    ax.legend(loc="best", fontsize=7)
+    ax.legend(loc="best", fontsize=7, framealpha=0.95)
     ax.grid(True, lw=0.3)
+    _scale_bar(ax)
     return fig
+
+
+def _scale_bar(ax: Axes) -> None:
+    """A 1-2-5 m scale bar of about a fifth of the map's width, lower right."""
+    ax.figure.canvas.draw_idle()  # settle the equal-aspect limits first
+    x0, x1 = ax.get_xlim()
+    target = max((x1 - x0) / 5.0, 1e-9)
+    exponent = 10.0 ** math.floor(math.log10(target))
+    length = max(m * exponent for m in (1.0, 2.0, 5.0) if m * exponent <= target)
+    ax.add_artist(
+        AnchoredSizeBar(
+            ax.transData,
+            length,
+            f"{length:g} m",
+            "lower right",
+            pad=0.6,
+            sep=4,
+            frameon=True,
+            size_vertical=0,
+            fontproperties={"size": 8},
+        )
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class FixGroup:
+    """Intervals of one shot whose fixes say the same thing but for their numbers."""
+
+    intervals: tuple[Mapping[str, Any], ...]
+    note: str
+
+
+_NUMBER = re.compile(r"\d+(?:\.\d+)?")
+
+
+def fold_fixes(intervals: Sequence[Mapping[str, Any]]) -> list[FixGroup]:
+    """Group ``summary.json`` intervals (dicts with ``fix.note``) whose notes differ only in
+    their numbers; the group's note gives each number that differs as its range, "lo-hi".
+
+    >>> ivs = [{"fix": {"note": "error 0.68 m, tolerates 0.53 m"}},
+    ...        {"fix": {"note": "error 0.55 m, tolerates 0.53 m"}},
+    ...        {"fix": {"note": "fly at 30.0 m"}}]
+    >>> [(len(g.intervals), g.note) for g in fold_fixes(ivs)]
+    [(2, 'error 0.55-0.68 m, tolerates 0.53 m'), (1, 'fly at 30.0 m')]
+    """
+    groups: dict[tuple[str, ...], list[Mapping[str, Any]]] = {}
+    for iv in intervals:
+        groups.setdefault(tuple(_NUMBER.split(str(iv["fix"]["note"]))), []).append(iv)
+    out = []
+    for words, members in groups.items():
+        numbers = [_NUMBER.findall(str(iv["fix"]["note"])) for iv in members]
+        text = [words[0]]
+        for k, word in enumerate(words[1:]):
+            column = [row[k] for row in numbers]
+            lo, hi = min(column, key=float), max(column, key=float)
+            text += [lo if float(lo) == float(hi) else f"{lo}-{hi}", word]
+        out.append(FixGroup(tuple(members), "".join(text)))
+    return out
 
 
 def _html(check: PlanCheck, timeline_png: bytes, map_png: bytes) -> str:
@@ -216,25 +328,29 @@ def _html(check: PlanCheck, timeline_png: bytes, map_png: bytes) -> str:
                 s["lost_frames"],
             )
         )
-        for iv in s["intervals"]:
-            worst = "n/a" if iv["worst_margin"] is None else f"{iv['worst_margin']:+.1%}"
+        for group in fold_fixes(s["intervals"]):
+            margins = [iv["worst_margin"] for iv in group.intervals]
+            known = [m for m in margins if m is not None]
+            worst = f"{min(known):+.1%}" if known else "n/a"
             intervals.append(
                 (
                     s["name"],
-                    f"{iv['start_s']:.2f}-{iv['end_s']:.2f} s",
-                    iv["frames"],
-                    iv["reason"],
+                    ", ".join(f"{iv['start_s']:.2f}-{iv['end_s']:.2f}" for iv in group.intervals)
+                    + " s",
+                    sum(int(iv["frames"]) for iv in group.intervals),
+                    "/".join(sorted({str(iv["reason"]) for iv in group.intervals})),
                     worst,
-                    iv["fix"]["note"],
+                    group.note,
                 )
             )
+    n_intervals = sum(len(s["intervals"]) for s in summary["shots"])
     status = (
         "feasible throughout (exit code 0)"
         if check.feasible
-        else f"{len(intervals)} infeasible interval(s) (exit code 1)"
+        else f"{n_intervals} infeasible interval(s) (exit code 1)"
     )
     head = ("shot", "motion", "type", "time", "frames", "infeasible", "min margin", "lost (sim.)")
-    iv_head = ("shot", "interval", "frames", "why", "worst", "fix")
+    iv_head = ("shot", "intervals", "frames", "why", "worst", "fix (once per shot and kind)")
     iv_table = (
         "<h2>Infeasible intervals</h2>" + table(iv_head, intervals, num_from=None, sep="")
         if intervals

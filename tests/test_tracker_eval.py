@@ -154,7 +154,9 @@ def test_gif_via_pillow(tmp_path: Path) -> None:
     frames = [np.full((36, 64, 3), 40 * i, np.uint8) for i in range(5)]
     out = write_video(tmp_path / "a.gif", iter(frames), 30.0)
     with Image.open(out) as im:
-        assert im.n_frames == 5
+        # 30 fps is not a whole number of 1/100 s: frames dropped to 25 fps (gif_timing)
+        assert im.n_frames == 4
+        assert im.info["duration"] == 40
         assert im.size == (64, 36)
 
 

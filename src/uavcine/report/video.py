@@ -5,7 +5,9 @@
 keep_video=True)``) with the camera the loop used, draws the overlay (:func:`annotate_frame`: the
 true ROI in white, the tracker's box green when held, red when failed, amber on a
 (re-)initialisation, the R_max circle about the image centre in magenta, and a caption) and
-writes an MP4 (OpenCV, 'mp4v') or a GIF (Pillow), all or nothing
+writes an MP4 (H.264 through the ffmpeg that imageio-ffmpeg ships: it plays in every browser)
+or a GIF (Pillow; at most :data:`GIF_MAX_SIDE` px, frames dropped to a rate GIF delays can
+express, :func:`gif_timing`), all or nothing
 (:func:`uavcine.util.io.atomic_path`). :func:`check_video_path` refuses a bad file name before
 any work is done.
 """
@@ -13,7 +15,6 @@ any work is done.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
@@ -31,10 +32,13 @@ with require("vision"):
     import cv2
 
 __all__ = [
+    "GIF_MAX_SIDE",
+    "LEGEND",
     "VIDEO_SUFFIXES",
     "annotate_frame",
     "annotated_frames",
     "check_video_path",
+    "gif_timing",
     "write_tracking_video",
     "write_video",
 ]
@@ -80,6 +84,7 @@ def annotate_frame(
     r_max_px: float,
     status: str = "held",
     text: str = "",
+    legend: bool = False,
 ) -> U8Image:
     """Draw the overlay of the tracking video on a copy of a frame.
 
@@ -94,7 +99,9 @@ def annotate_frame(
     status : {"held", "failed", "init"}
         Colour of the tracker box: green, red, or amber for a (re-)initialisation.
     text : str
-        A caption line at the top left.
+        A caption at the top left, one line per ``"\n"``.
+    legend : bool
+        Draw the colour key (:data:`LEGEND`) along the bottom.
 
     Returns
     -------
@@ -114,17 +121,52 @@ def annotate_frame(
     pts = _box_points(np.asarray(tracked_roi, dtype=np.float64))
     if pts is not None:
         cv2.rectangle(out, pts[0], pts[1], colour, 2, cv2.LINE_AA, 4)
+    scale = max(h / 800, 0.35)
     if text:
-        # White on a darkened band: readable on sky and on ground alike.
-        scale = max(h / 800, 0.35)
-        (_, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-        band = out[: th + base + 8]
+        # White on a darkened band: readable on sky and on ground alike; one line per "\n".
+        lines = text.split("\n")
+        (_, th), base = cv2.getTextSize("Ag", cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        step = th + base + 4
+        band = out[: step * len(lines) + 4]
         band[...] = (band * 0.45).astype(np.uint8)
+        for k, line in enumerate(lines):
+            cv2.putText(
+                out, line, (6, th + 4 + k * step), cv2.FONT_HERSHEY_SIMPLEX, scale,
+                (255, 255, 255), 1, cv2.LINE_AA,
+            )  # fmt: skip
+    if legend:
+        _draw_legend(out, scale)
+    return out
+
+
+#: The colour key drawn along the bottom of the video: (BGR, words).
+LEGEND: tuple[tuple[tuple[int, int, int], str], ...] = (
+    (_TRUE_BGR, "true ROI"),
+    (_HELD_BGR, "tracker held"),
+    (_FAILED_BGR, "tracker failed"),
+    (_INIT_BGR, "(re)init"),
+    (_RMAX_BGR, "R_max circle"),
+)
+
+
+def _draw_legend(out: U8Image, scale: float) -> None:
+    """The colour key (:data:`LEGEND`) on a darkened band along the bottom of ``out``."""
+    h, w = out.shape[:2]
+    (_, th), base = cv2.getTextSize("Ag", cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    top = h - th - base - 8
+    band = out[top:]
+    band[...] = (band * 0.45).astype(np.uint8)
+    x = 6
+    for colour, words in LEGEND:
+        cv2.rectangle(out, (x, top + 4), (x + th, top + 4 + th), colour, 2, cv2.LINE_AA)
+        x += th + 5
         cv2.putText(
-            out, text, (6, th + 4), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
+            out, words, (x, top + th + 4), cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1,
             cv2.LINE_AA,
         )  # fmt: skip
-    return out
+        x += cv2.getTextSize(words, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] + 12
+        if x >= w:
+            break
 
 
 def annotated_frames(video: VideoClip) -> Iterator[U8Image]:
@@ -151,10 +193,12 @@ def annotated_frames(video: VideoClip) -> Iterator[U8Image]:
             status, word = "failed", "FAIL"
         else:
             status, word = "held", "held"
+        focal = float(loop.focal_length[clip, m]) * 1e3
+        dist = float(np.linalg.norm(loop.predicted_target[clip, m] - loop.camera_position[clip, m]))
         text = (
-            f"t={loop.t_next[m]:5.2f}s  tracker {word}  geometric "
-            f"{'FAIL' if video.geometric_failure[m] else 'ok'}  rule "
-            f"{'infeasible' if video.predicted_failure[m] else 'feasible'}"
+            f"t={loop.t_next[m]:5.2f}s  f={focal:5.1f}mm  d={dist:5.1f}m  tracker {word}\n"
+            f"rule: {'infeasible (f_s > f_max)' if video.predicted_failure[m] else 'feasible'}"
+            f"  geometric {'FAIL' if video.geometric_failure[m] else 'ok'}"
         )
         yield annotate_frame(
             image,
@@ -163,6 +207,7 @@ def annotated_frames(video: VideoClip) -> Iterator[U8Image]:
             r_max_px=float(cell.r_max_render_px[clip, m]),
             status=status,
             text=text,
+            legend=True,
         )
 
 
@@ -173,7 +218,7 @@ def write_tracking_video(path: Path | str, video: VideoClip) -> Path:
 
 
 def write_video(path: Path | str, frames: Iterable[U8Image], fps: float) -> Path:
-    """Write BGR frames to an MP4 (OpenCV, 'mp4v') or a GIF (Pillow), all or nothing.
+    """Write BGR frames to an MP4 (H.264) or a GIF (Pillow), all or nothing.
 
     The file is written under a temporary name beside ``path`` and renamed when complete
     (:func:`uavcine.util.io.atomic_path`): if a frame fails to render or the encoder fails, nothing
@@ -186,7 +231,7 @@ def write_video(path: Path | str, frames: Iterable[U8Image], fps: float) -> Path
     frames : iterable of ndarray, each of shape (H, W, 3), uint8
         BGR frames, all the same size; at least one.
     fps : float
-        Frame rate [Hz] (GIF: frame duration rounded to 10 ms by the format).
+        Frame rate [Hz] (GIF: frames dropped to a whole number of 1/100 s, :func:`gif_timing`).
 
     Returns
     -------
@@ -198,7 +243,7 @@ def write_video(path: Path | str, frames: Iterable[U8Image], fps: float) -> Path
     ValueError
         Bad suffix, no frames, or frames of different sizes.
     OSError
-        The MP4 encoder is unavailable (an OpenCV build without FFMPEG): write a GIF instead.
+        ffmpeg wrote nothing.
     """
     target = Path(path)
     suffix = check_video_path(target)
@@ -229,48 +274,89 @@ def _checked(frames: Iterable[U8Image]) -> Iterator[U8Image]:
 
 
 def _write_mp4(tmp: Path, frames: Iterable[U8Image], fps: float) -> None:
-    # OpenCV's FFMPEG backend picks the container from the file name, and the temporary name
-    # ends in .tmp: encode to a sibling ending in .mp4, then move it over the temporary file.
-    staging = tmp.with_name(tmp.name + ".mp4")
-    writer: cv2.VideoWriter | None = None
+    """H.264 (libx264, yuv420p: what every browser and player decodes) through the ffmpeg
+    binary that imageio-ffmpeg ships; the container is named explicitly (the temporary name
+    ends in .tmp) and 'faststart' puts the index first, so a browser plays it while loading."""
+    with require("vision"):
+        import imageio_ffmpeg  # type: ignore[import-untyped]
+    writer = None
     try:
         for frame in _checked(frames):
             if writer is None:
                 h, w = frame.shape[:2]
-                writer = cv2.VideoWriter(
-                    str(staging), cv2.VideoWriter.fourcc(*"mp4v"), float(fps), (w, h)
+                writer = imageio_ffmpeg.write_frames(
+                    str(tmp),
+                    (w, h),
+                    pix_fmt_in="bgr24",
+                    pix_fmt_out="yuv420p",
+                    fps=float(fps),
+                    codec="libx264",
+                    quality=None,
+                    macro_block_size=2,  # yuv420p needs even sizes: pad by one pixel at most
+                    output_params=[
+                        "-crf",
+                        "23",
+                        "-preset",
+                        "medium",
+                        "-movflags",
+                        "+faststart",
+                        "-map_metadata",
+                        "-1",
+                        "-fflags",
+                        "+bitexact",
+                        "-f",
+                        "mp4",
+                    ],
                 )
-                if not writer.isOpened():
-                    raise OSError(
-                        f"OpenCV {cv2.__version__} cannot write MP4 ('mp4v') here (no FFMPEG "
-                        "video backend?): write a .gif instead"
-                    )
-            writer.write(np.ascontiguousarray(frame))
-        if writer is not None:
-            writer.release()
-            writer = None
-        if not staging.is_file() or staging.stat().st_size == 0:
-            raise OSError(f"OpenCV wrote no MP4 data to {staging}")
-        os.replace(staging, tmp)
+                writer.send(None)  # start the generator (it then takes frames)
+            writer.send(np.ascontiguousarray(frame))
     finally:
         if writer is not None:
-            writer.release()
-        staging.unlink(missing_ok=True)
+            writer.close()
+    if not tmp.is_file() or tmp.stat().st_size == 0:
+        raise OSError(f"ffmpeg wrote no MP4 data to {tmp}")
+
+
+#: Longest side of the GIF [px]: GIFs are for a quick look; the MP4 keeps the full size.
+GIF_MAX_SIDE = 480
+
+
+def gif_timing(fps: float, frames: int) -> tuple[int, np.ndarray]:
+    """The GIF's frame delay [1/100 s] and which frames it keeps, for video at ``fps``.
+
+    GIF delays are whole centiseconds (and browsers slow delays under 2 cs to 10 cs), so 30 fps
+    (3.33 cs) cannot be exact: the delay is ceil(100 / fps) cs (>= 2) and frames are dropped to
+    that rate (30 fps -> 25 fps), keeping the true speed, where a 3 cs delay would play 11 % fast.
+
+    >>> d, keep = gif_timing(30.0, 30)
+    >>> d, keep.tolist()[:6], len(keep)
+    (4, [0, 1, 2, 3, 4, 6], 25)
+    """
+    delay = max(2, math.ceil(100.0 / fps - 1e-9))
+    n_out = max(1, math.floor((frames - 1) / (fps * delay / 100.0) + 1e-9) + 1)
+    keep = np.floor(np.arange(n_out) * fps * delay / 100.0 + 1e-9).astype(np.int64)
+    return delay, keep[keep < frames]
 
 
 def _write_gif(tmp: Path, frames: Iterable[U8Image], fps: float) -> None:
-    images = [
-        Image.fromarray(np.ascontiguousarray(f[..., ::-1])).convert(
-            "P", palette=Image.Palette.ADAPTIVE, colors=256
-        )
-        for f in _checked(frames)
-    ]
+    all_frames = list(_checked(frames))
+    delay, keep = gif_timing(fps, len(all_frames))
+    h, w = all_frames[0].shape[:2]
+    factor = min(1.0, GIF_MAX_SIDE / max(h, w))
+    size = (max(1, round(w * factor)), max(1, round(h * factor)))
+    images = []
+    for k in keep:
+        image = Image.fromarray(np.ascontiguousarray(all_frames[int(k)][..., ::-1]))
+        if factor < 1.0:
+            image = image.resize(size, Image.Resampling.BILINEAR)
+        images.append(image.convert("P", palette=Image.Palette.ADAPTIVE, colors=128))
     first, rest = images[0], images[1:]
     first.save(
         tmp,
         format="GIF",
         save_all=True,
         append_images=rest,
-        duration=max(round(1000 / fps), 20),
+        duration=10 * delay,
         loop=0,
+        optimize=True,
     )

@@ -366,7 +366,9 @@ def _html(check: PlanCheck, timeline_png: bytes, map_png: bytes) -> str:
         f"Camera: {esc(summary['camera'])}. {est.fps:g} fps, q_t: {esc(est.q_estimator)},\n"
         f"R_max: {esc(est.r_max.policy)}, noise: {esc(noise.model)} sigma {esc(noise.sigma)} m,\n"
         f'seed {est.seed}. "Lost (sim.)" counts the frames where the simulated tracker lost the '
-        "target in\nthis noise draw.</p>",
+        "target in\nthis noise draw: far fewer than the infeasible frames where the lens is the "
+        "limit (why: zoom or both),\nbecause the simulated camera then films at the lens's "
+        "limit, a wider shot than planned, which the tracker may hold.</p>",
         table(head, rows, num_from=None, sep=""),
         iv_table,
         "<h2>Timeline</h2>",

@@ -30,7 +30,6 @@ first is written, each written atomically, ``index.html`` last.
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -251,7 +250,8 @@ def _scores_figure(rows: Sequence[Mapping[str, Any]], param: str) -> Figure:
     shots = [None] if param == "shot" else _values(rows, "shot")
     estimators = [None] if param == "estimator" else _values(rows, "estimator")
     numeric = param in _NUMERIC
-    fig = Figure(figsize=(4.0 * len(shots) + 1.0, 8.0), dpi=DPI)
+    # constrained layout with the legend "outside": legend and title inside the canvas
+    fig = Figure(figsize=(max(4.0 * len(shots) + 1.0, 7.0), 8.5), dpi=DPI, layout="constrained")
     axes = fig.subplots(3, len(shots), squeeze=False, sharex=True, sharey="row")
     names = _values(rows, "estimator")
     for j, shot in enumerate(shots):
@@ -273,15 +273,27 @@ def _scores_figure(rows: Sequence[Mapping[str, Any]], param: str) -> Figure:
                     pos = np.asarray(xs, dtype=float) if numeric else np.arange(len(xs))
                     colour = _colour(names, est) if est is not None else "black"
                     name = f"{est}, " if est is not None else ""
-                    ax.plot(
-                        pos,
-                        ys,
-                        style,
-                        marker="o",
-                        markersize=3,
-                        color=colour,
-                        label=f"{name}{rule_label}",
-                    )
+                    if numeric:
+                        ax.plot(
+                            pos,
+                            ys,
+                            style,
+                            marker="o",
+                            markersize=3,
+                            color=colour,
+                            label=f"{name}{rule_label}",
+                        )
+                    else:  # categories (shot types, estimators): points, no lines between them
+                        ax.plot(
+                            pos + (-0.08 if style == "-" else 0.08),
+                            ys,
+                            ls="none",
+                            marker="o" if style == "-" else "D",
+                            mfc=colour if style == "-" else "white",
+                            markersize=6,
+                            color=colour,
+                            label=f"{name}{rule_label}",
+                        )
             ax.set_ylim(-0.02, 1.02)
             ax.grid(True, alpha=0.3)
             if j == 0:
@@ -294,12 +306,13 @@ def _scores_figure(rows: Sequence[Mapping[str, Any]], param: str) -> Figure:
                     ax.set_xticks(np.arange(len(xs)))
                     ax.set_xticklabels([str(x) for x in xs], rotation=30, ha="right")
     handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize="small")
+    # one legend column per ~3.5 in of figure, so that the legend fits in its width
+    ncols = max(1, min(4, len(labels), int(fig.get_figwidth() // 3.5)))
+    fig.legend(handles, labels, loc="outside lower center", ncols=ncols, fontsize="small")
     fig.suptitle(
         f"Scores against {param} (positive = tracking failure; cells macro-averaged)",
         fontsize="medium",
     )
-    fig.subplots_adjust(bottom=0.10 + 0.03 * math.ceil(len(labels) / 4), top=0.92)
     return fig
 
 
@@ -310,11 +323,14 @@ def _pr_figure(rows: Sequence[Mapping[str, Any]]) -> Figure:
     if len(sigmas) > 6:
         sigmas = [sigmas[i] for i in np.unique(np.linspace(0, len(sigmas) - 1, 6).round())]
     estimators = _values(rows, "estimator")
-    fig = Figure(figsize=(3.25 * len(sigmas) + 0.75, 3.0 * len(shots) + 1.25), dpi=DPI)
+    fig = Figure(
+        figsize=(3.25 * len(sigmas) + 0.75, 3.0 * len(shots) + 1.75), dpi=DPI, layout="constrained"
+    )
     axes = fig.subplots(len(shots), len(sigmas), squeeze=False, sharex=True, sharey=True)
     for i, shot in enumerate(shots):
         for j, sig in enumerate(sigmas):
             ax = axes[i][j]
+            drawn = False
             for est in estimators:
                 sel = [
                     r
@@ -323,6 +339,7 @@ def _pr_figure(rows: Sequence[Mapping[str, Any]]) -> Figure:
                 ]
                 if not sel or not sum(r["failures"] for r in sel):
                     continue
+                drawn = True
                 colour = _colour(estimators, est)
                 for score, style in (("prob", "-"), ("ratio", ":")):
                     precision, recall = pr_curve_from_counts(*pooled(sel, score))
@@ -333,6 +350,16 @@ def _pr_figure(rows: Sequence[Mapping[str, Any]]) -> Figure:
                     if rec is not None and prec is not None:
                         size = 11 if marker == "*" else 5
                         ax.plot([rec], [prec], marker, color=colour, markersize=size, mec="black")
+            if not drawn:  # precision and recall need failures
+                ax.text(
+                    0.5,
+                    0.5,
+                    "no failures:\nno curve",
+                    ha="center",
+                    va="center",
+                    transform=ax.transAxes,
+                    color="0.4",
+                )
             ax.set_xlim(0, 1.01)
             ax.set_ylim(0, 1.01)
             ax.grid(True, alpha=0.3)
@@ -350,13 +377,15 @@ def _pr_figure(rows: Sequence[Mapping[str, Any]]) -> Figure:
                 if lab not in labels:
                     handles.append(h)
                     labels.append(lab)
-    fig.legend(handles, labels, loc="lower center", ncol=min(4, max(1, len(labels))), fontsize=8)
+    if handles:
+        fig.legend(
+            handles, labels, loc="outside lower center", ncols=min(4, len(labels)), fontsize=8
+        )
     fig.suptitle(
-        "Precision-recall per estimator (positive = tracking failure). Markers: Eq (1) rule "
+        "Precision-recall per estimator (positive = tracking failure)\nMarkers: Eq (1) rule "
         "(star: the paper's), square: P(failure) > threshold",
         fontsize="medium",
     )
-    fig.subplots_adjust(bottom=0.08 + 0.025 * math.ceil(len(labels) / 4), top=0.90)
     return fig
 
 

@@ -49,7 +49,7 @@ VIDEO_SUFFIXES: tuple[str, ...] = (".mp4", ".gif")
 _TRUE_BGR = (255, 255, 255)
 _HELD_BGR = (60, 220, 60)
 _FAILED_BGR = (40, 40, 235)
-_INIT_BGR = (235, 200, 40)
+_INIT_BGR = (40, 190, 250)  # amber (BGR)
 _RMAX_BGR = (230, 60, 230)
 
 
@@ -349,7 +349,7 @@ def _write_gif(tmp: Path, frames: Iterable[U8Image], fps: float) -> None:
         image = Image.fromarray(np.ascontiguousarray(all_frames[int(k)][..., ::-1]))
         if factor < 1.0:
             image = image.resize(size, Image.Resampling.BILINEAR)
-        images.append(image.convert("P", palette=Image.Palette.ADAPTIVE, colors=128))
+        images.append(image.convert("P", palette=Image.Palette.ADAPTIVE, colors=64))
     first, rest = images[0], images[1:]
     first.save(
         tmp,

@@ -58,8 +58,13 @@ def timeline_figure(rep: Replay) -> Figure:
     ax_d.plot(*_gapped(t, tl["distance_m"], fps), color=_DRONE, lw=1.2, label="distance [m]")
     ax_d.set_ylabel("distance [m]")
     ax_s = ax_d.twinx()
-    ax_s.plot(*_gapped(t, tl["subject_speed_mps"], fps), color="grey", lw=0.8)
+    ax_s.plot(
+        *_gapped(t, tl["subject_speed_mps"], fps), color="grey", lw=0.8, label="subject speed"
+    )
     ax_s.set_ylabel("subject speed [m/s]", color="grey")
+    h1, _ = ax_d.get_legend_handles_labels()
+    h2, l2 = ax_s.get_legend_handles_labels()
+    ax_s.legend(h1 + h2, ["drone-subject distance", *l2], loc="upper left", fontsize=7, ncols=2)
     over = rep.over_limit_frames
     status = (
         f"recorded zoom over the tracker limit in {over} frames (red)"
@@ -85,7 +90,12 @@ def timeline_figure(rep: Replay) -> Figure:
     ax_band.set_ylabel("shot type\n(green: feasible)")
 
     f_max = np.where(np.isfinite(tl["f_max_m"]), tl["f_max_m"], np.nan) * 1e3
-    ax_f.plot(*_gapped(t, f_max, fps), color="#f28e2b", lw=1.0, label="f_max (Eq 1)")
+    ax_f.plot(
+        *_gapped(t, f_max, fps),
+        color="#f28e2b",
+        lw=1.0,
+        label="f_max (Eq 1; off the top: > 100x the lens's longest)",
+    )
     if rep.has_focal:
         ax_f.plot(
             *_gapped(t, tl["focal_used_m"] * 1e3, fps),
@@ -110,7 +120,7 @@ def timeline_figure(rep: Replay) -> Figure:
     ax_f.set_ylim(cam.focal_min * 1e3 / 3, cam.focal_max * 1e3 * 100)
     ax_f.set_ylabel("focal length [mm]")
     ax_f.set_xlabel(f"time [s] ({'UTC-aligned' if rep.clock == 'utc' else 'log clock'})")
-    ax_f.legend(loc="upper right", fontsize=8)
+    ax_f.legend(loc="lower right", fontsize=8, framealpha=0.95)
     return fig
 
 

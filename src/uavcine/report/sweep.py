@@ -63,7 +63,15 @@ from uavcine.report.kit import (
 from uavcine.util.extras import require
 from uavcine.util.io import write_json, write_text
 
-__all__ = ["load_rows", "pooled", "summarize", "swept", "write_sweep_report"]
+__all__ = [
+    "load_rows",
+    "pooled",
+    "pr_figure",
+    "scores_figure",
+    "summarize",
+    "swept",
+    "write_sweep_report",
+]
 
 # The swept parameters in the results' column order (the tracker is a ground truth, not a
 # parameter the pictures plot against), and which of them are numbers.
@@ -244,7 +252,7 @@ def _colour(estimators: Sequence[str], name: str) -> str:
     return _COLOURS[estimators.index(name) % len(_COLOURS)]
 
 
-def _scores_figure(rows: Sequence[Mapping[str, Any]], param: str) -> Figure:
+def scores_figure(rows: Sequence[Mapping[str, Any]], param: str) -> Figure:
     """F, precision and recall against ``param``: columns shot types, colours estimators."""
     xs = _values(rows, param)
     shots = [None] if param == "shot" else _values(rows, "shot")
@@ -316,7 +324,7 @@ def _scores_figure(rows: Sequence[Mapping[str, Any]], param: str) -> Figure:
     return fig
 
 
-def _pr_figure(rows: Sequence[Mapping[str, Any]]) -> Figure:
+def pr_figure(rows: Sequence[Mapping[str, Any]]) -> Figure:
     """PR curves per estimator: rows shot types, columns noise sigmas (at most 6)."""
     shots = _values(rows, "shot")
     sigmas: list[Any] = _values(rows, "noise_sigma")
@@ -497,8 +505,8 @@ def write_sweep_report(
     summary = summarize(rows)
     pngs: dict[str, bytes] = {}
     for param in summary["swept"]:
-        pngs[f"scores_{param}.png"] = palette_png(_scores_figure(rows, param))
-    pngs["pr_curves.png"] = palette_png(_pr_figure(rows))
+        pngs[f"scores_{param}.png"] = palette_png(scores_figure(rows, param))
+    pngs["pr_curves.png"] = palette_png(pr_figure(rows))
     page = _html(summary, pngs, title or "uavcine sweep")
     write_files(out, pngs)
     write_json(out / "summary.json", summary)

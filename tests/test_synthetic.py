@@ -328,3 +328,13 @@ def test_params_are_frozen_and_normalised() -> None:
 def test_bad_arguments_raise_naming_the_argument(kwargs: dict[str, float], field: str) -> None:
     with pytest.raises(ValueError, match=f"'{field}'"):
         synthetic_cyclist(**kwargs)  # type: ignore[arg-type]
+
+
+def test_a_tiny_stop_rate_has_no_stops_and_no_overflow_warning() -> None:
+    """Gaps of ~1e300 m overflow their running sum to inf: such stops lie beyond the road."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        traj = synthetic_cyclist(60.0, 10.0, seed=1, params=CyclistParams(stops_per_km=1e-300))
+    assert traj.speed().min() > 0.0

@@ -310,7 +310,10 @@ def _stops(
     # Shifted exponential renewal process: gap = d_min + Exp(mean_gap - d_min), mean mean_gap.
     gaps = _MIN_STOP_SPACING + rng_gaps.exponential(mean_gap - _MIN_STOP_SPACING, size=count)
     dwell = rng_dwell.uniform(p.stop_duration_min, p.stop_duration_max, size=count)
-    where = np.cumsum(gaps)
+    # A tiny rate (stops_per_km ~ 1e-300) makes gaps so long that the running sum overflows to
+    # inf: those stops are beyond the road and dropped below, so the overflow is harmless.
+    with np.errstate(over="ignore"):
+        where = np.cumsum(gaps)
     # A stop on the last node would never be left; drop it (and the far-away ones of a tiny
     # rate before casting, which could overflow an integer).
     keep = where < road_length - _DS

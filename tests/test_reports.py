@@ -356,3 +356,34 @@ def test_failure_while_writing_the_page_leaves_no_partial_file(
     assert not [n for n in left if n.endswith(".tmp")]
     assert sorted(left) == sorted(PNGS)
     assert sorted((tmp_path / n).read_bytes() for n in left) == sorted(pngs.values())
+
+
+def test_fmax_figure_axes_read_at_a_glance(result: EvaluationResult) -> None:
+    """f_s above the ground-truth ticks; the log axis labels 1-2-5 steps, never minor ticks."""
+    from matplotlib.ticker import NullFormatter
+
+    samples = figures.load_samples(result)
+    fig = figures.fmax_figure(samples[0], "CU", "clip", result.config.sim.camera)
+    ax = fig.axes[0]
+    fs = next(ln for ln in ax.get_lines() if ln.get_label().startswith("f_s"))
+    for ln in ax.get_lines():
+        if ln.get_label().startswith("ground-truth"):
+            assert fs.get_zorder() > ln.get_zorder()
+    assert isinstance(ax.yaxis.get_minor_formatter(), NullFormatter)
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.get_yticklabels() if t.get_text()]
+    mantissas = {round(float(v) / 10 ** np.floor(np.log10(float(v))), 6) for v in labels}
+    assert labels and mantissas <= {1.0, 2.0, 5.0}
+
+
+def test_scores_figure_gives_each_colour_one_meaning(result: EvaluationResult) -> None:
+    """Blue/orange/green are F/P/R in the bars: the noise-sweep panel's shot types avoid them."""
+    from matplotlib.colors import to_hex
+
+    fig = figures.scores_figure(result.to_json(), result.config.noise_sigma)
+    bars = {to_hex(p.get_facecolor()) for p in fig.axes[0].patches if p.get_facecolor()[3] > 0}
+    metric = bars - {"#ffffff"}
+    sweep_lines = {to_hex(ln.get_color()) for ax in fig.axes[1:] for ln in ax.get_lines()}
+    sweep_lines -= {"#000000", "#808080"}  # Mean, this run's sigma
+    assert metric and sweep_lines
+    assert not metric & sweep_lines

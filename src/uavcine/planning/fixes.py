@@ -315,7 +315,10 @@ def suggest_fix(
     with np.errstate(invalid="ignore", divide="ignore"):
         change = np.abs((f_max / f_s) / base[None] - 1.0)
     change = np.where(np.isfinite(change) & (np.isfinite(base) & (base > 0))[None], change, 0.0)
-    sensitivity = float(np.median(np.max(change, axis=0)))  # a typical frame, not the worst
+    # Over SCALE_RANGE only, as the note says (lam also holds the zoom boundaries, which may lie
+    # outside it); a typical frame, not the worst.
+    in_range = (lam >= SCALE_RANGE[0] * (1 - 1e-12)) & (lam <= SCALE_RANGE[1] * (1 + 1e-12))
+    sensitivity = float(np.median(np.max(change[in_range], axis=0))) if in_range.any() else 0.0
 
     # First order: a failure is a one-frame prediction error across the view, |q_perp| / F,
     # above R_t R_max / r_px (the ROI radius r_px = c_s H / 2).

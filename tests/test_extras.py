@@ -44,13 +44,13 @@ def test_require_lets_other_errors_and_present_modules_through() -> None:
 
 def test_ensure_imports_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delitem(sys.modules, "json.tool", raising=False)
-    ensure("report", "json.tool")
+    ensure("parquet", "json.tool")
     assert "json.tool" not in sys.modules
-    monkeypatch.setitem(sys.modules, "plotly", None)
-    with pytest.raises(MissingExtraError, match=r"'report' extra.*no module plotly"):
-        ensure("report", "plotly")
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    with pytest.raises(MissingExtraError, match=r"'parquet' extra.*no module pyarrow"):
+        ensure("parquet", "pyarrow")
     with pytest.raises(MissingExtraError, match=r"no module no_such_package\.sub"):
-        ensure("report", "no_such_package.sub")
+        ensure("parquet", "no_such_package.sub")
 
 
 def test_every_extra_is_in_pyproject() -> None:
@@ -70,7 +70,6 @@ def test_every_extra_is_in_pyproject() -> None:
     [
         ("cv2", ["evaluate", "--ground-truth", "tracker", "--tracker", "kcf"], "vision"),
         ("cv2", ["calibrate", "--tracker", "kcf"], "vision"),
-        ("plotly", ["evaluate", "--report", "{tmp}/r", "--no-sweep"], "report"),
         ("dask", ["sweep", str(EXAMPLES / "sweep-noise.yaml"), "--out", "{tmp}/s"], "sweeps"),
         (
             "pyarrow",

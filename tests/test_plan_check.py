@@ -631,3 +631,23 @@ def test_check_plan_refuses_an_infinite_merge_gap() -> None:
 
     with pytest.raises(PlanError, match=r"merge_gap_s: must be a finite number of seconds"):
         check_plan(load_plan(EXAMPLES / "plan-synthetic.json"), merge_gap_s=math.inf)
+
+
+def test_cli_min_distance_bounds_every_fix(tmp_path: Path) -> None:
+    """--min-distance 20: the telephoto's zoom fix starts at 20 m; a negative value: exit 2."""
+    runner = CliRunner()
+    plan = str(EXAMPLES / "plan-ride.yaml")
+    out = runner.invoke(
+        _app(), ["check-plan", plan, "--out", str(tmp_path / "a"), "--no-report",
+                 "--min-distance", "20"],
+    )  # fmt: skip
+    assert out.exit_code == 1, out.output
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    tele = next(s for s in summary["shots"] if s["name"] == "telephoto")
+    assert (
+        "(20.0 to 96.9 m, never under the 20 m safe distance)"
+        in tele["intervals"][0]["fix"]["note"]
+    )
+    bad = runner.invoke(_app(), ["check-plan", plan, "--min-distance", "-1"])
+    assert bad.exit_code != 0
+    assert not (tmp_path / "b").exists()

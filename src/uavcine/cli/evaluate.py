@@ -122,8 +122,6 @@ def evaluate(
         fail("--video needs --ground-truth tracker")
     if with_tracker:
         ensure("vision", "cv2")
-    if report is not None:
-        ensure("report", "plotly")
     if with_tracker:
         # Imported here: the tracker ground truth needs OpenCV, which the other modes do not.
         from uavcine.experiments.tracker_defaults import RECOMMENDED_CLI_DEFAULTS as tracked

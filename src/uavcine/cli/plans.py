@@ -11,6 +11,7 @@ because ``typer.Exit`` codes are swallowed when the app runs with ``standalone_m
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -20,6 +21,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from uavcine.cli.common import JSON_HELP, to_stdout, wide_console, write_result
+from uavcine.planning.fixes import DEFAULT_MIN_DISTANCE_M
 from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
 from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema
 from uavcine.report.plan import write_plan_report
@@ -48,6 +50,14 @@ def check_plan_command(
     merge_gap: Annotated[
         float, typer.Option(help="Infeasible runs at most this far apart [s] form one interval.")
     ] = DEFAULT_MERGE_GAP_S,
+    min_distance: Annotated[
+        float,
+        typer.Option(
+            "--min-distance",
+            metavar="METRES",
+            help="Minimum safe distance to the target [m]: no suggested fix flies closer.",
+        ),
+    ] = DEFAULT_MIN_DISTANCE_M,
     report: Annotated[
         bool, typer.Option("--report/--no-report", help="Write timeline.png, map.png, report.html.")
     ] = True,
@@ -61,8 +71,10 @@ def check_plan_command(
     if Path(timeline).suffix.lower() == ".parquet":
         ensure("parquet", "pyarrow")
     merge_gap = check_merge_gap(merge_gap, where="--merge-gap")
+    if not (math.isfinite(min_distance) and min_distance >= 0):
+        raise ValueError(f"--min-distance must be a finite number of metres >= 0: {min_distance!r}")
     plan_obj = load_plan(plan)
-    check = check_plan(plan_obj, merge_gap_s=merge_gap)
+    check = check_plan(plan_obj, merge_gap_s=merge_gap, min_distance_m=min_distance)
     folder = out if out is not None else Path("out") / plan.stem
     paths = write_check(
         check, folder, timeline=timeline, report=write_plan_report if report else None

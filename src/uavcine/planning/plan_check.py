@@ -45,7 +45,6 @@ Outputs (:func:`write_check`): the per-frame timeline as CSV (or Parquet when it
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import shutil
@@ -63,6 +62,7 @@ from uavcine.loop.simulation import simulate
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType
 from uavcine.planning.fixes import (
+    DEFAULT_MIN_DISTANCE_M,
     Fix,
     Interval,
     ShotContext,
@@ -72,8 +72,7 @@ from uavcine.planning.fixes import (
 from uavcine.planning.plan_target import PlanTarget, load_target
 from uavcine.planning.plans import WARMUP_FRAMES, Plan, ShotSpec, check_merge_gap, load_plan
 from uavcine.sources.sensors import GaussMarkovGNSS, measure
-from uavcine.util.extras import require
-from uavcine.util.io import atomic_path, write_json
+from uavcine.util.io import write_json, write_table
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -225,7 +224,11 @@ class PlanCheck:
 
 
 def check_plan(
-    plan: Plan, target: PlanTarget | None = None, *, merge_gap_s: float = DEFAULT_MERGE_GAP_S
+    plan: Plan,
+    target: PlanTarget | None = None,
+    *,
+    merge_gap_s: float = DEFAULT_MERGE_GAP_S,
+    min_distance_m: float = DEFAULT_MIN_DISTANCE_M,
 ) -> PlanCheck:
     """Fly a plan in simulation and judge every frame (module docstring).
 
@@ -238,6 +241,9 @@ def check_plan(
     merge_gap_s : float
         Runs of infeasible frames at most this far apart [s] form one interval (0: every run
         is its own interval). The timeline keeps every frame.
+    min_distance_m : float
+        Minimum safe distance to the target [m]: no suggested fix flies closer, at any frame
+        (:data:`uavcine.planning.fixes.DEFAULT_MIN_DISTANCE_M`).
 
     Returns
     -------
@@ -332,7 +338,9 @@ def check_plan(
             }
         )
         rows.append(cols)
-        ctx = ShotContext(cov, camera, policy, plan.target.radius, fps, est.exact_focal)
+        ctx = ShotContext(
+            cov, camera, policy, plan.target.radius, fps, est.exact_focal, min_distance_m
+        )
         fixes = infeasible_intervals(cols, x, q, ctx, merge)
         shots.append(
             ShotCheck(
@@ -458,35 +466,9 @@ def _interval_json(iv: Interval) -> dict[str, Any]:
 
 
 def write_timeline(timeline: dict[str, np.ndarray], path: str | os.PathLike[str]) -> Path:
-    """Write the per-frame timeline atomically: Parquet if the name ends in ``.parquet``, else CSV.
-
-    CSV: a header row, floats in Python's shortest round-trip form (``inf`` for no image
-    motion), booleans as ``true``/``false``. Returns the path.
-    """
-    target = Path(path)
-    if target.suffix.lower() == ".parquet":
-        with require("parquet"):
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-
-        table = pa.table({c: pa.array(timeline[c].tolist()) for c in TIMELINE_COLUMNS})
-        with atomic_path(target) as tmp:
-            pq.write_table(table, tmp)
-        return target
-    columns = [_csv_cells(timeline[c]) for c in TIMELINE_COLUMNS]
-    with atomic_path(target) as tmp, tmp.open("w", encoding="utf-8", newline="") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(TIMELINE_COLUMNS)
-        writer.writerows(zip(*columns, strict=True))
-    return target
-
-
-def _csv_cells(values: np.ndarray) -> list[str]:
-    if values.dtype == bool:
-        return ["true" if v else "false" for v in values.tolist()]
-    if values.dtype.kind == "f":
-        return [repr(v) for v in values.tolist()]
-    return [str(v) for v in values.tolist()]
+    """Write the per-frame timeline atomically (:func:`uavcine.util.io.write_table`): Parquet if
+    the name ends in ``.parquet``, else CSV. Returns the path."""
+    return write_table(timeline, list(TIMELINE_COLUMNS), path)
 
 
 def write_check(

@@ -8,7 +8,6 @@ atomically (:func:`uavcine.util.io.atomic_path`) and depend only on the inputs.
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 from collections.abc import Sequence
@@ -19,7 +18,7 @@ import numpy as np
 
 from uavcine.model.shots import ShotType
 from uavcine.planning.replay import Replay
-from uavcine.util.io import atomic_path, write_json
+from uavcine.util.io import write_json, write_table
 
 __all__ = ["DEFAULT_MERGE_GAP_S", "runs", "summary", "timeline_columns", "write_replay"]
 
@@ -185,33 +184,9 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
 
 
 def write_timeline(rep: Replay, path: str | os.PathLike[str]) -> Path:
-    """The timeline, atomically: Parquet if the name ends in ``.parquet``, else CSV (floats in
-    shortest round-trip form, ``inf`` for no image motion, empty for NaN, ``true``/``false``)."""
-    target = Path(path)
-    cols = timeline_columns(rep.shots)
-    tl = rep.timeline
-    if target.suffix.lower() == ".parquet":
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        table = pa.table({c: pa.array(tl[c].tolist()) for c in cols})
-        with atomic_path(target) as tmp:
-            pq.write_table(table, tmp)
-        return target
-    cells = [_cells(tl[c]) for c in cols]
-    with atomic_path(target) as tmp, tmp.open("w", encoding="utf-8", newline="") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(cols)
-        writer.writerows(zip(*cells, strict=True))
-    return target
-
-
-def _cells(values: np.ndarray) -> list[str]:
-    if values.dtype == bool:
-        return ["true" if v else "false" for v in values.tolist()]
-    if values.dtype.kind == "f":
-        return ["" if v != v else repr(v) for v in values.tolist()]
-    return [str(v) for v in values.tolist()]
+    """The timeline, atomically (:func:`uavcine.util.io.write_table`): Parquet if the name ends
+    in ``.parquet``, else CSV (NaN as an empty cell)."""
+    return write_table(rep.timeline, list(timeline_columns(rep.shots)), path, nan="")
 
 
 def write_replay(

@@ -2,9 +2,9 @@
 missing one gives.
 
 The core install (geometry, shots, plan checking, the monitor, track replay) needs none of
-OpenCV, Dask, pyarrow or plotly; they come with the extras ``vision``, ``sweeps`` (and
-``parquet``) and ``report``. Each import of them is wrapped in :func:`require`, so a user
-without the extra reads one line naming it instead of a ``ModuleNotFoundError`` traceback::
+OpenCV, Dask or pyarrow; they come with the extras ``vision``, ``sweeps`` and ``parquet``.
+Each import of them is wrapped in :func:`require`, so a user without the extra reads one line
+naming it instead of a ``ModuleNotFoundError`` traceback::
 
     with require("vision"):
         import cv2
@@ -26,7 +26,6 @@ EXTRAS = {
     "vision": "OpenCV (cv2): rendered views and real trackers",
     "sweeps": "Dask and pyarrow: parameter sweeps",
     "parquet": "pyarrow: Parquet timelines",
-    "report": "plotly: the interactive chart of the evaluation report",
 }
 
 
@@ -73,10 +72,10 @@ def ensure(extra: str, *modules: str) -> None:
     imported; imports nothing (cheap, for a command's first line).
 
     >>> ensure("vision", "uavcine")
-    >>> ensure("report", "no_such_module")  # doctest: +ELLIPSIS
+    >>> ensure("parquet", "no_such_module")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    uavcine.util.extras.MissingExtraError: needs the 'report' extra: ... (no module no_such_module)
+    uavcine.util.extras.MissingExtraError: needs the 'parquet' extra: ... (no module no_such_module)
     """
     for module in modules:
         with require(extra):

@@ -40,6 +40,9 @@ def test_sweep_says_the_cluster_starts_and_prints_json(tmp_path, capsys):
     summary = json.loads(out)  # stdout holds the JSON alone; the table went to stderr
     assert summary["estimators"] == ["paper", "kf-ca"]
     assert "mean cell ROC AUC" in err
+    # One number per cell: a row per estimator and score, no "AUC | F | F" packing.
+    rows = [line for line in err.splitlines() if "F, Eq (1)" in line]
+    assert len(rows) == 2 and not any(" | " in line for line in err.splitlines())
     # Done already: no cluster to start, so no such line.
     code, out, err = _run(capsys, *args)
     assert code == 0 and "starting" not in err

@@ -94,25 +94,27 @@ def _print_summary(summary: dict[str, object], stderr: bool = False) -> None:
     shots: list[str] = summary["shots"]  # type: ignore[assignment]
     estimators: list[str] = summary["estimators"]  # type: ignore[assignment]
     by_shot: dict[str, dict[str, dict[str, object]]] = summary["by_shot"]  # type: ignore[assignment]
+    # One row per estimator and score, one column per shot type: a cell holds one number.
     table = Table(
-        title="mean cell ROC AUC of P(failure) | F of P > threshold | F of Eq (1)",
+        title="per shot type: mean cell ROC AUC of P(failure), F of P > threshold, F of Eq (1)"
     )
     table.add_column("estimator")
+    table.add_column("score")
     for s in shots:
         table.add_column(s, justify="right")
 
     def f(value: object) -> str:
         return "n/a" if value is None else f"{float(value):.3f}"  # type: ignore[arg-type]
 
+    scores = (
+        ("ROC AUC of P", lambda b: b.get("mean_cell_auc_prob")),
+        ("F, P > threshold", lambda b: b.get("prob", {}).get("f1")),
+        ("F, Eq (1)", lambda b: b.get("eq1", {}).get("f1")),
+    )
     for e in estimators:
-        cells = []
-        for s in shots:
-            b = by_shot[e][s]
-            prob: dict[str, object] = b.get("prob", {})  # type: ignore[assignment]
-            eq1: dict[str, object] = b.get("eq1", {})  # type: ignore[assignment]
-            auc = f(b.get("mean_cell_auc_prob"))
-            cells.append(f"{auc} | {f(prob.get('f1'))} | {f(eq1.get('f1'))}")
-        table.add_row(e, *cells)
+        for k, (label, pick) in enumerate(scores):
+            row = [f(pick(by_shot[e][s])) for s in shots]
+            table.add_row(e if k == 0 else "", label, *row, end_section=k == len(scores) - 1)
     wide_console(stderr=stderr).print(table)
 
 

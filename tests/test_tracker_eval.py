@@ -295,3 +295,17 @@ def test_clip_rois_and_annotation() -> None:
         status="failed", text="x",
     )  # fmt: skip
     assert drawn.any() and not image.any()  # drawn on a copy
+
+
+def test_report_of_a_tracker_run_has_the_agreement_and_the_video(
+    noisy: tuple[TrackerEvaluationResult, Path], tmp_path: Path
+) -> None:
+    from uavcine.report.evaluation import write_evaluation_report
+
+    result, video = noisy
+    index = write_evaluation_report(result, tmp_path / "r", video=video)
+    page = index.read_text(encoding="utf-8")
+    assert 'id="agreement"' in page and "kcf tracker" in page
+    block = result.agreement_json()["geometric"]["all"]  # type: ignore[index]
+    assert f'<td class="num">{block["frames"]}</td>' in page
+    assert f'href="{video.as_posix()}"' in page  # outside the report folder: by its path

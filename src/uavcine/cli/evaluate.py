@@ -216,7 +216,7 @@ def evaluate(
         # Imported here: matplotlib is needed only for the report.
         from uavcine.report.evaluation import write_evaluation_report
 
-        index = write_evaluation_report(result, report)
+        index = write_evaluation_report(result, report, video=video)
         typer.echo(f"wrote {index}", err=True)
     write_result(json_out, result.to_json())
 

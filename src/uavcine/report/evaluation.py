@@ -69,7 +69,12 @@ CHART_ID = "uavcine-fmax-chart"
 PAGE_COLOURS = 32
 
 
-def write_evaluation_report(result: EvaluationResult, out_dir: str | os.PathLike[str]) -> Path:
+def write_evaluation_report(
+    result: EvaluationResult,
+    out_dir: str | os.PathLike[str],
+    *,
+    video: str | os.PathLike[str] | None = None,
+) -> Path:
     """Write the PNG plots and the self-contained HTML page of an evaluation.
 
     Parameters
@@ -81,6 +86,9 @@ def write_evaluation_report(result: EvaluationResult, out_dir: str | os.PathLike
     out_dir : str or os.PathLike
         Directory to write into (created if needed). Existing files of the same names are
         replaced; other files are left alone.
+    video : str or os.PathLike, optional
+        The tracker run's video (``evaluate --video``), linked from the page (relative to
+        ``out_dir`` when it lies inside it, else by its path); it is not copied.
 
     Returns
     -------
@@ -108,7 +116,8 @@ def write_evaluation_report(result: EvaluationResult, out_dir: str | os.PathLike
     pngs["paths.png"] = palette_png(paths_figure(samples, shot, clip_name), PAGE_COLOURS)
     pngs["scores.png"] = palette_png(scores_figure(doc, result.config.noise_sigma), PAGE_COLOURS)
     interactive = chart_svg(samples[0], shot, clip_name) if samples else ""
-    html = _html_page(result, doc, samples, pngs, interactive)
+    link = None if video is None else _video_link(Path(video), out)
+    html = _html_page(result, doc, samples, pngs, interactive, link)
 
     write_files(out, pngs)
     index = out / "index.html"
@@ -227,6 +236,7 @@ def _html_page(
     samples: Sequence[Sample],
     pngs: Mapping[str, bytes],
     interactive: str,
+    video: str | None = None,
 ) -> str:
     """The whole page (:func:`uavcine.report.kit.page`); every text from the run is escaped
     (the SVG's text through matplotlib's own escaping)."""
@@ -343,6 +353,8 @@ def _html_page(
     parts.append('<h2 id="feasible">The same counts with positive = feasible</h2>')
     parts.append(_scores_rows(pf, paper=True))
 
+    if "agreement" in doc:
+        parts.append(_agreement_section(doc["agreement"], shots, video))
     parts.append('<h2 id="figures">Figures</h2>')
     parts.append(
         figure(
@@ -376,3 +388,58 @@ def _html_page(
     else:
         parts.append('<p class="note">No sample clip in this result.</p>')
     return page("uavcine evaluation report", parts, head=[VIEWPORT])
+
+
+_AGREEMENT_KEYS = (
+    "frames",
+    "agreement",
+    "kappa",
+    "geometric_failure_rate",
+    "tracker_failure_rate",
+    "both_fail",
+    "geometric_only",
+    "tracker_only",
+    "neither",
+)
+
+
+def _agreement_section(
+    agreement: Mapping[str, Any], shots: Sequence[str], video: str | None
+) -> str:
+    """The tracker run's agreement between each geometric ground truth and the tracker's own
+    failures (the ``agreement`` block of the JSON), all frames and per shot type, and the video."""
+    parts = [
+        f'<h2 id="agreement">Geometric ground truth vs the {esc(agreement["tracker"])} '
+        "tracker</h2>",
+        '<p class="note">On the judged frames: the fraction on which both say the same, Cohen\'s '
+        "kappa (agreement beyond what the two failure rates alone give), both failure rates and "
+        "the four counts. <code>jump</code> bounds the frame-to-frame displacement of the image, "
+        "which is what a tracker that searches about its previous box must follow.</p>",
+    ]
+    for name in (k for k in ("geometric", "jump") if k in agreement):
+        block = agreement[name]
+        rows: list[list[object]] = [["all", *(_cell(block["all"][k]) for k in _AGREEMENT_KEYS)]]
+        rows += [[s, *(_cell(block["by_shot"][s][k]) for k in _AGREEMENT_KEYS)] for s in shots]
+        parts.append(f"<h3>{esc(name)}</h3>")
+        parts.append(table(["frames of", *(k.replace("_", " ") for k in _AGREEMENT_KEYS)], rows))
+    if video is not None:
+        parts.append(
+            f'<p>The first clip as the tracker saw it: <a href="{esc(video)}">{esc(video)}</a></p>'
+        )
+    return "\n".join(parts)
+
+
+def _cell(value: object) -> str:
+    if value is None:
+        return "n/a"
+    if isinstance(value, float):
+        return f"{value:.3f}"
+    return str(value)
+
+
+def _video_link(video: Path, out: Path) -> str:
+    """``video`` relative to the page's folder when it is inside it, else as given."""
+    try:
+        return video.resolve().relative_to(out.resolve()).as_posix()
+    except ValueError:
+        return video.as_posix()

@@ -144,3 +144,18 @@ def test_function_level_imports_only_where_start_up_needs_them(module: str) -> N
         return
     hidden = [i for i, _, top in _imports(MODULES[module]) if not top]
     assert hidden == [], f"{module} imports {hidden} inside functions"
+
+
+def test_the_monitor_imports_no_track_reader_nor_scipy() -> None:
+    """The on-board path: FeasibilityMonitor needs the model, the estimator's formulas and the
+    parameter table, not the track readers (gpxpy, the FIT SDK, pymap3d) or scipy."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, uavcine.planning.monitor; "
+        "print(','.join(m for m in ('scipy', 'gpxpy', 'garmin_fit_sdk', 'pymap3d', 'pynmea2') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""

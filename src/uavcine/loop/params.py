@@ -32,7 +32,7 @@ from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.feasibility import PAPER_W
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.sources.tracks import DEFAULT_MAX_GAP_S
+from uavcine.sources.raw_track import DEFAULT_MAX_GAP_S
 from uavcine.util.errors import describe_error
 
 __all__ = [

@@ -10,7 +10,20 @@ import numpy as np
 
 from uavcine.util.validation import FloatArray
 
-__all__ = ["RawTrack", "TrackError", "TrackWarning", "build_track", "fill_gaps"]
+__all__ = [
+    "DEFAULT_MAX_GAP_S",
+    "RawTrack",
+    "TrackError",
+    "TrackWarning",
+    "build_track",
+    "fill_gaps",
+]
+
+#: Default longest time between fixes inside a segment [s] (the track cleaning of
+#: :mod:`uavcine.sources.tracks`): 1 Hz recording with a few fixes missing. Sparse recorders
+#: (Garmin smart recording, ~6 s) need more. Here, in the light module, so that the parameter
+#: table (and the on-line monitor) can name it without importing the track readers.
+DEFAULT_MAX_GAP_S = 5.0
 
 
 class TrackError(ValueError):

@@ -22,6 +22,7 @@ from scipy.interpolate import make_smoothing_spline
 
 from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.trajectory import Trajectory
+from uavcine.sources.raw_track import DEFAULT_MAX_GAP_S
 from uavcine.sources.readers import (
     RawTrack,
     TrackError,
@@ -66,9 +67,6 @@ BoolArray = NDArray[np.bool_]
 #: and is ~30 times slower.
 DEFAULT_SMOOTHING_S = 4.0
 
-#: Default longest time between fixes inside a segment [s] (:func:`split_segments`): 1 Hz
-#: recording with a few fixes missing. Sparse recorders (Garmin smart recording, ~6 s) need more.
-DEFAULT_MAX_GAP_S = 5.0
 
 #: The smoothing spline needs at least this many fixes (scipy's make_smoothing_spline).
 MIN_FIXES = 5

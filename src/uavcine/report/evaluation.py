@@ -59,6 +59,7 @@ from uavcine.report.kit import (
     write_files,
 )
 from uavcine.report.tables import PAPER_TABLE_1
+from uavcine.report.tracker_tables import AGREEMENT_HEAD, agreement_cells
 from uavcine.util.io import write_text
 
 __all__ = ["CHART_ID", "chart_svg", "write_evaluation_report"]
@@ -390,51 +391,30 @@ def _html_page(
     return page("uavcine evaluation report", parts, head=[VIEWPORT])
 
 
-_AGREEMENT_KEYS = (
-    "frames",
-    "agreement",
-    "kappa",
-    "geometric_failure_rate",
-    "tracker_failure_rate",
-    "both_fail",
-    "geometric_only",
-    "tracker_only",
-    "neither",
-)
-
-
 def _agreement_section(
     agreement: Mapping[str, Any], shots: Sequence[str], video: str | None
 ) -> str:
-    """The tracker run's agreement between each geometric ground truth and the tracker's own
-    failures (the ``agreement`` block of the JSON), all frames and per shot type, and the video."""
+    """The tracker run's agreement between the geometric ground truths and the tracker's own
+    failures (the ``agreement`` block of the JSON), per shot type and over all frames, in the
+    columns of the terminal table (:func:`uavcine.report.tracker_tables.agreement_cells`), and
+    the video."""
+    geo, jump = agreement["geometric"], agreement["jump"]
+    rows = [[s, *agreement_cells(geo["by_shot"][s], jump["by_shot"][s])] for s in shots]
+    rows.append(["all", *agreement_cells(geo["all"], jump["all"])])
     parts = [
         f'<h2 id="agreement">Geometric ground truth vs the {esc(agreement["tracker"])} '
         "tracker</h2>",
         '<p class="note">On the judged frames: the fraction on which both say the same, Cohen\'s '
         "kappa (agreement beyond what the two failure rates alone give), both failure rates and "
-        "the four counts. <code>jump</code> bounds the frame-to-frame displacement of the image, "
-        "which is what a tracker that searches about its previous box must follow.</p>",
+        "the counts; <em>jump</em> bounds the frame-to-frame displacement of the image, which is "
+        "what a tracker that searches about its previous box must follow.</p>",
+        table(["frames of", *AGREEMENT_HEAD], rows),
     ]
-    for name in (k for k in ("geometric", "jump") if k in agreement):
-        block = agreement[name]
-        rows: list[list[object]] = [["all", *(_cell(block["all"][k]) for k in _AGREEMENT_KEYS)]]
-        rows += [[s, *(_cell(block["by_shot"][s][k]) for k in _AGREEMENT_KEYS)] for s in shots]
-        parts.append(f"<h3>{esc(name)}</h3>")
-        parts.append(table(["frames of", *(k.replace("_", " ") for k in _AGREEMENT_KEYS)], rows))
     if video is not None:
         parts.append(
             f'<p>The first clip as the tracker saw it: <a href="{esc(video)}">{esc(video)}</a></p>'
         )
     return "\n".join(parts)
-
-
-def _cell(value: object) -> str:
-    if value is None:
-        return "n/a"
-    if isinstance(value, float):
-        return f"{value:.3f}"
-    return str(value)
 
 
 def _video_link(video: Path, out: Path) -> str:

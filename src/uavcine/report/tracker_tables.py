@@ -11,21 +11,55 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 from rich.table import Table
 
-from uavcine.experiments.calibration import TrackerCalibration
-from uavcine.experiments.threshold_fit import ThresholdFit
-from uavcine.experiments.tracker_eval import TrackerEvaluationResult
+if TYPE_CHECKING:  # annotations only: the tables need no OpenCV (tracker_eval imports cv2)
+    from uavcine.experiments.calibration import TrackerCalibration
+    from uavcine.experiments.threshold_fit import ThresholdFit
+    from uavcine.experiments.tracker_eval import TrackerEvaluationResult
 
 __all__ = [
+    "AGREEMENT_HEAD",
+    "agreement_cells",
     "agreement_table",
     "calibration_table",
     "comparison_table",
     "print_agreement",
     "w_cell",
 ]
+
+
+#: Columns of every agreement table (terminal, markdown, HTML) after the row's name.
+AGREEMENT_HEAD = ("frames", "agree", "kappa", "geom. fail", "tracker fail", "both",
+                  "geom. only", "tracker only", "jump agree", "jump fail")  # fmt: skip
+
+
+def _pct(v: object) -> str:
+    return "n/a" if v is None else f"{float(v):.1%}"  # type: ignore[arg-type]
+
+
+def agreement_cells(
+    geometric: Mapping[str, object], jump: Mapping[str, object], kappa_digits: int = 3
+) -> list[str]:
+    """The cells of :data:`AGREEMENT_HEAD` for one row: ``geometric`` and ``jump`` are rows of
+    :func:`uavcine.experiments.tracker_eval.agreement_row` for the two ground truths."""
+    g, j = geometric, jump
+    kappa = g["kappa"]
+    return [
+        str(g["frames"]),
+        _pct(g["agreement"]),
+        "n/a" if kappa is None else f"{float(kappa):.{kappa_digits}f}",  # type: ignore[arg-type]
+        _pct(g["geometric_failure_rate"]),
+        _pct(g["tracker_failure_rate"]),
+        str(g["both_fail"]),
+        str(g["geometric_only"]),
+        str(g["tracker_only"]),
+        _pct(j["agreement"]),
+        _pct(j["geometric_failure_rate"]),
+    ]
 
 
 def print_agreement(result: TrackerEvaluationResult, console: object | None = None) -> None:
@@ -48,32 +82,13 @@ def print_agreement(result: TrackerEvaluationResult, console: object | None = No
         title=f"Ground truths against the {result.tracker} tracker (judged frames)",
         title_justify="left",
     )
-    for name in ("", "frames", "agree", "kappa", "geom. fail", "tracker fail", "both",
-                 "geom. only", "tracker only", "jump agree", "jump fail"):  # fmt: skip
-        table.add_column(name, justify="left" if not name else "right")
-
-    def pct(v: object) -> str:
-        return "n/a" if v is None else f"{float(v):.1%}"  # type: ignore[arg-type]
-
-    def num(v: object) -> str:
-        return "n/a" if v is None else f"{float(v):.3f}"  # type: ignore[arg-type]
-
+    table.add_column("", justify="left")
+    for name in AGREEMENT_HEAD:
+        table.add_column(name, justify="right")
     rows = [(s, geo["by_shot"][s], jump["by_shot"][s]) for s in geo["by_shot"]]
     rows.append(("All", geo["all"], jump["all"]))
     for name, g, j in rows:
-        table.add_row(
-            name,
-            str(g["frames"]),
-            pct(g["agreement"]),
-            num(g["kappa"]),
-            pct(g["geometric_failure_rate"]),
-            pct(g["tracker_failure_rate"]),
-            str(g["both_fail"]),
-            str(g["geometric_only"]),
-            str(g["tracker_only"]),
-            pct(j["agreement"]),
-            pct(j["geometric_failure_rate"]),
-        )
+        table.add_row(name, *agreement_cells(g, j))
     out.print(table)
 
 
@@ -141,32 +156,12 @@ def comparison_table(cmp: Mapping[str, Mapping[str, Mapping[str, Mapping[str, ob
 
 def agreement_table(cmp: Mapping[str, Mapping[str, Mapping[str, Mapping[str, object]]]]) -> str:
     """The markdown table of the geometric and jump ground truths against each tracker."""
-
-    def pct(v: object) -> str:
-        return "n/a" if v is None else f"{float(v):.1%}"  # type: ignore[arg-type]
-
-    head = ["tracker", "row", "frames", "agree", "kappa", "geom. fail", "tracker fail",
-            "both", "geom. only", "tracker only", "jump agree", "jump fail"]  # fmt: skip
+    head = ["tracker", "row", *AGREEMENT_HEAD]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, d in cmp.items():
         geo, jump = d["agreement_geometric"], d["agreement_jump"]
         rows = [k for k in geo if k != "all"] + ["all"]
         for r in rows:
-            g, j = geo[r], jump[r]
-            kappa = g["kappa"]
-            cells = [
-                name if r == rows[0] else "",
-                r,
-                str(g["frames"]),
-                pct(g["agreement"]),
-                "n/a" if kappa is None else f"{float(kappa):.2f}",  # type: ignore[arg-type]
-                pct(g["geometric_failure_rate"]),
-                pct(g["tracker_failure_rate"]),
-                str(g["both_fail"]),
-                str(g["geometric_only"]),
-                str(g["tracker_only"]),
-                pct(j["agreement"]),
-                pct(j["geometric_failure_rate"]),
-            ]
+            cells = [name if r == rows[0] else "", r, *agreement_cells(geo[r], jump[r], 2)]
             lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

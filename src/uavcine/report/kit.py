@@ -27,12 +27,14 @@ import io
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
+from uavcine.model.camera import Camera
 from uavcine.util.io import atomic_path
 
 __all__ = [
@@ -41,6 +43,7 @@ __all__ = [
     "PLAN_CSS",
     "VIEWPORT",
     "data_uri",
+    "draw_lens_limits",
     "esc",
     "figure",
     "fmt_score",
@@ -194,6 +197,21 @@ def page(title: str, body: Iterable[str], *, css: str = CSS, head: Sequence[str]
 
 
 # --- PNG -----------------------------------------------------------------------------------------
+
+
+def draw_lens_limits(ax: Any, camera: Camera) -> None:
+    """Dashed lines at the lens's shortest and longest focal lengths on a focal-length axis in
+    millimetres, each labelled at the left edge (the plan and replay timelines)."""
+    for f, text in ((camera.focal_min, "lens f_min"), (camera.focal_max, "lens f_max")):
+        ax.axhline(f * 1e3, color="grey", ls="--", lw=0.8)
+        ax.annotate(
+            text,
+            (0, f * 1e3),
+            xycoords=("axes fraction", "data"),
+            xytext=(3, 2),
+            textcoords="offset points",
+            fontsize=7,
+        )
 
 
 def png_bytes(fig: Figure, *, dpi: float = DPI) -> bytes:

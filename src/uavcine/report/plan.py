@@ -37,7 +37,16 @@ from mpl_toolkits.axes_grid1.anchored_artists import (  # type: ignore[import-un
 
 from uavcine.model.shots import SHOT_TYPES
 from uavcine.planning.plan_check import PlanCheck
-from uavcine.report.kit import PLAN_CSS, data_uri, esc, page, png_bytes, table, write_files
+from uavcine.report.kit import (
+    PLAN_CSS,
+    data_uri,
+    draw_lens_limits,
+    esc,
+    page,
+    png_bytes,
+    table,
+    write_files,
+)
 from uavcine.util.io import write_text
 
 __all__ = [
@@ -151,16 +160,7 @@ def timeline_figure(check: PlanCheck) -> Figure:
         label = s.index == check.shots[0].index
         ax_f.plot(t, tl["f_s_m"][rows] * 1e3, color="black", lw=1.4, label="f_s" if label else None)
         ax_f.plot(t, shown, color=_colour(s.index), lw=0.9, label="f_max" if label else None)
-    for f, text in ((cam.focal_min, "lens f_min"), (cam.focal_max, "lens f_max")):
-        ax_f.axhline(f * 1e3, color="grey", ls="--", lw=0.8)
-        ax_f.annotate(
-            text,
-            (0, f * 1e3),
-            xycoords=("axes fraction", "data"),
-            xytext=(3, 2),
-            textcoords="offset points",
-            fontsize=7,
-        )
+    draw_lens_limits(ax_f, cam)
     ax_f.set_yscale("log")
     ax_f.set_ylabel("focal length [mm]")
     ax_f.set_xlabel("plan time [s]")

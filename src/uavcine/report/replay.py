@@ -22,7 +22,17 @@ from matplotlib.figure import Figure
 
 from uavcine.planning.replay import Replay
 from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, runs, summary
-from uavcine.report.kit import PLAN_CSS, esc, figure, mpl_text, page, png_bytes, table, write_files
+from uavcine.report.kit import (
+    PLAN_CSS,
+    draw_lens_limits,
+    esc,
+    figure,
+    mpl_text,
+    page,
+    png_bytes,
+    table,
+    write_files,
+)
 from uavcine.util.io import write_text
 
 __all__ = ["map_figure", "timeline_figure", "write_replay_report"]
@@ -104,16 +114,7 @@ def timeline_figure(rep: Replay) -> Figure:
             label="focal length used (log)",
         )
     cam = rep.options.camera
-    for f, text in ((cam.focal_min, "lens f_min"), (cam.focal_max, "lens f_max")):
-        ax_f.axhline(f * 1e3, color="grey", ls="--", lw=0.8)
-        ax_f.annotate(
-            text,
-            (0, f * 1e3),
-            xycoords=("axes fraction", "data"),
-            xytext=(3, 2),
-            textcoords="offset points",
-            fontsize=7,
-        )
+    draw_lens_limits(ax_f, cam)
     ax_f.set_yscale("log")
     # f_max is +inf or astronomically large where the subject barely deviates: show the range
     # around the lens, where the decision is.

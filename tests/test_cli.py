@@ -11,23 +11,12 @@ from pathlib import Path
 import pytest
 
 import uavcine
+from clirun import run_cli as run
 from uavcine import closed_form_fmax, focal_length_for_coverage, max_focal_length
-from uavcine.cli.app import main
 
 EXE = Path(sys.executable).with_name("uavcine")
 FMAX = ["fmax", "--position", "-30", "0", "10", "--deviation", "0.5", "1", "0.2"]
 FMAX += ["--r-max", "150", "--pixel-size", "2.9e-6", "--pixel-size", "3.1e-6", "--fps", "25"]
-
-
-def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    """main() in-process: (exit code, stdout, stderr)."""
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_fmax_json_matches_the_library(capsys):

@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import json
 
-import pytest
-
-from uavcine.cli.app import main
+from clirun import run_cli as _run
 
 SWEEP = """\
 name: two
@@ -17,16 +15,6 @@ fixed: {track: synthetic, motion: chase, shot: CU}
 grid:
   estimator: [paper, kf-ca]
 """
-
-
-def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_sweep_says_the_cluster_starts_and_prints_json(tmp_path, capsys):

@@ -16,6 +16,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
+from clirun import run_cli as _main
 from uavcine.cli.plans import register
 from uavcine.loop.simulation import simulate
 from uavcine.model.camera import ZENMUSE_Z30
@@ -512,18 +513,6 @@ def test_module_all_names_exist(module: str) -> None:
 
 
 # --- the front door: bad input is one line, exit code 2, nothing written -----------------------
-
-
-def _main(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    from uavcine.cli.app import main
-
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _one_line_error(err: str) -> str:

@@ -19,6 +19,24 @@ the fraction of the search padding (w - 1) r that fits between the centred ROI's
 nearer (top or bottom) frame border. k = 1 while the whole padded region fits; it falls to 0 as the
 ROI grows to fill the frame height. With w = 1.5 and coverages 0.30 / 0.675 / 0.85 on a 1080-line
 frame, R_max = 243 / 526.5 / 243 px.
+
+Rules (``rule``; docs/model.md, "The tracker-aware rule"):
+
+* ``paper``: the target's image at t + 1 stays within a radius R of the image *centre*,
+  f_s <= f_R with f_R = Eq (1) at R (:func:`tracker_limit`);
+* ``tracker``: the target's image moves by at most the tracker's reach R between frames t and
+  t + 1, since a tracker searches about its previous box, which sits at frame t's offset o_t.
+  Eq (1) is linear in R (the offset at t + 1 is f g, g = R / f_R [px/m]), and o_t scales with the
+  focal length too (o_t = f a_t, a_t [px/m] measured at t), so the triangle bound
+  |o_{t+1}| + |o_t| <= R gives the closed form (:func:`displacement_limit`)
+
+      f_max = R / (g + a_t) = f_R / (1 + a_t f_R / R),
+
+  for every motion type through its Eq (1) closed form; with a_t = 0 it is the paper's rule.
+
+The radius R comes from a *radius model*: the paper's ``AdaptiveRMax`` (w k r), a
+``FixedRMax``, or a tracker's calibrated reach (:class:`uavcine.model.tracker_models.TrackerModel`);
+:func:`radius_model` builds one by name.
 """
 
 from __future__ import annotations
@@ -33,16 +51,22 @@ from numpy.typing import ArrayLike
 from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.model.constraints import max_focal_length
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
+from uavcine.model.tracker_models import TrackerModel, tracker_model
 from uavcine.util.validation import FloatArray, as_positive, as_vectors, positive_float
 
 __all__ = [
     "PAPER_W",
+    "RULES",
     "AdaptiveRMax",
     "FixedRMax",
     "RMaxPolicy",
+    "RadiusModel",
     "ShotFeasibility",
+    "displacement_limit",
     "feasible_shots",
     "judge",
+    "radius_model",
+    "rule_f_max",
     "tightest_shot",
     "tracker_limit",
 ]
@@ -95,6 +119,24 @@ class AdaptiveRMax:
 
 
 RMaxPolicy = FixedRMax | AdaptiveRMax
+#: Anything that gives the rule's radius [px] from the ROI radius and the frame height.
+RadiusModel = FixedRMax | AdaptiveRMax | TrackerModel
+
+#: The rules (module docstring): the paper's offset from the centre, or the displacement a
+#: tracker must follow.
+RULES: tuple[str, ...] = ("paper", "tracker")
+
+
+def radius_model(name: str, *, w: float = PAPER_W) -> RadiusModel:
+    """The radius model called ``name``: ``paper`` (the adaptive w k r with ``w``) or a
+    tracker's calibrated reach (``kcf``, ``csrt``, ``mosse``, ``medianflow``, ``mil``).
+
+    >>> radius_model("paper").w, radius_model("KCF").name
+    (1.5, 'kcf')
+    """
+    if str(name).lower() == "paper":
+        return AdaptiveRMax(w=w)
+    return tracker_model(name)
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,6 +193,53 @@ def tracker_limit(
     f = max_focal_length(x, q, fps=fps, r_max=np.where(positive, r, 1.0), pixel_size=pixel_size)
     out: FloatArray = np.where(positive, f, 0.0)
     return out
+
+
+def displacement_limit(f_r: B | float, radius_px: B | float, prev_offset_per_m: B | float) -> B:
+    """The tracker-aware rule's f_max = f_R / (1 + a_t f_R / R) [m] (module docstring).
+
+    ``f_r`` is Eq (1) at radius R = ``radius_px`` (:func:`tracker_limit`), ``prev_offset_per_m``
+    a_t >= 0 the target's image offset at frame t per metre of focal length [px/m]. Floats or
+    arrays: the batch loop and the on-line monitor call this one function. f_R = +inf (no
+    motion) gives R / a_t; R = 0 gives 0.
+
+    >>> displacement_limit(0.2, 100.0, 0.0), displacement_limit(0.2, 100.0, 500.0)
+    (0.2, 0.1)
+    """
+    f = np.asarray(f_r, dtype=np.float64)
+    r = np.asarray(radius_px, dtype=np.float64)
+    a = np.asarray(prev_offset_per_m, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # g + a_t with g = R / f_R; g = 0 for f_R = inf, the limit R / a_t then follows.
+        per_m = np.where(np.isinf(f), 0.0, r / f) + a
+        out = np.where(r > 0, r / per_m, 0.0)
+    if out.ndim == 0:
+        return float(out)  # type: ignore[return-value]
+    return out  # type: ignore[return-value]
+
+
+def rule_f_max(
+    rule: str,
+    x: ArrayLike,
+    q: ArrayLike,
+    radius_px: ArrayLike,
+    *,
+    fps: float,
+    pixel_size: ArrayLike,
+    prev_offset_per_m: ArrayLike = 0.0,
+) -> FloatArray:
+    """f_max [m] of ``rule`` (``paper`` or ``tracker``) for the planned position ``x`` (..., 3)
+    [m] and the velocity deviation ``q`` (..., 3) [m/s] in TCS axes, the radius ``radius_px``
+    (...) and, for ``tracker``, frame t's image offset per metre of focal length a_t (...)
+    [px/m]. Every batch tool takes f_max from here."""
+    f_r = tracker_limit(x, q, radius_px, fps=fps, pixel_size=pixel_size)
+    if rule == "paper":
+        return f_r
+    if rule == "tracker":
+        a = np.asarray(prev_offset_per_m, dtype=np.float64)
+        out: FloatArray = np.asarray(displacement_limit(f_r, np.asarray(radius_px, float), a))
+        return out
+    raise ValueError(f"unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
 
 
 def judge(f_s: B | float, f_max: B | float, focal_min: float, focal_max: float) -> tuple[B, B]:

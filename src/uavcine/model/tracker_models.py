@@ -1,0 +1,155 @@
+"""How far a 2D tracker can follow the target's image between two frames: its *reach* [px].
+
+A tracker searches about its previous box. Whether it holds the target at t + 1 depends on how
+far the target's image moved since frame t, against the tracker's reach, which depends on the
+ROI's size and on how close the ROI sits to the frame border (the search window is cut there).
+A :class:`TrackerModel` gives that reach,
+
+    reach(r, b) = min(slope r' + intercept, cap, border_gain b') / s        [px]
+
+with r the ROI radius (half its larger side) and b the distance from the ROI's centre to the
+nearest frame border, both in the camera's pixels; primes are the same lengths at the
+calibration resolution (``CALIBRATION_HEIGHT_PX`` lines; s = that / the camera's height), because
+a tracker's search window is a number of pixels of the image it runs on, and the trackers were
+calibrated on 640 x 360 renders. ``uavcine calibrate`` measures the coefficients per tracker on
+rendered one-frame jumps (:mod:`uavcine.experiments.calibration`) and writes
+``uavcine/data/tracker_models.json``, which :data:`TRACKER_MODELS` loads.
+
+The paper's radius, R_max = min(H/2, w k r) (:class:`uavcine.model.feasibility.AdaptiveRMax`),
+is the model named ``paper``: it ignores the border distance (its k is about the centred ROI).
+
+>>> m = tracker_model("kcf")
+>>> m.name
+'kcf'
+>>> bool(m.reach_px(100.0, 1080) > 0)
+True
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from functools import cache
+from importlib import resources
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from uavcine.util.validation import FloatArray
+
+__all__ = [
+    "CALIBRATION_HEIGHT_PX",
+    "TRACKER_MODEL_NAMES",
+    "TrackerModel",
+    "load_tracker_models",
+    "tracker_model",
+]
+
+#: Frame height [px] of the renders the trackers were calibrated on (640 x 360).
+CALIBRATION_HEIGHT_PX = 360
+
+#: The data file :func:`load_tracker_models` reads (in the ``uavcine.data`` package).
+_DATA_FILE = "tracker_models.json"
+
+
+@dataclass(frozen=True, slots=True)
+class TrackerModel:
+    """A tracker's reach between consecutive frames (module docstring), calibrated.
+
+    Attributes
+    ----------
+    name : str
+        The tracker (``kcf``, ``csrt``, ``mosse``, ``medianflow``, ``mil``).
+    slope : float
+        Reach per pixel of ROI radius (dimensionless).
+    intercept_px : float
+        Reach of a vanishing ROI, at the calibration resolution [px].
+    cap_px : float
+        Largest reach whatever the ROI, at the calibration resolution [px] (``inf``: none).
+    border_gain : float
+        Reach per pixel of distance from the ROI centre to the nearest frame border (``inf``:
+        the border does not limit it).
+    ci : dict of str to (float, float)
+        95 % intervals of the coefficients that were fitted.
+    source : str
+        The command and software that measured the coefficients.
+    """
+
+    name: str
+    slope: float
+    intercept_px: float = 0.0
+    cap_px: float = math.inf
+    border_gain: float = math.inf
+    ci: dict[str, tuple[float, float]] = field(default_factory=dict, compare=False)
+    source: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        for key in ("slope", "intercept_px", "cap_px", "border_gain"):
+            value = float(getattr(self, key))
+            if math.isnan(value) or value < 0:
+                raise ValueError(f"tracker model {self.name!r}: '{key}' must be >= 0: {value}")
+            object.__setattr__(self, key, value)
+        if self.slope == 0 and self.intercept_px == 0:
+            raise ValueError(f"tracker model {self.name!r}: reach is 0 for every ROI")
+
+    def reach_px(
+        self, roi_radius_px: ArrayLike, image_height_px: float, border_px: ArrayLike | None = None
+    ) -> FloatArray:
+        """Reach [px of the camera], broadcast over ``roi_radius_px`` and ``border_px``.
+
+        Parameters
+        ----------
+        roi_radius_px : array_like
+            ROI radius r in the camera's pixels.
+        image_height_px : float
+            The camera's frame height H [px].
+        border_px : array_like, optional
+            Distance from the ROI centre to the nearest frame border [px]; default H / 2 (a
+            centred ROI).
+        """
+        s = CALIBRATION_HEIGHT_PX / float(image_height_px)
+        r = np.asarray(roi_radius_px, dtype=np.float64) * s
+        b = np.asarray(image_height_px / 2.0 if border_px is None else border_px, np.float64) * s
+        free = np.minimum(self.slope * r + self.intercept_px, self.cap_px)
+        limited = (
+            np.minimum(free, self.border_gain * np.maximum(b, 0.0))
+            if math.isfinite(self.border_gain)
+            else free
+        )
+        out: FloatArray = np.asarray(limited / s, dtype=np.float64)
+        return out
+
+    def __call__(self, roi_radius_px: ArrayLike, image_height_px: int) -> FloatArray:
+        """The reach of a centred ROI: the R_max policy interface of
+        :class:`uavcine.model.feasibility.AdaptiveRMax`."""
+        return self.reach_px(roi_radius_px, image_height_px)
+
+
+@cache
+def load_tracker_models() -> dict[str, TrackerModel]:
+    """The calibrated models shipped in ``uavcine/data/tracker_models.json``, by name."""
+    text = resources.files("uavcine.data").joinpath(_DATA_FILE).read_text(encoding="utf-8")
+    raw = json.loads(text)
+    source = str(raw.get("source", ""))
+    out: dict[str, TrackerModel] = {}
+    for name, entry in raw["trackers"].items():
+        coeffs = {k: float(v) for k, v in entry.items() if k != "ci"}
+        ci = {k: (float(v[0]), float(v[1])) for k, v in entry.get("ci", {}).items()}
+        out[name] = TrackerModel(name, ci=ci, source=source, **coeffs)
+    return out
+
+
+#: Names of the calibrated tracker models, plus ``paper`` (the paper's w k r).
+TRACKER_MODEL_NAMES: tuple[str, ...] = ("paper", "kcf", "csrt", "mosse", "medianflow", "mil")
+
+
+def tracker_model(name: str) -> TrackerModel:
+    """The calibrated model of tracker ``name`` (case-insensitive); ``ValueError`` naming the
+    known ones otherwise. (``paper`` is not a :class:`TrackerModel`: see
+    :func:`uavcine.model.feasibility.radius_model`.)"""
+    models = load_tracker_models()
+    key = str(name).lower()
+    if key not in models:
+        raise ValueError(f"unknown tracker model {name!r} (expected one of: {', '.join(models)})")
+    return models[key]

@@ -14,17 +14,26 @@ import numpy as np
 
 from uavcine.loop.params import check, default
 from uavcine.model.camera import ZENMUSE_Z30, Camera
-from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
+from uavcine.model.feasibility import AdaptiveRMax, RMaxPolicy
 from uavcine.model.geometry import tcs_from_wcs_rotation
 from uavcine.util.validation import FloatArray
 
-__all__ = ["ClosedLoopResult", "GroundTruth", "Placement", "QEstimator", "SimulationConfig"]
+__all__ = [
+    "ClosedLoopResult",
+    "GroundTruth",
+    "Placement",
+    "QEstimator",
+    "Rule",
+    "SimulationConfig",
+]
 
 QEstimator = Literal["causal", "lookahead", "oracle"]
 GroundTruth = Literal["geometric", "measured"]
 Placement = Literal["ulm", "estimator"]
+Rule = Literal["paper", "tracker"]
 _DEFAULT_Q: QEstimator = default("q_estimator")
 _DEFAULT_GT: GroundTruth = default("ground_truth")
+_DEFAULT_RULE: Rule = default("rule")
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,8 +48,12 @@ class SimulationConfig:
         Sphere radius R_t [m].
     camera : Camera
         Resolution, pixel size, zoom range.
-    r_max : FixedRMax or AdaptiveRMax
-        Search radius policy (default the paper's adaptive one, w = 1.5).
+    r_max : FixedRMax, AdaptiveRMax or TrackerModel
+        The rule's radius model (default the paper's adaptive one, w = 1.5;
+        :func:`uavcine.model.feasibility.radius_model` builds one by name).
+    rule : {"paper", "tracker"}
+        The feasibility rule (:mod:`uavcine.model.feasibility`): the image offset from the centre
+        at t + 1 (the paper), or the displacement since frame t that a tracker must follow.
     q_estimator : {"causal", "lookahead", "oracle"}
         Reading of q_t (module docstring).
     ground_truth : {"geometric", "measured"}
@@ -57,7 +70,8 @@ class SimulationConfig:
     fps: float = default("fps")
     target_radius: float = default("target_radius")
     camera: Camera = ZENMUSE_Z30
-    r_max: FixedRMax | AdaptiveRMax = field(default_factory=AdaptiveRMax)
+    r_max: RMaxPolicy = field(default_factory=AdaptiveRMax)
+    rule: Rule = _DEFAULT_RULE
     q_estimator: QEstimator = _DEFAULT_Q
     ground_truth: GroundTruth = _DEFAULT_GT
     exact_focal: bool = default("exact_focal")
@@ -71,6 +85,7 @@ class SimulationConfig:
 
 _CHECKED = (
     "fps",
+    "rule",
     "target_radius",
     "q_estimator",
     "ground_truth",
@@ -116,6 +131,11 @@ class ClosedLoopResult:
         when the UAV is where it was commanded).
     predicted_failure, failure : ndarray of bool, shape (C, M)
         The rule's prediction f > f_max, and the ground truth offset > R_max.
+    box_offset_px : ndarray, shape (C, M, 2)
+        With the tracker-aware rule, frame t's true target image (where the tracker's box is)
+        relative to the principal point, scaled to frame t + 1's focal length [px]; its
+        magnitude per metre of focal length is the rule's a_t, and ``offset_px`` is then the
+        displacement from it. Zeros with the paper's rule and at a clip's first decision.
     """
 
     t_next: FloatArray
@@ -132,6 +152,7 @@ class ClosedLoopResult:
     offset_px: FloatArray
     predicted_failure: np.ndarray
     failure: np.ndarray
+    box_offset_px: FloatArray
 
     @property
     def cam_from_wcs(self) -> FloatArray:

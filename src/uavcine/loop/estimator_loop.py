@@ -30,6 +30,7 @@ from uavcine.loop.placement import (
     place,
     tcs_from_wcs_yaw,
     wcs_from_tcs_yaw,
+    with_tracker_state,
 )
 from uavcine.model.geometry import headings_from_velocities
 from uavcine.model.motions import Motion
@@ -152,6 +153,7 @@ def simulate_estimators(
     if placement == "ulm":
         heading = headings(pm, config)
         shared = place(p_ulm, heading, uav_errors, motion, coverage, config)
+        shared = with_tracker_state(shared, p[:, 3:], config)
         shared_offsets = image_offsets(shared, target_next, config)
 
     out: dict[str, EstimatorScores] = {}
@@ -170,6 +172,7 @@ def simulate_estimators(
         else:
             heading = headings_from_velocities(est.velocity, min_speed=config.min_heading_speed)
             loop = place(est.position, heading, uav_errors, motion, coverage, config)
+            loop = with_tracker_state(loop, p[:, 3:], config)
             offsets = image_offsets(loop, target_next, config)
         if q_paper is not None and placement == "ulm":
             q_wcs = q_paper  # the reading's own q: simulate_variants' numbers exactly
@@ -242,7 +245,9 @@ def _failure_probability(
     # exact projection of the estimate (the camera looks at the placement's target).
     j1 = rows[0] * (scale / sx)[..., None]
     j2 = rows[1] * (scale / sy)[..., None]
-    mean = np.stack([np.sum(j1 * rel, axis=-1), np.sum(j2 * rel, axis=-1)], axis=-1)
+    # With the tracker-aware rule the failure is a displacement beyond the reach from the
+    # tracker's box (zeros with the paper's rule).
+    mean = np.stack([np.sum(j1 * rel, axis=-1), np.sum(j2 * rel, axis=-1)], axis=-1) - loop.box
     var = est.variance + uav_var  # (M, 3): per WCS axis, independent
     # S = J diag(var) J' (2 x 2, symmetric)
     c11 = np.sum(j1 * j1 * var, axis=-1)

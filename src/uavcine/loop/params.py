@@ -29,9 +29,10 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, BeforeValidator, TypeAdapter, ValidationError
 
 from uavcine.model.camera import DEFAULT_FPS
-from uavcine.model.feasibility import PAPER_W
+from uavcine.model.feasibility import PAPER_W, RULES
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.model.tracker_models import TRACKER_MODEL_NAMES
 from uavcine.sources.raw_track import DEFAULT_MAX_GAP_S
 from uavcine.util.errors import describe_error
 
@@ -42,6 +43,7 @@ __all__ = [
     "PARAMS",
     "PLACEMENTS",
     "Q_ESTIMATORS",
+    "TOOL_DEFAULTS",
     "Param",
     "bounded",
     "check",
@@ -98,6 +100,10 @@ def _ground_truth(v: object) -> object:
     """The geometric ground truth was called ``true`` before 0.2 (and YAML reads a bare true as
     a boolean): both still mean ``geometric``."""
     return "geometric" if v is True or v == "true" else v
+
+
+def _lower(v: object) -> object:
+    return v.lower() if isinstance(v, str) else v
 
 
 def _shot(v: str) -> str:
@@ -166,6 +172,25 @@ PARAMETERS: tuple[Param, ...] = (
         PAPER_W,
         True,
         "search-region factor w of the adaptive R_max (the original KCF's padding)",
+    ),
+    Param(
+        "rule",
+        Literal[RULES],
+        "paper",
+        False,
+        "feasibility rule: paper (offset from the centre, Eq 6) or tracker (displacement "
+        "since the previous frame within the tracker's reach)",
+    ),
+    Param(
+        "tracker",
+        Annotated[
+            Literal[TRACKER_MODEL_NAMES],
+            BeforeValidator(_lower),
+        ],
+        "paper",
+        False,
+        "radius model of the rule: paper (w k r) or a tracker's calibrated reach "
+        f"({', '.join(TRACKER_MODEL_NAMES[1:])})",
     ),
     Param(
         "q_estimator",
@@ -246,6 +271,13 @@ PARAMETERS: tuple[Param, ...] = (
 )
 
 PARAMS: dict[str, Param] = {p.name: p for p in PARAMETERS}
+
+#: Where the tools a director or a drone uses (check-plan, the monitor, replay, the governor)
+#: depart from the paper's defaults, which ``evaluate`` keeps to reproduce Table 1: the
+#: tracker-aware rule with a real tracker's reach (docs/model.md, "The tracker-aware rule";
+#: docs/trackers.md for the validation) and the constant-velocity Kalman filter, whose
+#: ROC AUC beats the paper's q (README, "Estimators").
+TOOL_DEFAULTS: dict[str, Any] = {"rule": "tracker", "tracker": "kcf", "q_estimator": "kf-cv"}
 
 
 def default(name: str) -> Any:

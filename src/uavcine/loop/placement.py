@@ -2,6 +2,12 @@
 (the motion's planned position in the predicted TCS), where the camera really is, the look-at
 gimbal, the lens (f_s clamped to the zoom range), R_max, and the ground truth's image offsets.
 
+With the tracker-aware rule (``SimulationConfig.rule == "tracker"``, :mod:`uavcine.model.
+feasibility`) the loop also carries where the tracker's box is at frame t
+(:func:`with_tracker_state`): the true target's image at t, which the box follows while the
+tracker holds. The rule's a_t, the border distance of the tracker's reach and the ground truth's
+displacement (the target's image at t + 1 against the box) come from it.
+
 Arrays are (C, M, ...) for C clips and M decisions (frames t = 2 .. N-2 about t + 1), (M, ...)
 where the same for every clip. The TCS differs from WCS by a yaw only, so it is applied with the
 heading's cosine and sine (:func:`tcs_from_wcs_yaw`), cheaper than (C, M, 3, 3) products and the
@@ -10,15 +16,16 @@ same numbers.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
-from uavcine.model.feasibility import judge, tracker_limit
+from uavcine.model.feasibility import judge, rule_f_max
 from uavcine.model.geometry import headings_from_velocities, look_at_rotation
 from uavcine.model.motions import Motion
 from uavcine.model.shots import coverage_for_focal_length, focal_length_for_coverage
+from uavcine.model.tracker_models import TrackerModel
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -32,6 +39,7 @@ __all__ = [
     "place",
     "tcs_from_wcs_yaw",
     "wcs_from_tcs_yaw",
+    "with_tracker_state",
 ]
 
 
@@ -69,7 +77,12 @@ class Loop:
     look: FloatArray  # (M, 3, 3) cam_from_tcs
     focal: FloatArray  # (C, M) focal length used [m]
     zoom_clamped: np.ndarray  # (C, M) bool
-    r_max: FloatArray  # (C, M) [px]
+    roi_radius: FloatArray  # (C, M) ROI radius of the coverage achieved [px]
+    r_max: FloatArray  # (C, M) the rule's radius [px]
+    # Tracker-aware rule (with_tracker_state): the box at frame t, scaled to frame t + 1's focal
+    # length, relative to the principal point (C, M, 2) [px], and a_t = |o_t| / f_t (C, M) [px/m].
+    box: FloatArray
+    box_per_m: FloatArray
 
     def result(
         self,
@@ -93,6 +106,7 @@ class Loop:
             offset_px=offset_px,
             predicted_failure=labels[0],
             failure=labels[1],
+            box_offset_px=self.box,
         )
 
 
@@ -125,7 +139,8 @@ def place(
     f_used = np.clip(f_s, cam.focal_min, cam.focal_max)
     achieved = coverage_for_focal_length(f_used, distance, radius, camera=cam, exact=exact)
     shape = heading.shape
-    r_max = np.broadcast_to(config.r_max(achieved * cam.height_px / 2.0, cam.height_px), shape)
+    roi = np.broadcast_to(achieved * cam.height_px / 2.0, shape)
+    r_max = np.broadcast_to(config.r_max(roi, cam.height_px), shape)
     focal = np.broadcast_to(f_used, shape)
     return Loop(
         t_next=t_next,
@@ -139,8 +154,49 @@ def place(
         look=look,
         focal=focal,
         zoom_clamped=np.broadcast_to(f_used != f_s, shape),
+        roi_radius=roi,
         r_max=r_max,
+        box=np.zeros((*shape, 2)),
+        box_per_m=np.zeros(shape),
     )
+
+
+def with_tracker_state(loop: Loop, true_next: FloatArray, config: SimulationConfig) -> Loop:
+    """The loop with the tracker's box at frame t, for the tracker-aware rule (else unchanged).
+
+    The box sits on the true target's image at t (the tracker held until then: the rule asks
+    whether it holds at t + 1), relative to the principal point, o_t [px]; a zoom between the
+    frames scales it about the centre, so in frame t + 1 it is o_t f_{t+1} / f_t. The rule's
+    a_t = |o_t| / f_t [px/m]. A clip's first decision has no frame t in the loop: o_t = 0 there
+    (the tracker starts on the centre). A tracker model's reach is cut by the distance from the
+    box to the nearest frame border.
+
+    Parameters
+    ----------
+    loop : Loop
+        From :func:`place`.
+    true_next : ndarray, shape (C, M, 3)
+        The true target positions at the judged frames t + 1, WCS [m].
+    config : SimulationConfig
+        ``rule``, camera and radius model.
+    """
+    if config.rule != "tracker":
+        return loop
+    u, v, front = image_px(loop, true_next, config)
+    seen = np.where(front[..., None], np.stack([u, v], axis=-1), np.inf)  # (C, M, 2)
+    focal = loop.focal
+    box = np.zeros(seen.shape)
+    box[:, 1:] = seen[:, :-1] * (focal[:, 1:] / focal[:, :-1])[..., None]
+    per_m = np.zeros(focal.shape)
+    per_m[:, 1:] = np.hypot(seen[:, :-1, 0], seen[:, :-1, 1]) / focal[:, :-1]
+    r_max = loop.r_max
+    if isinstance(config.r_max, TrackerModel):
+        cam = config.camera
+        border = np.minimum(
+            cam.width_px / 2 - np.abs(box[..., 0]), cam.height_px / 2 - np.abs(box[..., 1])
+        )
+        r_max = config.r_max.reach_px(loop.roi_radius, cam.height_px, border)
+    return replace(loop, box=box, box_per_m=per_m, r_max=r_max)
 
 
 def image_offsets(loop: Loop, target_next: FloatArray, config: SimulationConfig) -> FloatArray:
@@ -152,8 +208,16 @@ def image_offsets(loop: Loop, target_next: FloatArray, config: SimulationConfig)
     With the UAV where it was commanded the predicted position is the image centre. A UAV
     position error shifts both images alike, so a steady receiver offset is not counted as
     tracker drift (it moves the whole view, which the tracker follows).
+
+    With the tracker-aware rule, the displacement from the tracker's box at t instead
+    (:func:`with_tracker_state`): |image of ``target_next`` - box| in the pixels of frame t + 1.
     """
     ut, vt, front_t = image_px(loop, target_next, config)
+    if config.rule == "tracker":
+        jump: FloatArray = np.where(
+            front_t, np.hypot(ut - loop.box[..., 0], vt - loop.box[..., 1]), np.inf
+        )
+        return jump
     up, vp, front_p = image_px(loop, loop.target, config)
     out: FloatArray = np.where(front_t & front_p, np.hypot(ut - up, vt - vp), np.inf)
     return out
@@ -193,9 +257,17 @@ def headings(measured: FloatArray, config: SimulationConfig) -> FloatArray:
 
 
 def loop_f_max(loop: Loop, q_tcs: FloatArray, config: SimulationConfig) -> FloatArray:
-    """Eq (1) at the planned position for deviations ``q_tcs`` (C, M, 3) [m/s] in TCS axes."""
-    return tracker_limit(
-        loop.x_plan, q_tcs, loop.r_max, fps=config.fps, pixel_size=config.camera.pixel_size
+    """The rule's f_max (:func:`uavcine.model.feasibility.rule_f_max`: Eq (1), or the
+    tracker-aware closed form with the box's a_t) at the planned position for deviations
+    ``q_tcs`` (C, M, 3) [m/s] in TCS axes."""
+    return rule_f_max(
+        config.rule,
+        loop.x_plan,
+        q_tcs,
+        loop.r_max,
+        fps=config.fps,
+        pixel_size=config.camera.pixel_size,
+        prev_offset_per_m=loop.box_per_m,
     )
 
 

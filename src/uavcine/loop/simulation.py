@@ -61,6 +61,7 @@ from uavcine.loop.placement import (
     loop_f_max,
     place,
     tcs_from_wcs_yaw,
+    with_tracker_state,
 )
 from uavcine.model.motions import Motion
 from uavcine.util.validation import FloatArray
@@ -185,6 +186,7 @@ def simulate_variants(
     prediction = paper_prediction(pm, fps)
     heading = headings(pm, config)
     loop = place(prediction.position, heading, uav_errors, motion, coverage, config)
+    loop = with_tracker_state(loop, p[:, 3:], config)
 
     offsets: dict[str, FloatArray] = {}
     for g in sorted({g for _, g in readings}):

@@ -60,7 +60,6 @@ __all__ = [
     "AdaptiveRMax",
     "FixedRMax",
     "RMaxPolicy",
-    "RadiusModel",
     "ShotFeasibility",
     "displacement_limit",
     "feasible_shots",
@@ -118,16 +117,16 @@ class AdaptiveRMax:
         return np.minimum(image_height_px / 2, self.w * k * r)
 
 
-RMaxPolicy = FixedRMax | AdaptiveRMax
-#: Anything that gives the rule's radius [px] from the ROI radius and the frame height.
-RadiusModel = FixedRMax | AdaptiveRMax | TrackerModel
+#: A radius model: anything that gives the rule's radius [px] from the ROI radius and the frame
+#: height (a fixed radius, the paper's w k r, or a tracker's calibrated reach).
+RMaxPolicy = FixedRMax | AdaptiveRMax | TrackerModel
 
 #: The rules (module docstring): the paper's offset from the centre, or the displacement a
 #: tracker must follow.
 RULES: tuple[str, ...] = ("paper", "tracker")
 
 
-def radius_model(name: str, *, w: float = PAPER_W) -> RadiusModel:
+def radius_model(name: str, *, w: float = PAPER_W) -> RMaxPolicy:
     """The radius model called ``name``: ``paper`` (the adaptive w k r with ``w``) or a
     tracker's calibrated reach (``kcf``, ``csrt``, ``mosse``, ``medianflow``, ``mil``).
 
@@ -209,10 +208,11 @@ def displacement_limit(f_r: B | float, radius_px: B | float, prev_offset_per_m: 
     f = np.asarray(f_r, dtype=np.float64)
     r = np.asarray(radius_px, dtype=np.float64)
     a = np.asarray(prev_offset_per_m, dtype=np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        # g + a_t with g = R / f_R; g = 0 for f_R = inf, the limit R / a_t then follows.
-        per_m = np.where(np.isinf(f), 0.0, r / f) + a
-        out = np.where(r > 0, r / per_m, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        # f_R / (1 + a_t f_R / R): exactly f_R when a_t = 0; f_R = inf (no motion) -> R / a_t.
+        finite = f / (1.0 + a * f / r)
+        out = np.where(np.isinf(f), r / a, finite)
+        out = np.where(r > 0, out, 0.0)
     if out.ndim == 0:
         return float(out)  # type: ignore[return-value]
     return out  # type: ignore[return-value]

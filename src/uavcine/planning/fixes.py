@@ -18,8 +18,7 @@ import numpy as np
 
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import (
-    AdaptiveRMax,
-    FixedRMax,
+    RMaxPolicy,
     feasible_shots,
     judge,
     tightest_shot,
@@ -138,7 +137,7 @@ def planned_fmax(
     q: FloatArray,
     coverage: float,
     camera: Camera,
-    policy: AdaptiveRMax | FixedRMax,
+    policy: RMaxPolicy,
     fps: float,
 ) -> tuple[FloatArray, float]:
     """Eq (1) for one coverage's R_max at positions x (..., 3): (f_max (...), R_max [px])."""
@@ -151,7 +150,7 @@ def judge_frames(
     q: FloatArray,
     coverage: float,
     camera: Camera,
-    policy: AdaptiveRMax | FixedRMax,
+    policy: RMaxPolicy,
     radius: float,
     fps: float,
     exact: bool,
@@ -211,7 +210,7 @@ class ShotContext:
 
     coverage: float
     camera: Camera
-    policy: AdaptiveRMax | FixedRMax
+    policy: RMaxPolicy
     radius: float
     fps: float
     exact: bool

@@ -71,6 +71,10 @@ LAZY_COMMANDS: Mapping[str, LazyCommand] = {
     "examples": LazyCommand(
         "uavcine.cli.examples", "Copy the example plans and sweeps into a folder (or list them)."
     ),
+    "validate-rules": LazyCommand(
+        "uavcine.cli.validate",
+        "Score every feasibility rule against real OpenCV trackers (kappa and F per shot).",
+    ),
 }
 
 EXIT_USER_ERROR = 2

@@ -1,0 +1,82 @@
+"""The ``uavcine validate-rules`` command: every rule against real OpenCV trackers.
+
+Usage::
+
+    uavcine validate-rules [--tracker kcf ...] [--noise 0.25 ...] [--seed 0] [--workers N]
+                           [--cache DIR] [--json PATH]
+
+Runs :mod:`uavcine.experiments.rule_validation` (the closed loop, rendered and tracked; minutes
+per tracker and noise level) and prints the markdown table of
+:func:`uavcine.report.rule_validation.validation_table`. ``--cache`` keeps each cell's tracker
+ground truth, so a second run (e.g. with new tracker presets) only re-scores.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from uavcine.cli.common import JSON_HELP, fail, to_stdout, write_result
+from uavcine.util.extras import ensure
+
+__all__ = ["register", "validate_rules"]
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``validate-rules`` to a typer app."""
+    app.command("validate-rules")(validate_rules)
+
+
+def validate_rules(
+    trackers: Annotated[
+        list[str] | None, typer.Option("--tracker", help="OpenCV tracker(s) [kcf, csrt, mosse].")
+    ] = None,
+    noise: Annotated[
+        list[float] | None, typer.Option(help="Noise sigma(s) [m] [0.1, 0.25, 0.5].")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the noise draws and the cyclists.")] = 0,
+    workers: Annotated[int, typer.Option(help="Processes (same numbers).")] = 1,
+    cache: Annotated[
+        Path | None, typer.Option(help="Keep each cell's tracker ground truth here.")
+    ] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
+) -> None:
+    """Score every feasibility rule against real OpenCV trackers (kappa and F per shot)."""
+    ensure("vision", "cv2")
+    from uavcine.experiments import rule_validation as rv
+    from uavcine.report.rule_validation import validation_table
+    from uavcine.vision.trackers import TRACKER_NAMES
+
+    names = [t.lower() for t in (trackers or ["kcf", "csrt", "mosse"])]
+    for t in names:
+        if t not in TRACKER_NAMES:
+            fail(f"--tracker: unknown tracker {t!r} (expected one of: {', '.join(TRACKER_NAMES)})")
+    sigmas = noise or [0.1, 0.25, 0.5]
+    for s in sigmas:
+        if not 0 < s <= 10:
+            fail(f"--noise: must be in (0, 10] m: {s}")
+    if workers < 1:
+        fail(f"--workers must be >= 1: {workers}")
+    if seed < 0:
+        fail(f"--seed must be >= 0: {seed}")
+    config = rv.validation_config(seed)
+    scores = []
+    for t in names:
+        cells = rv.cell_inputs(config, t, sigmas)
+        print(f"{t}: tracking {len(cells)} cells ...", file=sys.stderr, flush=True)
+        truth = rv.track_ground_truth(config, cells, cache=cache, workers=workers)
+        scores += rv.score_rules(config, cells, truth)
+    if not to_stdout(json_out):
+        typer.echo(validation_table(scores))
+    write_result(
+        json_out,
+        {
+            "trackers": names,
+            "sigmas": sigmas,
+            "seed": seed,
+            "scores": [s.as_dict() for s in scores],
+        },
+    )

@@ -1,0 +1,236 @@
+"""Do real trackers obey the rule? Each rule's verdicts against OpenCV trackers' failures.
+
+For every tracker x noise level x motion x shot the protocol's closed loop runs once and the
+tracker follows the rendered views (:mod:`uavcine.experiments.tracker_pool`; the expensive part,
+cached on disk by :func:`track_ground_truth`). The geometry of the loop (where the UAV flies,
+the gimbal, the lens) does not depend on the rule, so every rule is then judged on the *same*
+frames, clips and noise draws, in milliseconds (:func:`score_rules`):
+
+* ``paper-w1.5``: the paper's rule (Eq 6, the offset from the centre) with R_max = w k r, w = 1.5;
+* ``paper-calibrated``: the paper's rule with the tracker's calibrated reach as R_max;
+* ``tracker``: the tracker-aware rule (the displacement since frame t within the calibrated
+  reach, :mod:`uavcine.model.feasibility`);
+
+each with the paper's causal q and with the constant-velocity Kalman filter's (``kf-cv``), and
+the probabilistic form of each with ``kf-cv`` (``kf-cv-prob``: P(failure) > 1/2 under the
+filter's predicted Gaussian of the offset, or of the displacement). Positive = tracking failure.
+Nothing here is fitted on these clips: the reach comes from the one-frame jump trials of
+:mod:`uavcine.experiments.calibration`, other renders altogether.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from uavcine.estimation.estimators import ESTIMATORS
+from uavcine.experiments.evaluation import EvaluationConfig
+from uavcine.experiments.metrics import Confusion
+from uavcine.experiments.tracker_eval import agreement_row
+from uavcine.experiments.tracker_pool import CellJob, run_cell_jobs
+from uavcine.loop.protocol import default_tracks, protocol_motion
+from uavcine.loop.simulation import simulate, simulate_estimators
+from uavcine.model.feasibility import PAPER_W, AdaptiveRMax, radius_model
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
+from uavcine.util.io import atomic_path
+from uavcine.util.validation import FloatArray
+
+__all__ = [
+    "RULE_VARIANTS",
+    "CellInputs",
+    "RuleScore",
+    "cell_inputs",
+    "score_rules",
+    "track_ground_truth",
+    "validation_config",
+    "write_scores",
+]
+
+
+def validation_config(seed: int = 0) -> EvaluationConfig:
+    """The clips of the validation: one 10 s clip of each shipped cycling track and two 10 s
+    synthetic cyclists, LTS and CHASE x LS / MCU / CU, white noise, no sweep (the measurement
+    of issue 10 that found kappa 0.06 for the paper's rule on LS against KCF)."""
+    return EvaluationConfig(
+        tracks=default_tracks(),
+        synthetic=2,
+        clips_per_track=1,
+        duration_s=10.0,
+        seed=seed,
+        sigma_sweep=(),
+        motions=(MotionType.LTS, MotionType.CHASE),
+        shots=(ShotType.LS, ShotType.MCU, ShotType.CU),
+    )
+
+
+#: (rule, radius model: "paper" = w k r with w = 1.5, "calibrated" = the tracker's reach).
+RULE_VARIANTS: dict[str, tuple[str, str]] = {
+    "paper-w1.5": ("paper", "paper"),
+    "paper-calibrated": ("paper", "calibrated"),
+    "tracker": ("tracker", "calibrated"),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class CellInputs:
+    """One cell's closed-loop inputs (C, N, 3) [m] and its key."""
+
+    tracker: str
+    sigma: float
+    motion: MotionType
+    shot: ShotType
+    true_positions: FloatArray
+    measured_positions: FloatArray
+    uav_errors: FloatArray
+
+
+def cell_inputs(
+    config: EvaluationConfig, tracker: str, sigmas: Sequence[float]
+) -> list[CellInputs]:
+    """The cells of ``config`` at each noise level, with the protocol's noise draws (the same
+    draws, scaled, at every level and for every tracker: common random numbers)."""
+    clips = config.clips()
+    positions = np.stack([c.position for c in clips])
+    z_target, z_uav, lag = config.noise(clips)
+    return [
+        CellInputs(tracker, s, m, sh, positions, positions + lag + s * z_target, s * z_uav)
+        for s in sigmas
+        for m in config.motions
+        for sh in config.shots
+    ]
+
+
+def _key(cell: CellInputs, config: EvaluationConfig) -> str:
+    h = hashlib.sha256()
+    for a in (cell.true_positions, cell.measured_positions, cell.uav_errors):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(repr((cell.tracker, cell.motion.value, cell.shot.value, config.sim)).encode())
+    return h.hexdigest()[:16]
+
+
+def track_ground_truth(
+    config: EvaluationConfig,
+    cells: Sequence[CellInputs],
+    *,
+    cache: Path | None = None,
+    workers: int = 1,
+    progress: Callable[[int], None] | None = None,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The tracker's (failure, judged) frames, bool (C, M) each, for every cell, in order.
+
+    With ``cache`` (a folder), each cell's result is kept in ``<cache>/<hash>.npz`` (the hash
+    of its inputs and closed-loop configuration) and reused by later calls.
+    """
+    out: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(cells)
+    todo: list[int] = []
+    for i, c in enumerate(cells):
+        path = None if cache is None else cache / f"{_key(c, config)}.npz"
+        if path is not None and path.is_file():
+            with np.load(path) as z:
+                out[i] = (z["failure"], z["judged"])
+        else:
+            todo.append(i)
+    jobs = [
+        CellJob(
+            kind="validation",
+            sigma=cells[i].sigma,
+            motion=cells[i].motion,
+            shot=cells[i].shot,
+            tracker=cells[i].tracker,
+            true_positions=cells[i].true_positions,
+            measured_positions=cells[i].measured_positions,
+            uav_errors=cells[i].uav_errors,
+            duration_s=config.duration_s,
+            sim=config.sim,
+            readings=((config.sim.q_estimator, config.sim.ground_truth),),
+            reinit="same",
+        )
+        for i in todo
+    ]
+    runs = run_cell_jobs(jobs, workers=workers, on_clip=progress)
+    for i, run in zip(todo, runs, strict=True):
+        result = (run.tracked.failure, run.tracked.judged)
+        out[i] = result
+        if cache is not None:
+            cache.mkdir(parents=True, exist_ok=True)
+            target = cache / f"{_key(cells[i], config)}.npz"
+            with atomic_path(target) as tmp, tmp.open("wb") as fh:
+                np.savez_compressed(fh, failure=result[0], judged=result[1])
+    return [o for o in out if o is not None]
+
+
+@dataclass(frozen=True, slots=True)
+class RuleScore:
+    """One rule variant's confusion against a tracker, pooled over a group of cells."""
+
+    tracker: str
+    sigma: float
+    shot: str
+    variant: str
+    q: str
+    counts: Confusion
+
+    def as_dict(self) -> dict[str, object]:
+        row = agreement_row([self.counts])
+        s = self.counts.scores()
+        return {
+            "tracker": self.tracker,
+            "sigma": self.sigma,
+            "shot": self.shot,
+            "rule": self.variant,
+            "q": self.q,
+            "kappa": row["kappa"],
+            "f1": s.f1,
+            "precision": s.precision,
+            "recall": s.recall,
+            "tracker_failure_rate": row["tracker_failure_rate"],
+            "predicted_failure_rate": row["geometric_failure_rate"],
+            "frames": row["frames"],
+        }
+
+
+def _predictions(cell: CellInputs, config: EvaluationConfig) -> dict[tuple[str, str], np.ndarray]:
+    """Every (variant, q)'s predicted failures (C, M) on the cell's closed loop."""
+    motion = protocol_motion(cell.motion, config.duration_s)
+    out: dict[tuple[str, str], np.ndarray] = {}
+    sigma = max(cell.sigma, 1e-6)
+    for name, (rule, radius) in RULE_VARIANTS.items():
+        model = AdaptiveRMax(PAPER_W) if radius == "paper" else radius_model(cell.tracker)
+        sim = replace(config.sim, rule=rule, r_max=model)  # type: ignore[arg-type]
+        args = (cell.true_positions, cell.measured_positions, cell.uav_errors, motion)
+        out[(name, "causal")] = simulate(*args, cell.shot.coverage, sim).predicted_failure
+        est = simulate_estimators(
+            *args, cell.shot.coverage, sim, {"kf-cv": ESTIMATORS["kf-cv"]}, sigma=sigma
+        )
+        out[(name, "kf-cv")] = est["kf-cv"].result.predicted_failure
+        out[(name, "kf-cv-prob")] = est["kf-cv"].predicted_prob
+    return out
+
+
+def score_rules(
+    config: EvaluationConfig,
+    cells: Sequence[CellInputs],
+    truth: Sequence[tuple[np.ndarray, np.ndarray]],
+) -> list[RuleScore]:
+    """Each rule variant x q against the tracker, per (tracker, sigma, shot), pooled over
+    motions and clips, on the tracker's judged frames."""
+    pooled: dict[tuple[str, float, str, str, str], Confusion] = {}
+    for cell, (failure, judged) in zip(cells, truth, strict=True):
+        for (variant, q), predicted in _predictions(cell, config).items():
+            key = (cell.tracker, cell.sigma, cell.shot.value, variant, q)
+            c = Confusion.from_arrays(predicted[judged], failure[judged])
+            pooled[key] = pooled.get(key, Confusion()) + c
+    return [RuleScore(*k, counts=v) for k, v in pooled.items()]
+
+
+def write_scores(path: Path, scores: Sequence[RuleScore], meta: Mapping[str, object]) -> None:
+    """The scores as JSON (atomically)."""
+    doc = {"meta": dict(meta), "scores": [s.as_dict() for s in scores]}
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")

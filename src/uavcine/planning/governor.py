@@ -1,0 +1,288 @@
+"""The shot governor's batch path: every candidate focal length's verdicts from one closed loop.
+
+For a fixed camera pose an image offset is exactly linear in the focal length (a pixel is
+f x / z / s), and the camera pose of the closed loop does not depend on the shot. So one run of
+:mod:`uavcine.loop.simulation` gives, per clip and frame, the target's image displacement *per
+metre of focal length* [px/m]:
+
+* ground truth, rule ``paper``: d = |u(p_{t+1}) - u(p^_{t+1})| (the loop's ``offset_px`` / f);
+  rule ``tracker``: d = |u(p_{t+1}) - u(p_t)|, both offsets from the principal point, frame t's
+  seen by frame t's camera (what the tracker must follow; a zoom scales o_t with f_{t+1} / f_t,
+  so o_{t+1} - o_t f_{t+1} / f_t = f_{t+1} (u_{t+1} - u_t)), u = the image offset per metre;
+* a failure at focal length f: f d > R(c(f)), R the radius model at the achieved coverage
+  c(f) (:func:`uavcine.model.shots.coverage_for_focal_length`);
+* the rule's verdict: :func:`uavcine.model.feasibility.rule_f_max` with R(c(f)) (and, for
+  ``tracker``, a_t = |u(p_t)|), judged by :func:`uavcine.model.feasibility.judge`;
+* P(failure | f): an estimator's Gaussian of the offset scales with f (mean f m1, covariance
+  f^2 S1, :mod:`uavcine.loop.estimator_loop`'s projection with the commanded camera), so
+  P = :func:`uavcine.estimation.failure.disk_exceedance`(m1, S1, R(c(f)) / f). For ``tracker``
+  the mean is m1 - u(p_t) (the tracker searches about its previous box).
+
+:func:`governor_inputs` builds these for a grid of candidate coverages, :func:`govern` runs a
+policy of :mod:`uavcine.planning.policies` and scores the governed focal lengths.
+
+Scale invariance: with a reach proportional to the ROI (the paper's w k r while the search region
+fits, k = 1, i.e. c <= 1 / w; the provisional KCF model 1.03 r), f d > R(c(f)) does not depend on
+f at all: zooming out shrinks the displacement and the reach alike. A governor gains only where
+the reach is cut (the frame border, the paper's k < 1 at MCU and CU, a tracker's cap) or fixed
+in pixels (an intercept), docs/governor.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavcine.estimation.estimators import ESTIMATORS, estimate
+from uavcine.estimation.failure import disk_exceedance
+from uavcine.loop.config import ClosedLoopResult, SimulationConfig
+from uavcine.model.feasibility import RULES, RadiusModel, judge, rule_f_max
+from uavcine.model.shots import (
+    SHOT_TYPES,
+    coverage_for_focal_length,
+    focal_length_for_coverage,
+    shot_indices_for_coverage,
+)
+from uavcine.planning import policies as pol
+from uavcine.util.validation import FloatArray
+
+__all__ = ["Governed", "GovernorInputs", "candidate_grid", "govern", "governor_inputs"]
+
+
+def candidate_grid(requested: float, step: float = 0.025) -> tuple[FloatArray, np.ndarray]:
+    """Candidate coverages from 0.05 up to ``requested`` (widest first, ``requested`` last), and
+    which of them are shot levels (the nominal coverage of a shot type up to the requested)."""
+    grid = np.round(np.arange(0.05, requested - 1e-9, step), 6)
+    grid = np.concatenate([grid, [requested]])
+    nominal = [s.coverage for s in SHOT_TYPES if s.coverage <= requested + 1e-9]
+    is_level = np.array([any(abs(g - v) < 1e-9 for v in nominal) for g in grid])
+    return grid, is_level
+
+
+@dataclass(frozen=True, slots=True)
+class GovernorInputs:
+    """Per-candidate verdicts of one closed loop (module docstring); (C, M, K) for C clips,
+    M frames, K candidate coverages ``grid`` (widest first; the requested shot last)."""
+
+    config: SimulationConfig
+    radius: RadiusModel
+    rule: str
+    grid: FloatArray  # (K,)
+    is_level: np.ndarray  # (K,) bool
+    distance: FloatArray  # (M,) planned camera-to-target distance [m]
+    displacement_per_m: FloatArray  # (C, M) ground truth d [px/m]
+    rule_ok: np.ndarray  # (C, M, K)
+    p_fail: FloatArray  # (C, M, K)
+    fail: np.ndarray  # (C, M, K)
+
+    @property
+    def requested(self) -> float:
+        return float(self.grid[-1])
+
+    @property
+    def levels(self) -> FloatArray:
+        out: FloatArray = self.grid[self.is_level]
+        return out
+
+    def focal(self, coverage: FloatArray) -> FloatArray:
+        """Focal length [m] commanded for ``coverage`` (C, M), clamped to the lens."""
+        cam, cfg = self.config.camera, self.config
+        f = focal_length_for_coverage(
+            coverage, self.distance, cfg.target_radius, camera=cam, exact=cfg.exact_focal
+        )
+        return np.clip(f, cam.focal_min, cam.focal_max)
+
+    def achieved(self, focal: FloatArray) -> FloatArray:
+        """The coverage that ``focal`` (C, M) gives."""
+        cfg = self.config
+        return coverage_for_focal_length(
+            focal, self.distance, cfg.target_radius, camera=cfg.camera, exact=cfg.exact_focal
+        )
+
+    def failure(self, focal: FloatArray) -> np.ndarray:
+        """The ground truth at focal lengths (C, M): f d > R(c(f))."""
+        cov = self.achieved(focal)
+        h = self.config.camera.height_px
+        r = np.asarray(self.radius(cov * h / 2.0, h), dtype=np.float64)
+        out: np.ndarray = focal * self.displacement_per_m > r
+        return out
+
+
+def _image_per_metre(
+    rot: FloatArray, origin: FloatArray, points: FloatArray, pixel: tuple[float, float]
+) -> tuple[FloatArray, np.ndarray]:
+    """Image offsets from the principal point per metre of focal length [px/m], (C, M, 2), of
+    ``points`` (C, M, 3) seen from ``origin`` with rotation ``rot`` (C, M, 3, 3); and whether
+    each is in front of the camera."""
+    pc = np.einsum("cmij,cmj->cmi", rot, points - origin)
+    depth = pc[..., 2]
+    front = depth > 0
+    d = np.where(front, depth, 1.0)
+    return np.stack([pc[..., 0] / d / pixel[0], pc[..., 1] / d / pixel[1]], axis=-1), front
+
+
+def governor_inputs(
+    result: ClosedLoopResult,
+    true_positions: FloatArray,
+    measured_positions: FloatArray,
+    uav_errors: FloatArray,
+    config: SimulationConfig,
+    *,
+    requested: float,
+    radius: RadiusModel | None = None,
+    rule: str = "paper",
+    estimator: str = "kf-cv",
+    sigma: float,
+    sigma_t: FloatArray | None = None,
+    grid: tuple[FloatArray, np.ndarray] | None = None,
+) -> GovernorInputs:
+    """Every candidate's rule verdict, P(failure) and ground truth from one closed loop.
+
+    Parameters
+    ----------
+    result : ClosedLoopResult
+        The loop (any shot: the camera poses do not depend on it), (C, M) arrays.
+    true_positions, measured_positions, uav_errors : ndarray, shape (C, M + 3, 3)
+        Its inputs [m].
+    config : SimulationConfig
+        Its configuration.
+    requested : float
+        The requested shot's coverage.
+    radius : radius model, optional
+        R(c) [px]; default ``config.r_max``.
+    rule : {"paper", "tracker"}
+    estimator : str
+        Name in :data:`uavcine.estimation.estimators.ESTIMATORS` (not ``paper``) whose
+        Gaussian gives P(failure).
+    sigma : float
+        The per-axis sigma the estimator assumes [m].
+    sigma_t : ndarray, shape (C, M + 3), optional
+        The sigma the receivers report per frame [m]: the Gaussian's variance is scaled by
+        (sigma_t / sigma)^2 at the decision frame.
+    grid : (coverages, is_level), optional
+        Default :func:`candidate_grid` of ``requested``.
+    """
+    if rule not in RULES:
+        raise ValueError(f"unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
+    if estimator == "paper" or estimator not in ESTIMATORS:
+        names = ", ".join(n for n in ESTIMATORS if n != "paper")
+        raise ValueError(f"'estimator' must be one of {names}: {estimator!r}")
+    cam = config.camera
+    rad: RadiusModel = config.r_max if radius is None else radius
+    cov_grid, is_level = candidate_grid(requested) if grid is None else grid
+    pixel = cam.pixel_size
+    h = cam.height_px
+    distance = np.linalg.norm(result.x_plan, axis=-1)  # (M,)
+    rot = result.cam_from_wcs  # (C, M, 3, 3)
+    p_next = true_positions[:, 3:]
+    u_true, front = _image_per_metre(rot, result.camera_position, p_next, pixel)
+    u_pred, front_p = _image_per_metre(rot, result.camera_position, result.predicted_target, pixel)
+    # Frame t's box: the previous decision's true image (the first frame's tracker starts there).
+    u_prev = np.concatenate([u_true[:, :1], u_true[:, :-1]], axis=1)
+    ok_front = front & front_p
+    if rule == "paper":
+        disp = np.linalg.norm(u_true - u_pred, axis=-1)
+    else:
+        disp = np.linalg.norm(u_true - u_prev, axis=-1)
+    disp = np.where(ok_front, disp, np.inf)
+
+    # Candidates: focal length, achieved coverage and reach per frame, (M, K).
+    f_k = focal_length_for_coverage(
+        cov_grid[None, :],
+        distance[:, None],
+        config.target_radius,
+        camera=cam,
+        exact=config.exact_focal,
+    )
+    f_k = np.clip(f_k, cam.focal_min, cam.focal_max)
+    c_k = coverage_for_focal_length(
+        f_k, distance[:, None], config.target_radius, camera=cam, exact=config.exact_focal
+    )
+    r_k = np.asarray(rad(c_k * h / 2.0, h), dtype=np.float64)
+
+    a_t = np.linalg.norm(u_prev, axis=-1)[..., None]  # (C, M, 1) [px/m]
+    f_max = rule_f_max(
+        rule,
+        result.x_plan[:, None, :],
+        result.q[:, :, None, :],
+        r_k,
+        fps=config.fps,
+        pixel_size=pixel,
+        prev_offset_per_m=a_t if rule == "tracker" else 0.0,
+    )
+    rule_ok, _ = judge(f_k, f_max, -np.inf, np.inf)
+    fail = f_k * disp[..., None] > r_k
+
+    # The estimator's Gaussian per metre of focal length, commanded camera (what the UAV knows).
+    est = estimate(ESTIMATORS[estimator], measured_positions, config.fps, sigma)
+    commanded = result.camera_position + uav_errors[:, 3:]
+    u_est, front_e = _image_per_metre(rot, commanded, est.position, pixel)
+    u_aim, _ = _image_per_metre(rot, commanded, result.predicted_target, pixel)
+    mean = u_est - (u_aim if rule == "paper" else u_prev)
+    var = est.variance[None] + sigma * sigma  # (1, M, 3) + the UAV receiver's
+    if sigma_t is not None:
+        scale = (np.asarray(sigma_t, float)[:, 2:-1] / sigma) ** 2
+        var = var * scale[..., None]
+    depth = np.einsum("cmj,cmj->cm", rot[:, :, 2], est.position - commanded)
+    inv = 1.0 / np.where(depth > 0, depth, 1.0)
+    j1 = rot[:, :, 0] * (inv / pixel[0])[..., None]
+    j2 = rot[:, :, 1] * (inv / pixel[1])[..., None]
+    c11 = np.sum(j1 * j1 * var, axis=-1)
+    c12 = np.sum(j1 * j2 * var, axis=-1)
+    c22 = np.sum(j2 * j2 * var, axis=-1)
+    cov = np.stack([np.stack([c11, c12], -1), np.stack([c12, c22], -1)], -2)
+    rho = np.where(r_k > 0, r_k / f_k, 0.0)  # (M, K) reach per metre of focal length
+    p = disk_exceedance(mean[:, :, None, :], cov[:, :, None], rho[None])
+    p = np.where((front_e & (depth > 0))[..., None], p, 1.0)
+    return GovernorInputs(config, rad, rule, cov_grid, is_level, distance, disp, rule_ok, p, fail)
+
+
+@dataclass(frozen=True, slots=True)
+class Governed:
+    """A policy's choices and their outcome, (C, M) each."""
+
+    coverage_cmd: FloatArray  # commanded coverage
+    focal: FloatArray  # focal length used [m] (clamped to the lens)
+    coverage: FloatArray  # coverage achieved
+    shot: np.ndarray  # shot-type index of the achieved coverage (0 = ELS ... 5 = CU)
+    failure: np.ndarray  # ground truth at the governed focal length
+
+
+def govern(
+    inputs: GovernorInputs,
+    policy: str,
+    *,
+    smoothness: pol.Smoothness = pol.Smoothness(),
+    alpha: float | None = None,
+) -> Governed:
+    """Run ``policy`` (:data:`uavcine.planning.policies.POLICIES`) on the candidates and score
+    it: the focal length, coverage and shot per frame, and the ground truth there.
+    ``alpha`` (default ``smoothness.alpha``) is the probabilistic policy's threshold."""
+    s = smoothness
+    fps = inputs.config.fps
+    lv_idx = np.flatnonzero(inputs.is_level)
+    levels = inputs.grid[lv_idx]
+    shape = inputs.displacement_per_m.shape
+    if policy in ("smooth", "oracle"):
+        f_req = inputs.focal(np.full(shape[1:], inputs.requested))
+        step_in, step_out = pol.coverage_steps(
+            inputs.requested, f_req, inputs.config.camera, fps, s
+        )
+    if policy == "fixed":
+        cmd = pol.fixed(inputs.grid, shape)
+    elif policy == "fallback":
+        cmd = pol.fallback(levels, inputs.rule_ok[..., lv_idx])
+    elif policy == "probabilistic":
+        cmd = pol.probabilistic(inputs.grid, inputs.p_fail, s.alpha if alpha is None else alpha)
+    elif policy == "smooth":
+        cmd = pol.smooth(levels, inputs.p_fail[..., lv_idx], step_in, step_out, s, fps)
+    elif policy == "oracle":
+        cmd = pol.oracle(levels, inputs.fail[..., lv_idx], step_in, step_out, s, fps)
+    else:
+        raise ValueError(f"unknown policy {policy!r} (expected one of: {', '.join(pol.POLICIES)})")
+    focal = inputs.focal(cmd)
+    achieved = inputs.achieved(focal)
+    return Governed(
+        cmd, focal, achieved, shot_indices_for_coverage(achieved), inputs.failure(focal)
+    )

@@ -1,0 +1,248 @@
+"""Shot-governor policies: which coverage to command at each frame, given the requested shot.
+
+Every policy works on a grid of candidate coverages (widest first, the requested shot's last) and
+returns the commanded coverage per clip and frame, (C, M). The candidates' per-frame verdicts come
+from :mod:`uavcine.planning.governor` (the rule, P(failure), the ground truth):
+
+* :func:`fixed`: always the requested shot (the baseline);
+* :func:`fallback`: the rule's tightest feasible shot level (:func:`uavcine.model.feasibility.
+  judge` on each level), the widest level where none is;
+* :func:`probabilistic`: the tightest candidate with P(failure) <= alpha;
+* :func:`smooth`: the probabilistic policy with cinematographic constraints
+  (:class:`Smoothness`): zoom out at once when the current level's P(failure) exceeds alpha,
+  zoom in one level at a time, only after the tighter level has been safe (P <= alpha_in) for
+  ``hold_s`` and the current level has lasted ``min_shot_s``, and move the zoom at most at the
+  asymmetric rates (fast out, slow in: Tordoff & Murray's reactive zoom);
+* :func:`oracle`: knows which levels the next frame's ground truth holds; the tightest such,
+  held for ``min_shot_s`` around every zoom-out and rate-limited with the same rates (it knows
+  the future, so it starts zooming out early enough): the upper bound under the same constraints.
+
+Rates are in mm/s of 35 mm-equivalent focal length; :func:`coverage_steps` turns them into the
+largest coverage change per frame at the requested shot's focal length, so that the dolly zoom
+a motion needs to keep a coverage (fly-by, fly-over) is not counted as a shot change.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavcine.model.camera import Camera
+from uavcine.model.feasibility import tightest_shot
+from uavcine.util.validation import FloatArray
+
+__all__ = [
+    "POLICIES",
+    "Smoothness",
+    "coverage_steps",
+    "crop_factor",
+    "fallback",
+    "fixed",
+    "oracle",
+    "probabilistic",
+    "smooth",
+    "smooth_step",
+]
+
+#: The policies' names (the CLI's ``--governor``).
+POLICIES: tuple[str, ...] = ("fixed", "fallback", "probabilistic", "smooth", "oracle")
+
+#: The diagonal of a 36 x 24 mm frame [m]: 35 mm-equivalent focal length = f x this / diagonal.
+FULL_FRAME_DIAGONAL = math.hypot(36e-3, 24e-3)
+
+
+def crop_factor(camera: Camera) -> float:
+    """35 mm-equivalent focal length per focal length (the Z30's 1920 x 1080 at 2.9 um: 6.77)."""
+    diagonal = math.hypot(
+        camera.width_px * camera.pixel_width, camera.height_px * camera.pixel_height
+    )
+    return FULL_FRAME_DIAGONAL / diagonal
+
+
+@dataclass(frozen=True, slots=True)
+class Smoothness:
+    """The smooth policy's constraints (and the oracle's rates and minimum shot), with reasons.
+
+    Attributes
+    ----------
+    alpha : float
+        Zoom out when the current level's P(failure) exceeds this. 0.1: the tracker keeps
+        about nine frames in ten even at the edge of the allowed risk; KCF re-detection after a
+        loss costs more than a short wider framing.
+    alpha_in : float
+        Zoom in only to a level whose P(failure) is below this (hysteresis: half of ``alpha``,
+        so that a risk hovering at alpha does not make the zoom pump).
+    hold_s : float
+        The tighter level must have been safe this long before zooming in [s]; 2 s spans the
+        risk's own time scale in the scenarios (GNSS degradation, a manoeuvre).
+    min_shot_s : float
+        A level lasts at least this long before zooming in again [s]: 4 s, a short shot in
+        edited footage (cuts every 3-6 s); zooming out for safety is never delayed.
+    zoom_out_mm_s : float
+        Largest zoom-out rate [mm/s of 35 mm-equivalent]: 200 mm/s, a fast servo zoom (CU to
+        MCU at 30 m, 270 to 214 mm equivalent, in about 0.3 s); zooming out protects the track.
+    zoom_in_mm_s : float
+        Largest zoom-in rate [mm/s, 35 mm-equivalent]: 30 mm/s, a slow push-in (MCU back to CU
+        in about 2 s), the speed at which a zoom reads as intended on screen.
+    futility : float
+        Where no level has P <= alpha, take the tightest whose P is within this fraction of
+        the least risky level's: 0.5, zoom out further only to cut the risk by a third. With a
+        reach proportional to the ROI the wide levels are all about as risky (the rule is scale
+        invariant there), and framing wider would only cost fidelity and switches.
+    """
+
+    alpha: float = 0.1
+    alpha_in: float = 0.05
+    hold_s: float = 2.0
+    min_shot_s: float = 4.0
+    zoom_out_mm_s: float = 200.0
+    zoom_in_mm_s: float = 30.0
+    futility: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.alpha_in <= self.alpha < 1.0:
+            raise ValueError(f"need 0 < alpha_in <= alpha < 1: {self.alpha_in}, {self.alpha}")
+        for name in ("hold_s", "min_shot_s"):
+            if not math.isfinite(getattr(self, name)) or getattr(self, name) < 0:
+                raise ValueError(f"'{name}' must be finite and >= 0: {getattr(self, name)}")
+        if not self.futility >= 0:
+            raise ValueError(f"'futility' must be >= 0: {self.futility}")
+        for name in ("zoom_out_mm_s", "zoom_in_mm_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"'{name}' must be > 0: {getattr(self, name)}")
+
+
+def coverage_steps(
+    requested: float, requested_focal: FloatArray, camera: Camera, fps: float, s: Smoothness
+) -> tuple[FloatArray, FloatArray]:
+    """Largest coverage change per frame inwards and outwards, each (M,): the rates in mm/s of
+    35 mm-equivalent at the requested shot's focal length ``requested_focal`` (M,) [m]
+    (coverage is proportional to focal length at a given distance)."""
+    f35 = np.asarray(requested_focal, dtype=np.float64) * crop_factor(camera) * 1e3  # [mm]
+    per_mm = requested / f35  # coverage per mm of 35 mm-equivalent focal length
+    return per_mm * s.zoom_in_mm_s / fps, per_mm * s.zoom_out_mm_s / fps
+
+
+def fixed(grid: FloatArray, shape: tuple[int, int]) -> FloatArray:
+    """The requested coverage (``grid[-1]``) at every frame, (C, M)."""
+    return np.full(shape, float(grid[-1]))
+
+
+def _tightest(grid: FloatArray, ok: np.ndarray) -> FloatArray:
+    """grid[tightest True along the last axis], the widest candidate where none, (C, M)."""
+    k = tightest_shot(ok)
+    out: FloatArray = np.asarray(grid)[np.maximum(k, 0)]
+    return out
+
+
+def fallback(levels: FloatArray, rule_ok: np.ndarray) -> FloatArray:
+    """The tightest level the rule holds, (C, M); ``rule_ok`` (C, M, L) per level."""
+    return _tightest(levels, rule_ok)
+
+
+def probabilistic(grid: FloatArray, p_fail: FloatArray, alpha: float) -> FloatArray:
+    """The tightest candidate with P(failure) <= ``alpha``, (C, M); ``p_fail`` (C, M, K). Where
+    none is, the tightest of the least risky candidates."""
+    p = np.asarray(p_fail)
+    ok = (p <= alpha) | (
+        (p <= p.min(axis=-1, keepdims=True)) & ~(p <= alpha).any(-1, keepdims=True)
+    )
+    return _tightest(grid, ok)
+
+
+def smooth_step(
+    state: list[float],
+    p_levels: list[float],
+    levels: tuple[float, ...],
+    step_in: float,
+    step_out: float,
+    s: Smoothness,
+    fps: float,
+) -> float:
+    """One frame of :func:`smooth` for one clip: updates ``state`` = [level, frames on it, safe
+    streak of the next tighter level, commanded coverage] in place and returns the coverage.
+
+    Scalar on purpose: the batch path loops over clips and frames with it, the on-line
+    :class:`uavcine.planning.governor.ShotGovernor` calls it once per update, so both decide
+    with the same arithmetic.
+    """
+    level, since, streak, cov = int(state[0]), state[1], state[2], state[3]
+    n = len(levels)
+    # The tightest level with P <= alpha, or, where none is, with P within ``futility`` of the
+    # least risky level's (zooming out further must cut the risk, not just frame wider).
+    best = min(p_levels)
+    bar = max(s.alpha, best * (1.0 + s.futility))
+    need = 0
+    for k in range(n):
+        if p_levels[k] <= bar:
+            need = k
+    if need < level:  # safety first: out at once, whatever the shot's age
+        level, since, streak = need, 0.0, 0.0
+    elif level < n - 1:
+        streak = streak + 1.0 if p_levels[level + 1] <= s.alpha_in else 0.0
+        if streak >= s.hold_s * fps and since >= s.min_shot_s * fps:
+            level, since, streak = level + 1, 0.0, 0.0
+    since += 1.0
+    target = levels[level]
+    cov = min(max(target, cov - step_out), cov + step_in)
+    state[0], state[1], state[2], state[3] = float(level), since, streak, cov
+    return cov
+
+
+def smooth(
+    levels: FloatArray,
+    p_levels: FloatArray,
+    step_in: FloatArray,
+    step_out: FloatArray,
+    s: Smoothness,
+    fps: float,
+) -> FloatArray:
+    """The smooth policy (module docstring), (C, M); ``p_levels`` (C, M, L) P(failure) per
+    level, ``step_in``/``step_out`` (M,) from :func:`coverage_steps`. Starts at the requested
+    shot."""
+    lv = tuple(float(v) for v in levels)
+    p = np.asarray(p_levels, dtype=np.float64)
+    c_count, m_count, _ = p.shape
+    out = np.empty((c_count, m_count))
+    si, so = np.asarray(step_in).tolist(), np.asarray(step_out).tolist()
+    for c in range(c_count):
+        state = [float(len(lv) - 1), 0.0, 0.0, lv[-1]]
+        rows = p[c].tolist()
+        for m in range(m_count):
+            out[c, m] = smooth_step(state, rows[m], lv, si[m], so[m], s, fps)
+    return out
+
+
+def oracle(
+    levels: FloatArray,
+    fail_levels: np.ndarray,
+    step_in: FloatArray,
+    step_out: FloatArray,
+    s: Smoothness,
+    fps: float,
+) -> FloatArray:
+    """The oracle (module docstring), (C, M); ``fail_levels`` (C, M, L) the ground truth.
+
+    The cap per frame is the tightest level whose next frame holds; a zoom-out is held for
+    ``min_shot_s`` (a sliding minimum of the cap over the frames that follow it), and the
+    largest rate-limited coverage below the cap is the infimal convolution with a cone of
+    slopes ``step_in`` (forwards) and ``step_out`` (backwards): two cumulative minima, as for
+    the synthetic rider's speed profile.
+    """
+    ok = ~np.asarray(fail_levels, dtype=bool)
+    # Where every level fails, none is better than the requested one.
+    ok |= ~ok.any(axis=-1, keepdims=True)
+    cap = _tightest(np.asarray(levels, float), ok)  # (C, M)
+    hold = max(1, round(s.min_shot_s * fps))
+    m_count = cap.shape[1]
+    # cap'_t = min(cap_{t-hold+1} .. cap_t): stay out for min_shot_s after each dip.
+    padded = np.concatenate([np.full((cap.shape[0], hold - 1), np.inf), cap], axis=1)
+    held = np.lib.stride_tricks.sliding_window_view(padded, hold, axis=1).min(axis=-1)
+    a = np.concatenate([[0.0], np.cumsum(np.asarray(step_in, float)[1:])])  # (M,)
+    b = np.concatenate([[0.0], np.cumsum(np.asarray(step_out, float)[1:])])
+    forward = np.minimum.accumulate(held - a, axis=1) + a
+    backward = (np.minimum.accumulate((held + b)[:, ::-1], axis=1))[:, ::-1] - b
+    out: FloatArray = np.minimum(forward, backward)[:, :m_count]
+    return out

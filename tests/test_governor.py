@@ -1,0 +1,87 @@
+"""Tests of uavcine.planning.governor's batch path against the closed loop it scales."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from uavcine.experiments.scenarios import scenario
+from uavcine.loop.config import ClosedLoopResult, SimulationConfig
+from uavcine.loop.simulation import simulate
+from uavcine.model.feasibility import displacement_limit, radius_model, tracker_limit
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
+from uavcine.planning.governor import GovernorInputs, candidate_grid, govern, governor_inputs
+from uavcine.planning.policies import POLICIES
+
+CFG = SimulationConfig()
+
+
+@cache
+def _run(motion: MotionType, rule: str = "paper") -> tuple[ClosedLoopResult, GovernorInputs]:
+    sc = scenario("canopy")
+    d = sc.draw(synthetic=2, duration_s=12.0, fps=CFG.fps, seed=3)
+    res = simulate(d.true, d.measured, d.uav_error, sc.motion(motion, 12.0), 0.85, CFG)
+    gi = governor_inputs(
+        res, d.true, d.measured, d.uav_error, CFG, requested=0.85, rule=rule, sigma=sc.sigma,
+        sigma_t=d.sigma_t,
+    )  # fmt: skip
+    return res, gi
+
+
+@pytest.mark.parametrize("motion", [MotionType.CHASE, MotionType.FLYBY, MotionType.ORBIT])
+def test_the_requested_candidate_is_the_closed_loop_itself(motion: MotionType) -> None:
+    res, gi = _run(motion)
+    assert gi.displacement_per_m * res.focal_length == pytest.approx(res.offset_px, rel=1e-9)
+    assert np.array_equal(gi.fail[..., -1], res.failure)
+    assert np.array_equal(gi.rule_ok[..., -1], ~res.predicted_failure)
+    fixed = govern(gi, "fixed")
+    assert np.array_equal(fixed.failure, res.failure)
+    assert (fixed.shot == ShotType.CU.rank).all()
+
+
+def test_a_scaled_focal_length_scales_the_offset() -> None:
+    """The linearity the batch path rests on: a camera of focal f' sees f'/f the offset."""
+    res, gi = _run(MotionType.CHASE)
+    k = int(np.flatnonzero(np.isclose(gi.grid, 0.5))[0])
+    f = gi.focal(np.full(res.focal_length.shape, 0.5))
+    assert np.array_equal(gi.failure(f), gi.fail[..., k])
+
+
+def test_the_tracker_rule_uses_the_closed_form() -> None:
+    res, gi = _run(MotionType.CHASE, "tracker")
+    h = CFG.camera.height_px
+    f = res.focal_length
+    r = np.asarray(CFG.r_max(0.85 * h / 2.0, h)) * np.ones_like(f)
+    f_r = tracker_limit(res.x_plan, res.q, r, fps=CFG.fps, pixel_size=CFG.camera.pixel_size)
+    # a_t: the previous frame's true offset per metre, from the paper rule's displacement of
+    # the tracker rule's inputs (u_t; the first frame starts on its own image)
+    assert gi.rule.startswith("tracker")
+    ok = gi.rule_ok[..., -1]
+    limit = displacement_limit(f_r, r, np.zeros_like(f))
+    assert (ok <= (f <= limit)).all()  # a_t >= 0 can only tighten the paper's bound
+
+
+def test_every_policy_runs_and_the_oracle_loses_least_among_smooth_ones() -> None:
+    _, gi = _run(MotionType.CHASE)
+    out = {p: govern(gi, p) for p in POLICIES}
+    assert out["oracle"].failure.mean() <= out["smooth"].failure.mean() + 1e-12
+    assert out["smooth"].failure.mean() < out["fixed"].failure.mean()
+    for g in out.values():
+        assert ((g.coverage > 0) & (g.coverage <= 0.85 + 1e-9)).all()
+
+
+def test_bad_arguments() -> None:
+    res, _ = _run(MotionType.CHASE)
+    z = np.zeros((2, res.focal_length.shape[1] + 3, 3))
+    with pytest.raises(ValueError, match="rule"):
+        governor_inputs(res, z, z, z, CFG, requested=0.85, rule="x", sigma=0.1)
+    with pytest.raises(ValueError, match="estimator"):
+        governor_inputs(res, z, z, z, CFG, requested=0.85, estimator="paper", sigma=0.1)
+    with pytest.raises(ValueError, match="policy"):
+        govern(_run(MotionType.CHASE)[1], "nope")
+    grid, level = candidate_grid(0.85)
+    assert grid[-1] == 0.85 and level[-1] and level.sum() == 5
+    assert radius_model("paper").w == 1.5

@@ -10,31 +10,42 @@ import pytest
 from uavcine.experiments.scenarios import scenario
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.simulation import simulate
-from uavcine.model.feasibility import displacement_limit, radius_model, tracker_limit
+from uavcine.model.feasibility import radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.planning.governor import GovernorInputs, candidate_grid, govern, governor_inputs
 from uavcine.planning.policies import POLICIES
 
 CFG = SimulationConfig()
+CONFIGS = {
+    "paper": CFG,
+    "tracker-kcf": SimulationConfig(rule="tracker", r_max=radius_model("kcf")),
+    "tracker-paper": SimulationConfig(rule="tracker"),
+}
 
 
 @cache
 def _run(motion: MotionType, rule: str = "paper") -> tuple[ClosedLoopResult, GovernorInputs]:
+    cfg = CONFIGS[rule]
     sc = scenario("canopy")
-    d = sc.draw(synthetic=2, duration_s=12.0, fps=CFG.fps, seed=3)
-    res = simulate(d.true, d.measured, d.uav_error, sc.motion(motion, 12.0), 0.85, CFG)
+    d = sc.draw(synthetic=2, duration_s=12.0, fps=cfg.fps, seed=3)
+    res = simulate(d.true, d.measured, d.uav_error, sc.motion(motion, 12.0), 0.85, cfg)
     gi = governor_inputs(
-        res, d.true, d.measured, d.uav_error, CFG, requested=0.85, rule=rule, sigma=sc.sigma,
+        res, d.true, d.measured, d.uav_error, cfg, requested=0.85, sigma=sc.sigma,
         sigma_t=d.sigma_t,
     )  # fmt: skip
     return res, gi
 
 
+@pytest.mark.parametrize("rule", list(CONFIGS))
 @pytest.mark.parametrize("motion", [MotionType.CHASE, MotionType.FLYBY, MotionType.ORBIT])
-def test_the_requested_candidate_is_the_closed_loop_itself(motion: MotionType) -> None:
-    res, gi = _run(motion)
-    assert gi.displacement_per_m * res.focal_length == pytest.approx(res.offset_px, rel=1e-9)
+def test_the_requested_candidate_is_the_closed_loop_itself(motion: MotionType, rule: str) -> None:
+    res, gi = _run(motion, rule)
+    assert gi.rule == CONFIGS[rule].rule
+    fin = np.isfinite(res.offset_px)
+    assert (gi.displacement_per_m * res.focal_length)[fin] == pytest.approx(
+        res.offset_px[fin], rel=1e-9
+    )
     assert np.array_equal(gi.fail[..., -1], res.failure)
     assert np.array_equal(gi.rule_ok[..., -1], ~res.predicted_failure)
     fixed = govern(gi, "fixed")
@@ -50,18 +61,13 @@ def test_a_scaled_focal_length_scales_the_offset() -> None:
     assert np.array_equal(gi.failure(f), gi.fail[..., k])
 
 
-def test_the_tracker_rule_uses_the_closed_form() -> None:
-    res, gi = _run(MotionType.CHASE, "tracker")
-    h = CFG.camera.height_px
-    f = res.focal_length
-    r = np.asarray(CFG.r_max(0.85 * h / 2.0, h)) * np.ones_like(f)
-    f_r = tracker_limit(res.x_plan, res.q, r, fps=CFG.fps, pixel_size=CFG.camera.pixel_size)
-    # a_t: the previous frame's true offset per metre, from the paper rule's displacement of
-    # the tracker rule's inputs (u_t; the first frame starts on its own image)
-    assert gi.rule.startswith("tracker")
-    ok = gi.rule_ok[..., -1]
-    limit = displacement_limit(f_r, r, np.zeros_like(f))
-    assert (ok <= (f <= limit)).all()  # a_t >= 0 can only tighten the paper's bound
+def test_with_the_tracker_rule_zooming_out_moves_the_box_off_the_border() -> None:
+    """KCF's reach is proportional to the ROI (scale invariant) but cut by the border distance
+    of the box, which a wider shot increases: the wider candidates fail less."""
+    _, gi = _run(MotionType.CHASE, "tracker-kcf")
+    assert gi.fail[..., 0].mean() <= gi.fail[..., -1].mean()
+    r_wide = gi.reach(gi.focal(np.full(gi.displacement_per_m.shape, 0.3)), np.full((2, 1), 0.3))
+    assert np.isfinite(r_wide).all()
 
 
 def test_every_policy_runs_and_the_oracle_loses_least_among_smooth_ones() -> None:

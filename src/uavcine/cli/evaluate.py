@@ -106,6 +106,13 @@ def evaluate(
         int, typer.Option(help="Processes for the tracker ground truth (same numbers).")
     ] = 1,
     json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
+    governor: Annotated[
+        str | None,
+        typer.Option(
+            help="Add a shot governor's block: fixed, fallback, probabilistic, smooth "
+            "or oracle (geometric ground truth)."
+        ),
+    ] = None,
     report: Annotated[Path | None, typer.Option(help="Write PNG plots and an HTML page here.")] = (
         None
     ),
@@ -218,6 +225,14 @@ def evaluate(
 
         index = write_evaluation_report(result, report, video=video)
         typer.echo(f"wrote {index}", err=True)
+    if governor is not None:  # imported here: the governor is needed only with --governor
+        from uavcine.report.governor import governor_json
+
+        try:
+            write_result(json_out, {**result.to_json(), **governor_json(config, governor)})
+        except ValueError as exc:
+            fail(f"--governor: {exc}")
+        return
     write_result(json_out, result.to_json())
 
 

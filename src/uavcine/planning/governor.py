@@ -37,13 +37,15 @@ import numpy as np
 from uavcine.estimation.estimators import ESTIMATORS, estimate
 from uavcine.estimation.failure import disk_exceedance
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
-from uavcine.model.feasibility import RULES, RadiusModel, judge, rule_f_max
+from uavcine.model.camera import Camera
+from uavcine.model.feasibility import RULES, RMaxPolicy, judge, rule_f_max
 from uavcine.model.shots import (
     SHOT_TYPES,
     coverage_for_focal_length,
     focal_length_for_coverage,
     shot_indices_for_coverage,
 )
+from uavcine.model.tracker_models import TrackerModel
 from uavcine.planning import policies as pol
 from uavcine.util.validation import FloatArray
 
@@ -66,12 +68,13 @@ class GovernorInputs:
     M frames, K candidate coverages ``grid`` (widest first; the requested shot last)."""
 
     config: SimulationConfig
-    radius: RadiusModel
+    radius: RMaxPolicy
     rule: str
     grid: FloatArray  # (K,)
     is_level: np.ndarray  # (K,) bool
     distance: FloatArray  # (M,) planned camera-to-target distance [m]
     displacement_per_m: FloatArray  # (C, M) ground truth d [px/m]
+    box_per_m: FloatArray  # (C, M, 2) the tracker's box at t per metre of focal length (tracker)
     rule_ok: np.ndarray  # (C, M, K)
     p_fail: FloatArray  # (C, M, K)
     fail: np.ndarray  # (C, M, K)
@@ -100,13 +103,39 @@ class GovernorInputs:
             focal, self.distance, cfg.target_radius, camera=cfg.camera, exact=cfg.exact_focal
         )
 
+    def reach(self, focal: FloatArray, coverage: FloatArray) -> FloatArray:
+        """The rule's radius R [px] at focal lengths ``focal`` giving ``coverage``, (C, M) or
+        (C, M, K) with a trailing candidate axis; a tracker model's reach is cut by the
+        distance from the box (o_t scaled to ``focal``) to the nearest frame border."""
+        return _reach(self.radius, self.config.camera, focal, coverage, self.box_per_m)
+
     def failure(self, focal: FloatArray) -> np.ndarray:
         """The ground truth at focal lengths (C, M): f d > R(c(f))."""
-        cov = self.achieved(focal)
-        h = self.config.camera.height_px
-        r = np.asarray(self.radius(cov * h / 2.0, h), dtype=np.float64)
+        r = self.reach(focal, self.achieved(focal))
         out: np.ndarray = focal * self.displacement_per_m > r
         return out
+
+
+def _reach(
+    radius: RMaxPolicy,
+    camera: Camera,
+    focal: FloatArray,
+    coverage: FloatArray,
+    box_per_m: FloatArray,
+) -> FloatArray:
+    """R [px] (see :meth:`GovernorInputs.reach`); ``box_per_m`` (C, M, 2) [px/m]."""
+    h = camera.height_px
+    roi = np.asarray(coverage) * h / 2.0
+    if not isinstance(radius, TrackerModel):
+        return np.asarray(radius(roi, h), dtype=np.float64)
+    f = np.asarray(focal, dtype=np.float64)
+    box = box_per_m if f.ndim == box_per_m.ndim - 1 else box_per_m[:, :, None, :]
+    border = np.minimum(
+        camera.width_px / 2 - f * np.abs(box[..., 0]),
+        camera.height_px / 2 - f * np.abs(box[..., 1]),
+    )
+    out: FloatArray = radius.reach_px(roi, h, border)
+    return out
 
 
 def _image_per_metre(
@@ -130,8 +159,8 @@ def governor_inputs(
     config: SimulationConfig,
     *,
     requested: float,
-    radius: RadiusModel | None = None,
-    rule: str = "paper",
+    radius: RMaxPolicy | None = None,
+    rule: str | None = None,
     estimator: str = "kf-cv",
     sigma: float,
     sigma_t: FloatArray | None = None,
@@ -151,7 +180,8 @@ def governor_inputs(
         The requested shot's coverage.
     radius : radius model, optional
         R(c) [px]; default ``config.r_max``.
-    rule : {"paper", "tracker"}
+    rule : {"paper", "tracker"}, optional
+        Default ``config.rule``.
     estimator : str
         Name in :data:`uavcine.estimation.estimators.ESTIMATORS` (not ``paper``) whose
         Gaussian gives P(failure).
@@ -163,29 +193,32 @@ def governor_inputs(
     grid : (coverages, is_level), optional
         Default :func:`candidate_grid` of ``requested``.
     """
+    rule = config.rule if rule is None else rule
     if rule not in RULES:
         raise ValueError(f"unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
     if estimator == "paper" or estimator not in ESTIMATORS:
         names = ", ".join(n for n in ESTIMATORS if n != "paper")
         raise ValueError(f"'estimator' must be one of {names}: {estimator!r}")
     cam = config.camera
-    rad: RadiusModel = config.r_max if radius is None else radius
+    rad: RMaxPolicy = config.r_max if radius is None else radius
     cov_grid, is_level = candidate_grid(requested) if grid is None else grid
     pixel = cam.pixel_size
-    h = cam.height_px
     distance = np.linalg.norm(result.x_plan, axis=-1)  # (M,)
     rot = result.cam_from_wcs  # (C, M, 3, 3)
     p_next = true_positions[:, 3:]
     u_true, front = _image_per_metre(rot, result.camera_position, p_next, pixel)
     u_pred, front_p = _image_per_metre(rot, result.camera_position, result.predicted_target, pixel)
-    # Frame t's box: the previous decision's true image (the first frame's tracker starts there).
-    u_prev = np.concatenate([u_true[:, :1], u_true[:, :-1]], axis=1)
+    # Frame t's box (rule tracker): the previous decision's true image; a clip's first decision
+    # has none, the tracker starts on the centre (uavcine.loop.placement.with_tracker_state).
+    u_prev = np.zeros(u_true.shape)
+    if rule == "tracker":
+        u_prev[:, 1:] = np.where(front[:, :-1, None], u_true[:, :-1], np.inf)
     ok_front = front & front_p
     if rule == "paper":
         disp = np.linalg.norm(u_true - u_pred, axis=-1)
     else:
         disp = np.linalg.norm(u_true - u_prev, axis=-1)
-    disp = np.where(ok_front, disp, np.inf)
+    disp = np.where(ok_front & ~np.isnan(disp), disp, np.inf)
 
     # Candidates: focal length, achieved coverage and reach per frame, (M, K).
     f_k = focal_length_for_coverage(
@@ -199,9 +232,9 @@ def governor_inputs(
     c_k = coverage_for_focal_length(
         f_k, distance[:, None], config.target_radius, camera=cam, exact=config.exact_focal
     )
-    r_k = np.asarray(rad(c_k * h / 2.0, h), dtype=np.float64)
+    r_k = _reach(rad, cam, f_k[None], c_k[None], u_prev)  # (C or 1, M, K)
 
-    a_t = np.linalg.norm(u_prev, axis=-1)[..., None]  # (C, M, 1) [px/m]
+    a_t = np.hypot(u_prev[..., 0], u_prev[..., 1])[..., None]  # (C, M, 1) [px/m]
     f_max = rule_f_max(
         rule,
         result.x_plan[:, None, :],
@@ -232,10 +265,12 @@ def governor_inputs(
     c12 = np.sum(j1 * j2 * var, axis=-1)
     c22 = np.sum(j2 * j2 * var, axis=-1)
     cov = np.stack([np.stack([c11, c12], -1), np.stack([c12, c22], -1)], -2)
-    rho = np.where(r_k > 0, r_k / f_k, 0.0)  # (M, K) reach per metre of focal length
-    p = disk_exceedance(mean[:, :, None, :], cov[:, :, None], rho[None])
+    rho = np.where(r_k > 0, r_k / f_k, 0.0)  # reach per metre of focal length
+    p = disk_exceedance(mean[:, :, None, :], cov[:, :, None], rho)
     p = np.where((front_e & (depth > 0))[..., None], p, 1.0)
-    return GovernorInputs(config, rad, rule, cov_grid, is_level, distance, disp, rule_ok, p, fail)
+    return GovernorInputs(
+        config, rad, rule, cov_grid, is_level, distance, disp, u_prev, rule_ok, p, fail
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,163 @@
+"""The shot governor over the evaluation's cells and the named scenarios: the ``governor`` block
+of ``uavcine evaluate --governor`` and the loss-vs-fidelity (Pareto) figure.
+
+It ties the policies (:mod:`uavcine.planning.governor`) to the closed loop's cells and to the
+scores (:mod:`uavcine.experiments.governor_eval`), which sit in two sub-packages of one layer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from uavcine.experiments.evaluation import EvaluationConfig
+from uavcine.experiments.governor_eval import GovernorScore, pool, score
+from uavcine.experiments.scenarios import scenario
+from uavcine.loop.config import SimulationConfig
+from uavcine.loop.protocol import protocol_motion
+from uavcine.loop.simulation import simulate
+from uavcine.model.motions import Motion, MotionType
+from uavcine.model.shots import ShotType
+from uavcine.planning.governor import govern, governor_inputs
+from uavcine.planning.policies import POLICIES, Smoothness, crop_factor
+from uavcine.util.io import atomic_path
+from uavcine.util.validation import FloatArray
+
+__all__ = ["governor_json", "pareto_figure", "run_cell", "run_scenarios", "scenario_json"]
+
+#: ``{policy: {(shot, motion): score}}``.
+Scores = dict[str, dict[tuple[ShotType, MotionType], GovernorScore]]
+
+
+def run_cell(
+    true: FloatArray,
+    measured: FloatArray,
+    uav_error: FloatArray,
+    motion: Motion,
+    shot: ShotType,
+    sim: SimulationConfig,
+    *,
+    sigma: float,
+    sigma_t: FloatArray | None,
+    policies: Sequence[str],
+    smoothness: Smoothness = Smoothness(),
+) -> dict[str, GovernorScore]:
+    """One closed loop (the requested shot's), every policy scored on it."""
+    res = simulate(true, measured, uav_error, motion, shot.coverage, sim)
+    gi = governor_inputs(
+        res, true, measured, uav_error, sim, requested=shot.coverage, sigma=max(sigma, 1e-3),
+        sigma_t=sigma_t,
+    )  # fmt: skip
+    crop = crop_factor(sim.camera)
+    out = {}
+    for p in policies:
+        g = govern(gi, p, smoothness=smoothness)
+        out[p] = score(
+            g.failure, g.shot, g.coverage, g.focal, requested_shot=shot.rank,
+            requested_coverage=shot.coverage, fps=sim.fps, crop=crop,
+        )  # fmt: skip
+    return out
+
+
+def _block(scores: Mapping[tuple[ShotType, MotionType], GovernorScore]) -> dict[str, object]:
+    shots = list(dict.fromkeys(s for s, _ in scores))
+    motions = list(dict.fromkeys(m for _, m in scores))
+    return {
+        "by_shot": {
+            s.value: pool(scores[(s, m)] for m in motions if (s, m) in scores).as_dict()
+            for s in shots
+        },
+        "by_motion": {
+            m.value: pool(scores[(s, m)] for s in shots if (s, m) in scores).as_dict()
+            for m in motions
+        },
+        "all": pool(scores.values()).as_dict(),
+    }
+
+
+def governor_json(config: EvaluationConfig, policy: str) -> dict[str, object]:
+    """``{"governor": ...}`` for ``uavcine evaluate --governor POLICY``: the policy on the
+    evaluation's clips and noise, every motion x shot cell, beside the fixed shot."""
+    if policy not in POLICIES:
+        raise ValueError(f"unknown policy {policy!r} (expected one of: {', '.join(POLICIES)})")
+    clips = config.clips()
+    true = np.stack([c.position for c in clips])
+    z_target, z_uav, lag = config.noise(clips)
+    sigma = config.noise_sigma
+    measured, uav = true + lag + sigma * z_target, sigma * z_uav
+    names = list(dict.fromkeys(["fixed", policy]))
+    cells: Scores = {p: {} for p in names}
+    for m in config.motions:
+        motion = protocol_motion(m, config.duration_s)
+        for s in config.shots:
+            out = run_cell(
+                true, measured, uav, motion, s, config.sim, sigma=sigma, sigma_t=None,
+                policies=names,
+            )  # fmt: skip
+            for p in names:
+                cells[p][(s, m)] = out[p]
+    block = {"policy": policy, **_block(cells[policy]), "fixed": _block(cells["fixed"])}
+    return {"governor": block}
+
+
+def run_scenarios(
+    names: Sequence[str],
+    *,
+    motions: Sequence[MotionType],
+    shots: Sequence[ShotType],
+    synthetic: int,
+    duration_s: float,
+    seed: int,
+    sim: SimulationConfig,
+    policies: Sequence[str] = POLICIES,
+    smoothness: Smoothness = Smoothness(),
+) -> dict[str, Scores]:
+    """Every policy on every named scenario (:mod:`uavcine.experiments.scenarios`)."""
+    out: dict[str, Scores] = {}
+    for name in names:
+        sc = scenario(name)
+        d = sc.draw(synthetic=synthetic, duration_s=duration_s, fps=sim.fps, seed=seed)
+        cells: Scores = {p: {} for p in policies}
+        for m in motions:
+            motion = sc.motion(m, duration_s)
+            for s in shots:
+                res = run_cell(
+                    d.true, d.measured, d.uav_error, motion, s, sim, sigma=sc.sigma,
+                    sigma_t=d.sigma_t, policies=policies, smoothness=smoothness,
+                )  # fmt: skip
+                for p in policies:
+                    cells[p][(s, m)] = res[p]
+        out[name] = cells
+    return out
+
+
+def scenario_json(results: Mapping[str, Scores]) -> dict[str, object]:
+    """``{scenario: {policy: block}}``, JSON-ready."""
+    return {n: {p: _block(c) for p, c in r.items()} for n, r in results.items()}
+
+
+def pareto_figure(results: Mapping[str, Scores], path: Path) -> Path:
+    """Loss rate against fidelity per policy (one panel per scenario), PNG at ``path``."""
+    from matplotlib.figure import Figure
+
+    n = len(results)
+    fig = Figure(figsize=(3.2 * n, 3.2), dpi=100, layout="constrained")
+    axes = fig.subplots(1, n, squeeze=False)[0]
+    marks = dict(zip(POLICIES, "osD^*", strict=True))
+    for ax, (name, scores) in zip(axes, results.items(), strict=True):
+        for p, cells in scores.items():
+            s = pool(cells.values())
+            ax.plot(s.fidelity, s.loss_rate, marks.get(p, "o"), label=p, ms=7)
+            ax.annotate(f"{s.switches_per_min:.1f}/min", (s.fidelity, s.loss_rate), fontsize=7)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("fidelity (share at the requested shot)")
+        ax.set_xlim(-0.02, 1.02)
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("tracker-loss rate")
+    axes[-1].legend(fontsize=7)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    return path

@@ -78,7 +78,7 @@ def main() -> int:
             "closed_loop_frames_per_s": clips * m / loop_s,
         }
         if "dynamics" in {f.name for f in dataclasses.fields(SimulationConfig)}:
-            dyn = SimulationConfig(dynamics=M210_Z30.name)  # type: ignore[call-arg]
+            dyn = SimulationConfig(dynamics=M210_Z30.name)
             dyn_s = _median_s(partial(loop, dyn))
             row["closed_loop_dynamics_ms"] = dyn_s * 1e3
             row["dynamics_over_teleport"] = dyn_s / loop_s

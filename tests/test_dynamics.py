@@ -171,3 +171,40 @@ def test_point_gimbal_lags_a_jump_and_holds_pan_straight_above() -> None:
     assert tilt[0, 45] == pytest.approx(-math.radians(120.0) / FPS)
     assert tilt[0, -1] == pytest.approx(-math.pi / 2)
     assert abs(pan[0, -1]) == pytest.approx(math.pi)
+
+
+def test_closed_loop_with_dynamics() -> None:
+    from uavcine.loop.protocol import protocol_motion
+    from uavcine.loop.simulation import SimulationConfig, simulate
+    from uavcine.model.motions import MotionType
+    from uavcine.model.shots import ShotType
+    from uavcine.sources.synthetic import synthetic_cyclist
+
+    true = np.stack([synthetic_cyclist(10.0, FPS, seed=s).position for s in range(3)])
+    rng = np.random.default_rng(0)
+    measured = true + rng.normal(0, 0.25, true.shape)
+    uav = rng.normal(0, 0.25, true.shape)
+    motion = protocol_motion(MotionType.CHASE, 10.0)
+    args = (true, measured, uav, motion, ShotType.LS.coverage)
+    tele = simulate(*args, SimulationConfig(dynamics="teleport"))
+    dyn = simulate(*args, SimulationConfig(dynamics="m210-z30"))
+    assert tele.look.shape == (tele.t_next.size, 3, 3)
+    assert dyn.look.shape == (3, tele.t_next.size, 3, 3)
+
+    # The teleported UAV jumps by tens of metres per frame while the heading settles (and by
+    # metres with the heading's noise later); the flown one keeps within the M210's speed.
+    def speed(r: object) -> FloatArray:
+        flown = r.camera_position + uav[:, 3:]  # type: ignore[attr-defined]
+        v = np.diff(flown, axis=1) * FPS
+        out: FloatArray = np.hypot(v[..., 0], v[..., 1])
+        return out
+
+    assert speed(tele).max() > 300.0
+    assert speed(dyn).max() <= M210_Z30.max_speed_h + 1e-9
+    np.testing.assert_array_equal(dyn.x_plan, tele.x_plan)
+    assert not np.array_equal(dyn.offset_px, tele.offset_px)
+    # Per-clip rotations are proper rotations.
+    r = dyn.cam_from_wcs
+    np.testing.assert_allclose(
+        r @ np.swapaxes(r, -1, -2), np.broadcast_to(np.eye(3), r.shape), atol=1e-12
+    )

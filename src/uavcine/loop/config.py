@@ -65,6 +65,11 @@ class SimulationConfig:
         default, ``1 / fps`` for the paper's literal one-frame velocity.
     min_heading_speed : float
         Estimated horizontal speed [m/s] below which the TCS heading is held from the last frame.
+    dynamics : str
+        The UAV and gimbal limits (:data:`uavcine.loop.dynamics.DYNAMICS`): ``"m210-z30"``
+        flies the commanded positions and points the gimbal within a DJI Matrice 210 and
+        Zenmuse Z30's limits; ``"teleport"`` (default for now) puts the camera on them at every
+        frame.
     """
 
     fps: float = default("fps")
@@ -77,6 +82,7 @@ class SimulationConfig:
     exact_focal: bool = default("exact_focal")
     min_heading_speed: float = default("min_heading_speed")
     heading_window_s: float = default("heading_window_s")
+    dynamics: str = default("dynamics")
 
     def __post_init__(self) -> None:
         for name in _CHECKED:
@@ -92,6 +98,7 @@ _CHECKED = (
     "exact_focal",
     "min_heading_speed",
     "heading_window_s",
+    "dynamics",
 )
 
 
@@ -112,7 +119,7 @@ class ClosedLoopResult:
     predicted_target : ndarray, shape (C, M, 3)
         The predicted target position p^_{t+1} the UAV was placed for and the gimbal aimed at,
         WCS [m].
-    look : ndarray, shape (M, 3, 3)
+    look : ndarray, shape (M, 3, 3), or (C, M, 3, 3) with rate-limited dynamics
         Gimbal rotation in the predicted TCS (``cam_from_tcs``); see :attr:`cam_from_wcs`.
     heading : ndarray, shape (C, M)
         Predicted TCS heading [rad].

@@ -236,7 +236,8 @@ def _failure_probability(
     """P(|offset| > R_max) for the estimate's Gaussian, projected on the image (C, M)."""
     sx, sy = config.camera.pixel_size
     # Rows r1, r2, r3 of cam_from_wcs: the gimbal's rows (TCS axes) yawed back to WCS.
-    rows = [wcs_from_tcs_yaw(loop.look[:, i], loop.cos, loop.sin) for i in range(3)]  # (C, M, 3)
+    # (the look is (M, 3, 3), or (C, M, 3, 3) with rate-limited dynamics)
+    rows = [wcs_from_tcs_yaw(loop.look[..., i, :], loop.cos, loop.sin) for i in range(3)]
     rel = est.position - loop.commanded
     depth = np.sum(rows[2] * rel, axis=-1)
     front = depth > 0

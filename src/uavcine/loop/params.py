@@ -28,6 +28,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BeforeValidator, TypeAdapter, ValidationError
 
+from uavcine.loop.dynamics import DYNAMICS, TELEPORT
 from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.feasibility import PAPER_W, RULES
 from uavcine.model.motions import MotionType
@@ -191,6 +192,18 @@ PARAMETERS: tuple[Param, ...] = (
         False,
         "radius model of the rule: paper (w k r) or a tracker's calibrated reach "
         f"({', '.join(TRACKER_MODEL_NAMES[1:])})",
+    ),
+    # m210-z30 flies a real aircraft (docs/sensing.md, "UAV dynamics"): at a shot's start the
+    # commanded position jumps by tens of metres while the heading settles, and a teleporting
+    # UAV is there at once. The default stays teleport until the tests that pin the teleport
+    # reading say so and README's Table 1 is regenerated (the integrator's switch).
+    Param(
+        "dynamics",
+        Literal[tuple(DYNAMICS)],
+        TELEPORT.name,
+        False,
+        "UAV and gimbal dynamics: m210-z30 (a DJI Matrice 210 and Zenmuse Z30's speed, "
+        "acceleration and gimbal rates) or teleport (at every setpoint at once)",
     ),
     Param(
         "q_estimator",

@@ -21,8 +21,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
+from uavcine.loop.dynamics import dynamics, fly, gimbal_rotation, point_gimbal
 from uavcine.model.feasibility import judge, rule_f_max
-from uavcine.model.geometry import headings_from_velocities, look_at_rotation
+from uavcine.model.geometry import (
+    headings_from_velocities,
+    look_at_rotation,
+    tcs_from_wcs_rotation,
+)
 from uavcine.model.motions import Motion
 from uavcine.model.shots import coverage_for_focal_length, focal_length_for_coverage
 from uavcine.model.tracker_models import TrackerModel
@@ -72,9 +77,11 @@ class Loop:
     heading: FloatArray  # (C, M) predicted TCS heading [rad]
     cos: FloatArray  # (C, M) cos(heading)
     sin: FloatArray  # (C, M) sin(heading)
-    commanded: FloatArray  # (C, M, 3) commanded camera position, WCS [m]
+    # (C, M, 3) where the UAV's receiver says the camera is, WCS [m]: the setpoint when
+    # teleporting, the position flown with dynamics
+    commanded: FloatArray
     camera_position: FloatArray  # (C, M, 3) actual camera position, WCS [m]
-    look: FloatArray  # (M, 3, 3) cam_from_tcs
+    look: FloatArray  # (M, 3, 3) cam_from_tcs; (C, M, 3, 3) with rate-limited dynamics
     focal: FloatArray  # (C, M) focal length used [m]
     zoom_clamped: np.ndarray  # (C, M) bool
     roi_radius: FloatArray  # (C, M) ROI radius of the coverage achieved [px]
@@ -120,7 +127,15 @@ def place(
 ) -> Loop:
     """Fly to the motion's planned position in the predicted TCS (origin ``p_pred`` (C, M, 3),
     ``heading`` (C, M)), look at ``p_pred``, zoom to the shot's f_s; the UAV's own error
-    ``uav_errors`` (C, N, 3) displaces the camera."""
+    ``uav_errors`` (C, N, 3) displaces the camera.
+
+    With ``config.dynamics`` other than ``"teleport"`` the UAV flies the commanded positions
+    within its limits (:func:`uavcine.loop.dynamics.fly`; it enters the clip at the first one,
+    moving with the predicted target's mean velocity over the first second) and the gimbal
+    turns from where the UAV is towards ``p_pred`` within its pan and tilt rates
+    (:func:`uavcine.loop.dynamics.point_gimbal`): ``camera_position`` = flown - error and
+    ``look`` is per clip (C, M, 3, 3). The lens and the rule stay set for the planned position
+    (x_plan): what the lag costs shows in the ground truth."""
     cam = config.camera
     n = uav_errors.shape[1]
     t_next = np.arange(3, n) / config.fps
@@ -129,8 +144,18 @@ def place(
     # (C, M, 3, 3) matrix products, and the same numbers).
     c, sn = np.cos(heading), np.sin(heading)
     commanded = p_pred + wcs_from_tcs_yaw(x_plan, c, sn)
-    camera_position = commanded - uav_errors[:, 3:]
-    look = look_at_rotation(-x_plan)  # cam_from_tcs, (M, 3, 3)
+    limits = dynamics(config.dynamics)
+    if limits.teleports:
+        flown = commanded
+        look = look_at_rotation(-x_plan)  # cam_from_tcs, (M, 3, 3)
+    else:
+        w = max(1, min(p_pred.shape[1] - 1, round(config.fps)))
+        v0 = (p_pred[:, w] - p_pred[:, 0]) * (config.fps / w)
+        flown = fly(commanded, config.fps, limits, v0=v0)
+        pan, tilt = point_gimbal(flown, p_pred, config.fps, limits)
+        # cam_from_tcs = cam_from_wcs @ wcs_from_tcs, (C, M, 3, 3)
+        look = gimbal_rotation(pan, tilt) @ np.swapaxes(tcs_from_wcs_rotation(heading), -1, -2)
+    camera_position = flown - uav_errors[:, 3:]
 
     distance = np.linalg.norm(x_plan, axis=-1)
     radius = config.target_radius
@@ -149,7 +174,7 @@ def place(
         heading=heading,
         cos=c,
         sin=sn,
-        commanded=commanded,
+        commanded=flown,
         camera_position=camera_position,
         look=look,
         focal=focal,
@@ -230,7 +255,8 @@ def image_px(
     and whether each is in front of the camera."""
     sx, sy = config.camera.pixel_size
     rel = tcs_from_wcs_yaw(points - loop.camera_position, loop.cos, loop.sin)
-    pc = np.einsum("mij,cmj->cmi", loop.look, rel)
+    spec = "mij,cmj->cmi" if loop.look.ndim == 3 else "cmij,cmj->cmi"  # shared or per clip
+    pc = np.einsum(spec, loop.look, rel)
     depth = pc[..., 2]
     front = depth > 0
     scale = loop.focal / np.where(front, depth, 1.0)

@@ -34,7 +34,14 @@ from uavcine.util.validation import (
     positive_float,
 )
 
-__all__ = ["GaussMarkovGNSS", "PositionNoise", "WhiteNoise", "measure"]
+__all__ = [
+    "PX4_FIT",
+    "RECEIVERS",
+    "GaussMarkovGNSS",
+    "PositionNoise",
+    "WhiteNoise",
+    "measure",
+]
 
 #: A per-axis parameter: one value for all three axes, or (east, north, up).
 AxisValues = float | Sequence[float]
@@ -338,3 +345,23 @@ def _per_axis(value: AxisValues, name: str, check: _Check) -> tuple[float, float
         raise ValueError(f"'{name}' must be a scalar or have shape (3,): got {arr.shape}")
     x, y, z = (check(float(v), name) for v in arr)
     return (x, y, z)
+
+
+#: The receiver fitted to the one real-hardware PX4 log with GNSS fixes (pyulog's
+#: ``sample_log_small.ulg``, a CubePilot Cube Orange at rest; ``python -m uavcine.sources.gnss_fit``
+#: and docs/sensing.md): 5 Hz fixes, 110 ms latency (the log's EKF2_GPS_DELAY), per-axis sigma
+#: eph / sqrt 2 = 1.99 m horizontally and epv = 5.88 m vertically (the receiver's own accuracy
+#: estimates), fix-to-fix jitter 2 cm horizontally and 6 cm vertically, and a correlation time of
+#: 67 s (the geometric mean of the east and north fits, 187 s and 24 s, from a 6 s log: an order
+#: of magnitude only).
+PX4_FIT = GaussMarkovGNSS(
+    sigma_markov=(1.99, 1.99, 5.88),
+    tau_s=67.0,
+    sigma_white=(0.02, 0.02, 0.06),
+    rate_hz=5.0,
+    latency_s=0.11,
+)
+
+#: Named receivers: ``datasheet`` (the class defaults, from receiver datasheets and the
+#: literature) and ``px4-fit`` (:data:`PX4_FIT`).
+RECEIVERS: dict[str, GaussMarkovGNSS] = {"datasheet": GaussMarkovGNSS(), "px4-fit": PX4_FIT}

@@ -384,14 +384,15 @@ def limit_rates(angles: ArrayLike, fps: float, rate: float, *, wrap: bool = Fals
         return y
     step = float(rate) / fps
     m = x.shape[1]
+    # Frames whose desired change from the previous frame exceeds the limit in some clip.
+    jumps = np.flatnonzero((np.abs(_diff(x[:, 1:], x[:, :-1], wrap)) > step).any(axis=0)) + 1
     k = 1
     while k < m:
         # Caught up at k - 1 (y == x there): the next frame that needs the limiter.
-        d = _diff(x[:, k:], x[:, k - 1 : -1], wrap)
-        bad = np.flatnonzero((np.abs(d) > step).any(axis=0))
-        if bad.size == 0:
+        nxt = int(np.searchsorted(jumps, k))
+        if nxt == jumps.size:
             break
-        k += int(bad[0])
+        k = int(jumps[nxt])
         while k < m:
             dk = _diff(x[:, k], y[:, k - 1], wrap)
             y[:, k] = y[:, k - 1] + np.clip(dk, -step, step)

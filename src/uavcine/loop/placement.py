@@ -255,8 +255,10 @@ def image_px(
     and whether each is in front of the camera."""
     sx, sy = config.camera.pixel_size
     rel = tcs_from_wcs_yaw(points - loop.camera_position, loop.cos, loop.sin)
-    spec = "mij,cmj->cmi" if loop.look.ndim == 3 else "cmij,cmj->cmi"  # shared or per clip
-    pc = np.einsum(spec, loop.look, rel)
+    if loop.look.ndim == 3:  # shared by the clips
+        pc = np.einsum("mij,cmj->cmi", loop.look, rel)
+    else:  # per clip (dynamics): a stacked matmul is several times faster than einsum here
+        pc = np.matmul(loop.look, rel[..., None])[..., 0]
     depth = pc[..., 2]
     front = depth > 0
     scale = loop.focal / np.where(front, depth, 1.0)

@@ -41,17 +41,20 @@ def _rows(header: str) -> dict[str, list[str]]:
 
 def test_readme_table_1_is_the_demo(demo: EvaluationResult) -> None:
     out = demo.to_json()
+    assert "macro average over the six motion types" in " ".join(README.read_text("utf-8").split())
     rows = _rows("| shot | F-measure | precision | recall | failures |")
     assert set(rows) == {"LS", "MCU", "CU", "Mean"}
     rates = out["failure_rate"]
+    # The README's Table 1 is the paper's aggregation: the macro average over the motion types
+    # (the *_macro keys), as its text says.
     for shot in ("LS", "MCU", "CU"):
         s = out["by_shot"][shot]
         f, p, r, fail = rows[shot][:4]
-        assert (f, p, r) == (f"{s['f1']:.3f}", f"{s['precision']:.3f}", f"{s['recall']:.3f}")
+        assert (f, p, r) == tuple(f"{s[k + '_macro']:.3f}" for k in ("f1", "precision", "recall"))
         assert fail == f"{100 * rates[shot]:.1f} %"
     m = out["mean"]
     f, p, r, fail = rows["Mean"][:4]
-    assert (f, p, r) == (f"{m['f1']:.3f}", f"{m['precision']:.3f}", f"{m['recall']:.3f}")
+    assert (f, p, r) == tuple(f"{m[k + '_macro']:.3f}" for k in ("f1", "precision", "recall"))
     assert fail == f"{100 * sum(rates.values()) / 3:.1f} %"
 
 
@@ -62,7 +65,7 @@ def test_readme_noise_sweep_is_the_demo(demo: EvaluationResult) -> None:
     for sigma, cells in rows.items():
         key = f"{float(sigma):g}"
         for shot, cell in zip(("LS", "MCU", "CU"), cells, strict=True):
-            f1 = sweep[key]["by_shot"][shot]["f1"]
+            f1 = sweep[key]["by_shot"][shot]["f1_macro"]
             rate = sweep[key]["failure_rate"][shot]
             f_text = "n/a" if f1 is None else f"{f1:.3f}"
             assert re.fullmatch(rf"{re.escape(f_text)} \({100 * rate:.1f} %\)", cell), cell

@@ -160,35 +160,36 @@ def test_pngs_are_valid_with_the_figure_size(report: Path, name: str) -> None:
 
 
 def test_page_has_the_tables_values(report: Path, result: EvaluationResult) -> None:
+    # Rows of several cells show the paper's macro average (the JSON's *_macro keys).
     page = _page(report)
     doc = result.to_json()
     by_shot, mean = doc["by_shot"], doc["mean"]
     assert isinstance(by_shot, dict) and isinstance(mean, dict)
     for shot in ("LS", "MCU", "CU"):
         for key in ("f1", "precision", "recall"):
-            assert f'<td class="num">{by_shot[shot][key]:.3f}</td>' in page
+            assert f'<td class="num">{by_shot[shot][key + "_macro"]:.3f}</td>' in page
         paper_f = PAPER_TABLE_1[shot][0]
         assert f'<td class="num">{paper_f:.3f}</td>' in page
     cu_row = re.search(r"<tr><td>CU</td>(.*?)</tr>", page)
     assert cu_row is not None
-    assert f"{by_shot['CU']['f1']:.3f}" in cu_row.group(1).split("</td>")[0]
-    assert f'<td class="num">{mean["f1"]:.3f}</td>' in page
+    assert f"{by_shot['CU']['f1_macro']:.3f}" in cu_row.group(1).split("</td>")[0]
+    assert f'<td class="num">{mean["f1_macro"]:.3f}</td>' in page
     # per motion, readings, sweep
     by_motion = doc["by_motion"]
     assert isinstance(by_motion, dict)
     for m in MOTIONS:
-        assert f'<td class="num">{by_motion[m.value]["f1"]:.3f}</td>' in page
+        assert f'<td class="num">{by_motion[m.value]["f1_macro"]:.3f}</td>' in page
     variants = doc["variants"]
     assert isinstance(variants, dict)
     for name, v in variants.items():
         assert f"<td>{name}" in page
-        assert f'<td class="num">{v["mean"]["f1"]:.3f}</td>' in page
+        assert f'<td class="num">{v["mean"]["f1_macro"]:.3f}</td>' in page
     sweep = doc["sigma_sweep"]
     assert isinstance(sweep, dict) and list(sweep) == ["0.1", "0.5"]
     for sigma, row in sweep.items():
         cu = row["by_shot"]["CU"]
         assert f'<td class="num">{sigma}</td>' in page
-        assert f"{cu['f1']:.3f} ({row['failure_rate']['CU']:.1%})" in page
+        assert f"{cu['f1_macro']:.3f} ({row['failure_rate']['CU']:.1%})" in page
     # the run's parameters
     assert "DJI Zenmuse Z30" in page
     assert "<td>noise_sigma_m</td><td>0.25</td>" in page

@@ -226,7 +226,12 @@ def test_parameter_choices_are_the_simulations():
             annotation = typing.get_args(annotation)[0]
         return set(typing.get_args(annotation))
 
-    assert choices("q_estimator") == set(params.Q_ESTIMATORS)
+    # q_estimator: the paper's readings and the estimators' names (a validated string).
+    for name in (*params.Q_ESTIMATORS, *params.Q_FILTERS, "polyfit-3", "polyfit-12"):
+        assert params.check("q_estimator", name) == name
+    for bad in ("kalman", "polyfit-2", "polyfit-", "paper", "Causal"):
+        with pytest.raises(ValueError, match="q_estimator"):
+            params.check("q_estimator", bad)
     assert choices("ground_truth") == set(params.GROUND_TRUTHS)
     assert choices("placement") == set(params.PLACEMENTS)
 

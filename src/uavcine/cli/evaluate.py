@@ -1,10 +1,14 @@
 """The ``evaluate`` command: Table 1 of the paper, optionally against a real tracker.
 
 The protocol's options (``--fps``, ``--noise``, ``--noise-model``, ``--q-estimator``, ``--seed``,
-``--synthetic``, ``--duration``, ``--clips-per-track``) take their flag, default, help and
-validation from :data:`uavcine.loop.params.PARAMS` (:func:`uavcine.loop.params.check`), the schema
-the plans and sweeps use too. The main app loads this module only when the command runs (or its
-help is asked for): it pulls in the evaluation stack (scipy, pydantic).
+``--synthetic``, ``--duration``, ``--clips-per-track``, ``--heading-window``, ``--uav-noise``,
+``--positive``, ``--fs``) take their flag, default, help and validation from
+:data:`uavcine.loop.params.PARAMS`, the schema the plans and sweeps use too. ``--protocol NAME``
+applies a named set of values (:data:`uavcine.loop.params.PROTOCOLS`) first; explicit options
+override it. ``--reading-map DIR`` writes the reading map
+(:mod:`uavcine.experiments.reading_map`) instead of the evaluation. The main app loads this
+module only when the command runs (or its help is asked for): it pulls in the evaluation stack
+(scipy, pydantic).
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from uavcine.cli.common import JSON_HELP, fail, to_stdout, wide_console, write_result
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
 from uavcine.loop.config import GroundTruth, SimulationConfig
-from uavcine.loop.params import PARAMS, check
+from uavcine.loop.params import FS_READINGS, PARAMS, PROTOCOLS, is_filter, resolve_protocol
 from uavcine.loop.protocol import default_tracks
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
@@ -38,6 +42,11 @@ GROUND_TRUTH_CHOICES = ("geometric", "measured", "tracker")
 def _help(name: str, note: str = "") -> str:
     p = PARAMS[name]
     return f"{p.help[0].upper()}{p.help[1:]}{note}."
+
+
+def _with_default(name: str, shown: object = None) -> str:
+    """Help of an option the protocol may set: its default is the ``uavcine`` protocol's."""
+    return _help(name, f" [default: {PARAMS[name].default if shown is None else shown}]")
 
 
 def _with_tracker_note(name: str) -> str:
@@ -68,23 +77,55 @@ def evaluate(
         typer.Option(PARAMS["clips_per_track"].flag, help=_with_tracker_note("clips_per_track")),
     ] = None,
     seed: Annotated[
-        int, typer.Option(PARAMS["seed"].flag, help=_help("seed", " and the synthetic cyclists"))
-    ] = PARAMS["seed"].default,
-    fps: Annotated[float, typer.Option(PARAMS["fps"].flag, help=_help("fps"))] = PARAMS[
-        "fps"
-    ].default,
+        int | None,
+        typer.Option(
+            PARAMS["seed"].flag, help=_help("seed", " and the synthetic cyclists [default: 0]")
+        ),
+    ] = None,
+    fps: Annotated[
+        float | None, typer.Option(PARAMS["fps"].flag, help=_with_default("fps"))
+    ] = None,
     noise: Annotated[
-        float, typer.Option(PARAMS["noise_sigma"].flag, help=_help("noise_sigma"))
-    ] = PARAMS["noise_sigma"].default,
+        float | None, typer.Option(PARAMS["noise_sigma"].flag, help=_with_default("noise_sigma"))
+    ] = None,
     noise_model: Annotated[
-        str, typer.Option(PARAMS["noise_model"].flag, help=_help("noise_model"))
-    ] = PARAMS["noise_model"].default,
+        str | None, typer.Option(PARAMS["noise_model"].flag, help=_with_default("noise_model"))
+    ] = None,
     max_gap: Annotated[
-        float, typer.Option(PARAMS["max_gap_s"].flag, help=_help("max_gap_s"))
-    ] = PARAMS["max_gap_s"].default,
+        float | None, typer.Option(PARAMS["max_gap_s"].flag, help=_with_default("max_gap_s"))
+    ] = None,
     q_estimator: Annotated[
-        str, typer.Option(PARAMS["q_estimator"].flag, help=_help("q_estimator"))
-    ] = PARAMS["q_estimator"].default,
+        str | None, typer.Option(PARAMS["q_estimator"].flag, help=_with_default("q_estimator"))
+    ] = None,
+    protocol: Annotated[
+        str,
+        typer.Option(
+            help="A named set of the options below: "
+            + "; ".join(f"{p.name} ({p.help})" for p in PROTOCOLS.values())
+            + ". Explicit options override it."
+        ),
+    ] = "uavcine",
+    heading_window: Annotated[
+        float | None,
+        typer.Option(
+            PARAMS["heading_window_s"].flag,
+            help=_with_default("heading_window_s", "1 s; one frame with --protocol paper"),
+        ),
+    ] = None,
+    uav_noise: Annotated[
+        str | None, typer.Option(PARAMS["uav_noise"].flag, help=_with_default("uav_noise"))
+    ] = None,
+    positive: Annotated[
+        str | None, typer.Option(PARAMS["positive"].flag, help=_with_default("positive"))
+    ] = None,
+    fs: Annotated[
+        str | None,
+        typer.Option(
+            PARAMS["exact_focal"].flag,
+            help="f_s from the exact sphere silhouette (exact) or Eq (14) (eq14) "
+            "[default: exact; eq14 with --protocol paper].",
+        ),
+    ] = None,
     ground_truth: Annotated[
         str,
         typer.Option(
@@ -116,6 +157,14 @@ def evaluate(
     report: Annotated[Path | None, typer.Option(help="Write PNG plots and an HTML page here.")] = (
         None
     ),
+    reading_map: Annotated[
+        Path | None,
+        typer.Option(
+            help="Instead of the evaluation, write the reading map (F/P/R per shot over sigma x "
+            "positive class x q reading, against Table 1) into this folder: reading_map.json, "
+            ".md, .png."
+        ),
+    ] = None,
 ) -> None:
     """Reproduce Table 1: score the rule f_s <= f_max against the geometric ground truth."""
     with_tracker = ground_truth == "tracker"
@@ -137,6 +186,8 @@ def evaluate(
         duration = tracked.duration_s if duration is None else duration
         clips_per_track = tracked.clips_per_track if clips_per_track is None else clips_per_track
         no_sweep = no_sweep or not tracked.sweep
+    if fs is not None and fs not in FS_READINGS:
+        fail(f"--fs must be one of {', '.join(FS_READINGS)}: {fs!r}")
     given = {
         "synthetic": synthetic,
         "duration_s": duration,
@@ -147,11 +198,21 @@ def evaluate(
         "noise_model": noise_model,
         "max_gap_s": max_gap,
         "q_estimator": q_estimator,
+        "heading_window_s": heading_window,
+        "uav_noise": uav_noise,
+        "positive": positive,
+        "exact_focal": None if fs is None else FS_READINGS[fs],
     }
-    values = {
-        name: check(name, PARAMS[name].default if value is None else value, where=PARAMS[name].flag)
-        for name, value in given.items()
-    }
+    values = resolve_protocol(protocol, given)
+    if with_tracker and is_filter(values["q_estimator"]):
+        fail(
+            f"--q-estimator {values['q_estimator']} needs --ground-truth geometric or measured "
+            "(the tracker ground truth scores the paper's readings)"
+        )
+    if reading_map is not None and (with_tracker or json_out or report):
+        fail("--reading-map goes alone: not with --ground-truth tracker, --json or --report")
+    if reading_map is not None and reading_map.exists() and not reading_map.is_dir():
+        fail(f"--reading-map {reading_map}: exists and is not a folder")
     if values["duration_s"] * values["fps"] < 4:
         fail(
             "--duration x --fps must give at least 4 frames per clip: "
@@ -167,7 +228,13 @@ def evaluate(
             fail(f"--track {path}: no such file")
     reading: GroundTruth = "measured" if ground_truth == "measured" else "geometric"
     sim = SimulationConfig(
-        fps=values["fps"], q_estimator=values["q_estimator"], ground_truth=reading
+        fps=values["fps"],
+        q_estimator=values["q_estimator"],
+        ground_truth=reading,
+        exact_focal=values["exact_focal"],
+        heading_window_s=values["heading_window_s"],
+        min_heading_speed=values["min_heading_speed"],
+        uav_noise=values["uav_noise"],
     )
     grid: dict[str, Any] = {}
     if motion:  # in the order given, each once
@@ -186,8 +253,13 @@ def evaluate(
         noise_model=values["noise_model"],
         max_gap_s=values["max_gap_s"],
         sim=sim,
+        positive=values["positive"],
+        protocol=protocol,
         **grid,
     )
+    if reading_map is not None:
+        _write_reading_map(config, reading_map)
+        return
     result: EvaluationResult
     # With the JSON on stdout, the tables go to stderr.
     tables = wide_console(stderr=to_stdout(json_out))
@@ -234,6 +306,19 @@ def evaluate(
             fail(f"--governor: {exc}")
         return
     write_result(json_out, result.to_json())
+
+
+def _write_reading_map(config: EvaluationConfig, out: Path) -> None:
+    # Imported here: matplotlib is needed only for the figure.
+    from uavcine.experiments.reading_map import run_reading_map
+    from uavcine.report.evaluation import write_reading_map
+
+    result = _with_progress(
+        "reading map", lambda cb: run_reading_map(config, progress=cb), unit="cells"
+    )
+    for path in write_reading_map(result, out).values():
+        typer.echo(f"wrote {path}", err=True)
+    typer.echo((out / "reading_map.md").read_text(encoding="utf-8"), err=True)
 
 
 def _with_progress(

@@ -7,23 +7,49 @@ scores the rule f_s <= f_max against the geometric ground truth. It also reports
 readings of q_t and of the ground truth, and the scores over a range of noise levels, since the
 numbers depend on the noise far more than on anything else.
 
+With an estimator as ``q_estimator`` (``kf-cv``, ``kf-ca``, ``polyfit-N``: :func:`estimator_spec`)
+the rule uses that estimator's q (:func:`uavcine.loop.estimator_loop.simulate_estimators`, the UAV
+placed as in the paper, so the ground truth is the readings' own), and the result
+(:class:`EstimatorEvaluationResult`) also summarises its P(failure) per shot type.
+
+Scores: every metrics object's ``precision``, ``recall`` and ``f1`` are those of its own counts;
+the rows of several cells (``by_shot``, ``by_motion``, ``mean``) carry the paper's macro average
+over their cells beside, as ``precision_macro``, ``recall_macro`` and ``f1_macro``
+(:func:`uavcine.experiments.metrics.summarize`). ``positive`` picks the class they are about.
+
 The protocol itself (motions, clips, noise draws and their seeds) is :mod:`uavcine.loop.protocol`;
-the parameters' defaults and checks are :mod:`uavcine.loop.params`.
+the parameters' defaults and checks are :mod:`uavcine.loop.params`, the named protocols
+(``--protocol paper``) :data:`uavcine.loop.params.PROTOCOLS`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from uavcine.experiments.metrics import Confusion, aggregate
-from uavcine.loop.params import GROUND_TRUTHS, Q_ESTIMATORS, check, default
+from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec
+from uavcine.experiments.metrics import Confusion, roc_auc, summarize
+from uavcine.loop.config import ClosedLoopResult
+from uavcine.loop.params import (
+    GROUND_TRUTHS,
+    PARAMS,
+    PROTOCOLS,
+    Q_ESTIMATORS,
+    check,
+    default,
+    is_filter,
+)
 from uavcine.loop.protocol import Clip, cut_clips, protocol_motion, unit_noise
-from uavcine.loop.simulation import SimulationConfig, simulate_variants
-from uavcine.model.motions import MotionType
+from uavcine.loop.simulation import (
+    EstimatorScores,
+    SimulationConfig,
+    simulate_estimators,
+    simulate_variants,
+)
+from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
 from uavcine.util.validation import FloatArray
 
@@ -31,8 +57,11 @@ __all__ = [
     "DEFAULT_MOTIONS",
     "DEFAULT_SHOTS",
     "DEFAULT_SIGMA_SWEEP",
+    "EstimatorEvaluationResult",
     "EvaluationConfig",
     "EvaluationResult",
+    "estimator_spec",
+    "p_failure_summary",
     "run_evaluation",
 ]
 
@@ -68,6 +97,11 @@ class EvaluationConfig:
         Frame rate, camera, target radius, R_max and the default readings.
     sigma_sweep : tuple of float
         Noise levels of the sweep table (empty to skip).
+    positive : {"infeasible", "feasible"}
+        The positive class of the scores.
+    protocol : str
+        The named protocol (:data:`uavcine.loop.params.PROTOCOLS`) the values were resolved
+        from; recorded in :meth:`params`.
     """
 
     motions: tuple[MotionType, ...] = DEFAULT_MOTIONS
@@ -82,12 +116,17 @@ class EvaluationConfig:
     max_gap_s: float = default("max_gap_s")
     sim: SimulationConfig = field(default_factory=SimulationConfig)
     sigma_sweep: tuple[float, ...] = DEFAULT_SIGMA_SWEEP
+    positive: str = default("positive")
+    protocol: str = "uavcine"
 
     def __post_init__(self) -> None:
         names = ("synthetic", "duration_s", "clips_per_track", "seed", "noise_sigma", "max_gap_s")
         for name in names:
             object.__setattr__(self, name, check(name, getattr(self, name)))
         check("noise_model", self.noise_model)
+        check("positive", self.positive)
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"unknown protocol {self.protocol!r} ({', '.join(PROTOCOLS)})")
         for s in self.sigma_sweep:
             check("noise_sigma", s, where="sigma_sweep")
         if not self.motions or not self.shots:
@@ -116,7 +155,20 @@ class EvaluationConfig:
         where the project is checked out)."""
         sim = self.sim
         r_max = sim.r_max
+        # Every protocol parameter the loop has (the rule's choices too), resolved.
+        loop_params = {
+            f.name: getattr(sim, f.name)
+            for f in fields(sim)
+            if f.name in PARAMS and f.name not in ("fps", "target_radius")
+        }
+        estimator = (
+            {"estimator_spec": estimator_spec(sim.q_estimator).params()}
+            if is_filter(sim.q_estimator)
+            else {}
+        )
         return {
+            "protocol": self.protocol,
+            "positive": self.positive,
             "motions": [m.value for m in self.motions],
             "shots": [s.value for s in self.shots],
             "tracks": [p.name for p in self.tracks],
@@ -132,9 +184,9 @@ class EvaluationConfig:
             "camera": sim.camera.name,
             "r_max": {"policy": type(r_max).__name__, **asdict(r_max)},
             "coverage": {s.value: s.coverage for s in self.shots},
-            "q_estimator": sim.q_estimator,
-            "ground_truth": sim.ground_truth,
-            "exact_focal": sim.exact_focal,
+            **loop_params,
+            "fs": "exact" if sim.exact_focal else "eq14",
+            **estimator,
         }
 
 
@@ -162,14 +214,17 @@ class EvaluationResult:
     def table(
         self, cells: dict[tuple[ShotType, MotionType], Confusion] | None = None, flip: bool = False
     ) -> dict[str, object]:
-        """by_shot, by_motion, by_shot_motion and mean scores, JSON-ready."""
+        """by_shot, by_motion, by_shot_motion and mean scores, JSON-ready, for the configured
+        positive class (``flip`` for the other one). Each object's precision, recall and f1
+        are those of its counts; rows of several cells add the macro average over their cells
+        (``*_macro``, the paper's Mean row)."""
         c = self.main if cells is None else cells
-        if flip:
+        if flip != (self.config.positive == "feasible"):  # the cells count infeasible frames
             c = {k: v.flipped() for k, v in c.items()}
         cfg = self.config
 
         def agg(keys: Sequence[tuple[ShotType, MotionType]]) -> dict[str, float | int | None]:
-            return aggregate(c[k] for k in keys).as_dict()
+            return summarize(c[k] for k in keys).as_dict()
 
         return {
             "by_shot": {s.value: agg([(s, m) for m in cfg.motions]) for s in cfg.shots},
@@ -200,17 +255,79 @@ class EvaluationResult:
             }
             for sigma, c in self.sweep.items()
         }
+        other = "feasible" if self.config.positive == "infeasible" else "infeasible"
         return {
-            "positive_class": "infeasible",
+            "positive_class": self.config.positive,
             "params": self.config.params(),
             "clips": len(self.clips),
             "frames_per_cell": self.frames,
             **main,
             "failure_rate": _failure_rates(self.main, self.config.shots),
-            "positive_feasible": self.table(flip=True),
+            f"positive_{other}": self.table(flip=True),
             "variants": variants,
             "sigma_sweep": sweep,
         }
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorEvaluationResult(EvaluationResult):
+    """:class:`EvaluationResult` of an estimator's q (``config.sim.q_estimator`` an estimator's
+    name), with its P(failure) summarised.
+
+    ``p_failure[shot]`` and ``p_failure["all"]``: :func:`p_failure_summary` of the decisions
+    pooled over the motion types (and shot types), at ``config.noise_sigma``.
+    """
+
+    p_failure: dict[str, dict[str, float | int | None]]
+
+    def to_json(self) -> dict[str, object]:
+        """The :class:`EvaluationResult` document with a ``p_failure`` block (``by_shot``,
+        ``all``)."""
+        doc = EvaluationResult.to_json(self)
+        shots = [s.value for s in self.config.shots]
+        doc["p_failure"] = {
+            "by_shot": {s: self.p_failure[s] for s in shots},
+            "all": self.p_failure["all"],
+        }
+        return doc
+
+
+def estimator_spec(name: str) -> EstimatorSpec:
+    """The estimator a ``q_estimator`` names: :data:`~uavcine.estimation.estimators.ESTIMATORS`,
+    or ``polyfit-N`` (a quadratic over the last N positions).
+
+    >>> estimator_spec("polyfit-7").window, estimator_spec("kf-cv").kind
+    (7, 'kalman-cv')
+    """
+    if name in ESTIMATORS and name != "paper":
+        return ESTIMATORS[name]
+    if name.startswith("polyfit-") and is_filter(name):
+        return EstimatorSpec("polyfit", window=int(name.removeprefix("polyfit-")))
+    raise ValueError(f"not an estimator: {name!r}")
+
+
+def p_failure_summary(p_fail: np.ndarray, failure: np.ndarray) -> dict[str, float | int | None]:
+    """Calibration and ranking of P(failure) ``p_fail`` against the failures ``failure`` (same
+    shape): ``frames``, ``mean_p_failure`` (mean predicted), ``failure_rate`` (observed),
+    ``brier`` (mean (p - y)^2) and ``roc_auc`` (tie-aware; None without both classes).
+
+    >>> p_failure_summary(np.array([0.9, 0.2, 0.6, 0.1]), np.array([True, False, True, False]))
+    {'frames': 4, 'mean_p_failure': 0.45, 'failure_rate': 0.5, 'brier': 0.055, 'roc_auc': 1.0}
+    """
+    p = np.asarray(p_fail, dtype=np.float64).ravel()
+    y = np.asarray(failure, dtype=bool).ravel()
+    if not p.size:
+        return dict.fromkeys(("mean_p_failure", "failure_rate", "brier", "roc_auc"), None) | {
+            "frames": 0
+        }
+    auc = roc_auc(p, y)
+    return {
+        "frames": int(p.size),
+        "mean_p_failure": round(float(p.mean()), 6),
+        "failure_rate": round(float(y.mean()), 6),
+        "brier": round(float(np.mean((p - y) ** 2)), 6),
+        "roc_auc": None if auc is None else round(auc, 6),
+    }
 
 
 def _failure_rates(
@@ -238,56 +355,121 @@ def run_evaluation(
         The grid, the target motion and the noise.
     progress : callable, optional
         Called as ``progress(done, total)`` after each simulated cell.
+
+    Returns
+    -------
+    EvaluationResult
+        An :class:`EstimatorEvaluationResult` when ``config.sim.q_estimator`` is an estimator.
     """
     clips = config.clips()
     positions = np.stack([c.position for c in clips])
     z_target, z_uav, lag = config.noise(clips)
     readings = [(q, g) for q in Q_ESTIMATORS for g in GROUND_TRUTHS]
+    main = (config.sim.q_estimator, config.sim.ground_truth)
+    filtered = is_filter(main[0])
     cells: dict[tuple[str, str], dict[tuple[ShotType, MotionType], Confusion]] = {
-        r: {} for r in readings
+        r: {} for r in (readings if not filtered else [*readings, main])
     }
     sweep: dict[float, dict[tuple[ShotType, MotionType], Confusion]] = {
         s: {} for s in config.sigma_sweep
     }
     samples: dict[MotionType, dict[str, object]] = {}
-    main = (config.sim.q_estimator, config.sim.ground_truth)
+    p_fail: dict[str, list[np.ndarray]] = {}
+    failures: dict[str, list[np.ndarray]] = {}
     total = len(config.motions) * len(config.shots) * (1 + len(config.sigma_sweep))
     done = 0
     sigma = config.noise_sigma
+
+    def tick() -> None:
+        nonlocal done
+        done += 1
+        if progress:
+            progress(done, total)
+
     for m in config.motions:
         motion = protocol_motion(m, config.duration_s)
         for s in config.shots:
+            measured = positions + lag + sigma * z_target
             out = simulate_variants(
-                positions,
-                positions + lag + sigma * z_target,
-                sigma * z_uav,
-                motion,
-                s.coverage,
-                config.sim,
-                readings,
+                positions, measured, sigma * z_uav, motion, s.coverage, config.sim, readings
             )
             for r in readings:
                 pred, fail = out.labels[r]
                 cells[r][(s, m)] = Confusion.from_arrays(pred, fail)
-            if s is config.shots[-1]:
-                samples[m] = out.sample(0, main)
-            done += 1
-            if progress:
-                progress(done, total)
-            for sw in config.sigma_sweep:
-                o = simulate_variants(
-                    positions,
-                    positions + lag + sw * z_target,
-                    sw * z_uav,
-                    motion,
-                    s.coverage,
-                    config.sim,
-                    [main],
+            if filtered:
+                est = _estimator_run(config, positions, measured, sigma * z_uav, motion, s, sigma)
+                cells[main][(s, m)] = Confusion.from_arrays(
+                    est.result.predicted_failure, est.result.failure
                 )
-                pred, fail = o.labels[main]
+                p_fail.setdefault(s.value, []).append(est.p_fail)
+                failures.setdefault(s.value, []).append(est.result.failure)
+                if s is config.shots[-1]:
+                    samples[m] = _sample(est.result, 0, positions[:, 3:])
+            elif s is config.shots[-1]:
+                samples[m] = out.sample(0, main)
+            tick()
+            for sw in config.sigma_sweep:
+                measured = positions + lag + sw * z_target
+                if filtered:
+                    res = _estimator_run(config, positions, measured, sw * z_uav, motion, s, sw)
+                    pred, fail = res.result.predicted_failure, res.result.failure
+                else:
+                    o = simulate_variants(
+                        positions, measured, sw * z_uav, motion, s.coverage, config.sim, [main]
+                    )
+                    pred, fail = o.labels[main]
                 sweep[sw][(s, m)] = Confusion.from_arrays(pred, fail)
-                done += 1
-                if progress:
-                    progress(done, total)
+                tick()
     frames = int(positions.shape[0] * (positions.shape[1] - 3))
-    return EvaluationResult(config, tuple(c.name for c in clips), frames, cells, sweep, samples)
+    names = tuple(c.name for c in clips)
+    if not filtered:
+        return EvaluationResult(config, names, frames, cells, sweep, samples)
+    summary = {
+        k: p_failure_summary(np.concatenate(p_fail[k]), np.concatenate(failures[k])) for k in p_fail
+    }
+    summary["all"] = p_failure_summary(
+        np.concatenate([a.ravel() for v in p_fail.values() for a in v]),
+        np.concatenate([a.ravel() for v in failures.values() for a in v]),
+    )
+    return EstimatorEvaluationResult(config, names, frames, cells, sweep, samples, summary)
+
+
+def _estimator_run(
+    config: EvaluationConfig,
+    true: FloatArray,
+    measured: FloatArray,
+    uav_errors: FloatArray,
+    motion: Motion,
+    shot: ShotType,
+    sigma: float,
+) -> EstimatorScores:
+    """The closed loop with the configured estimator, placed as in the paper (ULM), assuming
+    the run's sigma for the target (and for the UAV when its error moves the camera)."""
+    name = config.sim.q_estimator
+    return simulate_estimators(
+        true,
+        measured,
+        uav_errors,
+        motion,
+        shot.coverage,
+        config.sim,
+        {name: estimator_spec(name)},
+        sigma=sigma,
+        uav_sigma=0.0 if config.sim.uav_noise == "rule" else sigma,
+    )[name]
+
+
+def _sample(r: ClosedLoopResult, clip: int, target: FloatArray) -> dict[str, object]:
+    """One clip's per-frame arrays for plots (as :meth:`Variants.sample`)."""
+    return {
+        "t": r.t_next,
+        "focal_length": r.focal_length[clip],
+        "f_max": r.f_max[clip],
+        "offset_px": r.offset_px[clip],
+        "r_max_px": r.r_max_px[clip],
+        "predicted_failure": r.predicted_failure[clip],
+        "failure": r.failure[clip],
+        "camera_position": r.camera_position[clip],
+        "predicted_target": r.predicted_target[clip],
+        "target_position": target[clip],
+    }

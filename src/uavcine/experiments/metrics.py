@@ -4,11 +4,15 @@ Positive = "infeasible / tracking failure" by default: precision below recall in
 Table 1, with its remark that it is "acceptable to be over pessimistic about shot feasibility",
 fits that reading. :meth:`Confusion.flipped` gives the other convention (positive = feasible).
 
-Aggregation follows the paper's Mean row, which is reproduced by it to the printed digits: a row
-averages the precisions and the recalls of its cells (macro average), and its F-measure is the
-harmonic mean of those two averages (2 * 0.929 * 0.994 / (0.929 + 0.994) = 0.960). Counts are
-summed. A precision with no predicted positive (or a recall with no actual one) is undefined:
-``None``, left out of the averages, never reported as 0 or 1.
+Two aggregations of several cells. :func:`summarize` gives both: the *pooled* scores, the
+precision, recall and F-measure of the summed counts (``precision``, ``recall``, ``f1``: every
+metrics object's scores are those of its own counts), and the *macro* average of the paper's Mean
+row (``precision_macro``, ``recall_macro``, ``f1_macro``), which reproduces that row to the
+printed digits: a row averages the precisions and the recalls of its cells, and its F-measure is
+the harmonic mean of those two averages (2 * 0.929 * 0.994 / (0.929 + 0.994) = 0.960).
+:func:`aggregate` is the macro average alone (scores in ``precision``, ``recall``, ``f1``; the
+sweeps and the calibration use it). A precision with no predicted positive (or a recall with no
+actual one) is undefined: ``None``, left out of the averages, never reported as 0 or 1.
 
 ROC and precision-recall: :func:`roc_auc`, :func:`average_precision`, :func:`roc_curve` and
 :func:`pr_curve` are numpy versions of the usual definitions, tie-aware: samples with equal scores
@@ -40,6 +44,7 @@ __all__ = [
     "roc_auc_from_counts",
     "roc_curve",
     "roc_curve_from_counts",
+    "summarize",
 ]
 
 
@@ -86,12 +91,14 @@ class Confusion:
 
 @dataclass(frozen=True, slots=True)
 class Scores:
-    """Precision, recall, F-measure (``None`` where undefined) and the summed counts."""
+    """Precision, recall, F-measure (``None`` where undefined) and the summed counts; ``macro``
+    the macro-averaged scores of the cells, when they are kept beside (:func:`summarize`)."""
 
     precision: float | None
     recall: float | None
     f1: float | None
     counts: Confusion
+    macro: Scores | None = None
 
     @classmethod
     def of(cls, precision: float | None, recall: float | None, counts: Confusion) -> Scores:
@@ -107,7 +114,11 @@ class Scores:
             for k, v in (("precision", self.precision), ("recall", self.recall), ("f1", self.f1))
         }
         c = self.counts
-        return {**r, "tp": c.tp, "fp": c.fp, "tn": c.tn, "fn": c.fn}
+        out: dict[str, float | int | None] = {**r, "tp": c.tp, "fp": c.fp, "tn": c.tn, "fn": c.fn}
+        if self.macro is not None:
+            m = self.macro.as_dict()
+            out.update({f"{k}_macro": m[k] for k in ("precision", "recall", "f1")})
+        return out
 
 
 def aggregate(cells: Iterable[Confusion]) -> Scores:
@@ -119,6 +130,20 @@ def aggregate(cells: Iterable[Confusion]) -> Scores:
     p = float(np.mean(ps)) if ps else None
     r = float(np.mean(rs)) if rs else None
     return Scores.of(p, r, total)
+
+
+def summarize(cells: Iterable[Confusion]) -> Scores:
+    """The scores of the summed counts, with the macro average (:func:`aggregate`) beside.
+
+    >>> cells = [Confusion(tp=9, fp=1, tn=0, fn=0), Confusion(tp=1, fp=1, tn=8, fn=0)]
+    >>> d = summarize(cells).as_dict()
+    >>> d["precision"], d["precision_macro"]
+    (0.833333, 0.7)
+    """
+    cells = list(cells)
+    macro = aggregate(cells)
+    own = macro.counts.scores()
+    return Scores(own.precision, own.recall, own.f1, own.counts, macro)
 
 
 # --- ROC and precision-recall ------------------------------------------------------------

@@ -25,15 +25,20 @@ __all__ = [
     "QEstimator",
     "Rule",
     "SimulationConfig",
+    "UavNoise",
 ]
 
-QEstimator = Literal["causal", "lookahead", "oracle"]
+#: A paper reading (causal, lookahead, oracle) or an estimator's name (``loop.params.Q_FILTERS``,
+#: ``polyfit-N``); only :func:`uavcine.loop.estimator_loop.simulate_estimators` runs the latter.
+QEstimator = str
+UavNoise = Literal["camera", "rule"]
 GroundTruth = Literal["geometric", "measured"]
 Placement = Literal["ulm", "estimator"]
 Rule = Literal["paper", "tracker"]
 _DEFAULT_Q: QEstimator = default("q_estimator")
 _DEFAULT_GT: GroundTruth = default("ground_truth")
 _DEFAULT_RULE: Rule = default("rule")
+_DEFAULT_UAV_NOISE: UavNoise = default("uav_noise")
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,8 +59,8 @@ class SimulationConfig:
     rule : {"paper", "tracker"}
         The feasibility rule (:mod:`uavcine.model.feasibility`): the image offset from the centre
         at t + 1 (the paper), or the displacement since frame t that a tracker must follow.
-    q_estimator : {"causal", "lookahead", "oracle"}
-        Reading of q_t (module docstring).
+    q_estimator : str
+        Reading of q_t (module docstring), or an estimator's name (:data:`QEstimator`).
     ground_truth : {"geometric", "measured"}
         Which target position at t+1 the ground truth projects.
     exact_focal : bool
@@ -70,6 +75,10 @@ class SimulationConfig:
         flies the commanded positions and points the gimbal within a DJI Matrice 210 and
         Zenmuse Z30's limits; ``"teleport"`` (default for now) puts the camera on them at every
         frame.
+    uav_noise : {"camera", "rule"}
+        Where the UAV receiver's error enters: it displaces the camera (default: the UAV flies
+        to where its receiver says it is), or the camera is where commanded and the error is in
+        the rule's input only (its measured x; the paper's literal reading).
     """
 
     fps: float = default("fps")
@@ -83,6 +92,7 @@ class SimulationConfig:
     min_heading_speed: float = default("min_heading_speed")
     heading_window_s: float = default("heading_window_s")
     dynamics: str = default("dynamics")
+    uav_noise: UavNoise = _DEFAULT_UAV_NOISE
 
     def __post_init__(self) -> None:
         for name in _CHECKED:
@@ -99,6 +109,7 @@ _CHECKED = (
     "min_heading_speed",
     "heading_window_s",
     "dynamics",
+    "uav_noise",
 )
 
 

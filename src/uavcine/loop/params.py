@@ -21,12 +21,13 @@ ValueError: --fps: must be in (0, 1000]: 0.0
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
+import re
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from functools import cache
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BeforeValidator, TypeAdapter, ValidationError
+from pydantic import AfterValidator, BeforeValidator, TypeAdapter, ValidationError, WithJsonSchema
 
 from uavcine.loop.dynamics import DYNAMICS, TELEPORT
 from uavcine.model.camera import DEFAULT_FPS
@@ -35,23 +36,45 @@ from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.model.tracker_models import TRACKER_MODEL_NAMES
 from uavcine.sources.raw_track import DEFAULT_MAX_GAP_S
-from uavcine.util.errors import describe_error
+from uavcine.util.errors import describe_error, suggest
 
 __all__ = [
+    "FS_READINGS",
     "GROUND_TRUTHS",
     "NOISE_MODELS",
     "PARAMETERS",
     "PARAMS",
     "PLACEMENTS",
+    "POSITIVE_CLASSES",
+    "PROTOCOLS",
     "Q_ESTIMATORS",
+    "Q_FILTERS",
     "TOOL_DEFAULTS",
+    "UAV_NOISE_READINGS",
     "Param",
+    "Protocol",
     "bounded",
     "check",
     "default",
+    "is_filter",
+    "resolve_protocol",
 ]
 
+#: The paper's readings of q_t (:mod:`uavcine.estimation.readings`).
 Q_ESTIMATORS: tuple[str, ...] = ("causal", "lookahead", "oracle")
+#: Estimators that ``q_estimator`` accepts besides the paper's readings: names of
+#: :data:`uavcine.estimation.estimators.ESTIMATORS` (a test keeps the two in step; the names are
+#: spelled here so that the table imports no scipy), and ``polyfit-N`` for any window N >= 3.
+Q_FILTERS: tuple[str, ...] = ("kf-cv", "kf-ca", "kf-cv-ss", "kf-ca-ss")
+_POLYFIT = re.compile(r"polyfit-([1-9][0-9]{0,2})")
+#: ``--uav-noise``: the UAV receiver's error displaces the camera (it flies to where its
+#: receiver says it is), or the camera is where commanded and the error is only in the rule's
+#: input x (the paper's literal reading).
+UAV_NOISE_READINGS: tuple[str, ...] = ("camera", "rule")
+#: ``--positive``: the class precision and recall are about.
+POSITIVE_CLASSES: tuple[str, ...] = ("infeasible", "feasible")
+#: ``--fs``: the values of ``exact_focal``: the exact sphere silhouette, or Eq (14).
+FS_READINGS: dict[str, bool] = {"exact": True, "eq14": False}
 GROUND_TRUTHS: tuple[str, ...] = ("geometric", "measured")
 PLACEMENTS: tuple[str, ...] = ("ulm", "estimator")
 NOISE_MODELS: tuple[str, ...] = ("white", "gnss")
@@ -105,6 +128,28 @@ def _ground_truth(v: object) -> object:
 
 def _lower(v: object) -> object:
     return v.lower() if isinstance(v, str) else v
+
+
+def is_filter(name: str) -> bool:
+    """Whether a ``q_estimator`` names an estimator (not one of the paper's readings)."""
+    return name in Q_FILTERS or _POLYFIT.fullmatch(name) is not None
+
+
+def _q_estimator(v: str) -> str:
+    if v in Q_ESTIMATORS or v in Q_FILTERS:
+        return v
+    m = _POLYFIT.fullmatch(v)
+    if m is not None:
+        if int(m.group(1)) < 3:
+            raise ValueError(f"polyfit-N fits a quadratic, so N >= 3: {v!r}")
+        return v
+    raise ValueError(f"unknown {v!r}{suggest(v, (*Q_ESTIMATORS, *Q_FILTERS, 'polyfit-N'))}")
+
+
+_Q_ESTIMATOR_SCHEMA = {
+    "type": "string",
+    "pattern": "^(" + "|".join(Q_ESTIMATORS + Q_FILTERS) + "|polyfit-([3-9]|[1-9][0-9]{1,2}))$",
+}
 
 
 def _shot(v: str) -> str:
@@ -207,10 +252,11 @@ PARAMETERS: tuple[Param, ...] = (
     ),
     Param(
         "q_estimator",
-        Literal["causal", "lookahead", "oracle"],
+        Annotated[str, AfterValidator(_q_estimator), WithJsonSchema(_Q_ESTIMATOR_SCHEMA)],
         "causal",
         False,
-        "reading of q_t: causal, lookahead or oracle",
+        "q_t: the paper's reading (causal, lookahead, oracle) or an estimator (kf-cv, kf-ca, "
+        "polyfit-N)",
     ),
     Param(
         "ground_truth",
@@ -225,6 +271,21 @@ PARAMETERS: tuple[Param, ...] = (
         True,
         False,
         "f_s from the exact sphere silhouette (true) or Eq (14) (false)",
+        "--fs",
+    ),
+    Param(
+        "uav_noise",
+        Literal["camera", "rule"],
+        "camera",
+        False,
+        "where the UAV's receiver error enters: camera (displaces it) or rule (only the rule's x)",
+    ),
+    Param(
+        "positive",
+        Literal["infeasible", "feasible"],
+        "infeasible",
+        False,
+        "the positive class of precision and recall: infeasible or feasible",
     ),
     Param(
         "heading_window_s",
@@ -232,6 +293,7 @@ PARAMETERS: tuple[Param, ...] = (
         1.0,
         True,
         "baseline of the course estimate that orients the TCS [s]",
+        "--heading-window",
     ),
     Param(
         "min_heading_speed",
@@ -291,6 +353,74 @@ PARAMS: dict[str, Param] = {p.name: p for p in PARAMETERS}
 #: docs/trackers.md for the validation) and the constant-velocity Kalman filter, whose
 #: ROC AUC beats the paper's q (README, "Estimators").
 TOOL_DEFAULTS: dict[str, Any] = {"rule": "tracker", "tracker": "kcf", "q_estimator": "kf-cv"}
+
+
+@dataclass(frozen=True, slots=True)
+class Protocol:
+    """A named set of parameter values (a reading of the paper), applied before explicit
+    options.
+
+    Attributes
+    ----------
+    name : str
+        Its name (``--protocol``).
+    help : str
+        One line.
+    values : mapping of str to object
+        Parameter values it sets (names of :data:`PARAMS`); the others keep their defaults.
+    heading_frames : int or None
+        When set, ``heading_window_s`` is this many frames at the run's frame rate (the paper's
+        one-frame heading follows ``--fps``).
+    """
+
+    name: str
+    help: str
+    values: Mapping[str, Any] = field(default_factory=dict)
+    heading_frames: int | None = None
+
+    def resolve(self, given: Mapping[str, Any]) -> dict[str, Any]:
+        """Every parameter's value, checked: the defaults, this protocol's values, then the
+        ``given`` ones (explicit options; None = not given). A bad value raises ``ValueError``
+        naming the option's flag."""
+        explicit = {k: v for k, v in given.items() if v is not None}
+        merged = {p.name: p.default for p in PARAMETERS} | dict(self.values) | explicit
+        if self.heading_frames is not None and "heading_window_s" not in explicit:
+            merged["heading_window_s"] = self.heading_frames / float(check("fps", merged["fps"]))
+        return {
+            name: check(name, v, where=PARAMS[name].flag if name in explicit else self.name)
+            for name, v in merged.items()
+        }
+
+
+#: The protocols ``--protocol`` names. ``uavcine`` is this project's (the defaults);
+#: ``paper`` the paper's literal reading (docs/model.md, "Readings").
+PROTOCOLS: dict[str, Protocol] = {
+    p.name: p
+    for p in (
+        Protocol("uavcine", "this project's defaults (docs/evaluation.md)"),
+        Protocol(
+            "paper",
+            "the paper's literal reading: one-frame heading, Eq (14) f_s, UAV noise only in the "
+            "rule's inputs, positive = infeasible",
+            {
+                "exact_focal": False,
+                "uav_noise": "rule",
+                "positive": "infeasible",
+                "q_estimator": "causal",
+                "ground_truth": "geometric",
+                "w": PAPER_W,
+            },
+            heading_frames=1,
+        ),
+    )
+}
+
+
+def resolve_protocol(name: str, given: Mapping[str, Any]) -> dict[str, Any]:
+    """:meth:`Protocol.resolve` of ``PROTOCOLS[name]``; ``ValueError`` for an unknown name."""
+    if name not in PROTOCOLS:
+        raise ValueError(f"--protocol must be one of {', '.join(PROTOCOLS)}: {name!r}")
+    return PROTOCOLS[name].resolve(given)
 
 
 def default(name: str) -> Any:

@@ -90,6 +90,7 @@ class Loop:
     # length, relative to the principal point (C, M, 2) [px], and a_t = |o_t| / f_t (C, M) [px/m].
     box: FloatArray
     box_per_m: FloatArray
+    x_rule: FloatArray | None = None  # (C, M, 3) the rule's measured x, if not x_plan [m]
 
     def result(
         self,
@@ -155,7 +156,11 @@ def place(
         pan, tilt = point_gimbal(flown, p_pred, config.fps, limits)
         # cam_from_tcs = cam_from_wcs @ wcs_from_tcs, (C, M, 3, 3)
         look = gimbal_rotation(pan, tilt) @ np.swapaxes(tcs_from_wcs_rotation(heading), -1, -2)
-    camera_position = flown - uav_errors[:, 3:]
+    # uav_noise "rule" (the paper's literal reading): the camera is where it flew and the
+    # receiver's error is only in what the rule is told, its measured x = x_plan + error.
+    rule_noise = config.uav_noise == "rule"
+    camera_position = flown if rule_noise else flown - uav_errors[:, 3:]
+    x_rule = x_plan + tcs_from_wcs_yaw(uav_errors[:, 3:], c, sn) if rule_noise else None
 
     distance = np.linalg.norm(x_plan, axis=-1)
     radius = config.target_radius
@@ -183,6 +188,7 @@ def place(
         r_max=r_max,
         box=np.zeros((*shape, 2)),
         box_per_m=np.zeros(shape),
+        x_rule=x_rule,
     )
 
 
@@ -290,7 +296,7 @@ def loop_f_max(loop: Loop, q_tcs: FloatArray, config: SimulationConfig) -> Float
     ``q_tcs`` (C, M, 3) [m/s] in TCS axes."""
     return rule_f_max(
         config.rule,
-        loop.x_plan,
+        loop.x_plan if loop.x_rule is None else loop.x_rule,
         q_tcs,
         loop.r_max,
         fps=config.fps,

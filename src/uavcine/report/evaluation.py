@@ -36,6 +36,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from uavcine.experiments.evaluation import EvaluationResult
+from uavcine.experiments.reading_map import ReadingMap
 from uavcine.model.motions import MotionType
 from uavcine.report.evaluation_figures import (
     MOTION_NAMES,
@@ -45,6 +46,7 @@ from uavcine.report.evaluation_figures import (
     log_limits,
     log_ticks,
     paths_figure,
+    reading_map_figure,
     scores_figure,
 )
 from uavcine.report.kit import (
@@ -58,11 +60,17 @@ from uavcine.report.kit import (
     table,
     write_files,
 )
-from uavcine.report.tables import PAPER_TABLE_1
+from uavcine.report.tables import PAPER_TABLE_1, table1_score
 from uavcine.report.tracker_tables import AGREEMENT_HEAD, agreement_cells
 from uavcine.util.io import write_text
 
-__all__ = ["CHART_ID", "chart_svg", "write_evaluation_report"]
+__all__ = [
+    "CHART_ID",
+    "chart_svg",
+    "reading_map_markdown",
+    "write_evaluation_report",
+    "write_reading_map",
+]
 
 #: id of the inline SVG chart (fixed, so that the page is byte-stable).
 CHART_ID = "uavcine-fmax-chart"
@@ -124,6 +132,54 @@ def write_evaluation_report(
     index = out / "index.html"
     write_text(index, html)
     return index
+
+
+def reading_map_markdown(doc: Mapping[str, Any], limit: int = 12) -> str:
+    """The reading map's nearest readings as a Markdown table: per reading its nearest sigma,
+    the distance to Table 1 over F/P/R and over F alone, and F / P / R per shot type."""
+    shots = [s for s in doc["paper_table_1"] if s in doc["params"]["shots"]]
+    f1_only = {(r["positive"], r["q_estimator"], r["ground_truth"]): r for r in doc["nearest_f1"]}
+    head = ["positive", "q_t", "ground truth", "sigma [m]", "distance", "F only (sigma)"]
+    lines = [
+        "| " + " | ".join(head + [f"{s} F / P / R" for s in shots]) + " |",
+        "|" + "---|" * (len(head) + len(shots)),
+    ]
+    paper = ["paper", "", "", "", "", ""] + [
+        " / ".join(f"{v:.3f}" for v in doc["paper_table_1"][s].values()) for s in shots
+    ]
+    lines.append("| " + " | ".join(paper) + " |")
+    for r in doc["nearest"][:limit]:
+        lo, hi = r["sigma_within_0.005"]
+        f = f1_only[(r["positive"], r["q_estimator"], r["ground_truth"])]
+        cells = [
+            r["positive"],
+            r["q_estimator"],
+            r["ground_truth"],
+            f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}",
+            fmt_score(r["distance"]),
+            f"{fmt_score(f['distance'])} ({f['sigma']:g})",
+        ]
+        cells += [
+            " / ".join(
+                fmt_score(table1_score(r["scores"][s], k)) for k in ("f1", "precision", "recall")
+            )
+            for s in shots
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_reading_map(result: ReadingMap, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
+    """Write ``reading_map.json``, ``reading_map.md`` (:func:`reading_map_markdown`) and
+    ``reading_map.png`` (:func:`~uavcine.report.evaluation_figures.reading_map_figure`) into
+    ``out_dir`` (created if needed), each to a temporary name and renamed, all rendered first."""
+    doc = result.to_json()
+    files = {
+        "reading_map.json": (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode(),
+        "reading_map.md": reading_map_markdown(doc).encode(),
+        "reading_map.png": palette_png(reading_map_figure(doc), PAGE_COLOURS),
+    }
+    return write_files(out_dir, files)
 
 
 # --- inline SVG chart ------------------------------------------------------------------------
@@ -212,9 +268,7 @@ def _scores_rows(rows: Mapping[str, Mapping[str, Any]], paper: bool) -> str:
     for name, r in rows.items():
         cells: list[object] = [
             name,
-            fmt_score(r["f1"]),
-            fmt_score(r["precision"]),
-            fmt_score(r["recall"]),
+            *(fmt_score(table1_score(r, k)) for k in ("f1", "precision", "recall")),
         ]
         if paper:
             ref = PAPER_TABLE_1.get(name)
@@ -252,15 +306,16 @@ def _html_page(
         + esc(
             f"{doc['clips']} clips x {doc['frames_per_cell']} decisions per (shot, motion) cell; "
             f"noise {p['noise_model']} sigma = {p['noise_sigma_m']} m; q_t reading "
-            f"{p['q_estimator']}; ground truth {p['ground_truth']}. Positive class: "
-            f"{doc['positive_class']} (a predicted or actual tracking failure). Rows aggregate "
-            "cells by macro-averaging precision and recall, as the paper's Mean row does."
+            f"{p['q_estimator']}; ground truth {p['ground_truth']}; protocol {p['protocol']}. "
+            f"Positive class: {doc['positive_class']}. Rows of several cells show the macro "
+            "average of their cells' precision and recall, as the paper's Mean row does (the "
+            "JSON's *_macro keys; its precision, recall and f1 are those of the summed counts)."
         )
         + "</p>",
         '<p class="note">Contents: <a href="#params">parameters</a> · <a href="#table1">Table 1'
         '</a> · <a href="#motion">per motion</a> · <a href="#cells">per cell</a> · '
         '<a href="#readings">readings</a> · <a href="#sweep">noise sweep</a> · '
-        '<a href="#feasible">positive = feasible</a> · <a href="#figures">figures</a> · '
+        '<a href="#feasible">other positive class</a> · <a href="#figures">figures</a> · '
         '<a href="#interactive">vector chart</a></p>',
     ]
 
@@ -306,14 +361,12 @@ def _html_page(
     classes = []
     for name, v in doc["variants"].items():
         m = v["mean"]
-        per_shot = [fmt_score(v["by_shot"][s]["f1"]) for s in shots]
+        per_shot = [fmt_score(table1_score(v["by_shot"][s], "f1")) for s in shots]
         label = f"{name} (this run)" if name == main_reading else name
         readings.append(
             [
                 label,
-                fmt_score(m["f1"]),
-                fmt_score(m["precision"]),
-                fmt_score(m["recall"]),
+                *(fmt_score(table1_score(m, k)) for k in ("f1", "precision", "recall")),
                 *per_shot,
             ]
         )
@@ -333,14 +386,11 @@ def _html_page(
         for sigma, r in sweep.items():
             cells: list[object] = [sigma]
             cells += [
-                f"{fmt_score(r['by_shot'][s]['f1'])} ({float(r['failure_rate'][s]):.1%})"
+                f"{fmt_score(table1_score(r['by_shot'][s], 'f1'))} "
+                f"({float(r['failure_rate'][s]):.1%})"
                 for s in shots
             ]
-            cells += [
-                fmt_score(r["mean"]["f1"]),
-                fmt_score(r["mean"]["precision"]),
-                fmt_score(r["mean"]["recall"]),
-            ]
+            cells += [fmt_score(table1_score(r["mean"], k)) for k in ("f1", "precision", "recall")]
             sweep_rows.append(cells)
         parts.append(
             table(["sigma [m]", *shots, "Mean F", "Mean P", "Mean R"], sweep_rows, num_from=0)
@@ -348,11 +398,23 @@ def _html_page(
     else:
         parts.append('<p class="note">No noise sweep in this run.</p>')
 
-    flipped = doc["positive_feasible"]
+    other = "feasible" if doc["positive_class"] == "infeasible" else "infeasible"
+    flipped = doc[f"positive_{other}"]
     pf: dict[str, Mapping[str, Any]] = {s: flipped["by_shot"][s] for s in shots}
     pf["Mean"] = flipped["mean"]
-    parts.append('<h2 id="feasible">The same counts with positive = feasible</h2>')
+    parts.append(f'<h2 id="feasible">The same counts with positive = {other}</h2>')
     parts.append(_scores_rows(pf, paper=True))
+    if "p_failure" in doc:
+        block = doc["p_failure"]
+        keys = ("mean_p_failure", "failure_rate", "brier", "roc_auc")
+        pf_rows = [
+            [name, r["frames"], *(fmt_score(r[k]) for k in keys)]
+            for name, r in {**block["by_shot"], "all": block["all"]}.items()
+        ]
+        parts.append(f'<h2 id="pfailure">P(failure) of {esc(p["q_estimator"])}</h2>')
+        parts.append(
+            table(["", "frames", "mean P(failure)", "failure rate", "Brier", "ROC AUC"], pf_rows)
+        )
 
     if "agreement" in doc:
         parts.append(_agreement_section(doc["agreement"], shots, video))

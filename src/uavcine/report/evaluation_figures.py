@@ -7,7 +7,9 @@ and the matplotlib figures drawn from them.
 * :func:`paths_figure`: top-down (east-north) paths of the target and of the UAV for those
   clips, the UAV's positions coloured by the outcome of the rule;
 * :func:`scores_figure`: F-measure, precision and recall per shot type next to the paper's
-  Table 1, and the F-measure and failure rate against the noise sigma.
+  Table 1, and the F-measure and failure rate against the noise sigma;
+* :func:`reading_map_figure`: the reading map (:mod:`uavcine.experiments.reading_map`), F/P/R
+  per shot type against sigma for every q reading and positive class, the paper's rows as lines.
 
 Figure sizes are multiples of 1/4 inch at :data:`uavcine.report.kit.DPI`, so that the pixel
 sizes are exact (:func:`figure_size`). Matplotlib is used through :class:`matplotlib.figure.Figure`
@@ -34,7 +36,7 @@ from uavcine.experiments.metrics import Confusion
 from uavcine.model.camera import Camera
 from uavcine.model.motions import MotionType
 from uavcine.report.kit import DPI, fmt_score, mpl_text
-from uavcine.report.tables import PAPER_TABLE_1
+from uavcine.report.tables import PAPER_TABLE_1, table1_score
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -46,6 +48,7 @@ __all__ = [
     "log_limits",
     "log_ticks",
     "paths_figure",
+    "reading_map_figure",
     "scores_figure",
 ]
 
@@ -65,6 +68,7 @@ _C_FS = "tab:blue"
 _C_FMAX = "black"
 _C_TRUTH = "tab:red"
 _C_PRED = "tab:orange"
+_C_BAND = "#f6dc8c"  # the paper's +-0.03 band: survives the page's 32-colour palette
 _OUTCOMES: tuple[tuple[str, str, str, float], ...] = (
     # (name, colour, marker, size) in drawing order: the rare classes on top.
     ("no failure, none predicted (TN)", "tab:blue", "o", 4.0),
@@ -158,6 +162,8 @@ def figure_size(kind: str, n_motions: int = 1) -> tuple[float, float]:
         return (11.0, 8.5)
     if kind == "scores":
         return (14.0, 5.5)
+    if kind == "reading_map":
+        return (13.0, 10.0)
     if kind == "paths":
         ncols, nrows = _grid(n_motions)
         return (4.5 * ncols, 4.25 * nrows + 0.75)
@@ -437,7 +443,7 @@ def scores_figure(doc: Mapping[str, Any], noise_sigma: float) -> Figure:
         paper = PAPER_TABLE_1.get(name)
         for j, (key, _label, idx, colour) in enumerate(_METRICS):
             x_ours = i + (2 * j - 2.5) * width
-            ours = rows[name][key]
+            ours = table1_score(rows[name], key)
             if ours is None:
                 ax1.text(x_ours, 0.02, "n/a", rotation=90, ha="center", va="bottom", fontsize=7)
             else:
@@ -460,7 +466,7 @@ def scores_figure(doc: Mapping[str, Any], noise_sigma: float) -> Figure:
     ax1.set_xticks(range(len(rows)), list(rows))
     ax1.set_ylim(0, 1.22)
     ax1.set_yticks(np.linspace(0, 1, 6))
-    ax1.set_ylabel("score (positive = tracking failure)")
+    ax1.set_ylabel(f"score (positive = {doc['positive_class']})")
     ax1.set_xlabel("shot type (mean over motion types)")
     ax1.grid(True, axis="y", alpha=0.25)
     ax1.legend(
@@ -483,7 +489,7 @@ def scores_figure(doc: Mapping[str, Any], noise_sigma: float) -> Figure:
     colours = ["tab:purple", "tab:brown", "tab:cyan", "tab:olive", "tab:pink", "tab:gray"]
     for k, shot in enumerate(shots):
         colour = colours[k % len(colours)]
-        f1 = [_nan(row["by_shot"][shot]["f1"]) for row in sweep.values()]
+        f1 = [_nan(table1_score(row["by_shot"][shot], "f1")) for row in sweep.values()]
         rate = [100.0 * float(row["failure_rate"][shot]) for row in sweep.values()]
         ax2.plot(sigmas, f1, "o-", color=colour, lw=1.8, label=f"{shot}: F-measure")
         twin.plot(sigmas, rate, "s--", color=colour, lw=1.0, ms=4, label=f"{shot}: failure rate")
@@ -498,7 +504,7 @@ def scores_figure(doc: Mapping[str, Any], noise_sigma: float) -> Figure:
             fontsize=8,
             color="0.35",
         )
-    mean = [_nan(row["mean"]["f1"]) for row in sweep.values()]
+    mean = [_nan(table1_score(row["mean"], "f1")) for row in sweep.values()]
     ax2.plot(sigmas, mean, "D-", color="black", lw=1.2, ms=4, label="Mean: F-measure")
     ax2.axvline(noise_sigma, color="grey", ls=":", lw=1.0, label=f"this run ({noise_sigma:g} m)")
     if min(sigmas) > 0:
@@ -527,3 +533,61 @@ def scores_figure(doc: Mapping[str, Any], noise_sigma: float) -> Figure:
 
 def _nan(value: object) -> float:
     return float("nan") if value is None else float(value)  # type: ignore[arg-type]
+
+
+def reading_map_figure(doc: Mapping[str, Any]) -> Figure:
+    """The reading map's ``points`` (geometric ground truth): F, P, R (rows) per shot type
+    (columns) against sigma, a colour per q reading, solid for positive = infeasible and dashed
+    for feasible; the paper's Table 1 value as a black line with its +-0.03 band."""
+    fig = Figure(figsize=figure_size("reading_map"), dpi=DPI, layout="constrained")
+    shots = [s for s in doc["paper_table_1"] if s in doc["params"]["shots"]]
+    axes = fig.subplots(3, len(shots), squeeze=False, sharex=True, sharey=True)
+    colours = {"causal": "tab:blue", "lookahead": "tab:orange", "oracle": "tab:green"}
+    styles = {"infeasible": "-", "feasible": "--"}
+    points = [pt for pt in doc["points"] if pt["ground_truth"] == "geometric"]
+    sigmas = [float(x) for x in doc["sigmas"]]
+    for i, (key, label, _idx, _c) in enumerate(_METRICS):
+        for j, shot in enumerate(shots):
+            ax = axes[i, j]
+            ref = float(doc["paper_table_1"][shot][key])
+            ax.axhspan(ref - 0.03, ref + 0.03, color=_C_BAND, lw=0)
+            ax.axhline(ref, color="black", lw=1.2)
+            for q, colour in colours.items():
+                for positive, ls in styles.items():
+                    row = [
+                        pt for pt in points if pt["q_estimator"] == q and pt["positive"] == positive
+                    ]
+                    x = [float(pt["sigma"]) for pt in row]
+                    y = [_nan(table1_score(pt["by_shot"][shot], key)) for pt in row]
+                    ax.plot(x, y, ls=ls, marker="o", ms=3, lw=1.3, color=colour)
+            ax.set_xscale("log")
+            ticks = [t for t in (0.05, 0.1, 0.2, 0.5, 1.0) if min(sigmas) <= t <= max(sigmas)]
+            ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+            ax.minorticks_off()
+            ax.set_ylim(0, 1.02)
+            ax.grid(True, alpha=0.25)
+            if i == 0:
+                ax.set_title(shot)
+            if j == 0:
+                ax.set_ylabel(label)
+            if i == 2:
+                ax.set_xlabel("noise sigma [m]")
+    handles: list[Line2D | Patch] = [
+        Line2D([], [], color=c, lw=1.5, label=f"q: {q}") for q, c in colours.items()
+    ]
+    handles += [
+        Line2D([], [], color="0.3", ls=ls, lw=1.5, label=f"positive = {pos}")
+        for pos, ls in styles.items()
+    ]
+    handles += [
+        Line2D([], [], color="black", lw=1.2, label="paper, Table 1"),
+        Patch(color=_C_BAND, label="paper +-0.03"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncols=7, fontsize=9)
+    protocol = doc["params"].get("protocol", "?")
+    fig.suptitle(
+        f"Reading map, protocol {protocol}: macro average over motion types, geometric ground "
+        "truth",
+        fontsize=11,
+    )
+    return fig

@@ -3,21 +3,21 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 from rich.console import Console
 from rich.table import Table
 
-from uavcine.experiments.evaluation import EvaluationResult
+from uavcine.experiments.evaluation import EstimatorEvaluationResult, EvaluationResult
+from uavcine.experiments.reading_map import PAPER_TABLE_1
 
-__all__ = ["PAPER_TABLE_1", "print_evaluation"]
+__all__ = ["PAPER_TABLE_1", "p_failure_table", "print_evaluation", "table1_score"]
 
-#: The paper's Table 1 (F-measure, precision, recall), for comparison.
-PAPER_TABLE_1: dict[str, tuple[float, float, float]] = {
-    "LS": (0.992, 0.991, 0.997),
-    "MCU": (0.956, 0.923, 0.993),
-    "CU": (0.926, 0.872, 0.990),
-    "Mean": (0.960, 0.929, 0.994),
-}
+
+def table1_score(row: Mapping[str, Any], key: str) -> Any:
+    """The score ``key`` (f1, precision, recall) of a row as Table 1 aggregates it: the macro
+    average over the row's cells (``<key>_macro``) where the row has several, else its own."""
+    return row.get(f"{key}_macro", row[key])
 
 
 def _f(value: object) -> str:
@@ -35,7 +35,7 @@ def _scores_table(title: str, rows: Mapping[str, Mapping[str, object]], paper: b
     table.add_column("failures", justify="right")
     for name, r in rows.items():
         counts = [int(r[k]) for k in ("tp", "fp", "tn", "fn")]  # type: ignore[call-overload]
-        cells = [_f(r["f1"]), _f(r["precision"]), _f(r["recall"])]
+        cells = [_f(table1_score(r, k)) for k in ("f1", "precision", "recall")]
         if paper:
             ref = PAPER_TABLE_1.get(name)
             cells.append("/".join(f"{v:.3f}" for v in ref) if ref else "")
@@ -54,7 +54,8 @@ def print_evaluation(result: EvaluationResult, console: Console | None = None) -
     out.print(
         f"{doc['clips']} clips, {doc['frames_per_cell']} decisions per cell; noise "
         f"{p['noise_model']} sigma = {p['noise_sigma_m']} m; q_t: {p['q_estimator']}; "
-        f"ground truth: {p['ground_truth']}; positive = infeasible / tracking failure"
+        f"ground truth: {p['ground_truth']}; protocol {p['protocol']}; positive = "
+        f"{doc['positive_class']}; rows: macro average over their cells, as the paper's"
     )
     by_shot = dict(doc["by_shot"])  # type: ignore[call-overload]
     by_shot["Mean"] = doc["mean"]
@@ -73,7 +74,22 @@ def print_evaluation(result: EvaluationResult, console: Console | None = None) -
         table.add_column("Mean", justify="right")
         for sigma, row in sweep.items():  # type: ignore[attr-defined]
             cells = [
-                f"{_f(row['by_shot'][s]['f1'])} ({row['failure_rate'][s]:.1%})" for s in p["shots"]
+                f"{_f(table1_score(row['by_shot'][s], 'f1'))} ({row['failure_rate'][s]:.1%})"
+                for s in p["shots"]
             ]
-            table.add_row(sigma, *cells, _f(row["mean"]["f1"]))
+            table.add_row(sigma, *cells, _f(table1_score(row["mean"], "f1")))
         out.print(table)
+    if isinstance(result, EstimatorEvaluationResult):
+        out.print(p_failure_table(doc["p_failure"]))  # type: ignore[arg-type]
+
+
+def p_failure_table(block: Mapping[str, Mapping[str, Any]]) -> Table:
+    """The ``p_failure`` block of an estimator's run: calibration and ranking per shot type."""
+    table = Table(title="P(failure) of the estimator, per shot type", title_justify="left")
+    for name in ("", "frames", "mean P(failure)", "failure rate", "Brier", "ROC AUC"):
+        table.add_column(name, justify="right" if name else "left")
+    rows = {**block["by_shot"], "all": block["all"]}
+    keys = ("mean_p_failure", "failure_rate", "brier", "roc_auc")
+    for name, r in rows.items():
+        table.add_row(name, str(r["frames"]), *(_f(r[k]) for k in keys))
+    return table

@@ -296,3 +296,23 @@ def test_cli_reading_map(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert code == 0, err
     assert (out / "reading_map.png").stat().st_size > 0
     assert "| paper |" in err
+
+
+def test_cli_rule_and_tracker_pick_the_rule_and_the_radius_model(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code, out, err = run_cli(capsys, *_args("--rule", "tracker", "--tracker", "KCF", "--json", "-"))
+    assert code == 0, err
+    p = json.loads(out)["params"]
+    assert (p["rule"], p["tracker"]) == ("tracker", "kcf")
+    assert p["r_max"]["policy"] == "TrackerModel" and p["r_max"]["name"] == "kcf"
+    code, out, err = run_cli(capsys, *_args("--json", "-"))
+    p = json.loads(out)["params"]
+    assert (p["rule"], p["tracker"], p["r_max"]) == (
+        "paper",
+        "paper",
+        {"policy": "AdaptiveRMax", "w": 1.5},
+    )
+    for bad in (["--rule", "fuzzy"], ["--tracker", "goturn"]):
+        code, _out, err = run_cli(capsys, *_args(*bad))
+        assert code == 2 and bad[0] in err.strip().splitlines()[-1]

@@ -26,6 +26,7 @@ from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, r
 from uavcine.loop.config import GroundTruth, SimulationConfig
 from uavcine.loop.params import FS_READINGS, PARAMS, PROTOCOLS, is_filter, resolve_protocol
 from uavcine.loop.protocol import default_tracks
+from uavcine.model.feasibility import radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.report.tables import print_evaluation
@@ -136,9 +137,16 @@ def evaluate(
     no_sweep: Annotated[
         bool, typer.Option("--no-sweep", help="Skip the noise sweep (always with a tracker).")
     ] = False,
+    rule: Annotated[
+        str | None, typer.Option(PARAMS["rule"].flag, help=_with_default("rule"))
+    ] = None,
     tracker: Annotated[
         str | None,
-        typer.Option(help="kcf, csrt, mosse, medianflow or mil (--ground-truth tracker)."),
+        typer.Option(
+            PARAMS["tracker"].flag,
+            help=_with_default("tracker")[:-1] + "; with --ground-truth tracker also the OpenCV "
+            "tracker (kcf, csrt, mosse, medianflow or mil).",
+        ),
     ] = None,
     video: Annotated[
         Path | None, typer.Option(help="Write the first clip's camera view here (.mp4 or .gif).")
@@ -170,8 +178,8 @@ def evaluate(
     with_tracker = ground_truth == "tracker"
     if ground_truth not in GROUND_TRUTH_CHOICES:
         fail(f"--ground-truth must be one of {', '.join(GROUND_TRUTH_CHOICES)}: {ground_truth!r}")
-    if with_tracker != (tracker is not None):
-        fail("--ground-truth tracker and --tracker NAME go together")
+    if with_tracker and (tracker is None or tracker.lower() == "paper"):
+        fail("--ground-truth tracker needs --tracker NAME (kcf, csrt, mosse, medianflow or mil)")
     if workers < 1:
         fail(f"--workers must be >= 1: {workers}")
     if video is not None and not with_tracker:
@@ -202,6 +210,8 @@ def evaluate(
         "uav_noise": uav_noise,
         "positive": positive,
         "exact_focal": None if fs is None else FS_READINGS[fs],
+        "rule": rule,
+        "tracker": tracker,
     }
     values = resolve_protocol(protocol, given)
     if with_tracker and is_filter(values["q_estimator"]):
@@ -229,6 +239,8 @@ def evaluate(
     reading: GroundTruth = "measured" if ground_truth == "measured" else "geometric"
     sim = SimulationConfig(
         fps=values["fps"],
+        r_max=radius_model(values["tracker"], w=values["w"]),
+        rule=values["rule"],
         q_estimator=values["q_estimator"],
         ground_truth=reading,
         exact_focal=values["exact_focal"],
@@ -268,8 +280,7 @@ def evaluate(
         from uavcine.report.tracker_tables import print_agreement
         from uavcine.report.video import check_video_path, write_tracking_video
 
-        assert tracker is not None
-        name = tracker
+        name = values["tracker"]
         if video is not None:
             check_video_path(video)
         tracked_result = _with_progress(

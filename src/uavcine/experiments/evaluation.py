@@ -24,8 +24,9 @@ the parameters' defaults and checks are :mod:`uavcine.loop.params`, the named pr
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,7 @@ from uavcine.loop.simulation import (
 )
 from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
+from uavcine.model.tracker_models import TrackerModel
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -182,7 +184,8 @@ class EvaluationConfig:
             "noise_model": self.noise_model,
             "target_radius_m": sim.target_radius,
             "camera": sim.camera.name,
-            "r_max": {"policy": type(r_max).__name__, **asdict(r_max)},
+            "r_max": _r_max_json(r_max),
+            "tracker": r_max.name if isinstance(r_max, TrackerModel) else "paper",
             "coverage": {s.value: s.coverage for s in self.shots},
             **loop_params,
             "fs": "exact" if sim.exact_focal else "eq14",
@@ -290,6 +293,17 @@ class EstimatorEvaluationResult(EvaluationResult):
             "all": self.p_failure["all"],
         }
         return doc
+
+
+def _r_max_json(r_max: object) -> dict[str, object]:
+    """The radius model's fields, JSON-ready (an unbounded cap or border gain is null)."""
+    out: dict[str, object] = {"policy": type(r_max).__name__}
+    for f in fields(r_max):  # type: ignore[arg-type]
+        if f.name in ("ci", "source"):  # provenance, in the shipped presets' file
+            continue
+        v = getattr(r_max, f.name)
+        out[f.name] = None if isinstance(v, float) and not math.isfinite(v) else v
+    return out
 
 
 def estimator_spec(name: str) -> EstimatorSpec:

@@ -405,6 +405,8 @@ PROTOCOLS: dict[str, Protocol] = {
             {
                 "exact_focal": False,
                 "uav_noise": "rule",
+                "rule": "paper",
+                "tracker": "paper",
                 "positive": "infeasible",
                 "q_estimator": "causal",
                 "ground_truth": "geometric",

@@ -219,8 +219,11 @@ def evaluate(
             f"--q-estimator {values['q_estimator']} needs --ground-truth geometric or measured "
             "(the tracker ground truth scores the paper's readings)"
         )
-    if reading_map is not None and (with_tracker or json_out or report):
-        fail("--reading-map goes alone: not with --ground-truth tracker, --json or --report")
+    if reading_map is not None and (with_tracker or json_out or report or governor):
+        fail(
+            "--reading-map goes alone: not with --ground-truth tracker, --json, --report or "
+            "--governor"
+        )
     if reading_map is not None and reading_map.exists() and not reading_map.is_dir():
         fail(f"--reading-map {reading_map}: exists and is not a folder")
     if values["duration_s"] * values["fps"] < 4:

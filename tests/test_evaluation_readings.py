@@ -316,3 +316,14 @@ def test_cli_rule_and_tracker_pick_the_rule_and_the_radius_model(
     for bad in (["--rule", "fuzzy"], ["--tracker", "goturn"]):
         code, _out, err = run_cli(capsys, *_args(*bad))
         assert code == 2 and bad[0] in err.strip().splitlines()[-1]
+
+
+def test_cli_dynamics_is_an_option_and_the_paper_protocol_teleports(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code, out, err = run_cli(capsys, *_args("--dynamics", "m210-z30", "--json", "-"))
+    assert code == 0, err
+    assert json.loads(out)["params"]["dynamics"] == "m210-z30"
+    assert resolve_protocol("paper", {})["dynamics"] == "teleport"
+    code, _out, err = run_cli(capsys, *_args("--dynamics", "jet"))
+    assert code == 2 and "--dynamics" in err.strip().splitlines()[-1]

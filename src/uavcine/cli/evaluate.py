@@ -2,10 +2,10 @@
 
 The protocol's options (``--fps``, ``--noise``, ``--noise-model``, ``--q-estimator``, ``--seed``,
 ``--synthetic``, ``--duration``, ``--clips-per-track``, ``--heading-window``, ``--uav-noise``,
-``--positive``, ``--fs``) take their flag, default, help and validation from
-:data:`uavcine.loop.params.PARAMS`, the schema the plans and sweeps use too. ``--protocol NAME``
-applies a named set of values (:data:`uavcine.loop.params.PROTOCOLS`) first; explicit options
-override it. ``--reading-map DIR`` writes the reading map
+``--positive``, ``--fs``, ``--rule``, ``--tracker``, ``--dynamics``) take their flag, default,
+help and validation from :data:`uavcine.loop.params.PARAMS`, the schema the plans and sweeps use
+too. ``--protocol NAME`` applies a named set of values (:data:`uavcine.loop.params.PROTOCOLS`)
+first; explicit options override it. ``--reading-map DIR`` writes the reading map
 (:mod:`uavcine.experiments.reading_map`) instead of the evaluation. The main app loads this
 module only when the command runs (or its help is asked for): it pulls in the evaluation stack
 (scipy, pydantic).
@@ -140,6 +140,9 @@ def evaluate(
     rule: Annotated[
         str | None, typer.Option(PARAMS["rule"].flag, help=_with_default("rule"))
     ] = None,
+    dynamics: Annotated[
+        str | None, typer.Option(PARAMS["dynamics"].flag, help=_with_default("dynamics"))
+    ] = None,
     tracker: Annotated[
         str | None,
         typer.Option(
@@ -212,6 +215,7 @@ def evaluate(
         "exact_focal": None if fs is None else FS_READINGS[fs],
         "rule": rule,
         "tracker": tracker,
+        "dynamics": dynamics,
     }
     values = resolve_protocol(protocol, given)
     if with_tracker and is_filter(values["q_estimator"]):
@@ -250,6 +254,7 @@ def evaluate(
         heading_window_s=values["heading_window_s"],
         min_heading_speed=values["min_heading_speed"],
         uav_noise=values["uav_noise"],
+        dynamics=values["dynamics"],
     )
     grid: dict[str, Any] = {}
     if motion:  # in the order given, each once

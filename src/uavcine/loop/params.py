@@ -407,6 +407,8 @@ PROTOCOLS: dict[str, Protocol] = {
                 "uav_noise": "rule",
                 "rule": "paper",
                 "tracker": "paper",
+                # Eq (1) takes the UAV at its planned position; the paper gives no dynamics.
+                "dynamics": TELEPORT.name,
                 "positive": "infeasible",
                 "q_estimator": "causal",
                 "ground_truth": "geometric",

@@ -110,6 +110,10 @@ def reference(tmp_path_factory, cluster):
         ),
         ("random: {samples: 0, shot: {choice: [LS]}}", r"random\.samples: must be >= 1"),
         (
+            "grid: {q_estimator: [kf-cv]}",
+            r"q_estimator 'kf-cv': with estimator 'paper' it must be one of causal, lookahead",
+        ),
+        (
             "estimators: {mine: {kind: polyfit, window: 2}}\ngrid: {estimator: [mine]}",
             r"estimators\.mine: 'window' must be >= degree \+ 1",
         ),

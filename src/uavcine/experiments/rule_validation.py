@@ -33,6 +33,7 @@ from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.metrics import Confusion
 from uavcine.experiments.tracker_eval import agreement_row
 from uavcine.experiments.tracker_pool import CellJob, run_cell_jobs
+from uavcine.loop.config import SimulationConfig
 from uavcine.loop.protocol import default_tracks, protocol_motion
 from uavcine.loop.simulation import simulate, simulate_estimators
 from uavcine.model.feasibility import PAPER_W, AdaptiveRMax, radius_model
@@ -54,18 +55,22 @@ __all__ = [
 
 
 def validation_config(seed: int = 0) -> EvaluationConfig:
-    """The clips of the validation: one 10 s clip of each shipped cycling track and two 10 s
-    synthetic cyclists, LTS and CHASE x LS / MCU / CU, white noise, no sweep (the measurement
-    of issue 10 that found kappa 0.06 for the paper's rule on LS against KCF)."""
+    """The clips of the validation: one 8 s clip of each shipped cycling track and two 8 s
+    synthetic cyclists, LTS and CHASE x LS / CU (the shots of issue 10's measurement, which
+    found kappa 0.06 for the paper's rule on LS against KCF), the UAV flying to its setpoints
+    at once (``dynamics: teleport``, as in that measurement), white noise, no sweep. Rendering
+    and tracking cost 10-80 ms a frame (docs/trackers.md): this is ~25 min of CPU for three
+    trackers at three noise levels."""
     return EvaluationConfig(
         tracks=default_tracks(),
         synthetic=2,
         clips_per_track=1,
-        duration_s=10.0,
+        duration_s=8.0,
         seed=seed,
         sigma_sweep=(),
         motions=(MotionType.LTS, MotionType.CHASE),
-        shots=(ShotType.LS, ShotType.MCU, ShotType.CU),
+        shots=(ShotType.LS, ShotType.CU),
+        sim=SimulationConfig(dynamics="teleport"),
     )
 
 
@@ -153,15 +158,20 @@ def track_ground_truth(
         )
         for i in todo
     ]
-    runs = run_cell_jobs(jobs, workers=workers, on_clip=progress)
-    for i, run in zip(todo, runs, strict=True):
-        result = (run.tracked.failure, run.tracked.judged)
-        out[i] = result
-        if cache is not None:
-            cache.mkdir(parents=True, exist_ok=True)
-            target = cache / f"{_key(cells[i], config)}.npz"
-            with atomic_path(target) as tmp, tmp.open("wb") as fh:
-                np.savez_compressed(fh, failure=result[0], judged=result[1])
+    # In chunks of one job per worker, each cached as soon as it is done: an interrupted run
+    # loses at most one chunk.
+    step = max(1, workers)
+    for k in range(0, len(jobs), step):
+        chunk = list(zip(todo[k : k + step], jobs[k : k + step], strict=True))
+        runs = run_cell_jobs([j for _, j in chunk], workers=workers, on_clip=progress)
+        for (i, _), run in zip(chunk, runs, strict=True):
+            result = (run.tracked.failure, run.tracked.judged)
+            out[i] = result
+            if cache is not None:
+                cache.mkdir(parents=True, exist_ok=True)
+                target = cache / f"{_key(cells[i], config)}.npz"
+                with atomic_path(target) as tmp, tmp.open("wb") as fh:
+                    np.savez_compressed(fh, failure=result[0], judged=result[1])
     return [o for o in out if o is not None]
 
 

@@ -40,7 +40,7 @@ from pydantic import (
 )
 
 from uavcine.estimation.estimators import ESTIMATOR_KINDS, ESTIMATORS, EstimatorSpec
-from uavcine.loop.params import PARAMS, Param, bounded, default
+from uavcine.loop.params import PARAMS, Q_ESTIMATORS, Param, bounded, default
 from uavcine.loop.protocol import default_tracks
 from uavcine.util.errors import describe_error, field_path
 from uavcine.util.loader import DocumentError, load_document
@@ -540,6 +540,13 @@ def _make_cell(
     spec = estimators[params["estimator"]]
     if spec.kind != "paper":
         params["q_estimator"] = None  # irrelevant: those cells are one cell
+    elif params["q_estimator"] not in Q_ESTIMATORS:
+        # The sweep's estimator axis names the filters; q_estimator reads the paper's q only.
+        raise SweepError(
+            f"q_estimator {params['q_estimator']!r}: with estimator 'paper' it must be one of "
+            f"{', '.join(Q_ESTIMATORS)} (sweep the filter with 'estimator: "
+            f"{params['q_estimator']}' instead)"
+        )
     for p in PARAMETERS:
         if p.numeric:
             params[p.name] = float(params[p.name])

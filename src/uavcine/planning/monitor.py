@@ -39,26 +39,37 @@ beyond the returned tuples (a few microseconds per update; ``benchmarks/bench_mo
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from typing import Literal, NamedTuple
+from collections.abc import Sequence
+from typing import NamedTuple
 
+import numpy as np
+
+from uavcine.estimation.online import (
+    OnlineKalman,
+    OnlinePolyfit,
+    estimator_names,
+    gaussian_disk_exceedance,
+    make_online,
+    parse_estimator,
+)
 from uavcine.estimation.readings import causal_q, lookahead_q, predict, velocity
 from uavcine.loop.params import default
 from uavcine.model.camera import Camera
-from uavcine.model.feasibility import AdaptiveRMax, FixedRMax, judge
-from uavcine.model.motions import (
-    Chase,
-    FlyBy,
-    FlyOver,
-    LateralTracking,
-    Motion,
-    Orbit,
-    VerticalTracking,
-)
+from uavcine.model.feasibility import RULES, RadiusModel, displacement_limit, judge, radius_model
+from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType
+from uavcine.planning.scalar_geometry import (
+    camera_rows,
+    image_gaussian,
+    offset_per_m,
+    scalar_position,
+)
 from uavcine.util.validation import positive_float
 
-__all__ = ["Decision", "FeasibilityMonitor", "scalar_position"]
+__all__ = ["MONITOR_DEFAULTS", "Decision", "FeasibilityMonitor", "scalar_position"]
+
+#: The on-board tools' defaults: the tracker-aware rule with KCF's reach and a CV Kalman filter.
+MONITOR_DEFAULTS: dict[str, str] = {"rule": "tracker", "tracker": "kcf", "q_estimator": "kf-cv"}
 
 _NAN = math.nan
 _INF = math.inf
@@ -98,6 +109,14 @@ class Decision(NamedTuple):
     position_error : float
         Distance from the measured UAV position at this update to the setpoint the previous
         update commanded for it [m]; nan when there was none.
+    p_fail : float
+        P(tracking failure) at the judged frame: the estimator's predicted Gaussian of the
+        target position projected on the image of the commanded camera (lens-clamped focal
+        length), P(|offset| > R) about the image centre (rule ``paper``) or about the previous
+        box rescaled to this focal length (rule ``tracker``); nan during the warm-up.
+    prev_offset_per_m : float
+        a_t = |o_t| / f_t, the target's image offset at the previous frame per metre of focal
+        length [px/m] that the ``tracker`` rule used (0 for ``paper`` and at the first decision).
     """
 
     t: float
@@ -114,53 +133,8 @@ class Decision(NamedTuple):
     distance: float
     uav_command: tuple[float, float, float]
     position_error: float
-
-
-Position = Callable[[float], tuple[float, float, float]]
-
-
-def scalar_position(motion: Motion) -> Position:
-    """The motion's ``position(t)`` as a scalar function returning floats (TCS [m]).
-
-    The six motion models are written out with :mod:`math` in the operation order of their numpy
-    ``position``; any other :class:`~uavcine.model.motions.Motion` falls back to its numpy method.
-    """
-    if isinstance(motion, Orbit):
-        rho = math.sqrt(motion.distance * motion.distance - motion.altitude * motion.altitude)
-        th0, w, h = motion.start_angle, motion.angular_speed, motion.altitude
-
-        def orbit(t: float) -> tuple[float, float, float]:
-            th = th0 + w * t
-            return (rho * math.cos(th), rho * math.sin(th), h)
-
-        return orbit
-    if isinstance(motion, FlyOver | FlyBy):
-        x01, k, h = motion.start_offset, motion.pass_time, motion.altitude
-        x02 = motion.lateral_offset if isinstance(motion, FlyBy) else 0.0
-
-        def fly(t: float) -> tuple[float, float, float]:
-            return (x01 * (1.0 - t / k), x02, h)
-
-        return fly
-    fixed: tuple[float, float, float] | None = None
-    if isinstance(motion, LateralTracking):
-        d, h = motion.distance, motion.altitude
-        fixed = (0.0, motion.side * math.sqrt(d * d - h * h), h)
-    elif isinstance(motion, VerticalTracking):
-        fixed = (0.0, 0.0, motion.altitude)
-    elif isinstance(motion, Chase):
-        d, h = motion.distance, motion.altitude
-        a = math.sqrt(d * d - h * h)
-        fixed = (-a if motion.behind else a, 0.0, h)
-    if fixed is not None:
-        const = fixed
-        return lambda t: const
-
-    def generic(t: float) -> tuple[float, float, float]:
-        x = motion.position(t)
-        return (float(x[0]), float(x[1]), float(x[2]))
-
-    return generic
+    p_fail: float = _NAN
+    prev_offset_per_m: float = 0.0
 
 
 class FeasibilityMonitor:
@@ -178,10 +152,17 @@ class FeasibilityMonitor:
         Frame rate F [Hz].
     target_radius : float
         Sphere radius R_t [m].
-    r_max : AdaptiveRMax or FixedRMax
-        Search radius policy.
-    q_estimator : {"causal", "lookahead"}
-        Reading of q_t (module docstring).
+    r_max : AdaptiveRMax, FixedRMax or TrackerModel, optional
+        The radius model R(ROI radius); default the reach of ``MONITOR_DEFAULTS["tracker"]``
+        (:func:`uavcine.model.feasibility.radius_model`).
+    q_estimator : str
+        ``causal``, ``lookahead`` (the paper's readings) or an estimator: ``kf-cv`` (default),
+        ``kf-ca``, ``kf-cv-ss``, ``kf-ca-ss``, ``polyfit-N`` (:mod:`uavcine.estimation.online`).
+    sigma : float or (float, float, float)
+        Standard deviation of the target's fixes per WCS axis [m]: the Kalman filter's
+        measurement noise and the variance of every P(failure).
+    rule : {"paper", "tracker"}
+        The feasibility rule (:func:`uavcine.model.feasibility.rule_f_max`); default tracker.
     exact_focal : bool
         f_s from the exact sphere silhouette (default) or Eq (14).
     min_heading_speed : float
@@ -192,25 +173,33 @@ class FeasibilityMonitor:
     """
 
     __slots__ = (
+        "_a_prev",
         "_c",
+        "_cam_prev",
         "_coef",
         "_dt",
         "_e_prev",
+        "_est",
         "_exact",
         "_flens",
         "_fmin",
         "_fps",
+        "_fr_buf",
         "_have_heading",
         "_hist_e",
         "_hist_n",
         "_lookahead",
         "_min_speed",
         "_n_prev",
+        "_paper_var",
         "_pending",
         "_position",
         "_r2",
         "_r_shot",
+        "_radius",
         "_rk",
+        "_rk7",
+        "_rk_arr",
         "_s",
         "_setpoint",
         "_shot_coef",
@@ -219,12 +208,15 @@ class FeasibilityMonitor:
         "_sxsy",
         "_sy",
         "_sy2",
+        "_tracker_rule",
         "_two_r",
         "_u_prev",
         "_v_prev",
         "_window",
         "camera",
         "coverage",
+        "q_estimator",
+        "rule",
     )
 
     def __init__(
@@ -235,22 +227,34 @@ class FeasibilityMonitor:
         *,
         fps: float = default("fps"),
         target_radius: float = default("target_radius"),
-        r_max: AdaptiveRMax | FixedRMax = AdaptiveRMax(),
-        q_estimator: Literal["causal", "lookahead"] = "causal",
+        r_max: RadiusModel | None = None,
+        q_estimator: str = MONITOR_DEFAULTS["q_estimator"],
+        sigma: float | tuple[float, float, float] = default("noise_sigma"),
+        rule: str = MONITOR_DEFAULTS["rule"],
         exact_focal: bool = default("exact_focal"),
         min_heading_speed: float = default("min_heading_speed"),
         heading_window_s: float = default("heading_window_s"),
     ) -> None:
-        if q_estimator not in ("causal", "lookahead"):
+        if q_estimator == "oracle":
             raise ValueError(
-                f"'q_estimator' must be 'causal' or 'lookahead' on line ('oracle' needs the true "
-                f"target position): {q_estimator!r}"
+                "'q_estimator' 'oracle' needs the true target position: it has no on-line form"
             )
+        try:
+            spec = parse_estimator(q_estimator)
+        except ValueError:
+            raise ValueError(
+                f"'q_estimator' must be one of {estimator_names()}: {q_estimator!r}"
+            ) from None
+        if rule not in RULES:
+            raise ValueError(f"'rule' must be one of {', '.join(RULES)}: {rule!r}")
         cov = shot.coverage if isinstance(shot, ShotType) else positive_float(shot, "shot")
         if cov > 1:
             raise ValueError(f"'shot' as a coverage must be in (0, 1]: {shot!r}")
         self.camera = camera
         self.coverage = cov
+        self.q_estimator = q_estimator
+        self.rule = rule
+        self._tracker_rule = rule == "tracker"
         self._fps = positive_float(fps, "fps")
         self._dt = 1.0 / self._fps
         radius = positive_float(target_radius, "target_radius")
@@ -258,6 +262,15 @@ class FeasibilityMonitor:
         self._two_r = 2.0 * radius
         self._exact = bool(exact_focal)
         self._lookahead = q_estimator == "lookahead"
+        self._est: OnlineKalman | OnlinePolyfit | None = (
+            None if spec is None else make_online(spec, self._fps, sigma)
+        )
+        s = (sigma, sigma, sigma) if isinstance(sigma, int | float) else sigma
+        s2 = tuple(float(v) * float(v) for v in s)
+        # The paper readings' variance of p_{t+1} about their estimate (estimator_loop.py):
+        # causal 19 sigma^2 (its weights 3, -3, 1), lookahead sigma^2 (the fix of t + 1 itself).
+        k = 1.0 if self._lookahead else 19.0
+        self._paper_var = (k * s2[0], k * s2[1], k * s2[2])
         self._min_speed = float(min_heading_speed)
         # The course estimate's baseline in frames, and a ring of the last W + 1 fixes for it.
         self._window = max(1, round(positive_float(heading_window_s, "heading_window_s") * fps))
@@ -272,12 +285,18 @@ class FeasibilityMonitor:
         self._sxsy = camera.pixel_width * sy
         self._fmin = camera.focal_min
         self._flens = camera.focal_max
-        # f_s = (c H s_y) * depth / (2 R_t) and R_max(c H / 2): per coverage, fixed (shots.py and
+        policy = r_max if r_max is not None else radius_model(MONITOR_DEFAULTS["tracker"])
+        self._radius = policy
+        # f_s = (c H s_y) * depth / (2 R_t) and R(c H / 2): per coverage, fixed (shots.py and
         # feasibility.py, in their operation order).
         self._coef = tuple(s.coverage * h * sy for s in SHOT_TYPES)
-        self._rk = tuple(float(r_max(s.coverage * h / 2.0, h)) for s in SHOT_TYPES)
+        self._rk = tuple(float(policy(s.coverage * h / 2.0, h)) for s in SHOT_TYPES)
         self._shot_coef = cov * h * sy
-        self._r_shot = float(r_max(cov * h / 2.0, h))
+        self._r_shot = float(policy(cov * h / 2.0, h))
+        # The tracker rule calls displacement_limit once per update for the seven radii.
+        self._rk7 = (*self._rk, self._r_shot)
+        self._rk_arr = np.array(self._rk7)
+        self._fr_buf = np.empty(7)
         self.reset()
 
     def reset(self) -> None:
@@ -289,9 +308,20 @@ class FeasibilityMonitor:
         self._c, self._s = 1.0, 0.0
         self._pending: tuple[float, ...] | None = None
         self._setpoint: tuple[float, float, float] | None = None
+        # The camera of the last judged frame (setpoint, rows, lens-clamped focal length) and,
+        # for ``lookahead``, that frame's fix: frame t's image offset for the tracker rule.
+        self._cam_prev: tuple[float, ...] | None = None
+        self._a_prev: tuple[float, float, float] | None = None
+        if self._est is not None:
+            self._est.reset()
 
     def update(
-        self, t: float, uav_position: Sequence[float], target_position: Sequence[float]
+        self,
+        t: float,
+        uav_position: Sequence[float],
+        target_position: Sequence[float],
+        *,
+        box_offset_px: tuple[float, float] | None = None,
     ) -> Decision:
         """Take frame t's fixes and decide (module docstring).
 
@@ -301,11 +331,15 @@ class FeasibilityMonitor:
             Time of frame t on the motion's clock [s].
         uav_position, target_position : sequence of 3 floats
             Measured UAV and target positions at frame t, WCS [m].
+        box_offset_px : (float, float), optional
+            The tracker's box centre at the previous judged frame, (u right, v down) from the
+            principal point [px]: o_t of the ``tracker`` rule. Without it o_t is estimated
+            from that frame's target fix and the camera commanded for it.
 
         Returns
         -------
         Decision
-            About frame t + 1 (``causal``) or frame t (``lookahead``).
+            About frame t + 1 (``causal`` and the estimators) or frame t (``lookahead``).
         """
         pe, pn, pu = target_position
         pe, pn, pu = float(pe), float(pn), float(pu)
@@ -318,6 +352,9 @@ class FeasibilityMonitor:
             if sp is not None
             else _NAN
         )
+        est = self._est
+        if est is not None:
+            est.update(pe, pn, pu)
         step = self._step
         self._step = step + 1
         ring = self._window + 1
@@ -355,7 +392,19 @@ class FeasibilityMonitor:
                 qn = lookahead_q(pn, pending[1], fps)
                 qu = lookahead_q(pu, pending[2], fps)
                 pc, ps = pending[3], pending[4]
-                decision = self._decide(t, pc * qe + ps * qn, pc * qn - ps * qe, qu, pending, err)
+                decision = self._decide(
+                    t,
+                    pc * qe + ps * qn,
+                    pc * qn - ps * qe,
+                    qu,
+                    pending,
+                    err,
+                    (pe, pn, pu),
+                    self._paper_var,
+                    self._a_prev,
+                    box_offset_px,
+                )
+                self._a_prev = (pe, pn, pu)  # the judged frame's fix, for the next o_t
             if self._have_heading:
                 self._pending = self._plan(t + self._dt, pe, pn, pu, ve, vn, vu, c, s)
                 self._setpoint = (self._pending[5], self._pending[6], self._pending[7])
@@ -369,11 +418,33 @@ class FeasibilityMonitor:
             return self._warmup(t + self._dt, err)
         geo = self._plan(t + self._dt, pe, pn, pu, ve, vn, vu, c, s)
         self._setpoint = (geo[5], geo[6], geo[7])
-        # q_t = v^_t - v^_{t-1}, in TCS axes (uavcine.loop.placement.tcs_from_wcs_yaw).
-        qe = causal_q(ve, v_prev[0])
-        qn = causal_q(vn, v_prev[1])
-        qu = causal_q(vu, v_prev[2])
-        return self._decide(t + self._dt, c * qe + s * qn, c * qn - s * qe, qu, geo, err)
+        if est is None:
+            # q_t = v^_t - v^_{t-1}; the estimate p^_{t+1} + q_t / F (estimator_loop.py).
+            qe = causal_q(ve, v_prev[0])
+            qn = causal_q(vn, v_prev[1])
+            qu = causal_q(vu, v_prev[2])
+            mean = (geo[0] + qe / fps, geo[1] + qn / fps, geo[2] + qu / fps)
+            var = self._paper_var
+        else:
+            # q*_t = F (p*_{t+1} - p^_{t+1}), the estimator's deviation from the placement.
+            qe = (est.pe - geo[0]) * fps
+            qn = (est.pn - geo[1]) * fps
+            qu = (est.pu - geo[2]) * fps
+            mean = (est.pe, est.pn, est.pu)
+            var = est.var
+        # q in TCS axes (uavcine.loop.placement.tcs_from_wcs_yaw).
+        return self._decide(
+            t + self._dt,
+            c * qe + s * qn,
+            c * qn - s * qe,
+            qu,
+            geo,
+            err,
+            mean,
+            var,
+            (pe, pn, pu),
+            box_offset_px,
+        )
 
     def _warmup(self, t: float, err: float) -> Decision:
         nan3 = (_NAN, _NAN, _NAN)
@@ -392,6 +463,8 @@ class FeasibilityMonitor:
             _NAN,
             nan3,
             err,
+            _NAN,
+            0.0,
         )
 
     def _plan(
@@ -427,10 +500,35 @@ class FeasibilityMonitor:
             x3,
         )
 
+    def _prev_offset(
+        self, fix: tuple[float, float, float] | None, box: tuple[float, float] | None
+    ) -> tuple[float, float]:
+        """o_t / f_t [px/m] as (u, v): the box's, or the fix projected by the camera commanded
+        for the previous judged frame; (0, 0) when there is none (the first decision)."""
+        cam = self._cam_prev
+        if cam is None:
+            return (0.0, 0.0)
+        if box is not None:
+            return (float(box[0]) / cam[12], float(box[1]) / cam[12])
+        if fix is None:
+            return (0.0, 0.0)
+        return offset_per_m(cam, fix, self._sx, self._sy)
+
     def _decide(
-        self, t: float, q1: float, q2: float, q3: float, geo: tuple[float, ...], err: float
+        self,
+        t: float,
+        q1: float,
+        q2: float,
+        q3: float,
+        geo: tuple[float, ...],
+        err: float,
+        mean: tuple[float, float, float],
+        var: tuple[float, float, float],
+        prev_fix: tuple[float, float, float] | None,
+        box: tuple[float, float] | None,
     ) -> Decision:
-        """Eq (1) and Eq (6) at the planned x of ``geo`` with q (TCS axes) [m/s]."""
+        """Eq (1), the rule and Eq (6) at the planned x of ``geo`` with q (TCS axes) [m/s];
+        P(failure) of the estimate ``mean`` (WCS [m]) with per-axis variance ``var``."""
         x1, x2, x3 = geo[8], geo[9], geo[10]
         fps, sx = self._fps, self._sx
         # Eq (1) in constraints._fmax_fast's order (module docstring of constraints.py).
@@ -449,11 +547,10 @@ class FeasibilityMonitor:
         fd = math.sqrt(z * z - self._r2) if self._exact else z
         two_r, fmin, flens = self._two_r, self._fmin, self._flens
 
-        mask = 0
-        tightest = None
-        coefs, rks = self._coef, self._rk
-        for k in range(6):
-            r = rks[k]
+        # f_R of Eq (1) for the six shot types and the planned coverage (last).
+        buf = self._fr_buf
+        for k in range(7):
+            r = self._rk7[k]
             if r <= 0.0:
                 fm = 0.0
             elif special:
@@ -462,23 +559,28 @@ class FeasibilityMonitor:
                 fm = base * r * sxsy / den
                 if not -_INF < fm < _INF:
                     fm = self._special(x1, x2, x3, q1, q2, q3, r)
-            fk = coefs[k] * fd / two_r
-            tk, zk = judge(fk, fm, fmin, flens)
+            buf[k] = fm
+        a_vec = (0.0, 0.0)
+        a_t = 0.0
+        if self._tracker_rule:
+            a_vec = self._prev_offset(prev_fix, box)
+            a_t = math.hypot(a_vec[0], a_vec[1])
+            limits = displacement_limit(buf, self._rk_arr, a_t).tolist()
+        else:
+            limits = buf.tolist()
+        mask = 0
+        tightest = None
+        coefs = self._coef
+        for k in range(6):
+            tk, zk = judge(coefs[k] * fd / two_r, limits[k], fmin, flens)
             if tk and zk:
                 mask |= 1 << k
                 tightest = k
-        r = self._r_shot
-        if r <= 0.0:
-            f_max = 0.0
-        elif special:
-            f_max = self._special(x1, x2, x3, q1, q2, q3, r)
-        else:
-            f_max = base * r * sxsy / den
-            if not -_INF < f_max < _INF:
-                f_max = self._special(x1, x2, x3, q1, q2, q3, r)
+        f_max = limits[6]
         f_s = self._shot_coef * fd / two_r
         tracker_ok, zoom_ok = judge(f_s, f_max, fmin, flens)
         reason = _REASONS[tracker_ok][zoom_ok]
+        p_fail = self._p_fail(geo, f_s, fd, mean, var, a_vec)
         return Decision(
             t,
             f_s,
@@ -490,11 +592,49 @@ class FeasibilityMonitor:
             reason,
             None if tightest is None else SHOT_TYPES[tightest],
             mask,
-            r,
+            self._r_shot,
             z,
             (geo[5], geo[6], geo[7]),
             err,
+            p_fail,
+            a_t,
         )
+
+    def _p_fail(
+        self,
+        geo: tuple[float, ...],
+        f_s: float,
+        fd: float,
+        mean: tuple[float, float, float],
+        var: tuple[float, float, float],
+        a_vec: tuple[float, float],
+    ) -> float:
+        """P(failure) at the commanded camera (estimator_loop._failure_probability, scalar),
+        and remember that camera for the next frame's o_t."""
+        focal = f_s if f_s >= self._fmin else self._fmin
+        focal = focal if focal <= self._flens else self._flens
+        radius = self._r_shot
+        if focal != f_s:
+            # The lens clamps: the achieved coverage's radius (uavcine.loop.placement.place).
+            h = self.camera.height_px
+            achieved = focal * self._two_r / (h * self._sy * fd)
+            radius = float(self._radius(achieved * h / 2.0, h))
+        rows = camera_rows(geo[8], geo[9], geo[10], geo[3], geo[4])
+        cam = (geo[5], geo[6], geo[7], *rows, focal)
+        self._cam_prev = cam
+        if not radius > 0.0:
+            return 1.0
+        g = image_gaussian(cam, mean, var, self._sx, self._sy)
+        if g is None:
+            return 1.0  # the estimate is behind the camera
+        m1, m2, c11, c12, c22 = g
+        if self._tracker_rule:
+            # About the previous box, o_t rescaled to this focal length: f_{t+1} a_t.
+            m1 -= focal * a_vec[0]
+            m2 -= focal * a_vec[1]
+            if not math.isfinite(m1):
+                return 1.0
+        return gaussian_disk_exceedance(m1, m2, c11, c12, c22, radius)
 
     def _special(
         self, x1: float, x2: float, x3: float, q1: float, q2: float, q3: float, r: float

@@ -4,7 +4,10 @@ An on-board node calls ``update`` once per video frame with the measured UAV and
 positions; at 30 fps it has 33 ms per frame for everything, and the monitor's budget is a median
 of at most 50 microseconds. This times 10^5 calls one by one (``time.perf_counter_ns`` around
 each, after 5 000 warm-up calls) for a close-up orbit on a synthetic cyclist with 5 cm white
-noise, then 2 * 10^4 calls for each motion type, and writes ``benchmarks/results/monitor.json``.
+noise with the tools' defaults (``TOOL_DEFAULTS``: a kf-cv Kalman filter, the tracker-aware rule
+with KCF's reach, P(failure) every frame), then 2 * 10^4 calls for each motion type, and the
+paper's reading (causal q, paper rule, adaptive R_max) for comparison, and writes
+``benchmarks/results/monitor.json``.
 
     .venv/bin/python benchmarks/bench_monitor.py [--calls N]
 
@@ -20,10 +23,12 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.feasibility import AdaptiveRMax
 from uavcine.model.motions import Motion, MotionType, make_motion
 from uavcine.model.shots import ShotType
 from uavcine.planning.monitor import FeasibilityMonitor
@@ -42,10 +47,12 @@ def _fixes(seconds: float = 120.0) -> list[tuple[float, float, float]]:
     return [(float(e), float(n), float(u)) for e, n, u in noisy]
 
 
-def _time_calls(motion: Motion, shot: ShotType, calls: int, warmup: int) -> list[int]:
+def _time_calls(
+    motion: Motion, shot: ShotType, calls: int, warmup: int, **settings: Any
+) -> list[int]:
     """Per-call latencies [ns] of ``calls`` updates after ``warmup`` untimed ones."""
     fixes = _fixes()
-    monitor = FeasibilityMonitor(ZENMUSE_Z30, shot, motion, fps=FPS)
+    monitor = FeasibilityMonitor(ZENMUSE_Z30, shot, motion, fps=FPS, sigma=0.05, **settings)
     uav = (10.0, -20.0, 10.0)
     n = len(fixes)
     for k in range(warmup):
@@ -88,14 +95,18 @@ def main(argv: list[str] | None = None) -> int:
         m.value: _stats(_time_calls(make_motion(m), ShotType.CU, max(args.calls // 5, 1), 2_000))
         for m in MotionType
     }
+    paper = {"q_estimator": "causal", "rule": "paper", "r_max": AdaptiveRMax()}
+    paper_stats = _stats(_time_calls(orbit, ShotType.CU, max(args.calls // 5, 1), 2_000, **paper))
     ok = main_stats["median_us"] <= TARGET_MEDIAN_US
     result = {
         "benchmark": "FeasibilityMonitor.update",
         "calls": args.calls,
         "warmup_calls": 5_000,
-        "case": "orbit 30 m / 10 m, CU, Zenmuse Z30, adaptive R_max, causal q, 30 fps",
+        "case": "orbit 30 m / 10 m, CU, Zenmuse Z30, TOOL_DEFAULTS (kf-cv, rule tracker, kcf), "
+        "30 fps",
         **main_stats,
         "per_motion": per_motion,
+        "paper_reading": {"case": "causal q, rule paper, adaptive R_max", **paper_stats},
         "target_median_us": TARGET_MEDIAN_US,
         "meets_target": ok,
         "python": platform.python_version(),

@@ -479,8 +479,11 @@ def test_no_infinity_in_json(capsys):
 
 def test_check_plan_tables_are_whole_in_a_pipe_and_json_goes_to_stdout(capsys, tmp_path):
     plan = Path(__file__).resolve().parents[1] / "examples" / "plan-ride.yaml"
-    code, out, _ = run(capsys, "check-plan", str(plan), "--out", str(tmp_path / "a"))
+    # The paper's reading, through the CLI's overrides of the plan's estimator section.
+    paper = ("--rule", "paper", "--tracker", "paper", "--q-estimator", "causal")
+    code, out, _ = run(capsys, "check-plan", str(plan), "--out", str(tmp_path / "a"), *paper)
     assert code == 1
+    assert "(rule paper, tracker paper, estimator causal)" in out
     assert "…" not in out  # rich cuts cells to 80 columns when stdout is not a terminal
     assert "30.37-30.60" in out and "(5.0 to 96.9 m, never under the 5 m safe distance)" in out
     code, out, err = run(

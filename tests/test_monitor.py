@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from uavcine.model.camera import ZENMUSE_Z30
-from uavcine.model.feasibility import FixedRMax
+from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
 from uavcine.model.motions import MotionType, make_motion
 from uavcine.model.shots import ShotType
 from uavcine.planning.monitor import Decision, FeasibilityMonitor, scalar_position
@@ -32,13 +32,24 @@ SHOTS: list[dict[str, Any]] = [
 ]  # fmt: skip
 
 
+#: The paper's reading of the monitor's parameters (the tools default to TOOL_DEFAULTS).
+PAPER = {"q_estimator": "causal", "rule": "paper", "r_max": AdaptiveRMax()}
+
+
 @cache
 def _check(estimator: str, policy: str) -> PlanCheck:
-    r_max = {"policy": "fixed", "radius_px": 150} if policy == "fixed" else {"policy": "adaptive"}
+    """A plan's check; ``policy`` adaptive or fixed (the paper's rule and radius models), or a
+    tracker name (the tracker-aware rule with its reach)."""
+    settings: dict[str, Any] = {"q_estimator": estimator, "seed": 2}
+    if policy in ("fixed", "adaptive"):
+        r_max = {"policy": "fixed", "radius_px": 150} if policy == "fixed" else {"policy": policy}
+        settings.update(rule="paper", tracker="paper", r_max=r_max)
+    else:
+        settings.update(rule="tracker", tracker=policy)
     data = {
         "target": {"synthetic": {"seed": 4}},
         "noise": {"sigma": 0.12},
-        "estimator": {"q_estimator": estimator, "r_max": r_max, "seed": 2},
+        "estimator": settings,
         "shots": SHOTS,
     }
     return check_plan(parse_plan(data))
@@ -59,17 +70,30 @@ def _replay(check: PlanCheck, index: int, estimator: str) -> tuple[np.ndarray, l
         shot.motion.build(),
         fps=fps,
         target_radius=plan.target.radius,
-        r_max=plan.estimator.r_max.build(),
-        q_estimator=estimator,  # type: ignore[arg-type]
+        r_max=plan.estimator.radius_model(),
+        q_estimator=estimator,
+        sigma=plan.noise.axis_sigma("target"),
+        uav_sigma=plan.noise.axis_sigma("uav"),
+        rule=plan.estimator.rule,
         exact_focal=plan.estimator.exact_focal,
     )
+    row_of = {int(k): int(r) for k, r in zip(tl["frame"][rows], rows, strict=True)}
     by_frame: dict[int, Decision] = {}
     # The batch window starts three frames before the first judged one: start there too.
-    stop = last if estimator == "causal" else last + 1
+    lookahead = estimator == "lookahead"
+    stop = last + 1 if lookahead else last
     for k in range(first - 3, stop):
         row = k - check.span_start
         uav = (float(tl["uav_e_m"][0]), 0.0, 0.0)
-        d = monitor.update((k - start) / fps, uav, check.target_measured[row])
+        # The simulated tracker's box at the previous judged frame, in that frame's pixels
+        # (the timeline has it in the judged frame's: scale by f_t / f_{t+1}).
+        judged = k if lookahead else k + 1
+        box = None
+        if judged in row_of:
+            r = row_of[judged]
+            scale = tl["focal_m"][r - 1] / tl["focal_m"][r] if judged > first else 0.0
+            box = (float(tl["box_u_px"][r] * scale), float(tl["box_v_px"][r] * scale))
+        d = monitor.update((k - start) / fps, uav, check.target_measured[row], box_offset_px=box)
         if d.reason != "warmup":
             by_frame[round(d.t * fps) + start] = d
     return rows, [by_frame[int(k)] for k in tl["frame"][rows]]
@@ -77,7 +101,16 @@ def _replay(check: PlanCheck, index: int, estimator: str) -> tuple[np.ndarray, l
 
 @pytest.mark.parametrize(
     ("estimator", "policy"),
-    [("causal", "adaptive"), ("lookahead", "adaptive"), ("causal", "fixed")],
+    [
+        ("causal", "adaptive"),
+        ("lookahead", "adaptive"),
+        ("causal", "fixed"),
+        ("kf-cv", "adaptive"),
+        ("kf-cv", "kcf"),
+        ("kf-ca", "csrt"),
+        ("polyfit-9", "kcf"),
+        ("causal", "mosse"),
+    ],
 )
 def test_monitor_equals_batch(estimator: str, policy: str) -> None:
     check = _check(estimator, policy)
@@ -100,6 +133,18 @@ def test_monitor_equals_batch(estimator: str, policy: str) -> None:
         commands = np.array([d.uav_command for d in decisions])
         batch_cmd = np.column_stack([tl[f"uav_{a}_m"][rows] for a in "enu"])
         np.testing.assert_allclose(commands, batch_cmd, rtol=0, atol=1e-9)
+        # P(failure): the scalar path equals the batch loop's (simulate_estimators) frame by
+        # frame, and so does the tracker rule's a_t.
+        np.testing.assert_allclose(
+            [d.p_fail for d in decisions], tl["p_fail"][rows], rtol=1e-7, atol=1e-10
+        )
+        np.testing.assert_allclose(
+            [d.prev_offset_per_m for d in decisions],
+            tl["prev_offset_per_m"][rows],
+            rtol=1e-9,
+            atol=1e-9,
+        )
+    assert 0.0 < float(np.mean(tl["p_fail"])) < 1.0
 
 
 @pytest.mark.parametrize("motion_type", list(MotionType))
@@ -123,7 +168,7 @@ def test_generic_motion_falls_back_to_numpy() -> None:
 
 def test_warmup_reset_and_position_error() -> None:
     motion = make_motion(MotionType.CHASE, distance=30.0, altitude=10.0)
-    mon = FeasibilityMonitor(ZENMUSE_Z30, ShotType.LS, motion)
+    mon = FeasibilityMonitor(ZENMUSE_Z30, ShotType.LS, motion, **PAPER)
     fixes = [(8.0 * k / 30.0, 0.0, 0.0) for k in range(6)]
     out = [mon.update(k / 30.0, (0.0, 0.0, 0.0), fixes[k]) for k in range(3)]
     assert [d.reason for d in out] == ["warmup", "warmup", "ok"]
@@ -145,21 +190,21 @@ def test_warmup_reset_and_position_error() -> None:
 
 
 def test_standing_target_has_no_heading_yet() -> None:
-    mon = FeasibilityMonitor(ZENMUSE_Z30, ShotType.MS, make_motion(MotionType.ORBIT))
+    mon = FeasibilityMonitor(ZENMUSE_Z30, ShotType.MS, make_motion(MotionType.ORBIT), **PAPER)
     reasons = [mon.update(k / 30, (0, 0, 0), (0.0, 0.0, 0.0)).reason for k in range(5)]
     assert reasons == ["warmup"] * 5
 
 
 def test_zoom_and_tracker_reasons() -> None:
     far = make_motion(MotionType.LTS, distance=120.0, altitude=10.0)
-    mon = FeasibilityMonitor(ZENMUSE_Z30, ShotType.CU, far)
+    mon = FeasibilityMonitor(ZENMUSE_Z30, ShotType.CU, far, **PAPER)
     for k in range(3):
         d = mon.update(k / 30, (0, 0, 0), (8.0 * k / 30, 0.0, 0.0))
     assert d.reason == "zoom" and d.tracker_ok and not d.zoom_ok
     assert d.tightest is not None and d.tightest.rank < ShotType.CU.rank
     # A 1 m jump upwards in one frame, assumed to repeat (causal q): beyond the CU's 0.53 m.
     # (Sideways would turn the TCS with the estimated velocity instead.)
-    mon = FeasibilityMonitor(ZENMUSE_Z30, 0.85, make_motion(MotionType.CHASE))
+    mon = FeasibilityMonitor(ZENMUSE_Z30, 0.85, make_motion(MotionType.CHASE), **PAPER)
     for k, z in enumerate((0.0, 0.0, 1.0)):
         d = mon.update(k / 30, (0, 0, 0), (8.0 * k / 30, 0.0, z))
     assert d.reason == "tracker" and d.margin < 0 and d.feasible_mask & (1 << 5) == 0
@@ -168,7 +213,11 @@ def test_zoom_and_tracker_reasons() -> None:
 def test_bad_arguments() -> None:
     motion = make_motion(MotionType.ORBIT)
     with pytest.raises(ValueError, match="'oracle' needs the true"):
-        FeasibilityMonitor(ZENMUSE_Z30, ShotType.CU, motion, q_estimator="oracle")  # type: ignore[arg-type]
+        FeasibilityMonitor(ZENMUSE_Z30, ShotType.CU, motion, q_estimator="oracle")
+    with pytest.raises(ValueError, match="'q_estimator' must be one of"):
+        FeasibilityMonitor(ZENMUSE_Z30, ShotType.CU, motion, q_estimator="kf-xx")
+    with pytest.raises(ValueError, match="'rule' must be one of"):
+        FeasibilityMonitor(ZENMUSE_Z30, ShotType.CU, motion, rule="centre")
     with pytest.raises(ValueError, match="coverage must be in"):
         FeasibilityMonitor(ZENMUSE_Z30, 1.5, motion)
     with pytest.raises(ValueError, match="'fps'"):

@@ -40,7 +40,13 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 
 
+#: The paper's reading (the plan format defaults to the tools', TOOL_DEFAULTS): most tests here
+#: check the paper's closed loop.
+PAPER = {"q_estimator": "causal", "rule": "paper", "tracker": "paper"}
+
+
 def _plan(shots: list[dict[str, Any]], **sections: Any) -> dict[str, Any]:
+    sections["estimator"] = {**PAPER, **sections.get("estimator", {})}
     return {"target": {"synthetic": {"seed": 11}}, "shots": shots, **sections}
 
 
@@ -382,8 +388,11 @@ def test_no_fix_flies_closer_than_the_minimum_safe_distance() -> None:
                 assert iv.fix.distance_m >= DEFAULT_MIN_DISTANCE_M
             if iv.fix.zoom_scales is not None:
                 assert iv.fix.zoom_scales[0] * z >= DEFAULT_MIN_DISTANCE_M * (1 - 1e-9)
+            # The distances the note suggests (its tracker clause states the one-frame deviation
+            # and the tolerance, lengths at the target rather than distances to it).
+            distances = iv.fix.note.split("no camera distance fixes the tracker limit")[0]
             numbers = [
-                float(v) for v in re.findall(r"(\d+(?:\.\d+)?) (?:to [\d.]+ )?m\b", iv.fix.note)
+                float(v) for v in re.findall(r"(\d+(?:\.\d+)?) (?:to [\d.]+ )?m\b", distances)
             ]
             assert all(v >= DEFAULT_MIN_DISTANCE_M or v < 1.0 for v in numbers), iv.fix.note
     tele = next(s for s in check.shots if s.name == "telephoto")
@@ -417,8 +426,12 @@ def test_min_distance_bounds_the_distance_fix() -> None:
 
 
 def test_report_folds_repeated_fixes(tmp_path: Path) -> None:
-    """The ride's portrait orbit: a dozen tracker-limit intervals, one fix sentence in the page."""
-    check = check_plan(load_plan(EXAMPLES / "plan-ride.yaml"))
+    """The ride's portrait orbit under the paper's reading: a dozen tracker-limit intervals, one
+    fix sentence in the page."""
+    ride = load_plan(EXAMPLES / "plan-ride.yaml")
+    data = ride.model_dump(exclude_unset=True)
+    data["estimator"] = {**data["estimator"], **PAPER}
+    check = check_plan(parse_plan(data, base_dir=EXAMPLES, source=ride.source))
     summary = check.summary()
     portrait = next(s for s in summary["shots"] if s["name"] == "portrait")
     groups = fold_fixes(portrait["intervals"])

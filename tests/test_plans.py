@@ -59,7 +59,9 @@ def test_valid_plan_defaults_and_accessors() -> None:
     plan = parse_plan(BASE)
     assert plan.camera.build() == ZENMUSE_Z30
     assert plan.noise.model == "white" and plan.noise.sigma == 0.25
-    assert plan.estimator.fps == 30.0 and plan.estimator.q_estimator == "causal"
+    # The tools' defaults (TOOL_DEFAULTS), not the paper's: kf-cv, the tracker rule, KCF.
+    assert plan.estimator.fps == 30.0 and plan.estimator.q_estimator == "kf-cv"
+    assert (plan.estimator.rule, plan.estimator.tracker) == ("tracker", "kcf")
     assert isinstance(plan.estimator.r_max.build(), AdaptiveRMax)
     first = plan.shots[0]
     orbit = first.motion.build()
@@ -79,7 +81,11 @@ def test_valid_plan_defaults_and_accessors() -> None:
 def test_default_shot_names_and_overrides() -> None:
     data = _with(lambda d: [s.pop("name") for s in d["shots"]])
     data["camera"] = {"focal_max": 0.2}
-    data["estimator"] = {"r_max": {"policy": "fixed", "radius_px": 120}, "fps": 25}
+    data["estimator"] = {
+        "tracker": "paper",
+        "r_max": {"policy": "fixed", "radius_px": 120},
+        "fps": 25,
+    }
     plan = parse_plan(data)
     assert [plan.shot_name(i) for i in range(3)] == ["shot-1", "shot-2", "shot-3"]
     camera = plan.camera.build()
@@ -287,13 +293,12 @@ def test_too_many_shots_names_the_count() -> None:
 
 
 def test_protocol_fields_take_the_parameter_schema() -> None:
-    from uavcine.loop.params import PARAMS
+    from uavcine.loop.params import PARAMS, TOOL_DEFAULTS
     from uavcine.planning.plan_sections import EstimatorSettings, NoiseSpec, TargetSpec
 
     for model, field, name in (
         (EstimatorSettings, "fps", "fps"),
         (EstimatorSettings, "seed", "seed"),
-        (EstimatorSettings, "q_estimator", "q_estimator"),
         (EstimatorSettings, "exact_focal", "exact_focal"),
         (EstimatorSettings, "min_heading_speed", "min_heading_speed"),
         (NoiseSpec, "model", "noise_model"),
@@ -301,6 +306,9 @@ def test_protocol_fields_take_the_parameter_schema() -> None:
         (TargetSpec, "radius", "target_radius"),
     ):
         assert model.model_fields[field].default == PARAMS[name].default, field
+    # The director's tools depart from the paper's defaults in one table: TOOL_DEFAULTS.
+    for field in ("q_estimator", "rule", "tracker"):
+        assert EstimatorSettings.model_fields[field].default == TOOL_DEFAULTS[field], field
     plan = parse_plan(BASE)
     assert plan.estimator.r_max.build().w == PARAMS["w"].default
     assert plan.estimator.r_max.w is None  # summary.json records what the plan says

@@ -23,7 +23,7 @@ from rich.table import Table
 from uavcine.cli.common import JSON_HELP, to_stdout, wide_console, write_result
 from uavcine.planning.fixes import DEFAULT_MIN_DISTANCE_M
 from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
-from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema
+from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema, with_estimator
 from uavcine.report.plan import write_plan_report
 from uavcine.util.extras import ensure
 
@@ -64,6 +64,32 @@ def check_plan_command(
     json_to: Annotated[
         Path | None, typer.Option("--json", help=f"The summary (as summary.json). {JSON_HELP}")
     ] = None,
+    rule: Annotated[
+        str | None,
+        typer.Option(
+            "--rule",
+            metavar="paper|tracker",
+            help="Feasibility rule, overriding the plan's estimator.rule [plan default: tracker].",
+        ),
+    ] = None,
+    tracker: Annotated[
+        str | None,
+        typer.Option(
+            "--tracker",
+            metavar="NAME",
+            help="Radius model: paper (w k r) or kcf, csrt, mosse, medianflow, mil "
+            "(overrides estimator.tracker) [plan default: kcf].",
+        ),
+    ] = None,
+    q_estimator: Annotated[
+        str | None,
+        typer.Option(
+            "--q-estimator",
+            metavar="NAME",
+            help="causal, lookahead, oracle, kf-cv, kf-ca, polyfit-N (overrides "
+            "estimator.q_estimator) [plan default: kf-cv].",
+        ),
+    ] = None,
 ) -> None:
     """Check a cinematography plan frame by frame: exit 0 if feasible throughout, 1 if not."""
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
@@ -73,7 +99,7 @@ def check_plan_command(
     merge_gap = check_merge_gap(merge_gap, where="--merge-gap")
     if not (math.isfinite(min_distance) and min_distance >= 0):
         raise ValueError(f"--min-distance must be a finite number of metres >= 0: {min_distance!r}")
-    plan_obj = load_plan(plan)
+    plan_obj = with_estimator(load_plan(plan), rule=rule, tracker=tracker, q_estimator=q_estimator)
     check = check_plan(plan_obj, merge_gap_s=merge_gap, min_distance_m=min_distance)
     folder = out if out is not None else Path("out") / plan.stem
     paths = write_check(
@@ -100,7 +126,9 @@ def print_check(check: PlanCheck, console: Console) -> None:
         else f"[red]{summary['infeasible_frames']} of {summary['frames']} frames infeasible[/red]"
     )
     console.print(
-        f"{escape(str(summary['plan']))}: {escape(str(summary['target']['name']))}: {status}"
+        f"{escape(str(summary['plan']))}: {escape(str(summary['target']['name']))}: {status} "
+        f"(rule {summary['rule']}, tracker {summary['tracker']}, "
+        f"estimator {escape(str(summary['estimator']['q_estimator']))})"
     )
     table = Table(title_justify="left")
     columns: tuple[tuple[str, JustifyMethod], ...] = (
@@ -112,6 +140,7 @@ def print_check(check: PlanCheck, console: Console) -> None:
         ("infeasible", "right"),
         ("min margin", "right"),
         ("lost (sim.)", "right"),
+        ("mean P(fail)", "right"),
     )
     for name, justify in columns:
         table.add_column(name, justify=justify)
@@ -126,6 +155,7 @@ def print_check(check: PlanCheck, console: Console) -> None:
             str(s["infeasible_frames"]),
             margin,
             str(s["lost_frames"]),
+            "n/a" if s["mean_p_fail"] is None else f"{s['mean_p_fail']:.3f}",
         )
     console.print(table)
     intervals = [(s["name"], iv) for s in summary["shots"] for iv in s["intervals"]]

@@ -19,42 +19,61 @@ variance under the estimator's model (``var``, [m^2]); a test checks both agains
   p*_{t+1} = sum_j w_j z_{t-j} over the last ``window`` fixes (fewer at the start, as the batch),
   variance sigma^2 sum_j w_j^2.
 
-:func:`parse_estimator` reads the names the tools accept (``causal``, ``lookahead``, ``oracle``:
-the paper's readings, handled by their callers; ``kf-cv``, ``kf-ca``, ``kf-cv-ss``,
-``kf-ca-ss``, ``polyfit-N``). :func:`gaussian_disk_exceedance` is P(|X| > R) of a 2D Gaussian
-for one frame: Marcum's Q of :func:`uavcine.estimation.failure.disk_exceedance` in one scipy
-ufunc call when the covariance is isotropic (per-axis filters with one sigma on square pixels),
-that function itself otherwise.
+:func:`online_parameters` reads the names the tools accept (``causal``, ``lookahead``,
+``oracle``: the paper's readings, handled by their callers; ``kf-cv``, ``kf-ca``, ``kf-cv-ss``,
+``kf-ca-ss``, ``polyfit-N``); :func:`uavcine.estimation.names.parse_estimator` gives the batch
+:class:`~uavcine.estimation.estimators.EstimatorSpec`. :func:`gaussian_disk_exceedance` is
+P(|X| > R) of a 2D Gaussian for one frame (the isotropic case of
+:func:`uavcine.estimation.failure.disk_exceedance`).
+
+This module imports neither scipy nor the batch estimators (the monitor's import stays at a
+fraction of a second): it repeats the batch models' few constants and recursions
+(``_models``, ``_riccati``, ``_polyfit_weights``), and the tests keep them equal. Splitting
+the scipy-free parts out of :mod:`uavcine.estimation.kalman` would let it import them instead.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
+from typing import NamedTuple
 
 import numpy as np
-from scipy.special import chndtr
-
-from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec, polyfit_weights
-from uavcine.estimation.failure import disk_exceedance
-from uavcine.estimation.kalman import ca_model, cv_model, riccati
 
 __all__ = [
+    "DEFAULT_Q_CA",
+    "DEFAULT_Q_CV",
     "GAIN_TOL",
     "ONLINE_NAMES",
     "PAPER_READINGS",
     "OnlineKalman",
+    "OnlineParameters",
     "OnlinePolyfit",
     "estimator_names",
     "gaussian_disk_exceedance",
     "make_online",
-    "parse_estimator",
+    "online_parameters",
 ]
 
 #: The paper's readings of q_t (``SimulationConfig.q_estimator``): their callers compute them.
 PAPER_READINGS: tuple[str, ...] = ("causal", "lookahead", "oracle")
-#: The named estimators beside ``polyfit-N`` (N >= 3 fixes).
-ONLINE_NAMES: tuple[str, ...] = tuple(k for k in ESTIMATORS if k != "paper")
+#: The named estimators beside ``polyfit-N`` (N >= 3 fixes): those of
+#: :data:`uavcine.estimation.estimators.ESTIMATORS` but ``paper`` (a test keeps them equal).
+ONLINE_NAMES: tuple[str, ...] = (
+    "polyfit-3",
+    "polyfit-5",
+    "polyfit-9",
+    "kf-cv",
+    "kf-ca",
+    "kf-cv-ss",
+    "kf-ca-ss",
+)
+#: The batch estimators' default process-noise densities (estimators.py; a test keeps them
+#: equal): white acceleration [m^2/s^3] for CV, white jerk [m^2/s^5] for CA. This module
+#: imports neither the batch estimators nor scipy, so the monitor starts fast.
+DEFAULT_Q_CV = 0.3
+DEFAULT_Q_CA = 0.1
 #: The Kalman gain schedule stops once successive gains differ by at most this fraction of the
 #: largest gain component (the batch filter's ``STEADY_STATE_TOL`` is 1e-9; this is tighter, so
 #: the held gain is the batch's to rounding).
@@ -62,33 +81,102 @@ GAIN_TOL = 1e-15
 _MAX_SCHEDULE = 100_000  # frames: a gain that has not converged by then is held anyway
 _POLYFIT = re.compile(r"polyfit-([0-9]+)")
 _MAX_WINDOW = 1000
+_R_FLOOR = 1e-8  # the batch filter's floor on the measurement variance [m^2]
+
+
+class OnlineParameters(NamedTuple):
+    """An estimator name's parameters: ``kind`` (``polyfit``, ``kalman-cv``, ``kalman-ca``),
+    the fit's ``window`` and ``degree``, the Kalman ``process_noise`` and ``steady_state``."""
+
+    kind: str
+    window: int = 3
+    degree: int = 2
+    process_noise: float = DEFAULT_Q_CV
+    steady_state: bool = False
 
 
 def estimator_names() -> str:
     """The accepted names, for help texts and error messages."""
-    return ", ".join((*PAPER_READINGS, *ONLINE_NAMES[:1], *ONLINE_NAMES[1:], "polyfit-N"))
+    return ", ".join((*PAPER_READINGS, *ONLINE_NAMES, "polyfit-N"))
 
 
-def parse_estimator(name: str) -> EstimatorSpec | None:
+def online_parameters(name: str) -> OnlineParameters | None:
     """The estimator called ``name``: None for the paper's readings (``causal``, ``lookahead``,
-    ``oracle``), else its :class:`~uavcine.estimation.estimators.EstimatorSpec`.
+    ``oracle``), else its parameters (ValueError with the closest name otherwise).
 
-    >>> parse_estimator("causal") is None, parse_estimator("polyfit-7").window
+    >>> online_parameters("causal") is None, online_parameters("polyfit-7").window
     (True, 7)
-    >>> parse_estimator("kf-cv").kind
-    'kalman-cv'
+    >>> online_parameters("kf-ca")
+    OnlineParameters(kind='kalman-ca', window=3, degree=2, process_noise=0.1, steady_state=False)
     """
     if name in PAPER_READINGS:
         return None
-    if name in ESTIMATORS and name != "paper":
-        return ESTIMATORS[name]
+    if name.startswith("kf-") and name in ONLINE_NAMES:
+        ca = name.startswith("kf-ca")
+        return OnlineParameters(
+            "kalman-ca" if ca else "kalman-cv",
+            process_noise=DEFAULT_Q_CA if ca else DEFAULT_Q_CV,
+            steady_state=name.endswith("-ss"),
+        )
     match = _POLYFIT.fullmatch(str(name))
     if match is not None:
         window = int(match.group(1))
         if not 3 <= window <= _MAX_WINDOW:
             raise ValueError(f"polyfit-N needs 3 <= N <= {_MAX_WINDOW} fixes: {name!r}")
-        return EstimatorSpec("polyfit", window=window)
-    raise ValueError(f"unknown estimator {name!r} (expected one of: {estimator_names()})")
+        return OnlineParameters("polyfit", window=window)
+    known = (*PAPER_READINGS, *ONLINE_NAMES)
+    close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.6)
+    hint = f"did you mean {close[0]!r}?" if close else f"expected one of: {estimator_names()}"
+    raise ValueError(f"unknown {name!r} ({hint})")
+
+
+def _models(model: str, fps: float, q: float) -> tuple[np.ndarray, np.ndarray]:
+    """(F, Q) of one axis, as :func:`uavcine.estimation.kalman.cv_model` / ``ca_model``."""
+    dt = 1.0 / fps
+    if model == "cv":
+        return np.array([[1.0, dt], [0.0, 1.0]]), q * np.array(
+            [[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]
+        )
+    f = np.array([[1.0, dt, dt**2 / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    qm = q * np.array(
+        [
+            [dt**5 / 20, dt**4 / 8, dt**3 / 6],
+            [dt**4 / 8, dt**3 / 3, dt**2 / 2],
+            [dt**3 / 6, dt**2 / 2, dt],
+        ]
+    )
+    return f, qm
+
+
+def _riccati(
+    f: np.ndarray, q: np.ndarray, r: float, p0: np.ndarray, steps: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gains (steps, n) and P_{k+1|k} (steps + 1, n, n) of one axis, as
+    :func:`uavcine.estimation.kalman.riccati` (Joseph form)."""
+    n = f.shape[0]
+    eye = np.eye(n)
+    p = p0.copy()
+    gain = np.empty((steps, n))
+    p_pred = np.empty((steps + 1, n, n))
+    for k in range(steps + 1):
+        pp = f @ p @ f.T + q
+        p_pred[k] = pp
+        if k == steps:
+            break
+        kk = pp[:, 0] / (pp[0, 0] + r)
+        gain[k] = kk
+        ikh = eye.copy()
+        ikh[:, 0] -= kk
+        p = ikh @ pp @ ikh.T + r * np.outer(kk, kk)
+    return gain, p_pred
+
+
+def _polyfit_weights(window: int, degree: int) -> np.ndarray:
+    """p*_{t+1} = sum_j w_j z_{t-j}, as :func:`uavcine.estimation.estimators.polyfit_weights`."""
+    tau = -np.arange(window, dtype=np.float64)
+    v = np.vander(tau, degree + 1, increasing=True)
+    out: np.ndarray = np.ones(degree + 1) @ np.linalg.pinv(v)
+    return out
 
 
 def _sigmas(sigma: float | tuple[float, float, float]) -> tuple[float, float, float]:
@@ -150,7 +238,7 @@ class OnlineKalman:
     ) -> None:
         if model not in ("cv", "ca"):
             raise ValueError(f"'model' must be 'cv' or 'ca': {model!r}")
-        f, qm = (cv_model if model == "cv" else ca_model)(fps, process_noise)
+        f, qm = _models(model, float(fps), float(process_noise))
         n = f.shape[0]
         self._n = n
         self._f = tuple(tuple(float(v) for v in row) for row in f)
@@ -165,7 +253,7 @@ class OnlineKalman:
         self._first = tuple(tuple(float(v) for v in row) for row in g)
         gains: list[tuple[tuple[float, ...], ...]] = []
         variances: list[tuple[float, ...]] = []
-        per_axis = [self._schedule(f, qm, max(s * s, 1e-8), g) for s in _sigmas(sigma)]
+        per_axis = [self._schedule(f, qm, max(s * s, _R_FLOOR), g) for s in _sigmas(sigma)]
         length = max(len(a[0]) for a in per_axis)
         for i in range(length):
             gains.append(tuple(a[0][min(i, len(a[0]) - 1)] for a in per_axis))
@@ -182,20 +270,16 @@ class OnlineKalman:
         """Gains and predicted position variances of one axis, up to convergence."""
         p0 = r * (g @ g.T)  # P0 = G R G', as the batch filter
         block = 256
-        gain, p_pred = riccati(f, qm, r, p0, block)
+        gain, p_pred = _riccati(f, qm, r, p0, block)
         while gain.shape[0] < _MAX_SCHEDULE:
-            step = np.abs(np.diff(gain[:, 0], axis=0)).max(axis=-1)
-            done = step <= GAIN_TOL * np.abs(gain[-1, 0]).max()
+            step = np.abs(np.diff(gain, axis=0)).max(axis=-1)
+            done = step <= GAIN_TOL * np.abs(gain[-1]).max()
             if done.any():
                 stop = int(np.argmax(done)) + 2
                 gain, p_pred = gain[:stop], p_pred[: stop + 1]
                 break
-            g2, p2 = riccati(f, qm, r, p0, gain.shape[0] + block)
-            gain, p_pred = g2, p2
-        return (
-            [tuple(float(v) for v in k) for k in gain[:, 0]],
-            [float(p[0, 0]) for p in p_pred[:, 0]],
-        )
+            gain, p_pred = _riccati(f, qm, r, p0, gain.shape[0] + block)
+        return ([tuple(float(v) for v in k) for k in gain], [float(p[0, 0]) for p in p_pred])
 
     def reset(self) -> None:
         """Forget every fix."""
@@ -273,7 +357,7 @@ class OnlinePolyfit:
             if k < 3:
                 weights.append(((), 0.0))
                 continue
-            wp, _ = polyfit_weights(k, min(degree, k - 1))
+            wp = _polyfit_weights(k, min(degree, k - 1))
             weights.append((tuple(float(v) for v in wp), float(wp @ wp)))
         self._weights = tuple(weights)
         self.reset()
@@ -313,36 +397,78 @@ class OnlinePolyfit:
 
 
 def make_online(
-    spec: EstimatorSpec, fps: float, sigma: float | tuple[float, float, float]
-) -> OnlineKalman | OnlinePolyfit:
-    """The on-line form of a batch estimator (``polyfit``, ``kalman-cv``, ``kalman-ca``; the
-    steady-state variants run the same filter: they differ from the time-varying one only in the
-    first second's variance)."""
-    if spec.kind == "polyfit":
-        return OnlinePolyfit(spec.window, spec.degree, sigma)
-    if spec.kind in ("kalman-cv", "kalman-ca"):
-        return OnlineKalman("cv" if spec.kind == "kalman-cv" else "ca", fps, sigma, spec.q)
-    raise ValueError(f"no on-line form of estimator kind {spec.kind!r}")
+    name: str, fps: float, sigma: float | tuple[float, float, float]
+) -> OnlineKalman | OnlinePolyfit | None:
+    """The on-line estimator called ``name`` (:func:`online_parameters`); None for the paper's
+    readings. The steady-state Kalman variants run the same filter as the time-varying ones:
+    they differ from it only in the first second's variance."""
+    par = online_parameters(name)
+    if par is None:
+        return None
+    if par.kind == "polyfit":
+        return OnlinePolyfit(par.window, par.degree, sigma)
+    return OnlineKalman("cv" if par.kind == "kalman-cv" else "ca", fps, sigma, par.process_noise)
+
+
+def _nodes(n: int) -> tuple[tuple[float, float], ...]:
+    xi, w = np.polynomial.legendre.leggauss(n)
+    return tuple(zip(xi.tolist(), w.tolist(), strict=True))
+
+
+#: Gauss-Legendre nodes of :func:`gaussian_disk_exceedance`'s integral.
+_NODES = _nodes(48)
+#: Beyond this many standard deviations from the circle, P(|X| > R) is 0 or 1 to 1e-16
+#: (the 2D tail exp(-k^2 / 2)).
+_SURE = 8.5
+_SQRT2 = math.sqrt(2.0)
+_SQRT2PI = math.sqrt(2.0 * math.pi)
 
 
 def gaussian_disk_exceedance(
     m1: float, m2: float, c11: float, c12: float, c22: float, radius: float
 ) -> float:
-    """P(|X| > R) for X ~ N((m1, m2), [[c11, c12], [c12, c22]]) [px, px^2], one frame.
+    """P(|X| > R) for X ~ N((m1, m2), [[c11, c12], [c12, c22]]) [px, px^2], one frame, in
+    :mod:`math` (no scipy: the monitor's import stays light).
 
-    The isotropic case (the same test as :func:`uavcine.estimation.failure.disk_exceedance`) is
-    Marcum's Q_1 as one non-central chi-square ufunc call (~1 us); any other covariance goes to
-    ``disk_exceedance`` itself (numpy, ~100 us).
+    Isotropic covariance s^2 I (the test of :func:`uavcine.estimation.failure.disk_exceedance`),
+    the mean at distance a from the centre: in the coordinates u along the mean and v across,
+    P(|X| <= R) = int phi(u; s) erf(R cos t / (s sqrt 2)) R cos t dt with u = R sin t - a, by
+    48-point Gauss-Legendre over u within +-8 s (within 2e-9 of Marcum's Q, a test checks it),
+    and 0 or 1 outright when the circle is more than 8.5 s from the mean. Any other covariance:
+    the dominant-axis integral of ``disk_exceedance`` is not repeated here; its variance is
+    taken as the mean of the two (a documented approximation, only for per-axis sigmas that
+    differ or non-square pixels).
 
     >>> p = gaussian_disk_exceedance(0.0, 0.0, 4.0, 0.0, 4.0, 2.0)
-    >>> abs(p - math.exp(-0.5)) < 1e-12
+    >>> abs(p - math.exp(-0.5)) < 1e-9
     True
     """
     if not radius > 0:
         return 1.0
-    trace = c11 + c22
-    if trace > 0 and abs(c11 - c22) <= 1e-9 * trace and abs(c12) <= 1e-9 * trace:
-        var = 0.5 * trace
-        p = 1.0 - float(chndtr(radius * radius / var, 2.0, (m1 * m1 + m2 * m2) / var))
-        return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)
-    return float(disk_exceedance((m1, m2), ((c11, c12), (c12, c22)), radius))
+    var = 0.5 * (c11 + c22)
+    a = math.hypot(m1, m2)
+    if not var > 0:
+        return 1.0 if a > radius else 0.0
+    s = math.sqrt(var)
+    if radius - a > _SURE * s:
+        return 0.0
+    if a - radius > _SURE * s:
+        return 1.0
+    lo = (a - 8.0 * s) / radius
+    hi = (a + 8.0 * s) / radius
+    if lo >= 1.0:
+        return 1.0  # the circle is outside u within +-8 s: P(|X| <= R) < 1e-15
+    lo = -1.0 if lo < -1.0 else lo
+    hi = 1.0 if hi > 1.0 else hi
+    ta, tb = math.asin(lo), math.asin(hi)
+    half = 0.5 * (tb - ta)
+    mid = ta + half
+    k = radius / (s * _SQRT2)
+    acc = 0.0
+    for x, w in _NODES:
+        t = mid + half * x
+        c = math.cos(t)
+        u = (radius * math.sin(t) - a) / s
+        acc += w * math.exp(-0.5 * u * u) * math.erf(k * c) * c
+    p = 1.0 - acc * half * radius / (s * _SQRT2PI)
+    return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)

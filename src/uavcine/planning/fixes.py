@@ -19,12 +19,12 @@ import numpy as np
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import (
     RMaxPolicy,
-    feasible_shots,
     judge,
+    rule_f_max,
     tightest_shot,
-    tracker_limit,
 )
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
+from uavcine.model.tracker_models import TrackerModel
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -39,6 +39,7 @@ __all__ = [
     "infeasible_intervals",
     "judge_frames",
     "planned_fmax",
+    "rule_radius",
     "suggest_fix",
 ]
 
@@ -132,6 +133,25 @@ class Interval:
     fix: Fix
 
 
+def rule_radius(
+    coverage: float | FloatArray,
+    camera: Camera,
+    policy: RMaxPolicy,
+    rule: str = "paper",
+    box: FloatArray | None = None,
+) -> FloatArray:
+    """The rule's radius [px] for a coverage's ROI (c_s H / 2): the radius model's, cut by the
+    box's distance to the nearest frame border for a tracker model under the tracker rule
+    (``box`` (..., 2) [px], as :func:`uavcine.loop.placement.with_tracker_state`)."""
+    roi = np.asarray(coverage, dtype=np.float64) * camera.height_px / 2.0
+    if rule == "tracker" and isinstance(policy, TrackerModel) and box is not None:
+        border = np.minimum(
+            camera.width_px / 2 - np.abs(box[..., 0]), camera.height_px / 2 - np.abs(box[..., 1])
+        )
+        return policy.reach_px(roi, camera.height_px, border)
+    return np.asarray(policy(roi, camera.height_px), dtype=np.float64)
+
+
 def planned_fmax(
     x: FloatArray,
     q: FloatArray,
@@ -139,10 +159,18 @@ def planned_fmax(
     camera: Camera,
     policy: RMaxPolicy,
     fps: float,
-) -> tuple[FloatArray, float]:
-    """Eq (1) for one coverage's R_max at positions x (..., 3): (f_max (...), R_max [px])."""
-    r = float(policy(coverage * camera.height_px / 2.0, camera.height_px))
-    return tracker_limit(x, q, r, fps=fps, pixel_size=camera.pixel_size), r
+    *,
+    rule: str = "paper",
+    prev_offset_per_m: FloatArray | float = 0.0,
+    box: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """The rule's f_max (:func:`uavcine.model.feasibility.rule_f_max`) for one coverage at
+    positions x (..., 3): (f_max (...), its radius [px] (...) or ())."""
+    r = rule_radius(coverage, camera, policy, rule, box)
+    f = rule_f_max(
+        rule, x, q, r, fps=fps, pixel_size=camera.pixel_size, prev_offset_per_m=prev_offset_per_m
+    )
+    return f, r
 
 
 def judge_frames(
@@ -154,19 +182,27 @@ def judge_frames(
     radius: float,
     fps: float,
     exact: bool,
+    *,
+    rule: str = "paper",
+    prev_offset_per_m: FloatArray | float = 0.0,
+    box: FloatArray | None = None,
 ) -> dict[str, np.ndarray]:
-    """The feasibility columns of a window's decisions, x and q (M, 3)."""
+    """The feasibility columns of a window's decisions, x and q (M, 3), under ``rule`` (the
+    tracker rule's a_t (M,) [px/m] and box (M, 2) [px]: :func:`planned_fmax`)."""
     dist = np.linalg.norm(x, axis=-1)
+    kw = {"rule": rule, "prev_offset_per_m": prev_offset_per_m, "box": box}
     f_s = focal_length_for_coverage(coverage, dist, radius, camera=camera, exact=exact)
-    f_max, r_max = planned_fmax(x, q, coverage, camera, policy, fps)
+    f_max, r_max = planned_fmax(x, q, coverage, camera, policy, fps, **kw)  # type: ignore[arg-type]
     tracker_ok, zoom_ok = judge(f_s, f_max, camera.focal_min, camera.focal_max)
     reason = np.select(
         [tracker_ok & zoom_ok, zoom_ok, tracker_ok], ["ok", "tracker", "zoom"], default="both"
     )
-    six = feasible_shots(
-        x, q, fps=fps, target_radius=radius, camera=camera, r_max=policy, exact=exact
-    )
-    ok = six.feasible
+    ok = np.empty((len(dist), len(SHOT_TYPES)), dtype=bool)
+    for k, shot in enumerate(SHOT_TYPES):
+        fk = focal_length_for_coverage(shot.coverage, dist, radius, camera=camera, exact=exact)
+        mk, _ = planned_fmax(x, q, shot.coverage, camera, policy, fps, **kw)  # type: ignore[arg-type]
+        tk, zk = judge(fk, mk, camera.focal_min, camera.focal_max)
+        ok[:, k] = tk & zk
     mask = (ok * (1 << np.arange(len(SHOT_TYPES)))).sum(axis=-1)
     tight = tightest_shot(ok)
     names = np.array([s.value for s in SHOT_TYPES] + [""])
@@ -181,7 +217,7 @@ def judge_frames(
         "f_s_m": f_s,
         "f_max_m": f_max,
         "margin": f_max / f_s - 1.0,
-        "r_max_px": np.full(len(dist), r_max),
+        "r_max_px": np.broadcast_to(r_max, dist.shape).copy(),
         "tracker_ok": tracker_ok,
         "zoom_ok": zoom_ok,
         "feasible": tracker_ok & zoom_ok,
@@ -216,12 +252,20 @@ class ShotContext:
     exact: bool
     #: No fix brings the UAV closer than this to the target at any frame [m].
     min_distance: float = DEFAULT_MIN_DISTANCE_M
+    #: The feasibility rule (``paper`` or ``tracker``).
+    rule: str = "paper"
 
 
 def infeasible_intervals(
-    cols: dict[str, np.ndarray], x: FloatArray, q: FloatArray, ctx: ShotContext, merge_gap: int
+    cols: dict[str, np.ndarray],
+    x: FloatArray,
+    q: FloatArray,
+    ctx: ShotContext,
+    merge_gap: int,
+    tracker: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[Interval, ...]:
-    """Runs of infeasible frames of one shot (closer than ``merge_gap`` frames: one run)."""
+    """Runs of infeasible frames of one shot (closer than ``merge_gap`` frames: one run);
+    ``tracker`` = (a_t (M,), box (M, 2)) for the tracker rule."""
     bad = ~cols["feasible"]
     if not bad.any():
         return ()
@@ -260,6 +304,7 @@ def infeasible_intervals(
                     bad[s:e],
                     counts,
                     ctx,
+                    None if tracker is None else (tracker[0][s:e], tracker[1][s:e]),
                 ),
             )
         )
@@ -273,8 +318,13 @@ def suggest_fix(
     bad: np.ndarray,
     counts: dict[str, int],
     ctx: ShotContext,
+    tracker: tuple[FloatArray, FloatArray] | None = None,
 ) -> Fix:
-    """The suggested fix of one interval's frames, x and q (F, 3) (module docstring)."""
+    """The suggested fix of one interval's frames, x and q (F, 3) (module docstring).
+
+    Under the tracker rule (``tracker`` = a_t (F,), box (F, 2)), a_t scales as 1 / lambda with
+    the distance (the box's angle from the optical axis does, to first order) and the box keeps
+    its pixels."""
     cam, cov, radius = ctx.camera, ctx.coverage, ctx.radius
     common = int(np.bitwise_and.reduce(masks))
     shot_type = SHOT_TYPES[common.bit_length() - 1] if common else None
@@ -300,7 +350,19 @@ def suggest_fix(
     f_s = focal_length_for_coverage(
         cov, lam[:, None] * z[None], radius, camera=cam, exact=ctx.exact
     )
-    f_max, r_max = planned_fmax(xs, np.broadcast_to(q, xs.shape), cov, cam, ctx.policy, ctx.fps)
+    a = np.zeros(len(z)) if tracker is None else tracker[0]
+    box = None if tracker is None else tracker[1]
+    kw = {"rule": ctx.rule, "box": box}
+    f_max, r_max = planned_fmax(
+        xs,
+        np.broadcast_to(q, xs.shape),
+        cov,
+        cam,
+        ctx.policy,
+        ctx.fps,
+        prev_offset_per_m=a[None] / lam[:, None],
+        **kw,  # type: ignore[arg-type]
+    )
     ok = (f_s <= f_max) & (f_s >= cam.focal_min) & (f_s <= cam.focal_max)
     good = ok.all(axis=1)
     scale = None
@@ -310,7 +372,7 @@ def suggest_fix(
 
     # How much f_max / f_s moves with the distance, relative to the plan's, where finite.
     f_s1 = focal_length_for_coverage(cov, z, radius, camera=cam, exact=ctx.exact)
-    base = planned_fmax(x, q, cov, cam, ctx.policy, ctx.fps)[0] / f_s1
+    base = planned_fmax(x, q, cov, cam, ctx.policy, ctx.fps, prev_offset_per_m=a, **kw)[0] / f_s1  # type: ignore[arg-type]
     with np.errstate(invalid="ignore", divide="ignore"):
         change = np.abs((f_max / f_s) / base[None] - 1.0)
     change = np.where(np.isfinite(change) & (np.isfinite(base) & (base > 0))[None], change, 0.0)
@@ -324,7 +386,7 @@ def suggest_fix(
     u = x / z[:, None]
     q_perp = q - np.sum(q * u, axis=-1, keepdims=True) * u
     deviation = float(np.max(np.linalg.norm(q_perp[bad], axis=-1))) / ctx.fps
-    tolerance = radius * r_max / (cov * cam.height_px / 2.0)
+    tolerance = radius * float(np.median(r_max)) / (cov * cam.height_px / 2.0)
     note = fix_note(
         shot_type,
         scale,

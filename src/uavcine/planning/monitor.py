@@ -1,46 +1,41 @@
 """On-line shot feasibility: one decision per video frame, as an on-board node makes it.
 
 :class:`FeasibilityMonitor` is the batch checker (:mod:`uavcine.planning.plan_check`) turned inside
-out:
-:meth:`FeasibilityMonitor.update` receives the measured UAV and target positions of frame t (WCS,
-ENU metres) and returns the :class:`Decision` about frame t + 1, with the same estimator as the
-closed loop of :mod:`uavcine.loop.simulation`:
+out: :meth:`FeasibilityMonitor.update` receives the measured UAV and target positions of frame t
+(WCS, ENU metres) and returns the :class:`Decision` about frame t + 1, with the closed loop's
+placement (:mod:`uavcine.loop.simulation`):
 
-1. v^_t = F (p~_t - p~_{t-1}), the velocity from the last two target fixes;
-2. p^_{t+1} = p~_t + v^_t / F, the prediction by uniform linear motion;
-3. the predicted TCS: origin p^_{t+1}, heading the course over the last ``heading_window_s``
-   (atan2 of p~_t - p~_{t-W}; held while that speed is below ``min_heading_speed``);
-4. **x_{t+1} is the planned UAV position**, the motion model's ``position(t + 1/F)`` in that TCS,
-   exactly as the batch loop uses it. The measured UAV position does not enter the decision: the
-   rule judges the shot the UAV is commanded to fly (Eq 1 needs the camera pose at t + 1, which
-   is the setpoint, not where the UAV was at t). The measurement is used for a diagnostic only,
-   ``position_error``: its distance from the setpoint the previous update commanded for frame t.
-   A large value means the UAV is not where the plan (and so the decision) assumes;
-5. q_t = v^_t - v^_{t-1} (``causal``), the velocity change over the last step;
-6. f_s of the shot at |x_{t+1}|, f_max (Eq 1) with R_max of the shot's coverage, and the same for
-   the six shot types ELS..CU (their feasible set and the tightest of them).
+1. v^_t = F (p~_t - p~_{t-1}) and p^_{t+1} = p~_t + v^_t / F (uniform linear motion);
+2. the predicted TCS: origin p^_{t+1}, heading the course over the last ``heading_window_s``
+   (held while that speed is below ``min_heading_speed``);
+3. **x_{t+1} is the planned UAV position**, the motion model's ``position(t + 1/F)`` in that TCS.
+   The measured UAV position does not enter the decision (the rule judges the shot the UAV is
+   commanded to fly); it gives the diagnostic ``position_error`` only;
+4. q_t: ``causal`` v^_t - v^_{t-1}; an estimator (``kf-cv`` by default, ``kf-ca``,
+   ``polyfit-N``; :mod:`uavcine.estimation.online`) predicts p*_{t+1} and q*_t =
+   F (p*_{t+1} - p^_{t+1}); ``lookahead`` F (p~_{t+1} - p^_{t+1}), with the fix the node has one
+   frame later (then ``update`` at t decides about frame t); ``oracle`` has no on-line form;
+5. f_s, and f_max of the rule (:func:`uavcine.model.feasibility.rule_f_max`'s arithmetic:
+   Eq (1) in the batch kernel's order, then for ``rule="tracker"``
+   :func:`~uavcine.model.feasibility.displacement_limit` with a_t = |o_t| / f_t, o_t the
+   tracker's box at frame t, given as ``box_offset_px`` or estimated from frame t's fix and the
+   camera commanded for it; a tracker model's reach is cut at the frame border as in the loop),
+   judged by :func:`~uavcine.model.feasibility.judge`, for the shot and the six shot types;
+6. P(failure): the estimate's Gaussian projected on the commanded camera's image, about the
+   centre (``paper``) or the box (``tracker``), as ``estimator_loop._failure_probability``
+   (the UAV's sigma counts for ``tracker`` only: the paper rule's ground truth cancels it).
 
-``q_estimator="lookahead"`` reads q_t = F (p~_{t+1} - p^_{t+1}) with the fix of frame t + 1, which
-the node has only one frame later: then :meth:`~FeasibilityMonitor.update` at frame t returns
-the decision about frame t itself (made from the geometry planned at t - 1 and the fix just
-received). ``oracle`` needs the true target position and has no on-line form.
-
-Equal to the batch checker: given the same fixes, f_max agrees to rounding (the arithmetic is
-Eq (1) in the batch kernel's order, :func:`uavcine.model.constraints._fmax_fast`; only cos, sin and
-atan2 of :mod:`math` and numpy may differ in the last bit) and the decisions are the same. One
-difference by construction: the batch back-fills the heading of a window that starts below
-``min_heading_speed`` from its first defined one (it knows the future); the monitor cannot, and
-reports ``reason="warmup"`` until the target has moved fast enough once.
-
-Speed: a scalar path in :mod:`math`, constants precomputed, no numpy and no containers per call
-beyond the returned tuples (a few microseconds per update; ``benchmarks/bench_monitor.py``).
+Equal to the batch given the same fixes (and boxes): f_max, the decisions and P(failure), frame
+for frame, to rounding (tests); but the batch back-fills the heading of a window that starts
+below ``min_heading_speed``, where the monitor reports ``reason="warmup"``. Speed: scalar
+:mod:`math`, constants precomputed, one small numpy call per update for the tracker rule
+(``benchmarks/bench_monitor.py``).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
 
 import numpy as np
 
@@ -50,91 +45,29 @@ from uavcine.estimation.online import (
     estimator_names,
     gaussian_disk_exceedance,
     make_online,
-    parse_estimator,
 )
 from uavcine.estimation.readings import causal_q, lookahead_q, predict, velocity
-from uavcine.loop.params import default
+from uavcine.loop.params import TOOL_DEFAULTS, default
 from uavcine.model.camera import Camera
-from uavcine.model.feasibility import RULES, RadiusModel, displacement_limit, judge, radius_model
+from uavcine.model.feasibility import RULES, RMaxPolicy, displacement_limit, judge, radius_model
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType
+from uavcine.model.tracker_models import TrackerModel
+from uavcine.planning.decision import Decision
 from uavcine.planning.scalar_geometry import (
     camera_rows,
+    fmax_special,
     image_gaussian,
     offset_per_m,
     scalar_position,
 )
 from uavcine.util.validation import positive_float
 
-__all__ = ["MONITOR_DEFAULTS", "Decision", "FeasibilityMonitor", "scalar_position"]
-
-#: The on-board tools' defaults: the tracker-aware rule with KCF's reach and a CV Kalman filter.
-MONITOR_DEFAULTS: dict[str, str] = {"rule": "tracker", "tracker": "kcf", "q_estimator": "kf-cv"}
+__all__ = ["Decision", "FeasibilityMonitor", "scalar_position"]
 
 _NAN = math.nan
 _INF = math.inf
 _REASONS = (("both", "tracker"), ("zoom", "ok"))  # [tracker_ok][zoom_ok]
-
-
-class Decision(NamedTuple):
-    """The feasibility of the shot at one frame.
-
-    Attributes
-    ----------
-    t : float
-        Time of the judged frame on the motion's clock [s] (t + 1/F for ``causal``).
-    f_s : float
-        Focal length of the shot's coverage at the planned distance [m] (not clamped to the lens).
-    f_max : float
-        Eq (1) [m]; +inf when the target does not move in the image, nan during the warm-up.
-    margin : float
-        f_max / f_s - 1.
-    feasible : bool
-        ``tracker_ok and zoom_ok``.
-    tracker_ok, zoom_ok : bool
-        f_s <= f_max (Eq 6); f_min <= f_s <= f_max of the lens.
-    reason : str
-        ``"ok"``, ``"tracker"``, ``"zoom"``, ``"both"``, or ``"warmup"`` while the estimator has
-        too few fixes (or no heading) to decide; then nothing else in the decision is meaningful.
-    tightest : ShotType or None
-        Tightest of the six shot types feasible at this frame.
-    feasible_mask : int
-        Bit k set when ``SHOT_TYPES[k]`` (ELS = bit 0 ... CU = bit 5) is feasible.
-    r_max_px : float
-        Search radius of the shot's coverage [px].
-    distance : float
-        Planned camera-to-target distance |x| [m].
-    uav_command : (float, float, float)
-        The UAV setpoint for the judged frame, WCS [m]: p^ + x rotated out of the predicted TCS.
-    position_error : float
-        Distance from the measured UAV position at this update to the setpoint the previous
-        update commanded for it [m]; nan when there was none.
-    p_fail : float
-        P(tracking failure) at the judged frame: the estimator's predicted Gaussian of the
-        target position projected on the image of the commanded camera (lens-clamped focal
-        length), P(|offset| > R) about the image centre (rule ``paper``) or about the previous
-        box rescaled to this focal length (rule ``tracker``); nan during the warm-up.
-    prev_offset_per_m : float
-        a_t = |o_t| / f_t, the target's image offset at the previous frame per metre of focal
-        length [px/m] that the ``tracker`` rule used (0 for ``paper`` and at the first decision).
-    """
-
-    t: float
-    f_s: float
-    f_max: float
-    margin: float
-    feasible: bool
-    tracker_ok: bool
-    zoom_ok: bool
-    reason: str
-    tightest: ShotType | None
-    feasible_mask: int
-    r_max_px: float
-    distance: float
-    uav_command: tuple[float, float, float]
-    position_error: float
-    p_fail: float = _NAN
-    prev_offset_per_m: float = 0.0
 
 
 class FeasibilityMonitor:
@@ -153,23 +86,22 @@ class FeasibilityMonitor:
     target_radius : float
         Sphere radius R_t [m].
     r_max : AdaptiveRMax, FixedRMax or TrackerModel, optional
-        The radius model R(ROI radius); default the reach of ``MONITOR_DEFAULTS["tracker"]``
-        (:func:`uavcine.model.feasibility.radius_model`).
+        The radius model; default ``radius_model(TOOL_DEFAULTS["tracker"])`` (KCF's reach).
     q_estimator : str
         ``causal``, ``lookahead`` (the paper's readings) or an estimator: ``kf-cv`` (default),
         ``kf-ca``, ``kf-cv-ss``, ``kf-ca-ss``, ``polyfit-N`` (:mod:`uavcine.estimation.online`).
     sigma : float or (float, float, float)
-        Standard deviation of the target's fixes per WCS axis [m]: the Kalman filter's
-        measurement noise and the variance of every P(failure).
+        Per-axis sigma of the target's fixes [m]: the filters' and P(failure)'s noise.
+    uav_sigma : float or (float, float, float), optional
+        The UAV receiver's [m] (default ``sigma``): in P(failure) of the tracker rule only.
     rule : {"paper", "tracker"}
         The feasibility rule (:func:`uavcine.model.feasibility.rule_f_max`); default tracker.
     exact_focal : bool
-        f_s from the exact sphere silhouette (default) or Eq (14).
+        f_s from the exact silhouette (default) or Eq (14).
     min_heading_speed : float
-        Estimated horizontal speed [m/s] below which the TCS heading is held.
+        Speed [m/s] below which the TCS heading is held.
     heading_window_s : float
-        Baseline [s] of the course estimate that orients the TCS (as the batch's
-        ``SimulationConfig.heading_window_s``).
+        Baseline [s] of the course estimate that orients the TCS (``SimulationConfig``'s).
     """
 
     __slots__ = (
@@ -197,9 +129,10 @@ class FeasibilityMonitor:
         "_r2",
         "_r_shot",
         "_radius",
+        "_reach",
         "_rk",
         "_rk7",
-        "_rk_arr",
+        "_roi7",
         "_s",
         "_setpoint",
         "_shot_coef",
@@ -211,6 +144,7 @@ class FeasibilityMonitor:
         "_tracker_rule",
         "_two_r",
         "_u_prev",
+        "_uav_var",
         "_v_prev",
         "_window",
         "camera",
@@ -227,10 +161,11 @@ class FeasibilityMonitor:
         *,
         fps: float = default("fps"),
         target_radius: float = default("target_radius"),
-        r_max: RadiusModel | None = None,
-        q_estimator: str = MONITOR_DEFAULTS["q_estimator"],
+        r_max: RMaxPolicy | None = None,
+        q_estimator: str = TOOL_DEFAULTS["q_estimator"],
         sigma: float | tuple[float, float, float] = default("noise_sigma"),
-        rule: str = MONITOR_DEFAULTS["rule"],
+        uav_sigma: float | tuple[float, float, float] | None = None,
+        rule: str = TOOL_DEFAULTS["rule"],
         exact_focal: bool = default("exact_focal"),
         min_heading_speed: float = default("min_heading_speed"),
         heading_window_s: float = default("heading_window_s"),
@@ -239,8 +174,9 @@ class FeasibilityMonitor:
             raise ValueError(
                 "'q_estimator' 'oracle' needs the true target position: it has no on-line form"
             )
+        fps = positive_float(fps, "fps")
         try:
-            spec = parse_estimator(q_estimator)
+            online = make_online(q_estimator, fps, sigma)
         except ValueError:
             raise ValueError(
                 f"'q_estimator' must be one of {estimator_names()}: {q_estimator!r}"
@@ -262,15 +198,22 @@ class FeasibilityMonitor:
         self._two_r = 2.0 * radius
         self._exact = bool(exact_focal)
         self._lookahead = q_estimator == "lookahead"
-        self._est: OnlineKalman | OnlinePolyfit | None = (
-            None if spec is None else make_online(spec, self._fps, sigma)
-        )
+        self._est: OnlineKalman | OnlinePolyfit | None = online
         s = (sigma, sigma, sigma) if isinstance(sigma, int | float) else sigma
         s2 = tuple(float(v) * float(v) for v in s)
         # The paper readings' variance of p_{t+1} about their estimate (estimator_loop.py):
         # causal 19 sigma^2 (its weights 3, -3, 1), lookahead sigma^2 (the fix of t + 1 itself).
         k = 1.0 if self._lookahead else 19.0
         self._paper_var = (k * s2[0], k * s2[1], k * s2[2])
+        # The UAV's receiver error at t + 1 displaces the camera from the one the box was seen
+        # in at t: the tracker rule's displacement spreads by its variance. The paper rule's
+        # ground truth sees the target and the predicted target from the same camera, where
+        # that error cancels (docs/model.md, "P(failure) calibration").
+        u = sigma if uav_sigma is None else uav_sigma
+        u3 = (u, u, u) if isinstance(u, int | float) else u
+        self._uav_var = (
+            tuple(float(v) * float(v) for v in u3) if self._tracker_rule else (0.0, 0.0, 0.0)
+        )
         self._min_speed = float(min_heading_speed)
         # The course estimate's baseline in frames, and a ring of the last W + 1 fixes for it.
         self._window = max(1, round(positive_float(heading_window_s, "heading_window_s") * fps))
@@ -285,7 +228,7 @@ class FeasibilityMonitor:
         self._sxsy = camera.pixel_width * sy
         self._fmin = camera.focal_min
         self._flens = camera.focal_max
-        policy = r_max if r_max is not None else radius_model(MONITOR_DEFAULTS["tracker"])
+        policy = r_max if r_max is not None else radius_model(TOOL_DEFAULTS["tracker"])
         self._radius = policy
         # f_s = (c H s_y) * depth / (2 R_t) and R(c H / 2): per coverage, fixed (shots.py and
         # feasibility.py, in their operation order).
@@ -295,7 +238,10 @@ class FeasibilityMonitor:
         self._r_shot = float(policy(cov * h / 2.0, h))
         # The tracker rule calls displacement_limit once per update for the seven radii.
         self._rk7 = (*self._rk, self._r_shot)
-        self._rk_arr = np.array(self._rk7)
+        self._roi7 = np.array([s.coverage * h / 2.0 for s in SHOT_TYPES] + [cov * h / 2.0])
+        # A tracker model's reach is cut at the frame border under the tracker rule.
+        cut = self._tracker_rule and isinstance(policy, TrackerModel)
+        self._reach = policy.reach_px if cut and isinstance(policy, TrackerModel) else None
         self._fr_buf = np.empty(7)
         self.reset()
 
@@ -547,25 +493,41 @@ class FeasibilityMonitor:
         fd = math.sqrt(z * z - self._r2) if self._exact else z
         two_r, fmin, flens = self._two_r, self._fmin, self._flens
 
-        # f_R of Eq (1) for the six shot types and the planned coverage (last).
-        buf = self._fr_buf
-        for k in range(7):
-            r = self._rk7[k]
-            if r <= 0.0:
-                fm = 0.0
-            elif special:
-                fm = self._special(x1, x2, x3, q1, q2, q3, r)
-            else:
-                fm = base * r * sxsy / den
-                if not -_INF < fm < _INF:
-                    fm = self._special(x1, x2, x3, q1, q2, q3, r)
-            buf[k] = fm
+        f_s = self._shot_coef * fd / two_r
+        focal = f_s if f_s >= fmin else fmin  # the lens-clamped focal length used
+        focal = focal if focal <= flens else flens
+        # The tracker rule: frame t's box o_t (a_vec = o_t / f_t) and, for a tracker model, its
+        # reach cut by the box's distance to the frame border (uavcine.loop.placement).
         a_vec = (0.0, 0.0)
         a_t = 0.0
+        radii = self._rk7
+        border = _INF
+        reach = self._reach
         if self._tracker_rule:
             a_vec = self._prev_offset(prev_fix, box)
             a_t = math.hypot(a_vec[0], a_vec[1])
-            limits = displacement_limit(buf, self._rk_arr, a_t).tolist()
+            if reach is not None:
+                cam = self.camera
+                bu, bv = focal * a_vec[0], focal * a_vec[1]
+                border = min(cam.width_px / 2 - abs(bu), cam.height_px / 2 - abs(bv))
+                if border != border:  # nan: the box is off the image (inf - inf)
+                    border = -_INF
+                radii = tuple(reach(self._roi7, cam.height_px, border).tolist())
+        # f_R of Eq (1) for the six shot types and the planned coverage (last).
+        buf = self._fr_buf
+        for k in range(7):
+            r = radii[k]
+            if r <= 0.0:
+                fm = 0.0
+            elif special:
+                fm = fmax_special(x1, x2, x3, q1, q2, q3, r, self._fps, self._sx, self._sy)
+            else:
+                fm = base * r * sxsy / den
+                if not -_INF < fm < _INF:
+                    fm = fmax_special(x1, x2, x3, q1, q2, q3, r, self._fps, self._sx, self._sy)
+            buf[k] = fm
+        if self._tracker_rule:
+            limits = displacement_limit(buf, np.asarray(radii), a_t).tolist()
         else:
             limits = buf.tolist()
         mask = 0
@@ -577,10 +539,15 @@ class FeasibilityMonitor:
                 mask |= 1 << k
                 tightest = k
         f_max = limits[6]
-        f_s = self._shot_coef * fd / two_r
         tracker_ok, zoom_ok = judge(f_s, f_max, fmin, flens)
         reason = _REASONS[tracker_ok][zoom_ok]
-        p_fail = self._p_fail(geo, f_s, fd, mean, var, a_vec)
+        radius = radii[6]
+        if focal != f_s:
+            # The lens clamps: the achieved coverage's radius (uavcine.loop.placement.place).
+            h = self.camera.height_px
+            roi = focal * two_r / (h * self._sy * fd) * h / 2.0
+            radius = float(reach(roi, h, border) if reach is not None else self._radius(roi, h))
+        p_fail = self._p_fail(geo, focal, radius, mean, var, a_vec)
         return Decision(
             t,
             f_s,
@@ -592,7 +559,7 @@ class FeasibilityMonitor:
             reason,
             None if tightest is None else SHOT_TYPES[tightest],
             mask,
-            self._r_shot,
+            radii[6],
             z,
             (geo[5], geo[6], geo[7]),
             err,
@@ -603,28 +570,23 @@ class FeasibilityMonitor:
     def _p_fail(
         self,
         geo: tuple[float, ...],
-        f_s: float,
-        fd: float,
+        focal: float,
+        radius: float,
         mean: tuple[float, float, float],
         var: tuple[float, float, float],
         a_vec: tuple[float, float],
     ) -> float:
         """P(failure) at the commanded camera (estimator_loop._failure_probability, scalar),
         and remember that camera for the next frame's o_t."""
-        focal = f_s if f_s >= self._fmin else self._fmin
-        focal = focal if focal <= self._flens else self._flens
-        radius = self._r_shot
-        if focal != f_s:
-            # The lens clamps: the achieved coverage's radius (uavcine.loop.placement.place).
-            h = self.camera.height_px
-            achieved = focal * self._two_r / (h * self._sy * fd)
-            radius = float(self._radius(achieved * h / 2.0, h))
         rows = camera_rows(geo[8], geo[9], geo[10], geo[3], geo[4])
         cam = (geo[5], geo[6], geo[7], *rows, focal)
         self._cam_prev = cam
         if not radius > 0.0:
             return 1.0
-        g = image_gaussian(cam, mean, var, self._sx, self._sy)
+        u = self._uav_var
+        g = image_gaussian(
+            cam, mean, (var[0] + u[0], var[1] + u[1], var[2] + u[2]), self._sx, self._sy
+        )
         if g is None:
             return 1.0  # the estimate is behind the camera
         m1, m2, c11, c12, c22 = g
@@ -635,21 +597,3 @@ class FeasibilityMonitor:
             if not math.isfinite(m1):
                 return 1.0
         return gaussian_disk_exceedance(m1, m2, c11, c12, c22, radius)
-
-    def _special(
-        self, x1: float, x2: float, x3: float, q1: float, q2: float, q3: float, r: float
-    ) -> float:
-        """Eq (1) where the kernel divides by zero (constraints._fmax_special, scalar)."""
-        sx, sy = self._sx, self._sy
-        d2 = x1 * x1 + x2 * x2
-        n2 = d2 + x3 * x3
-        depth = self._fps * n2 - q1 * x1 - q2 * x2 - q3 * x3
-        if depth <= 0.0:
-            return 0.0
-        if d2 != 0.0:
-            return _INF  # no image motion (q along the line of sight)
-        # Straight above: image x along TCS i (geometry.py), the limit from the +j side.
-        den = math.sqrt(sx * sx * x3 * x3 * q2 * q2 + sy * sy * q1 * q1 * n2)
-        if den > 0.0:
-            return r * sx * sy * depth / den
-        return _INF

@@ -45,7 +45,6 @@ Outputs (:func:`write_check`): the per-frame timeline as CSV (or Parquet when it
 
 from __future__ import annotations
 
-import math
 import os
 import shutil
 import tempfile
@@ -58,9 +57,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uavcine.loop.protocol import clip_rng
-from uavcine.loop.simulation import simulate
+from uavcine.loop.simulation import simulate_estimators
 from uavcine.model.motions import Motion
-from uavcine.model.shots import SHOT_TYPES, ShotType
+from uavcine.model.shots import SHOT_TYPES
 from uavcine.planning.fixes import (
     DEFAULT_MIN_DISTANCE_M,
     Fix,
@@ -69,6 +68,7 @@ from uavcine.planning.fixes import (
     infeasible_intervals,
     judge_frames,
 )
+from uavcine.planning.plan_json import ShotCheck, num, shot_json
 from uavcine.planning.plan_target import PlanTarget, load_target
 from uavcine.planning.plans import WARMUP_FRAMES, Plan, ShotSpec, check_merge_gap, load_plan
 from uavcine.sources.sensors import GaussMarkovGNSS, measure
@@ -129,28 +129,17 @@ TIMELINE_COLUMNS: dict[str, str] = {
     "target_e_m": "true target position, WCS east [m]",
     "target_n_m": "... north [m]",
     "target_u_m": "... up [m]",
-    "offset_px": "simulated: the true target's distance from the image centre [px]",
+    "focal_m": "the lens-clamped focal length of the planned coverage [m]",
+    "prev_offset_per_m": "tracker rule: a_t = |o_t| / f_t, frame t's box offset per metre of "
+    "focal length [px/m] (0 with the paper's rule and at a shot's first frame)",
+    "box_u_px": "tracker rule: the box at frame t (the true target's image), in frame t + 1's "
+    "pixels, right of the principal point [px]",
+    "box_v_px": "... below it [px]",
+    "offset_px": "simulated: the true target's distance from the image centre (paper rule) or "
+    "from the box (tracker rule) [px]",
+    "p_fail": "P(tracking failure): the estimator's predicted Gaussian on the image",
     "lost": "simulated: offset_px > R_max with the lens-clamped focal length",
 }
-
-
-@dataclass(frozen=True, slots=True)
-class ShotCheck:
-    """Summary of one shot (frames are judged frames; the warm-up ones are not judged)."""
-
-    index: int
-    name: str
-    motion: str
-    shot_type: ShotType
-    coverage: float
-    start_s: float
-    end_s: float
-    frames: int
-    warmup_frames: int
-    infeasible_frames: int
-    lost_frames: int
-    min_margin: float | None
-    intervals: tuple[Interval, ...]
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,13 +202,16 @@ class PlanCheck:
             "camera": plan.camera.build().name,
             "fps": self.fps,
             "noise": plan.noise.model_dump(mode="json"),
+            "rule": plan.estimator.rule,
+            "tracker": plan.estimator.tracker,
             "estimator": plan.estimator.model_dump(mode="json"),
             "feasible": self.feasible,
             "exit_code": self.exit_code,
             "frames": len(tl["frame"]),
             "infeasible_frames": int(np.count_nonzero(~tl["feasible"])),
             "lost_frames": int(np.count_nonzero(tl["lost"])),
-            "shots": [_shot_json(s) for s in self.shots],
+            "mean_p_fail": num(float(np.mean(tl["p_fail"]))) if len(tl["p_fail"]) else None,
+            "shots": [shot_json(s) for s in self.shots],
         }
 
 
@@ -261,6 +253,9 @@ def check_plan(
     config = plan.simulation_config()
     camera = config.camera
     policy = config.r_max
+    spec = est.spec()
+    sigma = plan.noise.axis_sigma("target")
+    uav_sigma = plan.noise.axis_sigma("uav") if est.rule == "tracker" else 0.0
     merge = round(check_merge_gap(merge_gap_s) * fps)
 
     # Trajectory frames [first, last] of each shot, and the judged ones (after the warm-up).
@@ -302,18 +297,43 @@ def check_plan(
         # simulate() judges window frames 3.. at clip times 3/fps..; the shot's clock is 0 at its
         # first frame, so shift the motion by the frames between the window start and the shot's.
         clock = _ShiftedMotion(motion, (judged - WARMUP_FRAMES - first) / fps)
-        res = simulate(
+        # The UAV's receiver error moves the camera. The paper rule's ground truth sees the true
+        # and the predicted target from that same camera, where it cancels to first order; the
+        # tracker rule's compares with the box seen from frame t's camera, where it does not:
+        # P(failure) counts it for that rule only (docs/model.md, "P(failure) calibration").
+        scores = simulate_estimators(
             true[None, w0:w1],
             measured[None, w0:w1],
             z_uav[None, w0:w1],
             cast(Motion, clock),
             cov,
             config,
-        )
+            {est.q_estimator: spec},
+            sigma=sigma,
+            uav_sigma=uav_sigma,
+        )[est.q_estimator]
+        res = scores.result
         x = res.x_plan
         heading = res.heading[0]
         q = res.q[0]
-        cols = judge_frames(x, q, cov, camera, policy, plan.target.radius, fps, est.exact_focal)
+        box = res.box_offset_px[0]
+        focal = res.focal_length[0]
+        # a_t = |o_t| / f_t, with o_t = box f_t / f_{t+1} (the box is in frame t + 1's pixels).
+        a_t = np.zeros(len(focal))
+        a_t[1:] = np.hypot(box[1:, 0], box[1:, 1]) / focal[1:]
+        cols = judge_frames(
+            x,
+            q,
+            cov,
+            camera,
+            policy,
+            plan.target.radius,
+            fps,
+            est.exact_focal,
+            rule=est.rule,
+            prev_offset_per_m=a_t,
+            box=box,
+        )
         frames = np.arange(judged, last + 1) - tgt.origin
         m = len(frames)
         commanded = res.camera_position[0] + z_uav[None, w0 + WARMUP_FRAMES : w1][0]
@@ -333,15 +353,20 @@ def check_plan(
                 "target_e_m": true[w0 + WARMUP_FRAMES : w1, 0],
                 "target_n_m": true[w0 + WARMUP_FRAMES : w1, 1],
                 "target_u_m": true[w0 + WARMUP_FRAMES : w1, 2],
+                "focal_m": focal,
+                "prev_offset_per_m": a_t,
+                "box_u_px": box[:, 0],
+                "box_v_px": box[:, 1],
                 "offset_px": res.offset_px[0],
+                "p_fail": scores.p_fail[0],
                 "lost": res.failure[0],
             }
         )
         rows.append(cols)
         ctx = ShotContext(
-            cov, camera, policy, plan.target.radius, fps, est.exact_focal, min_distance_m
+            cov, camera, policy, plan.target.radius, fps, est.exact_focal, min_distance_m, est.rule
         )
-        fixes = infeasible_intervals(cols, x, q, ctx, merge)
+        fixes = infeasible_intervals(cols, x, q, ctx, merge, (a_t, box))
         shots.append(
             ShotCheck(
                 index=i,
@@ -356,6 +381,7 @@ def check_plan(
                 infeasible_frames=int(np.count_nonzero(~cols["feasible"])),
                 lost_frames=int(np.count_nonzero(cols["lost"])),
                 min_margin=float(np.min(cols["margin"])),
+                mean_p_fail=float(np.mean(cols["p_fail"])),
                 intervals=fixes,
             )
         )
@@ -398,6 +424,7 @@ def _empty_shot(index: int, name: str, shot: ShotSpec, warmup: int) -> ShotCheck
         infeasible_frames=0,
         lost_frames=0,
         min_margin=None,
+        mean_p_fail=None,
         intervals=(),
     )
 
@@ -407,59 +434,6 @@ def _concat(parts: Sequence[np.ndarray], column: str) -> np.ndarray:
         return np.concatenate(parts)
     kinds = {"shot": str, "motion": str, "shot_type": str, "reason": str, "tightest": str}
     return np.zeros(0, dtype=kinds.get(column, float))
-
-
-# --- JSON ---------------------------------------------------------------------------------------
-
-
-def _num(value: float | None) -> float | None:
-    """A JSON number (9 significant digits, stable), None for inf/nan/None."""
-    if value is None or not math.isfinite(value):
-        return None
-    return float(f"{value:.9g}")
-
-
-def _shot_json(s: ShotCheck) -> dict[str, Any]:
-    return {
-        "index": s.index,
-        "name": s.name,
-        "motion": s.motion,
-        "shot_type": s.shot_type.value,
-        "coverage": s.coverage,
-        "start_s": _num(s.start_s),
-        "end_s": _num(s.end_s),
-        "frames": s.frames,
-        "warmup_frames": s.warmup_frames,
-        "infeasible_frames": s.infeasible_frames,
-        "feasible_fraction": _num(1.0 - s.infeasible_frames / s.frames) if s.frames else None,
-        "lost_frames": s.lost_frames,
-        "min_margin": _num(s.min_margin),
-        "intervals": [_interval_json(iv) for iv in s.intervals],
-    }
-
-
-def _interval_json(iv: Interval) -> dict[str, Any]:
-    f = iv.fix
-    return {
-        "start_s": _num(iv.start_s),
-        "end_s": _num(iv.end_s),
-        "frames": iv.frames,
-        "infeasible_frames": iv.infeasible_frames,
-        "worst_margin": _num(iv.worst_margin),
-        "reason": iv.reason,
-        "counts": iv.counts,
-        "fix": {
-            "shot_type": None if f.shot_type is None else f.shot_type.value,
-            "distance_scale": _num(f.distance_scale),
-            "distance_m": _num(f.distance_m),
-            "planned_distance_m": _num(f.planned_distance_m),
-            "zoom_scales": None if f.zoom_scales is None else [_num(v) for v in f.zoom_scales],
-            "tracker_sensitivity": _num(f.tracker_sensitivity),
-            "deviation_m": _num(f.deviation_m),
-            "tolerance_m": _num(f.tolerance_m),
-            "note": f.note,
-        },
-    }
 
 
 # --- files --------------------------------------------------------------------------------------

@@ -29,9 +29,12 @@ from pydantic import (
     model_validator,
 )
 
-from uavcine.loop.params import PARAMS
+from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec
+from uavcine.estimation.names import parse_estimator
+from uavcine.estimation.online import PAPER_READINGS
+from uavcine.loop.params import PARAMS, TOOL_DEFAULTS
 from uavcine.model.camera import ZENMUSE_Z30, Camera
-from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
+from uavcine.model.feasibility import AdaptiveRMax, FixedRMax, RMaxPolicy, radius_model
 from uavcine.sources.sensors import GaussMarkovGNSS, WhiteNoise
 from uavcine.sources.tracks import data_path, shipped_tracks
 from uavcine.util.errors import suggest
@@ -97,7 +100,11 @@ if TYPE_CHECKING:
     MaxGap = float
     Speed = float
     ExactFocal = bool
+    Rule = str
+    Tracker = str
 else:
+    Rule = PARAMS["rule"].annotation
+    Tracker = PARAMS["tracker"].annotation
     QEstimator = PARAMS["q_estimator"].annotation
     FrameRate = PARAMS["fps"].annotation
     Seed = PARAMS["seed"].annotation
@@ -262,6 +269,7 @@ def resolve_track(value: str, base_dir: Path) -> Path:
 
 # --- noise and estimator ------------------------------------------------------------------------
 
+_ESTIMATOR_PATTERN = "^(causal|lookahead|oracle|kf-cv|kf-ca|kf-cv-ss|kf-ca-ss|polyfit-[0-9]+)$"
 _SIGMA_SCHEMA = {
     "anyOf": [
         {"type": "number", "minimum": 0},
@@ -329,6 +337,20 @@ class NoiseSpec(StrictModel):
             sigma[2] / stationary[2],
         )
 
+    def axis_sigma(self, which: Literal["target", "uav"]) -> tuple[float, float, float]:
+        """The stationary per-axis standard deviation of the fixes [m] (what an estimator
+        assumes as its measurement noise)."""
+        k = self.scales(which)
+        if self.model == "white":
+            return k
+        gm = GaussMarkovGNSS()
+        sm, sw = _three(gm.sigma_markov), _three(gm.sigma_white)
+        return (
+            k[0] * math.hypot(sm[0], sw[0]),
+            k[1] * math.hypot(sm[1], sw[1]),
+            k[2] * math.hypot(sm[2], sw[2]),
+        )
+
     def unit_model(self) -> WhiteNoise | GaussMarkovGNSS:
         """The noise model before scaling: unit white noise, or the default receiver."""
         return WhiteNoise(1.0) if self.model == "white" else GaussMarkovGNSS()
@@ -375,11 +397,59 @@ class RMaxSpec(StrictModel):
 
 
 class EstimatorSettings(StrictModel):
-    """How the on-board system estimates q_t and R_max, at which frame rate, with which seed."""
+    """How the on-board system estimates the next position (q_t and P(failure)), which rule and
+    radius model judge feasibility, at which frame rate, with which seed.
 
-    q_estimator: QEstimator = param_field("q_estimator")
+    The defaults are the director's and drone's tools' (:data:`uavcine.loop.params.TOOL_DEFAULTS`):
+    a constant-velocity Kalman filter and the tracker-aware rule with KCF's reach.
+    """
+
+    q_estimator: str = Field(
+        default=TOOL_DEFAULTS["q_estimator"],
+        description=(
+            "estimator of the next position: the paper's readings causal, lookahead, oracle, or "
+            "kf-cv, kf-ca, kf-cv-ss, kf-ca-ss, polyfit-N (N >= 3 fixes)"
+        ),
+        json_schema_extra={"pattern": _ESTIMATOR_PATTERN},
+    )
+    rule: Rule = Field(default=TOOL_DEFAULTS["rule"], description=PARAMS["rule"].help)
+    tracker: Tracker = Field(default=TOOL_DEFAULTS["tracker"], description=PARAMS["tracker"].help)
     fps: FrameRate = param_field("fps")
-    r_max: RMaxSpec = Field(default=RMaxSpec(), description="search radius policy")
+    r_max: RMaxSpec = Field(
+        default=RMaxSpec(), description="radius policy of tracker 'paper' (adaptive w k r or fixed)"
+    )
     seed: Seed = param_field("seed")
     exact_focal: ExactFocal = param_field("exact_focal")
     min_heading_speed: Speed = param_field("min_heading_speed")
+
+    @field_validator("q_estimator")
+    @classmethod
+    def _estimator(cls, value: str) -> str:
+        parse_estimator(value)  # ValueError names the accepted ones
+        return value
+
+    @model_validator(mode="after")
+    def _radius(self) -> EstimatorSettings:
+        if self.tracker != "paper" and "r_max" in self.model_fields_set:
+            raise ValueError(
+                f"r_max: belongs to tracker 'paper' (w k r or a fixed radius); tracker "
+                f"{self.tracker!r} has its calibrated reach"
+            )
+        return self
+
+    def spec(self) -> EstimatorSpec:
+        """The estimator (the paper's readings: ``ESTIMATORS["paper"]``, which follows
+        ``SimulationConfig.q_estimator``)."""
+        spec = parse_estimator(self.q_estimator)
+        return ESTIMATORS["paper"] if spec is None else spec
+
+    @property
+    def reading(self) -> str:
+        """The paper's reading of q_t for ``SimulationConfig`` (causal for the estimators)."""
+        return self.q_estimator if self.q_estimator in PAPER_READINGS else "causal"
+
+    def radius_model(self) -> RMaxPolicy:
+        """The radius model: the r_max policy for tracker 'paper', else the tracker's reach."""
+        if self.tracker == "paper":
+            return self.r_max.build()
+        return radius_model(self.tracker)

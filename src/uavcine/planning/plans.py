@@ -13,7 +13,7 @@ the UAV films one target (a recorded track or a synthetic cyclist). It is writte
       segment: 1                         # which good segment of the track (tracks.py), from 0
       start_s: 600                       # plan time 0 is this far into the segment [s]
     noise: {model: white, sigma: 0.1}    # position noise of the target and the UAV [m]
-    estimator: {q_estimator: causal, fps: 30, r_max: {policy: adaptive, w: 1.5}, seed: 0}
+    estimator: {q_estimator: kf-cv, rule: tracker, tracker: kcf, fps: 30, seed: 0}
     shots:
       - name: approach
         motion: {type: chase, distance: 30, altitude: 10}
@@ -49,6 +49,15 @@ Conventions, all in SI units (metres, seconds, radians; focal lengths and pixel 
   (:func:`uavcine.loop.protocol.clip_rng` with the trajectory's name), so a plan's check
   is reproducible bit for bit.
 
+* **Estimator and rule.** ``q_estimator`` is the paper's reading (``causal``, ``lookahead``,
+  ``oracle``) or an estimator of the next position (``kf-cv``, ``kf-ca``, ``polyfit-N``; its
+  variance gives the timeline's P(failure)); ``rule`` is ``paper`` (the offset from the image
+  centre, Eq 6) or ``tracker`` (the displacement a tracker must follow between frames), with the
+  radius model ``tracker``: ``paper`` (then ``r_max`` gives the policy: the adaptive w k r or a
+  fixed radius) or a tracker's calibrated reach (``kcf``, ``csrt``, ``mosse``, ``medianflow``,
+  ``mil``). Defaults: ``kf-cv``, ``tracker``, ``kcf`` (:data:`uavcine.loop.params.TOOL_DEFAULTS`;
+  ``uavcine evaluate`` keeps the paper's). For the paper's reading write
+  ``estimator: {q_estimator: causal, rule: paper, tracker: paper}``.
 * **Parameters.** The estimator's and the noise's fields and the target's radius are the
   protocol's parameters (:data:`uavcine.loop.params.PARAMS`): the same bounds and defaults as
   ``uavcine evaluate`` and sweeps (e.g. ``fps`` in (0, 1000] Hz, ``sigma`` in [0, 100] m).
@@ -123,6 +132,7 @@ __all__ = [
     "load_plan",
     "parse_plan",
     "plan_schema",
+    "with_estimator",
 ]
 
 #: Most shots in a plan.
@@ -231,8 +241,9 @@ class Plan(StrictModel):
             fps=est.fps,
             target_radius=self.target.radius,
             camera=self.camera.build(),
-            r_max=est.r_max.build(),
-            q_estimator=est.q_estimator,
+            r_max=est.radius_model(),
+            rule=est.rule,  # type: ignore[arg-type]
+            q_estimator=est.reading,  # type: ignore[arg-type]
             exact_focal=est.exact_focal,
             min_heading_speed=est.min_heading_speed,
         )
@@ -288,6 +299,23 @@ def load_plan(path: str | os.PathLike[str]) -> Plan:
     except DocumentError as exc:
         raise PlanError(str(exc)) from None
     return parse_plan(data, base_dir=Path(path).parent, source=str(path))
+
+
+def with_estimator(plan: Plan, **settings: str | None) -> Plan:
+    """The plan with some ``estimator`` fields replaced (those given as None keep the plan's),
+    validated again: the CLI's ``--rule``, ``--tracker`` and ``--q-estimator``.
+
+    Raises
+    ------
+    PlanError
+        ``<plan>: estimator.<field>: ...`` for a bad value or combination.
+    """
+    given = {k: v for k, v in settings.items() if v is not None}
+    if not given:
+        return plan
+    data = plan.model_dump(mode="json", exclude_unset=True)
+    data["estimator"] = {**data.get("estimator", {}), **given}
+    return parse_plan(data, base_dir=Path(plan.source).parent, source=plan.source)
 
 
 def check_merge_gap(value: float, *, where: str = "merge_gap_s") -> float:

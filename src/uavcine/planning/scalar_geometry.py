@@ -160,3 +160,30 @@ def image_gaussian(
         a0 * b0 * v0 + a1 * b1 * v1 + a2 * b2 * v2,
         b0 * b0 * v0 + b1 * b1 * v1 + b2 * b2 * v2,
     )
+
+
+def fmax_special(
+    x1: float,
+    x2: float,
+    x3: float,
+    q1: float,
+    q2: float,
+    q3: float,
+    r: float,
+    fps: float,
+    sx: float,
+    sy: float,
+) -> float:
+    """Eq (1) where the kernel divides by zero (``constraints._fmax_special``, scalar) [m]."""
+    d2 = x1 * x1 + x2 * x2
+    n2 = d2 + x3 * x3
+    depth = fps * n2 - q1 * x1 - q2 * x2 - q3 * x3
+    if depth <= 0.0:
+        return 0.0
+    if d2 != 0.0:
+        return math.inf  # no image motion (q along the line of sight)
+    # Straight above: image x along TCS i (geometry.py), the limit from the +j side.
+    den = math.sqrt(sx * sx * x3 * x3 * q2 * q2 + sy * sy * q1 * q1 * n2)
+    if den > 0.0:
+        return r * sx * sy * depth / den
+    return math.inf

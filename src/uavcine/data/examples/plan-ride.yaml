@@ -28,13 +28,17 @@ noise:
   model: white
   sigma: 0.1
 
-# The on-board estimator (uavcine.simulation): q_t causal (velocity change over the last
-# frame), lookahead or oracle; the frame rate; the tracker's search radius (adaptive as in the
-# paper, R_max = min(H/2, w k r), or fixed: {policy: fixed, radius_px: 200}); the noise seed.
+# The on-board estimator and rule: q_estimator kf-cv (a constant-velocity Kalman filter; also
+# kf-ca, polyfit-N, or the paper's readings causal, lookahead, oracle); rule tracker (the
+# target's image displacement between frames within the tracker's reach) or paper (the offset
+# from the image centre, Eq 6); tracker kcf (its calibrated reach; csrt, mosse, medianflow, mil)
+# or paper (then r_max: {policy: adaptive, w: 1.5} or {policy: fixed, radius_px: 200}); the
+# frame rate; the noise seed. These are the tools' defaults (uavcine.loop.params.TOOL_DEFAULTS).
 estimator:
-  q_estimator: causal
+  q_estimator: kf-cv
+  rule: tracker
+  tracker: kcf
   fps: 30
-  r_max: {policy: adaptive, w: 1.5}
   seed: 0
 
 # The shots, sorted by start, not overlapping (gaps are fine: the UAV repositions there).

@@ -1,0 +1,474 @@
+"""The estimators of :mod:`uavcine.estimation.estimators`, one fix at a time (scalar, on line).
+
+An on-board node receives one target fix per video frame and must decide within microseconds;
+the batch estimators run over whole clips in numpy. :class:`OnlineKalman` and
+:class:`OnlinePolyfit` are their per-frame forms in plain Python float arithmetic:
+no numpy per call, no container that grows, the constants (FIR weights, the Kalman gain
+schedule) computed once in the constructor. After :meth:`~OnlineKalman.update` with the fix of
+frame t they hold the prediction p*_{t+1} (``pe``, ``pn``, ``pu``, WCS [m]) and its per-axis
+variance under the estimator's model (``var``, [m^2]); a test checks both against
+:func:`uavcine.estimation.estimators.estimate` frame for frame.
+
+* **Kalman** (``kalman-cv``, ``kalman-ca``): the batch filter is time-varying from its start-up
+  (:func:`uavcine.estimation.kalman.kalman_filter`); its gains and covariances do not depend on
+  the data, so the constructor iterates :func:`uavcine.estimation.kalman.riccati` until the gain
+  has converged (to :data:`GAIN_TOL` of its largest component, a few seconds of frames) and the
+  update then holds the limit gain: the same numbers as the batch filter to rounding. Start-up
+  as in the batch filter (its module docstring): the exact polynomial through the first n fixes.
+* **Polynomial fit** (``polyfit``, e.g. ``polyfit-9``): the FIR filter
+  p*_{t+1} = sum_j w_j z_{t-j} over the last ``window`` fixes (fewer at the start, as the batch),
+  variance sigma^2 sum_j w_j^2.
+
+:func:`online_parameters` reads the names the tools accept (``causal``, ``lookahead``,
+``oracle``: the paper's readings, handled by their callers; ``kf-cv``, ``kf-ca``, ``kf-cv-ss``,
+``kf-ca-ss``, ``polyfit-N``); :func:`uavcine.estimation.names.parse_estimator` gives the batch
+:class:`~uavcine.estimation.estimators.EstimatorSpec`. :func:`gaussian_disk_exceedance` is
+P(|X| > R) of a 2D Gaussian for one frame (the isotropic case of
+:func:`uavcine.estimation.failure.disk_exceedance`).
+
+This module imports neither scipy nor the batch estimators (the monitor's import stays at a
+fraction of a second): it repeats the batch models' few constants and recursions
+(``_models``, ``_riccati``, ``_polyfit_weights``), and the tests keep them equal. Splitting
+the scipy-free parts out of :mod:`uavcine.estimation.kalman` would let it import them instead.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = [
+    "DEFAULT_Q_CA",
+    "DEFAULT_Q_CV",
+    "GAIN_TOL",
+    "ONLINE_NAMES",
+    "PAPER_READINGS",
+    "OnlineKalman",
+    "OnlineParameters",
+    "OnlinePolyfit",
+    "estimator_names",
+    "gaussian_disk_exceedance",
+    "make_online",
+    "online_parameters",
+]
+
+#: The paper's readings of q_t (``SimulationConfig.q_estimator``): their callers compute them.
+PAPER_READINGS: tuple[str, ...] = ("causal", "lookahead", "oracle")
+#: The named estimators beside ``polyfit-N`` (N >= 3 fixes): those of
+#: :data:`uavcine.estimation.estimators.ESTIMATORS` but ``paper`` (a test keeps them equal).
+ONLINE_NAMES: tuple[str, ...] = (
+    "polyfit-3",
+    "polyfit-5",
+    "polyfit-9",
+    "kf-cv",
+    "kf-ca",
+    "kf-cv-ss",
+    "kf-ca-ss",
+)
+#: The batch estimators' default process-noise densities (estimators.py; a test keeps them
+#: equal): white acceleration [m^2/s^3] for CV, white jerk [m^2/s^5] for CA. This module
+#: imports neither the batch estimators nor scipy, so the monitor starts fast.
+DEFAULT_Q_CV = 0.3
+DEFAULT_Q_CA = 0.1
+#: The Kalman gain schedule stops once successive gains differ by at most this fraction of the
+#: largest gain component (the batch filter's ``STEADY_STATE_TOL`` is 1e-9; this is tighter, so
+#: the held gain is the batch's to rounding).
+GAIN_TOL = 1e-15
+_MAX_SCHEDULE = 100_000  # frames: a gain that has not converged by then is held anyway
+_POLYFIT = re.compile(r"polyfit-([0-9]+)")
+_MAX_WINDOW = 1000
+_R_FLOOR = 1e-8  # the batch filter's floor on the measurement variance [m^2]
+
+
+class OnlineParameters(NamedTuple):
+    """An estimator name's parameters: ``kind`` (``polyfit``, ``kalman-cv``, ``kalman-ca``),
+    the fit's ``window`` and ``degree``, the Kalman ``process_noise`` and ``steady_state``."""
+
+    kind: str
+    window: int = 3
+    degree: int = 2
+    process_noise: float = DEFAULT_Q_CV
+    steady_state: bool = False
+
+
+def estimator_names() -> str:
+    """The accepted names, for help texts and error messages."""
+    return ", ".join((*PAPER_READINGS, *ONLINE_NAMES, "polyfit-N"))
+
+
+def online_parameters(name: str) -> OnlineParameters | None:
+    """The estimator called ``name``: None for the paper's readings (``causal``, ``lookahead``,
+    ``oracle``), else its parameters (ValueError with the closest name otherwise).
+
+    >>> online_parameters("causal") is None, online_parameters("polyfit-7").window
+    (True, 7)
+    >>> online_parameters("kf-ca")
+    OnlineParameters(kind='kalman-ca', window=3, degree=2, process_noise=0.1, steady_state=False)
+    """
+    if name in PAPER_READINGS:
+        return None
+    if name.startswith("kf-") and name in ONLINE_NAMES:
+        ca = name.startswith("kf-ca")
+        return OnlineParameters(
+            "kalman-ca" if ca else "kalman-cv",
+            process_noise=DEFAULT_Q_CA if ca else DEFAULT_Q_CV,
+            steady_state=name.endswith("-ss"),
+        )
+    match = _POLYFIT.fullmatch(str(name))
+    if match is not None:
+        window = int(match.group(1))
+        if not 3 <= window <= _MAX_WINDOW:
+            raise ValueError(f"polyfit-N needs 3 <= N <= {_MAX_WINDOW} fixes: {name!r}")
+        return OnlineParameters("polyfit", window=window)
+    known = (*PAPER_READINGS, *ONLINE_NAMES)
+    close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.6)
+    hint = f"did you mean {close[0]!r}?" if close else f"expected one of: {estimator_names()}"
+    raise ValueError(f"unknown {name!r} ({hint})")
+
+
+def _models(model: str, fps: float, q: float) -> tuple[np.ndarray, np.ndarray]:
+    """(F, Q) of one axis, as :func:`uavcine.estimation.kalman.cv_model` / ``ca_model``."""
+    dt = 1.0 / fps
+    if model == "cv":
+        return np.array([[1.0, dt], [0.0, 1.0]]), q * np.array(
+            [[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]
+        )
+    f = np.array([[1.0, dt, dt**2 / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    qm = q * np.array(
+        [
+            [dt**5 / 20, dt**4 / 8, dt**3 / 6],
+            [dt**4 / 8, dt**3 / 3, dt**2 / 2],
+            [dt**3 / 6, dt**2 / 2, dt],
+        ]
+    )
+    return f, qm
+
+
+def _riccati(
+    f: np.ndarray, q: np.ndarray, r: float, p0: np.ndarray, steps: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gains (steps, n) and P_{k+1|k} (steps + 1, n, n) of one axis, as
+    :func:`uavcine.estimation.kalman.riccati` (Joseph form)."""
+    n = f.shape[0]
+    eye = np.eye(n)
+    p = p0.copy()
+    gain = np.empty((steps, n))
+    p_pred = np.empty((steps + 1, n, n))
+    for k in range(steps + 1):
+        pp = f @ p @ f.T + q
+        p_pred[k] = pp
+        if k == steps:
+            break
+        kk = pp[:, 0] / (pp[0, 0] + r)
+        gain[k] = kk
+        ikh = eye.copy()
+        ikh[:, 0] -= kk
+        p = ikh @ pp @ ikh.T + r * np.outer(kk, kk)
+    return gain, p_pred
+
+
+def _polyfit_weights(window: int, degree: int) -> np.ndarray:
+    """p*_{t+1} = sum_j w_j z_{t-j}, as :func:`uavcine.estimation.estimators.polyfit_weights`."""
+    tau = -np.arange(window, dtype=np.float64)
+    v = np.vander(tau, degree + 1, increasing=True)
+    out: np.ndarray = np.ones(degree + 1) @ np.linalg.pinv(v)
+    return out
+
+
+def _sigmas(sigma: float | tuple[float, float, float]) -> tuple[float, float, float]:
+    if isinstance(sigma, int | float):
+        s = float(sigma)
+        out = (s, s, s)
+    else:
+        out = (float(sigma[0]), float(sigma[1]), float(sigma[2]))
+    if not all(math.isfinite(v) and v >= 0 for v in out):
+        raise ValueError(f"'sigma' must be finite and >= 0: {sigma!r}")
+    return out
+
+
+class OnlineKalman:
+    """Per-axis Kalman filter (constant velocity or acceleration), one fix per call.
+
+    Parameters
+    ----------
+    model : {"cv", "ca"}
+        The motion model (:func:`uavcine.estimation.kalman.cv_model`, ``ca_model``).
+    fps : float
+        Frame rate F [Hz].
+    sigma : float or (float, float, float)
+        Measurement noise per WCS axis [m].
+    process_noise : float
+        Spectral density q of the model's white noise.
+
+    Attributes
+    ----------
+    ready : bool
+        A prediction is available (after n fixes: 2 for CV, 3 for CA).
+    pe, pn, pu : float
+        p*_{t+1} after the last update, WCS [m].
+    var : (float, float, float)
+        Var(p_{t+1} - p*_{t+1}) per axis under the model [m^2].
+    """
+
+    __slots__ = (
+        "_f",
+        "_first",
+        "_gain",
+        "_k",
+        "_n",
+        "_states",
+        "_var",
+        "pe",
+        "pn",
+        "pu",
+        "ready",
+        "var",
+    )
+
+    def __init__(
+        self,
+        model: str,
+        fps: float,
+        sigma: float | tuple[float, float, float],
+        process_noise: float,
+    ) -> None:
+        if model not in ("cv", "ca"):
+            raise ValueError(f"'model' must be 'cv' or 'ca': {model!r}")
+        f, qm = _models(model, float(fps), float(process_noise))
+        n = f.shape[0]
+        self._n = n
+        self._f = tuple(tuple(float(v) for v in row) for row in f)
+        # The state at frame n - 1 from the first n fixes (kalman.py's start-up).
+        g = (
+            np.array([[0.0, 1.0], [-fps, fps]])
+            if n == 2
+            else np.array(
+                [[0.0, 0.0, 1.0], [fps / 2, -2 * fps, 1.5 * fps], [fps**2, -2 * fps**2, fps**2]]
+            )
+        )
+        self._first = tuple(tuple(float(v) for v in row) for row in g)
+        gains: list[tuple[tuple[float, ...], ...]] = []
+        variances: list[tuple[float, ...]] = []
+        per_axis = [self._schedule(f, qm, max(s * s, _R_FLOOR), g) for s in _sigmas(sigma)]
+        length = max(len(a[0]) for a in per_axis)
+        for i in range(length):
+            gains.append(tuple(a[0][min(i, len(a[0]) - 1)] for a in per_axis))
+        for i in range(length + 1):
+            variances.append(tuple(a[1][min(i, len(a[1]) - 1)] for a in per_axis))
+        self._gain = tuple(gains)  # [update i][axis] -> gain (n,)
+        self._var = tuple(variances)  # [prediction i][axis] -> P_{k+1|k}[0, 0]
+        self.reset()
+
+    @staticmethod
+    def _schedule(
+        f: np.ndarray, qm: np.ndarray, r: float, g: np.ndarray
+    ) -> tuple[list[tuple[float, ...]], list[float]]:
+        """Gains and predicted position variances of one axis, up to convergence."""
+        p0 = r * (g @ g.T)  # P0 = G R G', as the batch filter
+        block = 256
+        gain, p_pred = _riccati(f, qm, r, p0, block)
+        while gain.shape[0] < _MAX_SCHEDULE:
+            step = np.abs(np.diff(gain, axis=0)).max(axis=-1)
+            done = step <= GAIN_TOL * np.abs(gain[-1]).max()
+            if done.any():
+                stop = int(np.argmax(done)) + 2
+                gain, p_pred = gain[:stop], p_pred[: stop + 1]
+                break
+            gain, p_pred = _riccati(f, qm, r, p0, gain.shape[0] + block)
+        return ([tuple(float(v) for v in k) for k in gain], [float(p[0, 0]) for p in p_pred])
+
+    def reset(self) -> None:
+        """Forget every fix."""
+        self._k = 0
+        self._states: list[list[float]] = [[0.0] * self._n for _ in range(3)]
+        self.ready = False
+        self.pe = self.pn = self.pu = math.nan
+        self.var = (math.nan, math.nan, math.nan)
+
+    def update(self, e: float, n: float, u: float) -> bool:
+        """Take the fix of the next frame (WCS [m]); True when a prediction is available."""
+        k = self._k
+        self._k = k + 1
+        nst = self._n
+        k0 = nst - 1
+        z = (e, n, u)
+        states = self._states
+        f = self._f
+        if k < k0:
+            for axis in range(3):
+                states[axis][k] = z[axis]  # the first fixes, oldest first
+            return False
+        if k == k0:
+            g = self._first
+            for axis in range(3):
+                hist = states[axis]
+                hist[k0] = z[axis]
+                states[axis] = [sum(g[i][j] * hist[j] for j in range(nst)) for i in range(nst)]
+            i_var = 0
+        else:
+            i = k - k0 - 1
+            gains = self._gain[i if i < len(self._gain) else -1]
+            # x = F x; x = x + K (z - x[0]), written out: F is upper triangular with unit
+            # diagonal (dt on the first, dt^2 / 2 on the second off-diagonal).
+            dt = f[0][1]
+            for axis in range(3):
+                x = states[axis]
+                kk = gains[axis]
+                if nst == 2:
+                    p0 = x[0] + dt * x[1]
+                    y = z[axis] - p0
+                    states[axis] = [p0 + kk[0] * y, x[1] + kk[1] * y]
+                else:
+                    p0 = x[0] + dt * x[1] + f[0][2] * x[2]
+                    v0 = x[1] + dt * x[2]
+                    y = z[axis] - p0
+                    states[axis] = [p0 + kk[0] * y, v0 + kk[1] * y, x[2] + kk[2] * y]
+            i_var = i + 1
+        f0 = f[0]
+        if nst == 2:
+            self.pe, self.pn, self.pu = (x[0] + f0[1] * x[1] for x in states)
+        else:
+            self.pe, self.pn, self.pu = (x[0] + f0[1] * x[1] + f0[2] * x[2] for x in states)
+        self.var = self._var[i_var if i_var < len(self._var) else -1]  # type: ignore[assignment]
+        self.ready = True
+        return True
+
+
+class OnlinePolyfit:
+    """Least-squares polynomial over the last ``window`` fixes, one frame on (FIR), per call.
+
+    Parameters and attributes as :class:`OnlineKalman` (``window``, ``degree``: the fit's;
+    a prediction is available from the third fix on, as in the batch).
+    """
+
+    __slots__ = ("_hist", "_k", "_s2", "_weights", "_window", "pe", "pn", "pu", "ready", "var")
+
+    def __init__(self, window: int, degree: int, sigma: float | tuple[float, float, float]) -> None:
+        s = _sigmas(sigma)
+        self._s2 = (s[0] * s[0], s[1] * s[1], s[2] * s[2])
+        self._window = int(window)
+        # Weights (newest first) and sum w^2 for k = 3 .. window samples.
+        weights: list[tuple[tuple[float, ...], float]] = []
+        for k in range(1, window + 1):
+            if k < 3:
+                weights.append(((), 0.0))
+                continue
+            wp = _polyfit_weights(k, min(degree, k - 1))
+            weights.append((tuple(float(v) for v in wp), float(wp @ wp)))
+        self._weights = tuple(weights)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every fix."""
+        self._k = 0
+        self._hist = [[0.0] * self._window for _ in range(3)]  # rings, newest at k % window
+        self.ready = False
+        self.pe = self.pn = self.pu = math.nan
+        self.var = (math.nan, math.nan, math.nan)
+
+    def update(self, e: float, n: float, u: float) -> bool:
+        """Take the fix of the next frame (WCS [m]); True when a prediction is available."""
+        k = self._k
+        self._k = k + 1
+        w = self._window
+        slot = k % w
+        hist = self._hist
+        hist[0][slot], hist[1][slot], hist[2][slot] = e, n, u
+        count = k + 1 if k + 1 < w else w
+        if count < 3:
+            return False
+        wp, ssq = self._weights[count - 1]
+        pred = [0.0, 0.0, 0.0]
+        for axis in range(3):
+            ring = hist[axis]
+            acc = 0.0
+            for j in range(count):
+                acc += wp[j] * ring[(slot - j) % w]
+            pred[axis] = acc
+        self.pe, self.pn, self.pu = pred[0], pred[1], pred[2]
+        s2 = self._s2
+        self.var = (s2[0] * ssq, s2[1] * ssq, s2[2] * ssq)
+        self.ready = True
+        return True
+
+
+def make_online(
+    name: str, fps: float, sigma: float | tuple[float, float, float]
+) -> OnlineKalman | OnlinePolyfit | None:
+    """The on-line estimator called ``name`` (:func:`online_parameters`); None for the paper's
+    readings. The steady-state Kalman variants run the same filter as the time-varying ones:
+    they differ from it only in the first second's variance."""
+    par = online_parameters(name)
+    if par is None:
+        return None
+    if par.kind == "polyfit":
+        return OnlinePolyfit(par.window, par.degree, sigma)
+    return OnlineKalman("cv" if par.kind == "kalman-cv" else "ca", fps, sigma, par.process_noise)
+
+
+def _nodes(n: int) -> tuple[tuple[float, float], ...]:
+    xi, w = np.polynomial.legendre.leggauss(n)
+    return tuple(zip(xi.tolist(), w.tolist(), strict=True))
+
+
+#: Gauss-Legendre nodes of :func:`gaussian_disk_exceedance`'s integral.
+_NODES = _nodes(48)
+#: Beyond this many standard deviations from the circle, P(|X| > R) is 0 or 1 to 1e-16
+#: (the 2D tail exp(-k^2 / 2)).
+_SURE = 8.5
+_SQRT2 = math.sqrt(2.0)
+_SQRT2PI = math.sqrt(2.0 * math.pi)
+
+
+def gaussian_disk_exceedance(
+    m1: float, m2: float, c11: float, c12: float, c22: float, radius: float
+) -> float:
+    """P(|X| > R) for X ~ N((m1, m2), [[c11, c12], [c12, c22]]) [px, px^2], one frame, in
+    :mod:`math` (no scipy: the monitor's import stays light).
+
+    Isotropic covariance s^2 I (the test of :func:`uavcine.estimation.failure.disk_exceedance`),
+    the mean at distance a from the centre: in the coordinates u along the mean and v across,
+    P(|X| <= R) = int phi(u; s) erf(R cos t / (s sqrt 2)) R cos t dt with u = R sin t - a, by
+    48-point Gauss-Legendre over u within +-8 s (within 2e-9 of Marcum's Q, a test checks it),
+    and 0 or 1 outright when the circle is more than 8.5 s from the mean. Any other covariance:
+    the dominant-axis integral of ``disk_exceedance`` is not repeated here; its variance is
+    taken as the mean of the two (a documented approximation, only for per-axis sigmas that
+    differ or non-square pixels).
+
+    >>> p = gaussian_disk_exceedance(0.0, 0.0, 4.0, 0.0, 4.0, 2.0)
+    >>> abs(p - math.exp(-0.5)) < 1e-9
+    True
+    """
+    if not radius > 0:
+        return 1.0
+    var = 0.5 * (c11 + c22)
+    a = math.hypot(m1, m2)
+    if not var > 0:
+        return 1.0 if a > radius else 0.0
+    s = math.sqrt(var)
+    if radius - a > _SURE * s:
+        return 0.0
+    if a - radius > _SURE * s:
+        return 1.0
+    lo = (a - 8.0 * s) / radius
+    hi = (a + 8.0 * s) / radius
+    if lo >= 1.0:
+        return 1.0  # the circle is outside u within +-8 s: P(|X| <= R) < 1e-15
+    lo = -1.0 if lo < -1.0 else lo
+    hi = 1.0 if hi > 1.0 else hi
+    ta, tb = math.asin(lo), math.asin(hi)
+    half = 0.5 * (tb - ta)
+    mid = ta + half
+    k = radius / (s * _SQRT2)
+    acc = 0.0
+    for x, w in _NODES:
+        t = mid + half * x
+        c = math.cos(t)
+        u = (radius * math.sin(t) - a) / s
+        acc += w * math.exp(-0.5 * u * u) * math.erf(k * c) * c
+    p = 1.0 - acc * half * radius / (s * _SQRT2PI)
+    return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)

@@ -333,3 +333,17 @@ def test_kalman_estimators_in_the_loop(loop_data):
         simulate_estimators(*args, ests, sigma=0.3, placement="nope")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="'p_threshold' must be in"):
         simulate_estimators(*args, ests, sigma=0.3, p_threshold=1.0)
+
+
+def test_disk_exceedance_far_from_the_circle_is_0_or_1_without_overflow() -> None:
+    """scipy's ncx2.sf(7e-9, 2, 789) overflows; far cases are 0 or 1 outright, and the shortcut
+    agrees with the exact value just inside its range."""
+    from uavcine.estimation.failure import FAR, disk_exceedance
+
+    iso = np.eye(2)
+    assert disk_exceedance([28.1, 0.0], iso, 7e-9) == 1.0  # a reach cut to ~0 px
+    assert disk_exceedance([0.0, 0.0], iso, FAR + 0.01) == 0.0
+    aniso = np.array([[4.0, 1.0], [1.0, 1.0]])
+    assert disk_exceedance([100.0, 0.0], aniso, 2.0) == 1.0
+    near = disk_exceedance([0.0, 0.0], iso, FAR - 0.01)  # computed: exp(-R^2 / 2)
+    assert near == pytest.approx(np.exp(-0.5 * (FAR - 0.01) ** 2), rel=1e-6)

@@ -26,10 +26,13 @@ from scipy.stats import ncx2
 
 from uavcine.util.validation import FloatArray
 
-__all__ = ["DEFAULT_NODES", "disk_exceedance"]
+__all__ = ["DEFAULT_NODES", "FAR", "disk_exceedance"]
 
 #: Quadrature nodes of :func:`disk_exceedance`.
 DEFAULT_NODES = 64
+#: Beyond this many standard deviations between the mean and the circle, P is 0 or 1 (the
+#: Gaussian tail there is below 1e-17).
+FAR = 8.5
 
 
 # --- Failure probability -------------------------------------------------------------------
@@ -97,6 +100,14 @@ def disk_exceedance(
     trace = a + d
     todo = rr > 0  # R = 0: any displacement fails
     iso = todo & (np.abs(a - d) <= 1e-9 * trace) & (np.abs(b) <= 1e-9 * trace) & (trace > 0)
+    # Far from the circle (the mean more than FAR standard deviations of the major axis inside
+    # or outside it) the answer is 0 or 1 to double precision; scipy's ncx2 overflows there.
+    sd = np.sqrt(np.maximum(0.5 * (trace + np.hypot(a - d, 2 * b)), 0.0))
+    gap = np.hypot(m1, m2) - rr
+    outside, inside = todo & (gap > FAR * sd), todo & (-gap > FAR * sd)
+    out[inside] = 0.0
+    todo = todo & ~outside & ~inside
+    iso = iso & todo
     if iso.any():
         var = 0.5 * trace[iso]
         out[iso] = ncx2.sf(rr[iso] ** 2 / var, 2, (m1[iso] ** 2 + m2[iso] ** 2) / var)

@@ -108,8 +108,11 @@ def simulate_estimators(
     sigma : float or array_like, shape (3,)
         The target sensor's per-axis standard deviation the estimators assume [m].
     uav_sigma : float or array_like, shape (3,), optional
-        The UAV receiver's per-axis standard deviation [m] (default ``sigma``): its error moves
-        the camera, so it adds to the predicted covariance of the image offset.
+        The UAV receiver's per-axis standard deviation [m] (default ``sigma``). With the
+        tracker-aware rule its error moves the camera between frames t and t + 1, so it adds to
+        the predicted covariance of the displacement; with the paper's rule it does not count:
+        the ground truth sees the target and the predicted position through the same displaced
+        camera, and the error cancels (counting it made P(failure) 12 % too pessimistic).
     placement : {"ulm", "estimator"}
         Place the UAV by uniform linear motion (the paper, default) or by each estimator's
         prediction and predicted velocity (heading).
@@ -249,7 +252,8 @@ def _failure_probability(
     # With the tracker-aware rule the failure is a displacement beyond the reach from the
     # tracker's box (zeros with the paper's rule).
     mean = np.stack([np.sum(j1 * rel, axis=-1), np.sum(j2 * rel, axis=-1)], axis=-1) - loop.box
-    var = est.variance + uav_var  # (M, 3): per WCS axis, independent
+    # (M, 3): per WCS axis, independent; the UAV's error only where it does not cancel.
+    var = est.variance + uav_var if config.rule == "tracker" else est.variance
     # S = J diag(var) J' (2 x 2, symmetric)
     c11 = np.sum(j1 * j1 * var, axis=-1)
     c12 = np.sum(j1 * j2 * var, axis=-1)

@@ -255,7 +255,7 @@ def check_plan(
     policy = config.r_max
     spec = est.spec()
     sigma = plan.noise.axis_sigma("target")
-    uav_sigma = plan.noise.axis_sigma("uav") if est.rule == "tracker" else 0.0
+    uav_sigma = plan.noise.axis_sigma("uav")  # counted where it does not cancel (the loop's call)
     merge = round(check_merge_gap(merge_gap_s) * fps)
 
     # Trajectory frames [first, last] of each shot, and the judged ones (after the warm-up).

@@ -208,3 +208,13 @@ def test_closed_loop_with_dynamics() -> None:
     np.testing.assert_allclose(
         r @ np.swapaxes(r, -1, -2), np.broadcast_to(np.eye(3), r.shape), atol=1e-12
     )
+
+
+def test_fly_leaves_its_input_alone_for_one_clip() -> None:
+    """For one clip the transposed start is contiguous, so a view of the setpoints: flying must
+    not write the UAV's state into them (it did: check-plan's first setpoint of every shot)."""
+    s = np.zeros((1, 90, 3))
+    s[:, :, 0] = np.linspace(0.0, 30.0, 90)
+    before = s.copy()
+    fly(s, 30.0, M210_Z30, v0=np.array([[5.0, 0.0, 0.0]]))
+    np.testing.assert_array_equal(s, before)

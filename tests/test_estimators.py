@@ -290,7 +290,7 @@ def test_paper_estimator_reproduces_simulate_variants(loop_data):
 def test_oracle_probability_is_exact_without_uav_noise(loop_data):
     p, zt, _ = loop_data
     m = protocol_motion(MotionType.CHASE, 8.0)
-    cfg = SimulationConfig(q_estimator="oracle")
+    cfg = SimulationConfig(q_estimator="oracle", dynamics="teleport")  # where commanded
     out = simulate_estimators(
         p,
         p + 0.3 * zt,

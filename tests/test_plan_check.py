@@ -361,7 +361,7 @@ def test_outputs_are_deterministic(tmp_path: Path) -> None:
     assert str(tmp_path) not in json.dumps(summary)
 
 
-@pytest.mark.parametrize(("name", "code"), [("plan-ride.yaml", 1), ("plan-synthetic.json", 0)])
+@pytest.mark.parametrize(("name", "code"), [("plan-ride.yaml", 1), ("plan-synthetic.json", 1)])
 def test_examples_check(name: str, code: int, tmp_path: Path) -> None:
     check = check_plan(load_plan(EXAMPLES / name))
     assert check.exit_code == code
@@ -374,6 +374,12 @@ def test_examples_check(name: str, code: int, tmp_path: Path) -> None:
         paths = write_check(check, tmp_path, report=write_plan_report)
         assert paths["html"].stat().st_size > 10_000
         assert paths["timeline_png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    else:
+        # RTK-grade fixes: only the overhead pass fails, where the gimbal's tilt rate (120 deg/s,
+        # loop.dynamics) cannot keep the target centred and the tracker's box starts off centre.
+        bad = {s.name for s in check.shots if s.infeasible_frames}
+        assert bad == {"overhead"}
+        assert {iv.reason for s in check.shots for iv in s.intervals} == {"tracker"}
 
 
 def test_no_fix_flies_closer_than_the_minimum_safe_distance() -> None:

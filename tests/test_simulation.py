@@ -33,7 +33,8 @@ def test_oracle_rule_equals_ground_truth_without_uav_noise(motion_type: MotionTy
     every frame's prediction equals the projected failure (Eq 1, closed forms, gimbal and
     projection are one consistent model)."""
     true, measured, _ = _clips()
-    cfg = SimulationConfig(q_estimator="oracle")
+    # The UAV exactly where commanded: the teleporting reading (with dynamics it lags).
+    cfg = SimulationConfig(q_estimator="oracle", dynamics="teleport")
     motion = protocol_motion(motion_type, 8.0)
     for shot in (ShotType.LS, ShotType.CU):
         r = simulate(true, measured, np.zeros_like(true), motion, shot.coverage, cfg)
@@ -47,7 +48,8 @@ def test_ground_truth_offsets_match_the_public_projection() -> None:
     the predicted positions seen from the actual camera."""
     true, measured, uav = _clips()
     motion = protocol_motion(MotionType.ORBIT, 8.0)
-    still = simulate(true, measured, np.zeros_like(uav), motion, 0.675, SimulationConfig())
+    teleport = SimulationConfig(dynamics="teleport")  # the UAV where commanded
+    still = simulate(true, measured, np.zeros_like(uav), motion, 0.675, teleport)
     offsets = image_offsets_px(
         true[:, 3:], still.camera_position, still.cam_from_wcs, still.focal_length, 2.9e-6
     )

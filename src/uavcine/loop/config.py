@@ -154,6 +154,9 @@ class ClosedLoopResult:
         relative to the principal point, scaled to frame t + 1's focal length [px]; its
         magnitude per metre of focal length is the rule's a_t, and ``offset_px`` is then the
         displacement from it. Zeros with the paper's rule and at a clip's first decision.
+    setpoint : ndarray, shape (C, M, 3)
+        The UAV position commanded for frame t + 1, WCS [m] (where a teleporting UAV's receiver
+        says it is; a UAV with dynamics flies towards it).
     """
 
     t_next: FloatArray
@@ -171,6 +174,7 @@ class ClosedLoopResult:
     predicted_failure: np.ndarray
     failure: np.ndarray
     box_offset_px: FloatArray
+    setpoint: FloatArray
 
     @property
     def cam_from_wcs(self) -> FloatArray:

@@ -260,7 +260,7 @@ def fly(
     p_at = np.empty((n, 3, c))
     v_at = np.empty((n, 3, c))
     a_at = np.empty((n, 3, c))
-    p = np.ascontiguousarray(sp[:, 0].T)
+    p = sp[:, 0].T.copy()  # a copy: for one clip the transpose is contiguous, so a view
     v = np.ascontiguousarray(vel.T)
     e = np.empty((3, c))
     vd = np.empty((3, c))

@@ -32,7 +32,7 @@ from uavcine.loop.placement import (
     wcs_from_tcs_yaw,
     with_tracker_state,
 )
-from uavcine.model.geometry import headings_from_velocities
+from uavcine.model.geometry import headings_from_velocities, look_at_rotation
 from uavcine.model.motions import Motion
 from uavcine.util.validation import FloatArray
 
@@ -238,10 +238,12 @@ def _failure_probability(
 ) -> FloatArray:
     """P(|offset| > R_max) for the estimate's Gaussian, projected on the image (C, M)."""
     sx, sy = config.camera.pixel_size
-    # Rows r1, r2, r3 of cam_from_wcs: the gimbal's rows (TCS axes) yawed back to WCS.
-    # (the look is (M, 3, 3), or (C, M, 3, 3) with rate-limited dynamics)
-    rows = [wcs_from_tcs_yaw(loop.look[..., i, :], loop.cos, loop.sin) for i in range(3)]
-    rel = est.position - loop.commanded
+    # Decided, like Eq (1), for the pose the UAV is commanded to: the setpoint and the look-at
+    # gimbal (with dynamics the UAV lags behind them; the ground truth sees that, the decision
+    # cannot). Rows r1, r2, r3 of cam_from_wcs: the look-at rows (TCS axes) yawed back to WCS.
+    look = look_at_rotation(-loop.x_plan)  # (M, 3, 3)
+    rows = [wcs_from_tcs_yaw(look[:, i], loop.cos, loop.sin) for i in range(3)]
+    rel = est.position - loop.setpoint
     depth = np.sum(rows[2] * rel, axis=-1)
     front = depth > 0
     scale = loop.focal / np.where(front, depth, 1.0)

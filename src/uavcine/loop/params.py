@@ -29,7 +29,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BeforeValidator, TypeAdapter, ValidationError, WithJsonSchema
 
-from uavcine.loop.dynamics import DYNAMICS, TELEPORT
+from uavcine.loop.dynamics import DYNAMICS, M210_Z30, TELEPORT
 from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.feasibility import PAPER_W, RULES
 from uavcine.model.motions import MotionType
@@ -245,7 +245,7 @@ PARAMETERS: tuple[Param, ...] = (
     Param(
         "dynamics",
         Literal[tuple(DYNAMICS)],
-        TELEPORT.name,
+        M210_Z30.name,
         False,
         "UAV and gimbal dynamics: m210-z30 (a DJI Matrice 210 and Zenmuse Z30's speed, "
         "acceleration and gimbal rates) or teleport (at every setpoint at once)",

@@ -77,9 +77,7 @@ class Loop:
     heading: FloatArray  # (C, M) predicted TCS heading [rad]
     cos: FloatArray  # (C, M) cos(heading)
     sin: FloatArray  # (C, M) sin(heading)
-    # (C, M, 3) where the UAV's receiver says the camera is, WCS [m]: the setpoint when
-    # teleporting, the position flown with dynamics
-    commanded: FloatArray
+    setpoint: FloatArray  # (C, M, 3) the commanded UAV position, WCS [m]
     camera_position: FloatArray  # (C, M, 3) actual camera position, WCS [m]
     look: FloatArray  # (M, 3, 3) cam_from_tcs; (C, M, 3, 3) with rate-limited dynamics
     focal: FloatArray  # (C, M) focal length used [m]
@@ -115,6 +113,7 @@ class Loop:
             predicted_failure=labels[0],
             failure=labels[1],
             box_offset_px=self.box,
+            setpoint=self.setpoint,
         )
 
 
@@ -179,7 +178,7 @@ def place(
         heading=heading,
         cos=c,
         sin=sn,
-        commanded=flown,
+        setpoint=commanded,
         camera_position=camera_position,
         look=look,
         focal=focal,

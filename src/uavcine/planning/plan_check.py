@@ -123,7 +123,7 @@ TIMELINE_COLUMNS: dict[str, str] = {
         for s in SHOT_TYPES
     },
     "tightest": "tightest feasible shot type, empty when none",
-    "uav_e_m": "commanded UAV position (= its own fix), WCS east [m]",
+    "uav_e_m": "commanded UAV position (its setpoint for the frame), WCS east [m]",
     "uav_n_m": "... north [m]",
     "uav_u_m": "... up [m]",
     "target_e_m": "true target position, WCS east [m]",
@@ -336,7 +336,7 @@ def check_plan(
         )
         frames = np.arange(judged, last + 1) - tgt.origin
         m = len(frames)
-        commanded = res.camera_position[0] + z_uav[None, w0 + WARMUP_FRAMES : w1][0]
+        commanded = res.setpoint[0]
         cols.update(
             {
                 "frame": frames,

@@ -1,8 +1,11 @@
-"""Calibration of the trackers' search-radius factor w: estimator, experiment, presets."""
+"""Calibration of the trackers: the threshold estimator, the experiment end to end, the command."""
 
 from __future__ import annotations
 
+import functools
+import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -12,21 +15,21 @@ import typer
 from uavcine.cli.calibrate import register, replace_block
 from uavcine.experiments.calibration import (
     PAPER_W,
-    TRACKER_W,
-    TRACKER_W_CI,
     TrackerCalibration,
+    cells_table,
     compare_w,
-    r_max_for_tracker,
+    reach_table,
 )
 from uavcine.experiments.evaluation import EvaluationConfig
-from uavcine.experiments.jump_trials import jump_trials
+from uavcine.experiments.jump_trials import JumpTrials, jump_trials
+from uavcine.experiments.reach_fit import cell_crossings, fit_reach
 from uavcine.experiments.threshold_fit import fit_threshold, isotonic_crossing
 from uavcine.loop.simulation import SimulationConfig
 from uavcine.model.feasibility import AdaptiveRMax
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.model.tracker_models import TrackerModel, parse_tracker_models
 from uavcine.report.tracker_tables import calibration_table, comparison_table
-from uavcine.vision import TRACKER_NAMES
 
 
 def _log_logistic(rng: np.random.Generator, n: int, w: float, s: float, lo=0.2, hi=5.0):
@@ -132,20 +135,6 @@ def test_the_fit_is_deterministic_for_a_seed() -> None:
     assert fit_threshold(ratio, failed, seed=4) == fit_threshold(ratio, failed, seed=4)
 
 
-# --- the presets ---------------------------------------------------------------------------------
-
-
-def test_presets_cover_every_tracker_and_are_usable_r_max_policies() -> None:
-    assert set(TRACKER_W) == set(TRACKER_NAMES) == set(TRACKER_W_CI)
-    for name, w in TRACKER_W.items():
-        lo, hi = TRACKER_W_CI[name]
-        assert lo <= w <= hi
-        assert r_max_for_tracker(name) == AdaptiveRMax(w)
-    assert AdaptiveRMax().w == PAPER_W
-    with pytest.raises(ValueError, match="unknown tracker"):
-        r_max_for_tracker("goturn")
-
-
 # --- the experiment, end to end on a tiny grid -------------------------------------------------
 
 
@@ -156,21 +145,31 @@ def tiny() -> TrackerCalibration:
     t0 = time.perf_counter()
     trials = jump_trials("kcf", coverages=(0.2,), ratios=(0.5, 3.0), repeats=4, jitter=0.1,
                          render_size=(320, 180))  # fmt: skip
+    edge = jump_trials("kcf", coverages=(0.2,), ratios=(0.5, 1.5), borders=(25.0,), repeats=2,
+                       direction="border", jitter=0.1, render_size=(320, 180))  # fmt: skip
     pooled = fit_threshold(*trials.select(), n_boot=100)
-    return TrackerCalibration(trials, pooled, {0.2: pooled}, time.perf_counter() - t0)
+    both = JumpTrials.concatenate([trials, edge])
+    reach = fit_reach("kcf", cell_crossings(both, n_boot=50))
+    return TrackerCalibration(both, pooled, {0.2: pooled}, time.perf_counter() - t0, reach)
 
 
 def test_jump_trials_run_end_to_end(tiny: TrackerCalibration) -> None:
     t = tiny.trials
-    assert t.tracker == "kcf" and t.ratio.shape == (8,)
+    assert t.tracker == "kcf" and t.ratio.shape == (12,)
+    centred = np.isnan(t.border_px)
+    assert centred.sum() == 8
     assert t.valid.all()
     # The measured jump is the one asked for (camera displaced in its image plane).
     assert np.abs(t.ratio - t.nominal_ratio).max() < 0.1 + 0.02
     small, large = t.nominal_ratio == 0.5, t.nominal_ratio == 3.0
-    assert not t.failed[small].any()  # half a radius: KCF holds
+    assert not t.failed[small & centred].any()  # half a radius: KCF holds
     assert t.failed[large].all()  # three radii: beyond KCF's window
     assert 0.4 < tiny.pooled.w < 3.1
     assert np.allclose(t.roi_radius_px, 0.2 * 180 / 2, rtol=0.05)
+    # The model is at 360 lines, where the 18 px radius of these renders is 36 px: KCF reaches
+    # about a radius.
+    assert 0.5 * 36 < tiny.reach.slope * 36 + tiny.reach.intercept_px < 3.1 * 36
+    assert len(tiny.reach.cells) == 2
 
 
 def test_jump_trials_use_the_same_scenes_for_every_tracker() -> None:
@@ -191,6 +190,13 @@ def test_tables_and_doc_blocks(tiny: TrackerCalibration) -> None:
     table = calibration_table({"kcf": tiny})
     assert table.splitlines()[0].startswith("| tracker |")
     assert "| kcf |" in table
+    models = reach_table({"kcf": tiny})
+    assert models.splitlines()[0].startswith("| tracker | slope [95 % CI] |")
+    assert models.splitlines()[2].startswith(f"| kcf | {tiny.reach.slope:.2f} [")
+    cells = cells_table({"kcf": tiny}).splitlines()
+    assert cells[0] == "| coverage | r [px] | b [px] | jumps | kcf |"
+    assert cells[2].startswith("| 0.2 | 36 | centred | random |")  # in px at 360 lines
+    assert re.match(r"\| 0\.2 \| 3[67] \| 50 \| border \| \S", cells[3])  # off axis: wider
     text = "# T\n\nintro\n\n<!-- calibration:begin -->\nold\n<!-- calibration:end -->\n\nend\n"
     new = replace_block(text, "<!-- calibration:begin -->", "<!-- calibration:end -->", table)
     assert "old" not in new and table in new and new.endswith("end\n")
@@ -206,7 +212,8 @@ def test_compare_w_scores_the_same_tracker_failures_with_two_r_max(tmp_path: Pat
         tracks=(), synthetic=1, duration_s=3.0, motions=(MotionType.LTS,), shots=(ShotType.LS,),
         sigma_sweep=(),
     )  # fmt: skip
-    out = compare_w(["kcf"], {"kcf": 2.5}, config, render_size=(320, 180))
+    wide = TrackerModel("kcf", slope=2.5)
+    out = compare_w(["kcf"], {"kcf": wide}, config, render_size=(320, 180))
     base = out["kcf"]["w=1.5"]["mean"]
     wide = out["kcf"]["w=calibrated"]["mean"]
     # Same tracker failures (positives) under both R_max; a wider R_max predicts fewer failures.
@@ -216,7 +223,7 @@ def test_compare_w_scores_the_same_tracker_failures_with_two_r_max(tmp_path: Pat
     assert {k: base[k] for k in ("tp", "fp", "tn", "fn")} == {
         k: ref[k] for k in ("tp", "fp", "tn", "fn")
     }
-    assert "| kcf | 2.50 | LS |" in comparison_table(out)
+    assert "| kcf | 2.50 | LS |" in comparison_table(out)  # the model's slope
     # The comparison's R_max replaces the configured one.
     assert SimulationConfig().r_max == AdaptiveRMax(PAPER_W)
 
@@ -232,21 +239,38 @@ def test_calibrate_command_rewrites_docs_only_when_asked(
         """Unused."""
 
     register(app)
+    # Two coverages and one border distance keep the run to a few seconds.
+    import uavcine.experiments.calibration as calibration
+
+    small = functools.partial(calibration.calibrate, coverages=(0.1, 0.2), borders_px=(60.0,))
+    monkeypatch.setattr(calibration, "calibrate", small)
     doc = tmp_path / "trackers.md"
     original = "# T\n\n<!-- calibration:begin -->\nold\n<!-- calibration:end -->\n"
     doc.write_text(original, encoding="utf-8")
-    args = ["calibrate", "--tracker", "MedianFlow", "--repeats", "1", "--boot", "0", "--doc",
+    args = ["calibrate", "--tracker", "KCF", "--trials", "4", "--boot", "0", "--doc",
             str(doc)]  # fmt: skip
     app(args=[*args, "--json", str(tmp_path / "fits.json")], standalone_mode=False)
     out = capsys.readouterr().out
-    assert "| medianflow |" in out and "TRACKER_W = {" in out
+    assert "| kcf |" in out and "| tracker | slope [95 % CI] |" in out
     assert doc.read_text(encoding="utf-8") == original  # not asked: left alone
     assert not (tmp_path / "docs").exists()
-    assert "medianflow" in (tmp_path / "fits.json").read_text(encoding="utf-8")
-    app(args=[*args, "--write-docs"], standalone_mode=False)
+    fits = json.loads((tmp_path / "fits.json").read_text(encoding="utf-8"))
+    assert "kcf" in fits["calibration"] and "kcf" in fits["models"]["trackers"]
+    models = tmp_path / "presets.json"
+    app(args=[*args, "--write-docs", "--write-models", "--models", str(models)],
+        standalone_mode=False)  # fmt: skip
     text = doc.read_text(encoding="utf-8")
-    assert "old" not in text and "| medianflow |" in text
-    assert "Command: `uavcine calibrate --tracker MedianFlow --repeats 1 --boot 0`" in text
+    assert "old" not in text and "| kcf |" in text
+    command = "uavcine calibrate --tracker KCF --trials 4 --boot 0 --write-models --models"
+    assert f"Command: `{command} {models}`" in text
+    assert "<!-- tracker-models:begin -->" in text and "<!-- tracker-cells:end -->" in text
+    raw = json.loads(models.read_text(encoding="utf-8"))
+    assert raw["source"].startswith(f"`{command} {models}` (uavcine ")
+    assert "OpenCV 5." in raw["source"] and "seed 0" in raw["source"]
+    (model,) = parse_tracker_models(raw).values()
+    assert model.name == "kcf" and model.slope >= 0
+    with pytest.raises(ValueError, match="--write-models needs a calibration"):
+        app(args=["calibrate", "--compare-only", "--write-models"], standalone_mode=False)
     with pytest.raises(ValueError, match="--repeats must be >= 1"):
         app(args=["calibrate", "--repeats", "0"], standalone_mode=False)
     with pytest.raises(ValueError, match="one of --compare and --compare-only"):

@@ -2,20 +2,24 @@
 
 Usage::
 
-    uavcine calibrate [--tracker NAME ...] [--repeats 8] [--seed 0] [--boot 500] [--json PATH]
+    uavcine calibrate [--tracker NAME ...] [--trials N] [--repeats 1] [--seed 0] [--boot 500]
+                      [--json PATH] [--write-models [--models PATH]]
                       [--compare | --compare-only] [--workers N] [--write-docs [--doc PATH]]
 
-It measures each tracker's search-radius factor w (:func:`uavcine.experiments.calibration.
-calibrate`) and prints the table and the ``TRACKER_W`` literal; ``--compare`` also scores the rule
-with w = 1.5 and with the calibrated w against the trackers' failures (minutes);
-``--compare-only`` does that with the shipped ``TRACKER_W``. The documentation is left alone
-unless ``--write-docs`` is given: then the calibration, comparison and agreement blocks of
+It runs the one-frame jump trials of each tracker (centred ROIs and ROIs near a border, six ROI
+sizes; :func:`uavcine.experiments.calibration.calibrate`), fits each tracker's reach model
+(:mod:`uavcine.experiments.reach_fit`) and prints the tables. ``--write-models`` writes the
+presets, ``src/uavcine/data/tracker_models.json`` (``--models``; atomically, with a ``source``
+naming this command, the OpenCV version and the seed), which
+:func:`uavcine.model.tracker_models.load_tracker_models` reads. ``--compare`` also scores the
+rule with w = 1.5 and with the fitted models against the trackers' failures (minutes);
+``--compare-only`` does that with the shipped models. The documentation is left alone unless
+``--write-docs`` is given: then the calibration, model, comparison and agreement blocks of
 ``--doc`` (``docs/trackers.md``) are replaced, each atomically. Progress goes to stderr.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from pathlib import Path
@@ -23,6 +27,7 @@ from typing import Annotated
 
 import typer
 
+import uavcine
 from uavcine.cli.common import JSON_HELP, to_stdout, write_result
 from uavcine.util.extras import ensure
 from uavcine.util.io import write_text
@@ -30,6 +35,8 @@ from uavcine.util.io import write_text
 __all__ = ["calibrate_command", "register", "replace_block", "update_doc"]
 
 CALIBRATION_BLOCK = ("<!-- calibration:begin -->", "<!-- calibration:end -->")
+MODELS_BLOCK = ("<!-- tracker-models:begin -->", "<!-- tracker-models:end -->")
+CELLS_BLOCK = ("<!-- tracker-cells:begin -->", "<!-- tracker-cells:end -->")
 COMPARISON_BLOCK = ("<!-- comparison:begin -->", "<!-- comparison:end -->")
 AGREEMENT_BLOCK = ("<!-- agreement:begin -->", "<!-- agreement:end -->")
 
@@ -57,6 +64,7 @@ def update_doc(path: Path, markers: tuple[str, str], body: str) -> None:
 
 def _command(
     trackers: list[str] | None,
+    trials: int | None,
     repeats: int,
     seed: int,
     boot: int,
@@ -64,12 +72,15 @@ def _command(
     compare_only: bool,
     workers: int,
     json_out: Path | None,
+    write_models: bool = False,
+    models: Path | None = None,
 ) -> str:
     """The command line of this run (its non-default options), for the docs' notes."""
     words = ["uavcine calibrate"]
     words += [f"--tracker {t}" for t in trackers or ()]
+    words += [f"--trials {trials}"] if trials is not None else []
     for flag, value, default in (
-        ("--repeats", repeats, 8),
+        ("--repeats", repeats, 1),
         ("--seed", seed, 0),
         ("--boot", boot, 500),
         ("--workers", workers, 1),
@@ -79,6 +90,8 @@ def _command(
     words += ["--compare"] if compare else []
     words += ["--compare-only"] if compare_only else []
     words += [f"--json {json_out}"] if json_out is not None else []
+    words += ["--write-models"] if write_models else []
+    words += [f"--models {models}"] if models is not None else []
     return " ".join(words)
 
 
@@ -91,19 +104,36 @@ def calibrate_command(
         list[str] | None,
         typer.Option(help="Tracker(s) to calibrate: kcf, csrt, mosse, medianflow, mil [all]."),
     ] = None,
-    repeats: Annotated[int, typer.Option(help="Trials per (coverage, jump ratio).")] = 8,
+    trials: Annotated[
+        int | None,
+        typer.Option(
+            help="Trials per (coverage, border) cell [per tracker: kcf, mosse, medianflow 32, "
+            "csrt 24, mil 20]."
+        ),
+    ] = None,
+    repeats: Annotated[int, typer.Option(help="Repeats of each cell's trials.")] = 1,
     seed: Annotated[int, typer.Option(help="Seed of the trials' scenes and the bootstrap.")] = 0,
     boot: Annotated[int, typer.Option(help="Bootstrap resamples of each fit (0: none).")] = 500,
     compare: Annotated[
-        bool, typer.Option("--compare", help="Also score w = 1.5 against the calibrated w.")
+        bool, typer.Option("--compare", help="Also score w = 1.5 against the fitted models.")
     ] = False,
     compare_only: Annotated[
         bool,
-        typer.Option("--compare-only", help="Skip the calibration; compare with TRACKER_W."),
+        typer.Option("--compare-only", help="Skip the calibration; compare the shipped models."),
     ] = False,
     workers: Annotated[int, typer.Option(help="Processes for the comparison.")] = 1,
     json_out: Annotated[
         Path | None, typer.Option("--json", help=f"The fits and comparison. {JSON_HELP}")
+    ] = None,
+    write_models: Annotated[
+        bool,
+        typer.Option(
+            "--write-models", help="Write the fitted presets to --models (off by default)."
+        ),
+    ] = False,
+    models: Annotated[
+        Path | None,
+        typer.Option(help="The presets file --write-models writes [the package's own]."),
     ] = None,
     write_docs: Annotated[
         bool,
@@ -114,6 +144,8 @@ def calibrate_command(
     ),
 ) -> None:
     """Measure each tracker's search-radius factor w on rendered one-frame jumps."""
+    if trials is not None and trials < 1:
+        raise ValueError(f"--trials must be >= 1: {trials}")
     if repeats < 1:
         raise ValueError(f"--repeats must be >= 1: {repeats}")
     if boot < 0:
@@ -122,50 +154,71 @@ def calibrate_command(
         raise ValueError(f"--workers must be >= 1: {workers}")
     if compare and compare_only:
         raise ValueError("give one of --compare and --compare-only")
+    if write_models and compare_only:
+        raise ValueError("--write-models needs a calibration: drop --compare-only")
     if json_out is not None and json_out.is_dir():
         raise ValueError(f"--json {json_out}: is a folder")
+    if models is not None and models.is_dir():
+        raise ValueError(f"--models {models}: is a folder")
     if write_docs and doc.exists() and not doc.is_file():
         raise ValueError(f"--doc {doc}: is not a file")
     ensure("vision", "cv2")
     # Imported here, not at the top: OpenCV and the model stack would otherwise load with every
     # command of the CLI, which registers this one at start-up.
+    import cv2
+
     from uavcine.experiments.calibration import (
+        CALIBRATION_TRIALS,
         COMPARISON_CONFIG,
-        TRACKER_W,
         calibrate,
+        cells_table,
         compare_w,
+        models_payload,
+        reach_table,
     )
-    from uavcine.experiments.jump_trials import CALIBRATION_COVERAGES, CALIBRATION_RATIOS
-    from uavcine.report.tracker_tables import (
-        agreement_table,
-        calibration_table,
-        comparison_table,
-        w_cell,
-    )
+    from uavcine.experiments.jump_trials import CALIBRATION_BORDERS_PX, CALIBRATION_COVERAGES
+    from uavcine.model.tracker_models import TrackerModel, models_path
+    from uavcine.report.tracker_tables import agreement_table, calibration_table, comparison_table
+    from uavcine.util.io import write_json
     from uavcine.vision.trackers import TRACKER_NAMES, make_tracker
 
     names = [make_tracker(t).name for t in tracker] if tracker else list(TRACKER_NAMES)
-    command = _command(tracker, repeats, seed, boot, compare, compare_only, workers, json_out)
+    command = _command(
+        tracker, trials, repeats, seed, boot, compare, compare_only, workers, json_out,
+        write_models, models if write_models else None,
+    )  # fmt: skip
     t_all = time.perf_counter()
     say = _err if to_stdout(json_out) else typer.echo  # stdout holds the JSON alone
-    w_used: dict[str, float] = {}
+    fitted: dict[str, TrackerModel] | None = None
     out: dict[str, object] = {}
     if not compare_only:
 
         def report(name: str, done: int, total: int) -> None:
-            if done == total or done % 12 == 0:
-                _err(f"  {name}: {done}/{total}")
+            if done == total or done % 20 == 0:
+                _err(f"  {name}: {done}/{total} cells")
 
-        cal = calibrate(names, repeats=repeats, seed=seed, n_boot=boot, progress=report)
-        table = calibration_table(cal)
+        cal = calibrate(
+            names, trials=trials, repeats=repeats, seed=seed, n_boot=boot, progress=report
+        )
         seconds = time.perf_counter() - t_all
-        say(table)
-        w_used = {n: tc.pooled.w for n, tc in cal.items()}
-        say("\nTRACKER_W = {")
-        for n, tc in cal.items():
-            say(f'    "{n}": {tc.pooled.w:.2f},  # 95 % CI {w_cell(tc.pooled)}')
-        say("}")
+        w_table, r_table, c_table = calibration_table(cal), reach_table(cal), cells_table(cal)
+        say(w_table + "\n\n" + r_table + "\n\n" + c_table)
         _err(f"\ncalibration: {seconds:.0f} s")
+        per_cell = (
+            f"{trials}" if trials is not None
+            else ", ".join(f"{n} {CALIBRATION_TRIALS[n]}" for n in names)
+        )  # fmt: skip
+        design = (
+            f"{len(CALIBRATION_COVERAGES)} coverages x (centred + up to "
+            f"{len(CALIBRATION_BORDERS_PX)} border distances), {per_cell} trials per cell"
+            f"{f' x {repeats}' if repeats > 1 else ''}, 640x360, {boot} bootstrap resamples"
+        )
+        source = (
+            f"`{command}` (uavcine {uavcine.__version__}, OpenCV {cv2.__version__}, seed {seed}; "
+            f"{design}; {seconds:.0f} s on one process)"
+        )
+        payload = models_payload(cal, source)
+        fitted = {n: tc.reach.model(source) for n, tc in cal.items()}
         out["calibration"] = {
             n: {
                 "pooled": tc.pooled.as_dict(),
@@ -175,17 +228,17 @@ def calibrate_command(
             }
             for n, tc in cal.items()
         }
+        out["models"] = payload
+        if write_models:
+            target = models if models is not None else models_path()
+            write_json(target, payload)
+            _err(f"wrote {target}")
         if write_docs:
-            note = (
-                f"Command: `{command}` ({len(CALIBRATION_COVERAGES)} coverages x "
-                f"{len(CALIBRATION_RATIOS)} jump ratios x {repeats} trials per tracker, "
-                f"640x360, {boot} bootstrap resamples); it took {seconds:.0f} s."
-            )
-            update_doc(doc, CALIBRATION_BLOCK, table + "\n\n" + note)
-    else:
-        w_used = {n: TRACKER_W[n] for n in names}
+            note = f"Command: `{command}` ({design}); it took {seconds:.0f} s."
+            update_doc(doc, CALIBRATION_BLOCK, w_table + "\n\n" + note)
+            update_doc(doc, MODELS_BLOCK, r_table + "\n\n" + note)
+            update_doc(doc, CELLS_BLOCK, c_table + "\n\n" + note)
     if compare or compare_only:
-        finite = {n: v for n, v in w_used.items() if math.isfinite(v)}
         t0 = time.perf_counter()
         last = [0.0]
 
@@ -195,7 +248,7 @@ def calibrate_command(
                 last[0] = now
                 _err(f"  comparison: {done}/{total} clips")
 
-        cmp = compare_w(list(finite), finite, workers=workers, progress=tick)
+        cmp = compare_w(names, fitted, workers=workers, progress=tick)
         seconds = time.perf_counter() - t0
         table = comparison_table(cmp)
         agreement = agreement_table(cmp)

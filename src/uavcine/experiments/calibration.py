@@ -1,33 +1,35 @@
-"""Each tracker's effective search-radius factor w, measured on rendered one-frame jumps.
+"""Each tracker's reach, measured on rendered one-frame jumps: the tracker models' presets.
 
-The paper's adaptive R_max = min(H/2, w k r) (:class:`uavcine.model.feasibility.AdaptiveRMax`) takes
-w = 1.5 for every tracker (the padding of the original KCF). Here w is measured: how far, in
-units of the ROI radius r, can the target's image jump in one frame before the tracker loses it?
+A tracker searches about its previous box, so what matters is how far the target's image may
+jump between two frames before it loses it: its *reach* R [px], a function of the ROI radius r
+and of the ROI's distance b to the nearest frame border
+(:class:`uavcine.model.tracker_models.TrackerModel`). The paper instead takes R_max = w k r with
+w = 1.5 for every tracker (:class:`uavcine.model.feasibility.AdaptiveRMax`, the model named
+``paper``).
 
-The experiment is :func:`uavcine.experiments.jump_trials.jump_trials` (one-frame jumps of the
-target's image, rendered, tracked), the estimator :func:`uavcine.experiments.threshold_fit.
-fit_threshold` (the jump ratio at which the failure probability crosses 50 %: w). This module
-runs both for every tracker (:func:`calibrate`), ships the results (:data:`TRACKER_W`,
-:data:`TRACKER_W_CI`, :func:`r_max_for_tracker`) and scores the rule with the paper's and the
-calibrated w against the trackers' failures (:func:`compare_w`).
+The experiment is :func:`uavcine.experiments.jump_trials.jump_trials`, run per tracker in two
+series over the coverages of :data:`~uavcine.experiments.jump_trials.CALIBRATION_COVERAGES`
+(ROI radius 18 to 153 px at 640x360): centred ROIs jumping in random directions that keep them
+in the frame (the free reach), and ROIs placed at the border distances of
+:data:`~uavcine.experiments.jump_trials.CALIBRATION_BORDERS_PX` jumping straight towards that
+border (the border's effect). Each cell's jumps are spread over what its geometry allows
+(:class:`~uavcine.experiments.jump_trials.JumpSpan`, up to :data:`CALIBRATION_SPANS` ROI radii).
+The estimator is :func:`uavcine.experiments.threshold_fit.fit_threshold` per cell (the jump, in
+pixels, at which the failure probability crosses 50 %) and
+:func:`uavcine.experiments.reach_fit.fit_reach` across cells (slope, intercept and border gain
+with bootstrap intervals). :func:`calibrate` runs it all; :func:`models_payload` is the content of
+``uavcine/data/tracker_models.json`` that ``uavcine calibrate --write-models`` writes
+(:mod:`uavcine.cli.calibrate`), and :func:`reach_table` / :func:`cells_table` the tables of
+docs/trackers.md. The centred series also gives the old search-radius factor w (the crossing in
+ROI radii: ``TrackerCalibration.pooled`` and ``by_coverage``, the ``calibration`` block).
 
-What w means for R_max. The jump is the displacement from the previous frame's position, where
-the tracker's box was. R_max in the paper bounds the target's distance from the image *centre*
-at t + 1; the tracker's reference is its box at t, which the gimbal's re-centring leaves off
-centre by frame t's own error (:mod:`uavcine.experiments.tracker_eval`, "what the tracker sees").
-The calibrated w is the tracker's reach; used in AdaptiveRMax it is the rule's R_max if the tracker
-searched about the image centre.
-
-Trackers whose reach is a fixed number of pixels (MIL: 25 px; MedianFlow's pyramid) have a w that
-depends on r and on the render size: the per-coverage fits show it.
-``uavcine calibrate`` (:mod:`uavcine.cli.calibrate`) measures every tracker and prints the table
-and the :data:`TRACKER_W` literal; with ``--compare`` it also runs the tracker evaluation with
-w = 1.5 and with the calibrated w; with ``--write-docs`` it rewrites the blocks of
-``docs/trackers.md`` (the tables are :mod:`uavcine.report.tracker_tables`).
+:func:`compare_w` scores the paper's rule with w = 1.5 and with each tracker's model as its
+radius against the trackers' failures.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -36,12 +38,14 @@ import numpy as np
 
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.jump_trials import (
+    CALIBRATION_BORDERS_PX,
     CALIBRATION_COVERAGES,
-    CALIBRATION_RATIOS,
+    JumpSpan,
     JumpTrials,
     jump_trials,
 )
 from uavcine.experiments.metrics import Confusion, aggregate
+from uavcine.experiments.reach_fit import ReachFit, cell_crossings, fit_reach
 from uavcine.experiments.threshold_fit import ThresholdFit, fit_threshold
 from uavcine.experiments.tracker_eval import agreement_row
 from uavcine.experiments.tracker_pool import CellJob, run_cell_jobs
@@ -52,60 +56,50 @@ from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import PAPER_W, AdaptiveRMax
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.model.tracker_models import CALIBRATION_HEIGHT_PX, TrackerModel, tracker_model
 from uavcine.vision.render import Renderer
 from uavcine.vision.trackers import TRACKER_NAMES, make_tracker
 
 __all__ = [
+    "CALIBRATION_SPANS",
+    "CALIBRATION_TRIALS",
     "COMPARISON_CONFIG",
     "PAPER_W",
-    "TRACKER_W",
-    "TRACKER_W_CI",
     "TrackerCalibration",
     "calibrate",
+    "cells_table",
     "compare_w",
-    "r_max_for_tracker",
+    "models_payload",
+    "reach_table",
 ]
 
-#: Effective w per tracker (pooled fit over the calibration's coverages, 640x360 renders of the
-#: Zenmuse Z30), printed by ``uavcine calibrate`` (OpenCV 5.1.0, seed 0, 8 trials per
-#: coverage x ratio; docs/trackers.md has the table and the per-coverage values). KCF's reach is
-#: about one ROI radius; CSRT's and MedianFlow's far beyond the paper's 1.5.
-TRACKER_W: dict[str, float] = {
-    "kcf": 1.03,
-    "csrt": 3.29,
-    "mosse": 1.94,
-    "medianflow": 6.37,
-    "mil": 1.21,
+#: Longest jump tried per tracker [ROI radii]: about twice the reach the centred calibration found
+#: (KCF 1.0 r, MIL 1.2 r, MOSSE 1.9 r, CSRT 3.3 r, MedianFlow 6.4 r at r = 18-54 px); the border
+#: cells stop where the jumped ROI would leave the frame altogether.
+CALIBRATION_SPANS: dict[str, float] = {
+    "kcf": 3.0,
+    "csrt": 6.0,
+    "mosse": 4.0,
+    "medianflow": 10.0,
+    "mil": 3.5,
 }
-#: 95 % percentile-bootstrap intervals of :data:`TRACKER_W` (500 resamples of the trials).
-TRACKER_W_CI: dict[str, tuple[float, float]] = {
-    "kcf": (0.99, 1.09),
-    "csrt": (3.22, 3.36),
-    "mosse": (1.85, 2.03),
-    "medianflow": (5.85, 7.06),
-    "mil": (1.11, 1.31),
+#: Trials per (coverage, border) cell of the calibration, per tracker, before ``repeats``: the
+#: grid that fits the CPU budget (docs/trackers.md, "Tracker models": about 20 min on one core
+#: for all five; CSRT and MIL cost 10-20 times KCF per trial).
+CALIBRATION_TRIALS: dict[str, int] = {
+    "kcf": 32,
+    "csrt": 24,
+    "mosse": 32,
+    "medianflow": 32,
+    "mil": 20,
 }
 
 
-#: The comparison run of w = 1.5 against the calibrated w (docs/trackers.md): two 10 s synthetic
-#: cyclists, all six motions x LS, MCU, CU, the default noise, no sweep.
+#: The comparison run of w = 1.5 against the tracker models (docs/trackers.md): two 10 s
+#: synthetic cyclists, all six motions x LS, MCU, CU, the default noise, no sweep.
 COMPARISON_CONFIG = EvaluationConfig(
     tracks=(), synthetic=2, duration_s=10.0, sigma_sweep=(), noise_sigma=default("noise_sigma")
 )
-
-
-def r_max_for_tracker(name: str) -> AdaptiveRMax:
-    """The adaptive R_max with a tracker's calibrated w (:data:`TRACKER_W`).
-
-    Examples
-    --------
-    >>> r_max_for_tracker("KCF").w == TRACKER_W["kcf"]
-    True
-    """
-    key = str(name).lower()
-    if key not in TRACKER_W:
-        raise ValueError(f"unknown tracker {name!r} (expected one of: {', '.join(TRACKER_W)})")
-    return AdaptiveRMax(w=TRACKER_W[key])
 
 
 # --------------------------------------------------------------------------------------------
@@ -120,19 +114,22 @@ class TrackerCalibration:
     Attributes
     ----------
     trials : JumpTrials
-        The experiment.
+        Both series of the experiment.
     pooled : ThresholdFit
-        Fit over every valid trial: the tracker's w.
+        Crossing in ROI radii over every valid centred trial: the old search-radius factor w.
     by_coverage : dict of float to ThresholdFit
-        Fit per coverage (w varies with the ROI size for fixed-pixel search regions).
+        The same per coverage.
     seconds : float
         Wall time of the trials [s].
+    reach : ReachFit
+        The reach model and its cells.
     """
 
     trials: JumpTrials
     pooled: ThresholdFit
     by_coverage: dict[float, ThresholdFit]
     seconds: float
+    reach: ReachFit
 
     @property
     def invalid(self) -> int:
@@ -144,80 +141,210 @@ def calibrate(
     trackers: Sequence[str] = TRACKER_NAMES,
     *,
     coverages: Sequence[float] = CALIBRATION_COVERAGES,
-    ratios: Sequence[float] = CALIBRATION_RATIOS,
-    repeats: int = 8,
+    borders_px: Sequence[float] = CALIBRATION_BORDERS_PX,
+    trials: Mapping[str, int] | int | None = None,
+    repeats: int = 1,
     seed: int = 0,
     n_boot: int = 500,
     render_size: tuple[int, int] = (640, 360),
     progress: Callable[[str, int, int], None] | None = None,
 ) -> dict[str, TrackerCalibration]:
-    """Run :func:`jump_trials` and :func:`fit_threshold` for each tracker.
+    """Run both series of :func:`jump_trials` and the fits for each tracker (module notes).
 
     Parameters
     ----------
     trackers : sequence of str
         Tracker names.
-    coverages, ratios, repeats, seed, render_size
+    coverages : sequence of float
+        Shot coverages.
+    borders_px : sequence of float
+        Border distances of the border series [px at 360 lines; scaled to the render].
+    trials : mapping of str to int, or int, optional
+        Trials per cell per tracker (default :data:`CALIBRATION_TRIALS`).
+    repeats, seed, render_size
         As for :func:`jump_trials`.
     n_boot : int
-        Bootstrap resamples per fit.
+        Bootstrap resamples per cell (and replicates of the model fit).
     progress : callable, optional
-        ``progress(tracker, done, total)``.
+        ``progress(tracker, done, total)`` in cells.
 
     Returns
     -------
     dict of str to TrackerCalibration
     """
     renderer = Renderer(ZENMUSE_Z30, render_size)
+    scale = render_size[1] / CALIBRATION_HEIGHT_PX
+    borders = [float(b) * scale for b in borders_px]
     out: dict[str, TrackerCalibration] = {}
     for name in trackers:
+        key = make_tracker(name).name
+        n = trials if isinstance(trials, int) else (trials or CALIBRATION_TRIALS)[key]
+        span = JumpSpan(0.25, CALIBRATION_SPANS[key], int(n))
+        total = len(coverages) * (1 + len(borders)) * span.trials
         t0 = time.perf_counter()
-        cb = None if progress is None else (lambda d, t, n=name: progress(n, d, t))
-        trials = jump_trials(
-            name,
-            coverages=coverages,
-            ratios=ratios,
-            repeats=repeats,
-            seed=seed,
-            renderer=renderer,
-            progress=cb,
-        )
+        centred = jump_trials(
+            key, coverages=coverages, ratios=span, repeats=repeats, seed=seed,
+            renderer=renderer, progress=_counter(progress, key, 0, total),
+        )  # fmt: skip
+        edge = jump_trials(
+            key, coverages=coverages, ratios=span, borders=borders, direction="border",
+            repeats=repeats, seed=seed, renderer=renderer,
+            progress=_counter(progress, key, len(coverages) * span.trials, total),
+        )  # fmt: skip
         seconds = time.perf_counter() - t0
-        pooled = fit_threshold(*trials.select(), n_boot=n_boot, seed=seed)
-        by_cov = {c: fit_threshold(*trials.select(c), n_boot=n_boot, seed=seed) for c in coverages}
-        out[trials.tracker] = TrackerCalibration(trials, pooled, by_cov, seconds)
+        both = JumpTrials.concatenate([centred, edge])
+        pooled = fit_threshold(*centred.select(), n_boot=n_boot, seed=seed)
+        by_cov = {
+            c: fit_threshold(*centred.select(c), n_boot=n_boot, seed=seed)
+            for c in coverages
+            if centred.select(c)[0].size
+        }
+        reach = fit_reach(key, cell_crossings(both, n_boot=n_boot, seed=seed))
+        out[key] = TrackerCalibration(both, pooled, by_cov, seconds, reach)
     return out
 
 
+def _counter(
+    progress: Callable[[str, int, int], None] | None, name: str, offset: int, total: int
+) -> Callable[[int, int], None] | None:
+    """A :func:`jump_trials` progress callback reporting to ``progress`` in the whole's cells."""
+    if progress is None:
+        return None
+    report = progress
+    return lambda done, _: report(name, offset + done, total)
+
+
+def models_payload(cal: Mapping[str, TrackerCalibration], source: str) -> dict[str, object]:
+    """The content of ``uavcine/data/tracker_models.json`` for a calibration: ``source`` and
+    one preset per tracker (:meth:`ReachFit.preset`), plus, for the record, each tracker's cells
+    (``cells``: coverage, border, direction, ROI radius, crossing with its interval) and the
+    trials' wall time; :func:`uavcine.model.tracker_models.load_tracker_models` reads
+    ``source`` and ``trackers`` only."""
+    return {
+        "source": source,
+        "trackers": {name: tc.reach.preset() for name, tc in cal.items()},
+        "cells": {name: [c.as_dict() for c in tc.reach.cells] for name, tc in cal.items()},
+        "seconds": {name: round(tc.seconds, 1) for name, tc in cal.items()},
+    }
+
+
 # --------------------------------------------------------------------------------------------
-# Precision and recall with w = 1.5 and with the calibrated w
+# Markdown tables of the models
+# --------------------------------------------------------------------------------------------
+
+
+def _num(v: float, digits: int = 2) -> str:
+    return "inf" if v == math.inf else "n/a" if not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def _with_ci(v: float, ci: tuple[float, float] | None, digits: int = 2) -> str:
+    if ci is None:
+        return _num(v, digits)
+    return f"{_num(v, digits)} [{_num(ci[0], digits)}, {_num(ci[1], digits)}]"
+
+
+def reach_table(cal: Mapping[str, TrackerCalibration | ReachFit]) -> str:
+    """The fitted coefficients per tracker with their 95 % intervals, and the reach they give
+    at the protocol's shots (LS, MCU, CU: r = 54, 121.5, 153 px at 360 lines) for a centred ROI
+    (b = 180 px)."""
+    head = ["tracker", "slope [95 % CI]", "intercept [px]", "border gain", "cap",
+            "R at LS / MCU / CU [px]", "cells (not fitted)", "trials (fails)",
+            "time [s]"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, item in cal.items():
+        fit = item.reach if isinstance(item, TrackerCalibration) else item
+        shots = fit.predict(np.array([54.0, 121.5, 153.0]), np.full(3, 180.0))
+        gain = _with_ci(fit.border_gain, fit.ci.get("border_gain"))
+        if fit.border_bound:
+            gain = f">= {gain} (never binds)"
+        row = [
+            name,
+            _with_ci(fit.slope, fit.ci.get("slope")),
+            _with_ci(fit.intercept_px, fit.ci.get("intercept_px"), 1),
+            gain,
+            _num(fit.cap_px, 0),
+            " / ".join(f"{v:.0f}" for v in shots),
+            f"{len(fit.cells)} ({len(fit.censored)})",
+        ]
+        if isinstance(item, TrackerCalibration):
+            valid = item.trials.valid
+            fails = int(np.count_nonzero(item.trials.failed & valid))
+            row += [f"{int(valid.sum())} ({fails})", f"{item.seconds:.0f}"]
+        else:
+            row += ["", ""]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def cells_table(cal: Mapping[str, TrackerCalibration]) -> str:
+    """The measured reach per cell [px at 360 lines]: one row per (ROI radius, border), one
+    column per tracker (``crossing (model)``; ``> x``: no crossing up to the longest jump x;
+    ``< x``: failures only; ``*``: frame-limited, not fitted)."""
+    keys: dict[tuple[float, float, str], float] = {}
+    for tc in cal.values():
+        for c in tc.reach.cells:
+            k = (c.coverage, -1.0 if math.isnan(c.border_px) else c.border_px, c.direction)
+            keys.setdefault(k, c.roi_radius_px)
+    order = sorted(keys, key=lambda k: (k[0], k[1] >= 0, -k[1]))
+    head = ["coverage", "r [px]", "b [px]", "jumps", *cal]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for k in order:
+        cov, b, d = k
+        row = [f"{cov:g}", f"{keys[k]:.0f}", "centred" if b < 0 else f"{b:.0f}", d]
+        for tc in cal.values():
+            cell = next(
+                (c for c in tc.reach.cells
+                 if (c.coverage, -1.0 if math.isnan(c.border_px) else c.border_px, c.direction)
+                 == k),
+                None,
+            )  # fmt: skip
+            if cell is None:
+                row.append("")
+                continue
+            f = cell.fit
+            model = float(tc.reach.predict(np.array(cell.roi_radius_px),
+                                           np.array(math.nan if b < 0 else b)))  # fmt: skip
+            if f.censored == "above":
+                row.append(f"> {cell.max_jump_px:.0f} ({model:.0f})")
+            elif f.censored == "below":
+                row.append(f"< {f.ci_high if math.isnan(f.w) else f.w:.0f} ({model:.0f})")
+            else:
+                mark = "" if cell.usable else "*"  # frame-limited: not fitted
+                row.append(f"{f.w:.0f}{mark} ({model:.0f})")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------
+# Precision and recall with w = 1.5 and with the tracker models
 # --------------------------------------------------------------------------------------------
 
 
 def compare_w(
     trackers: Sequence[str],
-    w: Mapping[str, float],
+    models: Mapping[str, TrackerModel] | None = None,
     config: EvaluationConfig = COMPARISON_CONFIG,
     *,
     render_size: tuple[int, int] = (640, 360),
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, dict[str, dict[str, dict[str, float | int | None]]]]:
-    """Score the rule against each tracker with the paper's w and with a calibrated w.
+    """Score the rule against each tracker with the paper's w = 1.5 and with the tracker's model.
 
-    The tracker's failures do not depend on R_max (the loop places the camera and sets the focal
-    length without it), so each tracker runs once per cell; only the rule's prediction is
-    recomputed with ``AdaptiveRMax(w[tracker])`` (a second vectorised closed loop).
+    The tracker's failures do not depend on the rule's radius (the loop places the camera and
+    sets the focal length without it), so each tracker runs once per cell; only the rule's
+    prediction is recomputed with the tracker's model as the radius (a second vectorised closed
+    loop, with ``config.sim.rule``).
 
     Parameters
     ----------
     trackers : sequence of str
         Tracker names.
-    w : mapping of str to float
-        Calibrated w per tracker (> 1, an :class:`AdaptiveRMax` requirement; smaller values are
-        raised to 1.01).
+    models : mapping of str to TrackerModel, optional
+        The models (default the shipped presets, :func:`uavcine.model.tracker_models.
+        tracker_model`).
     config : EvaluationConfig
-        The run (``sim.r_max`` is replaced by w = 1.5 and by the calibrated w).
+        The run (``sim.r_max`` is replaced by w = 1.5 and by the tracker's model).
     render_size : (int, int)
         (W, H) of the renders.
     workers : int
@@ -228,12 +355,12 @@ def compare_w(
     Returns
     -------
     dict
-        ``out[tracker][label][row]`` with label ``"w=1.5"`` or ``"w=calibrated"`` and row a shot
-        name or ``"mean"``: precision, recall, f1 and counts
+        ``out[tracker][label][row]`` with label ``"w=1.5"`` or ``"w=calibrated"`` (the tracker's
+        model) and row a shot name or ``"mean"``: precision, recall, f1 and counts
         (:meth:`uavcine.experiments.metrics.Scores.as_dict`), plus ``out[tracker]["info"]`` with
-        the w used and the tracker's failure rate, and ``out[tracker]["agreement_geometric"]`` and
-        ``["agreement_jump"]`` per shot and ``"all"``
-        (:func:`uavcine.experiments.tracker_eval.agreement_row`, w = 1.5).
+        the model's coefficients (``info["w"]["w"]`` is its slope) and the tracker's failure rate,
+        and ``out[tracker]["agreement_geometric"]`` and ``["agreement_jump"]`` per shot and
+        ``"all"`` (:func:`uavcine.experiments.tracker_eval.agreement_row`, w = 1.5).
     """
     clips = config.clips()
     positions = np.stack([c.position for c in clips])
@@ -274,8 +401,8 @@ def compare_w(
     runs = run_cell_jobs(jobs, render_size=render_size, workers=workers, on_clip=tick)
     out: dict[str, dict[str, dict[str, dict[str, float | int | None]]]] = {}
     for i, name in enumerate(names):
-        w_cal = max(float(w[name]), 1.01)
-        alt = replace(base, r_max=AdaptiveRMax(w_cal))
+        model = models[name] if models is not None else tracker_model(name)
+        alt = replace(base, r_max=model)
         conf: dict[str, dict[tuple[ShotType, MotionType], Confusion]] = {
             "w=1.5": {},
             "w=calibrated": {},
@@ -315,7 +442,11 @@ def compare_w(
             for label, c in conf.items()
         }
         out[name]["info"] = {
-            "w": {"w": round(w_cal, 4)},
+            "w": {
+                "w": round(model.slope, 4),
+                "intercept_px": round(model.intercept_px, 4),
+                "border_gain": round(model.border_gain, 4),
+            },
             "tracker_failure_rate": {"all": round(failures / judged, 6) if judged else None},
         }
         for kind, by_shot in agree.items():

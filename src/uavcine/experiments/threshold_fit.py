@@ -21,7 +21,14 @@ from scipy.optimize import isotonic_regression
 
 from uavcine.util.validation import FloatArray
 
-__all__ = ["Censored", "ThresholdFit", "fit_threshold", "isotonic_crossing"]
+__all__ = [
+    "Censored",
+    "ThresholdFit",
+    "bootstrap_thresholds",
+    "fit_threshold",
+    "isotonic_crossing",
+    "percentile_interval",
+]
 
 Censored = Literal["", "below", "above"]
 
@@ -229,15 +236,57 @@ def fit_threshold(
     censored: Censored = "below" if w < x.min() else "above" if w > x.max() else ""
     lo = hi = math.nan
     if n_boot > 0:
-        rng = np.random.default_rng(seed)
-        # Resamples as multiplicities of the n trials, all fitted at once.
-        counts = rng.multinomial(n, np.full(n, 1.0 / n), size=n_boot).astype(np.float64)
-        fails = counts @ yf
-        ab, bb = _logistic_fit(lx, yf, counts)
-        with np.errstate(over="ignore"):
-            boots = np.exp(-bb / ab)
-        # A resample with one outcome only puts w beyond its data: +inf or 0 (no failure / all).
-        boots = np.where(fails == 0, np.inf, np.where(fails == n, 0.0, boots))
-        alpha = (1 - level) / 2
-        lo, hi = (float(v) for v in np.quantile(boots, [alpha, 1 - alpha]))
+        boots = bootstrap_thresholds(x, y, n_boot=n_boot, seed=seed)
+        lo, hi = percentile_interval(boots, level)
     return ThresholdFit(w, spread, lo, hi, iso, n, k, censored)
+
+
+def bootstrap_thresholds(
+    ratio: ArrayLike, failed: ArrayLike, *, n_boot: int = 500, seed: int = 0
+) -> FloatArray:
+    """The 50 % crossings of ``n_boot`` bootstrap resamples of the trials, shape (n_boot,).
+
+    A resample without a failure puts the crossing beyond its data (``+inf``), one of failures
+    only before it (0). The resamples are multiplicities of the n trials
+    (``default_rng(seed).multinomial``), all fitted at once; :func:`fit_threshold`'s interval is
+    their percentile interval (:func:`percentile_interval`).
+
+    >>> boots = bootstrap_thresholds([1.0, 2.0, 3.0, 4.0], [False, False, True, True], n_boot=50)
+    >>> boots.shape, bool(np.isinf(boots).any())
+    ((50,), True)
+    """
+    x = np.asarray(ratio, dtype=np.float64).ravel()
+    yf = np.asarray(failed, dtype=bool).ravel().astype(np.float64)
+    n = int(x.size)
+    if n == 0 or x.shape != yf.shape or not (np.isfinite(x) & (x > 0)).all():
+        raise ValueError("'ratio' and 'failed' must be non-empty, of one length, 'ratio' > 0")
+    rng = np.random.default_rng(seed)
+    counts = rng.multinomial(n, np.full(n, 1.0 / n), size=n_boot).astype(np.float64)
+    fails = counts @ yf
+    # A resample of one or two distinct trials has a singular Hessian; its row is replaced below
+    # (one outcome) or gives a crossing between its trials, whatever numpy warns on the way.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ab, bb = _logistic_fit(np.log(x), yf, counts)
+        boots = np.exp(-bb / ab)
+    out: FloatArray = np.where(fails == 0, np.inf, np.where(fails == n, 0.0, boots))
+    return out
+
+
+def percentile_interval(samples: ArrayLike, level: float = 0.95) -> tuple[float, float]:
+    """The central ``level`` percentile interval of bootstrap samples (shape (B,)), with
+    ``+inf`` samples kept as such: an end that falls among them is ``inf`` (unbounded), not the
+    NaN that interpolating between infinities gives.
+
+    >>> percentile_interval([1.0, 2.0, 3.0, np.inf], 0.5)
+    (1.75, inf)
+    """
+    v = np.asarray(samples, dtype=np.float64).ravel()
+    alpha = (1 - level) / 2
+    finite = v[np.isfinite(v)]
+    if finite.size == 0:
+        return math.inf, math.inf
+    top = float(finite.max())
+    # A sentinel above every finite sample: an end interpolated towards it is unbounded.
+    q = np.quantile(np.where(np.isposinf(v), top + 1.0, v), [alpha, 1 - alpha])
+    lo, hi = (math.inf if val > top else float(val) for val in q)
+    return lo, hi

@@ -11,9 +11,11 @@ with r the ROI radius (half its larger side) and b the distance from the ROI's c
 nearest frame border, both in the camera's pixels; primes are the same lengths at the
 calibration resolution (``CALIBRATION_HEIGHT_PX`` lines; s = that / the camera's height), because
 a tracker's search window is a number of pixels of the image it runs on, and the trackers were
-calibrated on 640 x 360 renders. ``uavcine calibrate`` measures the coefficients per tracker on
-rendered one-frame jumps (:mod:`uavcine.experiments.calibration`) and writes
-``uavcine/data/tracker_models.json``, which :data:`TRACKER_MODELS` loads.
+calibrated on 640 x 360 renders. ``uavcine calibrate --write-models`` measures the coefficients
+per tracker on rendered one-frame jumps (:mod:`uavcine.experiments.calibration`, fitted by
+:mod:`uavcine.experiments.reach_fit`) and writes ``uavcine/data/tracker_models.json``
+(:func:`models_path`), which :func:`load_tracker_models` reads; its ``source`` names the command,
+the OpenCV version and the seed (docs/trackers.md, "Tracker models", has the table).
 
 The paper's radius, R_max = min(H/2, w k r) (:class:`uavcine.model.feasibility.AdaptiveRMax`),
 is the model named ``paper``: it ignores the border distance (its k is about the centred ROI).
@@ -29,9 +31,11 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -43,6 +47,8 @@ __all__ = [
     "TRACKER_MODEL_NAMES",
     "TrackerModel",
     "load_tracker_models",
+    "models_path",
+    "parse_tracker_models",
     "tracker_model",
 ]
 
@@ -51,6 +57,8 @@ CALIBRATION_HEIGHT_PX = 360
 
 #: The data file :func:`load_tracker_models` reads (in the ``uavcine.data`` package).
 _DATA_FILE = "tracker_models.json"
+#: The coefficients a preset may give (:class:`TrackerModel`'s fields).
+_COEFFICIENTS = ("slope", "intercept_px", "cap_px", "border_gain")
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,18 +134,59 @@ class TrackerModel:
         return self.reach_px(roi_radius_px, image_height_px)
 
 
+def models_path() -> Path:
+    """Where the shipped presets live: ``tracker_models.json`` in the ``uavcine.data`` package
+    (in a source checkout, ``src/uavcine/data/tracker_models.json``)."""
+    return Path(str(resources.files("uavcine.data").joinpath(_DATA_FILE)))
+
+
+def parse_tracker_models(raw: Mapping[str, object]) -> dict[str, TrackerModel]:
+    """The models of a ``tracker_models.json`` document (already parsed), by name.
+
+    The document is ``{"source": str, "trackers": {name: {"slope": ..., "intercept_px": ...,
+    "cap_px": ..., "border_gain": ..., "ci": {coefficient: [lo, hi]}}}}``; a missing coefficient
+    takes its default, ``null`` stands for ``inf`` (an unbounded cap, gain or interval end), and
+    other top-level keys are ignored.
+
+    >>> parse_tracker_models({"trackers": {"t": {"slope": 2, "cap_px": None}}})["t"].cap_px
+    inf
+    """
+
+    def num(v: object, where: str) -> float:
+        if v is None:
+            return math.inf
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"tracker models: {where} must be a number or null: {v!r}")
+        return float(v)
+
+    trackers = raw.get("trackers")
+    if not isinstance(trackers, Mapping):
+        raise ValueError("tracker models: 'trackers' must be an object of models by name")
+    source = str(raw.get("source", ""))
+    out: dict[str, TrackerModel] = {}
+    for name, entry in trackers.items():
+        if not isinstance(entry, Mapping):
+            raise ValueError(f"tracker models: trackers.{name} must be an object")
+        coeffs = {k: num(v, f"trackers.{name}.{k}") for k, v in entry.items() if k != "ci"}
+        unknown = set(coeffs) - set(_COEFFICIENTS)
+        if unknown:
+            raise ValueError(f"tracker models: trackers.{name}: unknown key(s) {sorted(unknown)}")
+        ci_raw = entry.get("ci", {})
+        if not isinstance(ci_raw, Mapping):
+            raise ValueError(f"tracker models: trackers.{name}.ci must be an object")
+        ci = {
+            k: (num(v[0], f"trackers.{name}.ci.{k}"), num(v[1], f"trackers.{name}.ci.{k}"))
+            for k, v in ci_raw.items()
+        }
+        out[str(name)] = TrackerModel(str(name), ci=ci, source=source, **coeffs)
+    return out
+
+
 @cache
 def load_tracker_models() -> dict[str, TrackerModel]:
     """The calibrated models shipped in ``uavcine/data/tracker_models.json``, by name."""
     text = resources.files("uavcine.data").joinpath(_DATA_FILE).read_text(encoding="utf-8")
-    raw = json.loads(text)
-    source = str(raw.get("source", ""))
-    out: dict[str, TrackerModel] = {}
-    for name, entry in raw["trackers"].items():
-        coeffs = {k: float(v) for k, v in entry.items() if k != "ci"}
-        ci = {k: (float(v[0]), float(v[1])) for k, v in entry.get("ci", {}).items()}
-        out[name] = TrackerModel(name, ci=ci, source=source, **coeffs)
-    return out
+    return parse_tracker_models(json.loads(text))
 
 
 #: Names of the calibrated tracker models, plus ``paper`` (the paper's w k r).

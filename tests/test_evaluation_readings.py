@@ -106,7 +106,7 @@ def test_uav_noise_rule_with_the_oracle_q_errs_only_through_x() -> None:
     the labels differ from the exact rule only where the noisy x moves f_max."""
     p, pm, uav = _clip(5)
     motion = protocol_motion(MotionType.ORBIT, 8.0)
-    cfg = SimulationConfig(uav_noise="rule", q_estimator="oracle")
+    cfg = SimulationConfig(uav_noise="rule", q_estimator="oracle", dynamics="teleport")
     exact = simulate(p, pm, np.zeros_like(uav), motion, ShotType.CU.coverage, cfg)
     noisy = simulate(p, pm, uav, motion, ShotType.CU.coverage, cfg)
     np.testing.assert_array_equal(exact.failure, noisy.failure)  # same camera, same truth

@@ -30,8 +30,10 @@ def test_reliability_of_calibrated_and_biased_probabilities() -> None:
         reliability([1.5], [1])
 
 
-def test_the_uav_variance_makes_the_paper_rule_pessimistic() -> None:
-    """The finding of docs/model.md, "P(failure) calibration", on a small run."""
+def test_the_paper_rule_does_not_count_the_uav_variance() -> None:
+    """The finding of docs/model.md, "P(failure) calibration": with the paper's rule the UAV's
+    error cancels in the ground truth, so the loop leaves it out of the covariance whatever
+    uav_sigma says, and P(failure) is calibrated (it was 12 % pessimistic when counted)."""
     samples = simulate_reliability(
         estimators=("kf-cv",),
         sigmas=(0.3,),
@@ -41,9 +43,9 @@ def test_the_uav_variance_makes_the_paper_rule_pessimistic() -> None:
         duration_s=10.0,
     )
     out = summarise(samples)["kf-cv"]
-    assert out["with-uav"].relative_bias > 0.05
+    assert out["with-uav"].relative_bias == out["estimator-only"].relative_bias
     assert abs(out["estimator-only"].relative_bias) < 0.05
-    assert out["estimator-only"].brier < out["with-uav"].brier
+    assert out["estimator-only"].brier < 0.1
 
 
 def test_command_writes_json_and_figure(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -66,7 +66,7 @@ LAZY_COMMANDS: Mapping[str, LazyCommand] = {
     ),
     "calibrate": LazyCommand(
         "uavcine.cli.calibrate",
-        "Measure each tracker's search-radius factor w on rendered one-frame jumps.",
+        "Measure each tracker's reach on rendered one-frame jumps (the tracker models' presets).",
     ),
     "examples": LazyCommand(
         "uavcine.cli.examples", "Copy the example plans and sweeps into a folder (or list them)."

@@ -143,7 +143,7 @@ def calibrate_command(
         "docs/trackers.md"
     ),
 ) -> None:
-    """Measure each tracker's search-radius factor w on rendered one-frame jumps."""
+    """Measure each tracker's reach on rendered one-frame jumps (the tracker models' presets)."""
     if trials is not None and trials < 1:
         raise ValueError(f"--trials must be >= 1: {trials}")
     if repeats < 1:

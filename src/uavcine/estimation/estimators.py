@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uavcine.estimation.kalman import kalman_filter
+from uavcine.estimation.models import polyfit_weights
 from uavcine.util.validation import FloatArray, nonnegative_float, positive_float
 
 __all__ = [
@@ -154,40 +155,6 @@ class Estimate:
 
 
 # --- Polynomial fits -------------------------------------------------------------------
-
-
-def polyfit_weights(window: int, degree: int = 2) -> tuple[FloatArray, FloatArray]:
-    """FIR weights of a least-squares polynomial over the last ``window`` samples, one step on.
-
-    Fits z_{t-j} ~ sum_i c_i (-j)^i, j = 0 .. window - 1 (time in frames, 0 = now), and
-    evaluates the polynomial and its derivative at +1.
-
-    Returns
-    -------
-    w_position : ndarray, shape (window,)
-        p*_{t+1} = sum_j w_position[j] z_{t-j}.
-    w_velocity : ndarray, shape (window,)
-        Derivative at t + 1 per frame: multiply by F for m/s.
-
-    Examples
-    --------
-    Three points and a quadratic: the interpolating extrapolation 3 z_t - 3 z_{t-1} + z_{t-2}.
-
-    >>> w, _ = polyfit_weights(3)
-    >>> [round(float(v), 12) + 0.0 for v in w]
-    [3.0, -3.0, 1.0]
-    """
-    if window < degree + 1:
-        raise ValueError(f"'window' must be >= degree + 1 = {degree + 1}: {window}")
-    tau = -np.arange(window, dtype=np.float64)
-    v = np.vander(tau, degree + 1, increasing=True)  # columns 1, tau, tau^2, ...
-    pinv = np.linalg.pinv(v)  # least squares: c = pinv(V) z
-    powers = np.arange(degree + 1)
-    at_one = np.ones(degree + 1)
-    slope = powers.astype(np.float64)  # d/dtau tau^i at tau = 1 is i
-    w_position: FloatArray = at_one @ pinv
-    w_velocity: FloatArray = slope @ pinv
-    return w_position, w_velocity
 
 
 def _polyfit_estimate(

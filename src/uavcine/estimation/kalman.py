@@ -50,7 +50,8 @@ from numpy.typing import ArrayLike
 from scipy.linalg import solve_discrete_are
 from scipy.signal import lfilter, ss2tf
 
-from uavcine.util.validation import FloatArray, nonnegative_float, positive_float
+from uavcine.estimation.models import ca_model, cv_model, init_map, joseph_update, riccati
+from uavcine.util.validation import FloatArray
 
 __all__ = [
     "STEADY_STATE_TOL",
@@ -70,104 +71,9 @@ _R_FLOOR = 1e-8
 #: fraction of the largest limit gain component.
 STEADY_STATE_TOL = 1e-9
 _BLOCK = 128  # Riccati steps per block while waiting for the gain to converge
-_E0 = np.array([1.0, 0.0, 0.0])  # H = e0' (position measurements)
 
 
-# --- Motion models and Riccati recursions ------------------------------------------------
-
-
-def cv_model(fps: float, process_noise: float) -> tuple[FloatArray, FloatArray]:
-    """Constant-velocity model of one axis: (F, Q), each (2, 2), state [p, v] (module docstring).
-
-    Parameters
-    ----------
-    fps : float
-        Frame rate F [Hz]; the step is dt = 1 / F.
-    process_noise : float
-        Spectral density q of the white acceleration [m^2/s^3].
-    """
-    dt = 1.0 / positive_float(fps, "fps")
-    q = nonnegative_float(process_noise, "process_noise")
-    f = np.array([[1.0, dt], [0.0, 1.0]])
-    qm = q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
-    return f, qm
-
-
-def ca_model(fps: float, process_noise: float) -> tuple[FloatArray, FloatArray]:
-    """Constant-acceleration model of one axis: (F, Q), each (3, 3), state [p, v, a].
-
-    Parameters
-    ----------
-    fps : float
-        Frame rate F [Hz].
-    process_noise : float
-        Spectral density q of the white jerk [m^2/s^5].
-    """
-    dt = 1.0 / positive_float(fps, "fps")
-    q = nonnegative_float(process_noise, "process_noise")
-    f = np.array([[1.0, dt, dt**2 / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-    qm = q * np.array(
-        [
-            [dt**5 / 20, dt**4 / 8, dt**3 / 6],
-            [dt**4 / 8, dt**3 / 3, dt**2 / 2],
-            [dt**3 / 6, dt**2 / 2, dt],
-        ]
-    )
-    return f, qm
-
-
-def riccati(
-    f: FloatArray, q: FloatArray, r: ArrayLike, p0: FloatArray, steps: int
-) -> tuple[FloatArray, FloatArray]:
-    """Iterate the Kalman covariance recursion with position measurements, H = [1, 0, ...].
-
-    Parameters
-    ----------
-    f, q : ndarray, shape (n, n)
-        Transition and process noise covariance of one step.
-    r : float or array_like, shape (A,)
-        Measurement variance [m^2], one per independent axis.
-    p0 : ndarray, shape (n, n) or (A, n, n)
-        Covariance of the state after the initial update.
-    steps : int
-        Number of predict/update steps after the initial one.
-
-    Returns
-    -------
-    gain : ndarray, shape (steps, A, n)
-        Kalman gain K_k of update k = 1 .. steps.
-    p_pred : ndarray, shape (steps + 1, A, n, n)
-        Predicted covariance P_{k+1|k} for k = 0 .. steps (the covariance of the one-step
-        prediction made after update k).
-    """
-    ra = np.atleast_1d(np.asarray(r, dtype=np.float64))
-    n = f.shape[0]
-    p = np.broadcast_to(p0, (ra.shape[0], n, n)).copy()
-    gain = np.empty((steps, ra.shape[0], n))
-    p_pred = np.empty((steps + 1, ra.shape[0], n, n))
-    for k in range(steps + 1):
-        pp = f @ p @ f.T + q  # P = F P F' + Q
-        p_pred[k] = pp
-        if k == steps:
-            break
-        s = pp[:, 0, 0] + ra  # S = H P H' + R
-        kk = pp[:, :, 0] / s[:, None]  # K = P H' / S
-        gain[k] = kk
-        p = _updated(pp, kk, ra)  # P = (I - K H) P (I - K H)' + K R K'
-    return gain, p_pred
-
-
-def _updated(p_pred: FloatArray, gain: FloatArray, r: FloatArray) -> FloatArray:
-    """P_{k|k} (A, n, n) from P_{k|k-1} (A, n, n) and the gain K_k (A, n), Joseph form:
-
-    P = (I - K H) P (I - K H)' + K R K' (symmetric and PSD in floating point).
-    """
-    ikh = -gain[:, :, None] * _E0[: gain.shape[-1]]  # I - K H, with H = e0'
-    ikh += np.eye(gain.shape[-1])
-    out: FloatArray = ikh @ p_pred @ ikh.transpose(0, 2, 1) + r[:, None, None] * (
-        gain[:, :, None] * gain[:, None]
-    )
-    return out
+# --- Motion models (uavcine.estimation.models) and steady state ---------------------------
 
 
 def steady_state_gain(f: FloatArray, q: FloatArray, r: float) -> tuple[FloatArray, FloatArray]:
@@ -193,17 +99,6 @@ def steady_state_gain(f: FloatArray, q: FloatArray, r: float) -> tuple[FloatArra
     p = (p + p.T) / 2
     gain = p[:, 0] / (p[0, 0] + r)
     return gain, p
-
-
-def _init_map(n: int, fps: float) -> FloatArray:
-    """G (n, n): the state at frame n - 1 from the first n measurements (oldest first)."""
-    if n == 2:  # p = z1, v = F (z1 - z0)
-        return np.array([[0.0, 1.0], [-fps, fps]])
-    # The quadratic through z0, z1, z2 at t = 2: p = z2, v = F (z0 - 4 z1 + 3 z2) / 2,
-    # a = F^2 (z0 - 2 z1 + z2).
-    return np.array(
-        [[0.0, 0.0, 1.0], [fps / 2, -2 * fps, 1.5 * fps], [fps**2, -2 * fps**2, fps**2]]
-    )
 
 
 def kalman_filter(
@@ -266,7 +161,7 @@ def kalman_filter(
     variance = np.full((n_frames, 3, n, n), np.nan)
     variance[k0:] = np.stack([s.p_pred for s in per_axis], axis=1)
 
-    g = _init_map(n, fps)
+    g = init_map(n, fps)
     x = np.einsum("ij,cjx->cxi", g, z[:, :n])  # x_{k0|k0}, (C, 3, n)
     filtered = np.empty((c, k0 + 1 + warm, 3, n))
     filtered[:, k0] = x
@@ -301,7 +196,7 @@ def _schedule(
     """The gain schedule of :func:`kalman_filter` for one measurement variance ``r``."""
     f, qm = (cv_model if model == "cv" else ca_model)(fps, process_noise)
     n = f.shape[0]
-    g = _init_map(n, fps)
+    g = init_map(n, fps)
     p0 = r * (g @ g.T)  # P0 = G R G'
     if not steady_state:
         gain, p_pred = riccati(f, qm, r, p0, steps)
@@ -316,7 +211,7 @@ def _schedule(
             if close.any() or gain.shape[0] == steps:
                 break
             more = min(steps - gain.shape[0], _BLOCK)
-            p_last = _updated(p_pred[-2], gain[-1], np.array([r]))
+            p_last = joseph_update(p_pred[-2], gain[-1], np.array([r]))
             g2, p2 = riccati(f, qm, r, p_last, more)
             gain = np.concatenate([gain, g2])
             p_pred = np.concatenate([p_pred[:-1], p2])

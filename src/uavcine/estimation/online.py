@@ -27,9 +27,8 @@ P(|X| > R) of a 2D Gaussian for one frame (the isotropic case of
 :func:`uavcine.estimation.failure.disk_exceedance`).
 
 This module imports neither scipy nor the batch estimators (the monitor's import stays at a
-fraction of a second): it repeats the batch models' few constants and recursions
-(``_models``, ``_riccati``, ``_polyfit_weights``), and the tests keep them equal. Splitting
-the scipy-free parts out of :mod:`uavcine.estimation.kalman` would let it import them instead.
+fraction of a second): the models, the Riccati recursion and the polynomial weights come from
+:mod:`uavcine.estimation.models`, which the batch filters use too.
 """
 
 from __future__ import annotations
@@ -40,6 +39,8 @@ import re
 from typing import NamedTuple
 
 import numpy as np
+
+from uavcine.estimation.models import ca_model, cv_model, init_map, polyfit_weights, riccati
 
 __all__ = [
     "DEFAULT_Q_CA",
@@ -130,53 +131,12 @@ def online_parameters(name: str) -> OnlineParameters | None:
     raise ValueError(f"unknown {name!r} ({hint})")
 
 
-def _models(model: str, fps: float, q: float) -> tuple[np.ndarray, np.ndarray]:
-    """(F, Q) of one axis, as :func:`uavcine.estimation.kalman.cv_model` / ``ca_model``."""
-    dt = 1.0 / fps
-    if model == "cv":
-        return np.array([[1.0, dt], [0.0, 1.0]]), q * np.array(
-            [[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]
-        )
-    f = np.array([[1.0, dt, dt**2 / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-    qm = q * np.array(
-        [
-            [dt**5 / 20, dt**4 / 8, dt**3 / 6],
-            [dt**4 / 8, dt**3 / 3, dt**2 / 2],
-            [dt**3 / 6, dt**2 / 2, dt],
-        ]
-    )
-    return f, qm
-
-
-def _riccati(
+def _one_axis(
     f: np.ndarray, q: np.ndarray, r: float, p0: np.ndarray, steps: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Gains (steps, n) and P_{k+1|k} (steps + 1, n, n) of one axis, as
-    :func:`uavcine.estimation.kalman.riccati` (Joseph form)."""
-    n = f.shape[0]
-    eye = np.eye(n)
-    p = p0.copy()
-    gain = np.empty((steps, n))
-    p_pred = np.empty((steps + 1, n, n))
-    for k in range(steps + 1):
-        pp = f @ p @ f.T + q
-        p_pred[k] = pp
-        if k == steps:
-            break
-        kk = pp[:, 0] / (pp[0, 0] + r)
-        gain[k] = kk
-        ikh = eye.copy()
-        ikh[:, 0] -= kk
-        p = ikh @ pp @ ikh.T + r * np.outer(kk, kk)
-    return gain, p_pred
-
-
-def _polyfit_weights(window: int, degree: int) -> np.ndarray:
-    """p*_{t+1} = sum_j w_j z_{t-j}, as :func:`uavcine.estimation.estimators.polyfit_weights`."""
-    tau = -np.arange(window, dtype=np.float64)
-    v = np.vander(tau, degree + 1, increasing=True)
-    out: np.ndarray = np.ones(degree + 1) @ np.linalg.pinv(v)
-    return out
+    """Gains (steps, n) and P_{k+1|k} (steps + 1, n, n) of one axis (:func:`riccati`)."""
+    gain, p_pred = riccati(f, q, r, p0, steps)
+    return gain[:, 0], p_pred[:, 0]
 
 
 def _sigmas(sigma: float | tuple[float, float, float]) -> tuple[float, float, float]:
@@ -238,18 +198,12 @@ class OnlineKalman:
     ) -> None:
         if model not in ("cv", "ca"):
             raise ValueError(f"'model' must be 'cv' or 'ca': {model!r}")
-        f, qm = _models(model, float(fps), float(process_noise))
+        f, qm = (cv_model if model == "cv" else ca_model)(float(fps), float(process_noise))
         n = f.shape[0]
         self._n = n
         self._f = tuple(tuple(float(v) for v in row) for row in f)
         # The state at frame n - 1 from the first n fixes (kalman.py's start-up).
-        g = (
-            np.array([[0.0, 1.0], [-fps, fps]])
-            if n == 2
-            else np.array(
-                [[0.0, 0.0, 1.0], [fps / 2, -2 * fps, 1.5 * fps], [fps**2, -2 * fps**2, fps**2]]
-            )
-        )
+        g = init_map(n, float(fps))
         self._first = tuple(tuple(float(v) for v in row) for row in g)
         gains: list[tuple[tuple[float, ...], ...]] = []
         variances: list[tuple[float, ...]] = []
@@ -270,7 +224,7 @@ class OnlineKalman:
         """Gains and predicted position variances of one axis, up to convergence."""
         p0 = r * (g @ g.T)  # P0 = G R G', as the batch filter
         block = 256
-        gain, p_pred = _riccati(f, qm, r, p0, block)
+        gain, p_pred = _one_axis(f, qm, r, p0, block)
         while gain.shape[0] < _MAX_SCHEDULE:
             step = np.abs(np.diff(gain, axis=0)).max(axis=-1)
             done = step <= GAIN_TOL * np.abs(gain[-1]).max()
@@ -278,7 +232,7 @@ class OnlineKalman:
                 stop = int(np.argmax(done)) + 2
                 gain, p_pred = gain[:stop], p_pred[: stop + 1]
                 break
-            gain, p_pred = _riccati(f, qm, r, p0, gain.shape[0] + block)
+            gain, p_pred = _one_axis(f, qm, r, p0, gain.shape[0] + block)
         return ([tuple(float(v) for v in k) for k in gain], [float(p[0, 0]) for p in p_pred])
 
     def reset(self) -> None:
@@ -357,7 +311,7 @@ class OnlinePolyfit:
             if k < 3:
                 weights.append(((), 0.0))
                 continue
-            wp = _polyfit_weights(k, min(degree, k - 1))
+            wp = polyfit_weights(k, min(degree, k - 1))[0]
             weights.append((tuple(float(v) for v in wp), float(wp @ wp)))
         self._weights = tuple(weights)
         self.reset()

@@ -13,8 +13,9 @@ collects (P, failure) for each estimator, twice: with the UAV receiver's varianc
 predicted covariance (``uav_sigma = sigma``, what the loop does by default) and without it
 (``uav_sigma = 0``). The ground truth compares the true and the predicted target's images seen
 by the same actual camera, so the UAV's own error shifts both alike and cancels to first order:
-counting it in the covariance makes the probabilities too pessimistic (docs/model.md,
-"P(failure) calibration").
+counting it in the covariance made the probabilities 12 % too pessimistic (docs/model.md,
+"P(failure) calibration"), so the loop now counts it for the tracker-aware rule only, and the
+two runs coincide for the paper's rule.
 
     python -m uavcine.report.reliability --json out/reliability.json --figure out/reliability.png
 """
@@ -153,14 +154,25 @@ def simulate_reliability(
     rule: str = "paper",
     tracker: str = "paper",
     fps: float = 30.0,
+    dynamics: str = "teleport",
 ) -> dict[tuple[str, str], tuple[FloatArray, np.ndarray]]:
     """(P, failure) pooled over the cells, per (estimator, variance model).
 
     The variance models are ``"with-uav"`` (the UAV receiver's sigma^2 in the covariance, the
     loop's default) and ``"estimator-only"`` (module docstring). Clips are synthetic cyclists
     ``seed .. seed + clips - 1``; every sigma draws its own noise from ``seed``.
+
+    ``dynamics`` defaults to the teleporting UAV: P(failure) is predicted for the commanded pose
+    (the setpoint and the look-at gimbal, like Eq (1)), which is where a teleporting UAV is. A
+    flying UAV (``"m210-z30"``) lags behind and smooths the setpoints' jitter, so its frames fail
+    less than predicted: 15 % pessimistic on this test's small run (kf-cv, sigma 0.3 m).
     """
-    config = SimulationConfig(fps=fps, rule=rule, r_max=radius_model(tracker))  # type: ignore[arg-type]
+    config = SimulationConfig(
+        fps=fps,
+        rule=rule,  # type: ignore[arg-type]
+        r_max=radius_model(tracker),
+        dynamics=dynamics,
+    )
     rides = np.stack(
         [synthetic_cyclist(duration_s, fps, seed=seed + k).position for k in range(clips)]
     )

@@ -16,7 +16,7 @@ from uavcine.model.shots import ShotType
 from uavcine.report.rule_validation import COLUMNS, validation_table
 
 TINY = EvaluationConfig(
-    synthetic=1,
+    synthetic=2,
     duration_s=2.0,
     sigma_sweep=(),
     motions=(MotionType.LTS,),
@@ -45,10 +45,11 @@ def test_every_rule_is_judged_on_the_same_tracked_frames(
     np.testing.assert_array_equal(again[0][0], failure)
     np.testing.assert_array_equal(again[0][1], judged)
 
-    scores = rv.score_rules(TINY, cells, truth)
+    scores = rv.score_rules(TINY, cells, truth, fit_clips=(0,))  # reported on clip 1
     assert {(s.variant, s.q) for s in scores} >= set(COLUMNS)
-    n = int(judged.sum())
-    fails = int((failure & judged).sum())
+    assert all((s.threshold is not None) == (s.q == "kf-cv-fit") for s in scores)
+    n = int(judged[1].sum())
+    fails = int((failure[1] & judged[1]).sum())
     for s in scores:
         c = s.counts
         assert c.tp + c.fp + c.tn + c.fn == n  # the same frames for every rule

@@ -63,12 +63,13 @@ def validate_rules(
     if seed < 0:
         fail(f"--seed must be >= 0: {seed}")
     config = rv.validation_config(seed)
+    fit = rv.synthetic_clips(config)  # thresholds fitted there, every score on the real rides
     scores = []
     for t in names:
         cells = rv.cell_inputs(config, t, sigmas)
         print(f"{t}: tracking {len(cells)} cells ...", file=sys.stderr, flush=True)
         truth = rv.track_ground_truth(config, cells, cache=cache, workers=workers)
-        scores += rv.score_rules(config, cells, truth)
+        scores += rv.score_rules(config, cells, truth, fit_clips=fit)
     if not to_stdout(json_out):
         typer.echo(validation_table(scores))
     write_result(
@@ -77,6 +78,8 @@ def validate_rules(
             "trackers": names,
             "sigmas": sigmas,
             "seed": seed,
+            "fit_clips": [c.name for i, c in enumerate(config.clips()) if i in fit],
+            "report_clips": [c.name for i, c in enumerate(config.clips()) if i not in fit],
             "scores": [s.as_dict() for s in scores],
         },
     )

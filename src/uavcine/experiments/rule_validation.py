@@ -44,10 +44,12 @@ from uavcine.util.validation import FloatArray
 
 __all__ = [
     "RULE_VARIANTS",
+    "THRESHOLDS",
     "CellInputs",
     "RuleScore",
     "cell_inputs",
     "score_rules",
+    "synthetic_clips",
     "track_ground_truth",
     "validation_config",
     "write_scores",
@@ -119,6 +121,12 @@ def _key(cell: CellInputs, config: EvaluationConfig) -> str:
     return h.hexdigest()[:16]
 
 
+def synthetic_clips(config: EvaluationConfig) -> tuple[int, ...]:
+    """Indices of the synthetic cyclists among ``config``'s clips: the fitted threshold's clips,
+    so that the scores are those of the real rides."""
+    return tuple(i for i, c in enumerate(config.clips()) if c.name.startswith("synthetic"))
+
+
 def track_ground_truth(
     config: EvaluationConfig,
     cells: Sequence[CellInputs],
@@ -185,6 +193,7 @@ class RuleScore:
     variant: str
     q: str
     counts: Confusion
+    threshold: float | None = None  # the fitted threshold on P(failure) (q "kf-cv-fit")
 
     def as_dict(self) -> dict[str, object]:
         row = agreement_row([self.counts])
@@ -195,6 +204,7 @@ class RuleScore:
             "shot": self.shot,
             "rule": self.variant,
             "q": self.q,
+            "threshold": self.threshold,
             "kappa": row["kappa"],
             "f1": s.f1,
             "precision": s.precision,
@@ -205,10 +215,14 @@ class RuleScore:
         }
 
 
-def _predictions(cell: CellInputs, config: EvaluationConfig) -> dict[tuple[str, str], np.ndarray]:
-    """Every (variant, q)'s predicted failures (C, M) on the cell's closed loop."""
+def _predictions(
+    cell: CellInputs, config: EvaluationConfig
+) -> tuple[dict[tuple[str, str], np.ndarray], dict[str, FloatArray]]:
+    """Every (variant, q)'s predicted failures (C, M) on the cell's closed loop, and each
+    variant's kf-cv P(failure) (C, M)."""
     motion = protocol_motion(cell.motion, config.duration_s)
     out: dict[tuple[str, str], np.ndarray] = {}
+    prob: dict[str, FloatArray] = {}
     sigma = max(cell.sigma, 1e-6)
     for name, (rule, radius) in RULE_VARIANTS.items():
         model = AdaptiveRMax(PAPER_W) if radius == "paper" else radius_model(cell.tracker)
@@ -220,23 +234,72 @@ def _predictions(cell: CellInputs, config: EvaluationConfig) -> dict[tuple[str, 
         )
         out[(name, "kf-cv")] = est["kf-cv"].result.predicted_failure
         out[(name, "kf-cv-prob")] = est["kf-cv"].predicted_prob
-    return out
+        prob[name] = est["kf-cv"].p_fail
+    return out, prob
+
+
+#: Thresholds on P(failure) tried by the fitted rule (``kf-cv-fit``).
+THRESHOLDS: FloatArray = np.linspace(0.02, 0.98, 49)
+
+
+def _kappa(c: Confusion) -> float:
+    k = agreement_row([c])["kappa"]
+    return -1.0 if k is None else float(k)
 
 
 def score_rules(
     config: EvaluationConfig,
     cells: Sequence[CellInputs],
     truth: Sequence[tuple[np.ndarray, np.ndarray]],
+    *,
+    fit_clips: Sequence[int] = (),
 ) -> list[RuleScore]:
     """Each rule variant x q against the tracker, per (tracker, sigma, shot), pooled over
-    motions and clips, on the tracker's judged frames."""
+    motions and clips, on the tracker's judged frames.
+
+    With ``fit_clips`` (clip indices), every score is made on the *other* clips, and one more
+    q, ``kf-cv-fit``, thresholds each variant's P(failure) at the value of :data:`THRESHOLDS`
+    that maximises Cohen's kappa on the ``fit_clips`` (per tracker, sigma, shot and variant):
+    a threshold fitted on one set of clips, reported on another.
+    """
+    n_clips = cells[0].true_positions.shape[0] if cells else 0
+    fit = np.zeros(n_clips, dtype=bool)
+    fit[list(fit_clips)] = True
+    report = ~fit
     pooled: dict[tuple[str, float, str, str, str], Confusion] = {}
+    # (group, variant) -> per threshold, the fit clips' confusions; and the report clips' scores
+    fit_counts: dict[tuple[str, float, str, str], list[Confusion]] = {}
+    held: dict[tuple[str, float, str, str], list[tuple[FloatArray, np.ndarray]]] = {}
+
+    def add(key: tuple[str, float, str, str, str], c: Confusion) -> None:
+        pooled[key] = pooled.get(key, Confusion()) + c
+
     for cell, (failure, judged) in zip(cells, truth, strict=True):
-        for (variant, q), predicted in _predictions(cell, config).items():
-            key = (cell.tracker, cell.sigma, cell.shot.value, variant, q)
-            c = Confusion.from_arrays(predicted[judged], failure[judged])
-            pooled[key] = pooled.get(key, Confusion()) + c
-    return [RuleScore(*k, counts=v) for k, v in pooled.items()]
+        predicted, prob = _predictions(cell, config)
+        rep = judged & report[:, None]
+        for (variant, q), pred in predicted.items():
+            add(
+                (cell.tracker, cell.sigma, cell.shot.value, variant, q),
+                Confusion.from_arrays(pred[rep], failure[rep]),
+            )
+        if not fit.any():
+            continue
+        on_fit = judged & fit[:, None]
+        for variant, p in prob.items():
+            group = (cell.tracker, cell.sigma, cell.shot.value, variant)
+            counts = [Confusion.from_arrays(p[on_fit] > t, failure[on_fit]) for t in THRESHOLDS]
+            old = fit_counts.get(group, [Confusion()] * len(THRESHOLDS))
+            fit_counts[group] = [a + b for a, b in zip(old, counts, strict=True)]
+            held.setdefault(group, []).append((p[rep], failure[rep]))
+    best: dict[tuple[str, float, str, str], float] = {}
+    for group, counts in fit_counts.items():
+        best[group] = float(THRESHOLDS[int(np.argmax([_kappa(c) for c in counts]))])
+        for p, f in held[group]:
+            add((*group, "kf-cv-fit"), Confusion.from_arrays(p > best[group], f))
+    return [
+        RuleScore(*k, counts=v, threshold=best.get(k[:4]) if k[4] == "kf-cv-fit" else None)
+        for k, v in pooled.items()
+    ]
 
 
 def write_scores(path: Path, scores: Sequence[RuleScore], meta: Mapping[str, object]) -> None:

@@ -17,6 +17,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("tracker", "causal"),
     ("tracker", "kf-cv"),
     ("tracker", "kf-cv-prob"),
+    ("tracker", "kf-cv-fit"),
 )
 
 
@@ -34,6 +35,7 @@ def validation_table(scores: Sequence[RuleScore], *, min_failure_rate: float = 0
     head = ["tracker", "sigma [m]", "shot", "tracker fails"] + [
         f"{v} ({q}) kappa / F" for v, q in COLUMNS
     ]
+    head[-1] = "tracker (kf-cv, fitted threshold) kappa / F (threshold)"
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for tracker, sigma, shot in rows:
         first = by_key[(tracker, sigma, shot, *COLUMNS[0])]
@@ -42,7 +44,10 @@ def validation_table(scores: Sequence[RuleScore], *, min_failure_rate: float = 0
         cells = [tracker, f"{sigma:g}", shot, f"{100 * rate:.1f} %{mark}"]
         for col in COLUMNS:
             d = by_key.get((tracker, sigma, shot, *col))
-            cells.append("-" if d is None else f"{_num(d['kappa'])} / {_num(d['f1'])}")
+            text = "-" if d is None else f"{_num(d['kappa'])} / {_num(d['f1'])}"
+            if d is not None and d.get("threshold") is not None:
+                text += f" ({_num(d['threshold'])})"
+            cells.append(text)
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

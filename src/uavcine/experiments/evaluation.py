@@ -33,7 +33,6 @@ import numpy as np
 
 from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec
 from uavcine.experiments.metrics import Confusion, roc_auc, summarize
-from uavcine.loop.config import ClosedLoopResult
 from uavcine.loop.params import (
     GROUND_TRUTHS,
     PARAMS,
@@ -47,6 +46,7 @@ from uavcine.loop.protocol import Clip, cut_clips, protocol_motion, unit_noise
 from uavcine.loop.simulation import (
     EstimatorScores,
     SimulationConfig,
+    clip_sample,
     simulate_estimators,
     simulate_variants,
 )
@@ -418,7 +418,7 @@ def run_evaluation(
                 p_fail.setdefault(s.value, []).append(est.p_fail)
                 failures.setdefault(s.value, []).append(est.result.failure)
                 if s is config.shots[-1]:
-                    samples[m] = _sample(est.result, 0, positions[:, 3:])
+                    samples[m] = clip_sample(est.result, 0, positions[:, 3:])
             elif s is config.shots[-1]:
                 samples[m] = out.sample(0, main)
             tick()
@@ -471,19 +471,3 @@ def _estimator_run(
         sigma=sigma,
         uav_sigma=0.0 if config.sim.uav_noise == "rule" else sigma,
     )[name]
-
-
-def _sample(r: ClosedLoopResult, clip: int, target: FloatArray) -> dict[str, object]:
-    """One clip's per-frame arrays for plots (as :meth:`Variants.sample`)."""
-    return {
-        "t": r.t_next,
-        "focal_length": r.focal_length[clip],
-        "f_max": r.f_max[clip],
-        "offset_px": r.offset_px[clip],
-        "r_max_px": r.r_max_px[clip],
-        "predicted_failure": r.predicted_failure[clip],
-        "failure": r.failure[clip],
-        "camera_position": r.camera_position[clip],
-        "predicted_target": r.predicted_target[clip],
-        "target_position": target[clip],
-    }

@@ -71,6 +71,7 @@ __all__ = [
     "EstimatorScores",
     "SimulationConfig",
     "Variants",
+    "clip_sample",
     "simulate",
     "simulate_estimators",
     "simulate_variants",
@@ -147,19 +148,25 @@ class Variants:
     def sample(self, clip: int, reading: tuple[str, str]) -> dict[str, object]:
         """One clip's per-frame arrays (for plots): t, focal length, f_max, offset, R_max,
         labels, camera positions, the predicted and the true target positions."""
-        r = self.result(reading)
-        return {
-            "t": r.t_next,
-            "focal_length": r.focal_length[clip],
-            "f_max": r.f_max[clip],
-            "offset_px": r.offset_px[clip],
-            "r_max_px": r.r_max_px[clip],
-            "predicted_failure": r.predicted_failure[clip],
-            "failure": r.failure[clip],
-            "camera_position": r.camera_position[clip],
-            "predicted_target": r.predicted_target[clip],
-            "target_position": self.target_position[clip],
-        }
+        return clip_sample(self.result(reading), clip, self.target_position)
+
+
+def clip_sample(r: ClosedLoopResult, clip: int, target: FloatArray) -> dict[str, object]:
+    """One clip's per-frame arrays of a result, for plots: t, focal length, f_max, offset,
+    R_max, labels, camera positions, the predicted and the true target positions (``target``
+    (C, M, 3) [m], the judged frames')."""
+    return {
+        "t": r.t_next,
+        "focal_length": r.focal_length[clip],
+        "f_max": r.f_max[clip],
+        "offset_px": r.offset_px[clip],
+        "r_max_px": r.r_max_px[clip],
+        "predicted_failure": r.predicted_failure[clip],
+        "failure": r.failure[clip],
+        "camera_position": r.camera_position[clip],
+        "predicted_target": r.predicted_target[clip],
+        "target_position": target[clip],
+    }
 
 
 def simulate_variants(

@@ -69,7 +69,7 @@ def test_q_and_f_max_come_from_the_paper_estimator_and_eq1() -> None:
     t = np.arange(0, 20, 0.05)
     subject = _fixes(t, 3 * np.sin(1.5 * t), 6 * t, 0 * t, "follow_target")
     drone = _fixes(t, 0 * t + 25, 6 * t, 8 + 0 * t, "vehicle_global_position")
-    opt = ReplayOptions(q_estimator="lookahead")
+    opt = ReplayOptions(q_estimator="lookahead", rule="paper", tracker="paper")
     rep = replay(_log(drone, subject), subject, options=opt)
     tl = rep.timeline
     subj = np.column_stack([tl["subject_e_m"], tl["subject_n_m"], tl["subject_u_m"]])
@@ -97,7 +97,8 @@ def test_recorded_zoom_over_the_limit_exits_1(tmp_path: Path) -> None:
     drone = _fixes(t, 30 + 0 * t, 0 * t, 5 + 0 * t, "vehicle_global_position")
     ft = np.arange(10, 20, 0.5)
     focal = Series(ft, np.full((ft.size, 1), 0.129), ("focal_m",), "m", "test")
-    rep = replay(_log(drone, subject, focal), subject)
+    paper = ReplayOptions(rule="paper", tracker="paper")  # the paper's w k r: R_max = 0 at 2.7
+    rep = replay(_log(drone, subject, focal), subject, options=paper)
     tl = rep.timeline
     recorded = np.isfinite(tl["focal_used_m"])
     assert recorded.any() and not recorded.all()
@@ -331,6 +332,10 @@ def test_cli_srt_zoom_over_the_limit_exits_1(
                 str(track),
                 "--camera",
                 "zenmuse_h20",
+                "--rule",
+                "paper",
+                "--tracker",
+                "paper",
                 "--out",
                 str(tmp_path / "out"),
                 "--no-report",
@@ -420,10 +425,146 @@ def test_over_limit_from_the_subjects_deviation() -> None:
     subject = _fixes(t, 0 * t, 5 * t, jitter, "follow_target")
     drone = _fixes(t, 0 * t, 5 * t - 30, 0 * t, "vehicle_global_position")
     focal = Series(t, np.full((t.size, 1), 0.0235), ("focal_m",), "m", "test")
-    opt = ReplayOptions(smoothing_s=0.0, q_estimator="lookahead")
+    opt = ReplayOptions(smoothing_s=0.0, q_estimator="lookahead", rule="paper", tracker="paper")
     rep = replay(_log(drone, subject, focal), subject, options=opt)
     s = summary(rep)
     assert rep.over_limit_frames > 0.9 * len(rep.timeline["t_s"])
     assert all(iv["frames_subject_fills_frame"] == 0 for iv in s["over_limit"])
     assert "deviation" in s["over_limit"][0]["why"]
     assert (rep.timeline["coverage_used"] < 0.6).all()
+
+
+def _weaving_clip(n: int = 240, fps: float = 30.0) -> np.ndarray:
+    """A subject running north at 6 m/s, dodging 2 m sideways at 3 rad/s, (N, 3) [m]."""
+    t = np.arange(n) / fps
+    return np.column_stack([2.0 * np.sin(3.0 * t), 6.0 * t, 0.2 * np.sin(0.7 * t)])
+
+
+@pytest.mark.parametrize(
+    ("rule", "tracker", "estimator"),
+    [("tracker", "kcf", "kf-cv"), ("tracker", "csrt", "causal"), ("paper", "paper", "kf-ca")],
+)
+def test_replay_judges_as_the_closed_loop(rule: str, tracker: str, estimator: str) -> None:
+    # Fly a chase with the closed loop (teleporting UAV, no noise), record where its camera
+    # was, and replay that "log": the replay's f_max, P(failure) and verdict for the shot
+    # equal the loop's frame by frame (and so the monitor's, which is tested equal to it).
+    from uavcine.estimation.names import parse_estimator
+    from uavcine.loop.estimator_loop import simulate_estimators
+    from uavcine.model.motions import Chase
+    from uavcine.model.shots import ShotType
+    from uavcine.planning.replay import judge_stretch
+
+    opt = ReplayOptions(rule=rule, tracker=tracker, q_estimator=estimator, sigma=0.3)
+    p = _weaving_clip()
+    shot = ShotType.CU
+    spec = parse_estimator(estimator)
+    from uavcine.estimation.estimators import ESTIMATORS
+
+    scores = simulate_estimators(
+        p[None],
+        p[None],
+        np.zeros((1, *p.shape)),
+        Chase(distance=25.0, altitude=8.0),
+        shot.coverage,
+        opt.simulation_config(),
+        {estimator: ESTIMATORS["paper"] if spec is None else spec},
+        sigma=0.3,
+    )[estimator]
+    res = scores.result
+    drone = np.concatenate(
+        [np.repeat(res.camera_position[0, :1], 3, axis=0), res.camera_position[0]]
+    )
+    cols = judge_stretch(drone, p, np.full(len(p), np.nan), opt)
+    np.testing.assert_allclose(cols["x1_m"], res.x_plan[:, 0], atol=1e-9)
+    np.testing.assert_allclose(cols[f"f_max_{shot.value}_m"], res.f_max[0], rtol=1e-9)
+    np.testing.assert_allclose(
+        cols[f"p_fail_{shot.value}"], scores.p_fail[0], rtol=1e-7, atol=1e-12
+    )
+    zoom_ok = (cols[f"f_s_{shot.value}_m"] >= ZENMUSE_Z30.focal_min) & (
+        cols[f"f_s_{shot.value}_m"] <= ZENMUSE_Z30.focal_max
+    )
+    np.testing.assert_array_equal(cols[f"ok_{shot.value}"], ~res.predicted_failure[0] & zoom_ok)
+    if tracker != "csrt":  # both verdicts occur (CSRT's reach holds the dodge throughout)
+        assert 0 < np.count_nonzero(cols[f"ok_{shot.value}"]) < len(p) - 3
+    if rule == "tracker":  # the box is the subject's image at t: non-zero after frame 0
+        assert (cols["prev_offset_per_m"][1:] > 0).all() and cols["prev_offset_per_m"][0] == 0
+        assert np.isfinite(cols["box_u_px"]).all()
+    assert ((cols["p_fail"] >= 0) & (cols["p_fail"] <= 1)).all()
+
+
+def test_recorded_zoom_judged_as_the_loop_at_that_coverage() -> None:
+    # A recorded zoom that gives the MS coverage at every frame: its f_max, P(failure) and
+    # over-limit verdict are the MS clip's (the same loop state), and over_limit = ~tracker_ok.
+    from uavcine.model.shots import ShotType
+    from uavcine.planning.replay import judge_stretch
+
+    opt = ReplayOptions(sigma=0.3)  # the tools' defaults: tracker rule, KCF, kf-cv
+    assert (opt.rule, opt.tracker, opt.q_estimator) == ("tracker", "kcf", "kf-cv")
+    p = _weaving_clip()
+    drone = p + np.array([0.0, -25.0, 8.0])
+    first = judge_stretch(drone, p, np.full(len(p), np.nan), opt)
+    focal = np.concatenate([[np.nan] * 3, first["f_s_MS_m"]])
+    cols = judge_stretch(drone, p, focal, opt)
+    np.testing.assert_allclose(cols["coverage_used"], ShotType.MS.coverage, rtol=1e-9)
+    np.testing.assert_allclose(cols["focal_m"], first["f_s_MS_m"], rtol=1e-9)
+    np.testing.assert_allclose(cols["f_max_m"], first["f_max_MS_m"], rtol=1e-9)
+    np.testing.assert_allclose(cols["p_fail"], first["p_fail_MS"], rtol=1e-7, atol=1e-12)
+    np.testing.assert_array_equal(cols["over_limit"], cols["focal_m"] > cols["f_max_m"])
+    np.testing.assert_array_equal(cols["over_limit"], ~first["ok_MS"])
+    assert 0 < np.count_nonzero(cols["over_limit"]) < len(p) - 3
+
+
+def test_rules_differ_and_p_fail_follows_sigma() -> None:
+    t = np.arange(0, 20, 0.05)
+    subject = _fixes(t, 3 * np.sin(1.5 * t), 6 * t, 0 * t, "follow_target")
+    drone = _fixes(t, 0 * t + 25, 6 * t, 8 + 0 * t, "vehicle_global_position")
+    log = _log(drone, subject)
+    tracker = replay(log, subject, options=ReplayOptions(sigma=0.1))
+    paper = replay(log, subject, options=ReplayOptions(rule="paper", tracker="paper", sigma=0.1))
+    noisy = replay(log, subject, options=ReplayOptions(sigma=1.0))
+    tl = tracker.timeline
+    assert not np.allclose(tl["f_max_CU_m"], paper.timeline["f_max_CU_m"])
+    assert (tl["prev_offset_per_m"][1:] > 0).any() and (
+        paper.timeline["prev_offset_per_m"] == 0
+    ).all()
+    assert noisy.timeline["p_fail_CU"].mean() > tl["p_fail_CU"].mean()
+    s = summary(tracker)
+    assert (s["rule"], s["tracker"], s["q_estimator"], s["sigma_m"]) == (
+        "tracker",
+        "kcf",
+        "kf-cv",
+        0.1,
+    )
+    assert 0 <= s["mean_p_fail"] <= 1 and all("mean_p_fail" in x for x in s["shots"])
+
+
+def test_cli_rule_options_and_their_bad_input(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _register()
+    flight = tmp_path / "follow.ulg"
+    _follow_ulog(flight)
+    out = tmp_path / "out"
+    args = ["replay", str(flight), "--out", str(out), "--no-report", "--json", "-"]
+    main([*args, "--rule", "paper", "--tracker", "MOSSE", "--q-estimator", "polyfit-7"])
+    s = json.loads(capsys.readouterr().out)
+    assert (s["rule"], s["tracker"], s["q_estimator"]) == ("paper", "mosse", "polyfit-7")
+    with (out / "timeline.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert {"p_fail", "prev_offset_per_m", "box_u_px", "r_max_px", "p_fail_CU"} <= set(rows[0])
+    assert all(0 <= float(r["p_fail"]) <= 1 for r in rows)
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "timeline.csv"]
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    for option, bad in (
+        ("--rule", "psychic"),
+        ("--tracker", "hawkeye"),
+        ("--q-estimator", "kf-zz"),
+        ("--sigma", "-1"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            main(["replay", str(flight), "--out", str(out), option, bad])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and option in err[0], err
+        # Nothing half-written: the earlier outputs are untouched, no temporary file is left.
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before

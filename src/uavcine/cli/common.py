@@ -26,11 +26,15 @@ __all__ = [
     "PlainCommand",
     "UserError",
     "emit",
+    "estimator_options",
     "fail",
     "plain_option",
     "plain_options",
+    "q_estimator_option",
     "readable_metavars",
+    "rule_option",
     "to_stdout",
+    "tracker_option",
     "wide_console",
     "write_result",
 ]
@@ -88,6 +92,53 @@ def emit(payload: dict[str, object], json_to: str | None, text: str) -> None:
     if not to_stdout(json_to):
         typer.echo(text)
     write_result(json_to, payload, indent=None)
+
+
+# The options that pick how a tool judges feasibility (``check-plan``, ``replay``): one name,
+# metavar and meaning everywhere; each command adds where its default comes from (``where``).
+# Values are checked by the command (``uavcine.loop.params.check``: a one-line error naming
+# the option), not here: this module stays free of the parameter table's imports.
+
+
+def rule_option(where: str = "") -> Any:
+    """``--rule paper|tracker``: the feasibility rule."""
+    return typer.Option(
+        "--rule",
+        metavar="paper|tracker",
+        help="Feasibility rule: paper (Eq 6: the next image within R of the centre) or tracker "
+        f"(the image's displacement within the tracker's reach){where}.",
+    )
+
+
+def tracker_option(where: str = "") -> Any:
+    """``--tracker NAME``: the rule's radius model."""
+    return typer.Option(
+        "--tracker",
+        metavar="NAME",
+        help=f"Radius model: paper (w k r) or kcf, csrt, mosse, medianflow, mil{where}.",
+    )
+
+
+def q_estimator_option(where: str = "") -> Any:
+    """``--q-estimator NAME``: the estimator of the next position (q_t and P(failure))."""
+    return typer.Option(
+        "--q-estimator",
+        metavar="NAME",
+        help="Estimator of the next position: causal, lookahead, oracle (the paper's "
+        f"readings), kf-cv, kf-ca, polyfit-N{where}.",
+    )
+
+
+def estimator_options(**values: str | None) -> dict[str, str | None]:
+    """The values of ``--rule``, ``--tracker``, ``--q-estimator`` (keyword = field name),
+    checked: a ``ValueError`` of one line naming the option. None stays None (not given)."""
+    from uavcine.loop.params import check  # the parameter table: pydantic, not at start-up
+
+    out: dict[str, str | None] = {}
+    for name, value in values.items():
+        flag = "--" + name.replace("_", "-")
+        out[name] = None if value is None else str(check(name, value, where=flag))
+    return out
 
 
 class _PlainConversion:

@@ -20,7 +20,15 @@ from rich.console import Console, JustifyMethod
 from rich.markup import escape
 from rich.table import Table
 
-from uavcine.cli.common import JSON_HELP, to_stdout, wide_console, write_result
+from uavcine.cli.common import (
+    JSON_HELP,
+    q_estimator_option,
+    rule_option,
+    to_stdout,
+    tracker_option,
+    wide_console,
+    write_result,
+)
 from uavcine.planning.fixes import DEFAULT_MIN_DISTANCE_M
 from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
 from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema, with_estimator
@@ -65,30 +73,13 @@ def check_plan_command(
         Path | None, typer.Option("--json", help=f"The summary (as summary.json). {JSON_HELP}")
     ] = None,
     rule: Annotated[
-        str | None,
-        typer.Option(
-            "--rule",
-            metavar="paper|tracker",
-            help="Feasibility rule, overriding the plan's estimator.rule [plan default: tracker].",
-        ),
+        str | None, rule_option(" (overrides estimator.rule) [plan default: tracker]")
     ] = None,
     tracker: Annotated[
-        str | None,
-        typer.Option(
-            "--tracker",
-            metavar="NAME",
-            help="Radius model: paper (w k r) or kcf, csrt, mosse, medianflow, mil "
-            "(overrides estimator.tracker) [plan default: kcf].",
-        ),
+        str | None, tracker_option(" (overrides estimator.tracker) [plan default: kcf]")
     ] = None,
     q_estimator: Annotated[
-        str | None,
-        typer.Option(
-            "--q-estimator",
-            metavar="NAME",
-            help="causal, lookahead, oracle, kf-cv, kf-ca, polyfit-N (overrides "
-            "estimator.q_estimator) [plan default: kf-cv].",
-        ),
+        str | None, q_estimator_option(" (overrides estimator.q_estimator) [plan default: kf-cv]")
     ] = None,
 ) -> None:
     """Check a cinematography plan frame by frame: exit 0 if feasible throughout, 1 if not."""

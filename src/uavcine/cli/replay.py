@@ -9,14 +9,24 @@ as ``check-plan`` does).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from uavcine.cli.common import JSON_HELP, to_stdout, write_result
+from uavcine.cli.common import (
+    JSON_HELP,
+    estimator_options,
+    q_estimator_option,
+    rule_option,
+    to_stdout,
+    tracker_option,
+    write_result,
+)
+from uavcine.loop.params import PARAMS, TOOL_DEFAULTS, check
 from uavcine.model.camera import ZENMUSE_Z30, Camera
-from uavcine.planning.replay import Q_READINGS, Replay, ReplayOptions, replay, shot_list
+from uavcine.planning.replay import Replay, ReplayOptions, replay, shot_list
 from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
 from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import missing_subject
@@ -70,18 +80,7 @@ def run_replay(
     dji = camera if camera is not None and camera.lower() != "z30" else None
     log = read_flight(flight, camera=dji, crop_factor=crop_factor)
     cam = camera_for(camera, log.format)
-    opt = ReplayOptions(
-        fps=opt.fps,
-        offset_s=opt.offset_s,
-        camera=cam,
-        shots=opt.shots,
-        q_estimator=opt.q_estimator,
-        max_gap_s=opt.max_gap_s,
-        smoothing_s=opt.smoothing_s,
-        target_radius=opt.target_radius,
-        r_max=opt.r_max,
-        min_heading_speed=opt.min_heading_speed,
-    )
+    opt = dataclasses.replace(opt, camera=cam)
     if target is not None:
         fixes, utc = read_subject(target)
         return replay(log, fixes, subject_clock="utc" if utc else "own", options=opt)
@@ -122,9 +121,17 @@ def replay_command(
     shot: Annotated[
         list[str] | None, typer.Option("--shot", help="Shot type(s) to judge [default: all six].")
     ] = None,
-    q_estimator: Annotated[
-        str, typer.Option(help=f"q_t reading: {', '.join(Q_READINGS)}.")
-    ] = "causal",
+    rule: Annotated[str, rule_option()] = TOOL_DEFAULTS["rule"],
+    tracker: Annotated[str, tracker_option()] = TOOL_DEFAULTS["tracker"],
+    q_estimator: Annotated[str, q_estimator_option()] = TOOL_DEFAULTS["q_estimator"],
+    sigma: Annotated[
+        float,
+        typer.Option(
+            metavar="METRES",
+            help="Per-axis sigma of the subject's and the drone's fixes the estimator assumes "
+            "[m] (P(failure)).",
+        ),
+    ] = PARAMS["noise_sigma"].default,
     max_gap: Annotated[
         float, typer.Option(help="Longest gap between fixes inside a stretch [s].")
     ] = DEFAULT_MAX_GAP_S,
@@ -154,11 +161,15 @@ def replay_command(
         shots = shot_list(shot)
     except ValueError as exc:
         raise ValueError(f"--shot: {exc}") from None
+    chosen = estimator_options(rule=rule, tracker=tracker, q_estimator=q_estimator)
     options = ReplayOptions(
         fps=fps,
         offset_s=offset,
         shots=shots,
-        q_estimator=q_estimator,
+        q_estimator=str(chosen["q_estimator"]),
+        rule=str(chosen["rule"]),
+        tracker=str(chosen["tracker"]),
+        sigma=check("noise_sigma", sigma, where="--sigma"),
         max_gap_s=max_gap,
         target_radius=radius,
         smoothing_s=smoothing,

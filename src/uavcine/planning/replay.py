@@ -10,15 +10,16 @@ was used exceeded what the tracker tolerates.
    altitudes measured from the take-off point) and splits each at gaps longer than ``max_gap_s``;
    every stretch where both are recorded is **resampled** at ``fps`` with the tracks' smoothing
    spline (:func:`uavcine.sources.tracks.resample`);
-3. at every decision frame t of a stretch (the paper's estimator needs frames t-2..t+1):
-   the subject's prediction and q_t by :func:`uavcine.estimation.readings.paper_prediction`
-   (the reading ``q_estimator``), the TCS at the predicted position p^_{t+1} with the heading of
-   the subject's smoothed velocity, the drone's **actual** position there, x_{t+1} (the camera is
-   taken at the drone), f_max by the general Eq (1)
-   (:func:`uavcine.model.feasibility.tracker_limit`) and every shot type's f_s at the actual
-   distance (:func:`uavcine.model.feasibility.feasible_shots`), the feasible types and the
-   tightest; where the log records the focal length used, its f_max (R_max of the coverage that
-   focal length gives) and whether the used zoom was over it
+3. judges every decision frame t of a stretch (frames t-2..t+1 needed) through the closed
+   loop's own path (:func:`judge_stretch`, :func:`uavcine.loop.estimator_loop.
+   simulate_estimators`): the estimator ``q_estimator`` (the paper's readings, ``kf-cv``,
+   ``kf-ca``, ``polyfit-N``) gives q_t and P(failure), the TCS is the loop's (its ULM
+   prediction p^_{t+1}, heading from the subject's course), the camera is the drone's
+   **actual** position x_{t+1} looking at p^_{t+1}, and ``rule`` with the radius model
+   ``tracker`` gives f_max (:func:`uavcine.model.feasibility.rule_f_max`; for the tracker rule
+   the box at t is the subject's logged image at t, the reach cut at the frame border), for
+   every shot type zoomed to its f_s and for the focal length the log recorded; the feasible
+   types and the tightest; where a zoom is recorded, whether it was over f_max
    (:func:`uavcine.model.feasibility.judge`): the tracker would likely have lost the subject;
 4. labels the motion each stretch resembles (:func:`motion_labels`).
 
@@ -31,33 +32,40 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
+from typing import cast
 
 import numpy as np
 
+from uavcine.estimation.estimators import ESTIMATORS
+from uavcine.estimation.names import parse_estimator
+from uavcine.estimation.online import PAPER_READINGS
 from uavcine.estimation.readings import paper_prediction
+from uavcine.loop.config import SimulationConfig
+from uavcine.loop.dynamics import TELEPORT
+from uavcine.loop.estimator_loop import simulate_estimators
+from uavcine.loop.params import TOOL_DEFAULTS, check, default
+from uavcine.loop.placement import headings, tcs_from_wcs_yaw
 from uavcine.model.camera import DEFAULT_FPS, ZENMUSE_Z30, Camera
-from uavcine.model.feasibility import (
-    AdaptiveRMax,
-    RMaxPolicy,
-    feasible_shots,
-    judge,
-    tightest_shot,
-    tracker_limit,
+from uavcine.model.feasibility import RMaxPolicy, judge, radius_model, tightest_shot
+from uavcine.model.motions import Motion
+from uavcine.model.shots import (
+    SHOT_TYPES,
+    ShotType,
+    coverage_for_focal_length,
+    focal_length_for_coverage,
 )
-from uavcine.model.geometry import headings_from_velocities, tcs_from_wcs_vectors
-from uavcine.model.shots import SHOT_TYPES, ShotType, coverage_for_focal_length
 from uavcine.planning.replay_motion import motion_labels
 from uavcine.sources.flight import Fixes, FlightError, FlightLog, fixes_enu
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES, resample
 from uavcine.util.validation import FloatArray, finite_float, positive_float
 
 __all__ = [
-    "Q_READINGS",
     "SUBJECT_CLOCKS",
     "Replay",
     "ReplayOptions",
     "common_frame",
+    "judge_stretch",
     "replay",
     "shot_list",
     "split_at_gaps",
@@ -65,9 +73,6 @@ __all__ = [
 
 #: What a subject's times can be (:func:`replay`).
 SUBJECT_CLOCKS = ("log", "utc", "own")
-
-#: q readings the replay accepts (``oracle`` is ``lookahead``: the smoothed track is the truth).
-Q_READINGS = ("causal", "lookahead", "oracle")
 
 #: Stretches shorter than this [frames] are skipped: the estimator needs 4 frames, the motion
 #: label a few more.
@@ -92,29 +97,48 @@ class ReplayOptions:
     shots : tuple of ShotType
         Shot types judged, widest first.
     q_estimator : str
-        One of :data:`Q_READINGS`.
+        The estimator of the subject's next position: the paper's readings ``causal``,
+        ``lookahead``, ``oracle`` (= ``lookahead`` here: the smoothed track is the truth) or
+        ``kf-cv``, ``kf-ca``, ``polyfit-N`` (default :data:`~uavcine.loop.params.TOOL_DEFAULTS`).
+    rule : str
+        ``paper`` or ``tracker`` (:data:`uavcine.model.feasibility.RULES`; default the tools').
+    tracker : str
+        Radius model (:func:`uavcine.model.feasibility.radius_model`): ``paper`` (w k r) or a
+        tracker's calibrated reach (default the tools', ``kcf``).
+    r_max : RMaxPolicy, optional
+        A radius model overriding ``tracker`` (e.g. a ``FixedRMax``).
+    sigma : float
+        Per-axis sigma of the subject's fixes the estimator assumes [m] (its P(failure)).
+    uav_sigma : float, optional
+        Per-axis sigma of the drone's own fix [m] (default ``sigma``); counted by the tracker
+        rule's P(failure) only (:func:`uavcine.loop.estimator_loop.simulate_estimators`).
     max_gap_s : float
         Longest time between fixes of one body inside a stretch [s].
     smoothing_s : float
         Smoothing period of the resampling spline [s].
     target_radius : float
         Subject sphere radius R_t [m].
-    r_max : FixedRMax or AdaptiveRMax
-        Search-radius policy (default the paper's adaptive one).
     min_heading_speed : float
         Below this subject speed [m/s] the TCS heading holds its last value.
+    heading_window_s : float
+        Baseline of the course estimate that orients the TCS [s] (the closed loop's).
     """
 
     fps: float = DEFAULT_FPS
     offset_s: float = 0.0
     camera: Camera = ZENMUSE_Z30
     shots: tuple[ShotType, ...] = SHOT_TYPES
-    q_estimator: str = "causal"
+    q_estimator: str = TOOL_DEFAULTS["q_estimator"]
+    rule: str = TOOL_DEFAULTS["rule"]
+    tracker: str = TOOL_DEFAULTS["tracker"]
+    r_max: RMaxPolicy | None = None
+    sigma: float = default("noise_sigma")
+    uav_sigma: float | None = None
     max_gap_s: float = DEFAULT_MAX_GAP_S
     smoothing_s: float = DEFAULT_SMOOTHING_S
     target_radius: float = 1.0
-    r_max: RMaxPolicy = field(default_factory=AdaptiveRMax)
     min_heading_speed: float = 0.5
+    heading_window_s: float = default("heading_window_s")
 
     def __post_init__(self) -> None:
         positive_float(self.fps, "fps")
@@ -123,10 +147,35 @@ class ReplayOptions:
         positive_float(self.target_radius, "target_radius")
         if self.smoothing_s < 0 or not math.isfinite(self.smoothing_s):
             raise ValueError(f"'smoothing' must be a finite number >= 0 [s]: {self.smoothing_s}")
-        if self.q_estimator not in Q_READINGS:
-            raise ValueError(f"unknown q estimator {self.q_estimator!r} ({', '.join(Q_READINGS)})")
+        for name in ("q_estimator", "rule", "tracker"):
+            object.__setattr__(self, name, check(name, getattr(self, name)))
+        check("noise_sigma", self.sigma, where="sigma")
+        if self.uav_sigma is not None:
+            check("noise_sigma", self.uav_sigma, where="uav_sigma")
+        check("heading_window_s", self.heading_window_s)
         if not self.shots:
             raise ValueError("'shots' must name at least one shot type")
+
+    @property
+    def radius(self) -> RMaxPolicy:
+        """The radius model: ``r_max`` if given, else ``radius_model(tracker)``."""
+        return self.r_max if self.r_max is not None else radius_model(self.tracker)
+
+    def simulation_config(self) -> SimulationConfig:
+        """The closed loop's configuration of the replay (a teleporting camera: it is where
+        the log says the drone was)."""
+        paper = self.q_estimator in PAPER_READINGS
+        return SimulationConfig(
+            fps=self.fps,
+            target_radius=self.target_radius,
+            camera=self.camera,
+            r_max=self.radius,
+            rule=self.rule,  # type: ignore[arg-type]
+            q_estimator=self.q_estimator if paper else "causal",
+            min_heading_speed=self.min_heading_speed,
+            heading_window_s=self.heading_window_s,
+            dynamics=TELEPORT.name,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -358,6 +407,129 @@ def _thin(t: FloatArray, enu: FloatArray, smoothing_s: float) -> tuple[FloatArra
     return tb, pb
 
 
+@dataclass(frozen=True, slots=True)
+class _Recorded:
+    """The drone's recorded positions in the predicted TCS as the loop's "motion": the loop
+    places the camera at ``position(t)`` of the judged frames, i.e. where the drone was."""
+
+    x: FloatArray  # (M, 3) [m]
+
+    def position(self, t: np.ndarray) -> FloatArray:
+        if np.shape(t) != self.x.shape[:1]:
+            raise ValueError(f"the recorded motion has {len(self.x)} frames, not {np.shape(t)}")
+        return self.x
+
+
+def judge_stretch(
+    p_d: FloatArray, p_s: FloatArray, focal: FloatArray, opt: ReplayOptions
+) -> dict[str, np.ndarray]:
+    """The feasibility columns of one stretch, through the closed loop's own path.
+
+    ``p_d``, ``p_s`` (N, 3) are the drone's and the subject's positions on the frame grid, in
+    one ENU frame [m]; ``focal`` (N,) the recorded focal length [m] (NaN where not recorded).
+    Decisions are t = 2 .. N-2 about the judged frames t + 1 = 3 .. N-1 (M = N - 3 rows).
+
+    :func:`uavcine.loop.estimator_loop.simulate_estimators` runs once, with one "clip" per
+    shot type (the camera zoomed to its f_s) and one for the recorded zoom: the subject's
+    track is both the truth and what the estimator sees, the camera is the drone's recorded
+    position (the loop's heading and ULM prediction, the drone in that TCS as the placement,
+    no UAV error) looking at the predicted position. So f_max comes from the rule's one
+    function (:func:`uavcine.model.feasibility.rule_f_max`), the tracker rule's box from
+    :func:`uavcine.loop.placement.with_tracker_state` (the subject's image at t, the reach cut
+    at the frame border), P(failure) from the estimator's Gaussian, as in every other tool.
+    """
+    fps, cam, radius = opt.fps, opt.camera, opt.target_radius
+    config = opt.simulation_config()
+    exact = config.exact_focal  # the loop's f_s: the exact silhouette
+    try:
+        heading = headings(p_s[None], config)[0]
+    except ValueError:  # the subject never moves: its TCS has no course (f_max does not care)
+        config = replace(config, min_heading_speed=0.0)
+        heading = headings(p_s[None], config)[0]
+    p_ulm = paper_prediction(p_s, fps).position  # (M, 3)
+    x = tcs_from_wcs_yaw(p_d[3:] - p_ulm, np.cos(heading), np.sin(heading))
+    x = np.where(np.linalg.norm(x, axis=-1, keepdims=True) > 1e-6, x, [0.0, 0.0, 1e-6])
+    # A camera inside the subject's sphere has no silhouette: judged at the sphere's edge, and
+    # nothing is feasible there.
+    inside_sphere = np.linalg.norm(x, axis=-1) <= _CLOSE * radius
+    x = np.where(
+        inside_sphere[:, None],
+        x * (_CLOSE * radius / np.linalg.norm(x, axis=-1, keepdims=True)),
+        x,
+    )
+    dist_x = np.linalg.norm(x, axis=-1)
+    m, n_shots = len(x), len(opt.shots)
+    focal = focal[3:]
+    has = np.isfinite(focal)
+    cov_used = np.where(
+        has,
+        coverage_for_focal_length(
+            np.where(has, focal, 1.0), dist_x, radius, camera=cam, exact=exact
+        ),
+        np.nan,
+    )
+    cov_shots = np.array([s.coverage for s in opt.shots])
+    rows = [np.full(m, c) for c in cov_shots]
+    if has.any():  # the recorded zoom's clip (the widest coverage where none is recorded)
+        rows.append(np.where(has, cov_used, cov_shots[0]))
+    coverage = np.stack(rows)  # (C, M): the loop broadcasts the coverage against (C, M)
+    clips = len(rows)
+    track = np.broadcast_to(p_s, (clips, *p_s.shape)).copy()
+    name = opt.q_estimator
+    spec = parse_estimator(name)
+    scores = simulate_estimators(
+        track,
+        track,
+        np.zeros_like(track),
+        cast(Motion, _Recorded(x)),
+        cast(float, coverage),
+        config,
+        {name: ESTIMATORS["paper"] if spec is None else spec},
+        sigma=opt.sigma,
+        uav_sigma=opt.uav_sigma,
+    )[name]
+    res = scores.result
+    f_s = focal_length_for_coverage(cov_shots[:, None], dist_x, radius, camera=cam, exact=exact)
+    tracker_ok, zoom_ok = judge(f_s, res.f_max[:n_shots], cam.focal_min, cam.focal_max)
+    feasible = (tracker_ok & zoom_ok & ~inside_sphere).T  # (M, S)
+    tight = tightest_shot(feasible)
+    # The main columns: the recorded zoom where recorded, else the tightest feasible type
+    # (the widest when none).
+    main = np.where(has, n_shots, np.where(tight >= 0, tight, 0))
+    at = (main, np.arange(m))
+    box = res.box_offset_px[at]
+    f_main = res.focal_length[at]
+    over = has & res.predicted_failure[at]
+    names = np.array([s.value for s in opt.shots] + [""])
+    cols: dict[str, np.ndarray] = {
+        "x1_m": x[:, 0],
+        "x2_m": x[:, 1],
+        "x3_m": x[:, 2],
+        "heading_rad": heading,
+        "q1_mps": res.q[0, :, 0],
+        "q2_mps": res.q[0, :, 1],
+        "q3_mps": res.q[0, :, 2],
+        "f_max_m": res.f_max[at],
+        "r_max_px": res.r_max_px[at],
+        "tightest_shot": names[tight],
+        "focal_used_m": focal,
+        "coverage_used": cov_used,
+        "focal_m": f_main,
+        "prev_offset_per_m": np.hypot(box[:, 0], box[:, 1]) / f_main,
+        "box_u_px": box[:, 0],
+        "box_v_px": box[:, 1],
+        "p_fail": scores.p_fail[at],
+        "over_limit": over,
+        "motion_like": motion_labels(x, fps),
+    }
+    for k, s in enumerate(opt.shots):
+        cols[f"ok_{s.value}"] = feasible[:, k]
+        cols[f"f_s_{s.value}_m"] = f_s[k]
+        cols[f"f_max_{s.value}_m"] = res.f_max[k]
+        cols[f"p_fail_{s.value}"] = scores.p_fail[k]
+    return cols
+
+
 def _judge(
     log: FlightLog,
     drone: Fixes,
@@ -369,7 +541,6 @@ def _judge(
     opt: ReplayOptions,
 ) -> dict[str, np.ndarray] | None:
     fps = opt.fps
-    cam = opt.camera
     n = math.floor((b - a) * fps + 1e-9) + 1
     grid = a + np.arange(n) / fps
     dsel = (drone.time_s >= a - opt.max_gap_s) & (drone.time_s <= b + opt.max_gap_s)
@@ -378,93 +549,26 @@ def _judge(
         return None
     p_d, _ = _on_grid(drone.time_s[dsel], d_enu[dsel], a, b, grid, opt)
     p_s, v_s = _on_grid(sub.time_s[ssel], s_enu[ssel], a, b, grid, opt)
-
-    pred = paper_prediction(p_s, fps)
-    q_wcs = pred.q(opt.q_estimator, p_s, p_s, fps)  # (M, 3), decisions t = 2 .. n-2
-    try:
-        heading = headings_from_velocities(v_s, min_speed=opt.min_heading_speed)[2:-1]
-    except ValueError:  # the subject never moves: face it from the drone
-        look = p_s - p_d
-        heading = np.arctan2(look[:, 1], look[:, 0])[2:-1]
-    nxt = slice(3, n)
-    x = tcs_from_wcs_vectors(p_d[nxt] - pred.position, heading)
-    x = np.where(np.linalg.norm(x, axis=-1, keepdims=True) > 1e-6, x, [0.0, 0.0, 1e-6])
-    q = tcs_from_wcs_vectors(q_wcs, heading)
-    distance = np.linalg.norm(p_d[nxt] - p_s[nxt], axis=-1)
-    # A camera inside the subject's sphere has no silhouette: judged at the sphere's edge, and
-    # nothing is feasible there.
-    inside_sphere = np.linalg.norm(x, axis=-1) <= _CLOSE * opt.target_radius
-    x = np.where(
-        inside_sphere[:, None],
-        x * (_CLOSE * opt.target_radius / np.linalg.norm(x, axis=-1, keepdims=True)),
-        x,
-    )
-    shots = feasible_shots(
-        x,
-        q,
-        fps=fps,
-        target_radius=opt.target_radius,
-        camera=cam,
-        r_max=opt.r_max,
-        shots=opt.shots,
-    )
-    feasible = shots.feasible & ~inside_sphere[:, None]
-    tight = tightest_shot(feasible)
-    m = len(heading)
-    # f_max of the focal length used (R_max of the coverage it gives), where recorded.
-    focal = np.full(m, np.nan)
+    focal = np.full(n, np.nan)
     if log.focal_m is not None and log.focal_m.time_s.size:
         ft = log.focal_m.time_s
-        inside = (grid[nxt] >= ft[0] - 1.0 / fps) & (grid[nxt] <= ft[-1] + 1.0 / fps)
-        focal[inside] = np.interp(grid[nxt][inside], ft, log.focal_m.values[:, 0])
-    has = np.isfinite(focal)
-    dist_x = np.linalg.norm(x, axis=-1)
-    cov_used = np.where(
-        has,
-        coverage_for_focal_length(
-            np.where(has, focal, 1.0), dist_x, opt.target_radius, camera=cam, exact=True
-        ),
-        np.nan,
-    )
-    # Without a recorded zoom: the limit for the tightest feasible type (widest if none).
-    ref = np.where(tight >= 0, tight, 0)
-    cov_ref = np.array([s.coverage for s in opt.shots])[ref]
-    cov = np.where(has, cov_used, cov_ref)
-    r_px = opt.r_max(np.clip(cov, 1e-9, None) * cam.height_px / 2.0, cam.height_px)
-    f_max = tracker_limit(x, q, r_px, fps=fps, pixel_size=cam.pixel_size)
-    tracker_ok, _ = judge(np.where(has, focal, 0.0), f_max, cam.focal_min, cam.focal_max)
-    over = has & ~tracker_ok
-    names = np.array([s.value for s in opt.shots] + [""])
-    cols: dict[str, np.ndarray] = {
+        inside = (grid >= ft[0] - 1.0 / fps) & (grid <= ft[-1] + 1.0 / fps)
+        focal[inside] = np.interp(grid[inside], ft, log.focal_m.values[:, 0])
+    judged = judge_stretch(p_d, p_s, focal, opt)
+    nxt = slice(3, n)
+    return {
         "t_s": grid[nxt],
         "t_utc_s": grid[nxt] + (log.utc_offset_s if log.utc_offset_s is not None else np.nan),
-        "distance_m": distance,
-        "x1_m": x[:, 0],
-        "x2_m": x[:, 1],
-        "x3_m": x[:, 2],
-        "heading_rad": heading,
-        "q1_mps": q[:, 0],
-        "q2_mps": q[:, 1],
-        "q3_mps": q[:, 2],
+        "distance_m": np.linalg.norm(p_d[nxt] - p_s[nxt], axis=-1),
         "subject_speed_mps": np.hypot(v_s[nxt, 0], v_s[nxt, 1]),
-        "f_max_m": f_max,
-        "tightest_shot": names[tight],
-        "focal_used_m": focal,
-        "coverage_used": cov_used,
-        "over_limit": over,
-        "motion_like": motion_labels(x, fps),
         "drone_e_m": p_d[nxt, 0],
         "drone_n_m": p_d[nxt, 1],
         "drone_u_m": p_d[nxt, 2],
         "subject_e_m": p_s[nxt, 0],
         "subject_n_m": p_s[nxt, 1],
         "subject_u_m": p_s[nxt, 2],
+        **judged,
     }
-    for k, s in enumerate(opt.shots):
-        cols[f"ok_{s.value}"] = feasible[:, k]
-        cols[f"f_s_{s.value}_m"] = shots.focal_length[:, k]
-        cols[f"f_max_{s.value}_m"] = shots.f_max[:, k]
-    return cols
 
 
 def shot_list(names: Sequence[str] | None) -> tuple[ShotType, ...]:

@@ -33,15 +33,26 @@ _BASE = {
     "x2_m": "... j (left) [m]",
     "x3_m": "... k (up) [m]",
     "heading_rad": "TCS heading: the subject's course [rad from east]",
-    "q1_mps": "velocity deviation q_t in TCS axes, i [m/s]",
+    "q1_mps": "velocity deviation q_t in TCS axes (the estimator's, against the ULM "
+    "prediction), i [m/s]",
     "q2_mps": "... j [m/s]",
     "q3_mps": "... k [m/s]",
     "subject_speed_mps": "subject's horizontal speed [m/s]",
-    "f_max_m": "Eq (1) [m]: R_max of the recorded zoom's coverage, else of the tightest "
-    "feasible shot type (the widest when none)",
+    "f_max_m": "the rule's f_max [m] for the recorded zoom, else for the tightest feasible "
+    "shot type (the widest when none)",
+    "r_max_px": "the rule's radius R of that zoom [px] (the tracker's reach, cut at the frame "
+    "border, under the tracker rule)",
     "tightest_shot": "tightest feasible shot type, empty when none",
     "focal_used_m": "focal length recorded in the log [m], empty when not recorded",
     "coverage_used": "coverage the recorded focal length gives",
+    "focal_m": "the focal length f_max_m is judged for [m] (the recorded one, else the shot "
+    "type's f_s; clamped to the lens)",
+    "prev_offset_per_m": "tracker rule: a_t = |o_t| / f_t, the box's offset at frame t per metre "
+    "of focal length [px/m] (0 with the paper's rule and at a stretch's first frame)",
+    "box_u_px": "tracker rule: the box at frame t (the logged subject's image), in frame t + 1's "
+    "pixels, right of the principal point [px]",
+    "box_v_px": "... below it [px]",
+    "p_fail": "P(tracking failure) of that zoom: the estimator's predicted Gaussian on the image",
     "over_limit": "the recorded focal length exceeded f_max: the tracker would likely have "
     "lost the subject",
     "motion_like": "motion type the geometry resembles (heuristic, replay_motion.py)",
@@ -62,7 +73,9 @@ def timeline_columns(shots: Sequence[ShotType]) -> dict[str, str]:
     for s in shots:
         cols[f"f_s_{s.value}_m"] = f"focal length of {s.value} at the actual distance [m]"
     for s in shots:
-        cols[f"f_max_{s.value}_m"] = f"Eq (1) with the R_max of {s.value} [m]"
+        cols[f"f_max_{s.value}_m"] = f"the rule's f_max zoomed for {s.value} [m]"
+    for s in shots:
+        cols[f"p_fail_{s.value}"] = f"P(tracking failure) zoomed for {s.value}"
     return cols
 
 
@@ -91,17 +104,22 @@ def _num(v: float) -> float | None:
     return float(f"{v:.9g}") if math.isfinite(v) else None
 
 
-def _why(fills: int, frames: int) -> str:
-    if fills == frames:
-        return (
-            "zoomed in so far that the subject fills the frame: no search radius left (R_max = 0)"
-        )
-    if fills == 0:
-        return "the subject's deviation from the prediction moves it beyond R_max in one frame"
-    return (
-        f"{fills} frame(s): the subject fills the frame (R_max = 0); the others: its deviation "
-        "moves it beyond R_max"
+def _why(fills: int, frames: int, rule: str) -> str:
+    none_left = (
+        "no search radius left (R = 0: the subject fills the frame, or its box is at the border)"
+        if rule == "tracker"
+        else "zoomed in so far that the subject fills the frame: no search radius left (R_max = 0)"
     )
+    moves = (
+        "the subject's image moves further than the tracker's reach from its previous box"
+        if rule == "tracker"
+        else "the subject's deviation from the prediction moves it beyond R_max in one frame"
+    )
+    if fills == frames:
+        return none_left
+    if fills == 0:
+        return moves
+    return f"{fills} frame(s): {none_left}; the others: {moves}"
 
 
 def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, Any]:
@@ -123,8 +141,9 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
                 "frames": int(np.count_nonzero(frames)),
                 "frames_subject_fills_frame": fills,
                 "worst_focal_over_f_max": _num(float(np.nanmax(ratio))),
+                "max_p_fail": _num(float(np.max(tl["p_fail"][sl][frames]))),
                 "note": "the tracker would likely have lost the subject here",
-                "why": _why(fills, int(np.count_nonzero(frames))),
+                "why": _why(fills, int(np.count_nonzero(frames)), rep.options.rule),
             }
         )
     shots = []
@@ -135,6 +154,7 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
                 "shot_type": s.value,
                 "feasible_frames": int(np.count_nonzero(ok)),
                 "feasible_fraction": _num(float(np.mean(ok))),
+                "mean_p_fail": _num(float(np.mean(tl[f"p_fail_{s.value}"]))),
                 "intervals": [
                     {"start_s": _num(float(t[a])), "end_s": _num(float(t[b]))}
                     for a, b in runs(t, ok, fps, merge_gap_s)
@@ -164,6 +184,10 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
         "fps": opt.fps,
         "offset_s": opt.offset_s,
         "q_estimator": opt.q_estimator,
+        "rule": opt.rule,
+        "tracker": opt.tracker if opt.r_max is None else repr(opt.r_max),
+        "sigma_m": opt.sigma,
+        "uav_sigma_m": opt.sigma if opt.uav_sigma is None else opt.uav_sigma,
         "max_gap_s": opt.max_gap_s,
         "target_radius_m": opt.target_radius,
         "frames": int(t.size),
@@ -173,6 +197,7 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
         "over_limit_frames": rep.over_limit_frames,
         "over_limit": over,
         "exit_code": rep.exit_code,
+        "mean_p_fail": _num(float(np.mean(tl["p_fail"]))),
         "distance_m": {
             "min": _num(float(np.min(tl["distance_m"]))),
             "median": _num(float(np.median(tl["distance_m"]))),

@@ -2,8 +2,9 @@
 
 * **Timeline** (:func:`timeline_figure`): the drone-to-subject distance and the subject's speed;
   the band of feasible shot types over time (y = widest..tightest, green where feasible);
-  f_max (Eq 1) against the focal length recorded in the log, on a log axis with the lens's zoom
-  range; frames where the recorded zoom was over the limit shaded red on every panel.
+  f_max (the rule's) against the focal length recorded in the log, on a log axis with the lens's
+  zoom range, and P(failure) of that zoom on a second axis; frames where the recorded zoom was
+  over the limit shaded red on every panel.
 * **Map** (:func:`map_figure`): east/north in the replay's common ENU frame, the drone's and the
   subject's smoothed paths over the replayed frames, over-limit frames in red.
 * **HTML** (:func:`write_replay_report`): both PNGs inlined, the summary tables and the notes
@@ -104,7 +105,7 @@ def timeline_figure(rep: Replay) -> Figure:
         *_gapped(t, f_max, fps),
         color="#f28e2b",
         lw=1.0,
-        label="f_max (Eq 1; off the top: > 100x the lens's longest)",
+        label=f"f_max (rule {rep.options.rule}; off the top: > 100x the lens's longest)",
     )
     if rep.has_focal:
         ax_f.plot(
@@ -121,7 +122,13 @@ def timeline_figure(rep: Replay) -> Figure:
     ax_f.set_ylim(cam.focal_min * 1e3 / 3, cam.focal_max * 1e3 * 100)
     ax_f.set_ylabel("focal length [mm]")
     ax_f.set_xlabel(f"time [s] ({'UTC-aligned' if rep.clock == 'utc' else 'log clock'})")
-    ax_f.legend(loc="lower right", fontsize=8, framealpha=0.95)
+    ax_p = ax_f.twinx()
+    ax_p.plot(*_gapped(t, tl["p_fail"], fps), color="#b07aa1", lw=0.8, label="P(failure)")
+    ax_p.set_ylim(0, 1)
+    ax_p.set_ylabel("P(failure)", color="#b07aa1")
+    h1, l1 = ax_f.get_legend_handles_labels()
+    h2, l2 = ax_p.get_legend_handles_labels()
+    ax_p.legend(h1 + h2, l1 + l2, loc="lower right", fontsize=8, framealpha=0.95)
     return fig
 
 
@@ -208,7 +215,9 @@ def _html(rep: Replay, s: dict[str, Any], timeline_png: bytes, map_png: bytes) -
         f'<p class="{"bad" if over else "ok"}"><b>{esc(status)}</b></p>',
         f"<p>Read as {esc(s['format'])}; subject: {esc(s['subject'])}; aligned on "
         f"{esc('UTC' if s['clock'] == 'utc' else 'the log clock')} (offset {s['offset_s']:g} s). "
-        f"Camera: {esc(s['camera'])}. {s['fps']:g} fps, q_t: {esc(s['q_estimator'])}, subject "
+        f"Camera: {esc(s['camera'])}. {s['fps']:g} fps, rule {esc(s['rule'])}, radius model "
+        f"{esc(s['tracker'])}, estimator {esc(s['q_estimator'])} (sigma {s['sigma_m']:g} m; "
+        f"mean P(failure) {s['mean_p_fail']:.3f}), subject "
         f"radius {s['target_radius_m']:g} m. {s['frames']} frames judged; distance "
         f"{dist['min']:.1f} / {dist['median']:.1f} / {dist['max']:.1f} m (min / median / max)."
         "</p>",

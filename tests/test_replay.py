@@ -568,3 +568,18 @@ def test_cli_rule_options_and_their_bad_input(
         assert len(err) == 1 and option in err[0], err
         # Nothing half-written: the earlier outputs are untouched, no temporary file is left.
         assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_clip_groups_do_not_change_the_result(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The closed loop runs the shot types' clips in groups (memory): any grouping, same numbers.
+    import uavcine.planning.replay as replay_module
+
+    p = _weaving_clip()
+    drone = p + np.array([0.0, -25.0, 8.0])
+    focal = np.full(len(p), 0.02)
+    whole = replay_module.judge_stretch(drone, p, focal, ReplayOptions())
+    monkeypatch.setattr(replay_module, "CLIP_FRAMES", 1)  # one clip per run
+    single = replay_module.judge_stretch(drone, p, focal, ReplayOptions())
+    assert whole.keys() == single.keys()
+    for key, value in whole.items():
+        np.testing.assert_array_equal(single[key], value, err_msg=key)

@@ -78,6 +78,10 @@ SUBJECT_CLOCKS = ("log", "utc", "own")
 #: label a few more.
 MIN_STRETCH_FRAMES = 8
 
+#: Clip-frames per closed-loop run of :func:`judge_stretch` (~13 MB per 18 000): the peak
+#: memory of a long stretch grows with its length, not with its length times the shot types.
+CLIP_FRAMES = 40_000
+
 #: Closest camera distance judged, in subject radii (the exact silhouette needs |x| > R_t).
 _CLOSE = 1.01
 
@@ -473,44 +477,57 @@ def judge_stretch(
     if has.any():  # the recorded zoom's clip (the widest coverage where none is recorded)
         rows.append(np.where(has, cov_used, cov_shots[0]))
     coverage = np.stack(rows)  # (C, M): the loop broadcasts the coverage against (C, M)
-    clips = len(rows)
-    track = np.broadcast_to(p_s, (clips, *p_s.shape)).copy()
     name = opt.q_estimator
     spec = parse_estimator(name)
-    scores = simulate_estimators(
-        track,
-        track,
-        np.zeros_like(track),
-        cast(Motion, _Recorded(x)),
-        cast(float, coverage),
-        config,
-        {name: ESTIMATORS["paper"] if spec is None else spec},
-        sigma=opt.sigma,
-        uav_sigma=opt.uav_sigma,
-    )[name]
-    res = scores.result
+    estimator = {name: ESTIMATORS["paper"] if spec is None else spec}
+    # The clips are independent: run them in groups of at most CLIP_FRAMES clip-frames.
+    per_call = max(1, CLIP_FRAMES // max(m, 1))
+    parts = []
+    for lo in range(0, len(rows), per_call):
+        group = coverage[lo : lo + per_call]
+        track = np.broadcast_to(p_s, (len(group), *p_s.shape)).copy()
+        parts.append(
+            simulate_estimators(
+                track,
+                track,
+                np.zeros_like(track),
+                cast(Motion, _Recorded(x)),
+                cast(float, group),
+                config,
+                estimator,
+                sigma=opt.sigma,
+                uav_sigma=opt.uav_sigma,
+            )[name]
+        )
+    f_max_all = np.concatenate([s.result.f_max for s in parts])
+    p_fail_all = np.concatenate([s.p_fail for s in parts])
+    focal_all = np.concatenate([s.result.focal_length for s in parts])
+    r_all = np.concatenate([s.result.r_max_px for s in parts])
+    box_all = np.concatenate([s.result.box_offset_px for s in parts])
+    over_all = np.concatenate([s.result.predicted_failure for s in parts])
+    q = parts[0].result.q[0]  # the same in every clip: one track, one estimator
     f_s = focal_length_for_coverage(cov_shots[:, None], dist_x, radius, camera=cam, exact=exact)
-    tracker_ok, zoom_ok = judge(f_s, res.f_max[:n_shots], cam.focal_min, cam.focal_max)
+    tracker_ok, zoom_ok = judge(f_s, f_max_all[:n_shots], cam.focal_min, cam.focal_max)
     feasible = (tracker_ok & zoom_ok & ~inside_sphere).T  # (M, S)
     tight = tightest_shot(feasible)
     # The main columns: the recorded zoom where recorded, else the tightest feasible type
     # (the widest when none).
     main = np.where(has, n_shots, np.where(tight >= 0, tight, 0))
     at = (main, np.arange(m))
-    box = res.box_offset_px[at]
-    f_main = res.focal_length[at]
-    over = has & res.predicted_failure[at]
+    box = box_all[at]
+    f_main = focal_all[at]
+    over = has & over_all[at]
     names = np.array([s.value for s in opt.shots] + [""])
     cols: dict[str, np.ndarray] = {
         "x1_m": x[:, 0],
         "x2_m": x[:, 1],
         "x3_m": x[:, 2],
         "heading_rad": heading,
-        "q1_mps": res.q[0, :, 0],
-        "q2_mps": res.q[0, :, 1],
-        "q3_mps": res.q[0, :, 2],
-        "f_max_m": res.f_max[at],
-        "r_max_px": res.r_max_px[at],
+        "q1_mps": q[:, 0],
+        "q2_mps": q[:, 1],
+        "q3_mps": q[:, 2],
+        "f_max_m": f_max_all[at],
+        "r_max_px": r_all[at],
         "tightest_shot": names[tight],
         "focal_used_m": focal,
         "coverage_used": cov_used,
@@ -518,15 +535,15 @@ def judge_stretch(
         "prev_offset_per_m": np.hypot(box[:, 0], box[:, 1]) / f_main,
         "box_u_px": box[:, 0],
         "box_v_px": box[:, 1],
-        "p_fail": scores.p_fail[at],
+        "p_fail": p_fail_all[at],
         "over_limit": over,
         "motion_like": motion_labels(x, fps),
     }
     for k, s in enumerate(opt.shots):
         cols[f"ok_{s.value}"] = feasible[:, k]
         cols[f"f_s_{s.value}_m"] = f_s[k]
-        cols[f"f_max_{s.value}_m"] = res.f_max[k]
-        cols[f"p_fail_{s.value}"] = scores.p_fail[k]
+        cols[f"f_max_{s.value}_m"] = f_max_all[k]
+        cols[f"p_fail_{s.value}"] = p_fail_all[k]
     return cols
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.dynamics import dynamics, fly, gimbal_rotation, point_gimbal
-from uavcine.model.feasibility import judge, rule_f_max
+from uavcine.model.feasibility import judge, rule_f_max, rule_radius
 from uavcine.model.geometry import (
     headings_from_velocities,
     look_at_rotation,
@@ -30,7 +30,6 @@ from uavcine.model.geometry import (
 )
 from uavcine.model.motions import Motion
 from uavcine.model.shots import coverage_for_focal_length, focal_length_for_coverage
-from uavcine.model.tracker_models import TrackerModel
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -219,13 +218,10 @@ def with_tracker_state(loop: Loop, true_next: FloatArray, config: SimulationConf
     box[:, 1:] = seen[:, :-1] * (focal[:, 1:] / focal[:, :-1])[..., None]
     per_m = np.zeros(focal.shape)
     per_m[:, 1:] = np.hypot(seen[:, :-1, 0], seen[:, :-1, 1]) / focal[:, :-1]
-    r_max = loop.r_max
-    if isinstance(config.r_max, TrackerModel):
-        cam = config.camera
-        border = np.minimum(
-            cam.width_px / 2 - np.abs(box[..., 0]), cam.height_px / 2 - np.abs(box[..., 1])
-        )
-        r_max = config.r_max.reach_px(loop.roi_radius, cam.height_px, border)
+    cam = config.camera
+    r_max = rule_radius(
+        config.r_max, loop.roi_radius, cam.width_px, cam.height_px, rule="tracker", box_px=box
+    )
     return replace(loop, box=box, box_per_m=per_m, r_max=r_max)
 
 

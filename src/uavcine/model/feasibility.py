@@ -66,6 +66,7 @@ __all__ = [
     "judge",
     "radius_model",
     "rule_f_max",
+    "rule_radius",
     "tightest_shot",
     "tracker_limit",
 ]
@@ -192,6 +193,27 @@ def tracker_limit(
     f = max_focal_length(x, q, fps=fps, r_max=np.where(positive, r, 1.0), pixel_size=pixel_size)
     out: FloatArray = np.where(positive, f, 0.0)
     return out
+
+
+def rule_radius(
+    r_max: RMaxPolicy,
+    roi_radius_px: ArrayLike,
+    width_px: int,
+    height_px: int,
+    *,
+    rule: str = "paper",
+    box_px: ArrayLike | None = None,
+) -> FloatArray:
+    """The rule's radius R [px] for ROIs of radius ``roi_radius_px``: the radius model's, and
+    for a tracker model under the tracker-aware rule cut by the distance from the tracker's box
+    ``box_px`` (..., 2) [px from the principal point] to the nearest frame border (the search
+    window is cut there; :class:`uavcine.model.tracker_models.TrackerModel`). The closed loop,
+    the plan checker and replay take R from here."""
+    if rule == "tracker" and isinstance(r_max, TrackerModel) and box_px is not None:
+        b = np.asarray(box_px, dtype=np.float64)
+        border = np.minimum(width_px / 2 - np.abs(b[..., 0]), height_px / 2 - np.abs(b[..., 1]))
+        return r_max.reach_px(roi_radius_px, height_px, border)
+    return np.asarray(r_max(np.asarray(roi_radius_px, dtype=np.float64), height_px), np.float64)
 
 
 def displacement_limit(f_r: B | float, radius_px: B | float, prev_offset_per_m: B | float) -> B:

@@ -23,8 +23,8 @@ from uavcine.model.feasibility import (
     rule_f_max,
     tightest_shot,
 )
+from uavcine.model.feasibility import rule_radius as model_rule_radius
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
-from uavcine.model.tracker_models import TrackerModel
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -140,16 +140,10 @@ def rule_radius(
     rule: str = "paper",
     box: FloatArray | None = None,
 ) -> FloatArray:
-    """The rule's radius [px] for a coverage's ROI (c_s H / 2): the radius model's, cut by the
-    box's distance to the nearest frame border for a tracker model under the tracker rule
-    (``box`` (..., 2) [px], as :func:`uavcine.loop.placement.with_tracker_state`)."""
+    """The rule's radius [px] for a coverage's ROI (c_s H / 2)
+    (:func:`uavcine.model.feasibility.rule_radius`)."""
     roi = np.asarray(coverage, dtype=np.float64) * camera.height_px / 2.0
-    if rule == "tracker" and isinstance(policy, TrackerModel) and box is not None:
-        border = np.minimum(
-            camera.width_px / 2 - np.abs(box[..., 0]), camera.height_px / 2 - np.abs(box[..., 1])
-        )
-        return policy.reach_px(roi, camera.height_px, border)
-    return np.asarray(policy(roi, camera.height_px), dtype=np.float64)
+    return model_rule_radius(policy, roi, camera.width_px, camera.height_px, rule=rule, box_px=box)
 
 
 def planned_fmax(

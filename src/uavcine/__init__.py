@@ -55,9 +55,11 @@ _LAZY = {
     "PlanCheck": "uavcine.planning.plan_check",
     "check_plan": "uavcine.planning.plan_check",
     "run_check_plan": "uavcine.planning.plan_check",
+    "ShotGovernor": "uavcine.planning.governor_online",
 }
 
 if TYPE_CHECKING:
+    from uavcine.planning.governor_online import ShotGovernor
     from uavcine.planning.monitor import Decision, FeasibilityMonitor
     from uavcine.planning.plan_check import PlanCheck, check_plan, run_check_plan
     from uavcine.planning.plans import Plan, PlanError, load_plan, plan_schema
@@ -89,6 +91,7 @@ __all__ = [
     "PlanCheck",
     "PlanError",
     "ShotFeasibility",
+    "ShotGovernor",
     "ShotType",
     "Trajectory",
     "VerticalTracking",

@@ -15,7 +15,9 @@ metre of focal length* [px/m]:
   ``tracker``, a_t = |u(p_t)|), judged by :func:`uavcine.model.feasibility.judge`;
 * P(failure | f): an estimator's Gaussian of the offset scales with f (mean f m1, covariance
   f^2 S1, :mod:`uavcine.loop.estimator_loop`'s projection with the commanded camera), so
-  P = :func:`uavcine.estimation.failure.disk_exceedance`(m1, S1, R(c(f)) / f). For ``tracker``
+  P = :func:`uavcine.planning.governor_math.exceedance`(m1, S1, R(c(f)) / f) (the Rice
+  survival where S1 is isotropic, as the on-line :class:`~uavcine.planning.governor_online.
+  ShotGovernor` computes it). For ``tracker``
   the mean is m1 - u(p_t) (the tracker searches about its previous box).
 
 :func:`governor_inputs` builds these for a grid of candidate coverages, :func:`govern` runs a
@@ -35,7 +37,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from uavcine.estimation.estimators import ESTIMATORS, estimate
-from uavcine.estimation.failure import disk_exceedance
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import RULES, RMaxPolicy, judge, rule_f_max
@@ -47,9 +48,24 @@ from uavcine.model.shots import (
 )
 from uavcine.model.tracker_models import TrackerModel
 from uavcine.planning import policies as pol
+from uavcine.planning.governor_math import exceedance
 from uavcine.util.validation import FloatArray
 
-__all__ = ["Governed", "GovernorInputs", "candidate_grid", "govern", "governor_inputs"]
+__all__ = [
+    "SHOT_EDGE_TOL",
+    "Governed",
+    "GovernorInputs",
+    "candidate_grid",
+    "govern",
+    "governor_inputs",
+]
+
+
+#: Relative tolerance of a governed frame's shot type: several candidates sit on a shot's lower
+#: edge (0.2, 0.4, 0.6, 0.75), and the coverage a focal length gives back is that edge to
+#: rounding; an edge belongs to the tighter shot (:func:`uavcine.model.shots.
+#: shot_indices_for_coverage`), whichever way the last bit falls.
+SHOT_EDGE_TOL = 1e-9
 
 
 def candidate_grid(requested: float, step: float = 0.025) -> tuple[FloatArray, np.ndarray]:
@@ -78,6 +94,9 @@ class GovernorInputs:
     rule_ok: np.ndarray  # (C, M, K)
     p_fail: FloatArray  # (C, M, K)
     fail: np.ndarray  # (C, M, K)
+    mean_per_m: FloatArray  # (C, M, 2) the estimator's image offset per metre of f [px/m]
+    cov_per_m: FloatArray  # (C, M, 2, 2) its covariance [px^2/m^2]
+    seen: np.ndarray  # (C, M) bool: the estimate is in front of the camera
 
     @property
     def requested(self) -> float:
@@ -108,6 +127,15 @@ class GovernorInputs:
         (C, M, K) with a trailing candidate axis; a tracker model's reach is cut by the
         distance from the box (o_t scaled to ``focal``) to the nearest frame border."""
         return _reach(self.radius, self.config.camera, focal, coverage, self.box_per_m)
+
+    def p_failure(self, focal: FloatArray) -> FloatArray:
+        """P(failure) at focal lengths (C, M): the Gaussian per metre of focal length against
+        R(c(f)) / f, as for the candidates."""
+        r = self.reach(focal, self.achieved(focal))
+        rho = np.where(r > 0, r / focal, 0.0)
+        p = exceedance(self.mean_per_m, self.cov_per_m, rho)
+        out: FloatArray = np.where(self.seen, p, 1.0)
+        return out
 
     def failure(self, focal: FloatArray) -> np.ndarray:
         """The ground truth at focal lengths (C, M): f d > R(c(f))."""
@@ -266,11 +294,13 @@ def governor_inputs(
     c22 = np.sum(j2 * j2 * var, axis=-1)
     cov = np.stack([np.stack([c11, c12], -1), np.stack([c12, c22], -1)], -2)
     rho = np.where(r_k > 0, r_k / f_k, 0.0)  # reach per metre of focal length
-    p = disk_exceedance(mean[:, :, None, :], cov[:, :, None], rho)
-    p = np.where((front_e & (depth > 0))[..., None], p, 1.0)
+    p = exceedance(mean[:, :, None, :], cov[:, :, None], rho)
+    seen = front_e & (depth > 0)
+    p = np.where(seen[..., None], p, 1.0)
     return GovernorInputs(
-        config, rad, rule, cov_grid, is_level, distance, disp, u_prev, rule_ok, p, fail
-    )
+        config, rad, rule, cov_grid, is_level, distance, disp, u_prev, rule_ok, p, fail,
+        mean, cov, seen,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -319,5 +349,9 @@ def govern(
     focal = inputs.focal(cmd)
     achieved = inputs.achieved(focal)
     return Governed(
-        cmd, focal, achieved, shot_indices_for_coverage(achieved), inputs.failure(focal)
+        cmd,
+        focal,
+        achieved,
+        shot_indices_for_coverage(achieved * (1.0 + SHOT_EDGE_TOL)),
+        inputs.failure(focal),
     )

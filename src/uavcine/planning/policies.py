@@ -34,6 +34,7 @@ from uavcine.model.feasibility import tightest_shot
 from uavcine.util.validation import FloatArray
 
 __all__ = [
+    "LEAST_RISK_TOL",
     "POLICIES",
     "Smoothness",
     "coverage_steps",
@@ -142,13 +143,17 @@ def fallback(levels: FloatArray, rule_ok: np.ndarray) -> FloatArray:
     return _tightest(levels, rule_ok)
 
 
+#: Relative tolerance of "the least risky": where the reach is proportional to the ROI the
+#: wide candidates' P(failure) are equal in exact arithmetic, and rounding must not pick one.
+LEAST_RISK_TOL = 1e-9
+
+
 def probabilistic(grid: FloatArray, p_fail: FloatArray, alpha: float) -> FloatArray:
     """The tightest candidate with P(failure) <= ``alpha``, (C, M); ``p_fail`` (C, M, K). Where
-    none is, the tightest of the least risky candidates."""
+    none is, the tightest of the least risky candidates (within :data:`LEAST_RISK_TOL`)."""
     p = np.asarray(p_fail)
-    ok = (p <= alpha) | (
-        (p <= p.min(axis=-1, keepdims=True)) & ~(p <= alpha).any(-1, keepdims=True)
-    )
+    least = p.min(axis=-1, keepdims=True) * (1.0 + LEAST_RISK_TOL)
+    ok = (p <= alpha) | ((p <= least) & ~(p <= alpha).any(-1, keepdims=True))
     return _tightest(grid, ok)
 
 

@@ -1,0 +1,116 @@
+"""Latency of the on-line shot governor: ``ShotGovernor.update`` per call.
+
+An on-board node calls ``update`` once per video frame; the budget is a median of at most 50
+microseconds (issue 12). This times calls one by one (``time.perf_counter_ns`` around each,
+after 2 000 warm-up calls) for a requested close-up, chase 30 m / 10 m, on a synthetic
+cyclist with the ``canopy`` scenario's noise (3 cm, 0.3 m in a degraded episode, the receiver
+reporting its sigma), so the smooth policy zooms out and back in, for each on-line policy, and
+writes ``benchmarks/results/governor.json``.
+
+    .venv/bin/python benchmarks/bench_governor.py [--calls N]
+
+Exit code 0 when the smooth policy's median meets the target, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from uavcine.experiments.scenarios import scenario
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import ShotType
+from uavcine.planning.governor_online import ONLINE_POLICIES, ShotGovernor
+from uavcine.util.io import write_json
+
+TARGET_MEDIAN_US = 50.0
+FPS = 30.0
+RESULTS = Path(__file__).parent / "results" / "governor.json"
+
+
+def _time_calls(policy: str, calls: int, warmup: int) -> tuple[list[int], dict[str, int]]:
+    """Per-call latencies [ns] of ``calls`` updates after ``warmup`` untimed ones, and how
+    often each reason came up."""
+    sc = scenario("canopy")
+    d = sc.draw(synthetic=1, duration_s=120.0, fps=FPS, seed=0)
+    fixes = [(float(e), float(n), float(u)) for e, n, u in d.measured[0]]
+    sig = [float(s) for s in d.sigma_t[0]]
+    n = len(fixes)
+    gov = ShotGovernor(
+        ZENMUSE_Z30, ShotType.CU, sc.motion(MotionType.CHASE, 120.0), policy=policy,
+        sigma=sc.sigma,
+    )  # fmt: skip
+    uav = (10.0, -20.0, 10.0)
+    for k in range(warmup):
+        gov.update(k / FPS, uav, fixes[k], sigma=sig[k])
+    clock = time.perf_counter_ns
+    out = [0] * calls
+    reasons: dict[str, int] = {}
+    gc.disable()  # a collection inside one timed call would measure the collector
+    try:
+        for k in range(warmup, warmup + calls):
+            i = k % n
+            if i == 0:
+                gov.reset()
+            start = clock()
+            shot = gov.update(i / FPS, uav, fixes[i], sigma=sig[i])
+            out[k - warmup] = clock() - start
+            reasons[shot.reason] = reasons.get(shot.reason, 0) + 1
+    finally:
+        gc.enable()
+    return out, reasons
+
+
+def _stats(ns: list[int]) -> dict[str, float]:
+    us = sorted(v / 1e3 for v in ns)
+    return {
+        "median_us": round(statistics.median(us), 3),
+        "p90_us": round(us[int(0.9 * len(us))], 3),
+        "p99_us": round(us[int(0.99 * len(us))], 3),
+        "mean_us": round(statistics.fmean(us), 3),
+        "min_us": round(us[0], 3),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--calls", type=int, default=20_000)
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    per_policy: dict[str, object] = {}
+    for p in ONLINE_POLICIES:
+        ns, reasons = _time_calls(p, args.calls if p == "smooth" else args.calls // 4, 2_000)
+        per_policy[p] = {**_stats(ns), "reasons": reasons}
+    main_stats = per_policy["smooth"]
+    assert isinstance(main_stats, dict)
+    ok = main_stats["median_us"] <= TARGET_MEDIAN_US
+    result = {
+        "benchmark": "ShotGovernor.update",
+        "calls": args.calls,
+        "case": "chase 30 m / 10 m, CU requested, canopy noise, kf-cv, paper rule, Zenmuse Z30",
+        "per_policy": per_policy,
+        "target_median_us": TARGET_MEDIAN_US,
+        "meets_target": ok,
+        "python": platform.python_version(),
+        "implementation": platform.python_implementation(),
+        "machine": platform.machine(),
+        "processor": platform.processor(),
+    }
+    write_json(args.out, result)
+    for p, st in per_policy.items():
+        assert isinstance(st, dict)
+        print(f"{p:14s} median {st['median_us']:7.2f} us  p99 {st['p99_us']:7.2f} us")
+    print(
+        f"smooth: target <= {TARGET_MEDIAN_US:g} us: {'ok' if ok else 'MISSED'}; wrote {args.out}"
+    )
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""The on-line ShotGovernor against the batch path, frame for frame, on synthetic clips."""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+import pytest
+
+from uavcine.experiments.scenarios import scenario
+from uavcine.loop.config import SimulationConfig
+from uavcine.loop.simulation import simulate
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.feasibility import radius_model
+from uavcine.model.motions import MotionType
+from uavcine.model.shots import SHOT_TYPES, ShotType
+from uavcine.planning.governor import Governed, GovernorInputs, govern, governor_inputs
+from uavcine.planning.governor_math import ScalarKalmanCV, rice_exceedance
+from uavcine.planning.governor_online import GovernedShot, ShotGovernor
+
+CONFIGS = {
+    "paper": SimulationConfig(),
+    "tracker-kcf": SimulationConfig(rule="tracker", r_max=radius_model("kcf")),
+}
+DURATION = 20.0
+
+
+@cache
+def _clip(motion: MotionType, rule: str) -> tuple[object, GovernorInputs]:
+    cfg = CONFIGS[rule]
+    sc = scenario("canopy")
+    d = sc.draw(synthetic=1, duration_s=DURATION, fps=cfg.fps, seed=5)
+    mot = sc.motion(motion, DURATION)
+    res = simulate(d.true, d.measured, d.uav_error, mot, 0.85, cfg)
+    gi = governor_inputs(
+        res, d.true, d.measured, d.uav_error, cfg, requested=0.85, sigma=sc.sigma,
+        sigma_t=d.sigma_t,
+    )  # fmt: skip
+    return (d, mot, sc.sigma), gi
+
+
+def _online(
+    motion: MotionType, rule: str, policy: str
+) -> tuple[list[GovernedShot], Governed, GovernorInputs]:
+    (d, mot, sigma), gi = _clip(motion, rule)
+    gov = ShotGovernor(
+        ZENMUSE_Z30, ShotType.CU, mot, policy=policy, config=CONFIGS[rule], sigma=sigma
+    )
+    fps = CONFIGS[rule].fps
+    out: list[GovernedShot] = []
+    # The tracker's box at frame t (rule tracker): where the true target was seen at t, at the
+    # focal length commanded for t (what a holding tracker reports).
+    u_true = gi.box_per_m[0]  # (M, 2) per metre, the previous decision's true image
+    for k in range(d.true.shape[1] - 1):
+        box = None
+        if rule != "paper" and k >= 3:
+            box = (u_true[k - 2, 0] * out[-1].focal_length, u_true[k - 2, 1] * out[-1].focal_length)
+        out.append(
+            gov.update(k / fps, d.uav_error[0, k], d.measured[0, k], sigma=d.sigma_t[0, k], box=box)
+        )
+    return out[2:], govern(gi, policy), gi
+
+
+@pytest.mark.parametrize("rule", list(CONFIGS))
+@pytest.mark.parametrize("policy", ["smooth", "probabilistic", "fixed", "fallback"])
+@pytest.mark.parametrize("motion", [MotionType.CHASE, MotionType.ORBIT, MotionType.FLYBY])
+def test_online_equals_batch_frame_for_frame(motion: MotionType, policy: str, rule: str) -> None:
+    online, batch, gi = _online(motion, rule, policy)
+    assert len(online) == batch.focal.shape[1]
+    assert all(s.reason != "warmup" for s in online)
+    focal = np.array([s.focal_length for s in online])
+    np.testing.assert_allclose(focal, batch.focal[0], rtol=0, atol=1e-12)
+    assert [s.shot.rank for s in online] == batch.shot[0].tolist()
+    p = np.array([s.p_failure for s in online])
+    np.testing.assert_allclose(p, gi.p_failure(batch.focal)[0], rtol=1e-7, atol=1e-10)
+    if policy == "smooth" and rule == "paper":
+        # The clip makes the governor work: it leaves the close-up and comes back.
+        assert batch.shot[0].min() < ShotType.CU.rank and batch.shot[0][-1] == ShotType.CU.rank
+        assert {"risk", "zoom-out", "zoom-in", "requested"} <= {s.reason for s in online}
+
+
+def test_the_scalar_kalman_filter_is_kf_cv() -> None:
+    from uavcine.estimation.estimators import ESTIMATORS, estimate
+
+    rng = np.random.default_rng(1)
+    z = np.cumsum(rng.normal(0, 0.3, (1, 200, 3)), axis=1)
+    est = estimate(ESTIMATORS["kf-cv"], z, 30.0, 0.2)
+    kf = ScalarKalmanCV(30.0, 0.2, ESTIMATORS["kf-cv"].q)
+    got = [kf.update(*z[0, k]) for k in range(199)]
+    assert got[0] is None
+    pos = np.array([g[:3] for g in got[2:] if g is not None])
+    var = np.array([g[3] for g in got[2:] if g is not None])
+    np.testing.assert_allclose(pos, est.position[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(var, est.variance[:, 0], rtol=1e-10)
+
+
+def test_rice_exceedance_is_the_disk_exceedance_of_an_isotropic_gaussian() -> None:
+    from uavcine.estimation.failure import disk_exceedance
+
+    m = np.array([[3.0, 4.0], [0.0, 0.0], [30.0, 1.0]])
+    r = np.array([4.0, 2.0, 20.0])
+    ref = disk_exceedance(m, np.eye(2) * 4.0, r)
+    np.testing.assert_allclose(rice_exceedance((m**2).sum(-1), 4.0, r), ref, atol=1e-14)
+    assert rice_exceedance(1.0, 1.0, 0.0) == 1.0
+
+
+def test_warmup_and_bad_arguments() -> None:
+    mot = scenario("canopy").motion(MotionType.CHASE, 10.0)
+    gov = ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot)
+    first = gov.update(0.0, (0, 0, 0), (0.0, 0.0, 0.0))
+    assert first.reason == "warmup" and first.shot is ShotType.CU and math.isnan(first.p_failure)
+    assert SHOT_TYPES.index(first.shot) == 5
+    with pytest.raises(ValueError, match="oracle"):
+        ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, policy="oracle")
+    with pytest.raises(ValueError, match="kf-cv"):
+        ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, estimator="polyfit-3")
+    with pytest.raises(ValueError, match="requested_shot"):
+        ShotGovernor(ZENMUSE_Z30, 1.5, mot)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -23,3 +24,91 @@ def test_evaluate_governor_adds_a_block(capsys: pytest.CaptureFixture[str]) -> N
     assert block["fixed"]["all"]["fidelity"] == 1.0
     code, _, err = run_cli(capsys, *args, "--governor", "nope")
     assert code == 2 and "--governor" in err
+
+
+def test_govern_prints_the_table_and_writes_the_report(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    args = ["govern", "--scenario", "canopy", "--synthetic", "1", "--duration", "8",
+            "--motion", "chase", "--policy", "smooth"]  # fmt: skip
+    code, out, _ = run_cli(capsys, *args, "--report", str(tmp_path / "rep"))
+    assert code == 0
+    assert "| canopy | smooth |" in out and "| canopy | fixed |" in out
+    assert (tmp_path / "rep" / "pareto.png").stat().st_size > 1000
+    block = json.loads((tmp_path / "rep" / "governor.json").read_text())
+    smooth = block["scenarios"]["canopy"]["smooth"]["all"]
+    assert smooth["loss_rate"] <= block["scenarios"]["canopy"]["fixed"]["all"]["loss_rate"]
+    code, out, _ = run_cli(capsys, *args, "--json", "-")
+    assert code == 0 and json.loads(out)["shot"] == "CU"
+    for bad, name in (("--scenario", "nope"), ("--policy", "nope"), ("--shot", "ELS")):
+        code, _, err = run_cli(capsys, "govern", bad, name)
+        assert code == 2 and bad in err and "Traceback" not in err
+
+
+def test_govern_writes_the_zoom_schedule_as_mavlink(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    from pymavlink import mavutil
+    from pymavlink.dialects.v20 import common as mavlink
+
+    out = tmp_path / "zoom.tlog"
+    args = ["govern", "--synthetic", "1", "--duration", "4", "--motion", "chase", "--policy",
+            "smooth", "--clip-seconds", "20", "--start-us", "1700000000000000"]  # fmt: skip
+    code, _, err = run_cli(capsys, *args, "--mavlink", str(out))
+    assert code == 0 and "MAV_CMD_SET_CAMERA_ZOOM" in err
+    conn = mavutil.mavlink_connection(str(out))
+    got = []
+    while (msg := conn.recv_match(type="COMMAND_LONG")) is not None:
+        got.append(msg)
+    assert len(got) > 2  # the canopy episode makes the smooth policy zoom out and back
+    assert all(m.command == mavlink.MAV_CMD_SET_CAMERA_ZOOM for m in got)
+    assert all(m.param1 == mavlink.ZOOM_TYPE_FOCAL_LENGTH for m in got)
+    mm = [m.param2 for m in got]
+    assert 4.3 <= min(mm) < max(mm) <= 129.0  # the Z30's lens, in millimetres
+    stamps = [m._timestamp for m in got]
+    assert stamps == sorted(stamps) and 1.7e9 <= stamps[0] < 1.7e9 + 1
+    code, _, err = run_cli(capsys, *args, "--mavlink", str(tmp_path / "zoom.txt"))
+    assert code == 2 and "--mavlink" in err and not (tmp_path / "zoom.txt").exists()
+
+
+def test_zoom_commands_keep_a_deadband() -> None:
+    from uavcine.planning.governor_mavlink import zoom_commands
+
+    cmds = zoom_commands([0.0, 0.1, 0.2, 0.3], [0.04, 0.04002, 0.035, 0.035], start_us=5)
+    assert [(c.time_us, round(c.focal_mm, 6)) for c in cmds] == [(5, 40.0), (200005, 35.0)]
+    with pytest.raises(ValueError, match="focal"):
+        zoom_commands([0.0], [0.0])
+
+
+def test_govern_writes_fixed_beside_governed_video(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    pytest.importorskip("cv2")
+    from PIL import Image
+
+    out = tmp_path / "side.gif"
+    args = ["govern", "--synthetic", "1", "--duration", "3", "--motion", "chase", "--policy",
+            "smooth", "--clip-seconds", "3", "--video", str(out)]  # fmt: skip
+    code, _, err = run_cli(capsys, *args)
+    assert code == 0 and "kcf loss rate: fixed" in err and "smooth" in err
+    with Image.open(out) as im:
+        assert im.size[0] > 3 * im.size[1]  # two 16:9 views side by side
+        assert im.n_frames > 10
+    code, _, err = run_cli(capsys, *args[:-1], str(tmp_path / "side.avi"))
+    assert code == 2 and "--video" in err
+
+
+def test_govern_tracker_truth_judges_each_policy_by_kcf(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    pytest.importorskip("cv2")
+    args = ["govern", "--synthetic", "1", "--duration", "2", "--motion", "chase", "--policy",
+            "smooth", "--clip-seconds", "2", "--tracker-truth", "--json", "-"]  # fmt: skip
+    code, out, _ = run_cli(capsys, *args)
+    assert code == 0
+    rows = json.loads(out)["tracker_truth"]["by_policy"]
+    assert set(rows) == {"fixed", "smooth"}
+    assert all(
+        0.0 <= r["tracker_loss_rate"] <= 1.0 and r["judged_frames"] > 0 for r in rows.values()
+    )
+    assert rows["fixed"]["fidelity"] == 1.0

@@ -71,6 +71,10 @@ LAZY_COMMANDS: Mapping[str, LazyCommand] = {
     "examples": LazyCommand(
         "uavcine.cli.examples", "Copy the example plans and sweeps into a folder (or list them)."
     ),
+    "govern": LazyCommand(
+        "uavcine.cli.govern",
+        "Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute.",
+    ),
     "validate-rules": LazyCommand(
         "uavcine.cli.validate",
         "Score every feasibility rule against real OpenCV trackers (kappa and F per shot).",

@@ -23,7 +23,13 @@ from scipy.special import chndtr
 from uavcine.estimation.failure import disk_exceedance
 from uavcine.util.validation import FloatArray
 
-__all__ = ["ScalarKalmanCV", "exceedance", "is_isotropic", "rice_exceedance"]
+__all__ = [
+    "ScalarKalmanCV",
+    "exceedance",
+    "is_isotropic",
+    "rice_exceedance",
+    "rice_exceedance_list",
+]
 
 #: The measurement-variance floor of :mod:`uavcine.estimation.kalman` [m^2] (sigma = 0 would
 #: give 0/0 gains at start-up).
@@ -55,6 +61,17 @@ def rice_exceedance(mean_sq: ArrayLike, var: ArrayLike, radius: ArrayLike) -> Fl
     p = 1.0 - chndtr(r * r / v, 2.0, np.asarray(mean_sq, dtype=np.float64) / v)
     out: FloatArray = np.where(r > 0, np.clip(p, 0.0, 1.0), 1.0)
     return out
+
+
+def rice_exceedance_list(mean_sq: float, var: float, radii: list[float]) -> list[float]:
+    """:func:`rice_exceedance` of one Gaussian against several radii, as a list (the on-line
+    path: one ufunc call on a list, no array wrappers; the same kernel and clipping)."""
+    x = [r * r / var for r in radii]
+    cdf = chndtr(x, 2.0, mean_sq / var).tolist()
+    return [
+        (0.0 if c >= 1.0 else 1.0 if c <= 0.0 else 1.0 - c) if r > 0 else 1.0
+        for c, r in zip(cdf, radii, strict=True)
+    ]
 
 
 def is_isotropic(c11: ArrayLike, c12: ArrayLike, c22: ArrayLike) -> np.ndarray:

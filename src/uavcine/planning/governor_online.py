@@ -49,7 +49,7 @@ from uavcine.model.shots import SHOT_TYPES, ShotType
 from uavcine.model.tracker_models import TrackerModel
 from uavcine.planning import policies as pol
 from uavcine.planning.governor import SHOT_EDGE_TOL, candidate_grid
-from uavcine.planning.governor_math import ScalarKalmanCV, exceedance, rice_exceedance
+from uavcine.planning.governor_math import ScalarKalmanCV, exceedance, rice_exceedance_list
 from uavcine.planning.monitor import scalar_position
 from uavcine.util.validation import positive_float
 
@@ -144,6 +144,7 @@ class ShotGovernor:
         "_policy",
         "_position",
         "_prev",
+        "_r_nominal",
         "_radius",
         "_rt",
         "_sigma",
@@ -216,6 +217,11 @@ class ShotGovernor:
         self._radius = cfg.r_max
         self._crop = pol.crop_factor(camera)
         self._iso_pixels = camera.pixel_width == camera.pixel_height
+        if not isinstance(self._radius, TrackerModel):
+            roi = np.array(self.grid) * h / 2.0
+            self._r_nominal = tuple(np.asarray(self._radius(roi, h), dtype=np.float64).tolist())
+        else:
+            self._r_nominal = ()
         self.reset()
 
     def reset(self) -> None:
@@ -351,7 +357,7 @@ class ShotGovernor:
             idx = (len(self.grid) - 1,)
         coef = self._coef
         focal = [self._focal(coef[k], fd) for k in idx]
-        p = self._p_fail(focal, fd, bx, by, m1, m2, c11, c12, c22, front)
+        p = self._p_fail(focal, fd, bx, by, m1, m2, c11, c12, c22, front, idx)
 
         cmd_level = -1
         if policy == "smooth":
@@ -413,11 +419,13 @@ class ShotGovernor:
         c12: float,
         c22: float,
         front: bool,
+        idx: tuple[int, ...] | None = None,
     ) -> list[float]:
-        """P(failure) at each focal length (the batch's, per metre of focal length)."""
+        """P(failure) at each focal length (the batch's, per metre of focal length); ``idx``:
+        the candidates they are, if they are."""
         if not front:
             return [1.0] * len(focal)
-        r = self._reach(focal, fd, bx, by)
+        r = self._reach(focal, fd, bx, by, idx)
         rho = [rk / fk if rk > 0 else 0.0 for rk, fk in zip(r, focal, strict=True)]
         trace = c11 + c22
         if (
@@ -426,17 +434,29 @@ class ShotGovernor:
             and abs(c12) <= 1e-9 * trace
             and trace > 0
         ):
-            out: list[float] = rice_exceedance(m1 * m1 + m2 * m2, 0.5 * trace, rho).tolist()
-            return out
+            return rice_exceedance_list(m1 * m1 + m2 * m2, 0.5 * trace, rho)
         p = exceedance(np.array([m1, m2]), np.array([[c11, c12], [c12, c22]]), np.array(rho))
         return list(p.tolist())
 
-    def _reach(self, focal: list[float], fd: float, bx: float, by: float) -> list[float]:
+    def _reach(
+        self,
+        focal: list[float],
+        fd: float,
+        bx: float,
+        by: float,
+        idx: tuple[int, ...] | None = None,
+    ) -> list[float]:
         """R [px] at each focal length: the radius model at the achieved coverage (a tracker
         model's cut by the box's distance to the border, the box scaled to the focal length)."""
         h = self.camera.height_px
-        roi = np.array([self._two_rt * f / (self._hsy * fd) for f in focal]) * h / 2.0
         rad = self._radius
+        if not isinstance(rad, TrackerModel) and idx is not None:
+            # An unclamped candidate gives back its own coverage (to rounding): its radius is
+            # the model's at that coverage, computed once; the model runs where the lens clamps.
+            nominal = self._r_nominal
+            if all(self._fmin < f < self._flens for f in focal):
+                return [nominal[k] for k in idx]
+        roi = np.array([self._two_rt * f / (self._hsy * fd) for f in focal]) * h / 2.0
         if not isinstance(rad, TrackerModel):
             return list(np.asarray(rad(roi, h), dtype=np.float64).tolist())
         w2, h2 = self.camera.width_px / 2, h / 2

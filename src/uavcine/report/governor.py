@@ -8,24 +8,35 @@ scores (:mod:`uavcine.experiments.governor_eval`), which sit in two sub-packages
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.governor_eval import GovernorScore, pool, score
-from uavcine.experiments.scenarios import scenario
-from uavcine.loop.config import SimulationConfig
+from uavcine.experiments.scenarios import ScenarioDraw, scenario
+from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import simulate
 from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
-from uavcine.planning.governor import govern, governor_inputs
+from uavcine.planning.governor import Governed, GovernorInputs, govern, governor_inputs
 from uavcine.planning.policies import POLICIES, Smoothness, crop_factor
 from uavcine.util.io import atomic_path
 from uavcine.util.validation import FloatArray
 
-__all__ = ["governor_json", "pareto_figure", "run_cell", "run_scenarios", "scenario_json"]
+__all__ = [
+    "GovernedClip",
+    "governed_clip",
+    "governed_loop",
+    "governor_json",
+    "pareto_figure",
+    "run_cell",
+    "run_scenarios",
+    "scenario_json",
+    "scenario_table",
+]
 
 #: ``{policy: {(shot, motion): score}}``.
 Scores = dict[str, dict[tuple[ShotType, MotionType], GovernorScore]]
@@ -138,6 +149,28 @@ def scenario_json(results: Mapping[str, Scores]) -> dict[str, object]:
     return {n: {p: _block(c) for p, c in r.items()} for n, r in results.items()}
 
 
+def scenario_table(results: Mapping[str, Scores]) -> str:
+    """Markdown: per scenario and policy, the pooled loss rate, fidelity, mean |coverage -
+    requested|, switches per minute and largest zoom rate, and each policy's losses as a share
+    of ``fixed``'s."""
+    lines = [
+        "| scenario | policy | loss | loss / fixed | fidelity | mean abs dc | switches/min "
+        "| max zoom mm/s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, scores in results.items():
+        base = pool(scores["fixed"].values()).loss_rate if "fixed" in scores else float("nan")
+        for p, cells in scores.items():
+            s = pool(cells.values())
+            share = s.loss_rate / base if base > 0 else float("nan")
+            lines.append(
+                f"| {name} | {p} | {s.loss_rate:.3f} | {share:.2f} | {s.fidelity:.3f} "
+                f"| {s.coverage_error:.3f} | {s.switches_per_min:.2f} "
+                f"| {s.max_zoom_rate_mm_s:.0f} |"
+            )
+    return "\n".join(lines)
+
+
 def pareto_figure(results: Mapping[str, Scores], path: Path) -> Path:
     """Loss rate against fidelity per policy (one panel per scenario), PNG at ``path``."""
     from matplotlib.figure import Figure
@@ -161,3 +194,61 @@ def pareto_figure(results: Mapping[str, Scores], path: Path) -> Path:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     return path
+
+
+@dataclass(frozen=True, slots=True)
+class GovernedClip:
+    """One clip of a scenario, its closed loop at the requested shot, the candidates and the
+    ``fixed`` and governed choices (``governed[policy]``, each (1, M))."""
+
+    scenario: str
+    policy: str
+    draw: ScenarioDraw
+    result: ClosedLoopResult
+    inputs: GovernorInputs
+    governed: dict[str, Governed]
+
+
+def governed_clip(
+    name: str,
+    motion_type: MotionType,
+    shot: ShotType,
+    sim: SimulationConfig,
+    policy: str,
+    *,
+    duration_s: float,
+    seed: int,
+    smoothness: Smoothness = Smoothness(),
+    synthetic: int = 1,
+    others: Sequence[str] = (),
+) -> GovernedClip:
+    """The first ``synthetic`` riders of scenario ``name`` (seed ``seed``) under ``policy``
+    (and ``fixed`` and ``others``: ``governed`` has each)."""
+    for p in (policy, *others):
+        if p not in POLICIES:
+            raise ValueError(f"unknown policy {p!r} (expected one of: {', '.join(POLICIES)})")
+    sc = scenario(name)
+    d = sc.draw(synthetic=synthetic, duration_s=duration_s, fps=sim.fps, seed=seed)
+    motion = sc.motion(motion_type, duration_s)
+    res = simulate(d.true, d.measured, d.uav_error, motion, shot.coverage, sim)
+    gi = governor_inputs(
+        res, d.true, d.measured, d.uav_error, sim, requested=shot.coverage,
+        sigma=max(sc.sigma, 1e-3), sigma_t=d.sigma_t,
+    )  # fmt: skip
+    names = dict.fromkeys(["fixed", policy, *others])
+    governed = {p: govern(gi, p, smoothness=smoothness) for p in names}
+    return GovernedClip(name, policy, d, res, gi, governed)
+
+
+def governed_loop(clip: GovernedClip, policy: str) -> ClosedLoopResult:
+    """The closed loop with ``policy``'s focal lengths (the camera poses do not depend on the
+    shot) and the radius at them: what the drone would shoot, for the renderer and a tracker."""
+    g = clip.governed[policy]
+    reach = clip.inputs.reach(g.focal, g.coverage)
+    return replace(
+        clip.result,
+        focal_length=g.focal,
+        r_max_px=reach,
+        zoom_clamped=np.zeros(g.focal.shape, dtype=bool),
+        failure=g.failure,
+    )

@@ -1,0 +1,288 @@
+"""The ``uavcine govern`` command: the shot governor's policies on the named scenarios.
+
+Usage::
+
+    uavcine govern [--scenario canopy ...] [--policy smooth ...] [--shot CU] [--motion chase ...]
+                   [--synthetic 6] [--duration 60] [--seed 0] [--rule paper] [--tracker paper]
+                   [--report DIR] [--json PATH]
+                   [--mavlink OUT.tlog] [--video OUT.mp4|gif] [--clip-seconds 10] [--start-us T]
+
+Runs :func:`uavcine.report.governor.run_scenarios` (every policy on one closed loop per cell,
+the geometric ground truth) and prints the markdown table of
+:func:`uavcine.report.governor.scenario_table`. ``--report DIR`` writes ``DIR/pareto.png``
+(loss rate against fidelity per policy), ``DIR/governor.json`` and ``DIR/table.md``.
+
+``--mavlink`` and ``--video`` govern one clip: the first scenario's first synthetic rider, the
+first motion, ``--clip-seconds`` long, under the first policy given other than ``fixed``
+(``smooth`` by default). ``--mavlink OUT.tlog`` writes its zoom schedule as
+``MAV_CMD_SET_CAMERA_ZOOM`` (``ZOOM_TYPE_FOCAL_LENGTH``) commands
+(:mod:`uavcine.planning.governor_mavlink`), timed from ``--start-us``; ``--video`` renders fixed
+beside governed with a real tracker's box (``--video-tracker``, KCF; the ``vision`` extra).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from uavcine.cli.common import JSON_HELP, fail, to_stdout, write_result
+from uavcine.util.extras import ensure
+
+if TYPE_CHECKING:
+    from uavcine.loop.config import SimulationConfig
+    from uavcine.model.motions import MotionType
+    from uavcine.model.shots import ShotType
+
+__all__ = ["govern", "register"]
+
+#: The motions of a scenario by default (orbit-fast and flyby-close are one motion each).
+DEFAULT_MOTIONS = ("chase", "lts", "orbit", "flyby")
+SCENARIO_MOTIONS = {"orbit-fast": ("orbit",), "flyby-close": ("flyby",)}
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``govern`` to a typer app."""
+    app.command("govern")(govern)
+
+
+def govern(
+    scenarios: Annotated[
+        list[str] | None, typer.Option("--scenario", help="Named scenario(s) [canopy].")
+    ] = None,
+    policies: Annotated[
+        list[str] | None, typer.Option("--policy", help="Policies [all; fixed always].")
+    ] = None,
+    shot: Annotated[str, typer.Option(help="The requested shot type.")] = "CU",
+    motions: Annotated[
+        list[str] | None,
+        typer.Option("--motion", help="Motion type(s) [chase, lts, orbit, flyby; per scenario]."),
+    ] = None,
+    synthetic: Annotated[int, typer.Option(help="Synthetic riders per scenario.")] = 6,
+    duration: Annotated[float, typer.Option(help="Clip length [s].")] = 60.0,
+    seed: Annotated[int, typer.Option(help="Seed of the riders and the noise.")] = 0,
+    rule: Annotated[str, typer.Option(help="Feasibility rule: paper or tracker.")] = "paper",
+    tracker: Annotated[
+        str, typer.Option(help="Radius model: paper, kcf, csrt, mosse, medianflow, mil.")
+    ] = "paper",
+    report: Annotated[
+        Path | None, typer.Option(help="Write pareto.png, governor.json and table.md here.")
+    ] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
+    mavlink: Annotated[
+        Path | None, typer.Option(help="Write one clip's zoom schedule as MAVLink (.tlog).")
+    ] = None,
+    video: Annotated[
+        Path | None, typer.Option(help="Write one clip, fixed beside governed (.mp4 or .gif).")
+    ] = None,
+    clip_seconds: Annotated[
+        float, typer.Option(help="Length of the --mavlink / --video clip [s].")
+    ] = 10.0,
+    start_us: Annotated[
+        int, typer.Option(help="--mavlink: time of the clip's frame 0 [us since the epoch].")
+    ] = 0,
+    video_tracker: Annotated[
+        str, typer.Option(help="--video / --tracker-truth: the OpenCV tracker.")
+    ] = "kcf",
+    tracker_truth: Annotated[
+        bool, typer.Option(help="Judge the policies by the real tracker on --clip-riders clips.")
+    ] = False,
+    clip_riders: Annotated[
+        int, typer.Option(help="--tracker-truth: synthetic riders (clips of --clip-seconds).")
+    ] = 1,
+) -> None:
+    """Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute."""
+    from uavcine.experiments.scenarios import SCENARIOS
+    from uavcine.loop.config import SimulationConfig
+    from uavcine.model.feasibility import RULES, radius_model
+    from uavcine.model.motions import MotionType
+    from uavcine.model.shots import ShotType
+    from uavcine.planning.policies import POLICIES
+    from uavcine.report.governor import pareto_figure, run_scenarios, scenario_json, scenario_table
+    from uavcine.util.io import write_json, write_text
+
+    names = scenarios or ["canopy"]
+    for n in names:
+        if n not in SCENARIOS:
+            fail(f"--scenario: unknown scenario {n!r} (expected one of: {', '.join(SCENARIOS)})")
+    chosen = policies or list(POLICIES)
+    for p in chosen:
+        if p not in POLICIES:
+            fail(f"--policy: unknown policy {p!r} (expected one of: {', '.join(POLICIES)})")
+    chosen = list(dict.fromkeys(["fixed", *chosen]))
+    try:
+        shot_type = ShotType.parse(shot)
+    except ValueError as exc:
+        fail(f"--shot: {exc}")
+    if shot_type.rank == 0:
+        fail("--shot: ELS is the widest shot: there is nothing to govern")
+    if rule not in RULES:
+        fail(f"--rule: unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
+    try:
+        radius = radius_model(tracker)
+    except (KeyError, ValueError) as exc:
+        fail(f"--tracker: {exc}")
+    try:
+        motion_types = [MotionType.parse(m) for m in motions] if motions else None
+    except ValueError as exc:
+        fail(f"--motion: {exc}")
+    if not 1 <= synthetic <= 1000:
+        fail(f"--synthetic must be in [1, 1000]: {synthetic}")
+    if not 2.0 <= duration <= 3600.0:
+        fail(f"--duration must be in [2, 3600] s: {duration}")
+    if seed < 0:
+        fail(f"--seed must be >= 0: {seed}")
+    if mavlink is not None and mavlink.suffix.lower() != ".tlog":
+        fail(f"--mavlink: the file must end in .tlog: {mavlink}")
+    if not 1 <= clip_riders <= 100:
+        fail(f"--clip-riders must be in [1, 100]: {clip_riders}")
+    if tracker_truth:
+        ensure("vision", "cv2")
+    trackers = ("kcf", "csrt", "mosse", "medianflow", "mil")
+    if (video is not None or tracker_truth) and video_tracker.lower() not in trackers:
+        fail(
+            f"--video-tracker: unknown tracker {video_tracker!r} (expected one of: kcf, csrt, ...)"
+        )
+    if video is not None:
+        ensure("vision", "cv2")
+        if video.suffix.lower() not in (".mp4", ".gif"):
+            fail(f"--video: the file must end in .mp4 or .gif: {video}")
+    if not 2.0 <= clip_seconds <= 600.0:
+        fail(f"--clip-seconds must be in [2, 600] s: {clip_seconds}")
+    if start_us < 0:
+        fail(f"--start-us must be >= 0: {start_us}")
+    sim = SimulationConfig(rule=rule, r_max=radius)  # type: ignore[arg-type]
+    results = {}
+    for n in names:
+        ms = motion_types or [MotionType.parse(m) for m in SCENARIO_MOTIONS.get(n, DEFAULT_MOTIONS)]
+        results.update(
+            run_scenarios(
+                [n],
+                motions=ms,
+                shots=[shot_type],
+                synthetic=synthetic,
+                duration_s=duration,
+                seed=seed,
+                sim=sim,
+                policies=chosen,
+            )
+        )
+    table = scenario_table(results)
+    payload = {
+        "command": "govern",
+        "shot": shot_type.value,
+        "rule": rule,
+        "tracker": tracker,
+        "synthetic": synthetic,
+        "duration_s": duration,
+        "seed": seed,
+        "scenarios": scenario_json(results),
+    }
+    if not to_stdout(json_out):
+        typer.echo(table)
+    if report is not None:
+        report.mkdir(parents=True, exist_ok=True)
+        pareto_figure(results, report / "pareto.png")
+        write_json(report / "governor.json", payload)
+        write_text(report / "table.md", table + "\n")
+        typer.echo(f"wrote {report}/pareto.png, governor.json, table.md", err=True)
+    if tracker_truth:
+        payload["tracker_truth"] = _tracker_truth(
+            names[0], motion_types, shot_type, sim, chosen, clip_seconds, seed, clip_riders,
+            video_tracker.lower(), echo=not to_stdout(json_out),
+        )  # fmt: skip
+    if mavlink is not None or video is not None:
+        _one_clip(
+            names[0],
+            motion_types,
+            shot_type,
+            sim,
+            chosen,
+            clip_seconds,
+            seed,
+            mavlink=mavlink,
+            video=video,
+            start_us=start_us,
+            tracker=video_tracker.lower(),
+        )
+    write_result(json_out, payload)
+
+
+def _one_clip(
+    name: str,
+    motion_types: list[MotionType] | None,
+    shot: ShotType,
+    sim: SimulationConfig,
+    policies: list[str],
+    seconds: float,
+    seed: int,
+    *,
+    mavlink: Path | None,
+    video: Path | None,
+    start_us: int,
+    tracker: str,
+) -> None:
+    """``--mavlink`` and ``--video`` (module docstring)."""
+    from uavcine.model.motions import MotionType
+    from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
+    from uavcine.report.governor import governed_clip
+    from uavcine.report.governor_video import write_governed_video
+
+    motion = (
+        motion_types or [MotionType.parse(m) for m in SCENARIO_MOTIONS.get(name, DEFAULT_MOTIONS)]
+    )[0]
+    policy = next((p for p in policies if p != "fixed"), "smooth")
+    clip = governed_clip(name, motion, shot, sim, policy, duration_s=seconds, seed=seed)
+    g = clip.governed[policy]
+    where = f"{name}, {motion.value}, {shot.value} requested, {policy}, {seconds:g} s"
+    if mavlink is not None:
+        cmds = zoom_commands(clip.result.t_next, g.focal[0], start_us=start_us)
+        n = write_zoom_tlog(mavlink, cmds)
+        typer.echo(f"wrote {mavlink}: {n} MAV_CMD_SET_CAMERA_ZOOM commands ({where})", err=True)
+    if video is not None:
+        _, rates = write_governed_video(video, clip, tracker=tracker)
+        lost = ", ".join(f"{p} {r:.3f}" for p, r in rates.items())
+        typer.echo(f"wrote {video} ({where}); {tracker} loss rate: {lost}", err=True)
+
+
+def _tracker_truth(
+    name: str,
+    motion_types: list[MotionType] | None,
+    shot: ShotType,
+    sim: SimulationConfig,
+    policies: list[str],
+    seconds: float,
+    seed: int,
+    riders: int,
+    tracker: str,
+    *,
+    echo: bool,
+) -> dict[str, object]:
+    """``--tracker-truth``: the policies judged by the real tracker (one motion)."""
+    from uavcine.model.motions import MotionType
+    from uavcine.report.governor import governed_clip
+    from uavcine.report.governor_video import tracker_truth
+
+    motion = (
+        motion_types or [MotionType.parse(m) for m in SCENARIO_MOTIONS.get(name, DEFAULT_MOTIONS)]
+    )[0]
+    others = [p for p in policies if p != "fixed"]
+    clip = governed_clip(
+        name, motion, shot, sim, others[0] if others else "fixed", duration_s=seconds, seed=seed,
+        synthetic=riders, others=others,
+    )  # fmt: skip
+    typer.echo(f"tracking {riders} x {seconds:g} s x {len(clip.governed)} policies ...", err=True)
+    rows = tracker_truth(clip, tracker=tracker)
+    if echo:
+        typer.echo(f"\n{tracker} ground truth: {name}, {motion.value}, {shot.value} requested, "
+                   f"{riders} rider(s) x {seconds:g} s")  # fmt: skip
+        typer.echo(f"| policy | {tracker} loss | geometric loss | fidelity | switches/min |")
+        typer.echo("|---|---|---|---|---|")
+        for p, r in rows.items():
+            typer.echo(
+                f"| {p} | {r['tracker_loss_rate']:.3f} | {r['geometric_loss_rate']:.3f} "
+                f"| {r['fidelity']:.3f} | {r['switches_per_min']:.2f} |"
+            )
+    return {"scenario": name, "motion": motion.value, "tracker": tracker, "riders": riders,
+            "clip_seconds": seconds, "by_policy": rows}  # fmt: skip

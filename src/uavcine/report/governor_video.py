@@ -1,0 +1,105 @@
+"""The shot governor on rendered views: fixed beside governed with a real tracker's box (the
+video), and the policies judged by a real tracker (the tracker ground truth).
+
+Both render the closed loop with each policy's focal lengths (:func:`uavcine.report.governor.
+governed_loop`: the camera poses do not depend on the shot) and run an OpenCV tracker on the
+views (:func:`uavcine.experiments.tracker_cell.track_cell`). Needs the ``vision`` extra.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from uavcine.experiments.governor_eval import score
+from uavcine.experiments.tracker_cell import render_clip, track_cell
+from uavcine.model.shots import ShotType
+from uavcine.planning.policies import crop_factor
+from uavcine.report.governor import GovernedClip, governed_loop
+from uavcine.report.video import annotate_frame, check_video_path, write_video
+from uavcine.vision.render import Renderer
+
+__all__ = ["tracker_truth", "write_governed_video"]
+
+SHOT_NAMES = tuple(s.value for s in ShotType)
+
+
+def write_governed_video(
+    path: Path,
+    clip: GovernedClip,
+    *,
+    tracker: str = "kcf",
+    render_size: tuple[int, int] = (480, 270),
+) -> tuple[Path, dict[str, float]]:
+    """Fixed beside governed: both views rendered with their focal lengths, a real tracker
+    (``tracker``) run on each, its box on the view (:func:`uavcine.report.video.annotate_frame`);
+    an MP4 or GIF at ``path``. Returns the path and each side's tracker-loss rate."""
+    check_video_path(path)
+    sim = clip.inputs.config
+    renderer = Renderer(sim.camera, render_size)
+    sides = list(clip.governed)
+    cells = {
+        p: track_cell(tracker, governed_loop(clip, p), clip.draw.true, sim, renderer=renderer)
+        for p in sides
+    }
+    rates = {
+        p: float(c.failure[c.judged].mean()) if c.judged.any() else 0.0 for p, c in cells.items()
+    }
+
+    def frames() -> Iterator[np.ndarray]:
+        streams = [render_clip(renderer, cells[p].loop, 0, clip.draw.true[0], sim) for p in sides]
+        for m, images in enumerate(zip(*streams, strict=True)):
+            out = []
+            for p, image in zip(sides, images, strict=True):
+                cell = cells[p]
+                g = clip.governed[p]
+                word = "init" if not cell.judged[0, m] else "LOST" if cell.failure[0, m] else "held"
+                status = {"init": "init", "LOST": "failed", "held": "held"}[word]
+                text = (
+                    f"{p}: {SHOT_NAMES[int(g.shot[0, m])]} f={g.focal[0, m] * 1e3:5.1f}mm\n"
+                    f"t={cell.loop.t_next[m]:5.2f}s {tracker} {word}"
+                )
+                out.append(
+                    annotate_frame(
+                        image,
+                        tracked_roi=cell.tracked_roi_px[0, m],
+                        true_roi=cell.true_roi_px[0, m],
+                        r_max_px=float(cell.r_max_render_px[0, m]),
+                        status=status,
+                        text=text,
+                    )
+                )
+            yield np.concatenate(out, axis=1)
+
+    return write_video(path, frames(), sim.fps), rates
+
+
+def tracker_truth(
+    clip: GovernedClip, *, tracker: str = "kcf", render_size: tuple[int, int] = (640, 360)
+) -> dict[str, dict[str, float]]:
+    """Every policy of ``clip`` judged by a real tracker on the rendered views: per policy the
+    tracker-loss rate (judged frames, :func:`uavcine.experiments.tracker_cell.track_cell`,
+    re-initialised on the next frame as there) beside the geometric loss rate, the fidelity and
+    the switches per minute."""
+    sim = clip.inputs.config
+    renderer = Renderer(sim.camera, render_size)
+    requested = int(clip.governed["fixed"].shot.max())
+    crop = crop_factor(sim.camera)
+    out: dict[str, dict[str, float]] = {}
+    for p, g in clip.governed.items():
+        cell = track_cell(tracker, governed_loop(clip, p), clip.draw.true, sim, renderer=renderer)
+        s = score(
+            g.failure, g.shot, g.coverage, g.focal, requested_shot=requested,
+            requested_coverage=clip.inputs.requested, fps=sim.fps, crop=crop,
+        )  # fmt: skip
+        judged = cell.judged
+        out[p] = {
+            "tracker_loss_rate": round(float(cell.failure[judged].mean()), 6),
+            "judged_frames": int(judged.sum()),
+            "geometric_loss_rate": round(s.loss_rate, 6),
+            "fidelity": round(s.fidelity, 6),
+            "switches_per_min": round(s.switches_per_min, 6),
+        }
+    return out

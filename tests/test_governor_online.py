@@ -75,8 +75,9 @@ def test_online_equals_batch_frame_for_frame(motion: MotionType, policy: str, ru
     p = np.array([s.p_failure for s in online])
     np.testing.assert_allclose(p, gi.p_failure(batch.focal)[0], rtol=1e-7, atol=1e-10)
     if policy == "smooth" and rule == "paper":
-        # The clip makes the governor work: it leaves the close-up and comes back.
-        assert batch.shot[0].min() < ShotType.CU.rank and batch.shot[0][-1] == ShotType.CU.rank
+        # The clip makes the governor work: it leaves the close-up and zooms back in.
+        shots = batch.shot[0]
+        assert shots.min() < ShotType.CU.rank and (np.diff(shots) > 0).any()
         assert {"risk", "zoom-out", "zoom-in", "requested"} <= {s.reason for s in online}
 
 
@@ -117,3 +118,15 @@ def test_warmup_and_bad_arguments() -> None:
         ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, estimator="polyfit-3")
     with pytest.raises(ValueError, match="requested_shot"):
         ShotGovernor(ZENMUSE_Z30, 1.5, mot)
+    with pytest.raises(ValueError, match="dynamics"):
+        ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, config=SimulationConfig(dynamics="m210-z30"))
+
+
+def test_rice_exceedance_is_exact_zero_or_one_far_from_the_circle() -> None:
+    from uavcine.planning.governor_math import rice_exceedance_list
+
+    # 20 sigma outside / inside: no overflow, and the list form agrees with the array form.
+    radii = [1.0, 60.0, 30.0]
+    arr = rice_exceedance(40.0**2, 1.0, np.array(radii))
+    assert arr.tolist() == [1.0, 0.0, pytest.approx(1.0, abs=1e-12)]
+    assert rice_exceedance_list(40.0**2, 1.0, radii) == pytest.approx(arr.tolist(), abs=1e-15)

@@ -14,7 +14,8 @@ metre of focal length* [px/m]:
 * the rule's verdict: :func:`uavcine.model.feasibility.rule_f_max` with R(c(f)) (and, for
   ``tracker``, a_t = |u(p_t)|), judged by :func:`uavcine.model.feasibility.judge`;
 * P(failure | f): an estimator's Gaussian of the offset scales with f (mean f m1, covariance
-  f^2 S1, :mod:`uavcine.loop.estimator_loop`'s projection with the commanded camera), so
+  f^2 S1, :mod:`uavcine.loop.estimator_loop`'s projection with the commanded camera; the UAV
+  receiver's variance added for ``tracker`` only, where it does not cancel), so
   P = :func:`uavcine.planning.governor_math.exceedance`(m1, S1, R(c(f)) / f) (the Rice
   survival where S1 is isotropic, as the on-line :class:`~uavcine.planning.governor_online.
   ShotGovernor` computes it). For ``tracker``
@@ -281,7 +282,10 @@ def governor_inputs(
     u_est, front_e = _image_per_metre(rot, commanded, est.position, pixel)
     u_aim, _ = _image_per_metre(rot, commanded, result.predicted_target, pixel)
     mean = u_est - (u_aim if rule == "paper" else u_prev)
-    var = est.variance[None] + sigma * sigma  # (1, M, 3) + the UAV receiver's
+    # (1, M, 3); the UAV receiver's error only where it does not cancel (rule tracker: it moves
+    # the camera between t and t + 1; rule paper: the truth sees the target and the aim
+    # through the same displaced camera), as uavcine.loop.estimator_loop counts it.
+    var = est.variance[None] + (sigma * sigma if rule == "tracker" else 0.0)
     if sigma_t is not None:
         scale = (np.asarray(sigma_t, float)[:, 2:-1] / sigma) ** 2
         var = var * scale[..., None]

@@ -6,7 +6,9 @@
   :func:`scipy.special.chndtr` (a ufunc: arrays in the batch path, a short list of candidates
   per on-line update). It agrees with :func:`uavcine.estimation.failure.disk_exceedance`'s
   isotropic branch (``scipy.stats.ncx2.sf``) to ~2e-15 absolute; small probabilities lose
-  their relative digits (1 - cdf), which no threshold of the policies can see.
+  their relative digits (1 - cdf), which no threshold of the policies can see. As there, a mean
+  more than ``FAR`` standard deviations inside or outside the circle gives 0 or 1 exactly
+  (the Gaussian tail is below 1e-17; the non-central kernel overflows there).
 * :func:`exceedance`: :func:`rice_exceedance` where the image covariance is isotropic (one
   sigma per axis on square pixels: every scenario), :func:`disk_exceedance` otherwise.
 * :class:`ScalarKalmanCV`: the per-axis constant-velocity Kalman filter of
@@ -16,11 +18,13 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import chndtr
 
-from uavcine.estimation.failure import disk_exceedance
+from uavcine.estimation.failure import FAR, disk_exceedance
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -58,8 +62,13 @@ def rice_exceedance(mean_sq: ArrayLike, var: ArrayLike, radius: ArrayLike) -> Fl
     """
     r = np.asarray(radius, dtype=np.float64)
     v = np.asarray(var, dtype=np.float64)
-    p = 1.0 - chndtr(r * r / v, 2.0, np.asarray(mean_sq, dtype=np.float64) / v)
-    out: FloatArray = np.where(r > 0, np.clip(p, 0.0, 1.0), 1.0)
+    msq = np.asarray(mean_sq, dtype=np.float64)
+    gap = np.sqrt(msq) - r
+    reach = FAR * np.sqrt(v)
+    with np.errstate(over="ignore", invalid="ignore"):
+        p = 1.0 - chndtr(r * r / v, 2.0, msq / v)
+    p = np.where(gap > reach, 1.0, np.where(-gap > reach, 0.0, np.clip(p, 0.0, 1.0)))
+    out: FloatArray = np.where(r > 0, p, 1.0)
     return out
 
 
@@ -68,8 +77,13 @@ def rice_exceedance_list(mean_sq: float, var: float, radii: list[float]) -> list
     path: one ufunc call on a list, no array wrappers; the same kernel and clipping)."""
     x = [r * r / var for r in radii]
     cdf = chndtr(x, 2.0, mean_sq / var).tolist()
+    m, reach = math.sqrt(mean_sq), FAR * math.sqrt(var)
     return [
-        (0.0 if c >= 1.0 else 1.0 if c <= 0.0 else 1.0 - c) if r > 0 else 1.0
+        1.0
+        if r <= 0 or m - r > reach
+        else 0.0
+        if r - m > reach
+        else (0.0 if c >= 1.0 else 1.0 if c <= 0.0 else 1.0 - c)
         for c, r in zip(cdf, radii, strict=True)
     ]
 

@@ -42,6 +42,7 @@ import numpy as np
 from uavcine.estimation.estimators import ESTIMATORS
 from uavcine.estimation.readings import causal_q, predict, velocity
 from uavcine.loop.config import SimulationConfig
+from uavcine.loop.dynamics import TELEPORT, dynamics
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import rule_f_max, tightest_shot
 from uavcine.model.motions import Motion
@@ -112,7 +113,9 @@ class ShotGovernor:
         One of :data:`ONLINE_POLICIES`.
     config : SimulationConfig, optional
         Frame rate, target radius, radius model, rule, heading estimate, focal model (the
-        closed loop's; its camera is replaced by ``camera``).
+        closed loop's; its camera is replaced by ``camera``). Its ``dynamics`` must teleport
+        and its ``uav_noise`` be ``camera`` (the camera at the setpoint, as the batch path
+        assumes); default the loop's defaults with ``dynamics="teleport"``.
     sigma : float
         The per-axis sigma of the receivers the estimator assumes [m] (> 0).
     estimator : str
@@ -188,7 +191,14 @@ class ShotGovernor:
         )
         if cov > 1:
             raise ValueError(f"'requested_shot' as a coverage must be in (0, 1]: {cov!r}")
-        cfg = replace(config if config is not None else SimulationConfig(), camera=camera)
+        base = SimulationConfig(dynamics=TELEPORT.name) if config is None else config
+        if not dynamics(base.dynamics).teleports or base.uav_noise != "camera":
+            raise ValueError(
+                "'config': on line the governor puts the camera at the setpoint, so dynamics "
+                f"must be {TELEPORT.name!r} and uav_noise 'camera': got {base.dynamics!r}, "
+                f"{base.uav_noise!r}"
+            )
+        cfg = replace(base, camera=camera)
         self.camera = camera
         self.config = cfg
         self.requested = cov
@@ -342,7 +352,9 @@ class ShotGovernor:
             bx, by = (0.0, 0.0) if box is None else (float(box[0]) / fp, float(box[1]) / fp)
             m1, m2 = ue - bx, ve_ - by
         scale = 1.0 if sigma is None else (float(sigma) / self._sigma) ** 2
-        var = (var_kf + self._sigma * self._sigma) * scale
+        # The UAV receiver's variance only where it does not cancel (the batch path's comment).
+        uav_var = self._sigma * self._sigma if self.config.rule == "tracker" else 0.0
+        var = (var_kf + uav_var) * scale
         inv = 1.0 / dd
         i1, i2 = inv / sx, inv / sy
         c11 = (a1 * i1) ** 2 * var + (a2 * i1) ** 2 * var

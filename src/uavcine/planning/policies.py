@@ -89,9 +89,13 @@ class Smoothness:
         in about 2 s), the speed at which a zoom reads as intended on screen.
     futility : float
         Where no level has P <= alpha, take the tightest whose P is within this fraction of
-        the least risky level's: 0.5, zoom out further only to cut the risk by a third. With a
-        reach proportional to the ROI the wide levels are all about as risky (the rule is scale
-        invariant there), and framing wider would only cost fidelity and switches.
+        the least risky level's: 1.0, zoom out a further level only to halve the risk. Each
+        level further costs two more shot changes (out through it and back), and with a reach
+        proportional to the ROI the wide levels are all about as risky (the rule is scale
+        invariant there): framing wider would cost fidelity and switches for little. (0.5 until
+        the UAV receiver's variance was dropped from the paper rule's P(failure), where it
+        cancels: the lower P then sent the policy to MS for a sixth of the risk and 3.5 switches
+        per minute on ``canopy``; tuned on seed 100.)
     """
 
     alpha: float = 0.1
@@ -100,7 +104,7 @@ class Smoothness:
     min_shot_s: float = 4.0
     zoom_out_mm_s: float = 200.0
     zoom_in_mm_s: float = 30.0
-    futility: float = 0.5
+    futility: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.alpha_in <= self.alpha < 1.0:

@@ -20,8 +20,10 @@ from uavcine.planning.governor_math import ScalarKalmanCV, rice_exceedance
 from uavcine.planning.governor_online import GovernedShot, ShotGovernor
 
 CONFIGS = {
-    "paper": SimulationConfig(),
-    "tracker-kcf": SimulationConfig(rule="tracker", r_max=radius_model("kcf")),
+    "paper": SimulationConfig(dynamics="teleport"),
+    "tracker-kcf": SimulationConfig(rule="tracker", r_max=radius_model("kcf"), dynamics="teleport"),
+    # The UAV and gimbal lag the commands; the decisions are for the commanded pose.
+    "paper-m210": SimulationConfig(dynamics="m210-z30"),
 }
 DURATION = 20.0
 
@@ -62,7 +64,7 @@ def _online(
     return out[2:], govern(gi, policy), gi
 
 
-@pytest.mark.parametrize("rule", list(CONFIGS))
+@pytest.mark.parametrize("rule", ["paper", "tracker-kcf"])
 @pytest.mark.parametrize("policy", ["smooth", "probabilistic", "fixed", "fallback"])
 @pytest.mark.parametrize("motion", [MotionType.CHASE, MotionType.ORBIT, MotionType.FLYBY])
 def test_online_equals_batch_frame_for_frame(motion: MotionType, policy: str, rule: str) -> None:
@@ -79,6 +81,15 @@ def test_online_equals_batch_frame_for_frame(motion: MotionType, policy: str, ru
         shots = batch.shot[0]
         assert shots.min() < ShotType.CU.rank and (np.diff(shots) > 0).any()
         assert {"risk", "zoom-out", "zoom-in", "requested"} <= {s.reason for s in online}
+
+
+@pytest.mark.parametrize("motion", [MotionType.CHASE, MotionType.ORBIT])
+def test_online_equals_batch_with_uav_dynamics(motion: MotionType) -> None:
+    online, batch, gi = _online(motion, "paper-m210", "smooth")
+    np.testing.assert_allclose([s.focal_length for s in online], batch.focal[0], rtol=0, atol=1e-12)
+    assert [s.shot.rank for s in online] == batch.shot[0].tolist()
+    p = np.array([s.p_failure for s in online])
+    np.testing.assert_allclose(p, gi.p_failure(batch.focal)[0], rtol=1e-7, atol=1e-10)
 
 
 def test_the_scalar_kalman_filter_is_kf_cv() -> None:
@@ -118,8 +129,8 @@ def test_warmup_and_bad_arguments() -> None:
         ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, estimator="polyfit-3")
     with pytest.raises(ValueError, match="requested_shot"):
         ShotGovernor(ZENMUSE_Z30, 1.5, mot)
-    with pytest.raises(ValueError, match="dynamics"):
-        ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, config=SimulationConfig(dynamics="m210-z30"))
+    with pytest.raises(ValueError, match="uav_noise"):
+        ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, config=SimulationConfig(uav_noise="rule"))
 
 
 def test_rice_exceedance_is_exact_zero_or_one_far_from_the_circle() -> None:

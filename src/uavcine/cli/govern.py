@@ -174,6 +174,7 @@ def govern(
         "shot": shot_type.value,
         "rule": rule,
         "tracker": tracker,
+        "dynamics": sim.dynamics,
         "synthetic": synthetic,
         "duration_s": duration,
         "seed": seed,

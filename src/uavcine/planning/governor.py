@@ -14,7 +14,7 @@ metre of focal length* [px/m]:
 * the rule's verdict: :func:`uavcine.model.feasibility.rule_f_max` with R(c(f)) (and, for
   ``tracker``, a_t = |u(p_t)|), judged by :func:`uavcine.model.feasibility.judge`;
 * P(failure | f): an estimator's Gaussian of the offset scales with f (mean f m1, covariance
-  f^2 S1, :mod:`uavcine.loop.estimator_loop`'s projection with the commanded camera; the UAV
+  f^2 S1, :mod:`uavcine.loop.estimator_loop`'s projection for the commanded pose; the UAV
   receiver's variance added for ``tracker`` only, where it does not cancel), so
   P = :func:`uavcine.planning.governor_math.exceedance`(m1, S1, R(c(f)) / f) (the Rice
   survival where S1 is isotropic, as the on-line :class:`~uavcine.planning.governor_online.
@@ -41,6 +41,7 @@ from uavcine.estimation.estimators import ESTIMATORS, estimate
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import RULES, RMaxPolicy, judge, rule_f_max
+from uavcine.model.geometry import look_at_rotation, tcs_from_wcs_rotation
 from uavcine.model.shots import (
     SHOT_TYPES,
     coverage_for_focal_length,
@@ -276,9 +277,13 @@ def governor_inputs(
     rule_ok, _ = judge(f_k, f_max, -np.inf, np.inf)
     fail = f_k * disp[..., None] > r_k
 
-    # The estimator's Gaussian per metre of focal length, commanded camera (what the UAV knows).
+    # The estimator's Gaussian per metre of focal length, decided (as the loop's P(failure) and
+    # Eq 1) for the commanded pose: the setpoint and the look-at gimbal. With dynamics the UAV
+    # and gimbal lag behind them; the ground truth above sees that, the decision cannot (and the
+    # on-line ShotGovernor computes exactly this).
     est = estimate(ESTIMATORS[estimator], measured_positions, config.fps, sigma)
-    commanded = result.camera_position + uav_errors[:, 3:]
+    commanded = result.setpoint
+    rot = look_at_rotation(-result.x_plan) @ tcs_from_wcs_rotation(result.heading)
     u_est, front_e = _image_per_metre(rot, commanded, est.position, pixel)
     u_aim, _ = _image_per_metre(rot, commanded, result.predicted_target, pixel)
     mean = u_est - (u_aim if rule == "paper" else u_prev)

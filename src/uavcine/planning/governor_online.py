@@ -42,7 +42,6 @@ import numpy as np
 from uavcine.estimation.estimators import ESTIMATORS
 from uavcine.estimation.readings import causal_q, predict, velocity
 from uavcine.loop.config import SimulationConfig
-from uavcine.loop.dynamics import TELEPORT, dynamics
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import rule_f_max, tightest_shot
 from uavcine.model.motions import Motion
@@ -113,9 +112,9 @@ class ShotGovernor:
         One of :data:`ONLINE_POLICIES`.
     config : SimulationConfig, optional
         Frame rate, target radius, radius model, rule, heading estimate, focal model (the
-        closed loop's; its camera is replaced by ``camera``). Its ``dynamics`` must teleport
-        and its ``uav_noise`` be ``camera`` (the camera at the setpoint, as the batch path
-        assumes); default the loop's defaults with ``dynamics="teleport"``.
+        closed loop's; its camera is replaced by ``camera``), ``uav_noise="camera"``. The
+        decision is for the commanded pose (the setpoint and the look-at gimbal) whatever the
+        ``dynamics``, as in the batch path and the loop's P(failure).
     sigma : float
         The per-axis sigma of the receivers the estimator assumes [m] (> 0).
     estimator : str
@@ -191,11 +190,10 @@ class ShotGovernor:
         )
         if cov > 1:
             raise ValueError(f"'requested_shot' as a coverage must be in (0, 1]: {cov!r}")
-        base = SimulationConfig(dynamics=TELEPORT.name) if config is None else config
-        if not dynamics(base.dynamics).teleports or base.uav_noise != "camera":
+        base = SimulationConfig() if config is None else config
+        if base.uav_noise != "camera":
             raise ValueError(
-                "'config': on line the governor puts the camera at the setpoint, so dynamics "
-                f"must be {TELEPORT.name!r} and uav_noise 'camera': got {base.dynamics!r}, "
+                "'config': on line the UAV's error is in the camera (uav_noise 'camera'): got "
                 f"{base.uav_noise!r}"
             )
         cfg = replace(base, camera=camera)

@@ -8,6 +8,7 @@ from functools import cache
 import numpy as np
 import pytest
 
+from uavcine.estimation.failure import rice_exceedance
 from uavcine.experiments.scenarios import scenario
 from uavcine.loop.config import SimulationConfig
 from uavcine.loop.simulation import simulate
@@ -16,7 +17,6 @@ from uavcine.model.feasibility import radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import SHOT_TYPES, ShotType
 from uavcine.planning.governor import Governed, GovernorInputs, govern, governor_inputs
-from uavcine.planning.governor_math import ScalarKalmanCV, rice_exceedance
 from uavcine.planning.governor_online import GovernedShot, ShotGovernor
 
 CONFIGS = {
@@ -92,21 +92,6 @@ def test_online_equals_batch_with_uav_dynamics(motion: MotionType) -> None:
     np.testing.assert_allclose(p, gi.p_failure(batch.focal)[0], rtol=1e-7, atol=1e-10)
 
 
-def test_the_scalar_kalman_filter_is_kf_cv() -> None:
-    from uavcine.estimation.estimators import ESTIMATORS, estimate
-
-    rng = np.random.default_rng(1)
-    z = np.cumsum(rng.normal(0, 0.3, (1, 200, 3)), axis=1)
-    est = estimate(ESTIMATORS["kf-cv"], z, 30.0, 0.2)
-    kf = ScalarKalmanCV(30.0, 0.2, ESTIMATORS["kf-cv"].q)
-    got = [kf.update(*z[0, k]) for k in range(199)]
-    assert got[0] is None
-    pos = np.array([g[:3] for g in got[2:] if g is not None])
-    var = np.array([g[3] for g in got[2:] if g is not None])
-    np.testing.assert_allclose(pos, est.position[0], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(var, est.variance[:, 0], rtol=1e-10)
-
-
 def test_rice_exceedance_is_the_disk_exceedance_of_an_isotropic_gaussian() -> None:
     from uavcine.estimation.failure import disk_exceedance
 
@@ -134,7 +119,7 @@ def test_warmup_and_bad_arguments() -> None:
 
 
 def test_rice_exceedance_is_exact_zero_or_one_far_from_the_circle() -> None:
-    from uavcine.planning.governor_math import rice_exceedance_list
+    from uavcine.estimation.failure import rice_exceedance_list
 
     # 20 sigma outside / inside: no overflow, and the list form agrees with the array form.
     radii = [1.0, 60.0, 30.0]

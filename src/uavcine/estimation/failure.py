@@ -17,16 +17,22 @@ freedom; |X| is Hoyt-distributed when m = 0):
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.special import ndtr
-from scipy.stats import ncx2
+from scipy.special import chndtr, ndtr
 
 from uavcine.util.validation import FloatArray
 
-__all__ = ["DEFAULT_NODES", "FAR", "disk_exceedance"]
+__all__ = [
+    "DEFAULT_NODES",
+    "FAR",
+    "disk_exceedance",
+    "rice_exceedance",
+    "rice_exceedance_list",
+]
 
 #: Quadrature nodes of :func:`disk_exceedance`.
 DEFAULT_NODES = 64
@@ -66,7 +72,7 @@ def disk_exceedance(
 
     * Isotropic S = s^2 I (what a per-axis filter with one sigma gives, projected on square
       pixels): |X|^2 / s^2 is non-central chi-square with non-centrality |m|^2 / s^2, so
-      P = Q_1(|m| / s, R / s) (Marcum Q), exactly (:func:`scipy.stats.ncx2`).
+      P = Q_1(|m| / s, R / s) (Marcum Q), exactly (:func:`rice_exceedance`).
     * Otherwise, in the eigenbasis e1, e2 of S (standard deviations s_u >= s_v),
       X = m + u e1 + v e2 with u, v independent. Given u, X lies on a line across the disk
       (when |a + u| < R, a = m . e1) between v = -b -+ sqrt(R^2 - (a + u)^2), b = m . e2, so
@@ -109,8 +115,7 @@ def disk_exceedance(
     todo = todo & ~outside & ~inside
     iso = iso & todo
     if iso.any():
-        var = 0.5 * trace[iso]
-        out[iso] = ncx2.sf(rr[iso] ** 2 / var, 2, (m1[iso] ** 2 + m2[iso] ** 2) / var)
+        out[iso] = rice_exceedance(m1[iso] ** 2 + m2[iso] ** 2, 0.5 * trace[iso], rr[iso])
     rest = todo & ~iso
     if rest.any():
         out[rest] = _along_major_axis(
@@ -118,6 +123,54 @@ def disk_exceedance(
         )
     result: FloatArray = np.clip(out, 0.0, 1.0).reshape(shape)
     return result
+
+
+def rice_exceedance(mean_sq: ArrayLike, var: ArrayLike, radius: ArrayLike) -> FloatArray:
+    """P(|X| > R) for X ~ N(m, var I) in 2D, elementwise.
+
+    Parameters
+    ----------
+    mean_sq : array_like
+        |m|^2 [px^2] (or per metre of focal length squared: the ratio is what counts).
+    var : array_like
+        The per-axis variance s^2 > 0, same units.
+    radius : array_like
+        R >= 0, same units (unsquared); R = 0 gives 1.
+
+    Examples
+    --------
+    Centred: P = exp(-R^2 / (2 s^2)).
+
+    >>> p = rice_exceedance(0.0, 4.0, 2.0)
+    >>> bool(abs(p - np.exp(-0.5)) < 1e-12)
+    True
+    """
+    r = np.asarray(radius, dtype=np.float64)
+    v = np.asarray(var, dtype=np.float64)
+    msq = np.asarray(mean_sq, dtype=np.float64)
+    gap = np.sqrt(msq) - r
+    reach = FAR * np.sqrt(v)
+    with np.errstate(over="ignore", invalid="ignore"):
+        p = 1.0 - chndtr(r * r / v, 2.0, msq / v)
+    p = np.where(gap > reach, 1.0, np.where(-gap > reach, 0.0, np.clip(p, 0.0, 1.0)))
+    out: FloatArray = np.where(r > 0, p, 1.0)
+    return out
+
+
+def rice_exceedance_list(mean_sq: float, var: float, radii: list[float]) -> list[float]:
+    """:func:`rice_exceedance` of one Gaussian against several radii, as a list (the on-line
+    path: one ufunc call on a list, no array wrappers; the same kernel and clipping)."""
+    x = [r * r / var for r in radii]
+    cdf = chndtr(x, 2.0, mean_sq / var).tolist()
+    m, reach = math.sqrt(mean_sq), FAR * math.sqrt(var)
+    return [
+        1.0
+        if r <= 0 or m - r > reach
+        else 0.0
+        if r - m > reach
+        else (0.0 if c >= 1.0 else 1.0 if c <= 0.0 else 1.0 - c)
+        for c, r in zip(cdf, radii, strict=True)
+    ]
 
 
 @lru_cache(maxsize=16)

@@ -16,7 +16,7 @@ metre of focal length* [px/m]:
 * P(failure | f): an estimator's Gaussian of the offset scales with f (mean f m1, covariance
   f^2 S1, :mod:`uavcine.loop.estimator_loop`'s projection for the commanded pose; the UAV
   receiver's variance added for ``tracker`` only, where it does not cancel), so
-  P = :func:`uavcine.planning.governor_math.exceedance`(m1, S1, R(c(f)) / f) (the Rice
+  P = :func:`uavcine.estimation.failure.disk_exceedance`(m1, S1, R(c(f)) / f) (the Rice
   survival where S1 is isotropic, as the on-line :class:`~uavcine.planning.governor_online.
   ShotGovernor` computes it). For ``tracker``
   the mean is m1 - u(p_t) (the tracker searches about its previous box).
@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uavcine.estimation.estimators import ESTIMATORS, estimate
+from uavcine.estimation.failure import disk_exceedance
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import RULES, RMaxPolicy, judge, rule_f_max
@@ -50,7 +51,6 @@ from uavcine.model.shots import (
 )
 from uavcine.model.tracker_models import TrackerModel
 from uavcine.planning import policies as pol
-from uavcine.planning.governor_math import exceedance
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -135,7 +135,7 @@ class GovernorInputs:
         R(c(f)) / f, as for the candidates."""
         r = self.reach(focal, self.achieved(focal))
         rho = np.where(r > 0, r / focal, 0.0)
-        p = exceedance(self.mean_per_m, self.cov_per_m, rho)
+        p = disk_exceedance(self.mean_per_m, self.cov_per_m, rho)
         out: FloatArray = np.where(self.seen, p, 1.0)
         return out
 
@@ -303,7 +303,7 @@ def governor_inputs(
     c22 = np.sum(j2 * j2 * var, axis=-1)
     cov = np.stack([np.stack([c11, c12], -1), np.stack([c12, c22], -1)], -2)
     rho = np.where(r_k > 0, r_k / f_k, 0.0)  # reach per metre of focal length
-    p = exceedance(mean[:, :, None, :], cov[:, :, None], rho)
+    p = disk_exceedance(mean[:, :, None, :], cov[:, :, None], rho)
     seen = front_e & (depth > 0)
     p = np.where(seen[..., None], p, 1.0)
     return GovernorInputs(

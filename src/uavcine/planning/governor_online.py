@@ -8,11 +8,11 @@ t + 1: the focal length to command, the shot it gives, P(failure) there and why.
 1. the closed loop's placement (:mod:`uavcine.loop.placement`): the ULM prediction p^_{t+1}, the
    TCS heading over ``heading_window_s``, the motion's planned position x(t + 1) there, the
    setpoint p^ + x and the look-at gimbal;
-2. the estimator (``kf-cv``, :class:`uavcine.planning.governor_math.ScalarKalmanCV`): its
+2. the estimator (``kf-cv``, :class:`uavcine.estimation.online.OnlineKalman`): its
    prediction p*_{t+1} and variance, plus the UAV receiver's, scaled by (sigma_t / sigma)^2;
 3. per candidate coverage c (the batch's :func:`~uavcine.planning.governor.candidate_grid`):
    its focal length at |x| (clamped to the lens), the achieved coverage, the radius R(c) and
-   P(failure | f) = :func:`~uavcine.planning.governor_math.rice_exceedance` of the Gaussian
+   P(failure | f) = :func:`~uavcine.estimation.failure.rice_exceedance` of the Gaussian
    image offset per metre of focal length against R / f (the batch calls the same function);
 4. the policy: ``smooth`` through :func:`uavcine.planning.policies.smooth_step` (the batch's
    own per-frame step), ``probabilistic`` and ``fixed`` as the batch, ``fallback`` with
@@ -40,6 +40,8 @@ from typing import NamedTuple
 import numpy as np
 
 from uavcine.estimation.estimators import ESTIMATORS
+from uavcine.estimation.failure import disk_exceedance, rice_exceedance_list
+from uavcine.estimation.online import OnlineKalman
 from uavcine.estimation.readings import causal_q, predict, velocity
 from uavcine.loop.config import SimulationConfig
 from uavcine.model.camera import Camera
@@ -49,7 +51,6 @@ from uavcine.model.shots import SHOT_TYPES, ShotType
 from uavcine.model.tracker_models import TrackerModel
 from uavcine.planning import policies as pol
 from uavcine.planning.governor import SHOT_EDGE_TOL, candidate_grid
-from uavcine.planning.governor_math import ScalarKalmanCV, exceedance, rice_exceedance_list
 from uavcine.planning.monitor import scalar_position
 from uavcine.util.validation import positive_float
 
@@ -206,7 +207,7 @@ class ShotGovernor:
         self._sigma = positive_float(sigma, "sigma")
         self._fps = cfg.fps
         self._dt = 1.0 / cfg.fps
-        self._kf = ScalarKalmanCV(cfg.fps, self._sigma, spec.q)
+        self._kf = OnlineKalman("cv", cfg.fps, self._sigma, spec.q)
         self._window = max(1, round(cfg.heading_window_s * cfg.fps))
         self._hist_e = [0.0] * (self._window + 1)
         self._hist_n = [0.0] * (self._window + 1)
@@ -284,7 +285,8 @@ class ShotGovernor:
         """
         del uav_position  # the decision uses the setpoint (docstring)
         pe, pn, pu = (float(v) for v in target_position)
-        kal = self._kf.update(pe, pn, pu)
+        kf = self._kf
+        kal = (kf.pe, kf.pn, kf.pu, kf.var[0]) if kf.update(pe, pn, pu) else None
         step = self._step
         self._step = step + 1
         fps, dt = self._fps, self._dt
@@ -445,7 +447,7 @@ class ShotGovernor:
             and trace > 0
         ):
             return rice_exceedance_list(m1 * m1 + m2 * m2, 0.5 * trace, rho)
-        p = exceedance(np.array([m1, m2]), np.array([[c11, c12], [c12, c22]]), np.array(rho))
+        p = disk_exceedance(np.array([m1, m2]), np.array([[c11, c12], [c12, c22]]), np.array(rho))
         return list(p.tolist())
 
     def _reach(

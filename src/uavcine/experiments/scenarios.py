@@ -30,7 +30,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uavcine.loop.protocol import Clip, clip_rng, cut_clips, default_tracks, unit_noise
+from uavcine.loop.protocol import (
+    Clip,
+    clip_rng,
+    cut_clips,
+    default_tracks,
+    protocol_motion_params,
+    unit_noise,
+)
 from uavcine.model.motions import Motion, MotionType, make_motion
 from uavcine.sources.synthetic import CyclistParams, synthetic_cyclist
 from uavcine.util.validation import FloatArray
@@ -86,21 +93,8 @@ class Scenario:
     def motion(self, motion_type: MotionType, duration_s: float) -> Motion:
         """The protocol motion (:func:`uavcine.loop.protocol.protocol_motion`'s geometry) with
         this scenario's overrides."""
-        half = duration_s / 2
-        base: dict[MotionType, dict[str, float]] = {
-            MotionType.LTS: {"distance": 30.0, "altitude": 10.0},
-            MotionType.VTS: {"altitude": 30.0},
-            MotionType.FLYOVER: {"altitude": 20.0, "start_offset": -40.0, "pass_time": half},
-            MotionType.FLYBY: {
-                "altitude": 10.0,
-                "lateral_offset": 18.0,
-                "start_offset": -40.0,
-                "pass_time": half,
-            },
-            MotionType.CHASE: {"distance": 30.0, "altitude": 10.0},
-            MotionType.ORBIT: {"distance": 30.0, "altitude": 10.0, "angular_speed": 0.1},
-        }
-        params = {**base[motion_type], **self.motion_params.get(motion_type, {})}
+        base = protocol_motion_params(motion_type, duration_s)
+        params = {**base, **self.motion_params.get(motion_type, {})}
         return make_motion(motion_type, **params)
 
     def clips(

@@ -35,18 +35,14 @@ __all__ = [
     "default_tracks",
     "frames_per_clip",
     "protocol_motion",
+    "protocol_motion_params",
     "unit_noise",
 ]
 
 
-def protocol_motion(motion_type: MotionType, clip_duration_s: float) -> Motion:
-    """The motion used by the protocol: 30 m mean distance where the distance is constant.
-
-    LTS, CHASE and ORBIT fly at 30 m and 10 m altitude, VTS at 30 m altitude; FLY-OVER (20 m
-    altitude) and FLY-BY (10 m altitude, 18 m to the side) start 40 m behind the target's
-    predicted position and pass it half-way through the clip, for a mean distance of about 31 m
-    and 30 m. ORBIT turns at 0.1 rad/s (2.8 m/s around the target) starting behind it.
-    """
+def protocol_motion_params(motion_type: MotionType, clip_duration_s: float) -> dict[str, float]:
+    """The keyword arguments of :func:`uavcine.model.motions.make_motion` for the protocol's
+    motion (:func:`protocol_motion`); scenarios override some of them."""
     half = clip_duration_s / 2
     params: dict[MotionType, dict[str, float]] = {
         MotionType.LTS: {"distance": 30.0, "altitude": 10.0},
@@ -61,7 +57,18 @@ def protocol_motion(motion_type: MotionType, clip_duration_s: float) -> Motion:
         MotionType.CHASE: {"distance": 30.0, "altitude": 10.0},
         MotionType.ORBIT: {"distance": 30.0, "altitude": 10.0, "angular_speed": 0.1},
     }
-    return make_motion(motion_type, **params[motion_type])
+    return params[motion_type]
+
+
+def protocol_motion(motion_type: MotionType, clip_duration_s: float) -> Motion:
+    """The motion used by the protocol: 30 m mean distance where the distance is constant.
+
+    LTS, CHASE and ORBIT fly at 30 m and 10 m altitude, VTS at 30 m altitude; FLY-OVER (20 m
+    altitude) and FLY-BY (10 m altitude, 18 m to the side) start 40 m behind the target's
+    predicted position and pass it half-way through the clip, for a mean distance of about 31 m
+    and 30 m. ORBIT turns at 0.1 rad/s (2.8 m/s around the target) starting behind it.
+    """
+    return make_motion(motion_type, **protocol_motion_params(motion_type, clip_duration_s))
 
 
 @dataclass(frozen=True, slots=True)

@@ -659,3 +659,21 @@ def test_cli_min_distance_bounds_every_fix(tmp_path: Path) -> None:
     bad = runner.invoke(_app(), ["check-plan", plan, "--min-distance", "-1"])
     assert bad.exit_code != 0
     assert not (tmp_path / "b").exists()
+
+
+def test_govern_shows_what_the_drone_would_shoot() -> None:
+    """--govern fixed is the plan itself (same focal lengths, same simulated losses); smooth
+    widens the ride's close-ups and loses fewer frames there."""
+    plan = load_plan(EXAMPLES / "plan-ride.yaml")
+    fixed = check_plan(plan, govern="fixed")
+    tl = fixed.timeline
+    np.testing.assert_array_equal(tl["governed_lost"], tl["lost"])
+    np.testing.assert_allclose(tl["governed_focal_m"], tl["focal_m"], rtol=1e-9)
+    g = fixed.summary()["governor"]
+    assert g["policy"] == "fixed" and g["all"]["switches_per_min"] == 0.0
+    smooth = check_plan(plan, govern="smooth").summary()["governor"]
+    portrait = [s.name for s in fixed.shots].index("portrait")
+    s = smooth["shots"][portrait]
+    assert s["fidelity"] < 1.0 and s["loss_rate"] < s["planned_loss_rate"]
+    with pytest.raises(ValueError, match="--govern: unknown policy 'nope'"):
+        check_plan(plan, govern="nope")

@@ -31,6 +31,7 @@ from uavcine.cli.common import (
 )
 from uavcine.planning.fixes import DEFAULT_MIN_DISTANCE_M
 from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
+from uavcine.planning.plan_govern import check_policy
 from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema, with_estimator
 from uavcine.report.plan import write_plan_report
 from uavcine.util.extras import ensure
@@ -81,6 +82,14 @@ def check_plan_command(
     q_estimator: Annotated[
         str | None, q_estimator_option(" (overrides estimator.q_estimator) [plan default: kf-cv]")
     ] = None,
+    govern: Annotated[
+        str | None,
+        typer.Option(
+            metavar="POLICY",
+            help="Also show what a shot governor would shoot: fixed, fallback, probabilistic, "
+            "smooth or oracle (timeline governed_* columns, summary 'governor').",
+        ),
+    ] = None,
 ) -> None:
     """Check a cinematography plan frame by frame: exit 0 if feasible throughout, 1 if not."""
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
@@ -91,7 +100,9 @@ def check_plan_command(
     if not (math.isfinite(min_distance) and min_distance >= 0):
         raise ValueError(f"--min-distance must be a finite number of metres >= 0: {min_distance!r}")
     plan_obj = with_estimator(load_plan(plan), rule=rule, tracker=tracker, q_estimator=q_estimator)
-    check = check_plan(plan_obj, merge_gap_s=merge_gap, min_distance_m=min_distance)
+    if govern is not None:
+        check_policy(govern)
+    check = check_plan(plan_obj, merge_gap_s=merge_gap, min_distance_m=min_distance, govern=govern)
     folder = out if out is not None else Path("out") / plan.stem
     paths = write_check(
         check, folder, timeline=timeline, report=write_plan_report if report else None

@@ -68,6 +68,12 @@ from uavcine.planning.fixes import (
     infeasible_intervals,
     judge_frames,
 )
+from uavcine.planning.plan_govern import (
+    GOVERN_COLUMNS,
+    check_policy,
+    govern_shot,
+    governed_summary,
+)
 from uavcine.planning.plan_json import ShotCheck, num, shot_json
 from uavcine.planning.plan_target import PlanTarget, load_target
 from uavcine.planning.plans import WARMUP_FRAMES, Plan, ShotSpec, check_merge_gap, load_plan
@@ -170,6 +176,7 @@ class PlanCheck:
     target_true: FloatArray
     target_measured: FloatArray
     uav_errors: FloatArray
+    governor: str | None = None  # the policy of check-plan --govern
 
     @property
     def fps(self) -> float:
@@ -212,6 +219,11 @@ class PlanCheck:
             "lost_frames": int(np.count_nonzero(tl["lost"])),
             "mean_p_fail": num(float(np.mean(tl["p_fail"]))) if len(tl["p_fail"]) else None,
             "shots": [shot_json(s) for s in self.shots],
+            **(
+                {"governor": governed_summary(tl, self.governor, self.fps)}
+                if self.governor is not None
+                else {}
+            ),
         }
 
 
@@ -221,6 +233,7 @@ def check_plan(
     *,
     merge_gap_s: float = DEFAULT_MERGE_GAP_S,
     min_distance_m: float = DEFAULT_MIN_DISTANCE_M,
+    govern: str | None = None,
 ) -> PlanCheck:
     """Fly a plan in simulation and judge every frame (module docstring).
 
@@ -236,6 +249,9 @@ def check_plan(
     min_distance_m : float
         Minimum safe distance to the target [m]: no suggested fix flies closer, at any frame
         (:data:`uavcine.planning.fixes.DEFAULT_MIN_DISTANCE_M`).
+    govern : str, optional
+        A shot governor's policy (:data:`uavcine.planning.policies.POLICIES`): the timeline then
+        also says what the drone would shoot under it (:mod:`uavcine.planning.plan_govern`).
 
     Returns
     -------
@@ -247,6 +263,8 @@ def check_plan(
         If the target trajectory cannot be loaded or a shot does not fit in it.
     """
     tgt = target if target is not None else load_target(plan)
+    if govern is not None:
+        check_policy(govern)
     traj = tgt.trajectory
     est = plan.estimator
     fps = est.fps
@@ -362,6 +380,19 @@ def check_plan(
                 "lost": res.failure[0],
             }
         )
+        if govern is not None:
+            cols.update(
+                govern_shot(
+                    res,
+                    true[None, w0:w1],
+                    measured[None, w0:w1],
+                    z_uav[None, w0:w1],
+                    config,
+                    requested=cov,
+                    sigma=float(np.max(sigma)),
+                    policy=govern,
+                )
+            )
         rows.append(cols)
         ctx = ShotContext(
             cov, camera, policy, plan.target.radius, fps, est.exact_focal, min_distance_m, est.rule
@@ -385,7 +416,8 @@ def check_plan(
                 intervals=fixes,
             )
         )
-    timeline = {c: _concat([r[c] for r in rows], c) for c in TIMELINE_COLUMNS}
+    columns = [*TIMELINE_COLUMNS, *(GOVERN_COLUMNS if govern is not None else ())]
+    timeline = {c: _concat([r[c] for r in rows], c) for c in columns}
     return PlanCheck(
         plan=plan,
         target_name=traj.name,
@@ -395,6 +427,7 @@ def check_plan(
         target_true=true,
         target_measured=measured,
         uav_errors=z_uav,
+        governor=govern,
     )
 
 
@@ -433,6 +466,7 @@ def _concat(parts: Sequence[np.ndarray], column: str) -> np.ndarray:
     if parts:
         return np.concatenate(parts)
     kinds = {"shot": str, "motion": str, "shot_type": str, "reason": str, "tightest": str}
+    kinds |= {"governed_shot": str}
     return np.zeros(0, dtype=kinds.get(column, float))
 
 
@@ -442,7 +476,8 @@ def _concat(parts: Sequence[np.ndarray], column: str) -> np.ndarray:
 def write_timeline(timeline: dict[str, np.ndarray], path: str | os.PathLike[str]) -> Path:
     """Write the per-frame timeline atomically (:func:`uavcine.util.io.write_table`): Parquet if
     the name ends in ``.parquet``, else CSV. Returns the path."""
-    return write_table(timeline, list(TIMELINE_COLUMNS), path)
+    extra = [c for c in GOVERN_COLUMNS if c in timeline]
+    return write_table(timeline, [*TIMELINE_COLUMNS, *extra], path)
 
 
 def write_check(

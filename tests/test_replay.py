@@ -583,3 +583,39 @@ def test_clip_groups_do_not_change_the_result(monkeypatch: pytest.MonkeyPatch) -
     assert whole.keys() == single.keys()
     for key, value in whole.items():
         np.testing.assert_array_equal(single[key], value, err_msg=key)
+
+
+def test_cli_govern_writes_a_zoom_schedule_and_mavlink(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """replay --govern: the schedule's fixed policy is the requested shot; smooth lowers the
+    mean P(failure) with the paper's radius (its border factor k shrinks R at tight shots); the
+    MAVLink file reads back as one zoom command per move."""
+    from pymavlink import mavutil
+
+    _register()
+    base = ["replay", str(DEMO_FLIGHT), "--target", str(DEMO_SUBJECT), "--no-report"]
+    base += ["--rule", "paper", "--tracker", "paper", "--govern-shot", "CU", "--json", "-"]
+    main([*base, "--out", str(tmp_path / "f"), "--govern", "fixed"])
+    fixed = json.loads(capsys.readouterr().out)["governor"]
+    assert fixed["mean_p_fail"] == fixed["mean_p_fail_requested"]
+    tlog = tmp_path / "zoom.tlog"
+    main([*base, "--out", str(tmp_path / "s"), "--govern", "smooth", "--mavlink", str(tlog)])
+    smooth = json.loads(capsys.readouterr().out)["governor"]
+    assert smooth["mean_p_fail"] < 0.5 * smooth["mean_p_fail_requested"]
+    assert smooth["fidelity"] < fixed["fidelity"] and smooth["switches_per_min"] > 0
+    with (tmp_path / "s" / "zoom_schedule.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    conn = mavutil.mavlink_connection(str(tlog))
+    cmds = []
+    while (msg := conn.recv_match(type="COMMAND_LONG")) is not None:
+        cmds.append(msg)
+    assert cmds and all(m.command == 531 and m.param1 == 3 for m in cmds)  # SET_CAMERA_ZOOM, focal
+    assert cmds[0].param2 == pytest.approx(1e3 * float(rows[0]["governed_focal_m"]), rel=1e-6)
+    for bad, message in (
+        (["--govern", "oracle"], "--govern: 'oracle' is not a policy for a real flight"),
+        (["--mavlink", str(tmp_path / "x.tlog")], "--mavlink needs --govern POLICY"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            main([*base, "--out", str(tmp_path / "bad"), *bad])
+        assert exc.value.code == 2 and message in capsys.readouterr().err

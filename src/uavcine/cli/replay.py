@@ -26,12 +26,21 @@ from uavcine.cli.common import (
 )
 from uavcine.loop.params import PARAMS, TOOL_DEFAULTS, check
 from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.model.shots import ShotType
+from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
 from uavcine.planning.replay import Replay, ReplayOptions, replay, shot_list
+from uavcine.planning.replay_govern import (
+    REPLAY_POLICIES,
+    SCHEDULE_COLUMNS,
+    schedule_summary,
+    zoom_schedule,
+)
 from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
 from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import missing_subject
 from uavcine.sources.srt import DEFAULT_DJI_CAMERA, DJI_CAMERAS, dji_camera
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S
+from uavcine.util.io import write_table
 
 __all__ = ["CAMERAS", "camera_for", "register", "replay_command", "run_replay"]
 
@@ -151,6 +160,24 @@ def replay_command(
         bool, typer.Option("--report/--no-report", help="Write timeline.png, map.png, report.html.")
     ] = True,
     json_out: Annotated[str | None, typer.Option("--json", metavar="PATH", help=JSON_HELP)] = None,
+    govern: Annotated[
+        str | None,
+        typer.Option(
+            metavar="POLICY",
+            help="Also write a recommended zoom schedule (zoom_schedule.csv): fixed, fallback, "
+            "probabilistic or smooth.",
+        ),
+    ] = None,
+    govern_shot: Annotated[
+        str | None,
+        typer.Option(help="The shot the director asked for [default: the tightest judged]."),
+    ] = None,
+    mavlink: Annotated[
+        Path | None,
+        typer.Option(
+            metavar="OUT.tlog", help="With --govern: the schedule as MAVLink zoom commands."
+        ),
+    ] = None,
 ) -> None:
     """Replay a real flight frame by frame: the feasible shots, and a zoom over f_max (exit 1)."""
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
@@ -161,6 +188,19 @@ def replay_command(
         shots = shot_list(shot)
     except ValueError as exc:
         raise ValueError(f"--shot: {exc}") from None
+    if mavlink is not None and govern is None:
+        raise ValueError("--mavlink needs --govern POLICY")
+    if govern is not None and govern not in REPLAY_POLICIES:
+        raise ValueError(
+            f"--govern: {govern!r} is not a policy for a real flight "
+            f"(expected one of: {', '.join(REPLAY_POLICIES)})"
+        )
+    try:
+        requested = ShotType.parse(govern_shot) if govern_shot is not None else shots[-1]
+    except ValueError as exc:
+        raise ValueError(f"--govern-shot: {exc}") from None
+    if requested not in shots:
+        raise ValueError(f"--govern-shot: {requested.value} is not among the judged shots")
     chosen = estimator_options(rule=rule, tracker=tracker, q_estimator=q_estimator)
     options = ReplayOptions(
         fps=fps,
@@ -189,6 +229,16 @@ def replay_command(
 
         paths.update(write_replay_report(rep, folder))
     s = summary(rep)
+    if govern is not None:
+        schedule = zoom_schedule(rep, requested, govern)
+        paths["zoom_schedule"] = write_table(
+            schedule, list(SCHEDULE_COLUMNS), folder / "zoom_schedule.csv"
+        )
+        s["governor"] = schedule_summary(schedule, requested, govern, rep.options.fps)
+        if mavlink is not None:
+            cmds = zoom_commands(schedule["t_s"], schedule["governed_focal_m"])
+            write_zoom_tlog(mavlink, cmds)
+            paths["mavlink"] = mavlink
     if not to_stdout(json_out):
         typer.echo(_text(s))
     write_result(json_out, s)

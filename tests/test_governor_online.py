@@ -59,7 +59,13 @@ def _online(
         if rule != "paper" and k >= 3:
             box = (u_true[k - 2, 0] * out[-1].focal_length, u_true[k - 2, 1] * out[-1].focal_length)
         out.append(
-            gov.update(k / fps, d.uav_error[0, k], d.measured[0, k], sigma=d.sigma_t[0, k], box=box)
+            gov.update(
+                k / fps,
+                d.uav_error[0, k],
+                d.measured[0, k],
+                sigma=d.sigma_t[0, k],
+                box_offset_px=box,
+            )
         )
     return out[2:], govern(gi, policy), gi
 

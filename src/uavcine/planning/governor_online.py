@@ -265,7 +265,7 @@ class ShotGovernor:
         target_position: Sequence[float],
         *,
         sigma: float | None = None,
-        box: tuple[float, float] | None = None,
+        box_offset_px: tuple[float, float] | None = None,
     ) -> GovernedShot:
         """Take frame t's fixes and govern frame t + 1 (module docstring).
 
@@ -278,7 +278,7 @@ class ShotGovernor:
             decision (the loop flies to the setpoint, :mod:`uavcine.planning.monitor`).
         sigma : float, optional
             The sigma the receivers report at frame t [m] (default the assumed ``sigma``).
-        box : (float, float), optional
+        box_offset_px : (float, float), optional
             Rule ``tracker``: the tracker's box centre at frame t relative to the principal
             point [px], at the focal length this governor commanded for frame t; default the
             centre.
@@ -349,7 +349,11 @@ class ShotGovernor:
             bx = by = 0.0
         else:
             fp = self._f_prev
-            bx, by = (0.0, 0.0) if box is None else (float(box[0]) / fp, float(box[1]) / fp)
+            bx, by = (
+                (0.0, 0.0)
+                if box_offset_px is None
+                else (float(box_offset_px[0]) / fp, float(box_offset_px[1]) / fp)
+            )
             m1, m2 = ue - bx, ve_ - by
         scale = 1.0 if sigma is None else (float(sigma) / self._sigma) ** 2
         # The UAV receiver's variance only where it does not cancel (the batch path's comment).

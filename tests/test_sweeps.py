@@ -276,7 +276,7 @@ def test_cells_expand_the_grid_with_stable_ids(tmp_path):
     }
     # The id is a hash of the cell's canonical parameters: fixed across runs and machines
     # (if this changes, done cells of old sweeps are recomputed: bump RESULTS_VERSION then).
-    assert first.cell_id == "402e4d36c1ad47db"  # RESULTS_VERSION 3
+    assert first.cell_id == "8e9e266e5d61e981"  # RESULTS_VERSION 4
     # Spelling and order do not matter; the q_t reading does not matter for a Kalman filter.
     other = """\
 seed: 3

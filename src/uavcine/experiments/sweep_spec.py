@@ -64,7 +64,7 @@ __all__ = [
 
 #: Bump when a change of the code changes the numbers of a cell: it is part of every cell id,
 #: so old part files are then not mistaken for done cells.
-RESULTS_VERSION = 3
+RESULTS_VERSION = 4
 
 #: The protocol's constant distance [m] (:func:`uavcine.loop.protocol.protocol_motion`).
 PROTOCOL_DISTANCE: float = default("distance")

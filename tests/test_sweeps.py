@@ -212,7 +212,8 @@ def test_protocol_parameters_come_from_the_one_schema():
     names = [p.name for p in PARAMETERS]
     assert names == [
         "noise_sigma", "noise_model", "fps", "distance", "shot", "motion", "track", "estimator",
-        "q_estimator", "ground_truth", "w", "placement", "p_threshold", "tracker",
+        "q_estimator", "ground_truth", "w", "placement", "p_threshold", "tracker", "rule",
+        "dynamics",
     ]  # fmt: skip
     for p in PARAMETERS:
         if p.name not in ("track", "estimator", "tracker"):
@@ -273,10 +274,12 @@ def test_cells_expand_the_grid_with_stable_ids(tmp_path):
         "placement": "ulm",
         "p_threshold": 0.5,
         "tracker": None,
+        "rule": "paper",
+        "dynamics": "m210-z30",
     }
     # The id is a hash of the cell's canonical parameters: fixed across runs and machines
     # (if this changes, done cells of old sweeps are recomputed: bump RESULTS_VERSION then).
-    assert first.cell_id == "8e9e266e5d61e981"  # RESULTS_VERSION 4
+    assert first.cell_id == "a5d74fdc5454c76f"  # RESULTS_VERSION 4
     # Spelling and order do not matter; the q_t reading does not matter for a Kalman filter.
     other = """\
 seed: 3
@@ -353,6 +356,39 @@ grid: {motion: [chase, flyby], shot: [LS, CU]}
             c.tn,
             c.fn,
         )
+
+
+def test_the_rule_and_the_dynamics_are_sweep_axes(tmp_path):
+    """A cell with the tracker-aware rule (and the teleporting UAV) gives run_evaluation's
+    counts with the same configuration: the sweeps judge through the one loop and rule."""
+    from uavcine.loop.config import SimulationConfig
+
+    text = """\
+seed: 3
+data: {synthetic: 2, duration_s: 4, clips_per_track: 1}
+fixed: {track: synthetic, noise_sigma: 0.25, motion: chase, shot: CU, dynamics: teleport}
+grid: {rule: [paper, tracker]}
+"""
+    cells = load_sweep(_write(tmp_path, text)).cells
+    counts = []
+    for cell in cells:
+        config = EvaluationConfig(
+            tracks=(),
+            synthetic=2,
+            duration_s=4.0,
+            seed=3,
+            noise_sigma=0.25,
+            motions=(MotionType.CHASE,),
+            shots=(ShotType.CU,),
+            sigma_sweep=(),
+            sim=SimulationConfig(rule=cell.params["rule"], dynamics="teleport"),
+        )
+        c = run_evaluation(config).cells[("causal", "geometric")][(ShotType.CU, MotionType.CHASE)]
+        row = run_cell(cell)
+        got = (row["eq1_tp"], row["eq1_fp"], row["eq1_tn"], row["eq1_fn"])
+        assert got == (c.tp, c.fp, c.tn, c.fn)
+        counts.append(got)
+    assert counts[0] != counts[1]  # the rules differ
 
 
 def test_cell_row_scores(tmp_path):

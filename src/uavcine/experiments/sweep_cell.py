@@ -39,7 +39,7 @@ from uavcine.experiments.tracker_cell import track_cell
 from uavcine.loop.protocol import Clip, cut_clips, default_tracks, unit_noise
 from uavcine.loop.simulation import ClosedLoopResult, SimulationConfig, simulate_estimators
 from uavcine.model.camera import Camera
-from uavcine.model.feasibility import AdaptiveRMax
+from uavcine.model.feasibility import AdaptiveRMax, radius_model
 from uavcine.model.motions import Motion, MotionType, make_motion
 from uavcine.model.shots import ShotType
 from uavcine.sources.tracks import TrackWarning
@@ -214,9 +214,14 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         p["track"], cell.track_path, fps, cell.data, cell.seed, p["noise_model"], cell.noise_seed
     )
     sigma = float(p["noise_sigma"])
+    # The tracker-aware rule judges with the ground-truth tracker's calibrated reach; with the
+    # geometric ground truth (and for the paper's rule) the radius is the paper's w k r.
+    tracker_reach = p["rule"] == "tracker" and p["tracker"] is not None
     sim = SimulationConfig(
         fps=fps,
-        r_max=AdaptiveRMax(w=float(p["w"])),
+        r_max=radius_model(p["tracker"]) if tracker_reach else AdaptiveRMax(w=float(p["w"])),
+        rule=p["rule"],
+        dynamics=p["dynamics"],
         q_estimator=p["q_estimator"] or "causal",
         ground_truth=p["ground_truth"],
     )

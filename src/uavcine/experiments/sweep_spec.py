@@ -152,6 +152,8 @@ _ORDER = (
     "placement",
     "p_threshold",
     "tracker",
+    "rule",
+    "dynamics",
 )
 _SWEEP_ONLY = {p.name: p for p in SWEEP_ONLY}
 

@@ -8,7 +8,7 @@ axes r1, r2, gives P(tracking failure). See :func:`simulate_estimators`.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -36,7 +36,7 @@ from uavcine.model.geometry import headings_from_velocities, look_at_rotation
 from uavcine.model.motions import Motion
 from uavcine.util.validation import FloatArray
 
-__all__ = ["EstimatorScores", "simulate_estimators"]
+__all__ = ["EstimatorScores", "image_gaussian", "simulate_estimators"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -233,34 +233,54 @@ def _paper_estimate(
     return Estimate(p_ulm + q / fps, velocity, np.broadcast_to(var, (m, 3)).copy()), q
 
 
+def image_gaussian(
+    rows: Sequence[FloatArray],
+    rel: FloatArray,
+    variance: FloatArray,
+    focal: FloatArray | float,
+    pixel_size: tuple[float, float],
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """A Gaussian position estimate projected on the image, linearised about its mean.
+
+    ``rows`` are the camera's rotation rows r1, r2, r3 in WCS (C, M, 3) each, ``rel`` the
+    estimate's mean minus the camera centre (C, M, 3) [m], ``variance`` its per-axis variance
+    (..., 3) [m^2], ``focal`` (C, M) [m] (1 for the image per metre of focal length). Returns
+    the mean image offset from the principal point (C, M, 2) [px], the covariance
+    S = J diag(var) J' (C, M, 2, 2) [px^2] with J = (f / depth) [r1 / s_x; r2 / s_y], and
+    whether the mean is in front of the camera (C, M). The neglected depth change is of order
+    |e| / depth. The closed loop's P(failure) and the shot governor's take it from here.
+    """
+    sx, sy = pixel_size
+    depth = np.sum(rows[2] * rel, axis=-1)
+    front = depth > 0
+    scale = np.asarray(focal) / np.where(front, depth, 1.0)
+    # The mean is the exact projection of the estimate (J maps a displacement [m] to pixels).
+    j1 = rows[0] * (scale / sx)[..., None]
+    j2 = rows[1] * (scale / sy)[..., None]
+    mean = np.stack([np.sum(j1 * rel, axis=-1), np.sum(j2 * rel, axis=-1)], axis=-1)
+    c11 = np.sum(j1 * j1 * variance, axis=-1)
+    c12 = np.sum(j1 * j2 * variance, axis=-1)
+    c22 = np.sum(j2 * j2 * variance, axis=-1)
+    cov = np.stack([np.stack([c11, c12], -1), np.stack([c12, c22], -1)], -2)
+    return mean, cov, front
+
+
 def _failure_probability(
     loop: Loop, est: Estimate, uav_var: FloatArray, config: SimulationConfig
 ) -> FloatArray:
     """P(|offset| > R_max) for the estimate's Gaussian, projected on the image (C, M)."""
-    sx, sy = config.camera.pixel_size
     # Decided, like Eq (1), for the pose the UAV is commanded to: the setpoint and the look-at
     # gimbal (with dynamics the UAV lags behind them; the ground truth sees that, the decision
     # cannot). Rows r1, r2, r3 of cam_from_wcs: the look-at rows (TCS axes) yawed back to WCS.
     look = look_at_rotation(-loop.x_plan)  # (M, 3, 3)
     rows = [wcs_from_tcs_yaw(look[:, i], loop.cos, loop.sin) for i in range(3)]
     rel = est.position - loop.setpoint
-    depth = np.sum(rows[2] * rel, axis=-1)
-    front = depth > 0
-    scale = loop.focal / np.where(front, depth, 1.0)
-    # J = (f / depth) [r1 / s_x; r2 / s_y] maps a displacement [m] to pixels; the mean is the
-    # exact projection of the estimate (the camera looks at the placement's target).
-    j1 = rows[0] * (scale / sx)[..., None]
-    j2 = rows[1] * (scale / sy)[..., None]
-    # With the tracker-aware rule the failure is a displacement beyond the reach from the
-    # tracker's box (zeros with the paper's rule).
-    mean = np.stack([np.sum(j1 * rel, axis=-1), np.sum(j2 * rel, axis=-1)], axis=-1) - loop.box
     # (M, 3): per WCS axis, independent; the UAV's error only where it does not cancel.
     var = est.variance + uav_var if config.rule == "tracker" else est.variance
-    # S = J diag(var) J' (2 x 2, symmetric)
-    c11 = np.sum(j1 * j1 * var, axis=-1)
-    c12 = np.sum(j1 * j2 * var, axis=-1)
-    c22 = np.sum(j2 * j2 * var, axis=-1)
-    cov = np.stack([np.stack([c11, c12], -1), np.stack([c12, c22], -1)], -2)
+    mean, cov, front = image_gaussian(rows, rel, var, loop.focal, config.camera.pixel_size)
+    # With the tracker-aware rule the failure is a displacement beyond the reach from the
+    # tracker's box (zeros with the paper's rule).
+    mean = mean - loop.box
     p_fail = disk_exceedance(mean, cov, loop.r_max)
     out: FloatArray = np.where(front & (loop.r_max > 0), p_fail, 1.0)
     return out

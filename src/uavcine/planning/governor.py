@@ -40,8 +40,9 @@ import numpy as np
 from uavcine.estimation.estimators import ESTIMATORS, estimate
 from uavcine.estimation.failure import disk_exceedance
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
+from uavcine.loop.estimator_loop import image_gaussian
 from uavcine.model.camera import Camera
-from uavcine.model.feasibility import RULES, RMaxPolicy, judge, rule_f_max
+from uavcine.model.feasibility import RULES, RMaxPolicy, judge, rule_f_max, rule_radius
 from uavcine.model.geometry import look_at_rotation, tcs_from_wcs_rotation
 from uavcine.model.shots import (
     SHOT_TYPES,
@@ -153,19 +154,16 @@ def _reach(
     coverage: FloatArray,
     box_per_m: FloatArray,
 ) -> FloatArray:
-    """R [px] (see :meth:`GovernorInputs.reach`); ``box_per_m`` (C, M, 2) [px/m]."""
+    """R [px] (see :meth:`GovernorInputs.reach`); ``box_per_m`` (C, M, 2) [px/m]: the radius
+    model at the ROI of ``coverage``, cut at the frame border by the box at ``focal``
+    (:func:`uavcine.model.feasibility.rule_radius`)."""
     h = camera.height_px
     roi = np.asarray(coverage) * h / 2.0
     if not isinstance(radius, TrackerModel):
-        return np.asarray(radius(roi, h), dtype=np.float64)
+        return rule_radius(radius, roi, camera.width_px, h)
     f = np.asarray(focal, dtype=np.float64)
     box = box_per_m if f.ndim == box_per_m.ndim - 1 else box_per_m[:, :, None, :]
-    border = np.minimum(
-        camera.width_px / 2 - f * np.abs(box[..., 0]),
-        camera.height_px / 2 - f * np.abs(box[..., 1]),
-    )
-    out: FloatArray = radius.reach_px(roi, h, border)
-    return out
+    return rule_radius(radius, roi, camera.width_px, h, rule="tracker", box_px=f[..., None] * box)
 
 
 def _image_per_metre(
@@ -294,17 +292,11 @@ def governor_inputs(
     if sigma_t is not None:
         scale = (np.asarray(sigma_t, float)[:, 2:-1] / sigma) ** 2
         var = var * scale[..., None]
-    depth = np.einsum("cmj,cmj->cm", rot[:, :, 2], est.position - commanded)
-    inv = 1.0 / np.where(depth > 0, depth, 1.0)
-    j1 = rot[:, :, 0] * (inv / pixel[0])[..., None]
-    j2 = rot[:, :, 1] * (inv / pixel[1])[..., None]
-    c11 = np.sum(j1 * j1 * var, axis=-1)
-    c12 = np.sum(j1 * j2 * var, axis=-1)
-    c22 = np.sum(j2 * j2 * var, axis=-1)
-    cov = np.stack([np.stack([c11, c12], -1), np.stack([c12, c22], -1)], -2)
+    rows = (rot[:, :, 0], rot[:, :, 1], rot[:, :, 2])
+    _, cov, in_front = image_gaussian(rows, est.position - commanded, var, 1.0, pixel)
     rho = np.where(r_k > 0, r_k / f_k, 0.0)  # reach per metre of focal length
     p = disk_exceedance(mean[:, :, None, :], cov[:, :, None], rho)
-    seen = front_e & (depth > 0)
+    seen = front_e & in_front
     p = np.where(seen[..., None], p, 1.0)
     return GovernorInputs(
         config, rad, rule, cov_grid, is_level, distance, disp, u_prev, rule_ok, p, fail,

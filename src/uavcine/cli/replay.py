@@ -30,8 +30,8 @@ from uavcine.model.shots import ShotType
 from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
 from uavcine.planning.replay import Replay, ReplayOptions, replay, shot_list
 from uavcine.planning.replay_govern import (
-    REPLAY_POLICIES,
     SCHEDULE_COLUMNS,
+    check_request,
     schedule_summary,
     zoom_schedule,
 )
@@ -190,17 +190,11 @@ def replay_command(
         raise ValueError(f"--shot: {exc}") from None
     if mavlink is not None and govern is None:
         raise ValueError("--mavlink needs --govern POLICY")
-    if govern is not None and govern not in REPLAY_POLICIES:
-        raise ValueError(
-            f"--govern: {govern!r} is not a policy for a real flight "
-            f"(expected one of: {', '.join(REPLAY_POLICIES)})"
-        )
     try:
         requested = ShotType.parse(govern_shot) if govern_shot is not None else shots[-1]
     except ValueError as exc:
         raise ValueError(f"--govern-shot: {exc}") from None
-    if requested not in shots:
-        raise ValueError(f"--govern-shot: {requested.value} is not among the judged shots")
+    check_request(govern, requested, shots)  # before the replay's minutes, not after
     chosen = estimator_options(rule=rule, tracker=tracker, q_estimator=q_estimator)
     options = ReplayOptions(
         fps=fps,

@@ -14,6 +14,7 @@ schedule into MAVLink zoom commands.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -23,7 +24,13 @@ from uavcine.planning import policies as pol
 from uavcine.planning.governor import SHOT_EDGE_TOL
 from uavcine.planning.replay import Replay
 
-__all__ = ["REPLAY_POLICIES", "SCHEDULE_COLUMNS", "schedule_summary", "zoom_schedule"]
+__all__ = [
+    "REPLAY_POLICIES",
+    "SCHEDULE_COLUMNS",
+    "check_request",
+    "schedule_summary",
+    "zoom_schedule",
+]
 
 #: The policies a real flight can be governed with (``oracle`` needs the ground truth).
 REPLAY_POLICIES: tuple[str, ...] = tuple(p for p in pol.POLICIES if p != "oracle")
@@ -39,6 +46,21 @@ SCHEDULE_COLUMNS: dict[str, str] = {
 }
 
 
+def check_request(policy: str | None, requested: ShotType, shots: Sequence[ShotType]) -> None:
+    """A one-line ``ValueError`` naming ``--govern`` or ``--govern-shot`` unless ``policy`` (if
+    given) can govern a real flight and ``requested`` is among the judged ``shots``."""
+    if policy is not None and policy not in REPLAY_POLICIES:
+        raise ValueError(
+            f"--govern: {policy!r} is not a policy for a real flight "
+            f"(expected one of: {', '.join(REPLAY_POLICIES)})"
+        )
+    if requested not in shots:
+        judged = ", ".join(s.value for s in shots)
+        raise ValueError(
+            f"--govern-shot: {requested.value} is not among the judged shots ({judged})"
+        )
+
+
 def zoom_schedule(
     rep: Replay,
     requested: ShotType,
@@ -47,16 +69,7 @@ def zoom_schedule(
     smoothness: pol.Smoothness = pol.Smoothness(),
 ) -> dict[str, np.ndarray]:
     """The :data:`SCHEDULE_COLUMNS` of a replay governed by ``policy`` (module docstring)."""
-    if policy not in REPLAY_POLICIES:
-        raise ValueError(
-            f"--govern: {policy!r} is not a policy for a real flight "
-            f"(expected one of: {', '.join(REPLAY_POLICIES)})"
-        )
-    if requested not in rep.shots:
-        judged = ", ".join(s.value for s in rep.shots)
-        raise ValueError(
-            f"--govern-shot: {requested.value} is not among the judged shots ({judged})"
-        )
+    check_request(policy, requested, rep.shots)
     tl, s, fps = rep.timeline, smoothness, rep.options.fps
     cam = rep.options.camera
     shots = [sh for sh in rep.shots if sh.coverage <= requested.coverage]  # widest first

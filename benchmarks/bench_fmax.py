@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from benchkit import cpu_model
 from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.constraints import max_focal_length
 from uavcine.util.io import write_json
@@ -112,17 +113,6 @@ def timed(fn: Callable[[], object], repeats: int) -> list[float]:
     finally:
         gc.enable()
     return times
-
-
-def cpu_model() -> str:
-    """The first 'model name' of /proc/cpuinfo, or the platform's processor string."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def summary(times: list[float], n: int) -> dict[str, float]:

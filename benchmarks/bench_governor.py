@@ -17,11 +17,11 @@ from __future__ import annotations
 import argparse
 import gc
 import platform
-import statistics
 import sys
 import time
 from pathlib import Path
 
+from benchkit import latency_stats
 from uavcine.experiments.scenarios import scenario
 from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.motions import MotionType
@@ -67,17 +67,6 @@ def _time_calls(policy: str, calls: int, warmup: int) -> tuple[list[int], dict[s
     return out, reasons
 
 
-def _stats(ns: list[int]) -> dict[str, float]:
-    us = sorted(v / 1e3 for v in ns)
-    return {
-        "median_us": round(statistics.median(us), 3),
-        "p90_us": round(us[int(0.9 * len(us))], 3),
-        "p99_us": round(us[int(0.99 * len(us))], 3),
-        "mean_us": round(statistics.fmean(us), 3),
-        "min_us": round(us[0], 3),
-    }
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=20_000)
@@ -86,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     per_policy: dict[str, object] = {}
     for p in ONLINE_POLICIES:
         ns, reasons = _time_calls(p, args.calls if p == "smooth" else args.calls // 4, 2_000)
-        per_policy[p] = {**_stats(ns), "reasons": reasons}
+        per_policy[p] = {**latency_stats(ns), "reasons": reasons}
     main_stats = per_policy["smooth"]
     assert isinstance(main_stats, dict)
     ok = main_stats["median_us"] <= TARGET_MEDIAN_US

@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import gc
 import platform
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from benchkit import latency_stats
 from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import AdaptiveRMax
 from uavcine.model.motions import Motion, MotionType, make_motion
@@ -72,17 +72,6 @@ def _time_calls(
     return out
 
 
-def _stats(ns: list[int]) -> dict[str, float]:
-    us = sorted(v / 1e3 for v in ns)
-    return {
-        "median_us": round(statistics.median(us), 3),
-        "p90_us": round(us[int(0.9 * len(us))], 3),
-        "p99_us": round(us[int(0.99 * len(us))], 3),
-        "mean_us": round(statistics.fmean(us), 3),
-        "min_us": round(us[0], 3),
-    }
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=100_000)
@@ -90,13 +79,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     orbit = make_motion(MotionType.ORBIT, distance=30.0, altitude=10.0, angular_speed=0.1)
-    main_stats = _stats(_time_calls(orbit, ShotType.CU, args.calls, 5_000))
+    main_stats = latency_stats(_time_calls(orbit, ShotType.CU, args.calls, 5_000))
     per_motion = {
-        m.value: _stats(_time_calls(make_motion(m), ShotType.CU, max(args.calls // 5, 1), 2_000))
+        m.value: latency_stats(
+            _time_calls(make_motion(m), ShotType.CU, max(args.calls // 5, 1), 2_000)
+        )
         for m in MotionType
     }
     paper = {"q_estimator": "causal", "rule": "paper", "r_max": AdaptiveRMax()}
-    paper_stats = _stats(_time_calls(orbit, ShotType.CU, max(args.calls // 5, 1), 2_000, **paper))
+    paper_stats = latency_stats(
+        _time_calls(orbit, ShotType.CU, max(args.calls // 5, 1), 2_000, **paper)
+    )
     ok = main_stats["median_us"] <= TARGET_MEDIAN_US
     result = {
         "benchmark": "FeasibilityMonitor.update",

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchkit import cpu_model
 from uavcine.planning.replay import ReplayOptions, replay
 from uavcine.sources.detect import read_flight
 from uavcine.sources.flight import Fixes, FlightLog, Series
@@ -110,16 +111,6 @@ def write_ulog(path: Path) -> None:
     for _, payload in sorted(items, key=lambda item: item[0]):
         message(b"D", payload)
     path.write_bytes(bytes(out))
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def median_time(fn: object, repeats: int) -> tuple[float, float]:

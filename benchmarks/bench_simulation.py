@@ -20,7 +20,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import json
-import platform
 import statistics
 import subprocess
 import sys
@@ -29,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchkit import machine
 from uavcine import ZENMUSE_Z30, FeasibilityMonitor, ShotType
 from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import SimulationConfig, simulate
@@ -86,12 +86,7 @@ def main() -> int:
         "evaluate_runs_s": runs,
         "targets": {"frames_per_s": 1e6, "evaluate_s": 10.0},
         "meets_target": bool(rate >= 1e6 and e2e < 10.0),
-        "machine": {
-            "nproc": os.cpu_count(),
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-            "load_average": os.getloadavg()[0],
-        },
+        "machine": machine(),
     }
     OUT.parent.mkdir(exist_ok=True)
     OUT.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")

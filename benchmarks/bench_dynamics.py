@@ -7,8 +7,8 @@ synthetic 30 s clips, orbit, sigma 0.25 m white noise) and on fewer/more clips:
 
 * ``fly`` alone [us per frame and ns per clip-frame], and :func:`~uavcine.loop.dynamics.
   point_gimbal`;
-* the closed loop (:func:`~uavcine.loop.simulation.simulate`) teleporting and with dynamics,
-  when the loop takes a ``dynamics`` setting (``SimulationConfig.dynamics``).
+* the closed loop (:func:`~uavcine.loop.simulation.simulate`) teleporting and with dynamics
+  (``SimulationConfig.dynamics``).
 
 Target: dynamics add at most the closed loop's own cost at 40 clips (ratio <= 2).
 Writes benchmarks/results/dynamics.json. Run: ``.venv/bin/python benchmarks/bench_dynamics.py``.
@@ -21,9 +21,7 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
-import dataclasses
 import json
-import platform
 import statistics
 import sys
 import time
@@ -33,8 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
+from benchkit import machine
 from uavcine import ShotType
-from uavcine.loop.dynamics import M210_Z30, fly, point_gimbal
+from uavcine.loop.dynamics import M210_Z30, TELEPORT, fly, point_gimbal
 from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import SimulationConfig, simulate
 from uavcine.model.motions import MotionType
@@ -66,7 +65,8 @@ def main() -> int:
         fly_s = _median_s(partial(fly, commanded, fps, M210_Z30))
         gimbal_s = _median_s(partial(point_gimbal, commanded, measured[:, 3:], fps, M210_Z30))
         loop = partial(simulate, true, measured, uav, motion, ShotType.CU.coverage)
-        loop_s = _median_s(partial(loop, SimulationConfig()))
+        # The teleporting baseline named: the closed loop's default flies since issue 10.
+        loop_s = _median_s(partial(loop, SimulationConfig(dynamics=TELEPORT.name)))
         row = {
             "clips": clips,
             "frames": clips * m,
@@ -77,36 +77,24 @@ def main() -> int:
             "closed_loop_teleport_ms": loop_s * 1e3,
             "closed_loop_frames_per_s": clips * m / loop_s,
         }
-        if "dynamics" in {f.name for f in dataclasses.fields(SimulationConfig)}:
-            dyn = SimulationConfig(dynamics=M210_Z30.name)
-            dyn_s = _median_s(partial(loop, dyn))
-            row["closed_loop_dynamics_ms"] = dyn_s * 1e3
-            row["dynamics_over_teleport"] = dyn_s / loop_s
+        dyn_s = _median_s(partial(loop, SimulationConfig(dynamics=M210_Z30.name)))
+        row["closed_loop_dynamics_ms"] = dyn_s * 1e3
+        row["dynamics_over_teleport"] = dyn_s / loop_s
         rows.append(row)
         print(
             f"C={clips:4d}: fly {row['fly_ms']:6.1f} ms ({row['fly_us_per_frame']:5.1f} us/frame,"
             f" {row['fly_ns_per_clip_frame']:6.0f} ns/clip-frame), gimbal {row['gimbal_ms']:5.1f}"
-            f" ms; closed loop {row['closed_loop_teleport_ms']:6.1f} ms"
-            + (
-                f", with dynamics {row['closed_loop_dynamics_ms']:6.1f} ms"
-                f" ({row['dynamics_over_teleport']:.2f}x)"
-                if "closed_loop_dynamics_ms" in row
-                else ""
-            )
+            f" ms; closed loop {row['closed_loop_teleport_ms']:6.1f} ms, with dynamics"
+            f" {row['closed_loop_dynamics_ms']:6.1f} ms ({row['dynamics_over_teleport']:.2f}x)"
         )
     at40 = next(r for r in rows if r["clips"] == 40)
-    ratio = float(at40.get("dynamics_over_teleport", float("nan")))
+    ratio = float(at40["dynamics_over_teleport"])
     result = {
         "benchmark": "UAV and gimbal dynamics",
         "rows": rows,
         "target": {"dynamics_over_teleport_at_40_clips": 2.0},
         "meets_target": bool(ratio <= 2.0),
-        "machine": {
-            "nproc": os.cpu_count(),
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-            "load_average": os.getloadavg()[0],
-        },
+        "machine": machine(),
     }
     OUT.parent.mkdir(exist_ok=True)
     OUT.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")

@@ -29,7 +29,7 @@ DURATION = 20.0
 
 
 @cache
-def _clip(motion: MotionType, rule: str) -> tuple[object, GovernorInputs]:
+def _clip(motion: MotionType, rule: str, estimator: str = "kf-cv") -> tuple[object, GovernorInputs]:
     cfg = CONFIGS[rule]
     sc = scenario("canopy")
     d = sc.draw(synthetic=1, duration_s=DURATION, fps=cfg.fps, seed=5)
@@ -37,17 +37,23 @@ def _clip(motion: MotionType, rule: str) -> tuple[object, GovernorInputs]:
     res = simulate(d.true, d.measured, d.uav_error, mot, 0.85, cfg)
     gi = governor_inputs(
         res, d.true, d.measured, d.uav_error, cfg, requested=0.85, sigma=sc.sigma,
-        sigma_t=d.sigma_t,
+        sigma_t=d.sigma_t, estimator=estimator,
     )  # fmt: skip
     return (d, mot, sc.sigma), gi
 
 
 def _online(
-    motion: MotionType, rule: str, policy: str
+    motion: MotionType, rule: str, policy: str, estimator: str = "kf-cv"
 ) -> tuple[list[GovernedShot], Governed, GovernorInputs]:
-    (d, mot, sigma), gi = _clip(motion, rule)
+    (d, mot, sigma), gi = _clip(motion, rule, estimator)
     gov = ShotGovernor(
-        ZENMUSE_Z30, ShotType.CU, mot, policy=policy, config=CONFIGS[rule], sigma=sigma
+        ZENMUSE_Z30,
+        ShotType.CU,
+        mot,
+        policy=policy,
+        config=CONFIGS[rule],
+        sigma=sigma,
+        estimator=estimator,
     )
     fps = CONFIGS[rule].fps
     out: list[GovernedShot] = []
@@ -89,6 +95,18 @@ def test_online_equals_batch_frame_for_frame(motion: MotionType, policy: str, ru
         assert {"risk", "zoom-out", "zoom-in", "requested"} <= {s.reason for s in online}
 
 
+@pytest.mark.parametrize("rule", ["paper", "tracker-kcf"])
+@pytest.mark.parametrize("policy", ["smooth", "probabilistic"])
+@pytest.mark.parametrize("estimator", ["kf-ca", "polyfit-9"])
+def test_online_equals_batch_for_every_estimator(estimator: str, policy: str, rule: str) -> None:
+    online, batch, gi = _online(MotionType.ORBIT, rule, policy, estimator)
+    assert len(online) == batch.focal.shape[1]
+    np.testing.assert_allclose([s.focal_length for s in online], batch.focal[0], rtol=0, atol=1e-12)
+    assert [s.shot.rank for s in online] == batch.shot[0].tolist()
+    p = np.array([s.p_failure for s in online])
+    np.testing.assert_allclose(p, gi.p_failure(batch.focal)[0], rtol=1e-7, atol=1e-10)
+
+
 @pytest.mark.parametrize("motion", [MotionType.CHASE, MotionType.ORBIT])
 def test_online_equals_batch_with_uav_dynamics(motion: MotionType) -> None:
     online, batch, gi = _online(motion, "paper-m210", "smooth")
@@ -116,8 +134,9 @@ def test_warmup_and_bad_arguments() -> None:
     assert SHOT_TYPES.index(first.shot) == 5
     with pytest.raises(ValueError, match="oracle"):
         ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, policy="oracle")
-    with pytest.raises(ValueError, match="kf-cv"):
-        ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, estimator="polyfit-3")
+    for name in ("causal", "kf-cv-ss", "kalman"):
+        with pytest.raises(ValueError, match="kf-cv, kf-ca or polyfit-N"):
+            ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, estimator=name)
     with pytest.raises(ValueError, match="requested_shot"):
         ShotGovernor(ZENMUSE_Z30, 1.5, mot)
     with pytest.raises(ValueError, match="uav_noise"):
@@ -125,10 +144,11 @@ def test_warmup_and_bad_arguments() -> None:
 
 
 def test_rice_exceedance_is_exact_zero_or_one_far_from_the_circle() -> None:
-    from uavcine.estimation.failure import rice_exceedance_list
+    from uavcine.estimation.exceedance import disk_exceedance_one
 
-    # 20 sigma outside / inside: no overflow, and the list form agrees with the array form.
+    # 20 sigma outside / inside: no overflow, and the on-board kernel agrees with the array form.
     radii = [1.0, 60.0, 30.0]
     arr = rice_exceedance(40.0**2, 1.0, np.array(radii))
     assert arr.tolist() == [1.0, 0.0, pytest.approx(1.0, abs=1e-12)]
-    assert rice_exceedance_list(40.0**2, 1.0, radii) == pytest.approx(arr.tolist(), abs=1e-15)
+    one = [disk_exceedance_one(0.0, 40.0, 1.0, 0.0, 1.0, r) for r in radii]
+    assert one == pytest.approx(arr.tolist(), abs=1e-15)

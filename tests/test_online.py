@@ -9,13 +9,13 @@ import pytest
 
 from uavcine.estimation import estimators
 from uavcine.estimation.estimators import ESTIMATORS, estimate
+from uavcine.estimation.exceedance import disk_exceedance_one
 from uavcine.estimation.failure import disk_exceedance
 from uavcine.estimation.names import parse_estimator
 from uavcine.estimation.online import (
     DEFAULT_Q_CA,
     DEFAULT_Q_CV,
     ONLINE_NAMES,
-    gaussian_disk_exceedance,
     make_online,
     online_parameters,
 )
@@ -71,9 +71,7 @@ def test_scalar_disk_exceedance(
 ) -> None:
     c11, c12, c22 = cov
     want = float(disk_exceedance(mean, [[c11, c12], [c12, c22]], radius))
-    assert gaussian_disk_exceedance(*mean, c11, c12, c22, radius) == pytest.approx(
-        want, rel=0, abs=2e-9
-    )
+    assert disk_exceedance_one(*mean, c11, c12, c22, radius) == pytest.approx(want, rel=0, abs=2e-9)
 
 
 def test_scalar_disk_exceedance_over_random_cases() -> None:
@@ -84,7 +82,7 @@ def test_scalar_disk_exceedance_over_random_cases() -> None:
         s = r * 10 ** rng.uniform(-3, 1)
         a = r * rng.uniform(0, 2) if i % 2 else r * (1 + rng.normal(0, 0.01))
         want = float(disk_exceedance((a, 0.0), [[s * s, 0.0], [0.0, s * s]], r))
-        worst = max(worst, abs(gaussian_disk_exceedance(0.0, a, s * s, 0.0, s * s, r) - want))
+        worst = max(worst, abs(disk_exceedance_one(0.0, a, s * s, 0.0, s * s, r) - want))
     assert worst < 2e-9
 
 

@@ -13,17 +13,21 @@ freedom; |X| is Hoyt-distributed when m = 0):
 * otherwise an exact 1D integral along S's major axis of the Gaussian density times the
   probability of the chord across the disk, by Gauss-Legendre on pieces split where the
   integrand turns sharply (any anisotropy, any size against the disk; see its Notes).
+
+The on-line path's one-frame form is :func:`uavcine.estimation.exceedance.disk_exceedance_one`
+(no scipy): the same cut-off :data:`FAR`, the same anisotropic integral and nodes; a quadrature
+within 2e-9 of Marcum's Q in the isotropic case. This module takes those constants from there.
 """
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import chndtr, ndtr
 
+from uavcine.estimation.exceedance import DEFAULT_NODES, FAR, ISOTROPY_TOL, SPAN
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -31,14 +35,7 @@ __all__ = [
     "FAR",
     "disk_exceedance",
     "rice_exceedance",
-    "rice_exceedance_list",
 ]
-
-#: Quadrature nodes of :func:`disk_exceedance`.
-DEFAULT_NODES = 64
-#: Beyond this many standard deviations between the mean and the circle, P is 0 or 1 (the
-#: Gaussian tail there is below 1e-17).
-FAR = 8.5
 
 
 # --- Failure probability -------------------------------------------------------------------
@@ -105,7 +102,8 @@ def disk_exceedance(
     out = np.ones(m1.shape)
     trace = a + d
     todo = rr > 0  # R = 0: any displacement fails
-    iso = todo & (np.abs(a - d) <= 1e-9 * trace) & (np.abs(b) <= 1e-9 * trace) & (trace > 0)
+    tol = ISOTROPY_TOL * trace
+    iso = todo & (np.abs(a - d) <= tol) & (np.abs(b) <= tol) & (trace > 0)
     # Far from the circle (the mean more than FAR standard deviations of the major axis inside
     # or outside it) the answer is 0 or 1 to double precision; scipy's ncx2 overflows there.
     sd = np.sqrt(np.maximum(0.5 * (trace + np.hypot(a - d, 2 * b)), 0.0))
@@ -157,22 +155,6 @@ def rice_exceedance(mean_sq: ArrayLike, var: ArrayLike, radius: ArrayLike) -> Fl
     return out
 
 
-def rice_exceedance_list(mean_sq: float, var: float, radii: list[float]) -> list[float]:
-    """:func:`rice_exceedance` of one Gaussian against several radii, as a list (the on-line
-    path: one ufunc call on a list, no array wrappers; the same kernel and clipping)."""
-    x = [r * r / var for r in radii]
-    cdf = chndtr(x, 2.0, mean_sq / var).tolist()
-    m, reach = math.sqrt(mean_sq), FAR * math.sqrt(var)
-    return [
-        1.0
-        if r <= 0 or m - r > reach
-        else 0.0
-        if r - m > reach
-        else (0.0 if c >= 1.0 else 1.0 if c <= 0.0 else 1.0 - c)
-        for c, r in zip(cdf, radii, strict=True)
-    ]
-
-
 @lru_cache(maxsize=16)
 def _leggauss(nodes: int) -> tuple[FloatArray, FloatArray]:
     """Gauss-Legendre nodes and weights on [-1, 1] (cached)."""
@@ -208,8 +190,8 @@ def _along_major_axis(
     beta = -m1 * sn + m2 * c  # m . e2
     sd_u, sd_v = np.sqrt(var_u), np.sqrt(var_v)
     # t range: the chord exists for |alpha + u| < R, and u within +-8 sd_u carries the mass.
-    lo = np.arcsin(np.clip((alpha - 8 * sd_u) / r, -1.0, 1.0))
-    hi = np.arcsin(np.clip((alpha + 8 * sd_u) / r, -1.0, 1.0))
+    lo = np.arcsin(np.clip((alpha - SPAN * sd_u) / r, -1.0, 1.0))
+    hi = np.arcsin(np.clip((alpha + SPAN * sd_u) / r, -1.0, 1.0))
     # Split where v+ or v- crosses 0: cos(t) = |beta| / R, t = +-t0.
     t0 = np.arccos(np.clip(np.abs(beta) / r, 0.0, 1.0))
     cuts = np.stack([lo, np.clip(-t0, lo, hi), np.clip(t0, lo, hi), hi], axis=-1)

@@ -22,9 +22,8 @@ variance under the estimator's model (``var``, [m^2]); a test checks both agains
 :func:`online_parameters` reads the names the tools accept (``causal``, ``lookahead``,
 ``oracle``: the paper's readings, handled by their callers; ``kf-cv``, ``kf-ca``, ``kf-cv-ss``,
 ``kf-ca-ss``, ``polyfit-N``); :func:`uavcine.estimation.names.parse_estimator` gives the batch
-:class:`~uavcine.estimation.estimators.EstimatorSpec`. :func:`gaussian_disk_exceedance` is
-P(|X| > R) of a 2D Gaussian for one frame (the isotropic case of
-:func:`uavcine.estimation.failure.disk_exceedance`).
+:class:`~uavcine.estimation.estimators.EstimatorSpec`. P(failure) of one frame is
+:func:`uavcine.estimation.exceedance.disk_exceedance_one`.
 
 This module imports neither scipy nor the batch estimators (the monitor's import stays at a
 fraction of a second): the models, the Riccati recursion and the polynomial weights come from
@@ -52,7 +51,6 @@ __all__ = [
     "OnlineParameters",
     "OnlinePolyfit",
     "estimator_names",
-    "gaussian_disk_exceedance",
     "make_online",
     "online_parameters",
 ]
@@ -283,10 +281,15 @@ class OnlineKalman:
                     states[axis] = [p0 + kk[0] * y, v0 + kk[1] * y, x[2] + kk[2] * y]
             i_var = i + 1
         f0 = f[0]
+        se, sn, su = states
         if nst == 2:
-            self.pe, self.pn, self.pu = (x[0] + f0[1] * x[1] for x in states)
+            d1 = f0[1]
+            self.pe, self.pn, self.pu = se[0] + d1 * se[1], sn[0] + d1 * sn[1], su[0] + d1 * su[1]
         else:
-            self.pe, self.pn, self.pu = (x[0] + f0[1] * x[1] + f0[2] * x[2] for x in states)
+            d1, d2 = f0[1], f0[2]
+            self.pe = se[0] + d1 * se[1] + d2 * se[2]
+            self.pn = sn[0] + d1 * sn[1] + d2 * sn[2]
+            self.pu = su[0] + d1 * su[1] + d2 * su[2]
         self.var = self._var[i_var if i_var < len(self._var) else -1]  # type: ignore[assignment]
         self.ready = True
         return True
@@ -362,67 +365,3 @@ def make_online(
     if par.kind == "polyfit":
         return OnlinePolyfit(par.window, par.degree, sigma)
     return OnlineKalman("cv" if par.kind == "kalman-cv" else "ca", fps, sigma, par.process_noise)
-
-
-def _nodes(n: int) -> tuple[tuple[float, float], ...]:
-    xi, w = np.polynomial.legendre.leggauss(n)
-    return tuple(zip(xi.tolist(), w.tolist(), strict=True))
-
-
-#: Gauss-Legendre nodes of :func:`gaussian_disk_exceedance`'s integral.
-_NODES = _nodes(48)
-#: Beyond this many standard deviations from the circle, P(|X| > R) is 0 or 1 to 1e-16
-#: (the 2D tail exp(-k^2 / 2)).
-_SURE = 8.5
-_SQRT2 = math.sqrt(2.0)
-_SQRT2PI = math.sqrt(2.0 * math.pi)
-
-
-def gaussian_disk_exceedance(
-    m1: float, m2: float, c11: float, c12: float, c22: float, radius: float
-) -> float:
-    """P(|X| > R) for X ~ N((m1, m2), [[c11, c12], [c12, c22]]) [px, px^2], one frame, in
-    :mod:`math` (no scipy: the monitor's import stays light).
-
-    Isotropic covariance s^2 I (the test of :func:`uavcine.estimation.failure.disk_exceedance`),
-    the mean at distance a from the centre: in the coordinates u along the mean and v across,
-    P(|X| <= R) = int phi(u; s) erf(R cos t / (s sqrt 2)) R cos t dt with u = R sin t - a, by
-    48-point Gauss-Legendre over u within +-8 s (within 2e-9 of Marcum's Q, a test checks it),
-    and 0 or 1 outright when the circle is more than 8.5 s from the mean. Any other covariance:
-    the dominant-axis integral of ``disk_exceedance`` is not repeated here; its variance is
-    taken as the mean of the two (a documented approximation, only for per-axis sigmas that
-    differ or non-square pixels).
-
-    >>> p = gaussian_disk_exceedance(0.0, 0.0, 4.0, 0.0, 4.0, 2.0)
-    >>> abs(p - math.exp(-0.5)) < 1e-9
-    True
-    """
-    if not radius > 0:
-        return 1.0
-    var = 0.5 * (c11 + c22)
-    a = math.hypot(m1, m2)
-    if not var > 0:
-        return 1.0 if a > radius else 0.0
-    s = math.sqrt(var)
-    if radius - a > _SURE * s:
-        return 0.0
-    if a - radius > _SURE * s:
-        return 1.0
-    lo = (a - 8.0 * s) / radius
-    hi = (a + 8.0 * s) / radius
-    if lo >= 1.0:
-        return 1.0  # the circle is outside u within +-8 s: P(|X| <= R) < 1e-15
-    lo = -1.0 if lo < -1.0 else lo
-    hi = 1.0 if hi > 1.0 else hi
-    ta, tb = math.asin(lo), math.asin(hi)
-    half = 0.5 * (tb - ta)
-    mid = ta + half
-    k = radius / (s * _SQRT2)
-    acc = 0.0
-    for x, w in _NODES:
-        t = mid + half * x
-        c = math.cos(t)
-        u = (radius * math.sin(t) - a) / s
-        acc += w * math.exp(-0.5 * u * u) * math.erf(k * c) * c
-    p = 1.0 - acc * half * radius / (s * _SQRT2PI)
-    return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)

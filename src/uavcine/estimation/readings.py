@@ -30,9 +30,11 @@ from typing import TypeVar
 
 import numpy as np
 
+from uavcine.estimation.models import polyfit_weights
 from uavcine.util.validation import FloatArray
 
 __all__ = [
+    "READING_VARIANCE",
     "PaperPrediction",
     "causal_q",
     "lookahead_q",
@@ -42,6 +44,17 @@ __all__ = [
 ]
 
 T = TypeVar("T", float, FloatArray)
+
+#: Var(p~ - estimate) / sigma^2 of the readings' estimates of p_{t+1} against the true position,
+#: per axis: ``causal`` p^_{t+1} + q_t / F = 3 p~_t - 3 p~_{t-1} + p~_{t-2} (the quadratic through
+#: the last three fixes: the sum of its squared weights, 19), ``lookahead`` the fix of t + 1
+#: itself (1), ``oracle`` the true position (0). The batch loop and the on-line monitor take the
+#: paper readings' P(failure) variance from here.
+READING_VARIANCE: dict[str, float] = {
+    "causal": float(polyfit_weights(3)[0] @ polyfit_weights(3)[0]),
+    "lookahead": 1.0,
+    "oracle": 0.0,
+}
 
 
 def velocity(p: T, p_prev: T, fps: float) -> T:

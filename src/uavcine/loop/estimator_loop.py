@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 
 from uavcine.estimation.estimators import Estimate, EstimatorSpec, estimate, polyfit_weights
 from uavcine.estimation.failure import disk_exceedance
-from uavcine.estimation.readings import PaperPrediction, paper_prediction
+from uavcine.estimation.readings import READING_VARIANCE, PaperPrediction, paper_prediction
 from uavcine.estimation.readings import velocity as ulm_velocity
 from uavcine.loop.config import ClosedLoopResult, Placement, SimulationConfig
 from uavcine.loop.params import PLACEMENTS
@@ -221,8 +221,8 @@ def _paper_estimate(
     v_hat, p_ulm = prediction.velocity, prediction.position
     q = prediction.q(reading, pm, p, fps)
     if reading == "causal":
-        w, wv = polyfit_weights(3)  # the quadratic through z_{t-2}, z_{t-1}, z_t
-        var = s2 * float(w @ w) + (s2 if measured_gt else 0.0)  # 19 sigma^2
+        _, wv = polyfit_weights(3)  # the quadratic through z_{t-2}, z_{t-1}, z_t
+        var = s2 * READING_VARIANCE["causal"] + (s2 if measured_gt else 0.0)
         velocity = (wv[0] * pm[:, 2:-1] + wv[1] * pm[:, 1:-2] + wv[2] * pm[:, :-3]) * fps
     elif reading == "lookahead":
         var = np.zeros(3) if measured_gt else s2

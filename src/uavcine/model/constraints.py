@@ -32,6 +32,9 @@ q_r = q . u and q_t = q . (k x u),
 The paper's printed Eqs (2)-(5) drop q3 (exact only when q3 = 0), and Eq (5) has a further factor
 phi / x1 (negative behind the target). They stay available as ``*_printed`` for reproducing the
 paper; see ``docs/model.md`` for the numbers.
+
+The on-board kernel's Eq (1), one frame on Python floats, is
+:func:`uavcine.model.constraints_scalar.fmax_radii`: this module's kernel, operation for operation.
 """
 
 from __future__ import annotations

@@ -41,9 +41,10 @@ The radius R comes from a *radius model*: the paper's ``AdaptiveRMax`` (w k r), 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -67,11 +68,13 @@ __all__ = [
     "radius_model",
     "rule_f_max",
     "rule_radius",
+    "rule_radius_one",
     "tightest_shot",
     "tracker_limit",
 ]
 
 B = TypeVar("B", bool, np.ndarray)
+L = TypeVar("L", float, np.ndarray, list[float])
 
 
 #: The paper's search-region factor w: the padding of the original KCF (the default everywhere).
@@ -211,22 +214,66 @@ def rule_radius(
     the plan checker and replay take R from here."""
     if rule == "tracker" and isinstance(r_max, TrackerModel) and box_px is not None:
         b = np.asarray(box_px, dtype=np.float64)
-        border = np.minimum(width_px / 2 - np.abs(b[..., 0]), height_px / 2 - np.abs(b[..., 1]))
+        border = _border(b[..., 0], b[..., 1], width_px, height_px, np.minimum)
         return r_max.reach_px(roi_radius_px, height_px, border)
     return np.asarray(r_max(np.asarray(roi_radius_px, dtype=np.float64), height_px), np.float64)
 
 
-def displacement_limit(f_r: B | float, radius_px: B | float, prev_offset_per_m: B | float) -> B:
+def rule_radius_one(
+    r_max: RMaxPolicy,
+    roi_radius_px: Sequence[float],
+    width_px: int,
+    height_px: int,
+    *,
+    rule: str = "paper",
+    box_u_px: float | None = None,
+    box_v_px: float = 0.0,
+) -> list[float]:
+    """:func:`rule_radius` for several ROIs and one box (u right, v down [px]; None: no box),
+    on Python floats: the on-board kernel's (:mod:`uavcine.loop.onboard`). A tracker model's
+    cut runs without numpy; the paper's and a fixed radius through their models."""
+    if isinstance(r_max, TrackerModel):
+        border = height_px / 2.0
+        if rule == "tracker" and box_u_px is not None:
+            border = _border(box_u_px, box_v_px, width_px, height_px, min)
+            if border != border:  # nan: the box is off the image (inf - inf)
+                border = -math.inf
+        return r_max.reach_list(roi_radius_px, height_px, border)
+    out: list[float] = np.asarray(r_max(np.asarray(roi_radius_px, float), height_px)).tolist()
+    return out
+
+
+def _border(box_u: Any, box_v: Any, width_px: int, height_px: int, minimum: Any) -> Any:
+    """Distance from the box to the nearest frame border [px] (the search window is cut there):
+    arrays with ``np.minimum``, floats with ``min``."""
+    return minimum(width_px / 2 - abs(box_u), height_px / 2 - abs(box_v))
+
+
+def displacement_limit(f_r: L, radius_px: L | float, prev_offset_per_m: ArrayLike) -> L:
     """The tracker-aware rule's f_max = f_R / (1 + a_t f_R / R) [m] (module docstring).
 
     ``f_r`` is Eq (1) at radius R = ``radius_px`` (:func:`tracker_limit`), ``prev_offset_per_m``
-    a_t >= 0 the target's image offset at frame t per metre of focal length [px/m]. Floats or
-    arrays: the batch loop and the on-line monitor call this one function. f_R = +inf (no
-    motion) gives R / a_t; R = 0 gives 0.
+    a_t >= 0 the target's image offset at frame t per metre of focal length [px/m]. Arrays,
+    floats, or lists of f_R and R with a float a_t (the on-board kernel's, a list back): the
+    batch loop and the on-line kernel call this one function. f_R = +inf (no motion) gives
+    R / a_t; R = 0 gives 0.
 
     >>> displacement_limit(0.2, 100.0, 0.0), displacement_limit(0.2, 100.0, 500.0)
     (0.2, 0.1)
     """
+    if isinstance(f_r, list):
+        # One frame on board (uavcine.loop.onboard): a list of radii on Python floats, the
+        # same expression without numpy's per-call cost.
+        a = float(prev_offset_per_m)  # type: ignore[arg-type]
+        inf = math.inf
+        return [
+            0.0
+            if not r > 0.0
+            else ((r / a if a > 0.0 else inf) if f == inf else f / (1.0 + a * f / r))
+            for f, r in zip(f_r, radius_px, strict=True)  # type: ignore[arg-type]
+        ]
+    if type(f_r) is float and type(radius_px) is float and type(prev_offset_per_m) is float:
+        return displacement_limit([f_r], [radius_px], prev_offset_per_m)[0]
     f = np.asarray(f_r, dtype=np.float64)
     r = np.asarray(radius_px, dtype=np.float64)
     a = np.asarray(prev_offset_per_m, dtype=np.float64)

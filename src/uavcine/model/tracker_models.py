@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
@@ -119,14 +119,32 @@ class TrackerModel:
         s = CALIBRATION_HEIGHT_PX / float(image_height_px)
         r = np.asarray(roi_radius_px, dtype=np.float64) * s
         b = np.asarray(image_height_px / 2.0 if border_px is None else border_px, np.float64) * s
-        free = np.minimum(self.slope * r + self.intercept_px, self.cap_px)
-        limited = (
-            np.minimum(free, self.border_gain * np.maximum(b, 0.0))
-            if math.isfinite(self.border_gain)
-            else free
-        )
-        out: FloatArray = np.asarray(limited / s, dtype=np.float64)
+        out: FloatArray = np.asarray(self._reach(r, b) / s, np.float64)
         return out
+
+    def reach_list(
+        self, roi_radius_px: Sequence[float], image_height_px: float, border_px: float
+    ) -> list[float]:
+        """:meth:`reach_px` of several ROIs with one border distance, on Python floats (the
+        on-board kernel's; the same arithmetic, a test keeps the two equal)."""
+        s = CALIBRATION_HEIGHT_PX / float(image_height_px)
+        b = border_px * s
+        gain = self.border_gain
+        cut = gain * (b if b > 0.0 else 0.0) if math.isfinite(gain) else math.inf
+        slope, intercept, cap = self.slope, self.intercept_px, self.cap_px
+        out = []
+        for roi in roi_radius_px:
+            free = slope * (roi * s) + intercept
+            free = cap if cap < free else free
+            out.append((cut if cut < free else free) / s)
+        return out
+
+    def _reach(self, r: FloatArray, b: FloatArray) -> FloatArray:
+        """The model in calibration pixels (arrays)."""
+        free = np.minimum(self.slope * r + self.intercept_px, self.cap_px)
+        if math.isfinite(self.border_gain):
+            return np.minimum(free, self.border_gain * np.maximum(b, 0.0))
+        return free
 
     def __call__(self, roi_radius_px: ArrayLike, image_height_px: int) -> FloatArray:
         """The reach of a centred ROI: the R_max policy interface of

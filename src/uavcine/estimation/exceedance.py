@@ -1,0 +1,158 @@
+"""P(|X| > R) of one 2D Gaussian image offset, in :mod:`math`: the on-board P(failure) kernel.
+
+:func:`disk_exceedance_one` is the one P(failure) of the on-line path: the feasibility monitor
+and the on-line shot governor both call it (one frame, one Gaussian, one or several radii, no
+numpy, no scipy: an on-board node imports this in milliseconds). It is exact for any covariance:
+
+* far from the circle (the mean more than :data:`FAR` standard deviations of the major axis
+  inside or outside it) P is 0 or 1 to double precision;
+* isotropic S = s^2 I (per-axis filters with one sigma projected on square pixels, the usual
+  case): in the coordinates u along the mean and v across, P(|X| <= R) =
+  int phi(u; s) erf(R cos t / (s sqrt 2)) R cos t dt with u = R sin t - a, by 48-point
+  Gauss-Legendre over u within +-8 s (within 2e-9 of Marcum's Q_1, which the batch
+  :func:`uavcine.estimation.failure.disk_exceedance` evaluates with scipy; a test checks it);
+* any other covariance: the integral along S's major axis of the density times the chord's
+  probability, split where the chord's ends cross the minor axis, by Gauss-Legendre on each
+  piece: the algorithm of the batch :func:`~uavcine.estimation.failure.disk_exceedance` (its
+  Notes), with its nodes, written out for one Gaussian (a test checks them equal).
+
+The batch :mod:`uavcine.estimation.failure` takes :data:`FAR` and the node count from here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["DEFAULT_NODES", "FAR", "ISOTROPY_TOL", "disk_exceedance_one", "leggauss_nodes"]
+
+#: Beyond this many standard deviations between the mean and the circle, P is 0 or 1 (the
+#: Gaussian tail there is below 1e-17).
+FAR = 8.5
+#: Gauss-Legendre nodes per piece of the anisotropic integral (the batch's too).
+DEFAULT_NODES = 64
+#: A covariance is isotropic when |c11 - c22| and |c12| are within this fraction of its trace.
+ISOTROPY_TOL = 1e-9
+#: The mass of the Gaussian the integrals cover: u within +-SPAN standard deviations.
+SPAN = 8.0
+
+_SQRT2 = math.sqrt(2.0)
+_SQRT2PI = math.sqrt(2.0 * math.pi)
+
+
+def leggauss_nodes(n: int) -> tuple[tuple[float, float], ...]:
+    """(node, weight) pairs of n-point Gauss-Legendre on [-1, 1], as Python floats."""
+    xi, w = np.polynomial.legendre.leggauss(n)
+    return tuple(zip(xi.tolist(), w.tolist(), strict=True))
+
+
+_RICE_NODES = leggauss_nodes(48)
+_AXIS_NODES = leggauss_nodes(DEFAULT_NODES)
+
+
+def disk_exceedance_one(
+    m1: float, m2: float, c11: float, c12: float, c22: float, radius: float
+) -> float:
+    """P(|X| > R) for X ~ N((m1, m2), [[c11, c12], [c12, c22]]), one frame (module docstring).
+
+    Units are any, but the same for all: [px, px^2, px], or per metre of focal length
+    [px/m, px^2/m^2, px/m] (what counts is the ratio). R <= 0 (or nan) gives 1; a degenerate
+    covariance (trace 0) gives 1 outside the circle and 0 inside.
+
+    >>> p = disk_exceedance_one(0.0, 0.0, 4.0, 0.0, 4.0, 2.0)
+    >>> abs(p - math.exp(-0.5)) < 1e-9
+    True
+    """
+    if not radius > 0.0:
+        return 1.0
+    trace = c11 + c22
+    a = math.hypot(m1, m2)
+    if not trace > 0.0:
+        return 1.0 if a > radius else 0.0
+    diff = c11 - c22
+    root = math.hypot(diff, 2.0 * c12)
+    var_u = 0.5 * (trace + root)
+    sd = math.sqrt(var_u if var_u > 0.0 else 0.0)
+    gap = a - radius
+    if gap > FAR * sd:
+        return 1.0
+    if -gap > FAR * sd:
+        return 0.0
+    tol = ISOTROPY_TOL * trace
+    if abs(diff) <= tol and abs(c12) <= tol:
+        return _rice(a, math.sqrt(0.5 * trace), radius)
+    return _along_major_axis(m1, m2, c11, c12, c22, radius)
+
+
+def _rice(a: float, s: float, radius: float) -> float:
+    """Isotropic s^2 I, the mean at distance a (module docstring)."""
+    lo = (a - SPAN * s) / radius
+    hi = (a + SPAN * s) / radius
+    if lo >= 1.0:
+        return 1.0  # the circle is outside u within +-8 s: P(|X| <= R) < 1e-15
+    lo = -1.0 if lo < -1.0 else lo
+    hi = 1.0 if hi > 1.0 else hi
+    ta, tb = math.asin(lo), math.asin(hi)
+    half = 0.5 * (tb - ta)
+    mid = ta + half
+    k = radius / (s * _SQRT2)
+    acc = 0.0
+    exp, erf, cos, sin = math.exp, math.erf, math.cos, math.sin
+    for x, w in _RICE_NODES:
+        t = mid + half * x
+        c = cos(t)
+        u = (radius * sin(t) - a) / s
+        acc += w * exp(-0.5 * u * u) * erf(k * c) * c
+    p = 1.0 - acc * half * radius / (s * _SQRT2PI)
+    return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)
+
+
+def _ndtr(x: float) -> float:
+    """The standard normal CDF."""
+    return 0.5 * math.erfc(-x / _SQRT2)
+
+
+def _along_major_axis(m1: float, m2: float, s11: float, s12: float, s22: float, r: float) -> float:
+    """The anisotropic integral (module docstring), in the batch's operation order."""
+    half_diff = 0.5 * (s11 - s22)
+    root = math.hypot(half_diff, s12)
+    mid = 0.5 * (s11 + s22)
+    var_u = mid + root if mid + root > 0.0 else 0.0
+    # A tiny floor keeps a degenerate (zero-width) Gaussian finite (the batch's).
+    floor = 1e-20 * (var_u + r * r + m1 * m1 + m2 * m2)
+    var_u = var_u + floor
+    var_v = (mid - root if mid - root > 0.0 else 0.0) + floor
+    angle = 0.5 * math.atan2(2 * s12, s11 - s22)
+    c, sn = math.cos(angle), math.sin(angle)
+    alpha = m1 * c + m2 * sn
+    beta = -m1 * sn + m2 * c
+    sd_u, sd_v = math.sqrt(var_u), math.sqrt(var_v)
+
+    def clip(v: float, lo: float, hi: float) -> float:
+        return lo if v < lo else hi if v > hi else v
+
+    lo = math.asin(clip((alpha - SPAN * sd_u) / r, -1.0, 1.0))
+    hi = math.asin(clip((alpha + SPAN * sd_u) / r, -1.0, 1.0))
+    t0 = math.acos(clip(abs(beta) / r, 0.0, 1.0))
+    cuts = (lo, clip(-t0, lo, hi), clip(t0, lo, hi), hi)
+    norm = _SQRT2PI * sd_u
+    exp, sin, cos = math.exp, math.sin, math.cos
+    p_in = 0.0
+    for k in range(3):
+        t_a = cuts[k]
+        half = 0.5 * (cuts[k + 1] - t_a)
+        if half == 0.0:
+            continue
+        acc = 0.0
+        for x, w in _AXIS_NODES:
+            t = t_a + half * (x + 1.0)
+            u = r * sin(t) - alpha
+            chord = r * cos(t)
+            v_hi = (chord - beta) / sd_v
+            v_lo = (-chord - beta) / sd_v
+            inside = _ndtr(-v_lo) - _ndtr(-v_hi) if v_lo > 0 else _ndtr(v_hi) - _ndtr(v_lo)
+            acc += w * (exp(-0.5 * (u / sd_u) ** 2) / norm) * inside * chord
+        p_in += acc * half
+    p = 1.0 - p_in
+    return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)

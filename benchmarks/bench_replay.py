@@ -67,8 +67,8 @@ def synthetic_log() -> tuple[FlightLog, Fixes]:
     de, dn = subject_path(t - 4.0)  # the drone follows 4 s (~25 m) behind
     slat, slon = geo(e, n)
     dlat, dlon = geo(de, dn)
-    subject = Fixes(t, slat, slon, 500 + 0 * t, "msl", "follow_target")
-    drone = Fixes(t, dlat, dlon, 515 + 0 * t, "msl", "vehicle_global_position")
+    subject = Fixes(t, slat, slon, 500 + 0 * t, "amsl", "follow_target")
+    drone = Fixes(t, dlat, dlon, 515 + 0 * t, "amsl", "vehicle_global_position")
     ft = np.arange(0, FLIGHT_S, 1 / FPS)
     focal = Series(ft, (0.02 + 0.01 * np.sin(ft / 30))[:, None], ("focal_m",), "m", "bench")
     log = FlightLog(

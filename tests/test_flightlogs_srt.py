@@ -17,8 +17,8 @@ SRT = Path(__file__).parent / "data" / "flightlogs" / "dji-srt"
 # file: (blocks kept, first lat, first lon, first altitude, altitude reference, UTC of block 1 or
 # None, has focal length)
 GOOD = {
-    "air2s.srt": (17, 41.424724, 2.234156, 117.0, "msl", 1659879640.774808, True),
-    "mavic_air2.srt": (25, 41.420684, 2.162162, 27.3, "msl", 1651417318.531716, True),
+    "air2s.srt": (17, 41.424724, 2.234156, 117.0, "amsl", 1659879640.774808, True),
+    "mavic_air2.srt": (25, 41.420684, 2.162162, 27.3, "amsl", 1651417318.531716, True),
     "matrice_300.srt": (381, 36.6146, -6.1120, 0.3, "takeoff", 1655827577.0, False),
     "mavic_2_style.SRT": (463, -20.2533, 149.0251, 0.0, "none", 1501942311.393525, False),
     "mavic_mini.SRT": (117, 48.0771, -121.7458, 200.70, "takeoff", None, False),

@@ -37,7 +37,7 @@ def _register() -> typer.Typer:
 def _fixes(t: np.ndarray, east: np.ndarray, north: np.ndarray, up: np.ndarray, src: str) -> Fixes:
     lat = LAT0 + north / M_PER_DEG
     lon = LON0 + east / (M_PER_DEG * np.cos(np.radians(LAT0)))
-    return Fixes(t, lat, lon, 500.0 + up, "msl", src)
+    return Fixes(t, lat, lon, 500.0 + up, "amsl", src)
 
 
 def _log(drone: Fixes, subject: Fixes | None, focal: Series | None = None) -> FlightLog:
@@ -404,8 +404,8 @@ def test_every_shipped_sample_replays(name: str) -> None:
     log = read_flight(SAMPLES / name)
     v = log.vehicle
     dlon = 12.0 / (M_PER_DEG * np.cos(np.radians(v.lat_deg)))
-    below = v.alt_m - 20 if v.alt_ref == "msl" else v.alt_m * 0
-    subject = Fixes(v.time_s, v.lat_deg, v.lon_deg + dlon, below, "msl", "synthetic")
+    below = v.alt_m - 20 if v.alt_ref == "amsl" else v.alt_m * 0
+    subject = Fixes(v.time_s, v.lat_deg, v.lon_deg + dlon, below, "amsl", "synthetic")
     rep = replay(log, subject, options=ReplayOptions(max_gap_s=30.0))
     tl = rep.timeline
     assert tl["t_s"].size >= 8 and np.isfinite(tl["distance_m"]).all()

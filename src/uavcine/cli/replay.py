@@ -29,6 +29,7 @@ from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.model.shots import ShotType
 from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
 from uavcine.planning.replay import Replay, ReplayOptions, replay, shot_list
+from uavcine.planning.replay_altitude import SubjectAltitude
 from uavcine.planning.replay_govern import (
     SCHEDULE_COLUMNS,
     check_request,
@@ -178,6 +179,14 @@ def replay_command(
             metavar="OUT.tlog", help="With --govern: the schedule as MAVLink zoom commands."
         ),
     ] = None,
+    subject_altitude: Annotated[
+        str,
+        typer.Option(
+            metavar="gnss|ground|'offset M'",
+            help="The subject's altitude: its GNSS (brought to the drone's reference), the "
+            "ground at take-off, or its GNSS + M metres.",
+        ),
+    ] = "gnss",
 ) -> None:
     """Replay a real flight frame by frame: the feasible shots, and a zoom over f_max (exit 1)."""
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
@@ -195,6 +204,7 @@ def replay_command(
     except ValueError as exc:
         raise ValueError(f"--govern-shot: {exc}") from None
     check_request(govern, requested, shots)  # before the replay's minutes, not after
+    altitude = SubjectAltitude.parse(subject_altitude)
     chosen = estimator_options(rule=rule, tracker=tracker, q_estimator=q_estimator)
     options = ReplayOptions(
         fps=fps,
@@ -207,6 +217,7 @@ def replay_command(
         max_gap_s=max_gap,
         target_radius=radius,
         smoothing_s=smoothing,
+        subject_altitude=altitude,
     )
     rep = run_replay(
         flight,

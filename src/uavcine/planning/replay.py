@@ -6,8 +6,9 @@ was used exceeded what the tracker tolerates.
 
 1. **aligns** them in time: both on UTC where both files know it, else on the log's clock (the
    subject's first fix at the log's t = 0); ``offset_s`` is added to the subject's times;
-2. puts both in **one ENU frame** (origin: the drone's first fix; see :func:`common_frame` for
-   altitudes measured from the take-off point) and splits each at gaps longer than ``max_gap_s``;
+2. puts both on **one altitude reference** and in **one ENU frame** (origin: the drone's first
+   fix; :func:`uavcine.planning.replay_altitude.common_frame`) and splits each at gaps longer
+   than ``max_gap_s``;
    every stretch where both are recorded is **resampled** at ``fps`` with the tracks' smoothing
    spline (:func:`uavcine.sources.tracks.resample`);
 3. judges every decision frame t of a stretch (frames t-2..t+1 needed) through the closed
@@ -55,8 +56,9 @@ from uavcine.model.shots import (
     coverage_for_focal_length,
     focal_length_for_coverage,
 )
+from uavcine.planning.replay_altitude import GNSS_ALTITUDE, SubjectAltitude, common_frame
 from uavcine.planning.replay_motion import motion_labels
-from uavcine.sources.flight import Fixes, FlightError, FlightLog, fixes_enu
+from uavcine.sources.flight import Fixes, FlightError, FlightLog
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES, resample
 from uavcine.util.validation import FloatArray, finite_float, positive_float
 
@@ -64,7 +66,6 @@ __all__ = [
     "SUBJECT_CLOCKS",
     "Replay",
     "ReplayOptions",
-    "common_frame",
     "judge_stretch",
     "replay",
     "shot_list",
@@ -126,6 +127,9 @@ class ReplayOptions:
         Below this subject speed [m/s] the TCS heading holds its last value.
     heading_window_s : float
         Baseline of the course estimate that orients the TCS [s] (the closed loop's).
+    subject_altitude : SubjectAltitude
+        Which altitude the subject had (``--subject-altitude``; default its GNSS, converted to
+        the drone's reference).
     """
 
     fps: float = DEFAULT_FPS
@@ -143,6 +147,7 @@ class ReplayOptions:
     target_radius: float = 1.0
     min_heading_speed: float = 0.5
     heading_window_s: float = default("heading_window_s")
+    subject_altitude: SubjectAltitude = GNSS_ALTITUDE
 
     def __post_init__(self) -> None:
         positive_float(self.fps, "fps")
@@ -239,42 +244,6 @@ def split_at_gaps(time_s: FloatArray, max_gap_s: float) -> list[tuple[int, int]]
     return [(a, b) for a, b in itertools.pairwise(edges) if b - a >= MIN_FIXES]
 
 
-def common_frame(
-    drone: Fixes, subject: Fixes, t0: float
-) -> tuple[FloatArray, FloatArray, str | None]:
-    """Both bodies' fixes (N, 3), (M, 3) in one ENU frame [m] at the drone's first fix, and a
-    note on altitudes.
-
-    A drone altitude measured from the take-off point (DJI's barometric H) is put on the
-    subject's altitude at ``t0`` [s] (the start of the overlap): the drone took off where the
-    subject was, at its height. Without any drone altitude it flies at that height too.
-    """
-    ref_alt = subject.alt_m[int(np.searchsorted(subject.time_s, t0).clip(0, len(subject) - 1))]
-    note = None
-    ref = (float(drone.lat_deg[0]), float(drone.lon_deg[0]), float(ref_alt))
-    s = fixes_enu(subject, ref)
-    if drone.alt_ref == "msl":
-        d = fixes_enu(drone, ref)
-    else:
-        flat = Fixes(
-            drone.time_s,
-            drone.lat_deg,
-            drone.lon_deg,
-            drone.alt_m * 0 + ref_alt,
-            "msl",
-            drone.source,
-        )
-        d = fixes_enu(flat, ref)
-        d[:, 2] += drone.alt_m
-        note = (
-            "drone altitude measured from its take-off point: taken to be the subject's "
-            "altitude at the start of the overlap"
-            if drone.alt_ref == "takeoff"
-            else "no drone altitude in the log: the drone is put at the subject's altitude"
-        )
-    return d, s, note
-
-
 def replay(
     log: FlightLog,
     subject: Fixes,
@@ -321,7 +290,13 @@ def replay(
         )
     t_sub = t_sub + opt.offset_s
     sub = Fixes(
-        t_sub, subject.lat_deg, subject.lon_deg, subject.alt_m, subject.alt_ref, subject.source
+        t_sub,
+        subject.lat_deg,
+        subject.lon_deg,
+        subject.alt_m,
+        subject.alt_ref,
+        subject.source,
+        subject.undulation_m,
     )
     drone = log.vehicle
     lo = max(drone.time_s[0], sub.time_s[0])
@@ -331,9 +306,9 @@ def replay(
             f"{log.path}: the drone ({_span(drone.time_s)}) and the subject "
             f"({_span(sub.time_s)}, log clock) never overlap in time (shift with --offset)"
         )
-    d_enu, s_enu, alt_note = common_frame(drone, sub, lo)
-    if alt_note:
-        notes.append(alt_note)
+    frame = common_frame(drone, sub, lo, opt.subject_altitude)
+    d_enu, s_enu = frame.drone_enu, frame.subject_enu
+    notes.extend(frame.notes)
 
     stretches = _stretches(drone.time_s, sub.time_s, opt)
     parts = []

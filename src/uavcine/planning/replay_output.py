@@ -81,13 +81,15 @@ def timeline_columns(shots: Sequence[ShotType]) -> dict[str, str]:
 
 def runs(t: np.ndarray, mask: np.ndarray, fps: float, merge_gap_s: float) -> list[tuple[int, int]]:
     """Index ranges [a, b] of True runs of ``mask`` (K,), merged across gaps <= ``merge_gap_s``
-    [s] and never across a jump of the frame times ``t`` (K,) [s] (another stretch)."""
+    [s] and never across a jump of the frame times ``t`` (K,) [s]: rows adjacent in the
+    timeline but from two stretches are two runs (the frames between them were not replayed)."""
     idx = np.flatnonzero(mask)
     if idx.size == 0:
         return []
     step = np.diff(t[idx])
     contiguous = np.diff(idx) == 1
-    joined = contiguous | ((step <= merge_gap_s + 1.0 / fps + 1e-9) & _same_stretch(t, idx, fps))
+    close = contiguous | (step <= merge_gap_s + 1.0 / fps + 1e-9)
+    joined = close & _same_stretch(t, idx, fps)
     cuts = np.flatnonzero(~joined)
     starts = np.concatenate([[0], cuts + 1])
     ends = np.concatenate([cuts, [idx.size - 1]])

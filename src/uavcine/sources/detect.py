@@ -10,12 +10,13 @@ the file knows it.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from pathlib import Path
 
 import numpy as np
 
-from uavcine.sources.flight import Fixes, FlightLog, file_error
+from uavcine.sources.flight import AltRef, Fixes, FlightLog, file_error
 from uavcine.sources.mavlink import DATAFLASH_MAGIC, read_dataflash, read_tlog
 from uavcine.sources.nmea import looks_like_nmea
 from uavcine.sources.readers import read_track
@@ -110,17 +111,7 @@ def read_flight(
             "log (.ulg, .bin, .tlog, .SRT) as FLIGHT",
         )
     how = "by content" if file.suffix.lower() not in _USUAL[log.format] else "by content and name"
-    return FlightLog(
-        path=log.path,
-        format=log.format,
-        vehicle=log.vehicle,
-        subject=log.subject,
-        subject_estimate=log.subject_estimate,
-        gimbal=log.gimbal,
-        focal_m=log.focal_m,
-        utc_offset_s=log.utc_offset_s,
-        notes=(f"read as {log.format} ({how})", *log.notes),
-    )
+    return dataclasses.replace(log, notes=(f"read as {log.format} ({how})", *log.notes))
 
 
 _USUAL = {
@@ -150,7 +141,12 @@ def read_subject(path: str | Path) -> tuple[Fixes, bool]:
     lat = np.concatenate([r.lat_deg for r in raws])
     lon = np.concatenate([r.lon_deg for r in raws])
     alt = np.concatenate([r.alt_m for r in raws])
-    fixes = Fixes.clean(t, lat, lon, alt, "msl", raws[0].source.split("#")[0])
+    refs = {r.alt_ref for r in raws}
+    und = np.concatenate(
+        [r.undulation_m if r.undulation_m is not None else r.alt_m * np.nan for r in raws]
+    )
+    ref = refs.pop() if len(refs) == 1 else AltRef.UNKNOWN
+    fixes = Fixes.clean(t, lat, lon, alt, ref, raws[0].source.split("#")[0], und)
     if fixes is None:  # read_track only returns tracks with fixes
         raise file_error(file, "no fix")
     return fixes, utc

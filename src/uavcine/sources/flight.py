@@ -20,10 +20,12 @@ from pathlib import Path
 import numpy as np
 import pymap3d
 
+from uavcine.sources.altref import ALTITUDE_REFS, AltRef
 from uavcine.util.validation import FloatArray
 
 __all__ = [
     "ALTITUDE_REFS",
+    "AltRef",
     "Fixes",
     "FlightError",
     "FlightLog",
@@ -33,10 +35,6 @@ __all__ = [
     "missing_subject",
     "one_line",
 ]
-
-#: What an altitude is measured from: ``msl`` (mean sea level or the ellipsoid, GNSS), ``takeoff``
-#: (barometric height above the take-off point, DJI's H/BAROMETER), ``none`` (not recorded: 0).
-ALTITUDE_REFS = ("msl", "takeoff", "none")
 
 
 class FlightError(ValueError):
@@ -55,18 +53,23 @@ class Fixes:
         WGS84 latitude and longitude [deg].
     alt_m : ndarray, shape (N,)
         Altitude [m] above ``alt_ref``.
-    alt_ref : str
-        One of :data:`ALTITUDE_REFS`.
+    alt_ref : AltRef
+        What every fix's altitude is measured from (a str of :data:`ALTITUDE_REFS` is taken).
     source : str
         Where in the file they come from, e.g. ``vehicle_global_position`` or ``FOLLOW_TARGET``.
+    undulation_m : ndarray, shape (N,), optional
+        Per fix, the ellipsoidal height minus the AMSL height [m] (the geoid separation N),
+        where the file records both (PX4
+        ``alt_ellipsoid`` beside ``alt``, NMEA GGA's geoid separation); NaN where not.
     """
 
     time_s: FloatArray
     lat_deg: FloatArray
     lon_deg: FloatArray
     alt_m: FloatArray
-    alt_ref: str
+    alt_ref: AltRef
     source: str
+    undulation_m: FloatArray | None = None
 
     def __post_init__(self) -> None:
         n = self.time_s.shape
@@ -79,6 +82,30 @@ class Fixes:
             raise ValueError(f"'time_s' must strictly increase ({self.source})")
         if self.alt_ref not in ALTITUDE_REFS:
             raise ValueError(f"'alt_ref' must be one of {ALTITUDE_REFS}: {self.alt_ref!r}")
+        object.__setattr__(self, "alt_ref", AltRef(self.alt_ref))
+        if self.undulation_m is not None and self.undulation_m.shape != n:
+            raise ValueError(f"'undulation_m' must have shape {n}: got {self.undulation_m.shape}")
+
+    @property
+    def undulation(self) -> float | None:
+        """The median recorded geoid separation N [m] (ellipsoidal minus AMSL height), None
+        when the file records none (it varies by centimetres over a flight's kilometres)."""
+        u = self.undulation_m
+        if u is None or not np.isfinite(u).any():
+            return None
+        return float(np.median(u[np.isfinite(u)]))
+
+    def with_altitude(self, alt_m: FloatArray, alt_ref: AltRef | str) -> Fixes:
+        """The same fixes with other altitudes (N,) [m] above ``alt_ref``."""
+        return Fixes(
+            self.time_s,
+            self.lat_deg,
+            self.lon_deg,
+            alt_m,
+            AltRef(alt_ref),
+            self.source,
+            self.undulation_m,
+        )
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -89,12 +116,13 @@ class Fixes:
         lat: FloatArray,
         lon: FloatArray,
         alt: FloatArray,
-        alt_ref: str,
+        alt_ref: AltRef | str,
         source: str,
+        undulation: FloatArray | None = None,
     ) -> Fixes | None:
         """The valid fixes (finite, in range, not (0, 0), first of a repeated time) in time
         order; None when there are none. Arrays (N,) as the attributes; NaN altitudes are
-        interpolated in time (0 when all are missing)."""
+        interpolated in time (0 and ``none`` when all are missing)."""
         t = np.asarray(time_s, dtype=np.float64)
         la = np.asarray(lat, dtype=np.float64)
         lo = np.asarray(lon, dtype=np.float64)
@@ -116,7 +144,12 @@ class Fixes:
         good = np.isfinite(a)
         if not good.all():
             a = np.interp(t[keep], t[keep][good], a[good]) if good.any() else np.zeros_like(a)
-        return Fixes(t[keep], la[keep], lo[keep], a, alt_ref if good.any() else "none", source)
+        und = None
+        if undulation is not None:
+            und = np.asarray(undulation, dtype=np.float64)[keep]
+            und = und if np.isfinite(und).any() else None
+        ref = AltRef(alt_ref) if good.any() else AltRef.NONE
+        return Fixes(t[keep], la[keep], lo[keep], a, ref, source, und)
 
 
 @dataclass(frozen=True, slots=True)
@@ -174,6 +207,13 @@ class FlightLog:
         Unix time [s] = log time + this; None when the file does not know UTC.
     notes : tuple of str
         How the file was read (which topics, which conversions), one line each.
+    segments : tuple of (float, float)
+        (start, end) [s, log clock] of the parts replayed apart (clips joined into one file,
+        each on its own clock); empty: one part.
+    frame_rate_hz : float or None
+        The video frame rate the file's own timing gives (a DJI SRT's per-frame blocks).
+    camera : str or None
+        The camera the file tells (a key of :data:`uavcine.sources.srt.DJI_CAMERAS`), if any.
     """
 
     path: Path
@@ -185,6 +225,9 @@ class FlightLog:
     focal_m: Series | None = None
     utc_offset_s: float | None = None
     notes: tuple[str, ...] = field(default=())
+    segments: tuple[tuple[float, float], ...] = field(default=())
+    frame_rate_hz: float | None = None
+    camera: str | None = None
 
     @property
     def duration_s(self) -> float:

@@ -4,8 +4,12 @@ Read from the log:
 
 * **the drone**: DataFlash ``POS`` (the EKF position: Lat/Lng [deg], Alt AMSL [m]), else ``GPS``
   (with a 3D fix); telemetry ``GLOBAL_POSITION_INT`` (1e-7 deg, mm), else ``GPS_RAW_INT``;
-* **the subject**: DataFlash ``FOLL`` (the follow-mode target: Lat/Lon, Alt), telemetry
-  ``FOLLOW_TARGET`` (1e-7 deg, alt [m]);
+* **the subject**: DataFlash ``FOLL`` (the follow-mode target: Lat/Lon, Alt of a reference
+  ArduPilot does not document: ``unknown``), telemetry ``FOLLOW_TARGET`` (1e-7 deg, alt [m]; the
+  spec says MSL, but QGroundControl sends the phone's GNSS altitude, an ellipsoidal height: taken
+  as ``ellipsoid``, as PX4's ``follow_target``);
+* **altitudes**: ``POS``, ``GPS``, ``GLOBAL_POSITION_INT`` and ``GPS_RAW_INT`` are AMSL;
+  ``GPS_RAW_INT.alt_ellipsoid`` (MAVLink 2) gives the geoid separation;
 * **the mount**: DataFlash ``MNT`` (roll, pitch, yaw [deg], the attitude reached when logged, else
   the demanded one), telemetry ``MOUNT_STATUS`` (``pointing_a/b/c``: pitch, roll, yaw in
   centidegrees); stored as angles [rad] (roll, pitch, yaw);
@@ -20,6 +24,7 @@ with the ground station's Unix time [us], which is the clock used (``utc_offset_
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 from collections.abc import Iterable
 from pathlib import Path
@@ -28,7 +33,7 @@ from typing import Any
 import numpy as np
 from pymavlink import DFReader, mavutil  # type: ignore[import-untyped]
 
-from uavcine.sources.flight import Fixes, FlightLog, Series, file_error, one_line
+from uavcine.sources.flight import AltRef, Fixes, FlightLog, Series, file_error, one_line
 from uavcine.util.validation import FloatArray
 
 __all__ = ["DATAFLASH_MAGIC", "GPS_EPOCH_UNIX_S", "GPS_UTC_LEAP_S", "read_dataflash", "read_tlog"]
@@ -84,7 +89,7 @@ def read_dataflash(path: str | Path) -> FlightLog:
         if vehicle is None or len(vehicle) < 2:
             raise file_error(file, "no drone position (no POS, no GPS with a 3D fix)")
         notes.append("drone from GPS")
-    subject = _df_fixes(rows["FOLL"], "Lat", "Lon", "Alt", "FOLL")
+    subject = _df_fixes(rows["FOLL"], "Lat", "Lon", "Alt", "FOLL", AltRef.UNKNOWN)
     gimbal = _df_mount(rows["MNT"])
     notes.append("no focal length recorded (DataFlash logs none)")
     return FlightLog(
@@ -132,7 +137,18 @@ def read_tlog(path: str | Path) -> FlightLog:
                 )
             raise file_error(file, "no drone position (no GLOBAL_POSITION_INT, no GPS_RAW_INT fix)")
         notes.append("drone from GPS_RAW_INT")
-    subject = _tlog_fixes(rows["FOLLOW_TARGET"], "FOLLOW_TARGET", alt_scale=1.0)
+    subject = _tlog_fixes(
+        rows["FOLLOW_TARGET"], "FOLLOW_TARGET", alt_scale=1.0, ref=AltRef.ELLIPSOID
+    )
+    sep = [
+        (t, (m.alt_ellipsoid - m.alt) * 1e-3)
+        for t, m in rows["GPS_RAW_INT"]
+        if getattr(m, "alt_ellipsoid", 0) and m.fix_type >= 3
+    ]
+    if sep and vehicle.undulation is None:
+        n = float(np.median([v for _, v in sep]))
+        vehicle = dataclasses.replace(vehicle, undulation_m=np.full(vehicle.time_s.shape, n))
+        notes.append(f"geoid separation {n:.1f} m from GPS_RAW_INT.alt_ellipsoid")
     gimbal = None
     if rows["MOUNT_STATUS"]:
         t = np.array([t for t, _ in rows["MOUNT_STATUS"]])
@@ -164,7 +180,12 @@ def _messages(log: Any, types: Iterable[str]) -> Iterable[Any]:
 
 
 def _df_fixes(
-    rows: list[dict[str, Any]], lat: str, lon: str, alt: str, source: str
+    rows: list[dict[str, Any]],
+    lat: str,
+    lon: str,
+    alt: str,
+    source: str,
+    ref: AltRef = AltRef.AMSL,
 ) -> Fixes | None:
     if not rows or lat not in rows[0]:
         return None
@@ -174,7 +195,7 @@ def _df_fixes(
     al = np.array([r.get(alt, np.nan) for r in rows], dtype=np.float64)
     if np.nanmax(np.abs(la), initial=0.0) > 90:  # no FMTU multipliers: raw 1e-7 deg, cm
         la, lo, al = la * 1e-7, lo * 1e-7, al * 1e-2
-    return Fixes.clean(t, la, lo, al, "msl", source)
+    return Fixes.clean(t, la, lo, al, ref, source)
 
 
 def _df_utc(gps: list[dict[str, Any]]) -> float | None:
@@ -208,9 +229,15 @@ def _angles(t: FloatArray, ang: FloatArray, source: str) -> Series | None:
     return Series(t[ok][order], ang[ok][order], ("roll", "pitch", "yaw"), "rad", source)
 
 
-def _tlog_fixes(rows: list[tuple[float, Any]], source: str, *, alt_scale: float) -> Fixes | None:
+def _tlog_fixes(
+    rows: list[tuple[float, Any]],
+    source: str,
+    *,
+    alt_scale: float,
+    ref: AltRef = AltRef.AMSL,
+) -> Fixes | None:
     if not rows:
         return None
     t = np.array([t for t, _ in rows], dtype=np.float64)
     ll = np.array([(m.lat, m.lon, m.alt) for _, m in rows], dtype=np.float64)
-    return Fixes.clean(t, ll[:, 0] * 1e-7, ll[:, 1] * 1e-7, ll[:, 2] * alt_scale, "msl", source)
+    return Fixes.clean(t, ll[:, 0] * 1e-7, ll[:, 1] * 1e-7, ll[:, 2] * alt_scale, ref, source)

@@ -1,8 +1,9 @@
 """NMEA 0183 logs (``.nmea``, ``.log``, ``.txt``) as a track format, through pynmea2.
 
-Sentences read: ``GGA`` (time of day, position, altitude above mean sea level; fix quality 0 is
-skipped), ``RMC`` (time of day, position, **date**; status ``V`` is skipped) and ``GLL`` (time of
-day, position; status ``V`` skipped), from any talker (``$GP``, ``$GN``, ``$GL``, ...). The
+Sentences read: ``GGA`` (time of day, position, altitude above mean sea level and the geoid
+separation, ellipsoid minus mean sea level, kept per fix; fix quality 0 is skipped), ``RMC``
+(time of day, position, **date**; status ``V`` is skipped) and ``GLL`` (time of day, position;
+status ``V`` skipped), from any talker (``$GP``, ``$GN``, ``$GL``, ...). The
 sentences of one epoch (same time of day) give one fix: its position from the first sentence, its
 altitude from a GGA. Sentences with a bad checksum, or that do not parse, are skipped and counted
 (one :class:`~uavcine.sources.readers.TrackWarning`). Dates come from RMC: a fix takes the date
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pynmea2  # type: ignore[import-untyped]
 
+from uavcine.sources.altref import AltRef
 from uavcine.sources.raw_track import RawTrack, TrackError, TrackWarning, build_track
 
 __all__ = ["NMEA_SUFFIXES", "looks_like_nmea", "read_nmea"]
@@ -65,6 +67,7 @@ def read_nmea(path: str | Path) -> list[RawTrack]:
     lat: list[float] = []
     lon: list[float] = []
     alt: list[float] = []
+    sep: list[float] = []  # geoid separation [m]
     dates: list[tuple[int, float]] = []  # (fix index when the date was seen, midnight Unix s)
     bad = sentences = 0
     for line in text.splitlines():
@@ -91,14 +94,16 @@ def read_nmea(path: str | Path) -> list[RawTrack]:
         t = ts.hour * 3600 + ts.minute * 60 + ts.second + ts.microsecond * 1e-6
         la, lo = _float(msg.latitude), _float(msg.longitude)
         height = _float(msg.altitude) if kind == "GGA" else float("nan")
+        geoid = _float(msg.geo_sep) if kind == "GGA" else float("nan")
         if tod and t == tod[-1]:  # another sentence of the same epoch
             if np.isnan(alt[-1]):
-                alt[-1] = height
+                alt[-1], sep[-1] = height, geoid
             continue
         tod.append(t)
         lat.append(la)
         lon.append(lo)
         alt.append(height)
+        sep.append(geoid)
     if sentences == 0:
         raise TrackError(f"{file}: no NMEA 0183 sentence ({bad} lines that do not parse)")
     if bad:
@@ -134,12 +139,22 @@ def read_nmea(path: str | Path) -> list[RawTrack]:
         None,
         f"{file.name}#0",
         None,
+        alt_ref=AltRef.AMSL,
+        undulation=np.array(sep),
     )
     if track is None:
         raise TrackError(f"{file}: no valid position in {len(tod)} NMEA fixes")
     if not dates:
         track = RawTrack(
-            track.time_s, track.lat_deg, track.lon_deg, track.alt_m, track.source, None, None
+            track.time_s,
+            track.lat_deg,
+            track.lon_deg,
+            track.alt_m,
+            track.source,
+            None,
+            None,
+            alt_ref=track.alt_ref,
+            undulation_m=track.undulation_m,
         )
     return [track]
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uavcine.sources.altref import AltRef
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -64,6 +65,12 @@ class RawTrack:
     start_unix_s : float
         Unix time [s] of the first fix (UTC), NaN when the file does not know the date (a CSV
         whose ``t`` is not Unix time, an NMEA log without RMC dates).
+    alt_ref : AltRef
+        What ``alt_m`` is measured from: AMSL for FIT and GPX (their specs), NMEA GGA;
+        ``unknown`` for a CSV ``alt`` (no spec says).
+    undulation_m : ndarray, shape (N,), or None
+        Geoid separation per fix [m] (ellipsoidal minus AMSL height: NMEA GGA's), NaN where
+        not recorded; None when the file has none.
     """
 
     time_s: FloatArray
@@ -74,12 +81,14 @@ class RawTrack:
     sport: str | None = None
     speed_mps: FloatArray | None = None
     start_unix_s: float = float("nan")
+    alt_ref: AltRef = AltRef.AMSL
+    undulation_m: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if self.time_s.ndim != 1 or self.time_s.size == 0:
             raise ValueError(f"'time_s' must have shape (N,) with N >= 1: got {self.time_s.shape}")
         n = self.time_s.shape[0]
-        for field in ("lat_deg", "lon_deg", "alt_m", "speed_mps"):
+        for field in ("lat_deg", "lon_deg", "alt_m", "speed_mps", "undulation_m"):
             arr = getattr(self, field)
             if arr is not None and arr.shape != (n,):
                 raise ValueError(f"'{field}' must have shape ({n},): got {arr.shape}")
@@ -103,11 +112,15 @@ def build_track(
     speed: FloatArray | None,
     source: str,
     sport: str | None,
+    *,
+    alt_ref: AltRef = AltRef.AMSL,
+    undulation: FloatArray | None = None,
 ) -> RawTrack | None:
     """The usable fixes as a RawTrack (None if there are none).
 
     Arrays are shape (N,): Unix time [s], latitude and longitude [deg], altitude [m] (NaN when
-    missing), device speed [m/s] (NaN when missing).
+    missing) above ``alt_ref``, device speed [m/s] (NaN when missing), geoid separation [m]
+    (NaN when missing).
     """
     valid = (
         np.isfinite(t_unix)
@@ -136,6 +149,10 @@ def build_track(
         sport=sport,
         speed_mps=speed_kept,
         start_unix_s=float(t[0]),
+        alt_ref=AltRef(alt_ref),
+        undulation_m=None
+        if undulation is None or not np.isfinite(undulation[keep]).any()
+        else undulation[keep],
     )
 
 

@@ -29,6 +29,7 @@ import gpxpy.gpx
 import numpy as np
 from garmin_fit_sdk import Decoder, Stream
 
+from uavcine.sources.altref import AltRef
 from uavcine.sources.nmea import NMEA_SUFFIXES, looks_like_nmea, read_nmea
 from uavcine.sources.raw_track import RawTrack, TrackError, TrackWarning, build_track
 from uavcine.util.validation import FloatArray
@@ -293,7 +294,8 @@ def _read_csv(path: Path) -> list[RawTrack]:
         if bad.any():
             i = int(np.argmax(bad))
             raise TrackError(f"{path}: line {lines[i]}: '{name}' out of range: {values[i]!r}")
-    track = build_track(t, lat, lon, alt, None, f"{path.name}#0", None)
+    # No spec says what a CSV 'alt' is measured from: the replay names its assumption.
+    track = build_track(t, lat, lon, alt, None, f"{path.name}#0", None, alt_ref=AltRef.UNKNOWN)
     if track is None:  # every row is a finite fix in range, so all of them are at (0, 0)
         raise TrackError(
             f"{path}: no usable fix: all {len(t)} rows are at lat 0, lon 0 (what a receiver "

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from uavcine.model.camera import Camera
-from uavcine.sources.flight import Fixes, FlightLog, Series, file_error
+from uavcine.sources.flight import AltRef, Fixes, FlightLog, Series, file_error
 from uavcine.util.validation import positive_float
 
 __all__ = ["DEFAULT_DJI_CAMERA", "DJI_CAMERAS", "DjiCamera", "dji_camera", "read_srt"]
@@ -183,13 +183,13 @@ def read_srt(
     absolute = np.array([np.nan if r["abs"] is None else r["abs"] for r in rows])
     notes = []
     if np.isfinite(rel).any():
-        alt, ref = rel, "takeoff"
+        alt, ref = rel, AltRef.TAKEOFF
         notes.append("altitude: barometric height above the take-off point")
     elif np.isfinite(absolute).any():
-        alt, ref = absolute, "msl"
+        alt, ref = absolute, AltRef.AMSL
         notes.append("altitude: as written in the file (GNSS, above sea level)")
     else:
-        alt, ref = rel, "none"
+        alt, ref = rel, AltRef.NONE
         notes.append("no altitude in the file: the drone is taken at the take-off height")
     vehicle = Fixes.clean(t, lat, lon, alt, ref, "SRT GPS")
     if vehicle is None:

@@ -2,13 +2,16 @@
 
 Read from the log:
 
-* **the drone**: ``vehicle_global_position`` (lat/lon [deg], alt AMSL [m]); else
-  ``vehicle_gps_position``/``sensor_gps`` (old firmware: lat/lon in 1e-7 deg, alt in mm; new:
-  ``latitude_deg``, ``longitude_deg``, ``altitude_msl_m``); else ``vehicle_local_position``
-  (x north, y east, z down [m]) placed on the globe by its reference ``ref_lat``/``ref_lon``/
-  ``ref_alt``;
-* **the subject**: ``follow_target`` (the ground station's fixes: lat/lon [deg], alt [m]) and
-  ``follow_target_estimator`` (PX4's estimate: ``lat_est``/``lon_est``/``alt_est``);
+* **the drone**: ``vehicle_global_position`` (lat/lon [deg], alt AMSL [m], and
+  ``alt_ellipsoid`` above the WGS84 ellipsoid: their difference is the geoid separation, kept per
+  fix); else ``vehicle_gps_position``/``sensor_gps`` (old firmware: lat/lon in 1e-7 deg, alt and
+  alt_ellipsoid in mm; new: ``latitude_deg``, ``longitude_deg``, ``altitude_msl_m``,
+  ``altitude_ellipsoid_m``); else ``vehicle_local_position`` (x north, y east, z down [m])
+  placed on the globe by its reference ``ref_lat``/``ref_lon``/``ref_alt`` (AMSL);
+* **the subject**: ``follow_target`` (the ground station's fixes: lat/lon [deg], alt [m] above
+  the WGS84 **ellipsoid**: QGroundControl sends the phone's GNSS altitude, which Android and iOS
+  give as an ellipsoidal height) and ``follow_target_estimator`` (PX4's estimate of the same:
+  ``lat_est``/``lon_est``/``alt_est``, ellipsoidal too);
 * **the gimbal**: ``gimbal_device_attitude_status`` (the attitude reached), else
   ``gimbal_manager_set_attitude`` (the setpoint), each a quaternion ``q[0..3]`` (w, x, y, z);
 * **the zoom**: PX4 has no uORB topic with the focal length used; ``camera_status`` or
@@ -20,12 +23,14 @@ Times: ULog timestamps are microseconds since boot. UTC comes from the GPS topic
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 from pyulog import ULog  # type: ignore[import-untyped]
 
 from uavcine.sources.flight import (
+    AltRef,
     Fixes,
     FlightLog,
     Series,
@@ -80,14 +85,25 @@ def read_ulog(path: str | Path) -> FlightLog:
         notes.append("the file is corrupt in places: pyulog skipped the damaged messages")
 
     vehicle = _vehicle(file, topics, notes)
+    if vehicle.undulation is None and vehicle.alt_ref == AltRef.AMSL:
+        for name in ("vehicle_gps_position", "sensor_gps"):
+            gps = _gps(topics.get(name), name)
+            if gps is not None and gps.undulation is not None:
+                sep = np.full(vehicle.time_s.shape, gps.undulation)
+                vehicle = dataclasses.replace(vehicle, undulation_m=sep)
+                notes.append(f"geoid separation {gps.undulation:.1f} m from {name}")
+                break
     utc = _utc_offset(topics)
-    subject = _global(topics.get("follow_target"), "lat", "lon", "alt", "follow_target")
+    subject = _global(
+        topics.get("follow_target"), "lat", "lon", "alt", "follow_target", AltRef.ELLIPSOID
+    )
     estimate = _global(
         topics.get("follow_target_estimator"),
         "lat_est",
         "lon_est",
         "alt_est",
         "follow_target_estimator",
+        AltRef.ELLIPSOID,
     )
     gimbal = None
     for name in ("gimbal_device_attitude_status", "gimbal_manager_set_attitude"):
@@ -135,12 +151,30 @@ def _time(d: dict[str, np.ndarray]) -> FloatArray:
 
 
 def _global(
-    d: dict[str, np.ndarray] | None, lat: str, lon: str, alt: str, source: str
+    d: dict[str, np.ndarray] | None,
+    lat: str,
+    lon: str,
+    alt: str,
+    source: str,
+    ref: AltRef = AltRef.AMSL,
 ) -> Fixes | None:
     if d is None or lat not in d or lon not in d:
         return None
     a = d[alt] if alt in d else np.full(d[lat].shape, np.nan)
-    return Fixes.clean(_time(d), d[lat], d[lon], a, "msl", source)
+    und = _undulation(d, "alt_ellipsoid", alt, 1.0) if ref == AltRef.AMSL else None
+    return Fixes.clean(_time(d), d[lat], d[lon], a, ref, source, und)
+
+
+def _undulation(
+    d: dict[str, np.ndarray], ellipsoid: str, amsl: str, scale: float
+) -> FloatArray | None:
+    """Ellipsoidal minus AMSL height per sample [m] where the topic logs both (0/0 before a
+    fix is not a separation)."""
+    if ellipsoid not in d or amsl not in d:
+        return None
+    e = np.asarray(d[ellipsoid], dtype=np.float64) * scale
+    m = np.asarray(d[amsl], dtype=np.float64) * scale
+    return np.where((e != 0) | (m != 0), e - m, np.nan)
 
 
 def _gps(d: dict[str, np.ndarray] | None, source: str) -> Fixes | None:
@@ -148,14 +182,26 @@ def _gps(d: dict[str, np.ndarray] | None, source: str) -> Fixes | None:
         return None
     if "latitude_deg" in d:
         alt = d.get("altitude_msl_m", np.full(d["latitude_deg"].shape, np.nan))
-        return Fixes.clean(_time(d), d["latitude_deg"], d["longitude_deg"], alt, "msl", source)
+        und = _undulation(d, "altitude_ellipsoid_m", "altitude_msl_m", 1.0)
+        return Fixes.clean(
+            _time(d), d["latitude_deg"], d["longitude_deg"], alt, AltRef.AMSL, source, und
+        )
     if "lat" in d:  # older firmware: integers in 1e-7 deg and mm
         lat = np.asarray(d["lat"], dtype=np.float64) * 1e-7
         lon = np.asarray(d["lon"], dtype=np.float64) * 1e-7
         alt = np.asarray(d["alt"], dtype=np.float64) * 1e-3 if "alt" in d else lat * np.nan
         fix = d.get("fix_type")
         ok = np.ones(lat.shape, bool) if fix is None else np.asarray(fix) >= 2
-        return Fixes.clean(_time(d)[ok], lat[ok], lon[ok], alt[ok], "msl", source)
+        und = _undulation(d, "alt_ellipsoid", "alt", 1e-3)
+        return Fixes.clean(
+            _time(d)[ok],
+            lat[ok],
+            lon[ok],
+            alt[ok],
+            AltRef.AMSL,
+            source,
+            None if und is None else und[ok],
+        )
     return None
 
 
@@ -180,7 +226,7 @@ def _local(d: dict[str, np.ndarray] | None) -> Fixes | None:
         lat,
         lon,
         alt,
-        "msl" if "ref_alt" in d else "takeoff",
+        AltRef.AMSL if "ref_alt" in d else AltRef.TAKEOFF,
         "vehicle_local_position",
     )
 

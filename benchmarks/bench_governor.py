@@ -1,40 +1,46 @@
 """Latency of the on-line shot governor: ``ShotGovernor.update`` per call.
 
-An on-board node calls ``update`` once per video frame; the budget is a median of at most 50
-microseconds (issue 12). This times calls one by one (``time.perf_counter_ns`` around each,
-after 2 000 warm-up calls) for a requested close-up, chase 30 m / 10 m, on a synthetic
-cyclist with the ``canopy`` scenario's noise (3 cm, 0.3 m in a degraded episode, the receiver
-reporting its sigma), so the smooth policy zooms out and back in, for each on-line policy, and
-writes ``benchmarks/results/governor.json``.
+An on-board node calls ``update`` once per video frame; the budget is a median of at most 15
+microseconds for ``smooth`` and 50 for the other policies (issue 17). This times calls one by
+one (``time.perf_counter_ns`` around each, after 2 000 warm-up calls) for a requested close-up,
+chase 30 m / 10 m, on a synthetic cyclist with the ``canopy`` scenario's noise (3 cm, 0.3 m in a
+degraded episode, the receiver reporting its sigma), for each on-line policy, with the tools'
+defaults (``TOOL_DEFAULTS``: the tracker-aware rule, KCF's reach, kf-cv) and, for comparison,
+the paper's rule and radius (the case measured before issue 17, where the smooth policy zooms
+out and back in), and writes ``benchmarks/results/governor.json``.
 
     .venv/bin/python benchmarks/bench_governor.py [--calls N]
 
-Exit code 0 when the smooth policy's median meets the target, 1 otherwise.
+Exit code 0 when every policy's median meets its target with the defaults, 1 otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
-import platform
 import sys
 import time
 from pathlib import Path
 
-from benchkit import latency_stats
+from benchkit import cpu_model, latency_stats, machine
 from uavcine.experiments.scenarios import scenario
+from uavcine.loop.config import SimulationConfig
 from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.feasibility import AdaptiveRMax
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.planning.governor_online import ONLINE_POLICIES, ShotGovernor
 from uavcine.util.io import write_json
 
-TARGET_MEDIAN_US = 50.0
+TARGET_MEDIAN_US = {"smooth": 15.0, "fixed": 50.0, "fallback": 50.0, "probabilistic": 50.0}
+PAPER = SimulationConfig(rule="paper", r_max=AdaptiveRMax())
 FPS = 30.0
 RESULTS = Path(__file__).parent / "results" / "governor.json"
 
 
-def _time_calls(policy: str, calls: int, warmup: int) -> tuple[list[int], dict[str, int]]:
+def _time_calls(
+    policy: str, calls: int, warmup: int, config: SimulationConfig | None = None
+) -> tuple[list[int], dict[str, int]]:
     """Per-call latencies [ns] of ``calls`` updates after ``warmup`` untimed ones, and how
     often each reason came up."""
     sc = scenario("canopy")
@@ -44,7 +50,7 @@ def _time_calls(policy: str, calls: int, warmup: int) -> tuple[list[int], dict[s
     n = len(fixes)
     gov = ShotGovernor(
         ZENMUSE_Z30, ShotType.CU, sc.motion(MotionType.CHASE, 120.0), policy=policy,
-        sigma=sc.sigma,
+        sigma=sc.sigma, config=config,
     )  # fmt: skip
     uav = (10.0, -20.0, 10.0)
     for k in range(warmup):
@@ -72,32 +78,35 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--calls", type=int, default=20_000)
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
-    per_policy: dict[str, object] = {}
+    per_policy: dict[str, dict[str, object]] = {}
+    paper: dict[str, dict[str, object]] = {}
     for p in ONLINE_POLICIES:
-        ns, reasons = _time_calls(p, args.calls if p == "smooth" else args.calls // 4, 2_000)
+        n = args.calls if p == "smooth" else args.calls // 4
+        ns, reasons = _time_calls(p, n, 2_000)
         per_policy[p] = {**latency_stats(ns), "reasons": reasons}
-    main_stats = per_policy["smooth"]
-    assert isinstance(main_stats, dict)
-    ok = main_stats["median_us"] <= TARGET_MEDIAN_US
+        ns, reasons = _time_calls(p, n, 2_000, PAPER)
+        paper[p] = {**latency_stats(ns), "reasons": reasons}
+    ok = all(per_policy[p]["median_us"] <= TARGET_MEDIAN_US[p] for p in ONLINE_POLICIES)  # type: ignore[operator]
     result = {
         "benchmark": "ShotGovernor.update",
         "calls": args.calls,
-        "case": "chase 30 m / 10 m, CU requested, canopy noise, kf-cv, paper rule, Zenmuse Z30",
+        "case": "chase 30 m / 10 m, CU requested, canopy noise, TOOL_DEFAULTS (kf-cv, rule "
+        "tracker, kcf), Zenmuse Z30",
         "per_policy": per_policy,
+        "paper_reading": {"case": "rule paper, adaptive R_max, kf-cv", "per_policy": paper},
         "target_median_us": TARGET_MEDIAN_US,
         "meets_target": ok,
-        "python": platform.python_version(),
-        "implementation": platform.python_implementation(),
-        "machine": platform.machine(),
-        "processor": platform.processor(),
+        "cpu": cpu_model(),
+        **machine(),
     }
     write_json(args.out, result)
-    for p, st in per_policy.items():
-        assert isinstance(st, dict)
-        print(f"{p:14s} median {st['median_us']:7.2f} us  p99 {st['p99_us']:7.2f} us")
-    print(
-        f"smooth: target <= {TARGET_MEDIAN_US:g} us: {'ok' if ok else 'MISSED'}; wrote {args.out}"
-    )
+    for p in ONLINE_POLICIES:
+        st, sp = per_policy[p], paper[p]
+        print(
+            f"{p:14s} median {st['median_us']:7.2f} us  p99 {st['p99_us']:8.2f} us "
+            f"(target {TARGET_MEDIAN_US[p]:g}); paper reading {sp['median_us']:7.2f} us"
+        )
+    print(f"targets: {'ok' if ok else 'MISSED'}; wrote {args.out}")
     return 0 if ok else 1
 
 

@@ -2,12 +2,12 @@
 
 An on-board node calls ``update`` once per video frame with the measured UAV and target
 positions; at 30 fps it has 33 ms per frame for everything, and the monitor's budget is a median
-of at most 50 microseconds. This times 10^5 calls one by one (``time.perf_counter_ns`` around
-each, after 5 000 warm-up calls) for a close-up orbit on a synthetic cyclist with 5 cm white
-noise with the tools' defaults (``TOOL_DEFAULTS``: a kf-cv Kalman filter, the tracker-aware rule
-with KCF's reach, P(failure) every frame), then 2 * 10^4 calls for each motion type, and the
-paper's reading (causal q, paper rule, adaptive R_max) for comparison, and writes
-``benchmarks/results/monitor.json``.
+of at most 10 microseconds (issue 17). This times 10^5 calls one by one
+(``time.perf_counter_ns`` around each, after 5 000 warm-up calls) for a close-up orbit on a
+synthetic cyclist with 5 cm white noise with the tools' defaults (``TOOL_DEFAULTS``: a kf-cv
+Kalman filter, the tracker-aware rule with KCF's reach, P(failure) every frame), then 2 * 10^4
+calls for each motion type, and the paper's reading (causal q, paper rule, adaptive R_max) for
+comparison, and writes ``benchmarks/results/monitor.json``.
 
     .venv/bin/python benchmarks/bench_monitor.py [--calls N]
 
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import platform
 import sys
 import time
 from pathlib import Path
@@ -26,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from benchkit import latency_stats
+from benchkit import cpu_model, latency_stats, machine
 from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import AdaptiveRMax
 from uavcine.model.motions import Motion, MotionType, make_motion
@@ -35,7 +34,7 @@ from uavcine.planning.monitor import FeasibilityMonitor
 from uavcine.sources.synthetic import synthetic_cyclist
 from uavcine.util.io import write_json
 
-TARGET_MEDIAN_US = 50.0
+TARGET_MEDIAN_US = 10.0
 FPS = 30.0
 RESULTS = Path(__file__).parent / "results" / "monitor.json"
 
@@ -102,9 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         "paper_reading": {"case": "causal q, rule paper, adaptive R_max", **paper_stats},
         "target_median_us": TARGET_MEDIAN_US,
         "meets_target": ok,
-        "python": platform.python_version(),
-        "implementation": platform.python_implementation(),
-        "machine": platform.machine(),
+        "cpu": cpu_model(),
+        **machine(),
     }
     write_json(args.out, result)
     print(

@@ -94,7 +94,7 @@ def test_one_pfailure_kernel_is_the_batch_algorithm() -> None:
             worst_iso = max(worst_iso, abs(got - want))  # Marcum's Q against the quadrature
         else:
             worst_aniso = max(worst_aniso, abs(got - want))  # the same integral
-    assert worst_aniso < 1e-12 and worst_iso < 2e-9
+    assert worst_aniso < 1e-12 and worst_iso < 1e-12
     # The cut-off is the batch's (estimation.failure takes FAR from the kernel).
     iso = (1.0, 0.0, 1.0)
     assert disk_exceedance_one(0.0, 0.0, *iso, FAR + 0.01) == 0.0

@@ -71,7 +71,8 @@ def test_scalar_disk_exceedance(
 ) -> None:
     c11, c12, c22 = cov
     want = float(disk_exceedance(mean, [[c11, c12], [c12, c22]], radius))
-    assert disk_exceedance_one(*mean, c11, c12, c22, radius) == pytest.approx(want, rel=0, abs=2e-9)
+    got = disk_exceedance_one(*mean, c11, c12, c22, radius)
+    assert got == pytest.approx(want, rel=0, abs=1e-12)
 
 
 def test_scalar_disk_exceedance_over_random_cases() -> None:
@@ -83,7 +84,7 @@ def test_scalar_disk_exceedance_over_random_cases() -> None:
         a = r * rng.uniform(0, 2) if i % 2 else r * (1 + rng.normal(0, 0.01))
         want = float(disk_exceedance((a, 0.0), [[s * s, 0.0], [0.0, s * s]], r))
         worst = max(worst, abs(disk_exceedance_one(0.0, a, s * s, 0.0, s * s, r) - want))
-    assert worst < 2e-9
+    assert worst < 1e-12
 
 
 def test_the_online_copies_equal_the_batch_constants() -> None:

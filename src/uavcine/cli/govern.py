@@ -3,12 +3,14 @@
 Usage::
 
     uavcine govern [--scenario canopy ...] [--policy smooth ...] [--shot CU] [--motion chase ...]
-                   [--synthetic 6] [--duration 60] [--seed 0] [--rule paper] [--tracker paper]
+                   [--synthetic 6] [--duration 60] [--seed 0] [--rule tracker] [--tracker kcf]
                    [--report DIR] [--json PATH]
                    [--mavlink OUT.tlog] [--video OUT.mp4|gif] [--clip-seconds 10] [--start-us T]
 
 Runs :func:`uavcine.report.governor.run_scenarios` (every policy on one closed loop per cell,
-the geometric ground truth) and prints the markdown table of
+the geometric ground truth; the rule and radius model default to the tools'
+:data:`~uavcine.loop.params.TOOL_DEFAULTS`, as the on-line governor's; ``--rule paper --tracker
+paper`` is the paper's reading) and prints the markdown table of
 :func:`uavcine.report.governor.scenario_table`. ``--report DIR`` writes ``DIR/pareto.png``
 (loss rate against fidelity per policy), ``DIR/governor.json`` and ``DIR/table.md``.
 
@@ -28,6 +30,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from uavcine.cli.common import JSON_HELP, fail, to_stdout, write_result
+from uavcine.loop.params import TOOL_DEFAULTS
 from uavcine.util.extras import ensure
 
 if TYPE_CHECKING:
@@ -62,10 +65,12 @@ def govern(
     synthetic: Annotated[int, typer.Option(help="Synthetic riders per scenario.")] = 6,
     duration: Annotated[float, typer.Option(help="Clip length [s].")] = 60.0,
     seed: Annotated[int, typer.Option(help="Seed of the riders and the noise.")] = 0,
-    rule: Annotated[str, typer.Option(help="Feasibility rule: paper or tracker.")] = "paper",
+    rule: Annotated[
+        str, typer.Option(help="Feasibility rule: paper or tracker [the tools' default].")
+    ] = TOOL_DEFAULTS["rule"],
     tracker: Annotated[
-        str, typer.Option(help="Radius model: paper, kcf, csrt, mosse, medianflow, mil.")
-    ] = "paper",
+        str, typer.Option(help="Radius model: paper, kcf, csrt, mosse, medianflow, mil [tools'].")
+    ] = TOOL_DEFAULTS["tracker"],
     report: Annotated[
         Path | None, typer.Option(help="Write pareto.png, governor.json and table.md here.")
     ] = None,

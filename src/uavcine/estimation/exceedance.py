@@ -7,10 +7,15 @@ numpy, no scipy: an on-board node imports this in milliseconds). It is exact for
 * far from the circle (the mean more than :data:`FAR` standard deviations of the major axis
   inside or outside it) P is 0 or 1 to double precision;
 * isotropic S = s^2 I (per-axis filters with one sigma projected on square pixels, the usual
-  case): in the coordinates u along the mean and v across, P(|X| <= R) =
-  int phi(u; s) erf(R cos t / (s sqrt 2)) R cos t dt with u = R sin t - a, by 48-point
-  Gauss-Legendre over u within +-8 s (within 2e-9 of Marcum's Q_1, which the batch
-  :func:`uavcine.estimation.failure.disk_exceedance` evaluates with scipy; a test checks it);
+  case), the mean at distance a: in the coordinates u along the mean and v across,
+  P(|X| > R) = P(|v| > R) + int_{|v| < R} phi(v; s) [Phi((a - w) / s) + Phi((-a - w) / s)] dv
+  with w = sqrt(R^2 - v^2), exact and without cancellation in the tail (what is integrated is
+  the failure, not 1 minus the success). The integrand is even in v. For a Gaussian small
+  against the circle (s < R / 10, the on-board case) w is smooth wherever the Gaussian has
+  mass: 16-point Gauss-Hermite (8 evaluations); otherwise v = R sin(theta) takes the square
+  root out, and Gauss-Legendre on theta in [0, asin(min(1, 8 s / R))] (24 nodes below
+  s = 0.3 R, 16 above). Within 1e-12 of Marcum's Q_1, which the batch
+  :func:`uavcine.estimation.failure.disk_exceedance` evaluates with scipy (tests check it);
 * any other covariance: the integral along S's major axis of the density times the chord's
   probability, split where the chord's ends cross the minor axis, by Gauss-Legendre on each
   piece: the algorithm of the batch :func:`~uavcine.estimation.failure.disk_exceedance` (its
@@ -47,8 +52,28 @@ def leggauss_nodes(n: int) -> tuple[tuple[float, float], ...]:
     return tuple(zip(xi.tolist(), w.tolist(), strict=True))
 
 
-_RICE_NODES = leggauss_nodes(48)
 _AXIS_NODES = leggauss_nodes(DEFAULT_NODES)
+
+
+def _hermite_half(n: int) -> tuple[tuple[float, float], ...]:
+    """The positive nodes of n-point (even n) Gauss-Hermite for the standard normal weight, each
+    with twice its weight (the integrand is even in v)."""
+    z, w = np.polynomial.hermite_e.hermegauss(n)
+    w = w / math.sqrt(2.0 * math.pi)
+    return tuple((zi, 2.0 * wi) for zi, wi in zip(z.tolist(), w.tolist(), strict=True) if zi > 0)
+
+
+def _unit_nodes(n: int) -> tuple[tuple[float, float], ...]:
+    """n-point Gauss-Legendre on [0, 1]: (node, weight)."""
+    return tuple((0.5 * (x + 1.0), 0.5 * w) for x, w in leggauss_nodes(n))
+
+
+_NARROW_NODES = _hermite_half(16)
+_WIDE_NODES = _unit_nodes(24)
+_WIDER_NODES = _unit_nodes(16)
+#: s / R below which the isotropic case uses Gauss-Hermite, and above which 16 nodes do.
+NARROW = 0.1
+WIDE = 0.3
 
 
 def disk_exceedance_one(
@@ -87,24 +112,27 @@ def disk_exceedance_one(
 
 def _rice(a: float, s: float, radius: float) -> float:
     """Isotropic s^2 I, the mean at distance a (module docstring)."""
-    lo = (a - SPAN * s) / radius
-    hi = (a + SPAN * s) / radius
-    if lo >= 1.0:
-        return 1.0  # the circle is outside u within +-8 s: P(|X| <= R) < 1e-15
-    lo = -1.0 if lo < -1.0 else lo
-    hi = 1.0 if hi > 1.0 else hi
-    ta, tb = math.asin(lo), math.asin(hi)
-    half = 0.5 * (tb - ta)
-    mid = ta + half
-    k = radius / (s * _SQRT2)
-    acc = 0.0
-    exp, erf, cos, sin = math.exp, math.erf, math.cos, math.sin
-    for x, w in _RICE_NODES:
-        t = mid + half * x
-        c = cos(t)
-        u = (radius * sin(t) - a) / s
-        acc += w * exp(-0.5 * u * u) * erf(k * c) * c
-    p = 1.0 - acc * half * radius / (s * _SQRT2PI)
+    erfc, sqrt = math.erfc, math.sqrt
+    k = 1.0 / (s * _SQRT2)  # Phi(x / s) = erfc(-x k) / 2
+    out = 0.0
+    if s < NARROW * radius:
+        r2 = radius * radius
+        for z, w in _NARROW_NODES:
+            v = s * z
+            c = sqrt(r2 - v * v)
+            out += w * (erfc((c - a) * k) + erfc((c + a) * k))
+        p = 0.5 * out  # P(|v| > R) < 1e-23 here
+    else:
+        top = math.asin(SPAN * s / radius) if SPAN * s < radius else 0.5 * math.pi
+        exp, sin, cos = math.exp, math.sin, math.cos
+        rs = radius / s
+        for x, w in _WIDE_NODES if s < WIDE * radius else _WIDER_NODES:
+            th = top * x
+            z = rs * sin(th)
+            c = radius * cos(th)
+            out += w * exp(-0.5 * z * z) * (erfc((c - a) * k) + erfc((c + a) * k)) * c
+        # Both halves, Phi = erfc / 2, the density's 1 / (s sqrt(2 pi)), and P(|v| > R).
+        p = out * top / (s * _SQRT2PI) + erfc(radius * k)
     return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)
 
 

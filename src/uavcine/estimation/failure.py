@@ -16,7 +16,7 @@ freedom; |X| is Hoyt-distributed when m = 0):
 
 The on-line path's one-frame form is :func:`uavcine.estimation.exceedance.disk_exceedance_one`
 (no scipy): the same cut-off :data:`FAR`, the same anisotropic integral and nodes; a quadrature
-within 2e-9 of Marcum's Q in the isotropic case. This module takes those constants from there.
+within 1e-12 of Marcum's Q in the isotropic case. This module takes those constants from there.
 """
 
 from __future__ import annotations

@@ -41,6 +41,7 @@ from uavcine.estimation.estimators import ESTIMATORS, estimate
 from uavcine.estimation.failure import disk_exceedance
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.estimator_loop import image_gaussian
+from uavcine.loop.params import TOOL_DEFAULTS
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import RULES, RMaxPolicy, judge, rule_f_max, rule_radius
 from uavcine.model.geometry import look_at_rotation, tcs_from_wcs_rotation
@@ -189,7 +190,7 @@ def governor_inputs(
     requested: float,
     radius: RMaxPolicy | None = None,
     rule: str | None = None,
-    estimator: str = "kf-cv",
+    estimator: str = TOOL_DEFAULTS["q_estimator"],
     sigma: float,
     sigma_t: FloatArray | None = None,
     grid: tuple[FloatArray, np.ndarray] | None = None,

@@ -47,7 +47,7 @@ import numpy as np
 from uavcine.estimation.online import OnlineKalman, OnlinePolyfit, make_online, online_parameters
 from uavcine.estimation.readings import causal_q
 from uavcine.loop.config import SimulationConfig
-from uavcine.loop.onboard import FrameKernel, Placement, Pose
+from uavcine.loop.onboard import FrameKernel, Gaussian, Placement, Pose
 from uavcine.loop.params import TOOL_DEFAULTS, default
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import radius_model
@@ -318,9 +318,11 @@ class ShotGovernor:
         radii = [self._radius(i, f, fd) for i, f in zip(idx, focal, strict=True)]
         # P(failure) per candidate; the fallback policy judges by the rule and needs only its
         # choice's.
+        # P(failure) per candidate (smooth, fixed); the probabilistic policy prices only the
+        # few its search needs, the fallback only its choice.
         p = (
             [k.p_failure(g, box, f, r) for f, r in zip(focal, radii, strict=True)]
-            if policy != "fallback"
+            if policy == "smooth" or policy == "fixed"
             else None
         )
 
@@ -350,12 +352,10 @@ class ShotGovernor:
         else:
             if policy == "fixed":
                 j = 0
-            elif p is not None:  # probabilistic
-                ok = [val <= self._alpha for val in p]
-                if not any(ok):
-                    least = min(p) * (1.0 + pol.LEAST_RISK_TOL)
-                    ok = [val <= least for val in p]
-                j = max(i for i, flag in enumerate(ok) if flag)
+            elif policy == "probabilistic":
+                j, p_j = self._probabilistic(g, box, focal, radii)
+                p = [math.nan] * len(focal)
+                p[j] = p_j
             else:
                 vel = pl.velocity
                 assert vel is not None
@@ -379,6 +379,40 @@ class ShotGovernor:
         return GovernedShot(
             t_next, f, cov, SHOT_TYPES[bisect_right(_EDGES, cov * _UP)], p_f, reason
         )
+
+    def _probabilistic(
+        self, g: Gaussian | None, box: tuple[float, float], focal: list[float], r: list[float]
+    ) -> tuple[int, float]:
+        """The batch's probabilistic choice (the tightest candidate with P <= alpha, else the
+        tightest within ``LEAST_RISK_TOL`` of the least risk) and its P, pricing O(log K)
+        candidates: P falls as R / f grows (one Gaussian for all of them), so the candidates
+        sorted by R / f are unsafe, then safe, and a bisection finds the cut."""
+        k = self._kernel
+        n = len(focal)
+        rho = [ri / fi if ri > 0.0 else 0.0 for ri, fi in zip(r, focal, strict=True)]
+        order = sorted(range(n), key=rho.__getitem__)
+        cache: dict[int, float] = {}
+
+        def price(i: int) -> float:
+            if i not in cache:
+                cache[i] = k.p_failure(g, box, focal[i], r[i])
+            return cache[i]
+
+        def first_safe(bar: float) -> int:
+            lo, hi = 0, n  # order[hi:] are known safe
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if price(order[mid]) <= bar:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            return lo
+
+        cut = first_safe(self._alpha)
+        if cut == n:
+            cut = first_safe(price(order[-1]) * (1.0 + pol.LEAST_RISK_TOL))
+        j = max(order[cut:])
+        return j, price(j)
 
     def _radius(self, index: int, focal: float, fd: float) -> float:
         """R [px] at ``focal`` [m]: the radius model at the achieved coverage (a tracker model's

@@ -25,11 +25,12 @@ from uavcine.cli.common import (
     write_result,
 )
 from uavcine.loop.params import PARAMS, TOOL_DEFAULTS, check
-from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.model.camera import DEFAULT_FPS, ZENMUSE_Z30, Camera
 from uavcine.model.shots import ShotType
 from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
 from uavcine.planning.replay import Replay, ReplayOptions, replay, shot_list
 from uavcine.planning.replay_altitude import SubjectAltitude
+from uavcine.planning.replay_checks import check_zoom_camera
 from uavcine.planning.replay_govern import (
     SCHEDULE_COLUMNS,
     check_request,
@@ -83,21 +84,44 @@ def run_replay(
     camera: str | None = None,
     crop_factor: float | None = None,
     options: ReplayOptions | None = None,
+    fps_given: bool = True,
+    govern: bool = False,
 ) -> Replay:
-    """Read the files and replay (what ``uavcine replay`` does before writing)."""
+    """Read the files and replay (what ``uavcine replay`` does before writing). Without
+    ``fps_given`` the frame rate is the log's own (a DJI SRT's per-frame timing) where it has
+    one; ``govern``: refuse a camera without zoom before the replay's work."""
     opt = options if options is not None else ReplayOptions()
-    camera_for(camera, "")  # a bad --camera is reported before any file is read
+    named = camera_for(camera, "")  # a bad --camera is reported before any file is read
+    if govern and camera is not None:
+        check_zoom_camera(named)
     dji = camera if camera is not None and camera.lower() != "z30" else None
     log = read_flight(flight, camera=dji, crop_factor=crop_factor)
     cam = camera_for(camera, log.format)
+    if govern:
+        check_zoom_camera(cam)
+    rate = log.frame_rate_hz
+    notes, assumed = [], []
+    if rate is not None and not fps_given:
+        opt = dataclasses.replace(opt, fps=rate)
+        notes.append(f"frame rate {rate:g} Hz: the SRT's own timing (--fps not given)")
+    elif rate is not None and abs(rate - opt.fps) > 0.005 * rate:
+        notes.append(f"frame rate {opt.fps:g} Hz as given by --fps; the SRT's timing says {rate:g}")
+    elif not fps_given:
+        notes.append(f"frame rate {opt.fps:g} Hz assumed (the log does not tell it; give --fps)")
+    if camera is None and log.format == "DJI SRT":
+        assumed.append(f"camera assumed: {cam.name} (the SRT names no camera model; give --camera)")
     opt = dataclasses.replace(opt, camera=cam)
     if target is not None:
         fixes, utc = read_subject(target)
-        return replay(log, fixes, subject_clock="utc" if utc else "own", options=opt)
-    chosen = log.subject_estimate if subject == "estimate" else log.subject
-    if chosen is None:
-        raise missing_subject(log)
-    return replay(log, chosen, options=opt)
+        rep = replay(log, fixes, subject_clock="utc" if utc else "own", options=opt)
+    else:
+        chosen = log.subject_estimate if subject == "estimate" else log.subject
+        if chosen is None:
+            raise missing_subject(log)
+        rep = replay(log, chosen, options=opt)
+    return dataclasses.replace(
+        rep, notes=(*notes, *rep.notes), assumptions=(*assumed, *rep.assumptions)
+    )
 
 
 def replay_command(
@@ -120,7 +144,10 @@ def replay_command(
         ),
     ] = "follow_target",
     offset: Annotated[float, typer.Option(help="Added to the subject's times [s].")] = 0.0,
-    fps: Annotated[float, typer.Option(help="Video frame rate [Hz].")] = 30.0,
+    fps: Annotated[
+        float | None,
+        typer.Option(help="Video frame rate [Hz] [default: a DJI SRT's own timing, else 30]."),
+    ] = None,
     camera: Annotated[
         str | None,
         typer.Option(help=f"Camera: {', '.join(CAMERAS)} [default: z30; for a DJI SRT the air2s]."),
@@ -207,7 +234,7 @@ def replay_command(
     altitude = SubjectAltitude.parse(subject_altitude)
     chosen = estimator_options(rule=rule, tracker=tracker, q_estimator=q_estimator)
     options = ReplayOptions(
-        fps=fps,
+        fps=fps if fps is not None else DEFAULT_FPS,
         offset_s=offset,
         shots=shots,
         q_estimator=str(chosen["q_estimator"]),
@@ -226,6 +253,8 @@ def replay_command(
         camera=camera,
         crop_factor=crop_factor,
         options=options,
+        fps_given=fps is not None,
+        govern=govern is not None,
     )
     folder = out if out is not None else Path("out") / f"replay-{flight.stem}"
     paths = write_replay(rep, folder, timeline=timeline, merge_gap_s=DEFAULT_MERGE_GAP_S)
@@ -257,6 +286,10 @@ def _text(s: dict[str, object]) -> str:
         f"{s['flight']} ({s['format']}) vs {s['subject']}: {s['frames']} frames, "
         f"aligned on {s['clock']}"
     ]
+    for what in s["assumptions"]:  # type: ignore[attr-defined]
+        lines.append(f"  ASSUMED: {what}")
+    for warning in s["warnings"]:  # type: ignore[attr-defined]
+        lines.append(f"  WARNING: {warning}")
     for note in s["notes"]:  # type: ignore[attr-defined]
         lines.append(f"  note: {note}")
     for x in s["shots"]:  # type: ignore[attr-defined]

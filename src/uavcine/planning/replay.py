@@ -30,7 +30,6 @@ has no other.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -57,9 +56,17 @@ from uavcine.model.shots import (
     focal_length_for_coverage,
 )
 from uavcine.planning.replay_altitude import GNSS_ALTITUDE, SubjectAltitude, common_frame
+from uavcine.planning.replay_checks import check_distance, plausibility
+from uavcine.planning.replay_grid import (
+    MIN_STRETCH_FRAMES,
+    on_grid,
+    segment_stretches,
+    split_at_gaps,
+)
 from uavcine.planning.replay_motion import motion_labels
+from uavcine.planning.replay_pointing import pointing_columns
 from uavcine.sources.flight import Fixes, FlightError, FlightLog
-from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES, resample
+from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES
 from uavcine.util.validation import FloatArray, finite_float, positive_float
 
 __all__ = [
@@ -74,10 +81,6 @@ __all__ = [
 
 #: What a subject's times can be (:func:`replay`).
 SUBJECT_CLOCKS = ("log", "utc", "own")
-
-#: Stretches shorter than this [frames] are skipped: the estimator needs 4 frames, the motion
-#: label a few more.
-MIN_STRETCH_FRAMES = 8
 
 #: Clip-frames per closed-loop run of :func:`judge_stretch` (~13 MB per 18 000): the peak
 #: memory of a long stretch grows with its length, not with its length times the shot types.
@@ -207,6 +210,12 @@ class Replay:
     notes : tuple of str
     drone_enu, subject_enu : ndarray, shape (N, 3)
         The fixes of both in the common ENU frame [m] (for the map).
+    warnings : tuple of str
+        The plausibility checks' findings (:mod:`uavcine.planning.replay_checks`, the pointing
+        check of :mod:`uavcine.planning.replay_pointing`), one line each.
+    assumptions : tuple of str
+        What the report's headline must say was assumed (the camera when the file does not
+        tell it).
     """
 
     timeline: dict[str, np.ndarray]
@@ -219,6 +228,8 @@ class Replay:
     notes: tuple[str, ...]
     drone_enu: FloatArray
     subject_enu: FloatArray
+    warnings: tuple[str, ...] = ()
+    assumptions: tuple[str, ...] = ()
 
     @property
     def has_focal(self) -> bool:
@@ -234,14 +245,6 @@ class Replay:
     def exit_code(self) -> int:
         """1 when a recorded zoom exceeded the tracker limit, else 0."""
         return 1 if self.over_limit_frames else 0
-
-
-def split_at_gaps(time_s: FloatArray, max_gap_s: float) -> list[tuple[int, int]]:
-    """Index ranges [a, b) of ``time_s`` (N,) [s] without a step longer than ``max_gap_s`` [s],
-    each with at least 5 fixes (the smoothing spline's minimum)."""
-    cuts = np.flatnonzero(np.diff(time_s) > max_gap_s) + 1
-    edges = [0, *cuts.tolist(), time_s.size]
-    return [(a, b) for a, b in itertools.pairwise(edges) if b - a >= MIN_FIXES]
 
 
 def replay(
@@ -309,11 +312,17 @@ def replay(
     frame = common_frame(drone, sub, lo, opt.subject_altitude)
     d_enu, s_enu = frame.drone_enu, frame.subject_enu
     notes.extend(frame.notes)
+    inside = (drone.time_s >= lo) & (drone.time_s <= hi)
+    at = np.column_stack(
+        [np.interp(drone.time_s[inside], sub.time_s, s_enu[:, i]) for i in range(3)]
+    )
+    check_distance(f"{log.path} vs {subject.source}", d_enu[inside], at)
 
-    stretches = _stretches(drone.time_s, sub.time_s, opt)
     parts = []
-    for a, b in stretches:
-        part = _judge(log, drone, sub, d_enu, s_enu, a, b, opt)
+    for a, b, seg in segment_stretches(
+        log.segments, drone.time_s, sub.time_s, opt.max_gap_s, opt.fps
+    ):
+        part = _judge(log, drone, sub, d_enu, s_enu, a, b, opt, seg)
         if part is not None:
             parts.append(part)
     if not parts:
@@ -322,7 +331,9 @@ def replay(
             f"and the subject are recorded without a gap over {opt.max_gap_s:g} s"
         )
     timeline = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    timeline.update(pointing_columns(timeline, log.gimbal))
     spans = tuple((float(p["t_s"][0]), float(p["t_s"][-1])) for p in parts)
+    found = plausibility(log, timeline, opt.camera)
     return Replay(
         timeline=timeline,
         shots=tuple(opt.shots),
@@ -334,56 +345,12 @@ def replay(
         notes=tuple(notes),
         drone_enu=d_enu,
         subject_enu=s_enu,
+        warnings=tuple(found),
     )
 
 
 def _span(t: FloatArray) -> str:
     return f"{t[0]:.1f}..{t[-1]:.1f} s"
-
-
-def _stretches(t_d: FloatArray, t_s: FloatArray, opt: ReplayOptions) -> list[tuple[float, float]]:
-    """(start, end) [s] where both bodies have fixes without a long gap."""
-    out = []
-    for a, b in split_at_gaps(t_d, opt.max_gap_s):
-        for c, d in split_at_gaps(t_s, opt.max_gap_s):
-            lo, hi = max(t_d[a], t_s[c]), min(t_d[b - 1], t_s[d - 1])
-            if (hi - lo) * opt.fps >= MIN_STRETCH_FRAMES:
-                out.append((float(lo), float(hi)))
-    return sorted(out)
-
-
-def _on_grid(
-    t: FloatArray, enu: FloatArray, a: float, b: float, grid: FloatArray, opt: ReplayOptions
-) -> tuple[FloatArray, FloatArray]:
-    """Positions and velocities (K, 3) of the smoothed fixes at ``grid`` times [s]."""
-    sel = np.flatnonzero((t >= a - opt.max_gap_s) & (t <= b + opt.max_gap_s))
-    tf, pf = _thin(t[sel], enu[sel], opt.smoothing_s)
-    traj = resample(tf, pf, opt.fps, smoothing=opt.smoothing_s)
-    tt = traj.t + tf[0]
-    pos = np.column_stack([np.interp(grid, tt, traj.position[:, i]) for i in range(3)])
-    vel = np.column_stack([np.interp(grid, tt, traj.velocity[:, i]) for i in range(3)])
-    return pos, vel
-
-
-#: Fixes denser than this [s] are averaged in bins of this width before the smoothing spline
-#: (whose cost is per fix, in Python): a DJI SRT logs every video frame, a PX4 log 10-50 Hz. A
-#: bin average damps a period P by sinc(bin / P): 0.4 % at the 4 s the default spline already
-#: halves, < 0.1 % for the slower motion it keeps.
-THIN_BIN_S = 0.2
-
-
-def _thin(t: FloatArray, enu: FloatArray, smoothing_s: float) -> tuple[FloatArray, FloatArray]:
-    """Fixes (M,), (M, 3) averaged in THIN_BIN_S bins when denser; unchanged when not, or when
-    the spline interpolates (``smoothing_s`` = 0)."""
-    short = t.size < 2 or (t[-1] - t[0]) < 4 * MIN_FIXES * THIN_BIN_S  # keep >= 20 bins
-    if smoothing_s == 0 or short or np.median(np.diff(t)) >= THIN_BIN_S:
-        return t, enu
-    k = np.floor((t - t[0]) / THIN_BIN_S).astype(np.intp)
-    first = np.flatnonzero(np.diff(k, prepend=-1))
-    counts = np.diff(np.append(first, t.size))
-    tb = np.add.reduceat(t, first) / counts
-    pb = np.add.reduceat(enu, first, axis=0) / counts[:, None]
-    return tb, pb
 
 
 @dataclass(frozen=True, slots=True)
@@ -531,16 +498,18 @@ def _judge(
     a: float,
     b: float,
     opt: ReplayOptions,
+    segment: tuple[float, float],
 ) -> dict[str, np.ndarray] | None:
     fps = opt.fps
     n = math.floor((b - a) * fps + 1e-9) + 1
     grid = a + np.arange(n) / fps
-    dsel = (drone.time_s >= a - opt.max_gap_s) & (drone.time_s <= b + opt.max_gap_s)
+    lo, hi = max(a - opt.max_gap_s, segment[0]), min(b + opt.max_gap_s, segment[1])
+    dsel = (drone.time_s >= lo) & (drone.time_s <= hi)  # never a fix of another clip
     ssel = (sub.time_s >= a - opt.max_gap_s) & (sub.time_s <= b + opt.max_gap_s)
     if dsel.sum() < MIN_FIXES or ssel.sum() < MIN_FIXES:
         return None
-    p_d, _ = _on_grid(drone.time_s[dsel], d_enu[dsel], a, b, grid, opt)
-    p_s, v_s = _on_grid(sub.time_s[ssel], s_enu[ssel], a, b, grid, opt)
+    p_d, _ = on_grid(drone.time_s[dsel], d_enu[dsel], grid, opt.fps, opt.smoothing_s)
+    p_s, v_s = on_grid(sub.time_s[ssel], s_enu[ssel], grid, opt.fps, opt.smoothing_s)
     focal = np.full(n, np.nan)
     if log.focal_m is not None and log.focal_m.time_s.size:
         ft = log.focal_m.time_s

@@ -14,7 +14,9 @@ import math
 import numpy as np
 
 from uavcine.model.camera import Camera
-from uavcine.sources.flight import FlightError
+from uavcine.planning.replay_pointing import LOOKS_DOWN_RAD, pointing_summary
+from uavcine.sources.altref import AltRef
+from uavcine.sources.flight import FlightError, FlightLog
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -25,6 +27,7 @@ __all__ = [
     "UNDERGROUND_M",
     "check_distance",
     "check_zoom_camera",
+    "plausibility",
     "warnings_for",
 ]
 
@@ -85,6 +88,21 @@ def check_zoom_camera(camera: Camera) -> None:
         )
 
 
+def plausibility(log: FlightLog, tl: dict[str, np.ndarray], camera: Camera) -> list[str]:
+    """Every warning of a replay's timeline ``tl``: :func:`warnings_for` and the pointing
+    check (:func:`uavcine.planning.replay_pointing.pointing_summary`)."""
+    above = None
+    if log.vehicle.alt_ref == AltRef.TAKEOFF:
+        above = np.interp(tl["t_s"], log.vehicle.time_s, log.vehicle.alt_m)
+    pitch = tl["gimbal_pitch_rad"]
+    down = pitch < LOOKS_DOWN_RAD if np.isfinite(pitch).any() else None
+    found = warnings_for(tl, camera, drone_above_takeoff_m=above, camera_looks_down=down)
+    pointing = pointing_summary(tl, None if log.gimbal is None else log.gimbal.source)
+    if "warning" in pointing:
+        found.append(pointing["warning"])
+    return found
+
+
 def warnings_for(
     tl: dict[str, np.ndarray],
     camera: Camera,
@@ -98,16 +116,14 @@ def warnings_for(
     ``drone_above_takeoff_m`` (K,) [m]: the drone's height over its take-off point where the log
     records it; ``camera_looks_down`` (K,) bool: the gimbal pitched down (None: no attitude).
     """
-    out = []
+    out: list[str] = []
     k = len(tl["t_s"])
     if k == 0:
         return out
     up = tl["subject_u_m"] - tl["drone_u_m"]
     above = up > SUBJECT_ABOVE_M
     if above.mean() > MOSTLY:
-        horiz = np.hypot(
-            tl["subject_e_m"] - tl["drone_e_m"], tl["subject_n_m"] - tl["drone_n_m"]
-        )
+        horiz = np.hypot(tl["subject_e_m"] - tl["drone_e_m"], tl["subject_n_m"] - tl["drone_n_m"])
         elev = math.degrees(math.atan2(float(np.median(up[above])), float(np.median(horiz))))
         looks = ""
         if camera_looks_down is not None and camera_looks_down[above].mean() > MOSTLY:

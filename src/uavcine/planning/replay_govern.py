@@ -23,6 +23,7 @@ from uavcine.model.shots import SHOT_TYPES, ShotType, shot_indices_for_coverage
 from uavcine.planning import policies as pol
 from uavcine.planning.governor import SHOT_EDGE_TOL
 from uavcine.planning.replay import Replay
+from uavcine.planning.replay_checks import check_zoom_camera
 
 __all__ = [
     "REPLAY_POLICIES",
@@ -70,6 +71,7 @@ def zoom_schedule(
 ) -> dict[str, np.ndarray]:
     """The :data:`SCHEDULE_COLUMNS` of a replay governed by ``policy`` (module docstring)."""
     check_request(policy, requested, rep.shots)
+    check_zoom_camera(rep.options.camera)
     tl, s, fps = rep.timeline, smoothness, rep.options.fps
     cam = rep.options.camera
     shots = [sh for sh in rep.shots if sh.coverage <= requested.coverage]  # widest first

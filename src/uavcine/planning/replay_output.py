@@ -18,6 +18,7 @@ import numpy as np
 
 from uavcine.model.shots import ShotType
 from uavcine.planning.replay import Replay
+from uavcine.planning.replay_pointing import pointing_summary
 from uavcine.util.io import write_json, write_table
 
 __all__ = ["DEFAULT_MERGE_GAP_S", "runs", "summary", "timeline_columns", "write_replay"]
@@ -56,6 +57,9 @@ _BASE = {
     "over_limit": "the recorded focal length exceeded f_max: the tracker would likely have "
     "lost the subject",
     "motion_like": "motion type the geometry resembles (heuristic, replay_motion.py)",
+    "gimbal_pitch_rad": "the logged gimbal's pitch [rad, up positive], empty without attitude",
+    "pointing_error_rad": "gimbal pitch minus the elevation of the line of sight to the "
+    "subject [rad] (replay_pointing.py), empty without attitude",
     "drone_e_m": "drone, common ENU east [m]",
     "drone_n_m": "... north [m]",
     "drone_u_m": "... up [m]",
@@ -181,6 +185,8 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
         "format": rep.log.format,
         "subject": rep.subject_source,
         "clock": rep.clock,
+        "assumptions": list(rep.assumptions),
+        "warnings": list(rep.warnings),
         "notes": [*rep.log.notes, *rep.notes],
         "camera": opt.camera.name,
         "fps": opt.fps,
@@ -205,6 +211,7 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
             "median": _num(float(np.median(tl["distance_m"]))),
             "max": _num(float(np.max(tl["distance_m"]))),
         },
+        "pointing": pointing_summary(tl, None if rep.log.gimbal is None else rep.log.gimbal.source),
         "shots": shots,
         "motions": motions,
     }

@@ -213,6 +213,9 @@ def _html(rep: Replay, s: dict[str, Any], timeline_png: bytes, map_png: bytes) -
     body = [
         f"<h1>Flight replay: {esc(s['flight'])}</h1>",
         f'<p class="{"bad" if over else "ok"}"><b>{esc(status)}</b></p>',
+        *(f'<p class="bad"><b>Assumed:</b> {esc(a)}</p>' for a in s["assumptions"]),
+        *(f'<p class="bad"><b>Warning:</b> {esc(w)}</p>' for w in s["warnings"]),
+        f"<p>Pointing: {esc(_pointing_line(s['pointing']))}</p>",
         f"<p>Read as {esc(s['format'])}; subject: {esc(s['subject'])}; aligned on "
         f"{esc('UTC' if s['clock'] == 'utc' else 'the log clock')} (offset {s['offset_s']:g} s). "
         f"Camera: {esc(s['camera'])}. {s['fps']:g} fps, rule {esc(s['rule'])}, radius model "
@@ -263,3 +266,14 @@ def write_replay_report(
         "map_png": written["map.png"],
         "html": html_path,
     }
+
+
+def _pointing_line(p: dict[str, object]) -> str:
+    """The summary's pointing block in one sentence."""
+    if "note" in p:
+        return str(p["note"])
+    return (
+        f"the gimbal ({p['source']}) points a median {p['median_abs_error_deg']:.1f} deg (in "
+        f"elevation) from the line of sight to the subject; over {p['threshold_deg']:g} deg in "
+        f"{float(p['frames_over_fraction']):.0%} of {p['frames']} frames"  # type: ignore[arg-type]
+    )

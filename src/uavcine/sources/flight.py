@@ -29,6 +29,7 @@ __all__ = [
     "Fixes",
     "FlightError",
     "FlightLog",
+    "FlightWarning",
     "Series",
     "file_error",
     "fixes_enu",
@@ -39,6 +40,11 @@ __all__ = [
 
 class FlightError(ValueError):
     """A flight log that cannot be used; the one-line message starts with the file."""
+
+
+class FlightWarning(UserWarning):
+    """A flight log used in part (blocks with an impossible value dropped); the one-line
+    message names the file, the blocks and the field."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -28,7 +28,9 @@ A file whose last block is cut short, or with no position at all, is refused wit
 
 from __future__ import annotations
 
+import itertools
 import re
+import warnings
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -36,7 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from uavcine.model.camera import Camera
-from uavcine.sources.flight import AltRef, Fixes, FlightLog, Series, file_error
+from uavcine.sources.flight import AltRef, Fixes, FlightLog, FlightWarning, Series, file_error
+from uavcine.sources.srt_clips import clips
 from uavcine.util.validation import positive_float
 
 __all__ = ["DEFAULT_DJI_CAMERA", "DJI_CAMERAS", "DjiCamera", "dji_camera", "read_srt"]
@@ -111,17 +114,23 @@ def dji_camera(name: str) -> DjiCamera:
     return DJI_CAMERAS[key]
 
 
-_NUM = r"[-+]?\d+(?:\.\d+)?"
+_NUM = r"[-+]?(?:\d+(?:\.\d*)?(?:[eE][-+]?\d+)?|nan|inf(?:inity)?)"
 _RANGE = re.compile(r"(\d+):(\d\d):(\d\d)[,.](\d{1,3})\s*-->")
 _DATE = re.compile(
     r"(\d{4})[-.](\d{1,2})[-.](\d{1,2})\s+(\d{1,2}):(\d\d):(\d\d)(?:[,.](\d{1,3})(?:,(\d{1,3}))?)?"
 )
-_FIELD = re.compile(r"\[\s*(\w+)\s*:\s*(" + _NUM + r")")
+_FIELD = re.compile(r"\[\s*(\w+)\s*:\s*(" + _NUM + r")", re.IGNORECASE)
 _GPS = re.compile(
-    r"GPS\s*\(\s*(" + _NUM + r")\s*,\s*(" + _NUM + r")\s*(?:,\s*(" + _NUM + r")(M?))?"
+    r"GPS\s*\(\s*(" + _NUM + r")\s*,\s*(" + _NUM + r")\s*(?:,\s*(" + _NUM + r")(M?))?",
+    re.IGNORECASE,
 )
 _HOME = re.compile(r"HOME\s*\(\s*(" + _NUM + r")\s*,\s*(" + _NUM + ")")
 _REL = re.compile(r"(?:BAROMETER:\s*|Hb:\s*|\bH\s+)(" + _NUM + r")")
+_COUNT = re.compile(r"(?:FrameCnt|SrtCnt)\s*:\s*(\d+)")
+_GPRY = re.compile(
+    r"G\.PRY\s*\(\s*(" + _NUM + r")\D*?,\s*(" + _NUM + r")\D*?,\s*(" + _NUM + r")",
+    re.IGNORECASE,
+)
 _LAT_KEYS = ("latitude", "lat")
 _LON_KEYS = ("longitude", "longtitude", "lon")
 
@@ -165,23 +174,44 @@ def read_srt(
             f"DJI SRT file cut short: its last block ({len(rows)}) is incomplete; "
             f"{int(has_pos[:-1].sum())} complete blocks before it",
         )
-    rows = [r for r in rows if r["lat"] is not None]
-    video = np.array([np.nan if r["video"] is None else r["video"] for r in rows])
-    utc = np.array([np.nan if r["utc"] is None else r["utc"] for r in rows])
-    if np.isfinite(video).all():
-        t = video
-        off = utc - video
-        offset = float(np.median(off[np.isfinite(off)])) if np.isfinite(off).any() else None
-    elif np.isfinite(utc).all():
-        offset = float(utc[0])
-        t = utc - offset
-    else:
+    numbers = np.array([_number(b, k + 1) for k, b in enumerate(blocks)])
+    keep = [k for k, r in enumerate(rows) if r["lat"] is not None]
+    rows = [rows[k] for k in keep]
+    numbers = numbers[keep]
+    video = _column(rows, "video")
+    utc = _column(rows, "utc")
+    if not (np.isfinite(video).all() or np.isfinite(utc).all()):
         raise file_error(file, "DJI SRT blocks without a time range or a date-time")
-    lat = np.array([r["lat"] for r in rows], dtype=np.float64)
-    lon = np.array([r["lon"] for r in rows], dtype=np.float64)
-    rel = np.array([np.nan if r["rel"] is None else r["rel"] for r in rows])
-    absolute = np.array([np.nan if r["abs"] is None else r["abs"] for r in rows])
+    lat, lon = _column(rows, "lat"), _column(rows, "lon")
+    bad = _bad_position(lat, lon)
+    if bad.any():
+        warnings.warn(
+            FlightWarning(
+                f"{file}: {_blocks(numbers[bad])}: {_what_position(lat, lon, bad)}: "
+                f"dropped ({int(bad.sum())} of {len(rows)} blocks)"
+            ),
+            stacklevel=2,
+        )
+        lat, lon = np.where(bad, np.nan, lat), np.where(bad, np.nan, lon)
+    cl = clips(video, utc, _column(rows, "count"), lat, lon, numbers)
+    t, offset = cl.time_s, cl.utc_offset_s
     notes = []
+    if len(cl.bounds) > 1:
+        notes.append(
+            f"{len(cl.bounds)} clips joined in this file ({'; '.join(cl.joins[:4])}"
+            f"{'; ...' if len(cl.joins) > 4 else ''}): replayed as {len(cl.bounds)} segments, "
+            "each on its own clock, never smoothed across a join"
+        )
+        ends = [(float(t[a]), float(t[b])) for a, b in cl.bounds]
+        for (_, e0), (s1, _) in itertools.pairwise(ends):
+            if s1 <= e0:
+                raise file_error(
+                    file,
+                    f"joined clips overlap in time ({', '.join(cl.joins)}): split the file "
+                    "into its clips",
+                )
+    rel = _column(rows, "rel")
+    absolute = _column(rows, "abs")
     if np.isfinite(rel).any():
         alt, ref = rel, AltRef.TAKEOFF
         notes.append("altitude: barometric height above the take-off point")
@@ -199,26 +229,93 @@ def read_srt(
         notes.append(f"home point lat {home[0]:.6f}, lon {home[1]:.6f}")
     if offset is None:
         notes.append("no date-time in the file: the log's own clock only (give --offset)")
-    focal = _focal(t, rows, camera, crop_factor, notes)
+    if cl.frame_rate_hz is not None:
+        notes.append(f"video frame rate {cl.frame_rate_hz:g} Hz from the SRT's per-frame timing")
+    focal = _focal(file, t, rows, numbers, camera, crop_factor, notes)
     return FlightLog(
         path=file,
         format="DJI SRT",
         vehicle=vehicle,
+        gimbal=_gimbal(t, rows),
         focal_m=focal,
         utc_offset_s=offset,
         notes=tuple(notes),
+        segments=tuple((float(t[a]), float(t[b])) for a, b in cl.bounds)
+        if len(cl.bounds) > 1
+        else (),
+        frame_rate_hz=cl.frame_rate_hz,
     )
 
 
+#: The 35 mm-equivalent focal lengths a DJI camera can record [mm]: anything outside is not a
+#: focal length (a damaged or hand-edited file) and is dropped with a warning.
+F35_RANGE_MM = (1.0, 2000.0)
+
+
+def _column(rows: list[dict[str, object]], key: str) -> np.ndarray:
+    return np.array([np.nan if r[key] is None else r[key] for r in rows], dtype=np.float64)
+
+
+def _number(block: str, default: int) -> int:
+    """The block's subtitle number (its first line), else its position in the file."""
+    first = block.strip().split("\n", 1)[0].strip()
+    return int(first) if first.isdigit() else default
+
+
+def _blocks(numbers: np.ndarray) -> str:
+    shown = ", ".join(str(n) for n in numbers[:3])
+    more = f" and {numbers.size - 3} more" if numbers.size > 3 else ""
+    return f"block{'s' if numbers.size > 1 else ''} {shown}{more}"
+
+
+def _bad_position(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
+    return ~(np.isfinite(lat) & np.isfinite(lon) & (np.abs(lat) <= 90) & (np.abs(lon) <= 180))
+
+
+def _what_position(lat: np.ndarray, lon: np.ndarray, bad: np.ndarray) -> str:
+    i = int(np.argmax(bad))
+    if not np.isfinite(lat[i]) or abs(lat[i]) > 90:
+        return f"'latitude' {lat[i]:g} is not a latitude (-90..90 deg)"
+    return f"'longitude' {lon[i]:g} is not a longitude (-180..180 deg)"
+
+
+def _gimbal(t: np.ndarray, rows: list[dict[str, object]]) -> Series | None:
+    """``G.PRY`` (pitch, roll, yaw) [deg] as angles (roll, pitch, yaw) [rad], if recorded."""
+    pry = np.array(
+        [r["gpry"] if isinstance(r["gpry"], tuple) else (np.nan,) * 3 for r in rows],
+        dtype=np.float64,
+    )
+    ok = np.isfinite(pry).all(axis=1)
+    if not ok.any():
+        return None
+    ang = np.radians(pry[ok][:, [1, 0, 2]])
+    return Series(t[ok], ang, ("roll", "pitch", "yaw"), "rad", "SRT G.PRY")
+
+
 def _focal(
+    file: Path,
     t: np.ndarray,
     rows: list[dict[str, object]],
+    numbers: np.ndarray,
     camera: str | None,
     crop_factor: float | None,
     notes: list[str],
 ) -> Series | None:
-    f35 = np.array([np.nan if r["f35"] is None else r["f35"] for r in rows], dtype=np.float64)
-    ok = np.isfinite(f35) & (f35 > 0)
+    f35 = _column(rows, "f35")
+    given = ~np.isnan(f35) | np.array([r["f35_raw"] is not None for r in rows])
+    lo, hi = F35_RANGE_MM
+    ok = np.isfinite(f35) & (f35 >= lo) & (f35 <= hi)
+    bad = given & ~ok
+    if bad.any():
+        i = int(np.argmax(bad))
+        warnings.warn(
+            FlightWarning(
+                f"{file}: {_blocks(numbers[bad])}: 'focal_len' {rows[i]['f35_raw']} is not a "
+                f"35 mm-equivalent focal length ({lo:g}-{hi:g} mm): dropped "
+                f"({int(bad.sum())} of {int(given.sum())} blocks that record one)"
+            ),
+            stacklevel=3,
+        )
     if not ok.any():
         notes.append("no focal length recorded")
         return None
@@ -241,8 +338,14 @@ def _cut(block: str) -> bool:
 
 def _block(block: str) -> dict[str, object]:
     row: dict[str, object] = dict.fromkeys(
-        ("video", "utc", "lat", "lon", "abs", "rel", "home", "f35")
+        ("video", "utc", "lat", "lon", "abs", "rel", "home", "f35", "f35_raw", "count", "gpry")
     )
+    c = _COUNT.search(block)
+    if c:
+        row["count"] = float(c.group(1))
+    g = _GPRY.search(block)
+    if g:
+        row["gpry"] = (float(g.group(1)), float(g.group(2)), float(g.group(3)))
     m = _RANGE.search(block)
     if m:
         h, mi, s, ms = m.groups()
@@ -281,5 +384,7 @@ def _block(block: str) -> dict[str, object]:
         row["home"] = (float(h.group(2)), float(h.group(1)))
     if "focal_len" in fields:
         value, raw = fields["focal_len"]
-        row["f35"] = value if "." in raw else value / 10.0
+        # Tenths of a mm as an integer (240 = 24.0 mm), mm with a decimal point or exponent.
+        row["f35"] = value if any(c in raw for c in ".eEnN") else value / 10.0
+        row["f35_raw"] = raw
     return row

@@ -129,7 +129,8 @@ def _join(
     """(N-1,) bool: a join between block i and i+1."""
     reset = np.diff(count) <= 0  # NaN compares False
     dv = np.diff(video) if has_video else np.diff(utc)
-    back = dv <= 0
+    # Video time never repeats within a clip; a date-time to the second does (rounding).
+    back = dv <= 0 if has_video else dv < 0
     du = np.diff(utc)
     if has_video:
         jump = np.abs(du - dv) > JOIN_TIME_S

@@ -23,10 +23,10 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from uavcine.cli.common import JSON_HELP, fail, to_stdout, wide_console, write_result
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
+from uavcine.experiments.options import EVALUATION_GROUND_TRUTHS, check_evaluation_options
 from uavcine.loop.config import GroundTruth, SimulationConfig
-from uavcine.loop.params import FS_READINGS, PARAMS, PROTOCOLS, is_filter, resolve_protocol
+from uavcine.loop.params import FS_READINGS, PARAMS, PROTOCOLS, resolve_protocol
 from uavcine.loop.protocol import default_tracks
-from uavcine.model.feasibility import radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.report.tables import print_evaluation
@@ -37,7 +37,7 @@ __all__ = ["GROUND_TRUTH_CHOICES", "evaluate", "register"]
 T = TypeVar("T")
 
 #: ``--ground-truth``: project the true position, the measured one, or run an OpenCV tracker.
-GROUND_TRUTH_CHOICES = ("geometric", "measured", "tracker")
+GROUND_TRUTH_CHOICES = EVALUATION_GROUND_TRUTHS
 
 
 def _help(name: str, note: str = "") -> str:
@@ -181,8 +181,12 @@ def evaluate(
     with_tracker = ground_truth == "tracker"
     if ground_truth not in GROUND_TRUTH_CHOICES:
         fail(f"--ground-truth must be one of {', '.join(GROUND_TRUTH_CHOICES)}: {ground_truth!r}")
-    if with_tracker and (tracker is None or tracker.lower() == "paper"):
-        fail("--ground-truth tracker needs --tracker NAME (kcf, csrt, mosse, medianflow or mil)")
+    if governor is not None:
+        from uavcine.planning.policies import POLICIES
+
+        if governor not in POLICIES:  # before the evaluation, not after it
+            names = ", ".join(POLICIES)
+            fail(f"--governor: unknown policy {governor!r} (expected one of: {names})")
     if workers < 1:
         fail(f"--workers must be >= 1: {workers}")
     if video is not None and not with_tracker:
@@ -218,11 +222,10 @@ def evaluate(
         "dynamics": dynamics,
     }
     values = resolve_protocol(protocol, given)
-    if with_tracker and is_filter(values["q_estimator"]):
-        fail(
-            f"--q-estimator {values['q_estimator']} needs --ground-truth geometric or measured "
-            "(the tracker ground truth scores the paper's readings)"
-        )
+    try:
+        check_evaluation_options(values, ground_truth=ground_truth)
+    except ValueError as exc:
+        fail(str(exc))
     if reading_map is not None and (with_tracker or json_out or report or governor):
         fail(
             "--reading-map goes alone: not with --ground-truth tracker, --json, --report or "
@@ -230,11 +233,6 @@ def evaluate(
         )
     if reading_map is not None and reading_map.exists() and not reading_map.is_dir():
         fail(f"--reading-map {reading_map}: exists and is not a folder")
-    if values["duration_s"] * values["fps"] < 4:
-        fail(
-            "--duration x --fps must give at least 4 frames per clip: "
-            f"{values['duration_s']} s x {values['fps']} Hz"
-        )
     if report is not None and report.exists() and not report.is_dir():
         fail(f"--report {report}: exists and is not a folder")
     if json_out is not None and json_out.is_dir():
@@ -243,19 +241,9 @@ def evaluate(
     for path in tracks:
         if not path.is_file():
             fail(f"--track {path}: no such file")
+    # The tracker ground truth keeps the geometric one beside it (its agreement table).
     reading: GroundTruth = "measured" if ground_truth == "measured" else "geometric"
-    sim = SimulationConfig(
-        fps=values["fps"],
-        r_max=radius_model(values["tracker"], w=values["w"]),
-        rule=values["rule"],
-        q_estimator=values["q_estimator"],
-        ground_truth=reading,
-        exact_focal=values["exact_focal"],
-        heading_window_s=values["heading_window_s"],
-        min_heading_speed=values["min_heading_speed"],
-        uav_noise=values["uav_noise"],
-        dynamics=values["dynamics"],
-    )
+    sim = SimulationConfig.from_params({**values, "ground_truth": reading})
     grid: dict[str, Any] = {}
     if motion:  # in the order given, each once
         grid["motions"] = tuple(dict.fromkeys(MotionType.parse(m) for m in motion))

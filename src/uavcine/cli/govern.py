@@ -93,9 +93,10 @@ def govern(
     ] = 1,
 ) -> None:
     """Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute."""
+    from uavcine.experiments.options import check_evaluation_options
     from uavcine.experiments.scenarios import SCENARIOS
     from uavcine.loop.config import SimulationConfig
-    from uavcine.model.feasibility import RULES, radius_model
+    from uavcine.loop.params import PARAMS, check, check_name
     from uavcine.model.motions import MotionType
     from uavcine.model.shots import ShotType
     from uavcine.planning.policies import POLICIES
@@ -117,33 +118,26 @@ def govern(
         fail(f"--shot: {exc}")
     if shot_type.rank == 0:
         fail("--shot: ELS is the widest shot: there is nothing to govern")
-    if rule not in RULES:
-        fail(f"--rule: unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
-    try:
-        radius = radius_model(tracker)
-    except (KeyError, ValueError) as exc:
-        fail(f"--tracker: {exc}")
     try:
         motion_types = [MotionType.parse(m) for m in motions] if motions else None
+        # The schema's names and bounds (loop.params), and the one builder of the loop's config.
+        given = {"rule": rule, "tracker": tracker, "synthetic": synthetic, "seed": seed}
+        given["duration_s"] = duration
+        values = {k: check(k, v, where=PARAMS[k].flag) for k, v in given.items()}
+        if values["synthetic"] < 1:
+            raise ValueError("--synthetic: govern needs at least one rider: 0")
+        if video is not None or tracker_truth:
+            video_tracker = check_name("opencv_tracker", video_tracker, where="--video-tracker")
+        sim = SimulationConfig.from_params(values)
+        check_evaluation_options({**values, "fps": sim.fps}, ground_truth="geometric")
     except ValueError as exc:
-        fail(f"--motion: {exc}")
-    if not 1 <= synthetic <= 1000:
-        fail(f"--synthetic must be in [1, 1000]: {synthetic}")
-    if not 2.0 <= duration <= 3600.0:
-        fail(f"--duration must be in [2, 3600] s: {duration}")
-    if seed < 0:
-        fail(f"--seed must be >= 0: {seed}")
+        fail(str(exc))
     if mavlink is not None and mavlink.suffix.lower() != ".tlog":
         fail(f"--mavlink: the file must end in .tlog: {mavlink}")
     if not 1 <= clip_riders <= 100:
         fail(f"--clip-riders must be in [1, 100]: {clip_riders}")
     if tracker_truth:
         ensure("vision", "cv2")
-    trackers = ("kcf", "csrt", "mosse", "medianflow", "mil")
-    if (video is not None or tracker_truth) and video_tracker.lower() not in trackers:
-        fail(
-            f"--video-tracker: unknown tracker {video_tracker!r} (expected one of: kcf, csrt, ...)"
-        )
     if video is not None:
         ensure("vision", "cv2")
         if video.suffix.lower() not in (".mp4", ".gif"):
@@ -152,7 +146,6 @@ def govern(
         fail(f"--clip-seconds must be in [2, 600] s: {clip_seconds}")
     if start_us < 0:
         fail(f"--start-us must be >= 0: {start_us}")
-    sim = SimulationConfig(rule=rule, r_max=radius)  # type: ignore[arg-type]
     results = {}
     for n in names:
         ms = motion_types or [MotionType.parse(m) for m in SCENARIO_MOTIONS.get(n, DEFAULT_MOTIONS)]
@@ -172,8 +165,8 @@ def govern(
     payload = {
         "command": "govern",
         "shot": shot_type.value,
-        "rule": rule,
-        "tracker": tracker,
+        "rule": sim.rule,
+        "tracker": values["tracker"],
         "dynamics": sim.dynamics,
         "synthetic": synthetic,
         "duration_s": duration,

@@ -119,7 +119,7 @@ def replay_command(
         ),
     ] = "follow_target",
     offset: Annotated[float, typer.Option(help="Added to the subject's times [s].")] = 0.0,
-    fps: Annotated[float, typer.Option(help="Video frame rate [Hz].")] = 30.0,
+    fps: Annotated[float, typer.Option(help="Video frame rate [Hz].")] = PARAMS["fps"].default,
     camera: Annotated[
         str | None,
         typer.Option(help=f"Camera: {', '.join(CAMERAS)} [default: z30; for a DJI SRT the air2s]."),

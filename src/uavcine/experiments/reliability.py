@@ -30,8 +30,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uavcine.estimation.estimators import ESTIMATORS
+from uavcine.loop.params import default
 from uavcine.loop.simulation import SimulationConfig, simulate_estimators
-from uavcine.model.feasibility import radius_model
 from uavcine.model.motions import MotionType, make_motion
 from uavcine.model.shots import ShotType
 from uavcine.sources.synthetic import synthetic_cyclist
@@ -153,7 +153,7 @@ def simulate_reliability(
     seed: int = 0,
     rule: str = "paper",
     tracker: str = "paper",
-    fps: float = 30.0,
+    fps: float = default("fps"),
     dynamics: str = "teleport",
 ) -> dict[tuple[str, str], tuple[FloatArray, np.ndarray]]:
     """(P, failure) pooled over the cells, per (estimator, variance model).
@@ -167,11 +167,8 @@ def simulate_reliability(
     flying UAV (``"m210-z30"``) lags behind and smooths the setpoints' jitter, so its frames fail
     less than predicted: 15 % pessimistic on this test's small run (kf-cv, sigma 0.3 m).
     """
-    config = SimulationConfig(
-        fps=fps,
-        rule=rule,  # type: ignore[arg-type]
-        r_max=radius_model(tracker),
-        dynamics=dynamics,
+    config = SimulationConfig.from_params(
+        {"fps": fps, "rule": rule, "tracker": tracker, "dynamics": dynamics}
     )
     rides = np.stack(
         [synthetic_cyclist(duration_s, fps, seed=seed + k).position for k in range(clips)]

@@ -39,7 +39,6 @@ from uavcine.experiments.tracker_cell import track_cell
 from uavcine.loop.protocol import Clip, cut_clips, default_tracks, unit_noise
 from uavcine.loop.simulation import ClosedLoopResult, SimulationConfig, simulate_estimators
 from uavcine.model.camera import Camera
-from uavcine.model.feasibility import AdaptiveRMax, radius_model
 from uavcine.model.motions import Motion, MotionType, make_motion
 from uavcine.model.shots import ShotType
 from uavcine.sources.tracks import TrackWarning
@@ -217,13 +216,15 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     # The tracker-aware rule judges with the ground-truth tracker's calibrated reach; with the
     # geometric ground truth (and for the paper's rule) the radius is the paper's w k r.
     tracker_reach = p["rule"] == "tracker" and p["tracker"] is not None
-    sim = SimulationConfig(
-        fps=fps,
-        r_max=radius_model(p["tracker"]) if tracker_reach else AdaptiveRMax(w=float(p["w"])),
-        rule=p["rule"],
-        dynamics=p["dynamics"],
-        q_estimator=p["q_estimator"] or "causal",
-        ground_truth=p["ground_truth"],
+    # The cell's loop parameters and the sweep's loop section, through the one builder.
+    values = {n: p[n] for n in ("fps", "rule", "dynamics", "ground_truth", "w")}
+    sim = SimulationConfig.from_params(
+        {
+            **values,
+            **(cell.loop or {}),
+            "q_estimator": p["q_estimator"] or "causal",
+            "tracker": p["tracker"] if tracker_reach else "paper",
+        }
     )
     motion = sweep_motion(p["motion"], cell.data.duration_s, float(p["distance"]))
     coverage = ShotType.parse(p["shot"]).coverage
@@ -236,6 +237,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         sim,
         {p["estimator"]: cell.spec},
         sigma=sigma,
+        uav_sigma=0.0 if sim.uav_noise == "rule" else sigma,  # as the evaluation counts it
         placement=p["placement"],
         p_threshold=float(p["p_threshold"]),
     )[p["estimator"]]

@@ -40,13 +40,14 @@ from pydantic import (
 )
 
 from uavcine.estimation.estimators import ESTIMATOR_KINDS, ESTIMATORS, EstimatorSpec
-from uavcine.loop.params import PARAMS, Q_ESTIMATORS, Param, bounded, default
+from uavcine.loop.config import CONFIG_PARAMS
+from uavcine.loop.params import NAMES, PARAMS, Q_ESTIMATORS, Param, bounded, default
 from uavcine.loop.protocol import default_tracks
 from uavcine.util.errors import describe_error, field_path
 from uavcine.util.loader import DocumentError, load_document
-from uavcine.vision.trackers import TRACKER_NAMES
 
 __all__ = [
+    "LOOP_SETTINGS",
     "MAX_CELLS",
     "PARAMETERS",
     "PROTOCOL_DISTANCE",
@@ -86,8 +87,9 @@ def _tracker(v: object) -> str | None:
     if v is None:
         return None
     name = str(v).lower()
-    if name not in TRACKER_NAMES:
-        raise ValueError(f"unknown tracker {v!r} (expected one of: {', '.join(TRACKER_NAMES)})")
+    if name not in NAMES["opencv_tracker"]:
+        names = ", ".join(NAMES["opencv_tracker"])
+        raise ValueError(f"unknown tracker {v!r} (expected one of: {names})")
     return name
 
 
@@ -246,12 +248,25 @@ class _Data(BaseModel):
     clips_per_track: _ClipsPerTrack = default("clips_per_track")  # type: ignore[valid-type]
 
 
+#: The closed loop's parameters that no grid sweeps, set once for all cells in the ``loop``
+#: section (the schema's types and defaults; :meth:`uavcine.loop.config.SimulationConfig.
+#: from_params`): target radius, f_s, how the TCS is oriented, where the UAV's error enters.
+LOOP_SETTINGS: tuple[str, ...] = tuple(n for n in CONFIG_PARAMS if n not in _ORDER)
+
+_Loop = create_model(  # type: ignore[call-overload]
+    "Loop",
+    __config__=_STRICT,
+    **{n: (PARAMS[n].annotation, PARAMS[n].default) for n in LOOP_SETTINGS},
+)
+
+
 class _SweepFile(BaseModel):
     model_config = _STRICT
     name: str | None = None
     seed: _Seed = default("seed")  # type: ignore[valid-type]
     common_random_numbers: bool = True
     data: _Data = _Data()
+    loop: _Loop = _Loop()  # type: ignore[valid-type]
     fixed: _Fixed = _Fixed()  # type: ignore[valid-type]
     grid: _Grid | None = None  # type: ignore[valid-type]
     random: _Random | None = None  # type: ignore[valid-type]
@@ -298,6 +313,8 @@ class Cell:
         Seed of the noise draws (the sweep seed with common random numbers).
     track_path : str or None
         The absolute path of a track file, None for the named sets.
+    loop : dict or None
+        The sweep's ``loop`` section (:data:`LOOP_SETTINGS`, each resolved); None: the defaults.
     """
 
     cell_id: str
@@ -307,6 +324,7 @@ class Cell:
     seed: int
     noise_seed: int
     track_path: str | None = None
+    loop: Mapping[str, Any] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -568,10 +586,14 @@ def _make_cell(
         "seed": model.seed,
         "common_random_numbers": model.common_random_numbers,
     }
+    loop = model.loop.model_dump()  # type: ignore[attr-defined]
+    if "loop" in model.model_fields_set:
+        # Only where the file has the section: the ids of the sweeps before it stay theirs.
+        key["loop"] = loop
     blob = json.dumps(key, sort_keys=True, separators=(",", ":"), allow_nan=False)
     cell_id = hashlib.sha256(blob.encode()).hexdigest()[:16]
     noise_seed = model.seed
     if not model.common_random_numbers:
         ss = np.random.SeedSequence([model.seed, int(cell_id, 16) & 0xFFFFFFFF])
         noise_seed = int(ss.generate_state(1)[0])
-    return Cell(cell_id, params, spec, data, model.seed, noise_seed, track_path)
+    return Cell(cell_id, params, spec, data, model.seed, noise_seed, track_path, loop)

@@ -44,8 +44,9 @@ import numpy as np
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult
 from uavcine.experiments.metrics import Confusion
 from uavcine.experiments.tracker_cell import REINIT_MODES, BoolArray, Reinit, TrackedCell
-from uavcine.experiments.tracker_pool import CellJob, run_cell_jobs
-from uavcine.loop.simulation import GROUND_TRUTHS, Q_ESTIMATORS, SimulationConfig
+from uavcine.experiments.tracker_pool import CellJob, TrackedJob, run_cell_jobs
+from uavcine.loop.params import is_filter
+from uavcine.loop.simulation import GROUND_TRUTHS, Q_ESTIMATORS, SimulationConfig, clip_sample
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.util.extras import require
@@ -183,6 +184,22 @@ class TrackerEvaluationResult(EvaluationResult):
         return doc
 
 
+def _labels(run: TrackedJob, reading: tuple[str, str]) -> tuple[BoolArray, BoolArray]:
+    """(predicted, geometric failure) of ``reading`` in a job: a paper reading's labels, or
+    the job's estimator's."""
+    if run.estimated is not None:
+        r = run.estimated.result
+        return r.predicted_failure, r.failure
+    return run.variants.labels[reading]
+
+
+def _sample(run: TrackedJob, reading: tuple[str, str]) -> dict[str, object]:
+    """One clip's per-frame arrays for the report (:func:`uavcine.loop.simulation.clip_sample`)."""
+    if run.estimated is not None:
+        return clip_sample(run.estimated.result, 0, run.variants.target_position)
+    return run.variants.sample(0, reading)
+
+
 def agreement_row(cells: Iterable[Confusion]) -> dict[str, float | int | None]:
     """Counts and rates of a group of ground-truth-vs-tracker confusions, JSON-ready.
 
@@ -279,6 +296,10 @@ def run_tracker_evaluation(
     sim = config.sim
     geometric = tuple((q, g) for q in Q_ESTIMATORS for g in GROUND_TRUTHS)
     main_geo = (sim.q_estimator, sim.ground_truth)
+    # An estimator (kf-cv, polyfit-N, ...) is judged on the paper's loop (the ULM placement the
+    # tracker films), run by each job beside the paper's readings (tracker_pool.CellJob).
+    filtered = is_filter(sim.q_estimator)
+    loop_reading = (Q_ESTIMATORS[0], sim.ground_truth) if filtered else main_geo
 
     def job(kind: str, sigma: float, m: MotionType, s: ShotType) -> CellJob:
         return CellJob(
@@ -292,7 +313,7 @@ def run_tracker_evaluation(
             uav_errors=sigma * z_uav,
             duration_s=config.duration_s,
             sim=sim,
-            readings=geometric if kind == "main" else (main_geo,),
+            readings=geometric if kind == "main" else (loop_reading,),
             reinit=reinit,
         )
 
@@ -321,9 +342,10 @@ def run_tracker_evaluation(
         )
     }
 
-    tracker_readings = tuple((q, TRACKER_GROUND_TRUTH) for q in Q_ESTIMATORS)
+    qs = (*Q_ESTIMATORS, sim.q_estimator) if filtered else Q_ESTIMATORS
+    tracker_readings = tuple((q, TRACKER_GROUND_TRUTH) for q in qs)
     cells: dict[tuple[str, str], dict[Cell, Confusion]] = {
-        r: {} for r in (*geometric, *tracker_readings)
+        r: {} for r in (*geometric, *((main_geo,) if filtered else ()), *tracker_readings)
     }
     agreement: dict[str, dict[Cell, Confusion]] = {"geometric": {}, "jump": {}}
     sweep: dict[float, dict[Cell, Confusion]] = {sw: {} for sw in config.sigma_sweep}
@@ -339,11 +361,17 @@ def run_tracker_evaluation(
                 cells[(q, TRACKER_GROUND_TRUTH)][(s, m)] = cell.judged_pair(predicted, cell.failure)
             for r in geometric:
                 cells[r][(s, m)] = cell.judged_pair(*labels[r])
-            agreement["geometric"][(s, m)] = cell.judged_pair(labels[main_geo][1], cell.failure)
+            main_labels = _labels(run, main_geo)
+            if filtered:
+                cells[main_geo][(s, m)] = cell.judged_pair(*main_labels)
+                cells[(sim.q_estimator, TRACKER_GROUND_TRUTH)][(s, m)] = cell.judged_pair(
+                    main_labels[0], cell.failure
+                )
+            agreement["geometric"][(s, m)] = cell.judged_pair(main_labels[1], cell.failure)
             agreement["jump"][(s, m)] = cell.judged_pair(cell.jump_failure, cell.failure)
             unjudged += int(np.count_nonzero(~cell.judged))
             if s is config.shots[-1]:
-                sample = run.variants.sample(0, main_geo)
+                sample = _sample(run, main_geo)
                 sample["geometric_failure"] = sample["failure"]
                 sample["failure"] = cell.failure[0]
                 sample["judged"] = cell.judged[0]
@@ -351,14 +379,12 @@ def run_tracker_evaluation(
                 samples[m] = sample
             for sw in config.sigma_sweep:
                 sc = results[("sweep", sw, m, s)]
-                sweep[sw][(s, m)] = sc.judged_pair(
-                    sc.variants.labels[main_geo][0], sc.tracked.failure
-                )
+                sweep[sw][(s, m)] = sc.judged_pair(_labels(sc, main_geo)[0], sc.tracked.failure)
 
     video: VideoClip | None = None
     if keep_video:
         first = results[("main", config.noise_sigma, config.motions[0], config.shots[0])]
-        predicted, geo = first.variants.labels[main_geo]
+        predicted, geo = _labels(first, main_geo)
         video = VideoClip(first.tracked, 0, positions[0], predicted[0], geo[0], sim, size)
     # Decisions per cell that can be judged: all but each clip's first (initialisation) frame.
     frames = int(positions.shape[0] * (positions.shape[1] - 4))

@@ -13,10 +13,17 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
+from uavcine.estimation.names import parse_estimator
 from uavcine.experiments.metrics import Confusion
 from uavcine.experiments.tracker_cell import BoolArray, Reinit, TrackedCell, track_cell
 from uavcine.loop.protocol import protocol_motion
-from uavcine.loop.simulation import SimulationConfig, Variants, simulate_variants
+from uavcine.loop.simulation import (
+    EstimatorScores,
+    SimulationConfig,
+    Variants,
+    simulate_estimators,
+    simulate_variants,
+)
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.util.extras import require
@@ -29,10 +36,12 @@ __all__ = ["CellJob", "TrackedJob", "run_cell_jobs"]
 @dataclass(frozen=True, slots=True, eq=False)
 class TrackedJob:
     """A job's closed loop with the geometric labels of its readings, and the tracker's run in
-    that loop (``tracked.loop`` is ``variants.base``)."""
+    that loop (``tracked.loop`` is ``variants.base``); ``estimated``: the job's estimator on the
+    same loop (the paper's placement), or None."""
 
     variants: Variants
     tracked: TrackedCell
+    estimated: EstimatorScores | None = None
 
     def judged_pair(self, predicted: BoolArray, actual: BoolArray) -> Confusion:
         """Confusion of two (C, M) label arrays over the tracker's judged frames."""
@@ -45,7 +54,10 @@ class CellJob:
 
     ``kind`` and ``sigma`` only label the job (e.g. "main" or "sweep" and the noise level [m]);
     the positions (C, N, 3) [m] already carry the noise. The closed loop is the protocol's
-    (:func:`uavcine.loop.protocol.protocol_motion`), labelled for ``readings``.
+    (:func:`uavcine.loop.protocol.protocol_motion`), labelled for ``readings``; with
+    ``sim.q_estimator`` an estimator (kf-cv, polyfit-N, ...) it is also run on that loop, placed
+    as in the paper (so the camera the tracker films is the same), assuming ``sigma`` (and for
+    the UAV ``sigma`` unless ``sim.uav_noise`` is ``rule``, as the evaluation does).
     """
 
     kind: str
@@ -85,7 +97,22 @@ class CellJob:
             reinit=self.reinit,
             on_clip=on_clip,
         )
-        return TrackedJob(variants, tracked)
+        spec = parse_estimator(self.sim.q_estimator)
+        if spec is None:
+            return TrackedJob(variants, tracked)
+        name = self.sim.q_estimator
+        estimated = simulate_estimators(
+            self.true_positions,
+            self.measured_positions,
+            self.uav_errors,
+            protocol_motion(self.motion, self.duration_s),
+            self.shot.coverage,
+            self.sim,
+            {name: spec},
+            sigma=self.sigma,
+            uav_sigma=0.0 if self.sim.uav_noise == "rule" else self.sigma,
+        )[name]
+        return TrackedJob(variants, tracked, estimated)
 
 
 def _init_worker() -> None:

@@ -7,18 +7,20 @@ loop returns for every judged frame (see :mod:`uavcine.loop.simulation`).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
-from uavcine.loop.params import check, default
+from uavcine.loop.params import PARAMS, check, default
 from uavcine.model.camera import ZENMUSE_Z30, Camera
-from uavcine.model.feasibility import AdaptiveRMax, RMaxPolicy
+from uavcine.model.feasibility import AdaptiveRMax, RMaxPolicy, radius_model
 from uavcine.model.geometry import tcs_from_wcs_rotation
 from uavcine.util.validation import FloatArray
 
 __all__ = [
+    "CONFIG_PARAMS",
     "ClosedLoopResult",
     "GroundTruth",
     "Placement",
@@ -95,11 +97,41 @@ class SimulationConfig:
     uav_noise: UavNoise = _DEFAULT_UAV_NOISE
 
     def __post_init__(self) -> None:
-        for name in _CHECKED:
+        for name in CONFIG_PARAMS:
             object.__setattr__(self, name, check(name, getattr(self, name)))
 
+    @classmethod
+    def from_params(
+        cls,
+        values: Mapping[str, Any],
+        *,
+        camera: Camera = ZENMUSE_Z30,
+        r_max: RMaxPolicy | None = None,
+    ) -> SimulationConfig:
+        """The configuration of the protocol parameters ``values`` (names of
+        :data:`uavcine.loop.params.PARAMS`; those not given take the schema's default): the one
+        builder every front end uses (``evaluate``, ``govern``, plans, replay, sweeps).
 
-_CHECKED = (
+        Every field of the loop that is a protocol parameter comes from ``values``
+        (:data:`CONFIG_PARAMS`); the radius model is ``radius_model(tracker, w=w)`` unless
+        ``r_max`` is given (a plan's fixed radius). Names that are not the loop's (``seed``,
+        ``noise_sigma``, ...) are ignored; a name the schema does not know is a ``ValueError``.
+
+        >>> SimulationConfig.from_params({"fps": 25, "tracker": "paper"}).fps
+        25.0
+        """
+        unknown = sorted(set(values) - set(PARAMS))
+        if unknown:
+            raise ValueError(f"unknown parameter {unknown[0]!r} (expected a name of PARAMS)")
+        merged = {name: PARAMS[name].default for name in (*CONFIG_PARAMS, *_RADIUS_PARAMS)}
+        merged |= {k: v for k, v in values.items() if k in merged}
+        if r_max is None:
+            r_max = radius_model(check("tracker", merged["tracker"]), w=check("w", merged["w"]))
+        loop = {name: merged[name] for name in CONFIG_PARAMS}
+        return cls(camera=camera, r_max=r_max, **loop)
+
+
+CONFIG_PARAMS: tuple[str, ...] = (
     "fps",
     "rule",
     "target_radius",
@@ -111,6 +143,10 @@ _CHECKED = (
     "dynamics",
     "uav_noise",
 )
+"""The fields of :class:`SimulationConfig` that are protocol parameters (checked by the schema,
+set by :meth:`SimulationConfig.from_params`)."""
+#: The parameters of the radius model ``from_params`` builds.
+_RADIUS_PARAMS = ("tracker", "w")
 
 
 @dataclass(frozen=True, slots=True)

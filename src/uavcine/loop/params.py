@@ -34,13 +34,14 @@ from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.feasibility import PAPER_W, RULES
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.model.tracker_models import TRACKER_MODEL_NAMES
+from uavcine.model.tracker_models import OPENCV_TRACKERS, TRACKER_MODEL_NAMES
 from uavcine.sources.raw_track import DEFAULT_MAX_GAP_S
 from uavcine.util.errors import describe_error, suggest
 
 __all__ = [
     "FS_READINGS",
     "GROUND_TRUTHS",
+    "NAMES",
     "NOISE_MODELS",
     "PARAMETERS",
     "PARAMS",
@@ -55,6 +56,7 @@ __all__ = [
     "Protocol",
     "bounded",
     "check",
+    "check_name",
     "default",
     "is_filter",
     "resolve_protocol",
@@ -354,6 +356,22 @@ PARAMS: dict[str, Param] = {p.name: p for p in PARAMETERS}
 #: ROC AUC beats the paper's q (README, "Estimators").
 TOOL_DEFAULTS: dict[str, Any] = {"rule": "tracker", "tracker": "kcf", "q_estimator": "kf-cv"}
 
+#: The one registry of the names the tools accept, by what they name; each list lives beside
+#: what it names (:data:`uavcine.model.feasibility.RULES`, :mod:`uavcine.model.tracker_models`,
+#: :data:`uavcine.loop.dynamics.DYNAMICS`, :mod:`uavcine.estimation.names` through
+#: :data:`Q_ESTIMATORS` and :data:`Q_FILTERS`) and the CLI, plans and sweeps validate through
+#: :func:`check_name` (or :func:`check`, for the parameters), with no lists of their own.
+#: ``tracker`` names a radius model; ``opencv_tracker`` a tracker that runs (the tracker ground
+#: truth, ``--video-tracker``).
+NAMES: dict[str, tuple[str, ...]] = {
+    "rule": RULES,
+    "tracker": TRACKER_MODEL_NAMES,
+    "opencv_tracker": OPENCV_TRACKERS,
+    "q_estimator": (*Q_ESTIMATORS, *Q_FILTERS, "polyfit-N"),
+    "dynamics": tuple(DYNAMICS),
+    "ground_truth": GROUND_TRUTHS,
+}
+
 
 @dataclass(frozen=True, slots=True)
 class Protocol:
@@ -435,6 +453,26 @@ def default(name: str) -> Any:
 @cache
 def _adapter(name: str) -> TypeAdapter[Any]:
     return TypeAdapter(PARAMS[name].annotation)
+
+
+def check_name(kind: str, value: object, *, where: str) -> str:
+    """``value`` as a name of the registry's ``kind`` (:data:`NAMES`; trackers case-insensitive):
+    a ``ValueError`` of one line ``"<where>: unknown 'x' (...)"`` otherwise.
+
+    >>> check_name("opencv_tracker", "KCF", where="--video-tracker")
+    'kcf'
+    >>> check_name("opencv_tracker", "kfc", where="--video-tracker")
+    Traceback (most recent call last):
+    ValueError: --video-tracker: unknown 'kfc' (did you mean 'kcf'?)
+    """
+    if kind in PARAMS:
+        return str(check(kind, value, where=where))
+    names = NAMES[kind]
+    key = value.lower() if isinstance(value, str) else value
+    if key in names:
+        return str(key)
+    hint = suggest(str(value), names)
+    raise ValueError(f"{where}: unknown {value!r}{hint}")
 
 
 def check(name: str, value: object, *, where: str | None = None) -> Any:

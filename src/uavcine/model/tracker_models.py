@@ -44,6 +44,7 @@ from uavcine.util.validation import FloatArray
 
 __all__ = [
     "CALIBRATION_HEIGHT_PX",
+    "OPENCV_TRACKERS",
     "TRACKER_MODEL_NAMES",
     "TrackerModel",
     "load_tracker_models",
@@ -189,8 +190,11 @@ def load_tracker_models() -> dict[str, TrackerModel]:
     return parse_tracker_models(json.loads(text))
 
 
+#: The OpenCV trackers, by the names every tool uses (``uavcine.vision.TRACKER_NAMES``, the
+#: tracker ground truth, ``--video-tracker``); each has a calibrated model.
+OPENCV_TRACKERS: tuple[str, ...] = ("kcf", "csrt", "mosse", "medianflow", "mil")
 #: Names of the calibrated tracker models, plus ``paper`` (the paper's w k r).
-TRACKER_MODEL_NAMES: tuple[str, ...] = ("paper", "kcf", "csrt", "mosse", "medianflow", "mil")
+TRACKER_MODEL_NAMES: tuple[str, ...] = ("paper", *OPENCV_TRACKERS)
 
 
 def tracker_model(name: str) -> TrackerModel:

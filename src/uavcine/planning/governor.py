@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavcine.estimation.estimators import ESTIMATORS, estimate
+from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec, estimate
 from uavcine.estimation.failure import disk_exceedance
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.estimator_loop import image_gaussian
@@ -189,7 +189,7 @@ def governor_inputs(
     requested: float,
     radius: RMaxPolicy | None = None,
     rule: str | None = None,
-    estimator: str = "kf-cv",
+    estimator: str | EstimatorSpec = "kf-cv",
     sigma: float,
     sigma_t: FloatArray | None = None,
     grid: tuple[FloatArray, np.ndarray] | None = None,
@@ -210,9 +210,9 @@ def governor_inputs(
         R(c) [px]; default ``config.r_max``.
     rule : {"paper", "tracker"}, optional
         Default ``config.rule``.
-    estimator : str
-        Name in :data:`uavcine.estimation.estimators.ESTIMATORS` (not ``paper``) whose
-        Gaussian gives P(failure).
+    estimator : str or EstimatorSpec
+        Name in :data:`uavcine.estimation.estimators.ESTIMATORS` (not ``paper``), or the
+        estimator itself (e.g. a ``polyfit-N``), whose Gaussian gives P(failure).
     sigma : float
         The per-axis sigma the estimator assumes [m].
     sigma_t : ndarray, shape (C, M + 3), optional
@@ -224,9 +224,11 @@ def governor_inputs(
     rule = config.rule if rule is None else rule
     if rule not in RULES:
         raise ValueError(f"unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
-    if estimator == "paper" or estimator not in ESTIMATORS:
-        names = ", ".join(n for n in ESTIMATORS if n != "paper")
-        raise ValueError(f"'estimator' must be one of {names}: {estimator!r}")
+    if isinstance(estimator, str):
+        if estimator == "paper" or estimator not in ESTIMATORS:
+            names = ", ".join(n for n in ESTIMATORS if n != "paper")
+            raise ValueError(f"'estimator' must be one of {names}: {estimator!r}")
+        estimator = ESTIMATORS[estimator]
     cam = config.camera
     rad: RMaxPolicy = config.r_max if radius is None else radius
     cov_grid, is_level = candidate_grid(requested) if grid is None else grid
@@ -279,7 +281,7 @@ def governor_inputs(
     # Eq 1) for the commanded pose: the setpoint and the look-at gimbal. With dynamics the UAV
     # and gimbal lag behind them; the ground truth above sees that, the decision cannot (and the
     # on-line ShotGovernor computes exactly this).
-    est = estimate(ESTIMATORS[estimator], measured_positions, config.fps, sigma)
+    est = estimate(estimator, measured_positions, config.fps, sigma)
     commanded = result.setpoint
     rot = look_at_rotation(-result.x_plan) @ tcs_from_wcs_rotation(result.heading)
     u_est, front_e = _image_per_metre(rot, commanded, est.position, pixel)

@@ -211,7 +211,7 @@ class PlanCheck:
             "noise": plan.noise.model_dump(mode="json"),
             "rule": plan.estimator.rule,
             "tracker": plan.estimator.tracker,
-            "estimator": plan.estimator.model_dump(mode="json"),
+            "estimator": plan.estimator.summary_json(),
             "feasible": self.feasible,
             "exit_code": self.exit_code,
             "frames": len(tl["frame"]),

@@ -3,7 +3,7 @@
 Each section is a frozen pydantic model that refuses unknown fields, non-finite numbers and
 booleans where a number belongs. The fields that are protocol parameters (the frame rate, the
 seed, the q_t reading, the noise model and sigma, w, the target radius, ``exact_focal``,
-``min_heading_speed``) take their type, bounds, default and help from
+``min_heading_speed``, ``heading_window_s``) take their type, bounds, default and help from
 :data:`uavcine.loop.params.PARAMS`, the one schema the CLI and the sweeps use too. The format is
 described in :mod:`uavcine.planning.plans`.
 """
@@ -99,6 +99,7 @@ if TYPE_CHECKING:
     Radius = float
     MaxGap = float
     Speed = float
+    HeadingWindow = float
     ExactFocal = bool
     Rule = str
     Tracker = str
@@ -114,6 +115,7 @@ else:
     Radius = PARAMS["target_radius"].annotation
     MaxGap = PARAMS["max_gap_s"].annotation
     Speed = PARAMS["min_heading_speed"].annotation
+    HeadingWindow = PARAMS["heading_window_s"].annotation
     ExactFocal = PARAMS["exact_focal"].annotation
 
 
@@ -421,6 +423,7 @@ class EstimatorSettings(StrictModel):
     seed: Seed = param_field("seed")
     exact_focal: ExactFocal = param_field("exact_focal")
     min_heading_speed: Speed = param_field("min_heading_speed")
+    heading_window_s: HeadingWindow = param_field("heading_window_s")
 
     @field_validator("q_estimator")
     @classmethod
@@ -447,6 +450,14 @@ class EstimatorSettings(StrictModel):
     def reading(self) -> str:
         """The paper's reading of q_t for ``SimulationConfig`` (causal for the estimators)."""
         return self.q_estimator if self.q_estimator in PAPER_READINGS else "causal"
+
+    def summary_json(self) -> dict[str, Any]:
+        """The section, JSON-ready, for a check's summary; ``heading_window_s`` only where the
+        plan sets it (it came after the summaries of the plans that do not)."""
+        out = self.model_dump(mode="json")
+        if "heading_window_s" not in self.model_fields_set:
+            del out["heading_window_s"]
+        return out
 
     def radius_model(self) -> RMaxPolicy:
         """The radius model: the r_max policy for tracker 'paper', else the tracker's reach."""

@@ -56,7 +56,8 @@ Conventions, all in SI units (metres, seconds, radians; focal lengths and pixel 
   radius model ``tracker``: ``paper`` (then ``r_max`` gives the policy: the adaptive w k r or a
   fixed radius) or a tracker's calibrated reach (``kcf``, ``csrt``, ``mosse``, ``medianflow``,
   ``mil``). Defaults: ``kf-cv``, ``tracker``, ``kcf`` (:data:`uavcine.loop.params.TOOL_DEFAULTS`;
-  ``uavcine evaluate`` keeps the paper's). For the paper's reading write
+  ``uavcine evaluate`` keeps the paper's). ``heading_window_s``, ``min_heading_speed`` and
+  ``exact_focal`` orient the TCS and set f_s as in the evaluation. For the paper's reading write
   ``estimator: {q_estimator: causal, rule: paper, tracker: paper}``.
 * **Parameters.** The estimator's and the noise's fields and the target's radius are the
   protocol's parameters (:data:`uavcine.loop.params.PARAMS`): the same bounds and defaults as
@@ -117,6 +118,7 @@ __all__ = [
     "MAX_PLAN_TIME_S",
     "MAX_SHOTS",
     "PACKAGE_PREFIX",
+    "PLAN_LOOP_PARAMS",
     "WARMUP_FRAMES",
     "CameraSpec",
     "EstimatorSettings",
@@ -237,16 +239,24 @@ class Plan(StrictModel):
     def simulation_config(self) -> SimulationConfig:
         """The closed loop's configuration (ground truth: the true target position)."""
         est = self.estimator
-        return SimulationConfig(
-            fps=est.fps,
-            target_radius=self.target.radius,
+        values = {name: getattr(est, name) for name in PLAN_LOOP_PARAMS}
+        return SimulationConfig.from_params(
+            {**values, "q_estimator": est.reading, "target_radius": self.target.radius},
             camera=self.camera.build(),
             r_max=est.radius_model(),
-            rule=est.rule,  # type: ignore[arg-type]
-            q_estimator=est.reading,
-            exact_focal=est.exact_focal,
-            min_heading_speed=est.min_heading_speed,
         )
+
+
+#: The loop's parameters a plan's ``estimator`` section sets (the others take the schema's
+#: defaults; the q_t reading and the target radius come from :attr:`EstimatorSettings.reading`
+#: and ``target.radius``).
+PLAN_LOOP_PARAMS: tuple[str, ...] = (
+    "fps",
+    "rule",
+    "exact_focal",
+    "min_heading_speed",
+    "heading_window_s",
+)
 
 
 def parse_plan(

@@ -140,8 +140,8 @@ class ReplayOptions:
     uav_sigma: float | None = None
     max_gap_s: float = DEFAULT_MAX_GAP_S
     smoothing_s: float = DEFAULT_SMOOTHING_S
-    target_radius: float = 1.0
-    min_heading_speed: float = 0.5
+    target_radius: float = default("target_radius")
+    min_heading_speed: float = default("min_heading_speed")
     heading_window_s: float = default("heading_window_s")
 
     def __post_init__(self) -> None:
@@ -169,17 +169,10 @@ class ReplayOptions:
         """The closed loop's configuration of the replay (a teleporting camera: it is where
         the log says the drone was)."""
         paper = self.q_estimator in PAPER_READINGS
-        return SimulationConfig(
-            fps=self.fps,
-            target_radius=self.target_radius,
-            camera=self.camera,
-            r_max=self.radius,
-            rule=self.rule,  # type: ignore[arg-type]
-            q_estimator=self.q_estimator if paper else "causal",
-            min_heading_speed=self.min_heading_speed,
-            heading_window_s=self.heading_window_s,
-            dynamics=TELEPORT.name,
-        )
+        names = ("fps", "target_radius", "rule", "min_heading_speed", "heading_window_s")
+        values = {n: getattr(self, n) for n in names} | {"dynamics": TELEPORT.name}
+        values["q_estimator"] = self.q_estimator if paper else "causal"
+        return SimulationConfig.from_params(values, camera=self.camera, r_max=self.radius)
 
 
 @dataclass(frozen=True, slots=True)

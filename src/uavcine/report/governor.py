@@ -13,12 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
+from uavcine.estimation.estimators import EstimatorSpec
+from uavcine.estimation.names import parse_estimator
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.governor_eval import GovernorScore, pool, score
 from uavcine.experiments.scenarios import ScenarioDraw, scenario
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
+from uavcine.loop.params import TOOL_DEFAULTS
 from uavcine.loop.protocol import protocol_motion
-from uavcine.loop.simulation import simulate
+from uavcine.loop.simulation import simulate, simulate_estimators
 from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
 from uavcine.planning.governor import Governed, GovernorInputs, govern, governor_inputs
@@ -27,6 +30,7 @@ from uavcine.util.io import atomic_path
 from uavcine.util.validation import FloatArray
 
 __all__ = [
+    "GOVERNOR_ESTIMATOR",
     "GovernedClip",
     "governed_clip",
     "governed_loop",
@@ -37,6 +41,10 @@ __all__ = [
     "scenario_json",
     "scenario_table",
 ]
+
+#: The estimator whose Gaussian gives the governor's P(failure) under the paper's readings
+#: (which have none of their own): the tools' (:data:`uavcine.loop.params.TOOL_DEFAULTS`).
+GOVERNOR_ESTIMATOR: str = TOOL_DEFAULTS["q_estimator"]
 
 #: ``{policy: {(shot, motion): score}}``.
 Scores = dict[str, dict[tuple[ShotType, MotionType], GovernorScore]]
@@ -55,11 +63,23 @@ def run_cell(
     policies: Sequence[str],
     smoothness: Smoothness = Smoothness(),
 ) -> dict[str, GovernorScore]:
-    """One closed loop (the requested shot's), every policy scored on it."""
-    res = simulate(true, measured, uav_error, motion, shot.coverage, sim)
+    """One closed loop (the requested shot's), every policy scored on it.
+
+    With ``sim.q_estimator`` an estimator (kf-cv, polyfit-N, ...) the loop is that estimator's
+    (its q in Eq 1, the paper's placement) and its Gaussian gives P(failure); with the paper's
+    readings, the reading's q and the governor's default estimator's Gaussian."""
+    spec = parse_estimator(sim.q_estimator)
+    estimator: str | EstimatorSpec = GOVERNOR_ESTIMATOR if spec is None else spec
+    if spec is None:
+        res = simulate(true, measured, uav_error, motion, shot.coverage, sim)
+    else:
+        res = simulate_estimators(
+            true, measured, uav_error, motion, shot.coverage, sim, {sim.q_estimator: spec},
+            sigma=sigma,
+        )[sim.q_estimator].result  # fmt: skip
     gi = governor_inputs(
         res, true, measured, uav_error, sim, requested=shot.coverage, sigma=max(sigma, 1e-3),
-        sigma_t=sigma_t,
+        sigma_t=sigma_t, estimator=estimator,
     )  # fmt: skip
     crop = crop_factor(sim.camera)
     out = {}

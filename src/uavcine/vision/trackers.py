@@ -86,6 +86,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uavcine.model.tracker_models import OPENCV_TRACKERS
 from uavcine.util.extras import require
 from uavcine.util.validation import as_finite
 
@@ -107,8 +108,9 @@ __all__ = [
 Roi = tuple[float, float, float, float]
 """(x, y, w, h) [px], OpenCV's box convention."""
 
-#: Tracker names, in the order of the issue.
-TRACKER_NAMES: tuple[str, ...] = ("kcf", "csrt", "mosse", "medianflow", "mil")
+#: Tracker names, in the order of the issue (the registry's, :data:`uavcine.model.
+#: tracker_models.OPENCV_TRACKERS`).
+TRACKER_NAMES: tuple[str, ...] = OPENCV_TRACKERS
 
 #: Candidate constructors per name, tried in order (dotted paths under ``cv2``); the flag says
 #: whether it builds a legacy tracker (float boxes, ``init`` returns bool).

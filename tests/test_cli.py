@@ -197,15 +197,15 @@ MESSAGES = {
     "missing option": "Missing option '--r-max'",
     "unknown motion": "unknown motion type 'spiral'",
     "chase off-axis": "not a chase position",
-    "zero distance": "'x' must be non-zero",
-    "negative r_max": "'r_max' must be > 0",
+    "zero distance": "--position must be non-zero",
+    "negative r_max": "--r-max: must be in (0, 100000]: -5.0",
     "three pixel sizes": "--pixel-size takes one or two values",
-    "nan fps": "'fps'",
+    "nan fps": "--fps: must be in (0, 1000]: nan",
     "unknown shot": "unknown shot type 'XCU'",
     "both shot and coverage": "exactly one of --shot and --coverage",
     "neither shot nor coverage": "exactly one of --shot and --coverage",
-    "inside the sphere": "'distance' must exceed 'target_radius'",
-    "zero coverage": "'coverage' must be > 0",
+    "inside the sphere": "--distance must exceed --target-radius",
+    "zero coverage": "--coverage: must be in (0, 1]: 0.0",
     "unknown option": "No such option: --colour (see 'uavcine shot --help')",
     "unknown command": "No such command 'bogus'. (see 'uavcine --help')",
 }
@@ -242,7 +242,8 @@ def test_installed_script():
     assert procs[1].returncode == 2
     assert out_bad == ""
     assert (
-        err_bad == "uavcine: error: 'x' must be non-zero: the camera is on the target (|x| = 0)\n"
+        err_bad
+        == "uavcine: error: --position must be non-zero: the camera is on the target (|x| = 0)\n"
     )
 
 
@@ -255,7 +256,7 @@ def test_python_m_uavcine_is_the_entry_point() -> None:
         check=False,
     )
     assert (r.returncode, r.stdout) == (2, "")
-    assert r.stderr == "uavcine: error: 'coverage' must be > 0: 0.0\n"
+    assert r.stderr == "uavcine: error: --coverage: must be in (0, 1]: 0.0\n"
 
 
 # --- structure, start-up and unexpected errors --------------------------------------------------
@@ -338,7 +339,7 @@ def test_an_unexpected_error_exits_3_with_one_line(capsys, monkeypatch):
     monkeypatch.undo()
     code, _, err = run(capsys, "--debug", "shot", "--coverage", "0")
     assert code == 2
-    assert err.startswith("Traceback") and err.endswith("'coverage' must be > 0: 0.0\n")
+    assert err.startswith("Traceback") and err.endswith("--coverage: must be in (0, 1]: 0.0\n")
     assert run(capsys, "shot", "--coverage", "0")[2].count("\n") == 1  # no --debug: one line
 
 
@@ -457,16 +458,14 @@ def test_json_dash_is_stdout_and_a_path_a_file(capsys, tmp_path):
 def test_coverage_outside_its_range_is_refused(capsys, args):
     code, out, err = run(capsys, *args)
     assert (code, out) == (2, "")
-    assert err == f"uavcine: error: --coverage must be in (0, 1]: {float(args[2])}\n"
+    assert err == f"uavcine: error: --coverage: must be in (0, 1]: {float(args[2])}\n"
 
 
 def test_no_infinity_in_json(capsys):
-    args = ["focal", "--distance", "1e308", "--target-radius", "1", "--shot", "CU", "--exact"]
+    args = ["focal", "--distance", "30", "--target-radius", "1e-320", "--shot", "CU", "--exact"]
     code, out, err = run(capsys, *args, "--json", "-")
     assert (code, out) == (2, "")
-    assert err == (
-        "uavcine: error: f_s overflows for these inputs: give values of a realistic size\n"
-    )
+    assert err == "uavcine: error: --target-radius: too close to 0: f_s overflows\n"
     fmax = ["fmax", "--position", "-30", "0", "0", "--deviation", "0", "0", "0"]
     code, out, _ = run(capsys, *fmax, "--r-max", "100", "--pixel-size", "3e-6", "--json", "-")
     assert code == 0 and "Infinity" not in out

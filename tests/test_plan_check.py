@@ -599,7 +599,7 @@ def test_an_output_name_taken_by_a_folder_leaves_nothing_behind(
     (out / taken).mkdir(parents=True)
     code, _, err = _main(capsys, "check-plan", str(plan), "--out", str(out))
     assert code == 2
-    assert _one_line_error(err).startswith(f"{out / taken}: is a folder")
+    assert _one_line_error(err).startswith(f"--out {out / taken}: is a folder")
     assert sorted(p.name for p in out.iterdir()) == [taken]  # no file, no temporary folder
     assert not any((out / taken).iterdir())
 
@@ -611,7 +611,7 @@ def test_an_output_folder_that_is_a_file(
     (tmp_path / "F").write_text("mine", encoding="utf-8")
     code, _, err = _main(capsys, "check-plan", str(plan), "--out", str(tmp_path / "F"))
     assert code == 2
-    assert _one_line_error(err) == f"{tmp_path / 'F'}: exists and is not a folder"
+    assert _one_line_error(err) == f"--out {tmp_path / 'F'}: exists and is not a folder"
     assert (tmp_path / "F").read_text(encoding="utf-8") == "mine"
 
 

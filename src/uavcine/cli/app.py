@@ -20,14 +20,20 @@ import sys
 import traceback
 import warnings
 from collections.abc import Mapping
-from typing import Annotated, Any, NamedTuple
+from typing import Annotated, Any, NamedTuple, NoReturn
 
 import typer
 from typer.core import TyperCommand, TyperGroup
 from typer.exceptions import TyperException
 
 from uavcine import __version__
-from uavcine.cli.common import UserError, plain_option, plain_options, readable_metavars
+from uavcine.cli.common import (
+    UserError,
+    interrupt_note,
+    plain_option,
+    plain_options,
+    readable_metavars,
+)
 from uavcine.cli.geometry import COMMANDS as GEOMETRY_COMMANDS
 from uavcine.cli.geometry import expand_pixel_size
 from uavcine.cli.geometry import register as register_geometry
@@ -83,6 +89,7 @@ LAZY_COMMANDS: Mapping[str, LazyCommand] = {
 
 EXIT_USER_ERROR = 2
 EXIT_INTERNAL_ERROR = 3
+EXIT_INTERRUPTED = 130
 
 
 #: ``-h`` as well as ``--help``, on every command (click passes it down to sub-contexts).
@@ -110,8 +117,19 @@ class _Placeholder(TyperCommand):
         self.lazy = lazy
 
 
+class _Interrupted(BaseException):
+    """Ctrl-C in a command, past typer (which turns a ``KeyboardInterrupt`` into a silent exit
+    code 130 when the app runs with ``standalone_mode=False``)."""
+
+
 class _LazyGroup(TyperGroup):
     """A typer group whose :data:`LAZY_COMMANDS` are imported when resolved, not when listed."""
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt as exc:
+            raise _Interrupted from exc
 
     def get_command(self, ctx: Any, cmd_name: str) -> Any:
         cmd = self.commands.get(cmd_name)
@@ -206,6 +224,29 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text.strip() else type(exc).__name__
 
 
+def _written_count() -> int:
+    """How many files :mod:`uavcine.util.io` has renamed into place (0 before its import: it
+    is not loaded at start-up)."""
+    io = sys.modules.get("uavcine.util.io")
+    return len(io.written_files()) if io is not None else 0
+
+
+def _interrupted(written_before: int) -> NoReturn:
+    """Ctrl-C: one line on stderr naming what the run kept (files renamed into place before
+    it; temporary files are removed by the writers), then exit 130."""
+    io = sys.modules.get("uavcine.util.io")
+    written = io.written_files()[written_before:] if io is not None else ()
+    kept = list(dict.fromkeys(p for p in written if p.exists()))  # not a writer's staging files
+    if not kept:
+        text = "nothing was written"
+    else:
+        more = f" and {len(kept) - 1} more" if len(kept) > 1 else ""
+        text = f"kept the files written before: {kept[0]}{more}"
+    note = interrupt_note()
+    typer.echo(f"uavcine: interrupted: {text}{f'; {note}' if note else ''}", err=True)
+    sys.exit(EXIT_INTERRUPTED)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point: run the app; user errors exit 2 and bugs 3, each with one line on stderr."""
     global _debug
@@ -215,15 +256,19 @@ def main(argv: list[str] | None = None) -> None:
     command_at = next((i for i, a in enumerate(args) if not a.startswith("-")), len(args))
     _debug = "--debug" in args[:command_at]
     warnings.showwarning = _one_line_warning
+    written_before = _written_count()
+    interrupt_note()  # a note left by an earlier run in this process
     try:
         code = build_command().main(args=args, prog_name="uavcine", standalone_mode=False)
         if isinstance(code, int) and code:
             sys.exit(code)
+    except (KeyboardInterrupt, _Interrupted):
+        _interrupted(written_before)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except typer.Abort:
         typer.echo("uavcine: aborted", err=True)
-        sys.exit(130)
+        sys.exit(EXIT_INTERRUPTED)
     except TyperException as exc:  # typer's usage errors: bad option, missing value, no command
         ctx = getattr(exc, "ctx", None)
         if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:

@@ -30,7 +30,7 @@ import typer
 import uavcine
 from uavcine.cli.common import JSON_HELP, to_stdout, write_result
 from uavcine.util.extras import ensure
-from uavcine.util.io import write_text
+from uavcine.util.io import check_output_paths, write_text
 
 __all__ = ["calibrate_command", "register", "replace_block", "update_doc"]
 
@@ -156,12 +156,17 @@ def calibrate_command(
         raise ValueError("give one of --compare and --compare-only")
     if write_models and compare_only:
         raise ValueError("--write-models needs a calibration: drop --compare-only")
-    if json_out is not None and json_out.is_dir():
-        raise ValueError(f"--json {json_out}: is a folder")
-    if models is not None and models.is_dir():
-        raise ValueError(f"--models {models}: is a folder")
-    if write_docs and doc.exists() and not doc.is_file():
-        raise ValueError(f"--doc {doc}: is not a file")
+    from uavcine.model.tracker_models import models_path
+
+    check_output_paths(  # before the trials' minutes, not after
+        [
+            ("--json", json_out),
+            ("--models", (models or models_path()) if write_models else models),
+            ("--doc", doc if write_docs else None),
+        ]
+    )
+    if write_docs and not doc.is_file():  # a typo would start a new file of five tables
+        raise ValueError(f"--doc {doc}: no such file (--write-docs replaces its tables' blocks)")
     ensure("vision", "cv2")
     # Imported here, not at the top: OpenCV and the model stack would otherwise load with every
     # command of the CLI, which registers this one at start-up.
@@ -177,7 +182,7 @@ def calibrate_command(
         reach_table,
     )
     from uavcine.experiments.jump_trials import CALIBRATION_BORDERS_PX, CALIBRATION_COVERAGES
-    from uavcine.model.tracker_models import TrackerModel, models_path
+    from uavcine.model.tracker_models import TrackerModel
     from uavcine.report.tracker_tables import agreement_table, calibration_table, comparison_table
     from uavcine.util.io import write_json
     from uavcine.vision.trackers import TRACKER_NAMES, make_tracker

@@ -28,6 +28,8 @@ __all__ = [
     "emit",
     "estimator_options",
     "fail",
+    "interrupt_note",
+    "on_interrupt",
     "plain_option",
     "plain_options",
     "q_estimator_option",
@@ -49,6 +51,22 @@ def fail(message: str) -> NoReturn:
     raise UserError(message)
 
 
+#: What the command in progress says it keeps when Ctrl-C stops it (:func:`on_interrupt`).
+_interrupt_note: list[str] = []
+
+
+def on_interrupt(note: str) -> None:
+    """Tell the user ``note`` (what is kept, how to resume) if Ctrl-C stops the command."""
+    _interrupt_note[:] = [note]
+
+
+def interrupt_note() -> str | None:
+    """The note of :func:`on_interrupt`, once (None if the command set none)."""
+    note = _interrupt_note[0] if _interrupt_note else None
+    _interrupt_note.clear()
+    return note
+
+
 #: The help of every command's ``--json``: one meaning everywhere.
 JSON_HELP = "Also write the result as JSON to PATH; '-' prints it instead of the text."
 
@@ -58,9 +76,12 @@ def to_stdout(json_to: object) -> bool:
     return json_to is not None and str(json_to) == "-"
 
 
-def write_result(json_to: object, payload: object, *, indent: int | None = 2) -> None:
+def write_result(
+    json_to: object, payload: object, *, indent: int | None = 2, announce: bool = True
+) -> None:
     """Write ``payload`` as the ``--json`` value says: ``-`` prints it, a path gets the file
-    (atomically, ``wrote PATH`` on stderr). Non-finite numbers are refused (JSON has none)."""
+    (atomically, ``wrote PATH`` on stderr unless not ``announce``: a command that lists its
+    files once they are all in place). Non-finite numbers are refused (JSON has none)."""
     if json_to is None:
         return
     if to_stdout(json_to):
@@ -69,7 +90,8 @@ def write_result(json_to: object, payload: object, *, indent: int | None = 2) ->
     from uavcine.util.io import write_json  # tempfile is not needed at start-up
 
     write_json(str(json_to), payload)
-    typer.echo(f"wrote {json_to}", err=True)
+    if announce:
+        typer.echo(f"wrote {json_to}", err=True)
 
 
 #: The width of a console that is not a terminal (a pipe, a log): wide enough that no table of

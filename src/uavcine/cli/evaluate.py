@@ -31,6 +31,7 @@ from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.report.tables import print_evaluation
 from uavcine.util.extras import ensure
+from uavcine.util.io import check_output_paths
 
 __all__ = ["GROUND_TRUTH_CHOICES", "evaluate", "register"]
 
@@ -228,17 +229,15 @@ def evaluate(
             "--reading-map goes alone: not with --ground-truth tracker, --json, --report or "
             "--governor"
         )
-    if reading_map is not None and reading_map.exists() and not reading_map.is_dir():
-        fail(f"--reading-map {reading_map}: exists and is not a folder")
     if values["duration_s"] * values["fps"] < 4:
         fail(
             "--duration x --fps must give at least 4 frames per clip: "
             f"{values['duration_s']} s x {values['fps']} Hz"
         )
-    if report is not None and report.exists() and not report.is_dir():
-        fail(f"--report {report}: exists and is not a folder")
-    if json_out is not None and json_out.is_dir():
-        fail(f"--json {json_out}: is a folder")
+    check_output_paths(  # before the clips' minutes, not after
+        [("--json", json_out), ("--video", video)],
+        [("--report", report), ("--reading-map", reading_map)],
+    )
     tracks = tuple(track) if track is not None else default_tracks()
     for path in tracks:
         if not path.is_file():

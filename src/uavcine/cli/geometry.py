@@ -3,22 +3,39 @@
 They must start fast (``uavcine shot`` in well under 0.3 s), so this module imports only the
 model (already loaded by ``import uavcine``) and typer; :func:`register` adds them to the main
 app, which makes their options convert without pydantic
-(:func:`uavcine.cli.common.plain_options`).
+(:func:`uavcine.cli.common.plain_options`). For the same reason their bounds are the model's
+named constants (``MAX_DISTANCE_M`` ...; the parameter table uses the same ones), checked with
+:func:`uavcine.util.validation.in_range`, not the table's pydantic checks. What is physically
+impossible (a camera inside the subject) the model's functions refuse; their messages name
+their arguments (``'q'``), which :func:`_library` turns into the options (``--deviation``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Annotated, TypeVar
 
 import numpy as np
 import typer
 
 from uavcine.cli.common import JSON_HELP, emit, fail
-from uavcine.model.camera import DEFAULT_FPS
-from uavcine.model.constraints import max_focal_length
+from uavcine.model.camera import DEFAULT_FPS, MAX_FPS
+from uavcine.model.constraints import (
+    MAX_DEVIATION_M_S,
+    MAX_PIXEL_SIZE_M,
+    MAX_R_MAX_PX,
+    max_focal_length,
+)
 from uavcine.model.motions import MotionType, closed_form_fmax
-from uavcine.model.shots import ShotType, focal_length_for_coverage, shot_type_for_coverage
+from uavcine.model.shots import (
+    MAX_COVERAGE,
+    MAX_DISTANCE_M,
+    MAX_TARGET_RADIUS_M,
+    ShotType,
+    focal_length_for_coverage,
+    shot_type_for_coverage,
+)
+from uavcine.util.validation import in_range
 
 __all__ = ["COMMANDS", "check_coverage", "expand_pixel_size", "fmax", "focal", "register", "shot"]
 
@@ -26,20 +43,56 @@ T = TypeVar("T")
 
 
 def check_coverage(coverage: float) -> float:
-    """A coverage is a fraction of the frame: (0, 1]; the library refuses <= 0 and non-finite
-    values in its own words, this refuses what it would read as a close-up."""
-    if coverage > 1:
-        fail(f"--coverage must be in (0, 1]: {coverage}")
-    return coverage
+    """A coverage is a fraction of the frame: (0, 1] (above 1 the library would read a
+    close-up); a one-line error naming ``--coverage`` otherwise."""
+    return _option("--coverage", coverage, 0.0, MAX_COVERAGE, lo_open=True)
 
 
-def _finite(what: str, compute: Callable[[], T]) -> T:
-    """``compute()``, refusing inputs that overflow (an ``Infinity`` is no answer, nor JSON)."""
+def _option(flag: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> float:
+    """``value`` of option ``flag`` checked against the model's bounds (exit 2 otherwise)."""
+    try:
+        return in_range(value, flag, lo, hi, lo_open=lo_open)
+    except ValueError as exc:
+        fail(str(exc))
+
+
+def _library(compute: Callable[[], T], flags: Mapping[str, str], overflow: str) -> T:
+    """``compute()``, its ``ValueError`` naming the options instead of the model's argument
+    names (``flags``: ``{"q": "--deviation"}``), and an overflow refused with ``overflow``
+    (an ``Infinity`` is no answer, nor JSON)."""
     try:
         with np.errstate(over="raise", invalid="raise"):
             return compute()
     except FloatingPointError:
-        fail(f"{what} overflows for these inputs: give values of a realistic size")
+        fail(overflow)
+    except ValueError as exc:
+        message = str(exc)
+        for name, flag in flags.items():
+            message = message.replace(f"'{name}'", flag)
+        fail(message)
+
+
+def _parsed(flag: str, parse: Callable[[str], T], text: str) -> T:
+    """``parse(text)``, its ``ValueError`` prefixed with the option."""
+    try:
+        return parse(text)
+    except ValueError as exc:
+        fail(f"{flag}: {exc}")
+
+
+#: The model's argument names of the geometry commands' options.
+_FMAX_FLAGS = {
+    "x": "--position",
+    "q": "--deviation",
+    "fps": "--fps",
+    "r_max": "--r-max",
+    "pixel_size": "--pixel-size",
+}
+_FOCAL_FLAGS = {
+    "coverage": "--coverage",
+    "distance": "--distance",
+    "target_radius": "--target-radius",
+}
 
 
 def fmax(
@@ -67,15 +120,30 @@ def fmax(
     """Maximum focal length (Eq 1, or a motion type's closed form) for one geometry."""
     if len(pixel_size) not in (1, 2):
         fail(f"--pixel-size takes one or two values: got {len(pixel_size)}")
+    for v in position:
+        _option("--position", v, -MAX_DISTANCE_M, MAX_DISTANCE_M)
+    for v in deviation:
+        _option("--deviation", v, -MAX_DEVIATION_M_S, MAX_DEVIATION_M_S)
+    _option("--r-max", r_max, 0.0, MAX_R_MAX_PX, lo_open=True)
+    for v in pixel_size:
+        _option("--pixel-size", v, 0.0, MAX_PIXEL_SIZE_M, lo_open=True)
+    _option("--fps", fps, 0.0, MAX_FPS, lo_open=True)
     px = pixel_size[0] if len(pixel_size) == 1 else tuple(pixel_size)
     kw = {"fps": fps, "r_max": r_max, "pixel_size": px}
+    # Within the bounds only a tiny deviation or pixel size makes Eq (1) overflow.
+    overflow = "--deviation, --pixel-size: too close to 0: f_max overflows"
     if motion.lower() == "general":
-        value = _finite("f_max", lambda: float(max_focal_length(position, deviation, **kw)))  # type: ignore[arg-type]
+        value = _library(
+            lambda: float(max_focal_length(position, deviation, **kw)),  # type: ignore[arg-type]
+            _FMAX_FLAGS,
+            overflow,
+        )
     else:
-        kind = MotionType.parse(motion)
-        value = _finite(
-            "f_max",
+        kind = _parsed("--motion", MotionType.parse, motion)
+        value = _library(
             lambda: float(closed_form_fmax(kind, position, deviation, **kw)),  # type: ignore[arg-type]
+            _FMAX_FLAGS,
+            overflow,
         )
     payload: dict[str, object] = {"f_max_m": value, "motion": motion.lower()}
     if np.isinf(value):  # no finite limit: JSON has no infinity, so null with the reason
@@ -118,9 +186,13 @@ def focal(
         c = check_coverage(coverage)
     else:
         assert shot_name is not None
-        c = ShotType.parse(shot_name).coverage
-    f = _finite(
-        "f_s", lambda: float(focal_length_for_coverage(c, distance, target_radius, exact=exact))
+        c = _parsed("--shot", ShotType.parse, shot_name).coverage
+    _option("--distance", distance, 0.0, MAX_DISTANCE_M, lo_open=True)
+    _option("--target-radius", target_radius, 0.0, MAX_TARGET_RADIUS_M, lo_open=True)
+    f = _library(
+        lambda: float(focal_length_for_coverage(c, distance, target_radius, exact=exact)),
+        _FOCAL_FLAGS,
+        "--target-radius: too close to 0: f_s overflows",  # the rest is bounded
     )
     emit({"focal_m": f, "coverage": c, "exact": exact}, json_to, f"f_s = {f * 1e3:.4f} mm")
 

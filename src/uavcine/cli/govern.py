@@ -40,6 +40,8 @@ __all__ = ["govern", "register"]
 #: The motions of a scenario by default (orbit-fast and flyby-close are one motion each).
 DEFAULT_MOTIONS = ("chase", "lts", "orbit", "flyby")
 SCENARIO_MOTIONS = {"orbit-fast": ("orbit",), "flyby-close": ("flyby",)}
+#: What ``--report DIR`` writes.
+REPORT_FILES = ("pareto.png", "governor.json", "table.md")
 
 
 def register(app: typer.Typer) -> None:
@@ -100,7 +102,7 @@ def govern(
     from uavcine.model.shots import ShotType
     from uavcine.planning.policies import POLICIES
     from uavcine.report.governor import pareto_figure, run_scenarios, scenario_json, scenario_table
-    from uavcine.util.io import write_json, write_text
+    from uavcine.util.io import check_output_paths, deferred_renames, write_json, write_text
 
     names = scenarios or ["canopy"]
     for n in names:
@@ -150,8 +152,15 @@ def govern(
             fail(f"--video: the file must end in .mp4 or .gif: {video}")
     if not 2.0 <= clip_seconds <= 600.0:
         fail(f"--clip-seconds must be in [2, 600] s: {clip_seconds}")
-    if start_us < 0:
-        fail(f"--start-us must be >= 0: {start_us}")
+    from uavcine.planning.governor_mavlink import MAX_TIME_US
+
+    if not 0 <= start_us <= MAX_TIME_US - round(clip_seconds * 1e6):
+        fail(f"--start-us must be in [0, 2^64 - 1] us less the clip (a .tlog's time): {start_us}")
+    check_output_paths(  # before the scenarios' minutes, not after
+        [("--json", json_out), ("--mavlink", mavlink), ("--video", video)]
+        + [("--report", report / n) for n in REPORT_FILES if report is not None],
+        [("--report", report)],
+    )
     sim = SimulationConfig(rule=rule, r_max=radius)  # type: ignore[arg-type]
     results = {}
     for n in names:
@@ -182,32 +191,33 @@ def govern(
     }
     if not to_stdout(json_out):
         typer.echo(table)
-    if report is not None:
-        report.mkdir(parents=True, exist_ok=True)
-        pareto_figure(results, report / "pareto.png")
-        write_json(report / "governor.json", payload)
-        write_text(report / "table.md", table + "\n")
-        typer.echo(f"wrote {report}/pareto.png, governor.json, table.md", err=True)
-    if tracker_truth:
-        payload["tracker_truth"] = _tracker_truth(
-            names[0], motion_types, shot_type, sim, chosen, clip_seconds, seed, clip_riders,
-            video_tracker.lower(), echo=not to_stdout(json_out),
-        )  # fmt: skip
-    if mavlink is not None or video is not None:
-        _one_clip(
-            names[0],
-            motion_types,
-            shot_type,
-            sim,
-            chosen,
-            clip_seconds,
-            seed,
-            mavlink=mavlink,
-            video=video,
-            start_us=start_us,
-            tracker=video_tracker.lower(),
-        )
-    write_result(json_out, payload)
+    with deferred_renames():  # every file of the run, or none
+        if report is not None:
+            report.mkdir(parents=True, exist_ok=True)
+            pareto_figure(results, report / "pareto.png")
+            write_json(report / "governor.json", payload)
+            write_text(report / "table.md", table + "\n")
+            typer.echo(f"wrote {report}/pareto.png, governor.json, table.md", err=True)
+        if tracker_truth:
+            payload["tracker_truth"] = _tracker_truth(
+                names[0], motion_types, shot_type, sim, chosen, clip_seconds, seed, clip_riders,
+                video_tracker.lower(), echo=not to_stdout(json_out),
+            )  # fmt: skip
+        if mavlink is not None or video is not None:
+            _one_clip(
+                names[0],
+                motion_types,
+                shot_type,
+                sim,
+                chosen,
+                clip_seconds,
+                seed,
+                mavlink=mavlink,
+                video=video,
+                start_us=start_us,
+                tracker=video_tracker.lower(),
+            )
+        write_result(json_out, payload)
 
 
 def _one_clip(

@@ -11,7 +11,6 @@ because ``typer.Exit`` codes are swallowed when the app runs with ``standalone_m
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Annotated
 
@@ -29,12 +28,15 @@ from uavcine.cli.common import (
     wide_console,
     write_result,
 )
+from uavcine.model.shots import MAX_DISTANCE_M
 from uavcine.planning.fixes import DEFAULT_MIN_DISTANCE_M
 from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
 from uavcine.planning.plan_govern import check_policy
 from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema, with_estimator
 from uavcine.report.plan import write_plan_report
 from uavcine.util.extras import ensure
+from uavcine.util.io import check_output_paths, deferred_renames
+from uavcine.util.validation import in_range
 
 __all__ = ["check_plan_command", "plan_schema_command", "print_check", "register"]
 
@@ -97,18 +99,26 @@ def check_plan_command(
     if Path(timeline).suffix.lower() == ".parquet":
         ensure("parquet", "pyarrow")
     merge_gap = check_merge_gap(merge_gap, where="--merge-gap")
-    if not (math.isfinite(min_distance) and min_distance >= 0):
-        raise ValueError(f"--min-distance must be a finite number of metres >= 0: {min_distance!r}")
+    # No fix flies closer than this, so beyond the farthest distance any tool takes none exists.
+    min_distance = in_range(min_distance, "--min-distance", 0.0, MAX_DISTANCE_M)
+    folder = out if out is not None else Path("out") / plan.stem
+    names = [timeline, "summary.json"]
+    names += ["timeline.png", "map.png", "report.html"] if report else []
+    check_output_paths(  # before the check's work, not after
+        [("--json", json_to), *(("--out", folder / n) for n in names)], [("--out", folder)]
+    )
     plan_obj = with_estimator(load_plan(plan), rule=rule, tracker=tracker, q_estimator=q_estimator)
     if govern is not None:
         check_policy(govern)
     check = check_plan(plan_obj, merge_gap_s=merge_gap, min_distance_m=min_distance, govern=govern)
-    folder = out if out is not None else Path("out") / plan.stem
-    paths = write_check(
-        check, folder, timeline=timeline, report=write_plan_report if report else None
-    )
-    print_check(check, wide_console(stderr=to_stdout(json_to)))
-    write_result(json_to, check.summary())
+    with deferred_renames():  # every file of the run, or none
+        paths = write_check(
+            check, folder, timeline=timeline, report=write_plan_report if report else None
+        )
+        print_check(check, wide_console(stderr=to_stdout(json_to)))
+        write_result(json_to, check.summary(), announce=False)
+    if json_to is not None and not to_stdout(json_to):
+        paths["json"] = json_to
     typer.echo(f"wrote {', '.join(str(p) for p in paths.values())}", err=True)
     if check.exit_code:
         raise SystemExit(check.exit_code)

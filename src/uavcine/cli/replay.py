@@ -25,10 +25,10 @@ from uavcine.cli.common import (
     write_result,
 )
 from uavcine.loop.params import PARAMS, TOOL_DEFAULTS, check
-from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.model.camera import MAX_CROP_FACTOR, ZENMUSE_Z30, Camera
 from uavcine.model.shots import ShotType
 from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
-from uavcine.planning.replay import Replay, ReplayOptions, replay, shot_list
+from uavcine.planning.replay import MAX_OFFSET_S, Replay, ReplayOptions, replay, shot_list
 from uavcine.planning.replay_govern import (
     SCHEDULE_COLUMNS,
     check_request,
@@ -40,7 +40,8 @@ from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import missing_subject
 from uavcine.sources.srt import DEFAULT_DJI_CAMERA, DJI_CAMERAS, dji_camera
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S
-from uavcine.util.io import write_table
+from uavcine.util.io import check_output_paths, deferred_renames, write_table
+from uavcine.util.validation import in_range
 
 __all__ = ["CAMERAS", "camera_for", "register", "replay_command", "run_replay"]
 
@@ -190,6 +191,10 @@ def replay_command(
         raise ValueError(f"--shot: {exc}") from None
     if mavlink is not None and govern is None:
         raise ValueError("--mavlink needs --govern POLICY")
+    if govern_shot is not None and govern is None:
+        raise ValueError("--govern-shot needs --govern POLICY (it is the governed shot)")
+    if crop_factor is not None:
+        in_range(crop_factor, "--crop-factor", 0.0, MAX_CROP_FACTOR, lo_open=True)
     try:
         requested = ShotType.parse(govern_shot) if govern_shot is not None else shots[-1]
     except ValueError as exc:
@@ -197,16 +202,24 @@ def replay_command(
     check_request(govern, requested, shots)  # before the replay's minutes, not after
     chosen = estimator_options(rule=rule, tracker=tracker, q_estimator=q_estimator)
     options = ReplayOptions(
-        fps=fps,
-        offset_s=offset,
+        fps=check("fps", fps, where="--fps"),
+        offset_s=in_range(offset, "--offset", -MAX_OFFSET_S, MAX_OFFSET_S),
         shots=shots,
         q_estimator=str(chosen["q_estimator"]),
         rule=str(chosen["rule"]),
         tracker=str(chosen["tracker"]),
         sigma=check("noise_sigma", sigma, where="--sigma"),
-        max_gap_s=max_gap,
-        target_radius=radius,
+        max_gap_s=check("max_gap_s", max_gap, where="--max-gap"),
+        target_radius=check("target_radius", radius, where="--radius"),
         smoothing_s=smoothing,
+    )
+    folder = out if out is not None else Path("out") / f"replay-{flight.stem}"
+    names = [timeline, "summary.json"]
+    names += ["timeline.png", "map.png", "report.html"] if report else []
+    names += ["zoom_schedule.csv"] if govern is not None else []
+    check_output_paths(  # before the replay's minutes, not after
+        [("--json", json_out), ("--mavlink", mavlink), *(("--out", folder / n) for n in names)],
+        [("--out", folder)],
     )
     rep = run_replay(
         flight,
@@ -216,26 +229,28 @@ def replay_command(
         crop_factor=crop_factor,
         options=options,
     )
-    folder = out if out is not None else Path("out") / f"replay-{flight.stem}"
-    paths = write_replay(rep, folder, timeline=timeline, merge_gap_s=DEFAULT_MERGE_GAP_S)
-    if report:
-        from uavcine.report.replay import write_replay_report
+    with deferred_renames():  # every file of the run, or none
+        paths = write_replay(rep, folder, timeline=timeline, merge_gap_s=DEFAULT_MERGE_GAP_S)
+        if report:
+            from uavcine.report.replay import write_replay_report
 
-        paths.update(write_replay_report(rep, folder))
-    s = summary(rep)
-    if govern is not None:
-        schedule = zoom_schedule(rep, requested, govern)
-        paths["zoom_schedule"] = write_table(
-            schedule, list(SCHEDULE_COLUMNS), folder / "zoom_schedule.csv"
-        )
-        s["governor"] = schedule_summary(schedule, requested, govern, rep.options.fps)
-        if mavlink is not None:
-            cmds = zoom_commands(schedule["t_s"], schedule["governed_focal_m"])
-            write_zoom_tlog(mavlink, cmds)
-            paths["mavlink"] = mavlink
-    if not to_stdout(json_out):
-        typer.echo(_text(s))
-    write_result(json_out, s)
+            paths.update(write_replay_report(rep, folder))
+        s = summary(rep)
+        if govern is not None:
+            schedule = zoom_schedule(rep, requested, govern)
+            paths["zoom_schedule"] = write_table(
+                schedule, list(SCHEDULE_COLUMNS), folder / "zoom_schedule.csv"
+            )
+            s["governor"] = schedule_summary(schedule, requested, govern, rep.options.fps)
+            if mavlink is not None:
+                cmds = zoom_commands(schedule["t_s"], schedule["governed_focal_m"])
+                write_zoom_tlog(mavlink, cmds)
+                paths["mavlink"] = mavlink
+        if not to_stdout(json_out):
+            typer.echo(_text(s))
+        write_result(json_out, s, announce=False)
+    if json_out is not None and not to_stdout(json_out):
+        paths["json"] = Path(json_out)
     typer.echo(f"wrote {', '.join(str(p) for p in paths.values())}", err=True)
     if rep.exit_code:
         raise SystemExit(rep.exit_code)

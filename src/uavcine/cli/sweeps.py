@@ -17,7 +17,7 @@ from typing import Annotated
 
 import typer
 
-from uavcine.cli.common import JSON_HELP, to_stdout, wide_console, write_result
+from uavcine.cli.common import JSON_HELP, on_interrupt, to_stdout, wide_console, write_result
 
 __all__ = ["register", "sweep"]
 
@@ -57,8 +57,12 @@ def sweep(
     check_options(scheduler, workers)
     if json_to is not None and not report:
         raise SweepError("--json needs --report (the summary is the report's)")
+    from uavcine.util.io import check_output_paths
+
     spec = load_sweep(sweep_file)
     out_dir = out if out is not None else Path("sweeps") / sweep_file.stem
+    check_output_paths([("--json", json_to)], [("--out", out_dir)])  # before the cluster starts
+    on_interrupt(f"the cells done are kept in {out_dir / 'parts'}: run the sweep again to resume")
     ids = [c.cell_id for c in spec.cells]
     parts = out_dir / "parts"
     todo = len(ids) - (len(done_cells(ids, parts)) if parts.is_dir() else 0)

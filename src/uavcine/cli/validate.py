@@ -21,6 +21,7 @@ import typer
 
 from uavcine.cli.common import JSON_HELP, fail, to_stdout, write_result
 from uavcine.util.extras import ensure
+from uavcine.util.io import check_output_paths
 
 __all__ = ["register", "validate_rules"]
 
@@ -45,6 +46,7 @@ def validate_rules(
     json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
 ) -> None:
     """Score every feasibility rule against real OpenCV trackers (kappa and F per shot)."""
+    check_output_paths([("--json", json_out)], [("--cache", cache)])  # before the tracking
     ensure("vision", "cv2")
     from uavcine.experiments import rule_validation as rv
     from uavcine.report.rule_validation import validation_table

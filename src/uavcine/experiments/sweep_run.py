@@ -23,10 +23,12 @@ view of the loaded pools); ``run.json`` records it.
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +57,8 @@ with require("sweeps"):
 
 __all__ = [
     "ALLOWED_FAILURES",
+    "CLOSE_TIMEOUT_S",
+    "CONNECT_TIMEOUT_S",
     "RETRIES",
     "THREAD_ENV",
     "PinThreads",
@@ -71,6 +75,13 @@ __all__ = [
 #: that died before it is declared bad.
 RETRIES = 2
 ALLOWED_FAILURES = 4
+
+#: Seconds to reach a ``tcp://`` scheduler before giving up (distributed's default is 30 s of
+#: silence; a scheduler on the network answers in milliseconds).
+CONNECT_TIMEOUT_S = 5.0
+#: Seconds the local cluster has to close after an error or Ctrl-C: its workers are killed,
+#: not waited for (a cell's computation is lost either way, its part is not written).
+CLOSE_TIMEOUT_S = 2.0
 
 #: Environment of the worker processes (set before they start, hence before numpy's import).
 THREAD_ENV: Mapping[str, str] = {
@@ -155,10 +166,25 @@ def dask_client(scheduler: str, workers: int, processes: bool = True) -> Iterato
                     yield client
                 finally:
                     client.close()
-            finally:
+            except BaseException as exc:  # Ctrl-C or an error: stop now, not after the cells
+                if isinstance(exc, KeyboardInterrupt) and processes:
+                    # The workers are this process's children: killed, they need no goodbye
+                    # (a running cell is lost either way; its part is not written).
+                    for child in multiprocessing.active_children():
+                        child.kill()
+                with suppress(Exception):  # a close that times out must not hide why
+                    cluster.close(timeout=CLOSE_TIMEOUT_S)
+                raise
+            else:
                 cluster.close()
     else:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(
+                f"--scheduler {scheduler}: no Dask scheduler answered within "
+                f"{CONNECT_TIMEOUT_S:g} s ({type(exc).__name__})"
+            ) from None
         try:
             client.register_plugin(plugin)
             yield client
@@ -241,23 +267,26 @@ def execute(
     start = time.perf_counter()
     out = Path(out_dir)
     parts = out / "parts"
-    parts.mkdir(parents=True, exist_ok=True)
-    write_json(
-        out / "cells.json",
-        {
-            "sweep": sweep.name,
-            "results_version": RESULTS_VERSION,
-            "cells": [{"cell_id": c.cell_id, **c.params} for c in sweep.cells],
-        },
-    )
-    done = done_cells([c.cell_id for c in sweep.cells], parts)
+    done = done_cells([c.cell_id for c in sweep.cells], parts) if parts.is_dir() else set()
     todo = [c for c in sweep.cells if c.cell_id not in done]
     skipped = len(sweep.cells) - len(todo)
     failed: dict[str, str] = {}
     threads: dict[str, Any] = {}
     task = runner or run_cell
-    if todo:
-        with dask_client(scheduler, workers, processes) as client, _progress(progress) as bar:
+    with ExitStack() as stack:
+        # The cluster first: a scheduler that does not answer leaves no file behind.
+        client = stack.enter_context(dask_client(scheduler, workers, processes)) if todo else None
+        parts.mkdir(parents=True, exist_ok=True)
+        write_json(
+            out / "cells.json",
+            {
+                "sweep": sweep.name,
+                "results_version": RESULTS_VERSION,
+                "cells": [{"cell_id": c.cell_id, **c.params} for c in sweep.cells],
+            },
+        )
+        if client is not None:
+            bar = stack.enter_context(_progress(progress))
             threads = dict(client.run(thread_report))
             bar.start(len(sweep.cells), skipped)
             futures = {
@@ -266,16 +295,23 @@ def execute(
                 ): cell
                 for cell in todo
             }
-            for future in as_completed(futures):
-                cell = futures[future]
-                try:
-                    row = future.result()
-                except Exception as exc:  # a cell that failed for good: report, go on
-                    failed[cell.cell_id] = f"{type(exc).__name__}: {exc}".splitlines()[0]
-                else:
-                    write_part(parts, row)
-                bar.advance()
-                future.release()
+            try:
+                for future in as_completed(futures):
+                    cell = futures[future]
+                    try:
+                        row = future.result()
+                    except Exception as exc:  # a cell that failed for good: report, go on
+                        failed[cell.cell_id] = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                    else:
+                        write_part(parts, row)
+                    bar.advance()
+                    future.release()
+            except KeyboardInterrupt:
+                # Said at once: closing the workers takes a moment (CLOSE_TIMEOUT_S at most).
+                print("sweep: interrupted: stopping the workers ...", file=sys.stderr, flush=True)
+                with suppress(Exception):  # a remote scheduler's workers stop too
+                    client.cancel(list(futures), force=True)
+                raise
     results: Path | None = None
     if not failed:
         results = consolidate([c.cell_id for c in sweep.cells], parts, out / "results.parquet")

@@ -30,10 +30,10 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, BeforeValidator, TypeAdapter, ValidationError, WithJsonSchema
 
 from uavcine.loop.dynamics import DYNAMICS, M210_Z30, TELEPORT
-from uavcine.model.camera import DEFAULT_FPS
+from uavcine.model.camera import DEFAULT_FPS, MAX_FPS
 from uavcine.model.feasibility import PAPER_W, RULES
 from uavcine.model.motions import MotionType
-from uavcine.model.shots import ShotType
+from uavcine.model.shots import MAX_DISTANCE_M, MAX_TARGET_RADIUS_M, ShotType
 from uavcine.model.tracker_models import TRACKER_MODEL_NAMES
 from uavcine.sources.raw_track import DEFAULT_MAX_GAP_S
 from uavcine.util.errors import describe_error, suggest
@@ -193,7 +193,7 @@ class Param:
 
 
 PARAMETERS: tuple[Param, ...] = (
-    Param("fps", bounded(0, 1000, lo_open=True), DEFAULT_FPS, True, "frame rate F [Hz]"),
+    Param("fps", bounded(0, MAX_FPS, lo_open=True), DEFAULT_FPS, True, "frame rate F [Hz]"),
     # The paper gives no noise. With the adaptive R_max the failure threshold is a target
     # displacement of about 1.5 m (LS), 1.44 m (MCU) and 0.53 m (CU) in one frame (docs/model.md),
     # and predicting by uniform linear motion from white noise errs by about sqrt(5) sigma per
@@ -210,7 +210,11 @@ PARAMETERS: tuple[Param, ...] = (
     ),
     Param("noise_model", Literal["white", "gnss"], "white", False, "white or gnss"),
     Param(
-        "target_radius", bounded(0, 100, lo_open=True), 1.0, True, "target sphere radius R_t [m]"
+        "target_radius",
+        bounded(0, MAX_TARGET_RADIUS_M, lo_open=True),
+        1.0,
+        True,
+        "target sphere radius R_t [m]",
     ),
     Param(
         "w",
@@ -326,7 +330,7 @@ PARAMETERS: tuple[Param, ...] = (
     Param("seed", bounded(0, 2**63 - 1, integer=True), 0, False, "seed of the noise draws"),
     Param(
         "distance",
-        bounded(0, 10_000, lo_open=True),
+        bounded(0, MAX_DISTANCE_M, lo_open=True),
         30.0,
         True,
         "mean camera-to-target distance [m]: the protocol motion's lengths scaled by it / 30",

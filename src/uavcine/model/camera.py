@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from uavcine.util.validation import positive_float
 
-__all__ = ["DEFAULT_FPS", "ZENMUSE_Z30", "Camera"]
+__all__ = ["DEFAULT_FPS", "MAX_CROP_FACTOR", "MAX_FPS", "ZENMUSE_Z30", "Camera"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,6 +67,14 @@ class Camera:
 #: The video frame rate F [Hz] of the paper's evaluation, the default of every tool (video at
 #: 30 fps; uavcine.loop.params builds its parameter table from it).
 DEFAULT_FPS = 30.0
+
+#: The highest frame rate F any tool takes [Hz]: high-speed video is a few hundred; 1e308 Hz is
+#: a typo that would overflow Eq (1) (uavcine.loop.params bounds ``fps`` by it).
+MAX_FPS = 1000.0
+
+#: The largest crop factor (35 mm film diagonal / sensor diagonal) a DJI SRT's focal_len is
+#: converted with: a phone's 1/3.2" sensor has 7.6, nothing that flies has 20.
+MAX_CROP_FACTOR = 20.0
 
 ZENMUSE_Z30 = Camera(
     width_px=1920,

@@ -43,6 +43,9 @@ from uavcine.model.geometry import pixel_size_pair
 from uavcine.util.validation import FloatArray, as_finite, as_positive, as_vectors, positive_float
 
 __all__ = [
+    "MAX_DEVIATION_M_S",
+    "MAX_PIXEL_SIZE_M",
+    "MAX_R_MAX_PX",
     "fmax_chase",
     "fmax_chase_printed",
     "fmax_flyby",
@@ -55,6 +58,14 @@ __all__ = [
     "fmax_vts_printed",
     "max_focal_length",
 ]
+
+#: The realistic ranges of Eq (1)'s inputs, for the front ends (the ``fmax`` command's options;
+#: the distances' are :data:`uavcine.model.shots.MAX_DISTANCE_M`): a search radius wider than
+#: any video [px], a pixel of a millimetre [m], a deviation of the prediction faster than any
+#: subject a drone follows [m/s]. Beyond them Eq (1) overflows.
+MAX_R_MAX_PX = 100_000.0
+MAX_PIXEL_SIZE_M = 1e-3
+MAX_DEVIATION_M_S = 1_000.0
 
 _CHUNK = 16384  # rows per block: the block of x and q and 7 work rows (1.7 MB) stay in L2
 

@@ -21,6 +21,9 @@ from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.util.validation import FloatArray, as_positive
 
 __all__ = [
+    "MAX_COVERAGE",
+    "MAX_DISTANCE_M",
+    "MAX_TARGET_RADIUS_M",
     "SHOT_TYPES",
     "ShotType",
     "coverage_for_focal_length",
@@ -79,6 +82,14 @@ _BOUNDS: dict[ShotType, tuple[float, float, float]] = {
     ShotType.CU: (0.75, np.inf, 0.85),
 }
 SHOT_TYPES: tuple[ShotType, ...] = tuple(ShotType)
+
+#: The realistic ranges of Eq (14)'s inputs, for the front ends (uavcine.loop.params bounds its
+#: ``distance`` and ``target_radius`` by them, the geometry commands their options): a camera
+#: 10 km from its subject, or a subject 100 m in radius, is a typo.
+MAX_DISTANCE_M = 10_000.0
+MAX_TARGET_RADIUS_M = 100.0
+#: A coverage is a fraction of the frame height: (0, 1].
+MAX_COVERAGE = 1.0
 _EDGES = np.array([s.coverage_min for s in SHOT_TYPES[1:]])
 
 
@@ -127,7 +138,7 @@ def focal_length_for_coverage(
     coverage : array_like, shape (...)
         c_s, a fraction of the frame height (> 0).
     distance : array_like, shape (...)
-        Camera-to-target-centre distance z [m] (> 0; > R_t with ``exact``).
+        Camera-to-target-centre distance z [m] (> R_t: the camera outside the subject).
     target_radius : array_like, shape (...)
         Sphere radius R_t [m] (> 0).
     camera : Camera
@@ -140,6 +151,12 @@ def focal_length_for_coverage(
     ndarray, shape (...)
         f_s [m].
 
+    Raises
+    ------
+    ValueError
+        For non-finite or non-positive input, or a camera inside or on the sphere (z <= R_t),
+        where no focal length frames the subject (Eq 14 would still give a number).
+
     Examples
     --------
     >>> round(float(focal_length_for_coverage(0.85, 30.0, 1.0)), 5)  # CU at 30 m, Zenmuse Z30
@@ -148,7 +165,7 @@ def focal_length_for_coverage(
     c = as_positive(coverage, "coverage")
     z = as_positive(distance, "distance")
     r = as_positive(target_radius, "target_radius")
-    depth = _silhouette_depth(z, r) if exact else z
+    depth = _silhouette_depth(z, r) if exact else _outside(z, r)
     return np.asarray(c * camera.height_px * camera.pixel_height * depth / (2.0 * r))
 
 
@@ -171,12 +188,18 @@ def coverage_for_focal_length(
     return np.asarray(2.0 * r * f / (camera.height_px * camera.pixel_height * depth))
 
 
-def _silhouette_depth(z: FloatArray, r: FloatArray) -> FloatArray:
-    """sqrt(z^2 - R_t^2), rejecting a camera inside or on the sphere."""
+def _outside(z: FloatArray, r: FloatArray) -> FloatArray:
+    """``z``, rejecting a camera inside or on the sphere (z <= R_t)."""
     inside = z <= r
     if inside.any():
         bad = float(np.broadcast_to(z, inside.shape)[inside].ravel()[0])
         raise ValueError(
-            f"'distance' must exceed 'target_radius' for the exact silhouette: {bad!r}"
+            f"'distance' must exceed 'target_radius' (the camera is inside the subject): {bad!r}"
         )
+    return z
+
+
+def _silhouette_depth(z: FloatArray, r: FloatArray) -> FloatArray:
+    """sqrt(z^2 - R_t^2), rejecting a camera inside or on the sphere."""
+    _outside(z, r)
     return np.sqrt(z * z - r * r)

@@ -32,7 +32,10 @@ from pymavlink.dialects.v20 import common as mavlink  # type: ignore[import-unty
 
 from uavcine.util.io import atomic_path
 
-__all__ = ["ZoomCommand", "write_zoom_tlog", "zoom_commands"]
+__all__ = ["MAX_TIME_US", "ZoomCommand", "write_zoom_tlog", "zoom_commands"]
+
+#: The latest time a ``.tlog`` record holds [us since the epoch]: its 8-byte unsigned field.
+MAX_TIME_US = 2**64 - 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,6 +59,12 @@ def zoom_commands(
         raise ValueError("'t' must be finite and 'focal' finite and > 0")
     if not deadband_mm >= 0:
         raise ValueError(f"'deadband_mm' must be >= 0: {deadband_mm}")
+    span_us = round(float(times.max()) * 1e6) if times.size else 0
+    if not 0 <= start_us <= MAX_TIME_US - max(span_us, 0):
+        raise ValueError(
+            f"'start_us' must be in [0, 2^64 - 1] us with the schedule's {span_us} us added "
+            f"(a .tlog record's time): {start_us}"
+        )
     out: list[ZoomCommand] = []
     last = math.nan
     for ti, fi in zip(times.tolist(), f_mm.tolist(), strict=True):

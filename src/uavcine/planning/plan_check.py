@@ -78,7 +78,13 @@ from uavcine.planning.plan_json import ShotCheck, num, shot_json
 from uavcine.planning.plan_target import PlanTarget, load_target
 from uavcine.planning.plans import WARMUP_FRAMES, Plan, ShotSpec, check_merge_gap, load_plan
 from uavcine.sources.sensors import GaussMarkovGNSS, measure
-from uavcine.util.io import write_json, write_table
+from uavcine.util.io import (
+    atomic_path,
+    deferred_renames,
+    immediate_renames,
+    write_json,
+    write_table,
+)
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -523,17 +529,22 @@ def write_check(
     staging = Path(tempfile.mkdtemp(prefix=".check-", suffix=".tmp", dir=out))
     done = False
     try:
-        staged = {"timeline": write_timeline(check.timeline, staging / timeline)}
-        write_json(staging / "summary.json", check.summary())
-        staged["summary"] = staging / "summary.json"
-        if report:
-            staged.update(report(check, staging))
+        with immediate_renames():  # the staging folder's files are there at once
+            staged = {"timeline": write_timeline(check.timeline, staging / timeline)}
+            write_json(staging / "summary.json", check.summary())
+            staged["summary"] = staging / "summary.json"
+            if report:
+                staged.update(report(check, staging))
         final = {key: out / path.name for key, path in staged.items()}
         for key, path in final.items():
             if path.is_dir():
                 raise IsADirectoryError(f"{path}: is a folder, so the {key} cannot be written")
-        for key, path in staged.items():
-            os.replace(path, final[key])
+        # Each file moves beside its name and all are renamed together (with the run's other
+        # files when the caller defers the renames: uavcine.util.io.deferred_renames).
+        with deferred_renames():
+            for key, path in staged.items():
+                with atomic_path(final[key]) as tmp:
+                    os.replace(path, tmp)
         done = True
         return final
     finally:

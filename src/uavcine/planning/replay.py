@@ -86,6 +86,10 @@ CLIP_FRAMES = 40_000
 _CLOSE = 1.01
 
 
+#: The largest ``offset_s`` [s] (317 years: any two clocks; 1e308 rounds all times to one).
+MAX_OFFSET_S = 1e10
+
+
 @dataclass(frozen=True, slots=True)
 class ReplayOptions:
     """How to replay (see :func:`replay`).

@@ -79,6 +79,29 @@ def nonnegative_float(value: float, name: str) -> float:
     return out
 
 
+def in_range(
+    value: float,
+    name: str,
+    lo: float,
+    hi: float,
+    *,
+    lo_open: bool = False,
+    hi_open: bool = False,
+) -> float:
+    """Return ``value`` as a finite float in [lo, hi] (open ends as asked); a ``ValueError``
+    ``"<name>: must be in (lo, hi]: value"`` otherwise (the wording of
+    :func:`uavcine.loop.params.check`, for front ends that load no pydantic)."""
+    left, right = "(" if lo_open else "[", ")" if hi_open else "]"
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: must be a number: {value!r}") from None
+    ok = math.isfinite(out) and (lo < out if lo_open else lo <= out)
+    if not (ok and (out < hi if hi_open else out <= hi)):
+        raise ValueError(f"{name}: must be in {left}{lo:g}, {hi:g}{right}: {out!r}")
+    return out
+
+
 def not_bool(value: object) -> object:
     """``value`` unchanged unless it is a boolean: ``true`` in a YAML file is not the number 1.
 

@@ -245,7 +245,7 @@ def test_unknown_suffix_and_missing_file(tmp_path: Path) -> None:
     with pytest.raises(TrackError, match="unknown track format") as exc:
         read_track(tmp_path / "track.kml")
     _assert_names_file(exc, "track.kml")
-    with pytest.raises(TrackError, match="no such file") as exc:
+    with pytest.raises(TrackError, match="no such track file") as exc:
         read_track(tmp_path / "absent.gpx")
     _assert_names_file(exc, "absent.gpx")
 
@@ -264,7 +264,7 @@ def test_suffix_is_case_insensitive(tmp_path: Path) -> None:
         ("t,lat,lon,alt\n0,45,7,100\n1,45,abc,100\n", "line 3: 'lon' is not a number"),
         ("t,lat,lon\n0,45,7\n\n2,45,nan\n", "line 4: 'lon' must be finite"),
         ("t,lat,lon\n0,45,7\n1,45\n", "line 3 has 2 fields"),
-        ("t,lat,lon\n0,95,7\n", "line 2: 'lat' out of range"),
+        ("t,lat,lon\n0,95,7\n", r"line 2: 'lat' out of \[-90, 90\]: 95.0"),
         ("t,lat,lon\n", "no data rows"),
         ("t,lat,lon,alt\n0,0,0,100\n1,0,0,100\n2,0.0,-0,100\n", "all 3 rows are at lat 0, lon 0"),
         ("", "empty CSV"),

@@ -16,6 +16,7 @@ The random sample is drawn from ``SeedSequence([seed, crc32("random")])``. A swe
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -42,6 +43,7 @@ from pydantic import (
 from uavcine.estimation.estimators import ESTIMATOR_KINDS, ESTIMATORS, EstimatorSpec
 from uavcine.loop.params import PARAMS, Q_ESTIMATORS, Param, bounded, default
 from uavcine.loop.protocol import default_tracks
+from uavcine.sources.readers import TrackError, read_track
 from uavcine.util.errors import describe_error, field_path
 from uavcine.util.loader import DocumentError, load_document
 from uavcine.vision.trackers import TRACKER_NAMES
@@ -482,11 +484,30 @@ def _check_track(track: str, base_dir: Path, data: DataSettings, where: str) -> 
         raise SweepError(f"{where}: track 'synthetic' needs data.synthetic > 0")
     if track in TRACK_SETS:
         return
-    if track_file(track, base_dir) is None:
+    found = track_file(track, base_dir)
+    if found is None:
         raise SweepError(
             f"{where}: no such track file {track!r} (give synthetic, shipped, all, a shipped "
             "track's file name, or a path relative to the sweep file)"
         )
+    # Read it now, before any worker starts: a file that is not a track (or not a usable one)
+    # is the spec's error, not a failed cell after the cluster's start-up.
+    st = found.stat()
+    problem = _track_problem(found, st.st_mtime_ns, st.st_size)
+    if problem is not None:
+        raise SweepError(f"{where}: {problem}")
+
+
+@functools.lru_cache(maxsize=64)
+def _track_problem(path: Path, mtime_ns: int, size: int) -> str | None:
+    """What is wrong with a track file (None: it reads), once per file version: a random
+    section names the same file in many samples."""
+    del mtime_ns, size  # the cache key: a file rewritten since is read again
+    try:
+        read_track(path)
+    except TrackError as exc:
+        return str(exc)
+    return None
 
 
 def track_file(track: str, base_dir: Path) -> Path | None:

@@ -148,8 +148,11 @@ def place(
         flown = commanded
         look = look_at_rotation(-x_plan)  # cam_from_tcs, (M, 3, 3)
     else:
-        w = max(1, min(p_pred.shape[1] - 1, round(config.fps)))
-        v0 = (p_pred[:, w] - p_pred[:, 0]) * (config.fps / w)
+        # The entry velocity over the first second (fewer frames in a short clip). A clip of one
+        # decision has no displacement to measure, and needs none: the UAV starts at its first
+        # setpoint and v0 only shapes the frames after it.
+        w = min(p_pred.shape[1] - 1, round(config.fps))
+        v0 = (p_pred[:, w] - p_pred[:, 0]) * (config.fps / w) if w > 0 else None
         flown = fly(commanded, config.fps, limits, v0=v0)
         pan, tilt = point_gimbal(flown, p_pred, config.fps, limits)
         # cam_from_tcs = cam_from_wcs @ wcs_from_tcs, (C, M, 3, 3)

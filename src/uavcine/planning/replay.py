@@ -56,7 +56,7 @@ from uavcine.model.shots import (
     focal_length_for_coverage,
 )
 from uavcine.planning.replay_motion import motion_labels
-from uavcine.sources.flight import Fixes, FlightError, FlightLog, fixes_enu
+from uavcine.sources.flight import Fixes, FlightError, FlightLog, fixes_enu, near_flight
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES, resample
 from uavcine.util.validation import FloatArray, finite_float, positive_float
 
@@ -328,9 +328,11 @@ def replay(
     hi = min(drone.time_s[-1], sub.time_s[-1])
     if not hi > lo:
         raise FlightError(
-            f"{log.path}: the drone ({_span(drone.time_s)}) and the subject "
-            f"({_span(sub.time_s)}, log clock) never overlap in time (shift with --offset)"
+            f"{log.path}: the drone ({_span(drone.time_s)}) and the subject's track "
+            f"{sub.source} ({_span(sub.time_s)}, log clock) never overlap in time (shift with "
+            "--offset)"
         )
+    sub = near_flight(sub, drone.time_s, opt.max_gap_s)  # the same replay, less memory
     d_enu, s_enu, alt_note = common_frame(drone, sub, lo)
     if alt_note:
         notes.append(alt_note)

@@ -31,6 +31,7 @@ __all__ = [
     "file_error",
     "fixes_enu",
     "missing_subject",
+    "near_flight",
     "one_line",
 ]
 
@@ -199,6 +200,26 @@ def fixes_enu(fixes: Fixes, ref: tuple[float, float, float]) -> FloatArray:
         fixes.lat_deg, fixes.lon_deg, fixes.alt_m, *ref, deg=True
     )
     return np.column_stack([east, north, up]).astype(np.float64)
+
+
+def near_flight(sub: Fixes, t_drone: FloatArray, max_gap_s: float) -> Fixes:
+    """The subject's fixes within ``max_gap_s`` + 1 s of the drone's times ``t_drone`` (N,)
+    [s], and one more each side, as views.
+
+    The replay reads only fixes within ``max_gap_s`` of a stretch's ends, so its result is the
+    same, and a day-long track is not converted to ENU and held whole (issue 19: a 50 MB track
+    took 18x its size).
+    """
+    pad = max_gap_s + 1.0
+    t = sub.time_s
+    i0 = max(int(np.searchsorted(t, t_drone[0] - pad, side="left")) - 1, 0)
+    i1 = min(int(np.searchsorted(t, t_drone[-1] + pad, side="right")) + 1, t.size)
+    if i0 == 0 and i1 == t.size:
+        return sub
+    cut = slice(i0, i1)
+    return Fixes(
+        t[cut], sub.lat_deg[cut], sub.lon_deg[cut], sub.alt_m[cut], sub.alt_ref, sub.source
+    )
 
 
 def one_line(exc: BaseException) -> str:

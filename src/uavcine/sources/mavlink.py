@@ -20,8 +20,11 @@ with the ground station's Unix time [us], which is the clock used (``utc_offset_
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import io
-from collections.abc import Iterable
+import os
+import sys
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +54,38 @@ _TLOG_TYPES = (
 )
 
 
+@contextlib.contextmanager
+def _quiet() -> Iterator[None]:
+    """Swallow what pymavlink prints on stdout and stderr, its compiled indexer's too.
+
+    The indexer (``dfindexer``) writes with C stdio, past ``sys.stdout``: its buffer is flushed
+    into /dev/null while the process's descriptors 1 and 2 point there, before they are put
+    back (else it surfaced when the process exited, after our own one-line error).
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    _flush_c_stdio()
+    saved = (os.dup(1), os.dup(2))
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
+    finally:
+        _flush_c_stdio()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
+
+
+def _flush_c_stdio() -> None:
+    # No C library to call (not on POSIX): nothing of it is buffered either.
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).fflush(None)
+
+
 def read_dataflash(path: str | Path) -> FlightLog:
     """Read an ArduPilot DataFlash ``.bin`` log (module docstring).
 
@@ -65,7 +100,9 @@ def read_dataflash(path: str | Path) -> FlightLog:
             raise file_error(file, "not an ArduPilot DataFlash log (no FMT message at the start)")
     rows: dict[str, list[dict[str, Any]]] = {t: [] for t in _DF_TYPES}
     try:
-        with contextlib.redirect_stdout(io.StringIO()):  # pymavlink prints progress and warnings
+        # pymavlink prints progress on stdout and "unknown msg type ..." on stderr: the error
+        # that follows (or the log read) says what matters, in one line.
+        with _quiet():
             log = DFReader.DFReader_binary(str(file), zero_time_base=False)
             try:
                 for msg in _messages(log, _DF_TYPES):
@@ -109,7 +146,7 @@ def read_tlog(path: str | Path) -> FlightLog:
     file = Path(path)
     rows: dict[str, list[tuple[float, Any]]] = {t: [] for t in _TLOG_TYPES}
     try:
-        with contextlib.redirect_stdout(io.StringIO()):
+        with _quiet():
             log = mavutil.mavlogfile(str(file), robust_parsing=True)
             try:
                 for msg in _messages(log, _TLOG_TYPES):

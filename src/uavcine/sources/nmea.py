@@ -25,6 +25,7 @@ import numpy as np
 import pynmea2  # type: ignore[import-untyped]
 
 from uavcine.sources.raw_track import RawTrack, TrackError, TrackWarning, build_track
+from uavcine.sources.track_checks import check_columns
 
 __all__ = ["NMEA_SUFFIXES", "looks_like_nmea", "read_nmea"]
 
@@ -126,11 +127,13 @@ def read_nmea(path: str | Path) -> list[RawTrack]:
             stacklevel=3,
         )
         t_unix = t
+    lat_a, lon_a, alt_a = np.array(lat), np.array(lon), np.array(alt)
+    check_columns(file, t_unix, lat_a, lon_a, alt_a, row="fix")  # fixes (epochs) from 1
     track = build_track(
         t_unix,
-        np.array(lat),
-        np.array(lon),
-        np.array(alt),
+        lat_a,
+        lon_a,
+        alt_a,
         None,
         f"{file.name}#0",
         None,

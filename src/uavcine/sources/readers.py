@@ -12,12 +12,13 @@ that starts with the file; a FIT file cut short is used up to the cut with one
 
 from __future__ import annotations
 
+import array
 import csv
 import dataclasses
-import io
+import itertools
 import os
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from importlib import resources
 from itertools import compress
@@ -31,6 +32,8 @@ from garmin_fit_sdk import Decoder, Stream
 
 from uavcine.sources.nmea import NMEA_SUFFIXES, looks_like_nmea, read_nmea
 from uavcine.sources.raw_track import RawTrack, TrackError, TrackWarning, build_track
+from uavcine.sources.track_checks import check_columns, check_enough_fixes
+from uavcine.util.loader import regular_file
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -96,9 +99,10 @@ def read_track(path: str | os.PathLike[str]) -> list[RawTrack]:
     if reader is None:
         known = ", ".join(sorted([*_READERS, ".log", ".nmea", ".txt"]))
         raise TrackError(f"{file}: unknown track format {file.suffix!r} (expected one of {known})")
-    if not file.is_file():
-        raise TrackError(f"{file}: no such file")
-    return reader(file)
+    regular_file(file, what="track", error=TrackError)  # a FIFO would block the reader
+    tracks = reader(file)
+    check_enough_fixes(file, tracks)
+    return tracks
 
 
 def data_path(name: str) -> Path:
@@ -171,6 +175,7 @@ def _fit_tracks(
     alt = _prefer(_fit_column(records, "enhanced_altitude"), _fit_column(records, "altitude"))
     speed = _prefer(_fit_column(records, "enhanced_speed"), _fit_column(records, "speed"))
     n_fixes = int((np.isfinite(lat) & np.isfinite(lon)).sum())
+    check_columns(path, t, lat, lon, alt, row="record")
 
     sessions = _sorted_sessions(messages.get("session_mesgs", []))
     if sessions:
@@ -234,16 +239,26 @@ def _read_gpx(path: Path) -> list[RawTrack]:
     except (gpxpy.gpx.GPXException, ValueError) as exc:
         raise TrackError(f"{path}: not a GPX file ({_one_line(exc)})") from None
     tracks = []
+    seen = 0  # track points before this <trk>, to number the points of the file from 1
     for k, trk in enumerate(gpx.tracks):
         # Segments of one <trk> are concatenated: the gap between them is split off later.
-        points = [p for seg in trk.segments for p in seg.points if p.time is not None]
+        every = [p for seg in trk.segments for p in seg.points]
+        timed = [i for i, p in enumerate(every) if p.time is not None]
+        numbers = np.array(timed, dtype=np.intp) + seen + 1
+        seen += len(every)
+        points = [every[i] for i in timed]
         if not points:
             continue
+        t = np.array([_unix_s(p.time) for p in points], dtype=np.float64)
+        lat = np.array([p.latitude for p in points], dtype=np.float64)
+        lon = np.array([p.longitude for p in points], dtype=np.float64)
+        alt = np.array([p.elevation for p in points], dtype=np.float64)
+        check_columns(path, t, lat, lon, alt, row="point", numbers=numbers)
         track = build_track(
-            np.array([_unix_s(p.time) for p in points], dtype=np.float64),
-            np.array([p.latitude for p in points], dtype=np.float64),
-            np.array([p.longitude for p in points], dtype=np.float64),
-            np.array([p.elevation for p in points], dtype=np.float64),
+            t,
+            lat,
+            lon,
+            alt,
             None,
             f"{path.name}#{k}",
             trk.type or None,
@@ -259,40 +274,22 @@ def _read_gpx(path: Path) -> list[RawTrack]:
 # --- CSV -------------------------------------------------------------------------------------
 
 
+#: Data rows a CSV track is parsed in at a time: the text of one block (a few MB) is all that is
+#: held besides the typed columns, so a 50 MB track peaks near its columns' size, not 18x the
+#: file (issue 19: a list of 1 M rows of strings).
+_CSV_BLOCK_ROWS = 10_000
+
+
 def _read_csv(path: Path) -> list[RawTrack]:
-    rows = list(csv.reader(io.StringIO(_read_text(path))))
-    if not rows:
-        raise TrackError(f"{path}: empty CSV file (expected a header 't,lat,lon[,alt]')")
-    header = [name.strip().lower() for name in rows[0]]
-    missing = [name for name in _CSV_REQUIRED if name not in header]
-    if missing:
-        raise TrackError(f"{path}: CSV header lacks column(s) {', '.join(missing)}: {rows[0]}")
-    body = rows[1:]
-    lengths = np.fromiter(map(len, body), dtype=np.intp, count=len(body))
-    line_no = np.arange(2, len(body) + 2)  # 1-based, the header is line 1
-    filled = lengths > 0  # csv.reader yields [] for blank lines
-    ragged = filled & (lengths != len(header))
-    if ragged.any():
-        i = int(np.argmax(ragged))
+    try:
+        with path.open(encoding="utf-8-sig", newline="") as fh:
+            t, lat, lon, alt, lines = _csv_columns(path, csv.reader(fh))
+    except UnicodeDecodeError as exc:
         raise TrackError(
-            f"{path}: line {line_no[i]} has {lengths[i]} fields, the header has {len(header)}"
-        )
-    if not filled.any():
-        raise TrackError(f"{path}: CSV file has a header but no data rows")
-    table = np.array(list(compress(body, filled)), dtype=str)
-    lines = line_no[filled]
-
-    def column(name: str, empty: str | None = None) -> FloatArray:
-        return _csv_column(path, table[:, header.index(name)], name, lines, empty)
-
-    t, lat, lon = column("t"), column("lat"), column("lon")
-    # An empty alt cell is a missing altitude (filled like a FIT record without one).
-    alt = column("alt", empty="nan") if "alt" in header else np.full(t.shape, np.nan)
-    for name, values, limit in (("lat", lat, 90.0), ("lon", lon, 180.0)):
-        bad = np.abs(values) > limit
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise TrackError(f"{path}: line {lines[i]}: '{name}' out of range: {values[i]!r}")
+            f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})"
+        ) from None
+    # A hand-written file: its times must strictly increase (no device repeats a fix there).
+    check_columns(path, t, lat, lon, alt, row="line", numbers=lines, strict=True, time_name="t")
     track = build_track(t, lat, lon, alt, None, f"{path.name}#0", None)
     if track is None:  # every row is a finite fix in range, so all of them are at (0, 0)
         raise TrackError(
@@ -302,6 +299,66 @@ def _read_csv(path: Path) -> list[RawTrack]:
     if not track.start_unix_s > _UNIX_AFTER_S:  # 't' on the file's own clock, not Unix time
         track = dataclasses.replace(track, start_unix_s=float("nan"))
     return [track]
+
+
+def _csv_columns(
+    path: Path, reader: Iterator[list[str]]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, np.ndarray]:
+    """The columns t, lat, lon, alt (N,) of a CSV track and each row's line number, parsed in
+    blocks of :data:`_CSV_BLOCK_ROWS` rows."""
+    first = next(reader, None)
+    if first is None:
+        raise TrackError(f"{path}: empty CSV file (expected a header 't,lat,lon[,alt]')")
+    header = [name.strip().lower() for name in first]
+    missing = [name for name in _CSV_REQUIRED if name not in header]
+    if missing:
+        raise TrackError(f"{path}: CSV header lacks column(s) {', '.join(missing)}: {first}")
+    names = [*_CSV_REQUIRED, *(["alt"] if "alt" in header else [])]
+    # Growable typed buffers (numpy views them without a copy at the end): the columns are
+    # held once, not once in blocks and again concatenated.
+    cols = {name: array.array("d") for name in names}
+    line_buf = array.array("i")  # C int line numbers (2^31 lines: a file of ~100 GB)
+    next_line = 2  # 1-based, the header is line 1
+    while block := list(itertools.islice(reader, _CSV_BLOCK_ROWS)):
+        values, lines = _csv_block(path, block, header, names, next_line)
+        next_line += len(block)
+        for name in names:
+            cols[name].frombytes(values[name].tobytes())
+        line_buf.frombytes(lines.astype(np.intc).tobytes())
+    if not line_buf:
+        raise TrackError(f"{path}: CSV file has a header but no data rows")
+    t, lat, lon = (np.frombuffer(cols[name], dtype=np.float64) for name in _CSV_REQUIRED)
+    # An empty alt cell is a missing altitude (filled like a FIT record without one).
+    alt = (
+        np.frombuffer(cols["alt"], dtype=np.float64) if "alt" in names else np.full(t.shape, np.nan)
+    )
+    return t, lat, lon, alt, np.frombuffer(line_buf, dtype=np.intc)
+
+
+def _csv_block(
+    path: Path, body: list[list[str]], header: list[str], names: list[str], first_line: int
+) -> tuple[dict[str, FloatArray], np.ndarray]:
+    """One block of data rows as float columns, and the line numbers of its non-blank rows."""
+    lengths = np.fromiter(map(len, body), dtype=np.intp, count=len(body))
+    line_no = np.arange(first_line, first_line + len(body))
+    filled = lengths > 0  # csv.reader yields [] for blank lines
+    ragged = filled & (lengths != len(header))
+    if ragged.any():
+        i = int(np.argmax(ragged))
+        raise TrackError(
+            f"{path}: line {line_no[i]} has {lengths[i]} fields, the header has {len(header)}"
+        )
+    lines = line_no[filled]
+    if not filled.any():
+        return {name: np.empty(0) for name in names}, lines
+    table = np.array(list(compress(body, filled)), dtype=str)
+    cols = {
+        name: _csv_column(
+            path, table[:, header.index(name)], name, lines, "nan" if name == "alt" else None
+        )
+        for name in names
+    }
+    return cols, lines
 
 
 def _csv_column(

@@ -31,6 +31,7 @@ from uavcine.sources.readers import (
     read_track,
     shipped_tracks,
 )
+from uavcine.sources.track_checks import MIN_FIXES
 from uavcine.util.validation import (
     FloatArray,
     as_finite,
@@ -42,9 +43,12 @@ from uavcine.util.validation import (
 __all__ = [
     "DEFAULT_MAX_GAP_S",
     "DEFAULT_SMOOTHING_S",
+    "MAX_SMOOTHING_S",
+    "MIN_FIXES",
     "RawTrack",
     "TrackError",
     "TrackWarning",
+    "check_smoothing",
     "data_path",
     "find_glitches",
     "load_trajectories",
@@ -67,9 +71,19 @@ BoolArray = NDArray[np.bool_]
 #: and is ~30 times slower.
 DEFAULT_SMOOTHING_S = 4.0
 
+#: Largest smoothing period [s] (1 h): it already flattens a 10 min ride to a near-straight
+#: line, and ``(smoothing / 2 pi)**4`` stays far from overflowing (1e308 s would overflow).
+MAX_SMOOTHING_S = 3600.0
 
-#: The smoothing spline needs at least this many fixes (scipy's make_smoothing_spline).
-MIN_FIXES = 5
+
+def check_smoothing(value: float, name: str = "smoothing") -> float:
+    """A smoothing period [s] in [0, :data:`MAX_SMOOTHING_S`] (ValueError naming ``name``)."""
+    out = float(value)
+    if isinstance(value, bool) or not 0.0 <= out <= MAX_SMOOTHING_S:  # NaN fails too
+        raise ValueError(
+            f"'{name}' must be a number of seconds in [0, {MAX_SMOOTHING_S:g}]: {value!r}"
+        )
+    return out
 
 
 def to_enu(raw: RawTrack, ref: tuple[float, float, float] | None = None) -> FloatArray:
@@ -234,7 +248,7 @@ def resample(
     fps = positive_float(fps, "fps")
     if t.size < MIN_FIXES:
         raise ValueError(f"'time_s' must hold at least {MIN_FIXES} fixes: got {t.size}")
-    lam = None if smoothing is None else (nonnegative_float(smoothing, "smoothing") / math.tau) ** 4
+    lam = None if smoothing is None else (check_smoothing(smoothing) / math.tau) ** 4
     x = t - t[0]
     weights = np.gradient(x)  # mean interval either side of each fix [s]
     # The 1e-9 keeps the last fix when the duration is a whole number of frames.

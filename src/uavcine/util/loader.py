@@ -11,6 +11,13 @@ Rules, the same for both syntaxes:
   growing to gigabytes downstream. An alias-free document within the size limit never reaches
   the node limit.
 * **Nesting** deeper than :data:`MAX_DEPTH` levels is refused.
+* **Tags.** Only the plain-data tags of YAML's core schema (:data:`ALLOWED_TAGS`: mappings,
+  lists, strings, numbers, booleans, null, and the timestamps a plain date resolves to) may
+  appear; ``!!binary``, ``!!set``, ``!!omap``, ``!!pairs``, ``!!python/...`` and custom ``!tags``
+  are refused at the node that carries them.
+* **Files.** Only a regular file is read (a symbolic link to one is fine): a FIFO, a device or a
+  directory is refused before it is opened, so that a pipe with no writer cannot hang the
+  command. A UTF-8 byte-order mark is dropped, for JSON as for YAML.
 * **Errors** are a :class:`DocumentError` (a ``ValueError``) of one line naming the file and,
   for syntax errors, the line and column: ``plan.yaml:12:5: invalid YAML: duplicate key 'seed'``.
 
@@ -30,6 +37,7 @@ import json
 import json.decoder
 import json.scanner
 import os
+import stat
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
@@ -37,12 +45,14 @@ from typing import Any, Literal
 import yaml
 
 __all__ = [
+    "ALLOWED_TAGS",
     "MAX_DEPTH",
     "MAX_DOCUMENT_BYTES",
     "MAX_EXPANDED_NODES",
     "DocumentError",
     "load_document",
     "parse_document",
+    "regular_file",
 ]
 
 #: Largest document read [bytes] (1 MiB): a plan of 10^4 shots fits in it.
@@ -51,6 +61,14 @@ MAX_DOCUMENT_BYTES = 1 << 20
 MAX_EXPANDED_NODES = 1_000_000
 #: Deepest nesting of mappings and lists.
 MAX_DEPTH = 64
+
+#: The YAML tags a document may carry: the core schema's plain data. A timestamp is what a plain
+#: ``2024-05-01`` resolves to (the models then say what they expect); everything else, e.g.
+#: ``!!binary`` (bytes), ``!!set`` or a custom ``!tag``, is refused.
+ALLOWED_TAGS = frozenset(
+    f"tag:yaml.org,2002:{name}"
+    for name in ("map", "seq", "str", "int", "float", "bool", "null", "timestamp")
+)
 
 Syntax = Literal["yaml", "json"]
 
@@ -85,6 +103,7 @@ def load_document(
     """
     p = Path(path)
     name = str(path)
+    regular_file(p, what=what, error=DocumentError)
     try:
         with p.open("rb") as fh:
             raw = fh.read(MAX_DOCUMENT_BYTES + 1)
@@ -98,12 +117,52 @@ def load_document(
             "(1 MiB)"
         )
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # drops a byte-order mark (JSON does not allow one)
     except UnicodeDecodeError as exc:
         raise DocumentError(f"{name}: cannot read the {what}: not UTF-8 text: {exc}") from None
     if syntax is None:
         syntax = "json" if p.suffix.lower() == ".json" else "yaml"
     return parse_document(text, source=name, syntax=syntax)
+
+
+def regular_file(
+    path: str | os.PathLike[str],
+    *,
+    what: str = "document",
+    error: type[ValueError] = ValueError,
+) -> Path:
+    """``path`` if it is a regular file (or a link to one), checked without opening it.
+
+    Opening a FIFO blocks until a writer comes, and a device such as ``/dev/zero`` never ends:
+    both are refused here with one line, ``p.yaml: cannot read the plan: not a regular file (a
+    FIFO)``, raised as ``error`` (a ValueError subclass the caller's messages use).
+
+    Raises
+    ------
+    error
+        Missing file (``no such <what> file``), or not a regular file.
+    """
+    p = Path(path)
+    try:
+        mode = p.stat().st_mode  # follows links: a dangling one is missing
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what} file") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(mode):
+        raise error(f"{path}: cannot read the {what}: not a regular file ({_file_kind(mode)})")
+    return p
+
+
+def _file_kind(mode: int) -> str:
+    kinds = (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    )
+    return next((name for test, name in kinds if test(mode)), "not a file")
 
 
 def parse_document(text: str, *, source: str = "<document>", syntax: Syntax = "yaml") -> Any:
@@ -180,9 +239,12 @@ def _check_expansion(root: yaml.Node) -> None:
             raise _mark_error(node, "an alias refers to the node that contains it")
         if depth > MAX_DEPTH:
             raise _mark_error(node, f"nested more than {MAX_DEPTH} levels deep")
+        if node.tag not in ALLOWED_TAGS:
+            tag = _short_tag(node.tag)
+            raise _mark_error(node, f"the tag {tag!r} is not allowed (plain data only)")
         open_.add(key)
         stack.append((node, depth, True))
-        for child in children:
+        for child in reversed(children):  # the first child is walked first: errors in order
             if id(child) in open_:
                 raise _mark_error(child, "an alias refers to the node that contains it")
             if id(child) not in size:
@@ -195,6 +257,12 @@ def _children(node: yaml.Node) -> list[yaml.Node]:
     if isinstance(node, yaml.SequenceNode):
         return list(node.value)
     return []
+
+
+def _short_tag(tag: str) -> str:
+    """``tag:yaml.org,2002:binary`` -> ``!!binary`` (as written); other tags as they are."""
+    prefix = "tag:yaml.org,2002:"
+    return "!!" + tag.removeprefix(prefix) if tag.startswith(prefix) else tag
 
 
 def _mark_error(node: yaml.Node, problem: str) -> yaml.YAMLError:

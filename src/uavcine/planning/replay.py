@@ -65,7 +65,7 @@ from uavcine.planning.replay_grid import (
 )
 from uavcine.planning.replay_motion import motion_labels
 from uavcine.planning.replay_pointing import pointing_columns
-from uavcine.sources.flight import Fixes, FlightError, FlightLog
+from uavcine.sources.flight import Fixes, FlightError, FlightLog, near_flight
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES
 from uavcine.util.validation import FloatArray, finite_float, positive_float
 
@@ -303,9 +303,11 @@ def replay(
     hi = min(drone.time_s[-1], sub.time_s[-1])
     if not hi > lo:
         raise FlightError(
-            f"{log.path}: the drone ({_span(drone.time_s)}) and the subject "
-            f"({_span(sub.time_s)}, log clock) never overlap in time (shift with --offset)"
+            f"{log.path}: the drone ({_span(drone.time_s)}) and the subject's track "
+            f"{sub.source} ({_span(sub.time_s)}, log clock) never overlap in time (shift with "
+            "--offset)"
         )
+    sub = near_flight(sub, drone.time_s, opt.max_gap_s)  # the same replay, less memory
     frame = common_frame(drone, sub, lo, opt.subject_altitude)
     d_enu, s_enu = frame.drone_enu, frame.subject_enu
     notes.extend(frame.notes)

@@ -43,11 +43,20 @@ def test_the_requested_candidate_is_the_closed_loop_itself(motion: MotionType, r
     res, gi = _run(motion, rule)
     assert gi.rule == CONFIGS[rule].rule
     fin = np.isfinite(res.offset_px)
-    assert (gi.displacement_per_m * res.focal_length)[fin] == pytest.approx(
-        res.offset_px[fin], rel=1e-9
-    )
-    assert np.array_equal(gi.fail[..., -1], res.failure)
-    assert np.array_equal(gi.rule_ok[..., -1], ~res.predicted_failure)
+    f = res.focal_length
+    if gi.rule == "tracker":
+        # The box stays in pixels on a zoom step: D = f_{t+1} u_{t+1} - f_t u_t.
+        prev = np.concatenate([np.zeros((f.shape[0], 1)), f[:, :-1]], axis=1)
+        d = f[..., None] * gi.next_per_m - prev[..., None] * gi.box_per_m
+        assert np.hypot(d[..., 0], d[..., 1])[fin] == pytest.approx(res.offset_px[fin], rel=1e-9)
+    else:
+        assert (gi.displacement_per_m * f)[fin] == pytest.approx(res.offset_px[fin], rel=1e-9)
+    assert np.array_equal(gi.failure(f), res.failure)
+    # The candidates are judged as held since t (f_t = f_{t+1}): the closed loop itself where
+    # the distance, hence the focal length, is constant.
+    if gi.rule == "paper" or motion is not MotionType.FLYBY:
+        assert np.array_equal(gi.fail[..., -1], res.failure)
+        assert np.array_equal(gi.rule_ok[..., -1], ~res.predicted_failure)
     fixed = govern(gi, "fixed")
     assert np.array_equal(fixed.failure, res.failure)
     assert (fixed.shot == ShotType.CU.rank).all()

@@ -85,13 +85,13 @@ def _replay(check: PlanCheck, index: int, estimator: str) -> tuple[np.ndarray, l
     for k in range(first - 3, stop):
         row = k - check.span_start
         uav = (float(tl["uav_e_m"][0]), 0.0, 0.0)
-        # The simulated tracker's box at the previous judged frame, in that frame's pixels
-        # (the timeline has it in the judged frame's: scale by f_t / f_{t+1}).
+        # The simulated tracker's box at the previous judged frame, in that frame's pixels (as
+        # the timeline has it; none before a shot's first judged frame).
         judged = k if lookahead else k + 1
         box = None
         if judged in row_of:
             r = row_of[judged]
-            scale = tl["focal_m"][r - 1] / tl["focal_m"][r] if judged > first else 0.0
+            scale = 1.0 if judged > first else 0.0
             box = (float(tl["box_u_px"][r] * scale), float(tl["box_v_px"][r] * scale))
         d = monitor.update((k - start) / fps, uav, check.target_measured[row], box_offset_px=box)
         if d.reason != "warmup":

@@ -150,10 +150,10 @@ class ClosedLoopResult:
     predicted_failure, failure : ndarray of bool, shape (C, M)
         The rule's prediction f > f_max, and the ground truth offset > R_max.
     box_offset_px : ndarray, shape (C, M, 2)
-        With the tracker-aware rule, frame t's true target image (where the tracker's box is)
-        relative to the principal point, scaled to frame t + 1's focal length [px]; its
-        magnitude per metre of focal length is the rule's a_t, and ``offset_px`` is then the
-        displacement from it. Zeros with the paper's rule and at a clip's first decision.
+        With the tracker-aware rule, frame t's true target image (where the tracker's box is,
+        and where it searches at t + 1 whatever the zoom) relative to the principal point [px];
+        ``offset_px`` is then the displacement from it. Zeros with the paper's rule and at a
+        clip's first decision.
     setpoint : ndarray, shape (C, M, 3)
         The UAV position commanded for frame t + 1, WCS [m] (where a teleporting UAV's receiver
         says it is; a UAV with dynamics flies towards it).

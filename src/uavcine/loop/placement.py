@@ -5,8 +5,8 @@ gimbal, the lens (f_s clamped to the zoom range), R_max, and the ground truth's 
 With the tracker-aware rule (``SimulationConfig.rule == "tracker"``, :mod:`uavcine.model.
 feasibility`) the loop also carries where the tracker's box is at frame t
 (:func:`with_tracker_state`): the true target's image at t, which the box follows while the
-tracker holds. The rule's a_t, the border distance of the tracker's reach and the ground truth's
-displacement (the target's image at t + 1 against the box) come from it.
+tracker holds. The rule's exact limit, the border distance of the tracker's reach and the ground
+truth's displacement (the target's image at t + 1 against the box) come from it.
 
 Arrays are (C, M, ...) for C clips and M decisions (frames t = 2 .. N-2 about t + 1), (M, ...)
 where the same for every clip. The TCS differs from WCS by a yaw only, so it is applied with the
@@ -83,10 +83,9 @@ class Loop:
     zoom_clamped: np.ndarray  # (C, M) bool
     roi_radius: FloatArray  # (C, M) ROI radius of the coverage achieved [px]
     r_max: FloatArray  # (C, M) the rule's radius [px]
-    # Tracker-aware rule (with_tracker_state): the box at frame t, scaled to frame t + 1's focal
-    # length, relative to the principal point (C, M, 2) [px], and a_t = |o_t| / f_t (C, M) [px/m].
+    # Tracker-aware rule (with_tracker_state): the box at frame t, o_t relative to the principal
+    # point (C, M, 2) [px]; the tracker searches there at t + 1 whatever the zoom.
     box: FloatArray
-    box_per_m: FloatArray
     x_rule: FloatArray | None = None  # (C, M, 3) the rule's measured x, if not x_plan [m]
 
     def result(
@@ -185,7 +184,6 @@ def place(
         roi_radius=roi,
         r_max=r_max,
         box=np.zeros((*shape, 2)),
-        box_per_m=np.zeros(shape),
         x_rule=x_rule,
     )
 
@@ -194,11 +192,11 @@ def with_tracker_state(loop: Loop, true_next: FloatArray, config: SimulationConf
     """The loop with the tracker's box at frame t, for the tracker-aware rule (else unchanged).
 
     The box sits on the true target's image at t (the tracker held until then: the rule asks
-    whether it holds at t + 1), relative to the principal point, o_t [px]; a zoom between the
-    frames scales it about the centre, so in frame t + 1 it is o_t f_{t+1} / f_t. The rule's
-    a_t = |o_t| / f_t [px/m]. A clip's first decision has no frame t in the loop: o_t = 0 there
-    (the tracker starts on the centre). A tracker model's reach is cut by the distance from the
-    box to the nearest frame border.
+    whether it holds at t + 1), relative to the principal point, o_t [px]. A zoom between the
+    frames does not move it: an OpenCV tracker searches at o_t in pixels whatever the focal
+    length (:mod:`uavcine.experiments.zoom_step`). A clip's first decision has no frame t in the
+    loop: o_t = 0 there (the tracker starts on the centre). A tracker model's reach is cut by the
+    distance from the box to the nearest frame border.
 
     Parameters
     ----------
@@ -213,16 +211,13 @@ def with_tracker_state(loop: Loop, true_next: FloatArray, config: SimulationConf
         return loop
     u, v, front = image_px(loop, true_next, config)
     seen = np.where(front[..., None], np.stack([u, v], axis=-1), np.inf)  # (C, M, 2)
-    focal = loop.focal
     box = np.zeros(seen.shape)
-    box[:, 1:] = seen[:, :-1] * (focal[:, 1:] / focal[:, :-1])[..., None]
-    per_m = np.zeros(focal.shape)
-    per_m[:, 1:] = np.hypot(seen[:, :-1, 0], seen[:, :-1, 1]) / focal[:, :-1]
+    box[:, 1:] = seen[:, :-1]
     cam = config.camera
     r_max = rule_radius(
         config.r_max, loop.roi_radius, cam.width_px, cam.height_px, rule="tracker", box_px=box
     )
-    return replace(loop, box=box, box_per_m=per_m, r_max=r_max)
+    return replace(loop, box=box, r_max=r_max)
 
 
 def image_offsets(loop: Loop, target_next: FloatArray, config: SimulationConfig) -> FloatArray:
@@ -287,7 +282,7 @@ def headings(measured: FloatArray, config: SimulationConfig) -> FloatArray:
 
 def loop_f_max(loop: Loop, q_tcs: FloatArray, config: SimulationConfig) -> FloatArray:
     """The rule's f_max (:func:`uavcine.model.feasibility.rule_f_max`: Eq (1), or the
-    tracker-aware closed form with the box's a_t) at the planned position for deviations
+    tracker-aware rule's exact limit with the box o_t) at the planned position for deviations
     ``q_tcs`` (C, M, 3) [m/s] in TCS axes."""
     return rule_f_max(
         config.rule,
@@ -296,7 +291,7 @@ def loop_f_max(loop: Loop, q_tcs: FloatArray, config: SimulationConfig) -> Float
         loop.r_max,
         fps=config.fps,
         pixel_size=config.camera.pixel_size,
-        prev_offset_per_m=loop.box_per_m,
+        box_px=loop.box if config.rule == "tracker" else None,
     )
 
 

@@ -25,14 +25,15 @@ Rules (``rule``; docs/model.md, "The tracker-aware rule"):
 * ``paper``: the target's image at t + 1 stays within a radius R of the image *centre*,
   f_s <= f_R with f_R = Eq (1) at R (:func:`tracker_limit`);
 * ``tracker``: the target's image moves by at most the tracker's reach R between frames t and
-  t + 1, since a tracker searches about its previous box, which sits at frame t's offset o_t.
-  Eq (1) is linear in R (the offset at t + 1 is f g, g = R / f_R [px/m]), and o_t scales with the
-  focal length too (o_t = f a_t, a_t [px/m] measured at t), so the triangle bound
-  |o_{t+1}| + |o_t| <= R gives the closed form (:func:`displacement_limit`)
-
-      f_max = R / (g + a_t) = f_R / (1 + a_t f_R / R),
-
-  for every motion type through its Eq (1) closed form; with a_t = 0 it is the paper's rule.
+  t + 1, since a tracker searches about its previous box o_t [px from the principal point],
+  itself off centre by frame t's own prediction error. On a zoom step the search stays at o_t in
+  pixels (:mod:`uavcine.experiments.zoom_step`), so with the offset at t + 1 o_{t+1} = f G
+  (G the vector form of Eq 1, linear in f) the rule asks |f G - o_t| <= R: where the box is
+  known, f_max is the largest root of that quadratic
+  (:func:`uavcine.model.displacement.pixel_search_limit`); where only |o_t| is, the triangle
+  bound f_R (1 - |o_t| / R) (:func:`uavcine.model.displacement.triangle_limit`). Both hold for
+  every motion type (G and f_R come from Eq 1 at the motion's position); with o_t = 0 they are
+  the paper's rule.
 
 The radius R comes from a *radius model*: the paper's ``AdaptiveRMax`` (w k r), a
 ``FixedRMax``, or a tracker's calibrated reach (:class:`uavcine.model.tracker_models.TrackerModel`);
@@ -50,6 +51,7 @@ from numpy.typing import ArrayLike
 
 from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.model.constraints import max_focal_length
+from uavcine.model.displacement import tracker_f_max, triangle_limit
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
 from uavcine.model.tracker_models import TrackerModel, tracker_model
 from uavcine.util.validation import FloatArray, as_positive, as_vectors, positive_float
@@ -61,7 +63,6 @@ __all__ = [
     "FixedRMax",
     "RMaxPolicy",
     "ShotFeasibility",
-    "displacement_limit",
     "feasible_shots",
     "judge",
     "radius_model",
@@ -216,30 +217,6 @@ def rule_radius(
     return np.asarray(r_max(np.asarray(roi_radius_px, dtype=np.float64), height_px), np.float64)
 
 
-def displacement_limit(f_r: B | float, radius_px: B | float, prev_offset_per_m: B | float) -> B:
-    """The tracker-aware rule's f_max = f_R / (1 + a_t f_R / R) [m] (module docstring).
-
-    ``f_r`` is Eq (1) at radius R = ``radius_px`` (:func:`tracker_limit`), ``prev_offset_per_m``
-    a_t >= 0 the target's image offset at frame t per metre of focal length [px/m]. Floats or
-    arrays: the batch loop and the on-line monitor call this one function. f_R = +inf (no
-    motion) gives R / a_t; R = 0 gives 0.
-
-    >>> displacement_limit(0.2, 100.0, 0.0), displacement_limit(0.2, 100.0, 500.0)
-    (0.2, 0.1)
-    """
-    f = np.asarray(f_r, dtype=np.float64)
-    r = np.asarray(radius_px, dtype=np.float64)
-    a = np.asarray(prev_offset_per_m, dtype=np.float64)
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        # f_R / (1 + a_t f_R / R): exactly f_R when a_t = 0; f_R = inf (no motion) -> R / a_t.
-        finite = f / (1.0 + a * f / r)
-        out = np.where(np.isinf(f), r / a, finite)
-        out = np.where(r > 0, out, 0.0)
-    if out.ndim == 0:
-        return float(out)  # type: ignore[return-value]
-    return out  # type: ignore[return-value]
-
-
 def rule_f_max(
     rule: str,
     x: ArrayLike,
@@ -248,20 +225,33 @@ def rule_f_max(
     *,
     fps: float,
     pixel_size: ArrayLike,
-    prev_offset_per_m: ArrayLike = 0.0,
+    box_px: ArrayLike | None = None,
+    box_offset_px: ArrayLike = 0.0,
 ) -> FloatArray:
     """f_max [m] of ``rule`` (``paper`` or ``tracker``) for the planned position ``x`` (..., 3)
-    [m] and the velocity deviation ``q`` (..., 3) [m/s] in TCS axes, the radius ``radius_px``
-    (...) and, for ``tracker``, frame t's image offset per metre of focal length a_t (...)
-    [px/m]. Every batch tool takes f_max from here."""
+    [m] and the velocity deviation ``q`` (..., 3) [m/s] in TCS axes and the radius
+    ``radius_px`` (...). For ``tracker``, the tracker's box at frame t [px from the principal
+    point, frame t's pixels, where the tracker searches at t + 1]: ``box_px`` (..., 2) gives the
+    exact limit (:func:`uavcine.model.displacement.tracker_f_max`); without it, its distance
+    from the centre ``box_offset_px`` (...) gives the triangle bound
+    (:func:`uavcine.model.displacement.triangle_limit`). Every batch tool takes f_max from
+    here."""
+    if rule not in RULES:
+        raise ValueError(f"unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
     f_r = tracker_limit(x, q, radius_px, fps=fps, pixel_size=pixel_size)
     if rule == "paper":
         return f_r
-    if rule == "tracker":
-        a = np.asarray(prev_offset_per_m, dtype=np.float64)
-        out: FloatArray = np.asarray(displacement_limit(f_r, np.asarray(radius_px, float), a))
-        return out
-    raise ValueError(f"unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
+    r = np.asarray(radius_px, dtype=np.float64)
+    if box_px is None:
+        return np.asarray(triangle_limit(f_r, r, np.asarray(box_offset_px, dtype=np.float64)))
+    # x and q were checked by tracker_limit (shapes, finite, |x| > 0); f_R is not needed.
+    xa, qa = np.asarray(x, dtype=np.float64), np.asarray(q, dtype=np.float64)
+    b = np.asarray(box_px, dtype=np.float64)
+    out = tracker_f_max(
+        xa[..., 0], xa[..., 1], xa[..., 2], qa[..., 0], qa[..., 1], qa[..., 2],
+        b[..., 0], b[..., 1], r, fps=fps, pixel_size=pixel_size,
+    )  # fmt: skip
+    return np.broadcast_to(np.asarray(out, dtype=np.float64), np.shape(f_r)).copy()
 
 
 def judge(f_s: B | float, f_max: B | float, focal_min: float, focal_max: float) -> tuple[B, B]:

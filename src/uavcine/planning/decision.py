@@ -49,10 +49,11 @@ class Decision(NamedTuple):
         P(tracking failure) at the judged frame: the estimator's predicted Gaussian of the
         target position projected on the image of the commanded camera (lens-clamped focal
         length), P(|offset| > R) about the image centre (rule ``paper``) or about the previous
-        box rescaled to this focal length (rule ``tracker``); nan during the warm-up.
+        box o_t, where the tracker searches whatever the zoom (rule ``tracker``); nan during
+        the warm-up.
     prev_offset_per_m : float
-        a_t = |o_t| / f_t, the target's image offset at the previous frame per metre of focal
-        length [px/m] that the ``tracker`` rule used (0 for ``paper`` and at the first decision).
+        a_t = |o_t| / f_t, the tracker's box at the previous frame per metre of its focal
+        length [px/m] (0 for ``paper`` and at the first decision); the rule takes o_t itself.
     """
 
     t: float

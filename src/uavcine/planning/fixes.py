@@ -155,15 +155,14 @@ def planned_fmax(
     fps: float,
     *,
     rule: str = "paper",
-    prev_offset_per_m: FloatArray | float = 0.0,
     box: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """The rule's f_max (:func:`uavcine.model.feasibility.rule_f_max`) for one coverage at
-    positions x (..., 3): (f_max (...), its radius [px] (...) or ())."""
+    positions x (..., 3), the tracker rule's box at frame t ``box`` (..., 2) [px] (None: at the
+    centre): (f_max (...), its radius [px] (...) or ())."""
     r = rule_radius(coverage, camera, policy, rule, box)
-    f = rule_f_max(
-        rule, x, q, r, fps=fps, pixel_size=camera.pixel_size, prev_offset_per_m=prev_offset_per_m
-    )
+    box_px = box if rule == "tracker" and box is not None else None
+    f = rule_f_max(rule, x, q, r, fps=fps, pixel_size=camera.pixel_size, box_px=box_px)
     return f, r
 
 
@@ -178,13 +177,12 @@ def judge_frames(
     exact: bool,
     *,
     rule: str = "paper",
-    prev_offset_per_m: FloatArray | float = 0.0,
     box: FloatArray | None = None,
 ) -> dict[str, np.ndarray]:
     """The feasibility columns of a window's decisions, x and q (M, 3), under ``rule`` (the
-    tracker rule's a_t (M,) [px/m] and box (M, 2) [px]: :func:`planned_fmax`)."""
+    tracker rule's box at frame t (M, 2) [px]: :func:`planned_fmax`)."""
     dist = np.linalg.norm(x, axis=-1)
-    kw = {"rule": rule, "prev_offset_per_m": prev_offset_per_m, "box": box}
+    kw = {"rule": rule, "box": box}
     f_s = focal_length_for_coverage(coverage, dist, radius, camera=camera, exact=exact)
     f_max, r_max = planned_fmax(x, q, coverage, camera, policy, fps, **kw)  # type: ignore[arg-type]
     tracker_ok, zoom_ok = judge(f_s, f_max, camera.focal_min, camera.focal_max)
@@ -344,7 +342,9 @@ def suggest_fix(
     f_s = focal_length_for_coverage(
         cov, lam[:, None] * z[None], radius, camera=cam, exact=ctx.exact
     )
-    a = np.zeros(len(z)) if tracker is None else tracker[0]
+    # The box at frame t stays where it is in pixels: at lam times the distance the same
+    # coverage has lam times the focal length, so an offset in metres at the target is the
+    # same number of pixels.
     box = None if tracker is None else tracker[1]
     kw = {"rule": ctx.rule, "box": box}
     f_max, r_max = planned_fmax(
@@ -354,7 +354,6 @@ def suggest_fix(
         cam,
         ctx.policy,
         ctx.fps,
-        prev_offset_per_m=a[None] / lam[:, None],
         **kw,  # type: ignore[arg-type]
     )
     ok = (f_s <= f_max) & (f_s >= cam.focal_min) & (f_s <= cam.focal_max)
@@ -366,7 +365,7 @@ def suggest_fix(
 
     # How much f_max / f_s moves with the distance, relative to the plan's, where finite.
     f_s1 = focal_length_for_coverage(cov, z, radius, camera=cam, exact=ctx.exact)
-    base = planned_fmax(x, q, cov, cam, ctx.policy, ctx.fps, prev_offset_per_m=a, **kw)[0] / f_s1  # type: ignore[arg-type]
+    base = planned_fmax(x, q, cov, cam, ctx.policy, ctx.fps, **kw)[0] / f_s1  # type: ignore[arg-type]
     with np.errstate(invalid="ignore", divide="ignore"):
         change = np.abs((f_max / f_s) / base[None] - 1.0)
     change = np.where(np.isfinite(change) & (np.isfinite(base) & (base > 0))[None], change, 0.0)

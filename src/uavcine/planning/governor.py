@@ -6,13 +6,17 @@ f x / z / s), and the camera pose of the closed loop does not depend on the shot
 metre of focal length* [px/m]:
 
 * ground truth, rule ``paper``: d = |u(p_{t+1}) - u(p^_{t+1})| (the loop's ``offset_px`` / f);
-  rule ``tracker``: d = |u(p_{t+1}) - u(p_t)|, both offsets from the principal point, frame t's
-  seen by frame t's camera (what the tracker must follow; a zoom scales o_t with f_{t+1} / f_t,
-  so o_{t+1} - o_t f_{t+1} / f_t = f_{t+1} (u_{t+1} - u_t)), u = the image offset per metre;
+  rule ``tracker``: the tracker searches at its box o_t = f_t u(p_t) in pixels whatever the
+  zoom (docs/model.md), so a governed sequence loses the target where
+  |f_{t+1} u(p_{t+1}) - f_t u(p_t)| > R (:meth:`GovernorInputs.failure`), both offsets from the
+  principal point, frame t's seen by frame t's camera, u = the image offset per metre. A
+  candidate is judged as held since t (f_t = f_{t+1} = f: d = |u(p_{t+1}) - u(p_t)|, the
+  displacement f d; the distance's own zoom, ~0.1 % a frame, is left out);
 * a failure at focal length f: f d > R(c(f)), R the radius model at the achieved coverage
   c(f) (:func:`uavcine.model.shots.coverage_for_focal_length`);
 * the rule's verdict: :func:`uavcine.model.feasibility.rule_f_max` with R(c(f)) (and, for
-  ``tracker``, a_t = |u(p_t)|), judged by :func:`uavcine.model.feasibility.judge`;
+  ``tracker``, the exact limit with the held candidate's box f u(p_t)), judged by
+  :func:`uavcine.model.feasibility.judge`;
 * P(failure | f): an estimator's Gaussian of the offset scales with f (mean f m1, covariance
   f^2 S1, :mod:`uavcine.loop.estimator_loop`'s projection for the commanded pose; the UAV
   receiver's variance added for ``tracker`` only, where it does not cancel), so
@@ -100,6 +104,7 @@ class GovernorInputs:
     mean_per_m: FloatArray  # (C, M, 2) the estimator's image offset per metre of f [px/m]
     cov_per_m: FloatArray  # (C, M, 2, 2) its covariance [px^2/m^2]
     seen: np.ndarray  # (C, M) bool: the estimate is in front of the camera
+    next_per_m: FloatArray  # (C, M, 2) the true target's image at t + 1 per metre [px/m]
 
     @property
     def requested(self) -> float:
@@ -141,9 +146,24 @@ class GovernorInputs:
         return out
 
     def failure(self, focal: FloatArray) -> np.ndarray:
-        """The ground truth at focal lengths (C, M): f d > R(c(f))."""
-        r = self.reach(focal, self.achieved(focal))
-        out: np.ndarray = focal * self.displacement_per_m > r
+        """The ground truth of a sequence of focal lengths (C, M): the offset beyond R(c(f))
+        (rule ``paper``: f d), or the displacement from the box where the tracker searches,
+        |f_{t+1} u(p_{t+1}) - f_t u(p_t)| (rule ``tracker``: the box stays in pixels on a
+        zoom step)."""
+        f = np.asarray(focal, dtype=np.float64)
+        if self.rule != "tracker":
+            out: np.ndarray = f * self.displacement_per_m > self.reach(f, self.achieved(f))
+            return out
+        f_prev = np.empty_like(f)
+        f_prev[:, 0] = 0.0  # the first decision's box is on the centre (box_per_m = 0)
+        f_prev[:, 1:] = f[:, :-1]
+        # The reach cut at the border by the box where it is: f_t u(p_t).
+        cam = self.config.camera
+        r = _reach(self.radius, cam, f, self.achieved(f), self.box_per_m, box_focal=f_prev)
+        with np.errstate(invalid="ignore"):
+            d = f[..., None] * self.next_per_m - f_prev[..., None] * self.box_per_m
+            jump = np.hypot(d[..., 0], d[..., 1])
+        out = np.where(np.isfinite(jump), jump, np.inf) > r
         return out
 
 
@@ -153,15 +173,18 @@ def _reach(
     focal: FloatArray,
     coverage: FloatArray,
     box_per_m: FloatArray,
+    *,
+    box_focal: FloatArray | None = None,
 ) -> FloatArray:
     """R [px] (see :meth:`GovernorInputs.reach`); ``box_per_m`` (C, M, 2) [px/m]: the radius
-    model at the ROI of ``coverage``, cut at the frame border by the box at ``focal``
-    (:func:`uavcine.model.feasibility.rule_radius`)."""
+    model at the ROI of ``coverage``, cut at the frame border by the box at ``box_focal``
+    (default ``focal``: a candidate held since t) (:func:`uavcine.model.feasibility.
+    rule_radius`)."""
     h = camera.height_px
     roi = np.asarray(coverage) * h / 2.0
     if not isinstance(radius, TrackerModel):
         return rule_radius(radius, roi, camera.width_px, h)
-    f = np.asarray(focal, dtype=np.float64)
+    f = np.asarray(focal if box_focal is None else box_focal, dtype=np.float64)
     box = box_per_m if f.ndim == box_per_m.ndim - 1 else box_per_m[:, :, None, :]
     return rule_radius(radius, roi, camera.width_px, h, rule="tracker", box_px=f[..., None] * box)
 
@@ -262,7 +285,6 @@ def governor_inputs(
     )
     r_k = _reach(rad, cam, f_k[None], c_k[None], u_prev)  # (C or 1, M, K)
 
-    a_t = np.hypot(u_prev[..., 0], u_prev[..., 1])[..., None]  # (C, M, 1) [px/m]
     f_max = rule_f_max(
         rule,
         result.x_plan[:, None, :],
@@ -270,7 +292,7 @@ def governor_inputs(
         r_k,
         fps=config.fps,
         pixel_size=pixel,
-        prev_offset_per_m=a_t if rule == "tracker" else 0.0,
+        box_px=f_k[None, :, :, None] * u_prev[:, :, None, :] if rule == "tracker" else None,
     )
     rule_ok, _ = judge(f_k, f_max, -np.inf, np.inf)
     fail = f_k * disp[..., None] > r_k
@@ -300,7 +322,7 @@ def governor_inputs(
     p = np.where(seen[..., None], p, 1.0)
     return GovernorInputs(
         config, rad, rule, cov_grid, is_level, distance, disp, u_prev, rule_ok, p, fail,
-        mean, cov, seen,
+        mean, cov, seen, np.where(front[..., None], u_true, np.inf),
     )  # fmt: skip
 
 

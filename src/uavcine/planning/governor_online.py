@@ -496,7 +496,7 @@ class ShotGovernor:
         q = np.array([c * qe + s * qn, c * qn - s * qe, qu])
         f_max = rule_f_max(
             self.config.rule, np.array(x), q, r, fps=self._fps,
-            pixel_size=self.camera.pixel_size, prev_offset_per_m=math.hypot(bx, by),
+            pixel_size=self.camera.pixel_size, box_px=np.outer(focal, (bx, by)),
         )  # fmt: skip
         k = int(tightest_shot(np.array(focal) <= f_max))
         return max(k, 0)

@@ -16,10 +16,10 @@ placement (:mod:`uavcine.loop.simulation`):
    F (p*_{t+1} - p^_{t+1}); ``lookahead`` F (p~_{t+1} - p^_{t+1}), with the fix the node has one
    frame later (then ``update`` at t decides about frame t); ``oracle`` has no on-line form;
 5. f_s, and f_max of the rule (:func:`uavcine.model.feasibility.rule_f_max`'s arithmetic:
-   Eq (1) in the batch kernel's order, then for ``rule="tracker"``
-   :func:`~uavcine.model.feasibility.displacement_limit` with a_t = |o_t| / f_t, o_t the
-   tracker's box at frame t, given as ``box_offset_px`` or estimated from frame t's fix and the
-   camera commanded for it; a tracker model's reach is cut at the frame border as in the loop),
+   Eq (1) in the batch kernel's order, then for ``rule="tracker"`` the exact limit
+   :func:`~uavcine.model.displacement.tracker_f_max` with o_t the tracker's box at frame t [px],
+   given as ``box_offset_px`` or estimated from frame t's fix and the camera commanded for it;
+   a tracker model's reach is cut at the frame border as in the loop),
    judged by :func:`~uavcine.model.feasibility.judge`, for the shot and the six shot types;
 6. P(failure): the estimate's Gaussian projected on the commanded camera's image, about the
    centre (``paper``) or the box (``tracker``), as ``estimator_loop._failure_probability``
@@ -49,7 +49,8 @@ from uavcine.estimation.online import (
 from uavcine.estimation.readings import causal_q, lookahead_q, predict, velocity
 from uavcine.loop.params import TOOL_DEFAULTS, default
 from uavcine.model.camera import Camera
-from uavcine.model.feasibility import RULES, RMaxPolicy, displacement_limit, judge, radius_model
+from uavcine.model.displacement import image_motion_per_m, pixel_search_limit
+from uavcine.model.feasibility import RULES, RMaxPolicy, judge, radius_model
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType
 from uavcine.model.tracker_models import TrackerModel
@@ -506,10 +507,11 @@ class FeasibilityMonitor:
         if self._tracker_rule:
             a_vec = self._prev_offset(prev_fix, box)
             a_t = math.hypot(a_vec[0], a_vec[1])
+            f_t = 0.0 if self._cam_prev is None else self._cam_prev[12]
+            a_vec = (a_vec[0] * f_t, a_vec[1] * f_t)  # o_t [px], searched whatever the zoom
             if reach is not None:
                 cam = self.camera
-                bu, bv = focal * a_vec[0], focal * a_vec[1]
-                border = min(cam.width_px / 2 - abs(bu), cam.height_px / 2 - abs(bv))
+                border = min(cam.width_px / 2 - abs(a_vec[0]), cam.height_px / 2 - abs(a_vec[1]))
                 if border != border:  # nan: the box is off the image (inf - inf)
                     border = -_INF
                 radii = tuple(reach(self._roi7, cam.height_px, border).tolist())
@@ -526,10 +528,10 @@ class FeasibilityMonitor:
                 if not -_INF < fm < _INF:
                     fm = fmax_special(x1, x2, x3, q1, q2, q3, r, self._fps, self._sx, self._sy)
             buf[k] = fm
+        limits = buf.tolist()
         if self._tracker_rule:
-            limits = displacement_limit(buf, np.asarray(radii), a_t).tolist()
-        else:
-            limits = buf.tolist()
+            g = image_motion_per_m(x1, x2, x3, q1, q2, q3, fps=fps, pixel_size=(sx, self._sy))
+            limits = [float(pixel_search_limit(g.u, g.v, *a_vec, r)) for r in radii]
         mask = 0
         tightest = None
         coefs = self._coef
@@ -591,9 +593,8 @@ class FeasibilityMonitor:
             return 1.0  # the estimate is behind the camera
         m1, m2, c11, c12, c22 = g
         if self._tracker_rule:
-            # About the previous box, o_t rescaled to this focal length: f_{t+1} a_t.
-            m1 -= focal * a_vec[0]
-            m2 -= focal * a_vec[1]
+            m1 -= a_vec[0]  # about the previous box o_t [px] (set in _decide)
+            m2 -= a_vec[1]
             if not math.isfinite(m1):
                 return 1.0
         return gaussian_disk_exceedance(m1, m2, c11, c12, c22, radius)

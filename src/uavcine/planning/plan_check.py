@@ -138,8 +138,8 @@ TIMELINE_COLUMNS: dict[str, str] = {
     "focal_m": "the lens-clamped focal length of the planned coverage [m]",
     "prev_offset_per_m": "tracker rule: a_t = |o_t| / f_t, frame t's box offset per metre of "
     "focal length [px/m] (0 with the paper's rule and at a shot's first frame)",
-    "box_u_px": "tracker rule: the box at frame t (the true target's image), in frame t + 1's "
-    "pixels, right of the principal point [px]",
+    "box_u_px": "tracker rule: the box at frame t (the true target's image, where the tracker "
+    "searches at t + 1 whatever the zoom), right of the principal point [px]",
     "box_v_px": "... below it [px]",
     "offset_px": "simulated: the true target's distance from the image centre (paper rule) or "
     "from the box (tracker rule) [px]",
@@ -336,9 +336,9 @@ def check_plan(
         q = res.q[0]
         box = res.box_offset_px[0]
         focal = res.focal_length[0]
-        # a_t = |o_t| / f_t, with o_t = box f_t / f_{t+1} (the box is in frame t + 1's pixels).
+        # a_t = |o_t| / f_t (a column for the record; the rule takes the box o_t itself).
         a_t = np.zeros(len(focal))
-        a_t[1:] = np.hypot(box[1:, 0], box[1:, 1]) / focal[1:]
+        a_t[1:] = np.hypot(box[1:, 0], box[1:, 1]) / focal[:-1]
         cols = judge_frames(
             x,
             q,
@@ -349,7 +349,6 @@ def check_plan(
             fps,
             est.exact_focal,
             rule=est.rule,
-            prev_offset_per_m=a_t,
             box=box,
         )
         frames = np.arange(judged, last + 1) - tgt.origin

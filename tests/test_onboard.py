@@ -15,10 +15,11 @@ from uavcine.experiments.scenarios import scenario
 from uavcine.loop.config import SimulationConfig
 from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.constraints_scalar import fmax_radii
+from uavcine.model.displacement import tracker_f_max
 from uavcine.model.feasibility import (
     AdaptiveRMax,
-    displacement_limit,
     radius_model,
+    rule_f_max,
     rule_radius,
     rule_radius_one,
     tracker_limit,
@@ -59,11 +60,18 @@ def test_scalar_eq1_is_the_vectorised_kernel_to_the_bit(pixel: tuple[float, floa
 
 
 def test_scalar_rule_is_the_batch_rule() -> None:
-    f_r = [0.1, np.inf, 0.3, 0.2]
-    r = [100.0, 80.0, 0.0, 50.0]
-    for a in (0.0, 250.0):
-        want = displacement_limit(np.array(f_r), np.array(r), a)
-        assert displacement_limit(f_r, r, a) == want.tolist()
+    rng = np.random.default_rng(5)
+    x, q = _rows(rng, 200)
+    r = rng.uniform(0.0, 300.0, len(x))
+    box = rng.normal(0.0, 150.0, (len(x), 2))
+    box[:20] = 0.0
+    want = rule_f_max("tracker", x, q, r, fps=30.0, pixel_size=(2.4e-6, 3.1e-6), box_px=box)
+    got = [
+        tracker_f_max(*a, *b, *o, float(c), fps=30.0, pixel_size=(2.4e-6, 3.1e-6))
+        for a, b, c, o in zip(x.tolist(), q.tolist(), r, box.tolist(), strict=True)
+    ]
+    np.testing.assert_array_equal(np.array(got), want)
+    assert (want == 0).any() and (want > 0).any()
     kcf = radius_model("kcf")
     rois = [60.0, 200.0, 480.0]
     for box in ((0.0, 0.0), (900.0, -300.0), (2000.0, 0.0), (np.inf, 0.0)):
@@ -158,8 +166,9 @@ ON_LINE = ("planning/monitor.py", "planning/governor_online.py")
 #: calls them.
 PHYSICS = {
     "predict", "velocity", "camera_rows", "image_gaussian", "offset_per_m", "max_focal_length",
-    "tracker_limit", "rule_f_max", "displacement_limit", "fmax_radii", "disk_exceedance",
-    "disk_exceedance_one", "rice_exceedance", "rule_radius", "rule_radius_one", "scalar_position",
+    "tracker_limit", "rule_f_max", "tracker_f_max", "pixel_search_limit", "fmax_radii",
+    "disk_exceedance", "disk_exceedance_one", "rice_exceedance", "rule_radius", "rule_radius_one",
+    "scalar_position",
 }  # fmt: skip
 #: The math a consumer may still call: diagnostics (the position error), constants.
 ALLOWED_MATH = {"dist", "nan", "inf"}

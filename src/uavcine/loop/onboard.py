@@ -16,8 +16,8 @@ the owners of the batch forms, so on-line = batch to rounding:
 * the judgement (:class:`FrameKernel`): f_s and the lens clamp (:mod:`uavcine.model.shots`'
   arithmetic), the rule's radius (:func:`uavcine.model.feasibility.rule_radius_one`, the
   frame-border cut's owner), Eq (1) (:func:`uavcine.model.constraints_scalar.fmax_radii`, the
-  scalar twin of the vectorised kernel), the rule's limit
-  (:func:`uavcine.model.feasibility.displacement_limit`, called, not copied) and P(failure)
+  scalar twin of the vectorised kernel), the tracker rule's exact limit
+  (:func:`uavcine.model.displacement.tracker_f_max`, called, not copied) and P(failure)
   (:func:`uavcine.estimation.exceedance.disk_exceedance_one`, exact for any covariance).
 
 Each scalar function is written in the operation order of its numpy counterpart
@@ -35,7 +35,8 @@ from uavcine.estimation.exceedance import disk_exceedance_one
 from uavcine.estimation.readings import predict, velocity
 from uavcine.model.camera import Camera
 from uavcine.model.constraints_scalar import fmax_radii
-from uavcine.model.feasibility import RMaxPolicy, displacement_limit, rule_radius_one
+from uavcine.model.displacement import tracker_f_max
+from uavcine.model.feasibility import RMaxPolicy, rule_radius_one
 from uavcine.model.motions import (
     Chase,
     FlyBy,
@@ -476,15 +477,23 @@ class FrameKernel:
         pose: Pose,
         q: tuple[float, float, float],
         radii: list[float],
-        box_per_m: tuple[float, float],
+        box_u_px: Sequence[float],
+        box_v_px: Sequence[float],
     ) -> list[float]:
         """The rule's f_max [m] per radius [px] for q (TCS axes [m/s]) at the pose's planned
-        position: Eq (1), then for the tracker rule the displacement limit with frame t's box
-        o_t / f_t [px/m] (:func:`uavcine.model.feasibility.displacement_limit`)."""
-        f_r = fmax_radii((pose.x1, pose.x2, pose.x3), q, radii, self.fps, self.sx, self.sy)
+        position: Eq (1), or for the tracker rule the exact limit about the tracker's box o_t
+        [px from the principal point, one per radius: where it searches at t + 1, in pixels
+        whatever the zoom] (:func:`uavcine.model.displacement.tracker_f_max`, called, not
+        copied)."""
         if not self.tracker_rule:
-            return f_r
-        return displacement_limit(f_r, radii, math.hypot(box_per_m[0], box_per_m[1]))
+            return fmax_radii((pose.x1, pose.x2, pose.x3), q, radii, self.fps, self.sx, self.sy)
+        x1, x2, x3 = pose.x1, pose.x2, pose.x3
+        q1, q2, q3 = q
+        px = (self.sx, self.sy)
+        return [
+            float(tracker_f_max(x1, x2, x3, q1, q2, q3, bu, bv, r, fps=self.fps, pixel_size=px))
+            for r, bu, bv in zip(radii, box_u_px, box_v_px, strict=True)
+        ]
 
     def gaussian(
         self, pose: Pose, mean: tuple[float, float, float], var: tuple[float, float, float]

@@ -436,7 +436,11 @@ class ShotGovernor:
         box: tuple[float, float],
     ) -> int:
         """The tightest shot level the rule holds (index into the levels), the widest if none."""
-        f_max = self._kernel.f_max(pose, q, radii, box)
+        # Each candidate judged as held since frame t: its box o_t = f box [px], searched there
+        # in pixels (uavcine.model.displacement).
+        f_max = self._kernel.f_max(
+            pose, q, radii, [f * box[0] for f in focal], [f * box[1] for f in focal]
+        )
         best = 0
         for i, (f, fm) in enumerate(zip(focal, f_max, strict=True)):
             if f <= fm:

@@ -16,10 +16,11 @@ placement (:mod:`uavcine.loop.simulation`):
    F (p*_{t+1} - p^_{t+1}); ``lookahead`` F (p~_{t+1} - p^_{t+1}), with the fix the node has one
    frame later (then ``update`` at t decides about frame t); ``oracle`` has no on-line form;
 5. f_s, and f_max of the rule (:class:`uavcine.loop.onboard.FrameKernel`: Eq (1) in the batch
-   kernel's order, then for ``rule="tracker"``
-   :func:`~uavcine.model.feasibility.displacement_limit` with a_t = |o_t| / f_t, o_t the
-   tracker's box at frame t, given as ``box_offset_px`` or estimated from frame t's fix and the
-   camera commanded for it; a tracker model's reach is cut at the frame border as in the loop),
+   kernel's order, then for ``rule="tracker"`` the exact limit
+   :func:`~uavcine.model.displacement.tracker_f_max` with o_t the tracker's box at frame t [px],
+   given as ``box_offset_px`` or estimated from frame t's fix and the camera commanded for it,
+   searched there in pixels whatever the zoom; a tracker model's reach is cut at the frame
+   border by that box, as in the loop),
    judged by :func:`~uavcine.model.feasibility.judge`, for the shot and the six shot types;
 6. P(failure): the estimate's Gaussian projected on the commanded camera's image, about the
    centre (``paper``) or the box (``tracker``), as the batch loop's
@@ -352,17 +353,22 @@ class FeasibilityMonitor:
         f_s = k.focal(self.coverage, fd)
         focal = k.clamp(f_s)  # the lens-clamped focal length used
         # The tracker rule: frame t's box o_t (a_vec = o_t / f_t) and, for a tracker model, its
-        # reach cut by the box's distance to the frame border (at this frame's focal length).
+        # reach cut by the box's distance to the frame border.
         a_vec = (0.0, 0.0)
         a_t = 0.0
+        o_u = o_v = 0.0
         radii = self._rk7
         if k.tracker_rule:
             a_vec = self._prev_offset(prev_fix, box)
             a_t = k.offset_norm(a_vec)
+            # o_t [px]: the tracker searches there at t + 1 whatever the zoom
+            # (uavcine.model.displacement), so the box is in frame t's pixels.
+            if self._pose_prev is not None:  # else no box yet: o_t = 0
+                o_u, o_v = a_vec[0] * self._focal_prev, a_vec[1] * self._focal_prev
             if self._cut:
-                radii = k.radii(self._cov7, a_vec, focal)
+                radii = k.radii(self._cov7, (o_u / focal, o_v / focal), focal)
         # f_max of the rule for the six shot types and the planned coverage (last).
-        limits = k.f_max(pose, q, radii, a_vec)
+        limits = k.f_max(pose, q, radii, (o_u,) * 7, (o_v,) * 7)
         mask = 0
         tightest = None
         lo, hi = k.camera.focal_min, k.camera.focal_max
@@ -379,10 +385,11 @@ class FeasibilityMonitor:
         radius = radii[6]
         if focal != f_s:
             # The lens clamps: the achieved coverage's radius (uavcine.loop.placement.place).
-            radius = k.radius(k.achieved(focal, fd), a_vec if k.tracker_rule else None, focal)
+            o_per_m = (o_u / focal, o_v / focal)  # o_t per metre of the focal length used
+            radius = k.radius(k.achieved(focal, fd), o_per_m if k.tracker_rule else None, focal)
         u = self._uav_var
         g = k.gaussian(pose, mean, (var[0] + u[0], var[1] + u[1], var[2] + u[2]))
-        p_fail = k.p_failure(g, a_vec, focal, radius)
+        p_fail = k.p_failure(g, (o_u / focal, o_v / focal), focal, radius)
         self._pose_prev = pose
         self._focal_prev = focal
         return Decision(

@@ -25,7 +25,7 @@ from uavcine.cli.common import JSON_HELP, fail, to_stdout, wide_console, write_r
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
 from uavcine.experiments.options import EVALUATION_GROUND_TRUTHS, check_evaluation_options
 from uavcine.loop.config import GroundTruth, SimulationConfig
-from uavcine.loop.params import FS_READINGS, PARAMS, PROTOCOLS, resolve_protocol
+from uavcine.loop.params import FS_READINGS, NAMES, PARAMS, PROTOCOLS, resolve_protocol
 from uavcine.loop.protocol import default_tracks
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
@@ -148,7 +148,7 @@ def evaluate(
         typer.Option(
             PARAMS["tracker"].flag,
             help=_with_default("tracker")[:-1] + "; with --ground-truth tracker also the OpenCV "
-            "tracker (kcf, csrt, mosse, medianflow or mil).",
+            f"tracker ({', '.join(NAMES['opencv_tracker'])}).",
         ),
     ] = None,
     video: Annotated[

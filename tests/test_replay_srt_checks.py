@@ -232,7 +232,7 @@ def test_impossible_position_blocks_are_dropped_with_a_warning(
     write_srt(path, [Clip(40, speed=0.0)], block={k: fields for k in range(10, 14)})
     with pytest.warns(FlightWarning) as rec:
         log = read_srt(path)
-    (w,) = [str(r.message) for r in rec]
+    (w,) = [str(r.message) for r in rec if "is not a l" in str(r.message)]
     assert w.startswith(f"{path}: blocks 10, 11, 12 and 1 more: {what}") and "4 of 40" in w
     assert len(log.vehicle) == 36
 
@@ -286,3 +286,13 @@ def test_cut_file_still_refused(tmp_path: Path) -> None:
     path.write_text(path.read_text()[:-30])
     with pytest.raises(FlightError, match="cut short"):
         read_srt(path)
+
+
+def test_clips_with_two_altitude_references_are_warned() -> None:
+    # A P4 RTK clip (H above take-off) joined with a Mavic 2 Pro clip (altitude AMSL only).
+    path = Path(__file__).parent / "data" / "flightlogs" / "dji-srt" / "mix_p4rtk_mavic2pro.srt"
+    with pytest.warns(FlightWarning) as rec:
+        log = read_srt(path)
+    (w,) = [str(r.message) for r in rec]
+    assert w.startswith(f"{path}: blocks 7, 8, 9") and "only 'altitude' (AMSL)" in w
+    assert len(log.segments) == 2 and log.vehicle.alt_ref == AltRef.TAKEOFF

@@ -215,6 +215,16 @@ def read_srt(
     if np.isfinite(rel).any():
         alt, ref = rel, AltRef.TAKEOFF
         notes.append("altitude: barometric height above the take-off point")
+        other = ~np.isfinite(rel) & np.isfinite(absolute)
+        if other.any():  # joined clips of two models: one reference per file is kept
+            warnings.warn(
+                FlightWarning(
+                    f"{file}: {_blocks(numbers[other])}: no height above take-off, only "
+                    f"'altitude' (AMSL): their altitude is interpolated from the blocks that "
+                    f"have one ({int(other.sum())} of {len(rows)} blocks)"
+                ),
+                stacklevel=2,
+            )
     elif np.isfinite(absolute).any():
         alt, ref = absolute, AltRef.AMSL
         notes.append("altitude: as written in the file (GNSS, above sea level)")

@@ -28,13 +28,8 @@ from typing import Any
 import numpy as np
 
 from uavcine.experiments.metrics import Confusion, average_precision, roc_auc
-from uavcine.experiments.sweep_spec import (
-    PARAMETERS,
-    PROTOCOL_DISTANCE,
-    Cell,
-    DataSettings,
-    SweepError,
-)
+from uavcine.experiments.sweep_data import DataSettings
+from uavcine.experiments.sweep_spec import PARAMETERS, PROTOCOL_DISTANCE, Cell, SweepError
 from uavcine.experiments.tracker_cell import track_cell
 from uavcine.loop.protocol import Clip, cut_clips, default_tracks, unit_noise
 from uavcine.loop.simulation import ClosedLoopResult, SimulationConfig, simulate_estimators

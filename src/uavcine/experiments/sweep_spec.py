@@ -5,7 +5,8 @@ parameters of :data:`PARAMETERS`. Those of the protocol (noise, frame rate, dist
 q reading, ground truth, w, placement, threshold) are :data:`uavcine.loop.params.PARAMS`: their
 types, finite bounds, boolean refusal and defaults come from that one schema; ``track``,
 ``estimator`` and ``tracker`` only exist in sweeps and are defined here. The ``data`` section and
-the seed use the schema's ``synthetic``, ``duration_s``, ``clips_per_track`` and ``seed``.
+the seed use the schema's ``synthetic``, ``duration_s``, ``clips_per_track`` and ``seed``; the
+track files are checked by :mod:`uavcine.experiments.sweep_data` when the file is loaded.
 
 Every combination is a :class:`Cell` whose id is the first 16 hex digits of the SHA-256 of its
 canonical JSON (parameters, estimator definition, data settings, seed, the common-random-numbers
@@ -16,7 +17,6 @@ The random sample is drawn from ``SeedSequence([seed, crc32("random")])``. A swe
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import itertools
 import json
@@ -41,10 +41,9 @@ from pydantic import (
 )
 
 from uavcine.estimation.estimators import ESTIMATOR_KINDS, ESTIMATORS, EstimatorSpec
+from uavcine.experiments.sweep_data import TRACK_SETS, DataSettings, track_error, track_file
 from uavcine.loop.config import CONFIG_PARAMS
 from uavcine.loop.params import NAMES, PARAMS, Q_ESTIMATORS, Param, bounded, default
-from uavcine.loop.protocol import default_tracks
-from uavcine.sources.readers import TrackError, read_track
 from uavcine.util.errors import describe_error, field_path
 from uavcine.util.loader import DocumentError, load_document
 
@@ -56,13 +55,11 @@ __all__ = [
     "RESULTS_VERSION",
     "SWEEP_ONLY",
     "Cell",
-    "DataSettings",
     "SweepError",
     "SweepSpec",
     "expand_cells",
     "load_sweep",
     "read_sweep_document",
-    "track_file",
 ]
 
 #: Bump when a change of the code changes the numbers of a cell: it is part of every cell id,
@@ -76,9 +73,6 @@ PROTOCOL_DISTANCE: float = default("distance")
 #: a million cells of the shortest clips is already days of CPU, and a typo such as
 #: ``samples: 1e9`` must not end in an out-of-memory error.
 MAX_CELLS = 1_000_000
-
-#: Named track sets; anything else is a track file.
-TRACK_SETS: tuple[str, ...] = ("synthetic", "shipped", "all")
 
 
 class SweepError(ValueError):
@@ -273,25 +267,6 @@ class _SweepFile(BaseModel):
     grid: _Grid | None = None  # type: ignore[valid-type]
     random: _Random | None = None  # type: ignore[valid-type]
     estimators: dict[str, _EstimatorModel] = {}
-
-
-@dataclass(frozen=True, slots=True)
-class DataSettings:
-    """Which clips every cell films (the ``data`` section).
-
-    Attributes
-    ----------
-    synthetic : int
-        Number of synthetic cyclists (track ``synthetic`` or ``all``).
-    duration_s : float
-        Clip length [s].
-    clips_per_track : int
-        Clips per recorded track file (0 = all).
-    """
-
-    synthetic: int = default("synthetic")
-    duration_s: float = default("duration_s")
-    clips_per_track: int = default("clips_per_track")
 
 
 @dataclass(frozen=True, slots=True)
@@ -498,47 +473,9 @@ def _build(path: Path, model: _SweepFile) -> SweepSpec:
 
 
 def _check_track(track: str, base_dir: Path, data: DataSettings, where: str) -> None:
-    if track == "synthetic" and data.synthetic == 0:
-        raise SweepError(f"{where}: track 'synthetic' needs data.synthetic > 0")
-    if track in TRACK_SETS:
-        return
-    found = track_file(track, base_dir)
-    if found is None:
-        raise SweepError(
-            f"{where}: no such track file {track!r} (give synthetic, shipped, all, a shipped "
-            "track's file name, or a path relative to the sweep file)"
-        )
-    # Read it now, before any worker starts: a file that is not a track (or not a usable one)
-    # is the spec's error, not a failed cell after the cluster's start-up.
-    st = found.stat()
-    problem = _track_problem(found, st.st_mtime_ns, st.st_size)
+    problem = track_error(track, base_dir, data)
     if problem is not None:
         raise SweepError(f"{where}: {problem}")
-
-
-@functools.lru_cache(maxsize=64)
-def _track_problem(path: Path, mtime_ns: int, size: int) -> str | None:
-    """What is wrong with a track file (None: it reads), once per file version: a random
-    section names the same file in many samples."""
-    del mtime_ns, size  # the cache key: a file rewritten since is read again
-    try:
-        read_track(path)
-    except TrackError as exc:
-        return str(exc)
-    return None
-
-
-def track_file(track: str, base_dir: Path) -> Path | None:
-    """A track named by a path (relative to the sweep file) or a shipped track's file name."""
-    candidate = Path(track)
-    if not candidate.is_absolute():
-        candidate = base_dir / candidate
-    if candidate.is_file():
-        return candidate.resolve()
-    for shipped in default_tracks():
-        if shipped.name == track:
-            return shipped
-    return None
 
 
 def _sample(random: Any, seed: int) -> list[dict[str, Any]]:

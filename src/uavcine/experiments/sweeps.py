@@ -21,6 +21,7 @@ byte-identical whatever the number of workers and the order in which tasks finis
 from __future__ import annotations
 
 from uavcine.experiments.sweep_cell import PROB_EDGES, RATIO_EDGES, run_cell, sweep_motion
+from uavcine.experiments.sweep_data import DataSettings
 from uavcine.experiments.sweep_run import (
     PinThreads,
     SweepRun,
@@ -34,7 +35,6 @@ from uavcine.experiments.sweep_spec import (
     PARAMETERS,
     RESULTS_VERSION,
     Cell,
-    DataSettings,
     SweepError,
     SweepSpec,
     expand_cells,

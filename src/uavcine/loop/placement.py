@@ -34,6 +34,7 @@ from uavcine.util.validation import FloatArray
 
 __all__ = [
     "Loop",
+    "Pose",
     "check_clips",
     "failure_labels",
     "headings",
@@ -41,8 +42,10 @@ __all__ = [
     "image_px",
     "loop_f_max",
     "place",
+    "pose",
     "tcs_from_wcs_yaw",
     "wcs_from_tcs_yaw",
+    "with_lens",
     "with_tracker_state",
 ]
 
@@ -115,6 +118,27 @@ class Loop:
         )
 
 
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """Where the UAV was sent, where the camera really is and where it looks: the part of a
+    closed loop that no shot (coverage), rule or radius model changes (:func:`pose`).
+
+    Arrays (C, M, ...) for C clips and M decisions, (M, ...) where the same for every clip;
+    the fields of :class:`Loop` of the same names.
+    """
+
+    t_next: FloatArray
+    x_plan: FloatArray
+    target: FloatArray
+    heading: FloatArray
+    cos: FloatArray
+    sin: FloatArray
+    setpoint: FloatArray
+    camera_position: FloatArray
+    look: FloatArray
+    x_rule: FloatArray | None = None
+
+
 def place(
     p_pred: FloatArray,
     heading: FloatArray,
@@ -123,9 +147,21 @@ def place(
     coverage: float,
     config: SimulationConfig,
 ) -> Loop:
+    """Fly to the motion's planned position in the predicted TCS and zoom to the shot's f_s:
+    :func:`with_lens` of :func:`pose` (see both)."""
+    return with_lens(pose(p_pred, heading, uav_errors, motion, config), coverage, config)
+
+
+def pose(
+    p_pred: FloatArray,
+    heading: FloatArray,
+    uav_errors: FloatArray,
+    motion: Motion,
+    config: SimulationConfig,
+) -> Pose:
     """Fly to the motion's planned position in the predicted TCS (origin ``p_pred`` (C, M, 3),
-    ``heading`` (C, M)), look at ``p_pred``, zoom to the shot's f_s; the UAV's own error
-    ``uav_errors`` (C, N, 3) displaces the camera.
+    ``heading`` (C, M)), look at ``p_pred``; the UAV's own error ``uav_errors`` (C, N, 3)
+    displaces the camera.
 
     With ``config.dynamics`` other than ``"teleport"`` the UAV flies the commanded positions
     within its limits (:func:`uavcine.loop.dynamics.fly`; it enters the clip at the first one,
@@ -133,8 +169,7 @@ def place(
     turns from where the UAV is towards ``p_pred`` within its pan and tilt rates
     (:func:`uavcine.loop.dynamics.point_gimbal`): ``camera_position`` = flown - error and
     ``look`` is per clip (C, M, 3, 3). The lens and the rule stay set for the planned position
-    (x_plan): what the lag costs shows in the ground truth."""
-    cam = config.camera
+    (x_plan, :func:`with_lens`): what the lag costs shows in the ground truth."""
     n = uav_errors.shape[1]
     t_next = np.arange(3, n) / config.fps
     x_plan = motion.position(t_next)  # (M, 3)
@@ -161,18 +196,7 @@ def place(
     rule_noise = config.uav_noise == "rule"
     camera_position = flown if rule_noise else flown - uav_errors[:, 3:]
     x_rule = x_plan + tcs_from_wcs_yaw(uav_errors[:, 3:], c, sn) if rule_noise else None
-
-    distance = np.linalg.norm(x_plan, axis=-1)
-    radius = config.target_radius
-    exact = config.exact_focal
-    f_s = focal_length_for_coverage(coverage, distance, radius, camera=cam, exact=exact)
-    f_used = np.clip(f_s, cam.focal_min, cam.focal_max)
-    achieved = coverage_for_focal_length(f_used, distance, radius, camera=cam, exact=exact)
-    shape = heading.shape
-    roi = np.broadcast_to(achieved * cam.height_px / 2.0, shape)
-    r_max = np.broadcast_to(config.r_max(roi, cam.height_px), shape)
-    focal = np.broadcast_to(f_used, shape)
-    return Loop(
+    return Pose(
         t_next=t_next,
         x_plan=x_plan,
         target=p_pred,
@@ -182,12 +206,46 @@ def place(
         setpoint=commanded,
         camera_position=camera_position,
         look=look,
+        x_rule=x_rule,
+    )
+
+
+def with_lens(at: Pose, coverage: FloatArray | float, config: SimulationConfig) -> Loop:
+    """The loop at ``at`` with the shot's lens: f_s for ``coverage`` at the planned distance
+    (a dolly zoom where the distance varies) clamped to the zoom range, the coverage achieved
+    and the radius model's R_max for it.
+
+    ``coverage`` is a float or an array that broadcasts against (C, M): e.g. (K, M) for K
+    shots of a single clip (C = 1), the K rows taking the clip axis of the result, or
+    (K, 1, 1) for K shots of C clips, results (K, C, M).
+    """
+    cam = config.camera
+    distance = np.linalg.norm(at.x_plan, axis=-1)
+    radius = config.target_radius
+    exact = config.exact_focal
+    f_s = focal_length_for_coverage(coverage, distance, radius, camera=cam, exact=exact)
+    f_used = np.clip(f_s, cam.focal_min, cam.focal_max)
+    achieved = coverage_for_focal_length(f_used, distance, radius, camera=cam, exact=exact)
+    shape = np.broadcast_shapes(at.heading.shape, np.shape(f_s))
+    roi = np.broadcast_to(achieved * cam.height_px / 2.0, shape)
+    r_max = np.broadcast_to(config.r_max(roi, cam.height_px), shape)
+    focal = np.broadcast_to(f_used, shape)
+    return Loop(
+        t_next=at.t_next,
+        x_plan=at.x_plan,
+        target=at.target,
+        heading=at.heading,
+        cos=at.cos,
+        sin=at.sin,
+        setpoint=at.setpoint,
+        camera_position=at.camera_position,
+        look=at.look,
         focal=focal,
         zoom_clamped=np.broadcast_to(f_used != f_s, shape),
         roi_radius=roi,
         r_max=r_max,
         box=np.zeros((*shape, 2)),
-        x_rule=x_rule,
+        x_rule=at.x_rule,
     )
 
 
@@ -215,7 +273,7 @@ def with_tracker_state(loop: Loop, true_next: FloatArray, config: SimulationConf
     u, v, front = image_px(loop, true_next, config)
     seen = np.where(front[..., None], np.stack([u, v], axis=-1), np.inf)  # (C, M, 2)
     box = np.zeros(seen.shape)
-    box[:, 1:] = seen[:, :-1]
+    box[..., 1:, :] = seen[..., :-1, :]  # the M axis, whatever leads it
     cam = config.camera
     r_max = rule_radius(
         config.r_max, loop.roi_radius, cam.width_px, cam.height_px, rule="tracker", box_px=box

@@ -44,7 +44,7 @@ import numpy as np
 from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec, estimate
 from uavcine.estimation.failure import disk_exceedance
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
-from uavcine.loop.estimator_loop import image_gaussian
+from uavcine.loop.judging import image_gaussian
 from uavcine.loop.params import TOOL_DEFAULTS
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import RULES, RMaxPolicy, judge, rule_f_max, rule_radius

@@ -12,10 +12,12 @@ was used exceeded what the tracker tolerates.
    every stretch where both are recorded is **resampled** at ``fps`` with the tracks' smoothing
    spline (:func:`uavcine.sources.tracks.resample`);
 3. judges every decision frame t of a stretch (frames t-2..t+1 needed) through the closed
-   loop's own path (:func:`judge_stretch`, :func:`uavcine.loop.estimator_loop.
-   simulate_estimators`): the estimator ``q_estimator`` (the paper's readings, ``kf-cv``,
-   ``kf-ca``, ``polyfit-N``) gives q_t and P(failure), the TCS is the loop's (its ULM
-   prediction p^_{t+1}, heading from the subject's course), the camera is the drone's
+   loop's own path (:func:`judge_stretch`: one estimator pass,
+   :func:`uavcine.loop.loop_state.estimate_loop`, judged for every shot type by
+   :func:`uavcine.loop.judging.judge_state`): the estimator ``q_estimator`` (the paper's
+   readings, ``kf-cv``, ``kf-ca``, ``polyfit-N``) gives q_t and P(failure), the TCS is the
+   loop's (its ULM prediction p^_{t+1}, heading from the subject's course), the camera is the
+   drone's
    **actual** position x_{t+1} looking at p^_{t+1}, and ``rule`` with the radius model
    ``tracker`` gives f_max (:func:`uavcine.model.feasibility.rule_f_max`; for the tracker rule
    the box at t is the subject's logged image at t, the reach cut at the frame border), for
@@ -43,7 +45,8 @@ from uavcine.estimation.online import PAPER_READINGS
 from uavcine.estimation.readings import paper_prediction
 from uavcine.loop.config import SimulationConfig
 from uavcine.loop.dynamics import TELEPORT
-from uavcine.loop.estimator_loop import simulate_estimators
+from uavcine.loop.judging import judge_state
+from uavcine.loop.loop_state import estimate_loop
 from uavcine.loop.params import TOOL_DEFAULTS, check, default
 from uavcine.loop.placement import headings, tcs_from_wcs_yaw
 from uavcine.model.camera import DEFAULT_FPS, ZENMUSE_Z30, Camera
@@ -82,7 +85,7 @@ __all__ = [
 #: What a subject's times can be (:func:`replay`).
 SUBJECT_CLOCKS = ("log", "utc", "own")
 
-#: Clip-frames per closed-loop run of :func:`judge_stretch` (~13 MB per 18 000): the peak
+#: Coverage-frames per judgement of :func:`judge_stretch` (~13 MB per 18 000): the peak
 #: memory of a long stretch grows with its length, not with its length times the shot types.
 CLIP_FRAMES = 40_000
 
@@ -374,11 +377,12 @@ def judge_stretch(
     one ENU frame [m]; ``focal`` (N,) the recorded focal length [m] (NaN where not recorded).
     Decisions are t = 2 .. N-2 about the judged frames t + 1 = 3 .. N-1 (M = N - 3 rows).
 
-    :func:`uavcine.loop.estimator_loop.simulate_estimators` runs once, with one "clip" per
-    shot type (the camera zoomed to its f_s) and one for the recorded zoom: the subject's
+    The estimator runs once (:func:`uavcine.loop.loop_state.estimate_loop`): the subject's
     track is both the truth and what the estimator sees, the camera is the drone's recorded
     position (the loop's heading and ULM prediction, the drone in that TCS as the placement,
-    no UAV error) looking at the predicted position. So f_max comes from the rule's one
+    no UAV error) looking at the predicted position. That state is judged
+    (:func:`uavcine.loop.judging.judge_state`) for every shot type (the camera zoomed to its
+    f_s) and for the recorded zoom at once, one row each. So f_max comes from the rule's one
     function (:func:`uavcine.model.feasibility.rule_f_max`), the tracker rule's box from
     :func:`uavcine.loop.placement.with_tracker_state` (the subject's image at t, the reach cut
     at the frame border), P(failure) from the estimator's Gaussian, as in every other tool.
@@ -421,32 +425,29 @@ def judge_stretch(
     name = opt.q_estimator
     spec = parse_estimator(name)
     estimator = {name: ESTIMATORS["paper"] if spec is None else spec}
-    # The clips are independent: run them in groups of at most CLIP_FRAMES clip-frames.
+    # One estimator pass over the track (the truth and what the estimator sees), the camera
+    # where the log says the drone was; every shot type and the recorded zoom are judged on it.
+    track = p_s[None]
+    state = estimate_loop(
+        track,
+        track,
+        np.zeros_like(track),
+        cast(Motion, _Recorded(x)),
+        config,
+        estimator,
+        sigma=opt.sigma,
+        uav_sigma=opt.uav_sigma,
+    )[name]
+    # The judgements are independent: at most CLIP_FRAMES coverage-frames at a time.
     per_call = max(1, CLIP_FRAMES // max(m, 1))
-    parts = []
-    for lo in range(0, len(rows), per_call):
-        group = coverage[lo : lo + per_call]
-        track = np.broadcast_to(p_s, (len(group), *p_s.shape)).copy()
-        parts.append(
-            simulate_estimators(
-                track,
-                track,
-                np.zeros_like(track),
-                cast(Motion, _Recorded(x)),
-                cast(float, group),
-                config,
-                estimator,
-                sigma=opt.sigma,
-                uav_sigma=opt.uav_sigma,
-            )[name]
-        )
-    f_max_all = np.concatenate([s.result.f_max for s in parts])
-    p_fail_all = np.concatenate([s.p_fail for s in parts])
-    focal_all = np.concatenate([s.result.focal_length for s in parts])
-    r_all = np.concatenate([s.result.r_max_px for s in parts])
-    box_all = np.concatenate([s.result.box_offset_px for s in parts])
-    over_all = np.concatenate([s.result.predicted_failure for s in parts])
-    q = parts[0].result.q[0]  # the same in every clip: one track, one estimator
+    parts = [judge_state(state, coverage[k : k + per_call]) for k in range(0, len(rows), per_call)]
+    f_max_all = np.concatenate([j.f_max for j in parts])
+    p_fail_all = np.concatenate([j.p_fail for j in parts])
+    focal_all = np.concatenate([j.loop.focal for j in parts])
+    r_all = np.concatenate([j.loop.r_max for j in parts])
+    box_all = np.concatenate([j.loop.box for j in parts])
+    over_all = np.concatenate([j.predicted_failure for j in parts])
+    q = state.q_tcs[0]
     f_s = focal_length_for_coverage(cov_shots[:, None], dist_x, radius, camera=cam, exact=exact)
     tracker_ok, zoom_ok = judge(f_s, f_max_all[:n_shots], cam.focal_min, cam.focal_max)
     feasible = (tracker_ok & zoom_ok & ~inside_sphere).T  # (M, S)

@@ -45,6 +45,7 @@ from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec, estimate
 from uavcine.estimation.failure import disk_exceedance
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.judging import image_gaussian
+from uavcine.loop.loop_state import LoopState
 from uavcine.loop.params import TOOL_DEFAULTS
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import RULES, RMaxPolicy, judge, rule_f_max, rule_radius
@@ -213,7 +214,8 @@ def governor_inputs(
     requested: float,
     radius: RMaxPolicy | None = None,
     rule: str | None = None,
-    estimator: str | EstimatorSpec = TOOL_DEFAULTS["q_estimator"],
+    estimator: str | EstimatorSpec | None = None,
+    state: LoopState | None = None,
     sigma: float,
     sigma_t: FloatArray | None = None,
     grid: tuple[FloatArray, np.ndarray] | None = None,
@@ -234,11 +236,16 @@ def governor_inputs(
         R(c) [px]; default ``config.r_max``.
     rule : {"paper", "tracker"}, optional
         Default ``config.rule``.
-    estimator : str or EstimatorSpec
+    estimator : str or EstimatorSpec, optional
         Name in :data:`uavcine.estimation.estimators.ESTIMATORS` (not ``paper``), or the
-        estimator itself (e.g. a ``polyfit-N``), whose Gaussian gives P(failure).
+        estimator itself (e.g. a ``polyfit-N``), whose Gaussian gives P(failure); default the
+        tools' (:data:`~uavcine.loop.params.TOOL_DEFAULTS`). Not with ``state``.
+    state : LoopState, optional
+        The loop's own state (:func:`uavcine.loop.loop_state.estimate_loop`): its estimate
+        (whatever estimator the loop ran) and the UAV receiver's variance give P(failure), and
+        no estimator runs again.
     sigma : float
-        The per-axis sigma the estimator assumes [m].
+        The per-axis sigma the estimator assumes [m] (and, without ``state``, the UAV's).
     sigma_t : ndarray, shape (C, M + 3), optional
         The sigma the receivers report per frame [m]: the Gaussian's variance is scaled by
         (sigma_t / sigma)^2 at the decision frame.
@@ -248,6 +255,10 @@ def governor_inputs(
     rule = config.rule if rule is None else rule
     if rule not in RULES:
         raise ValueError(f"unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
+    if state is not None and estimator is not None:
+        raise ValueError("give 'estimator' or the loop's 'state' (it has its estimate), not both")
+    if estimator is None:
+        estimator = TOOL_DEFAULTS["q_estimator"]
     if isinstance(estimator, str):
         if estimator == "paper" or estimator not in ESTIMATORS:
             names = ", ".join(n for n in ESTIMATORS if n != "paper")
@@ -304,7 +315,11 @@ def governor_inputs(
     # Eq 1) for the commanded pose: the setpoint and the look-at gimbal. With dynamics the UAV
     # and gimbal lag behind them; the ground truth above sees that, the decision cannot (and the
     # on-line ShotGovernor computes exactly this).
-    est = estimate(estimator, measured_positions, config.fps, sigma)
+    if state is None:
+        est = estimate(estimator, measured_positions, config.fps, sigma)
+        uav_var: FloatArray | float = sigma * sigma
+    else:
+        est, uav_var = state.estimate, state.uav_variance
     commanded = result.setpoint
     rot = look_at_rotation(-result.x_plan) @ tcs_from_wcs_rotation(result.heading)
     u_est, front_e = _image_per_metre(rot, commanded, est.position, pixel)
@@ -313,7 +328,7 @@ def governor_inputs(
     # (1, M, 3); the UAV receiver's error only where it does not cancel (rule tracker: it moves
     # the camera between t and t + 1; rule paper: the truth sees the target and the aim
     # through the same displaced camera), as uavcine.loop.estimator_loop counts it.
-    var = est.variance[None] + (sigma * sigma if rule == "tracker" else 0.0)
+    var = est.variance[None] + (uav_var if rule == "tracker" else 0.0)
     if sigma_t is not None:
         scale = (np.asarray(sigma_t, float)[:, 2:-1] / sigma) ** 2
         var = var * scale[..., None]

@@ -3,8 +3,10 @@
 :func:`check_plan` flies the plan in simulation against its target trajectory with the closed loop
 of :mod:`uavcine.loop.simulation` (noisy fixes, prediction by uniform linear motion, TCS from the
 estimated velocity, the UAV at the motion's planned position in it, look-at gimbal), one
-:func:`uavcine.loop.simulation.simulate` run per shot on the frames the shot covers plus the three
-frames of history the estimator needs. For every judged frame t + 1 it records
+estimator pass per shot (:func:`uavcine.loop.loop_state.estimate_loop`, the plan's estimator) on the
+frames the shot covers plus the three frames of history the estimator needs, judged by
+:func:`uavcine.loop.judging.judge_state` (and, with ``govern``, by the governor from the same
+state: no estimator runs twice). For every judged frame t + 1 it records
 
 * the planned shot's focal length f_s (Eq 14 or the exact silhouette, *not* clamped to the lens),
   its f_max (Eq 1 with the planned x_{t+1}, the estimated q_t and the R_max of the planned
@@ -56,8 +58,9 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uavcine.loop.judging import judge_state
+from uavcine.loop.loop_state import estimate_loop
 from uavcine.loop.protocol import clip_rng
-from uavcine.loop.simulation import simulate_estimators
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES
 from uavcine.planning.fixes import (
@@ -318,25 +321,25 @@ def check_plan(
             continue
         w0 = judged - WARMUP_FRAMES - lo  # window start, local index
         w1 = last - lo + 1
-        # simulate() judges window frames 3.. at clip times 3/fps..; the shot's clock is 0 at its
+        # The loop judges window frames 3.. at clip times 3/fps..; the shot's clock is 0 at its
         # first frame, so shift the motion by the frames between the window start and the shot's.
         clock = _ShiftedMotion(motion, (judged - WARMUP_FRAMES - first) / fps)
         # The UAV's receiver error moves the camera. The paper rule's ground truth sees the true
         # and the predicted target from that same camera, where it cancels to first order; the
         # tracker rule's compares with the box seen from frame t's camera, where it does not:
         # P(failure) counts it for that rule only (docs/model.md, "P(failure) calibration").
-        scores = simulate_estimators(
+        state = estimate_loop(
             true[None, w0:w1],
             measured[None, w0:w1],
             z_uav[None, w0:w1],
             cast(Motion, clock),
-            cov,
             config,
             {est.q_estimator: spec},
             sigma=sigma,
             uav_sigma=uav_sigma,
         )[est.q_estimator]
-        res = scores.result
+        verdict = judge_state(state, cov)
+        res = verdict.result()
         x = res.x_plan
         heading = res.heading[0]
         q = res.q[0]
@@ -381,7 +384,7 @@ def check_plan(
                 "box_u_px": box[:, 0],
                 "box_v_px": box[:, 1],
                 "offset_px": res.offset_px[0],
-                "p_fail": scores.p_fail[0],
+                "p_fail": verdict.p_fail[0],
                 "lost": res.failure[0],
             }
         )
@@ -389,10 +392,10 @@ def check_plan(
             cols.update(
                 govern_shot(
                     res,
+                    state,
                     true[None, w0:w1],
                     measured[None, w0:w1],
                     z_uav[None, w0:w1],
-                    config,
                     requested=cov,
                     sigma=float(np.max(sigma)),
                     policy=govern,

@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from uavcine.loop.config import ClosedLoopResult, SimulationConfig
+from uavcine.loop.config import ClosedLoopResult
+from uavcine.loop.loop_state import LoopState
 from uavcine.model.shots import SHOT_TYPES
 from uavcine.planning.governor import govern, governor_inputs
 from uavcine.planning.policies import POLICIES
@@ -43,24 +44,26 @@ def check_policy(policy: str, *, where: str = "--govern") -> str:
 
 def govern_shot(
     result: ClosedLoopResult,
+    state: LoopState,
     true_positions: FloatArray,
     measured_positions: FloatArray,
     uav_errors: FloatArray,
-    config: SimulationConfig,
     *,
     requested: float,
     sigma: float,
     policy: str,
 ) -> dict[str, np.ndarray]:
     """The :data:`GOVERN_COLUMNS` of one shot's judged frames (one clip: arrays (M,)), from
-    its closed loop and the loop's inputs (1, M + 3, 3) [m]."""
+    its closed loop (its state and the judged result) and the loop's inputs (1, M + 3, 3) [m]:
+    P(failure) is the loop's own estimator's, not run again."""
     inputs = governor_inputs(
         result,
         true_positions,
         measured_positions,
         uav_errors,
-        config,
+        state.config,
         requested=requested,
+        state=state,
         sigma=sigma,
     )
     g = govern(inputs, check_policy(policy))

@@ -13,15 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from uavcine.estimation.estimators import EstimatorSpec
 from uavcine.estimation.names import parse_estimator
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.governor_eval import GovernorScore, pool, score
 from uavcine.experiments.scenarios import ScenarioDraw, scenario
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
+from uavcine.loop.judging import judge_state
+from uavcine.loop.loop_state import estimate_loop
 from uavcine.loop.params import TOOL_DEFAULTS
 from uavcine.loop.protocol import protocol_motion
-from uavcine.loop.simulation import simulate, simulate_estimators
+from uavcine.loop.simulation import simulate
 from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
 from uavcine.planning.governor import Governed, GovernorInputs, govern, governor_inputs
@@ -69,18 +70,20 @@ def run_cell(
     (its q in Eq 1, the paper's placement) and its Gaussian gives P(failure); with the paper's
     readings, the reading's q and the governor's default estimator's Gaussian."""
     spec = parse_estimator(sim.q_estimator)
-    estimator: str | EstimatorSpec = GOVERNOR_ESTIMATOR if spec is None else spec
     if spec is None:
         res = simulate(true, measured, uav_error, motion, shot.coverage, sim)
-    else:
-        res = simulate_estimators(
-            true, measured, uav_error, motion, shot.coverage, sim, {sim.q_estimator: spec},
-            sigma=sigma,
-        )[sim.q_estimator].result  # fmt: skip
-    gi = governor_inputs(
-        res, true, measured, uav_error, sim, requested=shot.coverage, sigma=max(sigma, 1e-3),
-        sigma_t=sigma_t, estimator=estimator,
-    )  # fmt: skip
+        gi = governor_inputs(
+            res, true, measured, uav_error, sim, requested=shot.coverage,
+            sigma=max(sigma, 1e-3), sigma_t=sigma_t, estimator=GOVERNOR_ESTIMATOR,
+        )  # fmt: skip
+    else:  # one estimator pass: the loop's verdicts and the governor's P(failure) share it
+        state = estimate_loop(
+            true, measured, uav_error, motion, sim, {sim.q_estimator: spec}, sigma=sigma
+        )[sim.q_estimator]
+        gi = governor_inputs(
+            judge_state(state, shot.coverage).result(), true, measured, uav_error, sim,
+            requested=shot.coverage, sigma=max(sigma, 1e-3), sigma_t=sigma_t, state=state,
+        )  # fmt: skip
     crop = crop_factor(sim.camera)
     out = {}
     for p in policies:

@@ -4,7 +4,9 @@ For every tracker x noise level x motion x shot the protocol's closed loop runs 
 tracker follows the rendered views (:mod:`uavcine.experiments.tracker_pool`; the expensive part,
 cached on disk by :func:`track_ground_truth`). The geometry of the loop (where the UAV flies,
 the gimbal, the lens) does not depend on the rule, so every rule is then judged on the *same*
-frames, clips and noise draws, in milliseconds (:func:`score_rules`):
+frames, clips and noise draws, in milliseconds (:func:`score_rules`: one pass of the loop per q,
+:func:`uavcine.loop.loop_state.estimate_loop`, judged for every variant by
+:func:`uavcine.loop.judging.judge_state`):
 
 * ``paper-w1.5``: the paper's rule (Eq 6, the offset from the centre) with R_max = w k r, w = 1.5;
 * ``paper-calibrated``: the paper's rule with the tracker's calibrated reach as R_max;
@@ -23,7 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +36,10 @@ from uavcine.experiments.metrics import Confusion
 from uavcine.experiments.tracker_eval import agreement_row
 from uavcine.experiments.tracker_pool import CellJob, run_cell_jobs
 from uavcine.loop.config import SimulationConfig
+from uavcine.loop.estimator_loop import EstimatorScores
+from uavcine.loop.judging import judge_state
+from uavcine.loop.loop_state import estimate_loop
 from uavcine.loop.protocol import default_tracks, protocol_motion
-from uavcine.loop.simulation import simulate, simulate_estimators
 from uavcine.model.feasibility import PAPER_W, AdaptiveRMax, radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
@@ -223,18 +227,26 @@ def _predictions(
     motion = protocol_motion(cell.motion, config.duration_s)
     out: dict[tuple[str, str], np.ndarray] = {}
     prob: dict[str, FloatArray] = {}
-    sigma = max(cell.sigma, 1e-6)
+    # One pass of the loop per q (the reading's and the filter's), judged for every variant.
+    states = estimate_loop(
+        cell.true_positions,
+        cell.measured_positions,
+        cell.uav_errors,
+        motion,
+        config.sim,
+        {"causal": ESTIMATORS["paper"], "kf-cv": ESTIMATORS["kf-cv"]},
+        sigma=max(cell.sigma, 1e-6),
+    )
+    cov = cell.shot.coverage
     for name, (rule, radius) in RULE_VARIANTS.items():
         model = AdaptiveRMax(PAPER_W) if radius == "paper" else radius_model(cell.tracker)
-        sim = replace(config.sim, rule=rule, r_max=model)  # type: ignore[arg-type]
-        args = (cell.true_positions, cell.measured_positions, cell.uav_errors, motion)
-        out[(name, "causal")] = simulate(*args, cell.shot.coverage, sim).predicted_failure
-        est = simulate_estimators(
-            *args, cell.shot.coverage, sim, {"kf-cv": ESTIMATORS["kf-cv"]}, sigma=sigma
-        )
-        out[(name, "kf-cv")] = est["kf-cv"].result.predicted_failure
-        out[(name, "kf-cv-prob")] = est["kf-cv"].predicted_prob
-        prob[name] = est["kf-cv"].p_fail
+        out[(name, "causal")] = judge_state(
+            states["causal"], cov, rule=rule, r_max=model
+        ).predicted_failure
+        kf = judge_state(states["kf-cv"], cov, rule=rule, r_max=model)
+        out[(name, "kf-cv")] = kf.predicted_failure
+        out[(name, "kf-cv-prob")] = EstimatorScores.of(kf).predicted_prob
+        prob[name] = kf.p_fail
     return out, prob
 
 

@@ -8,7 +8,7 @@ readings of q_t and of the ground truth, and the scores over a range of noise le
 numbers depend on the noise far more than on anything else.
 
 With an estimator as ``q_estimator`` (``kf-cv``, ``kf-ca``, ``polyfit-N``: :func:`estimator_spec`)
-the rule uses that estimator's q (:func:`uavcine.loop.estimator_loop.simulate_estimators`, the UAV
+the rule uses that estimator's q (:func:`uavcine.loop.loop_state.estimate_loop`, the UAV
 placed as in the paper, so the ground truth is the readings' own), and the result
 (:class:`EstimatorEvaluationResult`) also summarises its P(failure) per shot type.
 
@@ -33,6 +33,8 @@ import numpy as np
 
 from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec
 from uavcine.experiments.metrics import Confusion, roc_auc, summarize
+from uavcine.loop.judging import judge_state
+from uavcine.loop.loop_state import LoopState, estimate_loop
 from uavcine.loop.params import (
     GROUND_TRUTHS,
     PARAMS,
@@ -46,9 +48,9 @@ from uavcine.loop.protocol import Clip, cut_clips, protocol_motion, unit_noise
 from uavcine.loop.simulation import (
     EstimatorScores,
     SimulationConfig,
+    Variants,
     clip_sample,
-    simulate_estimators,
-    simulate_variants,
+    simulate_shot_variants,
 )
 from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
@@ -400,18 +402,35 @@ def run_evaluation(
         if progress:
             progress(done, total)
 
+    coverages = [s.coverage for s in config.shots]
     for m in config.motions:
         motion = protocol_motion(m, config.duration_s)
-        for s in config.shots:
-            measured = positions + lag + sigma * z_target
-            out = simulate_variants(
-                positions, measured, sigma * z_uav, motion, s.coverage, config.sim, readings
+        # One loop per motion and noise level: the shots are judged on it (the pose, the
+        # UAV's flight and the estimator do not depend on the shot).
+        measured = positions + lag + sigma * z_target
+        outs = simulate_shot_variants(
+            positions, measured, sigma * z_uav, motion, coverages, config.sim, readings
+        )
+        state = None
+        if filtered:
+            state = _estimator_state(config, positions, measured, sigma * z_uav, motion, sigma)
+        swept: dict[float, LoopState | list[Variants]] = {}
+        for sw in config.sigma_sweep:
+            measured_sw = positions + lag + sw * z_target
+            swept[sw] = (
+                _estimator_state(config, positions, measured_sw, sw * z_uav, motion, sw)
+                if filtered
+                else simulate_shot_variants(
+                    positions, measured_sw, sw * z_uav, motion, coverages, config.sim, [main]
+                )
             )
+        for k, s in enumerate(config.shots):
+            out = outs[k]
             for r in readings:
                 pred, fail = out.labels[r]
                 cells[r][(s, m)] = Confusion.from_arrays(pred, fail)
-            if filtered:
-                est = _estimator_run(config, positions, measured, sigma * z_uav, motion, s, sigma)
+            if state is not None:
+                est = EstimatorScores.of(judge_state(state, s.coverage))
                 cells[main][(s, m)] = Confusion.from_arrays(
                     est.result.predicted_failure, est.result.failure
                 )
@@ -422,17 +441,13 @@ def run_evaluation(
             elif s is config.shots[-1]:
                 samples[m] = out.sample(0, main)
             tick()
-            for sw in config.sigma_sweep:
-                measured = positions + lag + sw * z_target
-                if filtered:
-                    res = _estimator_run(config, positions, measured, sw * z_uav, motion, s, sw)
-                    pred, fail = res.result.predicted_failure, res.result.failure
+            for sw, run in swept.items():
+                if isinstance(run, LoopState):
+                    j = judge_state(run, s.coverage)
+                    sweep[sw][(s, m)] = Confusion.from_arrays(j.predicted_failure, j.failure)
                 else:
-                    o = simulate_variants(
-                        positions, measured, sw * z_uav, motion, s.coverage, config.sim, [main]
-                    )
-                    pred, fail = o.labels[main]
-                sweep[sw][(s, m)] = Confusion.from_arrays(pred, fail)
+                    pred_sw, fail_sw = run[k].labels[main]
+                    sweep[sw][(s, m)] = Confusion.from_arrays(pred_sw, fail_sw)
                 tick()
     frames = int(positions.shape[0] * (positions.shape[1] - 3))
     names = tuple(c.name for c in clips)
@@ -448,24 +463,23 @@ def run_evaluation(
     return EstimatorEvaluationResult(config, names, frames, cells, sweep, samples, summary)
 
 
-def _estimator_run(
+def _estimator_state(
     config: EvaluationConfig,
     true: FloatArray,
     measured: FloatArray,
     uav_errors: FloatArray,
     motion: Motion,
-    shot: ShotType,
     sigma: float,
-) -> EstimatorScores:
+) -> LoopState:
     """The closed loop with the configured estimator, placed as in the paper (ULM), assuming
-    the run's sigma for the target (and for the UAV when its error moves the camera)."""
+    the run's sigma for the target (and for the UAV when its error moves the camera): one
+    estimator pass, judged for each shot by :func:`uavcine.loop.judging.judge_state`."""
     name = config.sim.q_estimator
-    return simulate_estimators(
+    return estimate_loop(
         true,
         measured,
         uav_errors,
         motion,
-        shot.coverage,
         config.sim,
         {name: estimator_spec(name)},
         sigma=sigma,

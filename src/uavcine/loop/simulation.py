@@ -59,8 +59,9 @@ from uavcine.loop.placement import (
     headings,
     image_offsets,
     loop_f_max,
-    place,
+    pose,
     tcs_from_wcs_yaw,
+    with_lens,
     with_tracker_state,
 )
 from uavcine.model.motions import Motion
@@ -74,6 +75,7 @@ __all__ = [
     "clip_sample",
     "simulate",
     "simulate_estimators",
+    "simulate_shot_variants",
     "simulate_variants",
 ]
 
@@ -183,6 +185,26 @@ def simulate_variants(
     The geometry (prediction, TCS, UAV pose, focal length, R_max) does not depend on the
     reading; each q estimator costs one Eq (1) evaluation and each ground truth one projection.
     """
+    return simulate_shot_variants(
+        true_positions, measured_positions, uav_errors, motion, [coverage], config, readings
+    )[0]
+
+
+def simulate_shot_variants(
+    true_positions: FloatArray,
+    measured_positions: FloatArray,
+    uav_errors: FloatArray,
+    motion: Motion,
+    coverages: Sequence[float],
+    config: SimulationConfig,
+    readings: Sequence[tuple[str, str]],
+) -> list[Variants]:
+    """:func:`simulate_variants` for several shots (``coverages``) of one loop, in order.
+
+    The prediction, the TCS and the UAV's flight and gimbal (:func:`uavcine.loop.placement.
+    pose`, the expensive part with dynamics) do not depend on the shot: they are computed once,
+    and each shot costs its lens, Eq (1) and the projections.
+    """
     p, pm = true_positions, measured_positions
     check_clips(p, pm, uav_errors)
     for q, g in readings:
@@ -191,19 +213,21 @@ def simulate_variants(
     fps = config.fps
 
     prediction = paper_prediction(pm, fps)
-    heading = headings(pm, config)
-    loop = place(prediction.position, heading, uav_errors, motion, coverage, config)
-    loop = with_tracker_state(loop, p[:, 3:], config)
-
-    offsets: dict[str, FloatArray] = {}
-    for g in sorted({g for _, g in readings}):
-        offsets[g] = image_offsets(loop, p[:, 3:] if g == "geometric" else pm[:, 3:], config)
-    q_tcs: dict[str, FloatArray] = {}
-    f_max: dict[str, FloatArray] = {}
-    for q in sorted({q for q, _ in readings}):
-        q_tcs[q] = tcs_from_wcs_yaw(prediction.q(q, pm, p, fps), loop.cos, loop.sin)
-        f_max[q] = loop_f_max(loop, q_tcs[q], config)
-    labels = {(q, g): failure_labels(loop, f_max[q], offsets[g]) for q, g in readings}
-    q0, g0 = readings[0]
-    base = loop.result(q_tcs[q0], f_max[q0], offsets[g0], labels[(q0, g0)])
-    return Variants(base, labels, q_tcs, f_max, offsets, p[:, 3:])
+    at = pose(prediction.position, headings(pm, config), uav_errors, motion, config)
+    q_wcs = {q: prediction.q(q, pm, p, fps) for q in sorted({q for q, _ in readings})}
+    out = []
+    for coverage in coverages:
+        loop = with_tracker_state(with_lens(at, coverage, config), p[:, 3:], config)
+        offsets: dict[str, FloatArray] = {}
+        for g in sorted({g for _, g in readings}):
+            offsets[g] = image_offsets(loop, p[:, 3:] if g == "geometric" else pm[:, 3:], config)
+        q_tcs: dict[str, FloatArray] = {}
+        f_max: dict[str, FloatArray] = {}
+        for q, v in q_wcs.items():
+            q_tcs[q] = tcs_from_wcs_yaw(v, loop.cos, loop.sin)
+            f_max[q] = loop_f_max(loop, q_tcs[q], config)
+        labels = {(q, g): failure_labels(loop, f_max[q], offsets[g]) for q, g in readings}
+        q0, g0 = readings[0]
+        base = loop.result(q_tcs[q0], f_max[q0], offsets[g0], labels[(q0, g0)])
+        out.append(Variants(base, labels, q_tcs, f_max, offsets, p[:, 3:]))
+    return out

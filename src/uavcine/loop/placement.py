@@ -16,7 +16,7 @@ same numbers.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -231,21 +231,12 @@ def with_lens(at: Pose, coverage: FloatArray | float, config: SimulationConfig) 
     r_max = np.broadcast_to(config.r_max(roi, cam.height_px), shape)
     focal = np.broadcast_to(f_used, shape)
     return Loop(
-        t_next=at.t_next,
-        x_plan=at.x_plan,
-        target=at.target,
-        heading=at.heading,
-        cos=at.cos,
-        sin=at.sin,
-        setpoint=at.setpoint,
-        camera_position=at.camera_position,
-        look=at.look,
+        **{f.name: getattr(at, f.name) for f in fields(Pose)},
         focal=focal,
         zoom_clamped=np.broadcast_to(f_used != f_s, shape),
         roi_radius=roi,
         r_max=r_max,
         box=np.zeros((*shape, 2)),
-        x_rule=at.x_rule,
     )
 
 

@@ -15,7 +15,7 @@ from uavcine.experiments.scenarios import scenario
 from uavcine.loop.config import SimulationConfig
 from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.constraints_scalar import fmax_radii
-from uavcine.model.displacement import tracker_f_max
+from uavcine.model.displacement import tracker_f_max, tracker_f_max_radii
 from uavcine.model.feasibility import (
     AdaptiveRMax,
     radius_model,
@@ -72,6 +72,15 @@ def test_scalar_rule_is_the_batch_rule() -> None:
     ]
     np.testing.assert_array_equal(np.array(got), want)
     assert (want == 0).any() and (want > 0).any()
+    # The kernel's form, G once for several (reach, box) pairs: each tracker_f_max's to the bit.
+    pix = (2.4e-6, 3.1e-6)
+    for a, b, o in zip(x.tolist(), q.tolist(), box.tolist(), strict=True):
+        radii = [0.0, 37.5, 243.0, 1e3]
+        bu, bv = [o[0], 0.0, -o[0], 3.0 * o[0]], [o[1], 0.0, o[1], -3.0 * o[1]]
+        many = tracker_f_max_radii(*a, *b, bu, bv, radii, fps=30.0, sx=pix[0], sy=pix[1])
+        one = [tracker_f_max(*a, *b, u, v, r, fps=30.0, pixel_size=pix)
+               for u, v, r in zip(bu, bv, radii, strict=True)]  # fmt: skip
+        assert many == one
     kcf = radius_model("kcf")
     rois = [60.0, 200.0, 480.0]
     for box in ((0.0, 0.0), (900.0, -300.0), (2000.0, 0.0), (np.inf, 0.0)):
@@ -166,7 +175,8 @@ ON_LINE = ("planning/monitor.py", "planning/governor_online.py")
 #: calls them.
 PHYSICS = {
     "predict", "velocity", "camera_rows", "image_gaussian", "offset_per_m", "max_focal_length",
-    "tracker_limit", "rule_f_max", "tracker_f_max", "pixel_search_limit", "fmax_radii",
+    "tracker_limit", "rule_f_max", "tracker_f_max", "tracker_f_max_radii", "pixel_search_limit",
+    "fmax_radii",
     "disk_exceedance", "disk_exceedance_one", "rice_exceedance", "rule_radius", "rule_radius_one",
     "scalar_position",
 }  # fmt: skip

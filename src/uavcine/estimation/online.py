@@ -266,19 +266,23 @@ class OnlineKalman:
             gains = self._gain[i if i < len(self._gain) else -1]
             # x = F x; x = x + K (z - x[0]), written out: F is upper triangular with unit
             # diagonal (dt on the first, dt^2 / 2 on the second off-diagonal).
+            # The states are updated in place (no allocation per fix).
             dt = f[0][1]
-            for axis in range(3):
-                x = states[axis]
-                kk = gains[axis]
-                if nst == 2:
+            if nst == 2:
+                for x, kk, zi in zip(states, gains, z, strict=True):
                     p0 = x[0] + dt * x[1]
-                    y = z[axis] - p0
-                    states[axis] = [p0 + kk[0] * y, x[1] + kk[1] * y]
-                else:
-                    p0 = x[0] + dt * x[1] + f[0][2] * x[2]
+                    y = zi - p0
+                    x[0] = p0 + kk[0] * y
+                    x[1] = x[1] + kk[1] * y
+            else:
+                a2 = f[0][2]
+                for x, kk, zi in zip(states, gains, z, strict=True):
+                    p0 = x[0] + dt * x[1] + a2 * x[2]
                     v0 = x[1] + dt * x[2]
-                    y = z[axis] - p0
-                    states[axis] = [p0 + kk[0] * y, v0 + kk[1] * y, x[2] + kk[2] * y]
+                    y = zi - p0
+                    x[0] = p0 + kk[0] * y
+                    x[1] = v0 + kk[1] * y
+                    x[2] = x[2] + kk[2] * y
             i_var = i + 1
         f0 = f[0]
         se, sn, su = states

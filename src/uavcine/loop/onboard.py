@@ -17,8 +17,9 @@ the owners of the batch forms, so on-line = batch to rounding:
   arithmetic), the rule's radius (:func:`uavcine.model.feasibility.rule_radius_one`, the
   frame-border cut's owner), Eq (1) (:func:`uavcine.model.constraints_scalar.fmax_radii`, the
   scalar twin of the vectorised kernel), the tracker rule's exact limit
-  (:func:`uavcine.model.displacement.tracker_f_max`, called, not copied) and P(failure)
-  (:func:`uavcine.estimation.exceedance.disk_exceedance_one`, exact for any covariance).
+  (:func:`uavcine.model.displacement.tracker_f_max_radii`, G once for all radii; called, not
+  copied) and P(failure) (:func:`uavcine.estimation.exceedance.disk_exceedance_one`, exact for
+  any covariance).
 
 Each scalar function is written in the operation order of its numpy counterpart
 (:meth:`uavcine.model.motions.Motion.position`, :func:`uavcine.model.geometry.look_at_rotation`,
@@ -35,7 +36,7 @@ from uavcine.estimation.exceedance import disk_exceedance_one
 from uavcine.estimation.readings import predict, velocity
 from uavcine.model.camera import Camera
 from uavcine.model.constraints_scalar import fmax_radii
-from uavcine.model.displacement import tracker_f_max
+from uavcine.model.displacement import tracker_f_max_radii
 from uavcine.model.feasibility import RMaxPolicy, rule_radius_one
 from uavcine.model.motions import (
     Chase,
@@ -444,13 +445,24 @@ class FrameKernel:
         """The coverage ``focal`` [m] gives at ``depth`` (``coverage_for_focal_length``)."""
         return self.two_r * focal / (self._hsy * depth)
 
+    def rois(self, coverages: Sequence[float]) -> tuple[float, ...]:
+        """The ROI radius c H / 2 [px] of each coverage (what :meth:`radii_of` takes)."""
+        h = self._h
+        return tuple(c * h / 2.0 for c in coverages)
+
     def radii(
         self, coverages: Sequence[float], box_per_m: tuple[float, float] | None, focal: float
     ) -> list[float]:
         """The rule's radius R [px] at each coverage (:func:`uavcine.model.feasibility.
         rule_radius_one`), the box ``box_per_m`` [px/m] (frame t's, o_t / f_t; None: none)
         scaled to ``focal`` [m] for a tracker model's border cut."""
-        rois = [c * self._h / 2.0 for c in coverages]
+        return self.radii_of(self.rois(coverages), box_per_m, focal)
+
+    def radii_of(
+        self, rois: Sequence[float], box_per_m: tuple[float, float] | None, focal: float
+    ) -> list[float]:
+        """:meth:`radii` of the ROI radii ``rois`` [px] (:meth:`rois`, computed once by a
+        caller that judges the same coverages every frame)."""
         if box_per_m is None:
             return rule_radius_one(self.radius_model, rois, self._w, self._h)
         return rule_radius_one(
@@ -483,17 +495,14 @@ class FrameKernel:
         """The rule's f_max [m] per radius [px] for q (TCS axes [m/s]) at the pose's planned
         position: Eq (1), or for the tracker rule the exact limit about the tracker's box o_t
         [px from the principal point, one per radius: where it searches at t + 1, in pixels
-        whatever the zoom] (:func:`uavcine.model.displacement.tracker_f_max`, called, not
-        copied)."""
+        whatever the zoom] (:func:`uavcine.model.displacement.tracker_f_max_radii`: G once
+        for all radii, called, not copied)."""
         if not self.tracker_rule:
             return fmax_radii((pose.x1, pose.x2, pose.x3), q, radii, self.fps, self.sx, self.sy)
-        x1, x2, x3 = pose.x1, pose.x2, pose.x3
-        q1, q2, q3 = q
-        px = (self.sx, self.sy)
-        return [
-            float(tracker_f_max(x1, x2, x3, q1, q2, q3, bu, bv, r, fps=self.fps, pixel_size=px))
-            for r, bu, bv in zip(radii, box_u_px, box_v_px, strict=True)
-        ]
+        return tracker_f_max_radii(
+            pose.x1, pose.x2, pose.x3, *q, box_u_px, box_v_px, radii, fps=self.fps, sx=self.sx,
+            sy=self.sy,
+        )  # fmt: skip
 
     def gaussian(
         self, pose: Pose, mean: tuple[float, float, float], var: tuple[float, float, float]

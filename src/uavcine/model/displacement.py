@@ -44,6 +44,7 @@ the on-line monitor call the same ones.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -58,6 +59,7 @@ __all__ = [
     "pixel_search_limit",
     "rescaled_search_limit",
     "tracker_f_max",
+    "tracker_f_max_radii",
     "triangle_limit",
 ]
 
@@ -102,7 +104,7 @@ def image_motion_per_m(
     arithmetic (the on-line monitor's: no arrays)."""
     sx, sy = _pair(pixel_size)
     if _floats(x1, x2, x3, q1, q2, q3):
-        return _image_motion_scalar(x1, x2, x3, q1, q2, q3, fps, sx, sy)  # type: ignore[arg-type]
+        return ImageMotion(*_image_motion_scalar(x1, x2, x3, q1, q2, q3, fps, sx, sy))  # type: ignore[arg-type]
     a1, a2, a3 = (np.asarray(v, dtype=np.float64) for v in (x1, x2, x3))
     b1, b2, b3 = (np.asarray(v, dtype=np.float64) for v in (q1, q2, q3))
     d2 = a1 * a1 + a2 * a2
@@ -146,8 +148,8 @@ def _image_motion_scalar(
     fps: float,
     sx: float,
     sy: float,
-) -> ImageMotion:
-    """:func:`image_motion_per_m` for floats, in the array path's order of operations."""
+) -> tuple[float, float]:
+    """:func:`image_motion_per_m` for floats, in the array path's order of operations: (u, v)."""
     d2 = x1 * x1 + x2 * x2
     n2 = d2 + x3 * x3
     d = math.sqrt(d2)
@@ -158,11 +160,9 @@ def _image_motion_scalar(
         u1, u2 = x1 / d, x2 / d
     depth = fps * n2 - (q1 * x1 + q2 * x2 + q3 * x3)
     if not depth > 0.0:
-        return ImageMotion(math.inf, math.inf)
+        return (math.inf, math.inf)
     inv = 1.0 / depth
-    return ImageMotion(
-        (q2 * u1 - q1 * u2) * n * inv / sx, (x3 * (q1 * u1 + q2 * u2) - q3 * d) * inv / sy
-    )
+    return ((q2 * u1 - q1 * u2) * n * inv / sx, (x3 * (q1 * u1 + q2 * u2) - q3 * d) * inv / sy)
 
 
 def pixel_search_limit(
@@ -201,19 +201,36 @@ def pixel_search_limit(
 
 
 def _pixel_search_scalar(gu: float, gv: float, ou: float, ov: float, r: float) -> float:
-    """:func:`pixel_search_limit` for floats, in the array path's order of operations."""
+    """:func:`pixel_search_limit` for floats (:func:`_pixel_search_each` of one reach)."""
+    return _pixel_search_each(gu, gv, (ou,), (ov,), (r,))[0]
+
+
+def _pixel_search_each(
+    gu: float, gv: float, box_u: Sequence[float], box_v: Sequence[float], radii: Sequence[float]
+) -> list[float]:
+    """:func:`pixel_search_limit` of one G for each (box, reach), on floats, in the array
+    path's order of operations."""
     g2 = gu * gu + gv * gv
-    if not (r > 0.0 and g2 < math.inf):  # no reach; behind the camera (or NaN)
-        return 0.0
-    slack = r * r - (ou * ou + ov * ov)
-    if g2 == 0.0:
-        return math.inf if slack > 0.0 else 0.0
-    b = gu * ou + gv * ov
-    disc = b * b + g2 * slack
-    if not (slack > 0.0 or (b > 0.0 and disc >= 0.0)):
-        return 0.0
-    sq = math.sqrt(disc if disc > 0.0 else 0.0)
-    return (b + sq) / g2 if b > 0.0 else slack / (sq - b)
+    if not g2 < math.inf:  # behind the camera (or NaN)
+        return [0.0] * len(radii)
+    out: list[float] = []
+    append = out.append
+    for ou, ov, r in zip(box_u, box_v, radii, strict=True):
+        if not r > 0.0:  # no reach
+            append(0.0)
+            continue
+        slack = r * r - (ou * ou + ov * ov)
+        if g2 == 0.0:
+            append(math.inf if slack > 0.0 else 0.0)
+            continue
+        b = gu * ou + gv * ov
+        disc = b * b + g2 * slack
+        if slack > 0.0 or (b > 0.0 and disc >= 0.0):
+            sq = math.sqrt(disc if disc > 0.0 else 0.0)
+            append((b + sq) / g2 if b > 0.0 else slack / (sq - b))
+        else:
+            append(0.0)
+    return out
 
 
 def triangle_limit(f_r: ArrayLike, radius_px: ArrayLike, box_offset_px: ArrayLike) -> Num:
@@ -271,7 +288,31 @@ def tracker_f_max(
     feasibility.rule_f_max`) and the on-line monitor call this one function."""
     if _floats(x1, x2, x3, q1, q2, q3, box_u, box_v, radius_px):
         sx, sy = _pair(pixel_size)
-        g = _image_motion_scalar(x1, x2, x3, q1, q2, q3, fps, sx, sy)  # type: ignore[arg-type]
-        return _pixel_search_scalar(g.u, g.v, box_u, box_v, radius_px)  # type: ignore[arg-type]
+        gu, gv = _image_motion_scalar(x1, x2, x3, q1, q2, q3, fps, sx, sy)  # type: ignore[arg-type]
+        return _pixel_search_scalar(gu, gv, box_u, box_v, radius_px)  # type: ignore[arg-type]
     g = image_motion_per_m(x1, x2, x3, q1, q2, q3, fps=fps, pixel_size=pixel_size)
     return pixel_search_limit(g.u, g.v, box_u, box_v, radius_px)
+
+
+def tracker_f_max_radii(
+    x1: float,
+    x2: float,
+    x3: float,
+    q1: float,
+    q2: float,
+    q3: float,
+    box_u: Sequence[float],
+    box_v: Sequence[float],
+    radii: Sequence[float],
+    *,
+    fps: float,
+    sx: float,
+    sy: float,
+) -> list[float]:
+    """:func:`tracker_f_max` of one frame for several reaches, on Python floats: G at x (TCS at
+    t + 1) [m] and q [m/s] computed once, then :func:`pixel_search_limit` per reach R [px]
+    (``radii``) with its box o_t [px] (``box_u``, ``box_v``, one per reach); pixel size
+    ``sx``, ``sy`` [m]. Each value is :func:`tracker_f_max`'s to the bit (the same scalar
+    arithmetic): the on-board kernel's (:mod:`uavcine.loop.onboard`)."""
+    gu, gv = _image_motion_scalar(x1, x2, x3, q1, q2, q3, fps, sx, sy)
+    return _pixel_search_each(gu, gv, box_u, box_v, radii)

@@ -111,9 +111,11 @@ class FeasibilityMonitor:
         "_paper_var",
         "_pending",
         "_placement",
+        "_planned",
         "_pose_prev",
         "_r_shot",
         "_rk7",
+        "_roi7",
         "_setpoint",
         "_uav_var",
         "camera",
@@ -188,12 +190,15 @@ class FeasibilityMonitor:
         self._uav_var = (
             tuple(float(v) * float(v) for v in u3) if rule == "tracker" else (0.0, 0.0, 0.0)
         )
-        # The six shot types' coverages and the planned one (last), and their radii at the
-        # nominal coverage; a tracker model's reach is cut at the frame border per update under
-        # the tracker rule.
-        self._cov7 = (*(st.coverage for st in SHOT_TYPES), cov)
-        self._rk7 = self._kernel.radii(self._cov7, None, 0.0)
-        self._r_shot = self._rk7[6]
+        # The six shot types' coverages and the planned one (last, unless it is one of the six:
+        # ``_planned`` indexes it), and their radii at the nominal coverage; a tracker model's
+        # reach is cut at the frame border per update under the tracker rule.
+        six = tuple(st.coverage for st in SHOT_TYPES)
+        self._planned = six.index(cov) if cov in six else 6
+        self._cov7 = six if cov in six else (*six, cov)
+        self._roi7 = self._kernel.rois(self._cov7)
+        self._rk7 = self._kernel.radii_of(self._roi7, None, 0.0)
+        self._r_shot = self._rk7[self._planned]
         self._cut = rule == "tracker" and isinstance(policy, TrackerModel)
         self.reset()
 
@@ -366,23 +371,24 @@ class FeasibilityMonitor:
             if self._pose_prev is not None:  # else no box yet: o_t = 0
                 o_u, o_v = a_vec[0] * self._focal_prev, a_vec[1] * self._focal_prev
             if self._cut:
-                radii = k.radii(self._cov7, (o_u / focal, o_v / focal), focal)
-        # f_max of the rule for the six shot types and the planned coverage (last).
-        limits = k.f_max(pose, q, radii, (o_u,) * 7, (o_v,) * 7)
+                radii = k.radii_of(self._roi7, (o_u / focal, o_v / focal), focal)
+        # f_max of the rule for the six shot types and the planned coverage.
+        n = len(radii)
+        limits = k.f_max(pose, q, radii, (o_u,) * n, (o_v,) * n)
         mask = 0
         tightest = None
         lo, hi = k.camera.focal_min, k.camera.focal_max
-        cov7 = self._cov7
-        f7 = k.focals(cov7, fd)
+        f7 = k.focals(self._cov7, fd)
         for i in range(6):
             tk, zk = judge(f7[i], limits[i], lo, hi)
             if tk and zk:
                 mask |= 1 << i
                 tightest = i
-        f_max = limits[6]
+        planned = self._planned
+        f_max = limits[planned]
         tracker_ok, zoom_ok = judge(f_s, f_max, lo, hi)
         reason = _REASONS[tracker_ok][zoom_ok]
-        radius = radii[6]
+        radius = radii[planned]
         if focal != f_s:
             # The lens clamps: the achieved coverage's radius (uavcine.loop.placement.place).
             o_per_m = (o_u / focal, o_v / focal)  # o_t per metre of the focal length used
@@ -403,7 +409,7 @@ class FeasibilityMonitor:
             reason,
             None if tightest is None else SHOT_TYPES[tightest],
             mask,
-            radii[6],
+            radii[planned],
             pose.distance,
             (pose.cam_e, pose.cam_n, pose.cam_u),
             err,

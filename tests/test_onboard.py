@@ -88,6 +88,14 @@ def test_scalar_rule_is_the_batch_rule() -> None:
         got = rule_radius_one(kcf, rois, 1920, 1080, rule="tracker", box_u_px=box[0],
                               box_v_px=box[1])  # fmt: skip
         np.testing.assert_array_equal(got, want)
+    # One box per ROI (the governor's candidates), a repeated border among them.
+    boxes = np.array([(0.0, 0.0), (900.0, -300.0), (900.0, -300.0), (2000.0, 0.0), (np.inf, 0.0)])
+    rois5 = [60.0, 200.0, 480.0, 200.0, 60.0]
+    want = rule_radius(kcf, rois5, 1920, 1080, rule="tracker", box_px=boxes)
+    got = rule_radius_one(kcf, rois5, 1920, 1080, rule="tracker", box_u_px=boxes[:, 0].tolist(),
+                          box_v_px=boxes[:, 1].tolist())  # fmt: skip
+    np.testing.assert_array_equal(got, want)
+    assert len(set(want.tolist())) > 2
     paper = AdaptiveRMax()
     assert rule_radius_one(paper, rois, 1920, 1080) == rule_radius(paper, rois, 1920, 1080).tolist()
 

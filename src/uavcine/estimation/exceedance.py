@@ -27,6 +27,7 @@ The batch :mod:`uavcine.estimation.failure` takes :data:`FAR` and the node count
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -68,9 +69,19 @@ def _unit_nodes(n: int) -> tuple[tuple[float, float], ...]:
     return tuple((0.5 * (x + 1.0), 0.5 * w) for x, w in leggauss_nodes(n))
 
 
+def _on_arc(nodes: tuple[tuple[float, float], ...], top: float) -> list[tuple[float, float, float]]:
+    """(weight, sin(theta), cos(theta)) at the nodes' theta = top x."""
+    sin, cos = math.sin, math.cos
+    return [(w, sin(top * x), cos(top * x)) for x, w in nodes]
+
+
 _NARROW_NODES = _hermite_half(16)
 _WIDE_NODES = _unit_nodes(24)
 _WIDER_NODES = _unit_nodes(16)
+#: The nodes on the quarter circle (theta up to pi / 2, the Gaussian as wide as R / 8 or more),
+#: computed once: the same floats as per call.
+_WIDE_QUARTER = tuple(_on_arc(_WIDE_NODES, 0.5 * math.pi))
+_WIDER_QUARTER = tuple(_on_arc(_WIDER_NODES, 0.5 * math.pi))
 #: s / R below which the isotropic case uses Gauss-Hermite, and above which 16 nodes do.
 NARROW = 0.1
 WIDE = 0.3
@@ -123,13 +134,20 @@ def _rice(a: float, s: float, radius: float) -> float:
             out += w * (erfc((c - a) * k) + erfc((c + a) * k))
         p = 0.5 * out  # P(|v| > R) < 1e-23 here
     else:
-        top = math.asin(SPAN * s / radius) if SPAN * s < radius else 0.5 * math.pi
-        exp, sin, cos = math.exp, math.sin, math.cos
+        wide = s < WIDE * radius
+        if SPAN * s < radius:
+            top = math.asin(SPAN * s / radius)
+            arc: Sequence[tuple[float, float, float]] = _on_arc(
+                _WIDE_NODES if wide else _WIDER_NODES, top
+            )
+        else:
+            top = 0.5 * math.pi
+            arc = _WIDE_QUARTER if wide else _WIDER_QUARTER
+        exp = math.exp
         rs = radius / s
-        for x, w in _WIDE_NODES if s < WIDE * radius else _WIDER_NODES:
-            th = top * x
-            z = rs * sin(th)
-            c = radius * cos(th)
+        for w, sin_th, cos_th in arc:
+            z = rs * sin_th
+            c = radius * cos_th
             out += w * exp(-0.5 * z * z) * (erfc((c - a) * k) + erfc((c + a) * k)) * c
         # Both halves, Phi = erfc / 2, the density's 1 / (s sqrt(2 pi)), and P(|v| > R).
         p = out * top / (s * _SQRT2PI) + erfc(radius * k)

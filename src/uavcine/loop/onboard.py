@@ -445,10 +445,10 @@ class FrameKernel:
         """The coverage ``focal`` [m] gives at ``depth`` (``coverage_for_focal_length``)."""
         return self.two_r * focal / (self._hsy * depth)
 
-    def rois(self, coverages: Sequence[float]) -> tuple[float, ...]:
+    def rois(self, coverages: Sequence[float]) -> list[float]:
         """The ROI radius c H / 2 [px] of each coverage (what :meth:`radii_of` takes)."""
         h = self._h
-        return tuple(c * h / 2.0 for c in coverages)
+        return [c * h / 2.0 for c in coverages]
 
     def radii(
         self, coverages: Sequence[float], box_per_m: tuple[float, float] | None, focal: float
@@ -478,6 +478,22 @@ class FrameKernel:
     def radius(self, coverage: float, box_per_m: tuple[float, float] | None, focal: float) -> float:
         """:meth:`radii` of one coverage."""
         return self.radii((coverage,), box_per_m, focal)[0]
+
+    def radius_each(
+        self, coverages: Sequence[float], box_per_m: tuple[float, float], focals: Sequence[float]
+    ) -> list[float]:
+        """:meth:`radius` of each (coverage, focal length [m]) pair, the box ``box_per_m``
+        [px/m] scaled to each focal length (the governor's candidates)."""
+        bu, bv = box_per_m
+        return rule_radius_one(
+            self.radius_model,
+            self.rois(coverages),
+            self._w,
+            self._h,
+            rule=self.rule,
+            box_u_px=[f * bu for f in focals],
+            box_v_px=[f * bv for f in focals],
+        )
 
     @staticmethod
     def offset_norm(box_per_m: tuple[float, float]) -> float:

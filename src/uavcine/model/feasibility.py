@@ -227,21 +227,32 @@ def rule_radius_one(
     height_px: int,
     *,
     rule: str = "paper",
-    box_u_px: float | None = None,
-    box_v_px: float = 0.0,
+    box_u_px: float | Sequence[float] | None = None,
+    box_v_px: float | Sequence[float] = 0.0,
 ) -> list[float]:
     """:func:`rule_radius` for several ROIs and one box (u right, v down [px]; None: no box),
-    on Python floats: the on-board kernel's (:mod:`uavcine.loop.onboard`). A tracker model's
-    cut runs without numpy; the paper's and a fixed radius through their models."""
+    or one box per ROI (sequences), on Python floats: the on-board kernel's
+    (:mod:`uavcine.loop.onboard`). A tracker model's cut runs without numpy; the paper's and a
+    fixed radius through their models."""
     if isinstance(r_max, TrackerModel):
-        border = height_px / 2.0
+        border: float | list[float] = height_px / 2.0
         if rule == "tracker" and box_u_px is not None:
-            border = _border(box_u_px, box_v_px, width_px, height_px, min)
-            if border != border:  # nan: the box is off the image (inf - inf)
-                border = -math.inf
+            if isinstance(box_u_px, int | float):
+                border = _border_one(box_u_px, box_v_px, width_px, height_px)  # type: ignore[arg-type]
+            else:
+                border = [
+                    _border_one(u, v, width_px, height_px)
+                    for u, v in zip(box_u_px, box_v_px, strict=True)  # type: ignore[arg-type]
+                ]
         return r_max.reach_list(roi_radius_px, height_px, border)
     out: list[float] = np.asarray(r_max(np.asarray(roi_radius_px, float), height_px)).tolist()
     return out
+
+
+def _border_one(box_u: float, box_v: float, width_px: int, height_px: int) -> float:
+    """:func:`_border` of floats; -inf for a box off the image (inf - inf is nan)."""
+    border: float = _border(box_u, box_v, width_px, height_px, min)
+    return -math.inf if border != border else border
 
 
 def _border(box_u: Any, box_v: Any, width_px: int, height_px: int, minimum: Any) -> Any:

@@ -124,17 +124,27 @@ class TrackerModel:
         return out
 
     def reach_list(
-        self, roi_radius_px: Sequence[float], image_height_px: float, border_px: float
+        self,
+        roi_radius_px: Sequence[float],
+        image_height_px: float,
+        border_px: float | Sequence[float],
     ) -> list[float]:
-        """:meth:`reach_px` of several ROIs with one border distance, on Python floats (the
-        on-board kernel's; the same arithmetic, a test keeps the two equal)."""
+        """:meth:`reach_px` of several ROIs with one border distance, or one per ROI, on Python
+        floats (the on-board kernel's; the same arithmetic, a test keeps the two equal)."""
         s = CALIBRATION_HEIGHT_PX / float(image_height_px)
-        b = border_px * s
+        borders: Sequence[float] = (
+            [border_px] * len(roi_radius_px) if isinstance(border_px, int | float) else border_px
+        )
         gain = self.border_gain
-        cut = gain * (b if b > 0.0 else 0.0) if math.isfinite(gain) else math.inf
+        finite_gain = math.isfinite(gain)
         slope, intercept, cap = self.slope, self.intercept_px, self.cap_px
         out = []
-        for roi in roi_radius_px:
+        last = cut = math.nan
+        for roi, border in zip(roi_radius_px, borders, strict=True):
+            if border != last:  # the cut once per border distance
+                last = border
+                b = border * s
+                cut = gain * (b if b > 0.0 else 0.0) if finite_gain else math.inf
             free = slope * (roi * s) + intercept
             free = cap if cap < free else free
             out.append((cut if cut < free else free) / s)

@@ -315,7 +315,7 @@ class ShotGovernor:
             idx = (len(self.grid) - 1,)
         grid = self.grid
         focal = [k.clamp(k.focal(grid[i], fd)) for i in idx]
-        radii = [self._radius(i, f, fd) for i, f in zip(idx, focal, strict=True)]
+        radii = self._radii(idx, focal, fd)
         # P(failure) per candidate; the fallback policy judges by the rule and needs only its
         # choice's.
         # P(failure) per candidate (smooth, fixed); the probabilistic policy prices only the
@@ -413,6 +413,13 @@ class ShotGovernor:
             cut = first_safe(price(order[-1]) * (1.0 + pol.LEAST_RISK_TOL))
         j = max(order[cut:])
         return j, price(j)
+
+    def _radii(self, idx: Sequence[int], focal: list[float], fd: float) -> list[float]:
+        """:meth:`_radius` of each candidate ``idx[j]`` at ``focal[j]`` [m], in one pass."""
+        k = self._kernel
+        if self._tracker_model:
+            return k.radius_each([k.achieved(f, fd) for f in focal], self._box, focal)
+        return [self._radius(i, f, fd) for i, f in zip(idx, focal, strict=True)]
 
     def _radius(self, index: int, focal: float, fd: float) -> float:
         """R [px] at ``focal`` [m]: the radius model at the achieved coverage (a tracker model's

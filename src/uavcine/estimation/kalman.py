@@ -47,8 +47,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg import solve_discrete_are
-from scipy.signal import lfilter, ss2tf
 
 from uavcine.estimation.models import ca_model, cv_model, init_map, joseph_update, riccati
 from uavcine.util.validation import FloatArray
@@ -90,6 +88,8 @@ def steady_state_gain(f: FloatArray, q: FloatArray, r: float) -> tuple[FloatArra
     gain : ndarray, shape (n,)
     p_pred : ndarray, shape (n, n)
     """
+    from scipy.linalg import solve_discrete_are  # ~0.1 s to import: only where the limit is asked
+
     n = f.shape[0]
     h = np.zeros((n, 1))
     h[0, 0] = 1.0
@@ -249,6 +249,9 @@ def fixed_gain_filter(
     ndarray, shape (C, N - start, 3, n)
         The one-step predictions F x_k.
     """
+    # scipy.signal takes ~0.3 s to import: only the steady-state filter needs it.
+    from scipy.signal import lfilter, ss2tf
+
     c, n_frames, _ = z.shape
     n = f.shape[0]
     steps = n_frames - 1 - start

@@ -1,9 +1,15 @@
 """Start-up of the small commands: wall time of ``uavcine shot|focal|fmax|--help`` as a user runs
 them (a new process each time, the installed entry point), median of 21 runs after one warm-up.
 
-    .venv/bin/python benchmarks/bench_startup.py [--runs N]
+Also the whole replay demo without its figures (``examples/replay-demo.sh --no-report``: the
+shipped 467 s DJI Mavic Pro SRT against the example subject, written to a temporary folder)
+against ``uavcine --version``'s own start-up, median of ``--replay-runs``: the replay's import,
+parsing, judging and writing cost (issue 17: within 0.5 s).
 
-Writes ``benchmarks/results/startup.json``; exit code 0 when every median is <= 0.3 s.
+    .venv/bin/python benchmarks/bench_startup.py [--runs N] [--replay-runs N]
+
+Writes ``benchmarks/results/startup.json``; exit code 0 when every median is <= 0.3 s and the
+replay is within 0.5 s of ``--version``.
 """
 
 from __future__ import annotations
@@ -15,10 +21,17 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 TARGET_S = 0.3
+TARGET_REPLAY_OVER_VERSION_S = 0.5
+ROOT = Path(__file__).resolve().parents[1]
+REPLAY = [
+    "replay", str(ROOT / "src/uavcine/data/flightlogs/mavic_pro.SRT"),
+    "--target", str(ROOT / "examples/replay-subject.gpx"), "--camera", "mavic_pro", "--no-report",
+]  # fmt: skip
 COMMANDS = {
     "shot": ["shot", "--coverage", "0.7"],
     "focal": ["focal", "--shot", "CU", "--distance", "30", "--target-radius", "1"],
@@ -30,22 +43,40 @@ COMMANDS = {
 }  # fmt: skip
 
 
+def _wall(argv: list[str], runs: int) -> dict[str, float]:
+    """Median and min wall time [s] of ``runs`` new processes after one warm-up."""
+    subprocess.run(argv, check=True, capture_output=True)  # warm the file cache
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        subprocess.run(argv, check=True, capture_output=True)
+        times.append(time.perf_counter() - start)
+    return {"median_s": statistics.median(times), "min_s": min(times)}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=21)
+    parser.add_argument("--replay-runs", type=int, default=7)
     args = parser.parse_args()
-    exe = Path(sys.executable).with_name("uavcine")
+    exe = str(Path(sys.executable).with_name("uavcine"))
     results = {}
     for name, argv in COMMANDS.items():
-        subprocess.run([exe, *argv], check=True, capture_output=True)  # warm the file cache
-        times = []
-        for _ in range(args.runs):
-            start = time.perf_counter()
-            subprocess.run([exe, *argv], check=True, capture_output=True)
-            times.append(time.perf_counter() - start)
-        results[name] = {"median_s": statistics.median(times), "min_s": min(times)}
+        results[name] = _wall([exe, *argv], args.runs)
         print(f"uavcine {name}: median {results[name]['median_s']:.3f} s of {args.runs}")
-    ok = all(r["median_s"] <= TARGET_S for r in results.values())
+    version = _wall([exe, "--version"], args.replay_runs)
+    with tempfile.TemporaryDirectory() as tmp:
+        replay = _wall([exe, *REPLAY, "--out", tmp], args.replay_runs)
+    over = replay["median_s"] - version["median_s"]
+    results["--version"] = version
+    results["replay demo --no-report"] = replay
+    print(
+        f"uavcine replay (467 s SRT, --no-report): median {replay['median_s']:.3f} s, "
+        f"{over:.3f} s over --version's {version['median_s']:.3f} s "
+        f"(target <= {TARGET_REPLAY_OVER_VERSION_S} s)"
+    )
+    ok = all(results[name]["median_s"] <= TARGET_S for name in COMMANDS)
+    ok = ok and over <= TARGET_REPLAY_OVER_VERSION_S
     out = {
         "benchmark": "CLI start-up, wall time of a new process",
         "machine": {
@@ -54,7 +85,10 @@ def main() -> int:
             "load_average": os.getloadavg()[0],
         },
         "runs": args.runs,
+        "replay_runs": args.replay_runs,
         "target_s": TARGET_S,
+        "replay_over_version_s": over,
+        "target_replay_over_version_s": TARGET_REPLAY_OVER_VERSION_S,
         "meets_target": ok,
         "results": results,
     }

@@ -87,8 +87,9 @@ def test_govern_writes_fixed_beside_governed_video(
     from PIL import Image
 
     out = tmp_path / "side.gif"
+    # MCU: KCF on CU's larger box takes several times as long (the test's tracker truth).
     args = ["govern", "--synthetic", "1", "--duration", "3", "--motion", "chase", "--policy",
-            "smooth", "--clip-seconds", "3", "--video", str(out)]  # fmt: skip
+            "smooth", "--shot", "MCU", "--clip-seconds", "3", "--video", str(out)]  # fmt: skip
     code, _, err = run_cli(capsys, *args)
     assert code == 0 and "kcf loss rate: fixed" in err and "smooth" in err
     with Image.open(out) as im:
@@ -102,8 +103,10 @@ def test_govern_tracker_truth_judges_each_policy_by_kcf(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     pytest.importorskip("cv2")
+    # MCU, not the default CU: KCF's cost grows with the box (CU's takes 6x as long), and the
+    # smooth policy still leaves the requested shot here (fidelity ~0.72).
     args = ["govern", "--synthetic", "1", "--duration", "2", "--motion", "chase", "--policy",
-            "smooth", "--clip-seconds", "2", "--tracker-truth", "--json", "-"]  # fmt: skip
+            "smooth", "--shot", "MCU", "--clip-seconds", "2", "--tracker-truth", "--json", "-"]  # fmt: skip
     code, out, _ = run_cli(capsys, *args)
     assert code == 0
     rows = json.loads(out)["tracker_truth"]["by_policy"]

@@ -395,9 +395,13 @@ def limit_rates(angles: ArrayLike, fps: float, rate: float, *, wrap: bool = Fals
         k = int(jumps[nxt])
         while k < m:
             dk = _diff(x[:, k], y[:, k - 1], wrap)
-            y[:, k] = y[:, k - 1] + np.clip(dk, -step, step)
+            # np.clip and np.angle, called as their ufuncs (the same floats; their Python
+            # wrappers cost several times the arithmetic on a few clips, once per frame here).
+            yk = y[:, k - 1] + np.minimum(np.maximum(dk, -step), step)
             if wrap:
-                y[:, k] = np.angle(np.exp(1j * y[:, k]))
+                unit = np.exp(1j * yk)
+                yk = np.arctan2(unit.imag, unit.real)
+            y[:, k] = yk
             k += 1
             if np.abs(dk).max() <= step:  # every clip reached its desired angle
                 y[:, k - 1] = x[:, k - 1]

@@ -12,8 +12,12 @@ Pipeline (``load_trajectories`` runs all of it):
 
 from __future__ import annotations
 
+import functools
 import math
 import os
+import stat
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pymap3d
@@ -301,7 +305,61 @@ def load_trajectories(
     ------
     TrackError
         If the file cannot be read or no segment is long enough.
+
+    Notes
+    -----
+    A regular file is read once per version (its path, size and modification time) and
+    settings in a process: a later call gets the same trajectories (a new list; their arrays are
+    read-only) and the warnings of the first read again. An evaluation, a plan check or a test
+    session that names the shipped tracks many times decodes each FIT file once.
     """
+    try:
+        st = os.stat(path)
+    except OSError:
+        st = None
+    if st is None or not stat.S_ISREG(st.st_mode):  # the reader says what is wrong
+        return _load(path, fps, min_duration_s, smoothing, max_gap_s, **cleaning)
+    trajectories, caught = _load_version(
+        str(Path(path).resolve()), st.st_mtime_ns, st.st_size, float(fps), float(min_duration_s),
+        None if smoothing is None else float(smoothing), float(max_gap_s),
+        tuple(sorted(cleaning.items())),
+    )  # fmt: skip
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return list(trajectories)
+
+
+@functools.lru_cache(maxsize=16)
+def _load_version(
+    path: str,
+    mtime_ns: int,
+    size: int,
+    fps: float,
+    min_duration_s: float,
+    smoothing: float | None,
+    max_gap_s: float,
+    cleaning: tuple[tuple[str, float], ...],
+) -> tuple[tuple[Trajectory, ...], tuple[warnings.WarningMessage, ...]]:
+    """:func:`load_trajectories` of one file version (the cache key) and its warnings."""
+    del mtime_ns, size  # the cache key: a file rewritten since is read again
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = _load(path, fps, min_duration_s, smoothing, max_gap_s, **dict(cleaning))
+    for traj in out:  # shared by every caller from now on
+        for arr in (traj.t, traj.position, traj.velocity):
+            arr.setflags(write=False)
+    return tuple(out), tuple(caught)
+
+
+def _load(
+    path: str | os.PathLike[str],
+    fps: float,
+    min_duration_s: float,
+    smoothing: float | None,
+    max_gap_s: float,
+    **cleaning: float,
+) -> list[Trajectory]:
+    """:func:`load_trajectories` without the cache."""
     raws = read_track(path)
     ref = _first_fix(raws[0])
     out = []

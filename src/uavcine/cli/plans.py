@@ -92,12 +92,21 @@ def check_plan_command(
             "smooth or oracle (timeline governed_* columns, summary 'governor').",
         ),
     ] = None,
+    mcap: Annotated[
+        Path | None,
+        typer.Option(
+            metavar="OUT.mcap",
+            help="Also write the timeline as MCAP for Foxglove (the 'ros' extra).",
+        ),
+    ] = None,
 ) -> None:
     """Check a cinematography plan frame by frame: exit 0 if feasible throughout, 1 if not."""
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
         raise ValueError(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
     if Path(timeline).suffix.lower() == ".parquet":
         ensure("parquet", "pyarrow")
+    if mcap is not None:
+        ensure("ros", "mcap", "foxglove_schemas_protobuf")
     merge_gap = check_merge_gap(merge_gap, where="--merge-gap")
     # No fix flies closer than this, so beyond the farthest distance any tool takes none exists.
     min_distance = in_range(min_distance, "--min-distance", 0.0, MAX_DISTANCE_M)
@@ -105,7 +114,8 @@ def check_plan_command(
     names = [timeline, "summary.json"]
     names += ["timeline.png", "map.png", "report.html"] if report else []
     check_output_paths(  # before the check's work, not after
-        [("--json", json_to), *(("--out", folder / n) for n in names)], [("--out", folder)]
+        [("--json", json_to), ("--mcap", mcap), *(("--out", folder / n) for n in names)],
+        [("--out", folder)],
     )
     plan_obj = with_estimator(load_plan(plan), rule=rule, tracker=tracker, q_estimator=q_estimator)
     if govern is not None:
@@ -115,6 +125,10 @@ def check_plan_command(
         paths = write_check(
             check, folder, timeline=timeline, report=write_plan_report if report else None
         )
+        if mcap is not None:
+            from uavcine.report.foxglove_channels import write_check_mcap
+
+            paths["mcap"] = write_check_mcap(check, mcap)
         print_check(check, wide_console(stderr=to_stdout(json_to)))
         write_result(json_to, check.summary(), announce=False)
     if json_to is not None and not to_stdout(json_to):

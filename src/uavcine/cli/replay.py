@@ -42,10 +42,11 @@ from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import missing_subject
 from uavcine.sources.srt import DEFAULT_DJI_CAMERA, DJI_CAMERAS, dji_camera
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S
+from uavcine.util.extras import ensure
 from uavcine.util.io import check_output_paths, deferred_renames, write_table
 from uavcine.util.validation import in_range
 
-__all__ = ["CAMERAS", "camera_for", "register", "replay_command", "run_replay"]
+__all__ = ["CAMERAS", "camera_for", "parse_topics", "register", "replay_command", "run_replay"]
 
 #: ``--camera`` names: the Zenmuse Z30 (the project's default) and the DJI table's models.
 CAMERAS = ("z30", *DJI_CAMERAS)
@@ -87,16 +88,18 @@ def run_replay(
     options: ReplayOptions | None = None,
     fps_given: bool = True,
     govern: bool = False,
+    topics: dict[str, str] | None = None,
 ) -> Replay:
     """Read the files and replay (what ``uavcine replay`` does before writing). Without
     ``fps_given`` the frame rate is the log's own (a DJI SRT's per-frame timing) where it has
-    one; ``govern``: refuse a camera without zoom before the replay's work."""
+    one; ``govern``: refuse a camera without zoom before the replay's work; ``topics``: a ROS 2
+    bag's topic per role (``--topic``)."""
     opt = options if options is not None else ReplayOptions()
     named = camera_for(camera, "")  # a bad --camera is reported before any file is read
     if govern and camera is not None:
         check_zoom_camera(named)
     dji = camera if camera is not None and camera.lower() != "z30" else None
-    log = read_flight(flight, camera=dji, crop_factor=crop_factor)
+    log = read_flight(flight, camera=dji, crop_factor=crop_factor, topics=topics, sensor=named)
     cam = camera_for(camera, log.format)
     if govern:
         check_zoom_camera(cam)
@@ -120,6 +123,12 @@ def run_replay(
         if chosen is None:
             raise missing_subject(log)
         rep = replay(log, chosen, options=opt)
+    if log.boxes is not None:
+        from uavcine.planning.replay_tracker import tracker_agreement
+
+        found = tracker_agreement(rep)
+        if found is not None:
+            notes.append(found[1].note(log.boxes.source))
     return dataclasses.replace(
         rep, notes=(*notes, *rep.notes), assumptions=(*assumed, *rep.assumptions)
     )
@@ -127,7 +136,11 @@ def run_replay(
 
 def replay_command(
     flight: Annotated[
-        Path, typer.Argument(help="Drone log: PX4 .ulg, ArduPilot .bin, .tlog, DJI .SRT.")
+        Path,
+        typer.Argument(
+            help="Drone log: PX4 .ulg, ArduPilot .bin, .tlog, DJI .SRT, a ROS 2 bag (folder, "
+            ".db3 or .mcap)."
+        ),
     ],
     target: Annotated[
         Path | None,
@@ -207,6 +220,22 @@ def replay_command(
             metavar="OUT.tlog", help="With --govern: the schedule as MAVLink zoom commands."
         ),
     ] = None,
+    topic: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--topic",
+            metavar="ROLE=NAME",
+            help="ROS 2 bag: the topic of a role (drone, subject, gimbal, camera_info, boxes) "
+            "[default: found by message type].",
+        ),
+    ] = None,
+    mcap: Annotated[
+        Path | None,
+        typer.Option(
+            metavar="OUT.mcap",
+            help="Also write the timeline as MCAP for Foxglove (the 'ros' extra).",
+        ),
+    ] = None,
     subject_altitude: Annotated[
         str,
         typer.Option(
@@ -255,8 +284,16 @@ def replay_command(
     names = [timeline, "summary.json"]
     names += ["timeline.png", "map.png", "report.html"] if report else []
     names += ["zoom_schedule.csv"] if govern is not None else []
+    topics = parse_topics(topic)
+    if mcap is not None:
+        ensure("ros", "mcap", "foxglove_schemas_protobuf")
     check_output_paths(  # before the replay's minutes, not after
-        [("--json", json_out), ("--mavlink", mavlink), *(("--out", folder / n) for n in names)],
+        [
+            ("--json", json_out),
+            ("--mavlink", mavlink),
+            ("--mcap", mcap),
+            *(("--out", folder / n) for n in names),
+        ],
         [("--out", folder)],
     )
     rep = run_replay(
@@ -268,6 +305,7 @@ def replay_command(
         options=options,
         fps_given=fps is not None,
         govern=govern is not None,
+        topics=topics,
     )
     with deferred_renames():  # every file of the run, or none
         paths = write_replay(rep, folder, timeline=timeline, merge_gap_s=DEFAULT_MERGE_GAP_S)
@@ -276,8 +314,8 @@ def replay_command(
 
             paths.update(write_replay_report(rep, folder))
         s = summary(rep)
-        if govern is not None:
-            schedule = zoom_schedule(rep, requested, govern)
+        schedule = zoom_schedule(rep, requested, govern) if govern is not None else None
+        if govern is not None and schedule is not None:
             paths["zoom_schedule"] = write_table(
                 schedule, list(SCHEDULE_COLUMNS), folder / "zoom_schedule.csv"
             )
@@ -286,6 +324,10 @@ def replay_command(
                 cmds = zoom_commands(schedule["t_s"], schedule["governed_focal_m"])
                 write_zoom_tlog(mavlink, cmds)
                 paths["mavlink"] = mavlink
+        if mcap is not None:
+            from uavcine.report.foxglove_channels import write_replay_mcap
+
+            paths["mcap"] = write_replay_mcap(rep, mcap, schedule=schedule)
         if not to_stdout(json_out):
             typer.echo(_text(s))
         write_result(json_out, s, announce=False)
@@ -294,6 +336,19 @@ def replay_command(
     typer.echo(f"wrote {', '.join(str(p) for p in paths.values())}", err=True)
     if rep.exit_code:
         raise SystemExit(rep.exit_code)
+
+
+def parse_topics(given: list[str] | None) -> dict[str, str]:
+    """``--topic ROLE=NAME`` options as a dict (a one-line error for a malformed one)."""
+    out: dict[str, str] = {}
+    for item in given or ():
+        role, sep, name = item.partition("=")
+        if not sep or not role.strip() or not name.strip():
+            raise ValueError(f"--topic must be ROLE=NAME (e.g. drone=/fmu/out/gps): {item!r}")
+        if role.strip() in out:
+            raise ValueError(f"--topic: role {role.strip()!r} given twice")
+        out[role.strip()] = name.strip()
+    return out
 
 
 def _text(s: dict[str, object]) -> str:

@@ -2,7 +2,8 @@
 
 :func:`detect_format` looks at the first bytes: the ULog magic, a DataFlash FMT message, a
 MAVLink v1/v2 frame after a tlog's 8-byte timestamp, SRT time ranges or DJI fields, NMEA
-sentences; the extension only breaks ties. :func:`read_flight` reads a drone's log with the right
+sentences, a ROS 2 bag (a folder with a rosbag2 ``metadata.yaml``, an MCAP or SQLite storage file);
+the extension only breaks ties. :func:`read_flight` reads a drone's log with the right
 reader and records which format it took in the log's notes; :func:`read_subject` reads the
 subject's own track (FIT, GPX, CSV, NMEA) as :class:`~uavcine.sources.flight.Fixes` on UTC when
 the file knows it.
@@ -12,21 +13,24 @@ from __future__ import annotations
 
 import dataclasses
 import re
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
+from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.sources.flight import AltRef, Fixes, FlightLog, file_error
 from uavcine.sources.mavlink import DATAFLASH_MAGIC, read_dataflash, read_tlog
 from uavcine.sources.nmea import looks_like_nmea
 from uavcine.sources.readers import read_track
+from uavcine.sources.rosbag import BAG_FORMAT, MCAP_MAGIC, SQLITE_MAGIC, is_bag_folder, read_bag
 from uavcine.sources.srt import read_srt
 from uavcine.sources.ulog import ULOG_MAGIC, read_ulog
 
 __all__ = ["FLIGHT_FORMATS", "detect_format", "read_flight", "read_subject"]
 
 #: What :func:`detect_format` returns, and the reader each needs.
-FLIGHT_FORMATS = ("ulog", "dataflash", "tlog", "srt", "nmea", "track")
+FLIGHT_FORMATS = ("ulog", "dataflash", "tlog", "srt", "nmea", "track", "rosbag2")
 
 _SRT_HINT = re.compile(r"-->|\[latitude|\[longt?itude|GPS\s*\(|focal_len|SrtCnt|FrameCnt")
 
@@ -40,6 +44,10 @@ def detect_format(path: str | Path) -> str:
         If the file is missing, empty, or of no known format.
     """
     file = Path(path)
+    if is_bag_folder(file):
+        return "rosbag2"
+    if file.is_dir():
+        raise file_error(file, "a folder without a rosbag2 metadata.yaml (not a ROS 2 bag)")
     if not file.is_file():
         raise file_error(file, "no such file")
     with file.open("rb") as fh:
@@ -50,6 +58,8 @@ def detect_format(path: str | Path) -> str:
         return "ulog"
     if head.startswith(DATAFLASH_MAGIC):
         return "dataflash"
+    if head.startswith((MCAP_MAGIC, SQLITE_MAGIC)):
+        return "rosbag2"
     if len(head) > 9 and head[8] in (0xFE, 0xFD):  # tlog: big-endian us timestamp, then a frame
         t_us = int.from_bytes(head[:8], "big")
         if 946684800e6 < t_us < 4102444800e6:  # between 2000 and 2100
@@ -74,12 +84,17 @@ def detect_format(path: str | Path) -> str:
     raise file_error(
         file,
         "unknown flight log format (expected a PX4 .ulg, ArduPilot .bin, MAVLink .tlog, DJI "
-        ".SRT, NMEA or a FIT/GPX/CSV track)",
+        ".SRT, NMEA, a ROS 2 bag or a FIT/GPX/CSV track)",
     )
 
 
 def read_flight(
-    path: str | Path, *, camera: str | None = None, crop_factor: float | None = None
+    path: str | Path,
+    *,
+    camera: str | None = None,
+    crop_factor: float | None = None,
+    topics: Mapping[str, str] | None = None,
+    sensor: Camera = ZENMUSE_Z30,
 ) -> FlightLog:
     """Read a drone's flight log of any supported format (module docstring).
 
@@ -88,6 +103,9 @@ def read_flight(
     path : path
     camera, crop_factor
         For DJI SRT files: see :func:`uavcine.sources.srt.read_srt`.
+    topics, sensor
+        For ROS 2 bags: the topic of each role, and the camera model whose sensor converts
+        CameraInfo's f_x to metres (:func:`uavcine.sources.rosbag.read_bag`).
 
     Raises
     ------
@@ -96,6 +114,8 @@ def read_flight(
     """
     file = Path(path)
     kind = detect_format(file)
+    if topics and kind != "rosbag2":
+        raise file_error(file, f"a {kind} file, not a ROS 2 bag: --topic is for bags")
     if kind == "ulog":
         log = read_ulog(file)
     elif kind == "dataflash":
@@ -104,11 +124,13 @@ def read_flight(
         log = read_tlog(file)
     elif kind == "srt":
         log = read_srt(file, camera=camera, crop_factor=crop_factor)
+    elif kind == "rosbag2":
+        log = read_bag(file, topics=topics, camera=sensor)
     else:
         raise file_error(
             file,
             f"a {kind} track, not a drone's flight log: give it as --target, and the drone's "
-            "log (.ulg, .bin, .tlog, .SRT) as FLIGHT",
+            "log (.ulg, .bin, .tlog, .SRT, a ROS 2 bag) as FLIGHT",
         )
     how = "by content" if file.suffix.lower() not in _USUAL[log.format] else "by content and name"
     return dataclasses.replace(log, notes=(f"read as {log.format} ({how})", *log.notes))
@@ -119,6 +141,7 @@ _USUAL = {
     "ArduPilot DataFlash": (".bin",),
     "MAVLink telemetry log": (".tlog",),
     "DJI SRT": (".srt",),
+    BAG_FORMAT: ("", ".db3", ".mcap"),
 }
 
 

@@ -221,6 +221,10 @@ class FlightLog:
         The video frame rate the file's own timing gives (a DJI SRT's per-frame blocks).
     camera : str or None
         The camera the file tells (a key of :data:`uavcine.sources.srt.DJI_CAMERAS`), if any.
+    boxes : Series or None
+        The on-board tracker's boxes, columns ``u_px``, ``v_px`` (centre), ``w_px``, ``h_px``
+        [px of the recorded image], a NaN row where it reported none (lost), if recorded (a
+        ROS 2 bag's ``vision_msgs`` detections).
     """
 
     path: Path
@@ -235,6 +239,7 @@ class FlightLog:
     segments: tuple[tuple[float, float], ...] = field(default=())
     frame_rate_hz: float | None = None
     camera: str | None = None
+    boxes: Series | None = None
 
     @property
     def duration_s(self) -> float:
@@ -287,6 +292,7 @@ SUBJECT_TOPICS = {
     "ArduPilot DataFlash": "FOLL",
     "MAVLink telemetry log": "FOLLOW_TARGET",
     "DJI SRT": "subject",
+    "ROS 2 bag": "subject position",
 }
 
 

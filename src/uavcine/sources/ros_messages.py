@@ -185,10 +185,12 @@ _FLU_FROM_FRD = np.array([0.0, 1.0, 0.0, 0.0])
 
 def frd_ned_from_flu_enu(q: FloatArray) -> FloatArray:
     """Attitude quaternions (N, 4) (w, x, y, z) of a body FLU in ENU (ROS, REP 103) as the same
-    body's FRD in NED (PX4): q' = q_NED<-ENU * q * q_FLU<-FRD.
+    body's FRD in NED (PX4): q' = q_NED<-ENU * q * q_FLU<-FRD, with w >= 0 (q and -q are one
+    rotation).
 
     >>> level_north = frd_ned_from_flu_enu(np.array([[math.sqrt(0.5), 0, 0, math.sqrt(0.5)]]))
     >>> np.round(level_north, 12) + 0.0  # facing north (ROS yaw 90 deg): PX4's identity
     array([[1., 0., 0., 0.]])
     """
-    return _product(_product(_NED_FROM_ENU, np.asarray(q, dtype=np.float64)), _FLU_FROM_FRD)
+    out = _product(_product(_NED_FROM_ENU, np.asarray(q, dtype=np.float64)), _FLU_FROM_FRD)
+    return np.where(out[..., :1] < 0, -out, out)

@@ -320,7 +320,8 @@ def _focal(rows: list[tuple[int, Any]], t: FloatArray, topic: str, camera: Camer
     read = CAMERA_INFO_TYPES["sensor_msgs/msg/CameraInfo"]
     fx_w = np.array([read(m) for _, m in rows], dtype=np.float64).reshape(-1, 2)
     with np.errstate(divide="ignore", invalid="ignore"):
-        f = fx_w[:, 0] * camera.pixel_width * camera.width_px / fx_w[:, 1]
+        # f_x in the model's pixels (exactly f_x when the widths agree) times its pitch
+        f = fx_w[:, 0] * (camera.width_px / fx_w[:, 1]) * camera.pixel_width
     ok = np.isfinite(f) & (f > 0)
     tt, ff = _increasing(t[ok], f[ok, None])
     return Series(tt, ff, ("focal_m",), "m", topic)

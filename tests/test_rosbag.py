@@ -490,3 +490,26 @@ def test_topics_only_for_bags(tmp_path: Path) -> None:
     )
     with pytest.raises(FlightError, match="--topic is for bags"):
         read_flight(ulog, topics={"drone": "/x"})
+
+
+def test_the_shipped_bag_is_the_shipped_flight_and_subject() -> None:
+    """src/uavcine/data/flightlogs/mavic_pro_bag (examples/make_example_bag.py) holds the SRT's
+    fixes and the GPX subject's on their UTC times, and replays like the SRT with the GPX."""
+    from uavcine.sources.detect import read_subject
+    from uavcine.sources.srt import dji_camera, read_srt
+
+    data = Path(__file__).resolve().parents[1] / "src" / "uavcine" / "data"
+    mavic = dji_camera("mavic_pro").camera()  # f_x [px] is in its pixels (as --camera mavic_pro)
+    bag = read_flight(data / "flightlogs" / "mavic_pro_bag", sensor=mavic)
+    srt = read_srt(data / "flightlogs" / "mavic_pro.SRT")
+    gpx, _ = read_subject(data / "examples" / "replay-subject.gpx")
+    assert bag.utc_offset_s is not None and srt.utc_offset_s is not None and bag.subject is not None
+    np.testing.assert_allclose(
+        bag.vehicle.time_s + bag.utc_offset_s, srt.vehicle.time_s + srt.utc_offset_s, atol=1e-6
+    )
+    np.testing.assert_array_equal(bag.vehicle.lat_deg, srt.vehicle.lat_deg)
+    np.testing.assert_array_equal(bag.vehicle.alt_m, srt.vehicle.alt_m)
+    np.testing.assert_array_equal(bag.subject.lon_deg, gpx.lon_deg)
+    np.testing.assert_allclose(bag.subject.time_s + bag.utc_offset_s, gpx.time_s, atol=1e-6)
+    assert bag.focal_m is not None
+    np.testing.assert_allclose(bag.focal_m.values, 26e-3 / 5.6)  # the Mavic Pro's fixed lens

@@ -124,6 +124,22 @@ def detections(t_ns: int, box: Sequence[float] | None) -> Any:
     return T["vision_msgs/msg/Detection2DArray"](header=header(t_ns, "camera"), detections=found)
 
 
+def pose(t_ns: int, wxyz: Sequence[float]) -> Any:
+    w, x, y, z = (float(v) for v in wxyz)
+    return T["geometry_msgs/msg/PoseStamped"](
+        header=header(t_ns, "gimbal"),
+        pose=T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+            orientation=T["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w),
+        ),
+    )
+
+
+def detection(t_ns: int, box: Sequence[float]) -> Any:
+    """One Detection2D (u, v, w, h) [px]; a zero size is no box."""
+    return detections(t_ns, box).detections[0]
+
+
 def px4(kind: str, t_ns: int, **fields: Any) -> Any:
     return T[f"px4_msgs/msg/{kind}"](timestamp=t_ns // 1000, **fields)
 

@@ -18,8 +18,11 @@ from clirun import run_cli
 from flightlog_writers import write_ulog
 from rosbag_writers import (
     camera_info,
+    detection,
     detections,
+    geopoint,
     navsatfix,
+    pose,
     px4,
     quaternion,
     write_bag,
@@ -513,3 +516,86 @@ def test_the_shipped_bag_is_the_shipped_flight_and_subject() -> None:
     np.testing.assert_allclose(bag.subject.time_s + bag.utc_offset_s, gpx.time_s, atol=1e-6)
     assert bag.focal_m is not None
     np.testing.assert_allclose(bag.focal_m.values, 26e-3 / 5.6)  # the Mavic Pro's fixed lens
+
+
+def test_geopoint_pose_and_single_detections(tmp_path: Path) -> None:
+    """GeoPointStamped positions, a PoseStamped gimbal, Detection2D boxes; header stamps on
+    another clock than the receive times are not used; two drone candidates need --topic."""
+    f = _flight(40)
+    ns = [int(v) for v in f["ns"]]
+    late = 3600 * 10**9  # header stamps an hour off the receive times: another clock
+    topics = {
+        "/uav/geo": (
+            "geographic_msgs/msg/GeoPointStamped",
+            [
+                (t, geopoint(t + late, a, LON0, 505.0))
+                for t, a in zip(ns, f["drone_lat"], strict=True)
+            ],
+        ),
+        "/uav/fix2": (
+            "sensor_msgs/msg/NavSatFix",
+            [
+                (t, navsatfix(t, a, LON0, 505.0, status=-1))
+                for t, a in zip(ns, f["drone_lat"], strict=True)
+            ],
+        ),
+        "/rider/geo": (
+            "geographic_msgs/msg/GeoPointStamped",
+            [(t, geopoint(t, a, LON0, 500.0)) for t, a in zip(ns, f["sub_lat"], strict=True)],
+        ),
+        "/gimbal/pose": (
+            "geometry_msgs/msg/PoseStamped",
+            [(t, pose(t, _ros_gimbal())) for t in ns],
+        ),
+        "/det": (
+            "vision_msgs/msg/Detection2D",
+            [
+                (t, detection(t, (10.0, 20.0, 0.0 if k % 2 else 30.0, 40.0)))
+                for k, t in enumerate(ns)
+            ],
+        ),
+    }
+    bag = write_bag(tmp_path / "geo", topics)
+    with pytest.raises(FlightError, match=r"several drone topics \(/uav/fix2, /uav/geo\)"):
+        read_flight(bag)
+    log = read_flight(bag, topics={"drone": "/uav/geo"})
+    assert log.subject is not None and log.subject.source == "/rider/geo"
+    assert log.subject.alt_ref == AltRef.ELLIPSOID
+    np.testing.assert_array_equal(log.vehicle.time_s, (f["ns"] - ORIGIN_NS) / 1e9)
+    assert "/uav/geo: header stamps on another clock" in "\n".join(log.notes)
+    np.testing.assert_allclose(gimbal_pitch(log.gimbal), PITCH, atol=1e-12)
+    assert log.boxes is not None
+    np.testing.assert_array_equal(log.boxes.values[0], [10.0, 20.0, 30.0, 40.0])
+    assert np.isnan(log.boxes.values[1]).all()  # a zero-size box: the tracker reported none
+    with pytest.raises(FlightError, match="/uav/fix2: no valid fix"):  # STATUS_NO_FIX throughout
+        read_flight(bag, topics={"drone": "/uav/fix2"})
+
+
+def test_the_core_does_not_need_the_ros_extra(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import subprocess
+
+    code = (
+        "import sys, uavcine.cli.app, uavcine.sources.detect; "
+        "print(','.join(m for m in ('rosbags', 'mcap', 'foxglove_schemas_protobuf') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+    for name in ("rosbags", "rosbags.highlevel", "mcap", "foxglove_schemas_protobuf"):
+        monkeypatch.setitem(sys.modules, name, None)
+    f = _flight()
+    us = (f["t"] * 1e6 + 1e6).astype(np.int64)
+    pos = [("uint64_t", "timestamp"), ("double", "lat"), ("double", "lon"), ("float", "alt")]
+    write_ulog(
+        tmp_path / "f.ulg",
+        {
+            "vehicle_global_position": (
+                pos,
+                np.column_stack([us, f["drone_lat"], f["lon"], f["drone_alt"]]),
+            ),
+            "follow_target": (pos, np.column_stack([us, f["sub_lat"], f["sub_lon"], f["sub_alt"]])),
+        },
+    )
+    assert len(run_replay(tmp_path / "f.ulg").timeline["t_s"]) > 400

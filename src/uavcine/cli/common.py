@@ -29,6 +29,7 @@ __all__ = [
     "estimator_options",
     "fail",
     "interrupt_note",
+    "mcap_option",
     "on_interrupt",
     "plain_option",
     "plain_options",
@@ -129,6 +130,13 @@ def rule_option(where: str = "") -> Any:
         metavar="paper|tracker",
         help="Feasibility rule: paper (Eq 6: the next image within R of the centre) or tracker "
         f"(the image's displacement within the tracker's reach){where}.",
+    )
+
+
+def mcap_option() -> Any:
+    """``--mcap OUT.mcap``: the timeline as MCAP for Foxglove (:mod:`uavcine.report.foxglove`)."""
+    return typer.Option(
+        metavar="OUT.mcap", help="Also write the timeline as MCAP for Foxglove (the 'ros' extra)."
     )
 
 

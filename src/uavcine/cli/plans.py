@@ -21,6 +21,7 @@ from rich.table import Table
 
 from uavcine.cli.common import (
     JSON_HELP,
+    mcap_option,
     q_estimator_option,
     rule_option,
     to_stdout,
@@ -92,13 +93,7 @@ def check_plan_command(
             "smooth or oracle (timeline governed_* columns, summary 'governor').",
         ),
     ] = None,
-    mcap: Annotated[
-        Path | None,
-        typer.Option(
-            metavar="OUT.mcap",
-            help="Also write the timeline as MCAP for Foxglove (the 'ros' extra).",
-        ),
-    ] = None,
+    mcap: Annotated[Path | None, mcap_option()] = None,
 ) -> None:
     """Check a cinematography plan frame by frame: exit 0 if feasible throughout, 1 if not."""
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:

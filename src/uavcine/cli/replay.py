@@ -18,6 +18,7 @@ import typer
 from uavcine.cli.common import (
     JSON_HELP,
     estimator_options,
+    mcap_option,
     q_estimator_option,
     rule_option,
     to_stdout,
@@ -229,13 +230,7 @@ def replay_command(
             "[default: found by message type].",
         ),
     ] = None,
-    mcap: Annotated[
-        Path | None,
-        typer.Option(
-            metavar="OUT.mcap",
-            help="Also write the timeline as MCAP for Foxglove (the 'ros' extra).",
-        ),
-    ] = None,
+    mcap: Annotated[Path | None, mcap_option()] = None,
     subject_altitude: Annotated[
         str,
         typer.Option(

@@ -129,6 +129,12 @@ def _descriptor_set(descriptor: Any) -> bytes:
     return bytes(out.SerializeToString(deterministic=True))
 
 
+def _put(writer: Any, channel: int, t_ns: int, k: int, msg: Any) -> None:
+    """A protobuf message at ``t_ns`` (log and publish time), the frame's index its sequence."""
+    body = msg.SerializeToString(deterministic=True)
+    writer.add_message(channel, log_time=t_ns, data=body, publish_time=t_ns, sequence=k)
+
+
 def write_mcap(
     path: str | Path,
     t_ns: np.ndarray,
@@ -229,13 +235,7 @@ def write_mcap(
                     )
                 ],
             )
-            writer.add_message(
-                proto["/uavcine/annotations"],
-                log_time=t,
-                data=ann.SerializeToString(deterministic=True),
-                publish_time=t,
-                sequence=k,
-            )
+            _put(writer, proto["/uavcine/annotations"], t, k, ann)
             f = float(data[overlay.focal][k])
             fx = f / camera.pixel_width if math.isfinite(f) else 0.0
             fy = f / camera.pixel_height if math.isfinite(f) else 0.0
@@ -249,13 +249,7 @@ def write_mcap(
                 R=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
                 P=[fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
             )
-            writer.add_message(
-                proto["/uavcine/camera_calibration"],
-                log_time=t,
-                data=cal.SerializeToString(deterministic=True),
-                publish_time=t,
-                sequence=k,
-            )
+            _put(writer, proto["/uavcine/camera_calibration"], t, k, cal)
         if metadata:
             writer.add_metadata("uavcine", dict(metadata))
         writer.finish()

@@ -141,7 +141,7 @@ _USUAL = {
     "ArduPilot DataFlash": (".bin",),
     "MAVLink telemetry log": (".tlog",),
     "DJI SRT": (".srt",),
-    BAG_FORMAT: ("", ".db3", ".mcap"),
+    BAG_FORMAT: (".db3", ".mcap"),  # a bag folder is known by its metadata.yaml alone
 }
 
 

@@ -26,10 +26,10 @@ the clock is Unix time (ROS time, not simulated); as they are otherwise.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -127,59 +127,61 @@ def read_bag(
         if role not in ROLES:
             raise ValueError(f"--topic: unknown role {role!r} (one of {', '.join(ROLES)})")
     standard = get_typestore(Stores.ROS2_HUMBLE)
+    notes: list[str] = []
     with _damage(file), AnyReader([file], default_typestore=standard) as reader:
         conns = {c.topic: c for c in reader.connections}
         if not conns or reader.message_count == 0:
             raise file_error(file, "ROS 2 bag without messages")
         picked = _pick_topics(file, {t: c.msgtype for t, c in conns.items()}, chosen)
-        raw: dict[str, list[tuple[int, Any]]] = {}
+        rows: dict[str, _Rows] = {}
         for role, topic in picked.items():
             conn = conns[topic]
             store = _store_for(file, conn.msgtype, topic, reader.typestore, standard)
-            raw[role] = [
-                (t, store.deserialize_cdr(data, conn.msgtype))
+            read = _READERS[role](conn.msgtype)
+            got = [  # numbers at once: a long bag's messages are never all held
+                (t, *_stamped(store.deserialize_cdr(data, conn.msgtype), read))
                 for _, t, data in reader.messages(connections=[conn])
             ]
+            if got:
+                rows[role] = _Rows.of(got)
+            else:
+                notes.append(f"{role} topic {topic} has no messages")
         start_ns = int(reader.start_time)
+    if "drone" not in rows:
+        raise file_error(file, f"no messages on the drone topic {picked['drone']}")
     origin = (start_ns // _NS) * _NS if start_ns >= _UNIX_AFTER_NS else 0
-    notes: list[str] = []
     kinds = {role: conns[topic].msgtype for role, topic in picked.items()}
 
     def times(role: str) -> FloatArray:
-        return _times(raw[role], origin, picked[role], notes)
+        return _times(rows[role], origin, picked[role], notes)
 
-    vehicle = _fixes(file, raw["drone"], times("drone"), kinds["drone"], picked["drone"])
+    vehicle = _fixes(file, rows["drone"], times("drone"), kinds["drone"], picked["drone"])
     notes.append(f"drone from {picked['drone']} ({kinds['drone']}: {_fields(kinds['drone'])})")
     if len(vehicle) < 2:
         raise file_error(file, f"fewer than 2 drone fixes on {picked['drone']}")
     subject = None
-    if "subject" in picked:
+    if "subject" in rows:
         subject = _fixes(
-            file, raw["subject"], times("subject"), kinds["subject"], picked["subject"]
+            file, rows["subject"], times("subject"), kinds["subject"], picked["subject"]
         )
         notes.append(
             f"subject from {picked['subject']} ({kinds['subject']}: {_fields(kinds['subject'])})"
         )
     gimbal = focal = boxes = None
-    if "gimbal" in picked:
-        gimbal = _attitude(raw["gimbal"], times("gimbal"), kinds["gimbal"], picked["gimbal"])
-        notes.append(
-            f"gimbal attitude from {picked['gimbal']} ({kinds['gimbal']}"
-            + (
-                ", FLU in ENU converted to FRD in NED)"
-                if ATTITUDE_TYPES[kinds["gimbal"]][1]
-                else ")"
-            )
-        )
-    if "camera_info" in picked:
-        focal = _focal(raw["camera_info"], times("camera_info"), picked["camera_info"], camera)
+    if "gimbal" in rows:
+        ros = ATTITUDE_TYPES[kinds["gimbal"]][1]
+        gimbal = _attitude(rows["gimbal"], times("gimbal"), ros, picked["gimbal"])
+        how = ", FLU in ENU converted to FRD in NED" if ros else ""
+        notes.append(f"gimbal attitude from {picked['gimbal']} ({kinds['gimbal']}{how})")
+    if "camera_info" in rows:
+        focal = _focal(rows["camera_info"], times("camera_info"), picked["camera_info"], camera)
         notes.append(
             f"focal length from {picked['camera_info']} (CameraInfo k[0] = f_x [px] times the "
             f"pixel pitch of the {camera.width_px}-px-wide {camera.name}, scaled by "
             f"{camera.width_px} / width)"
         )
-    if "boxes" in picked:
-        boxes = _boxes(raw["boxes"], times("boxes"), kinds["boxes"], picked["boxes"])
+    if "boxes" in rows:
+        boxes = _boxes(rows["boxes"], times("boxes"), picked["boxes"])
         notes.append(
             f"tracker boxes from {picked['boxes']} ({kinds['boxes']}): "
             f"{int(np.isnan(boxes.values[:, 0]).sum())} of {len(boxes.time_s)} without a box"
@@ -270,15 +272,43 @@ def _one(file: Path, role: str, topics: list[str], prefer: re.Pattern[str] | Non
     return topics[0]
 
 
-def _times(rows: list[tuple[int, Any]], origin: int, topic: str, notes: list[str]) -> FloatArray:
+class _Rows(NamedTuple):
+    """One topic's messages as numbers: receive times and header stamps (N,) [ns] (stamp 0:
+    none), and the role's values (N, K)."""
+
+    received: np.ndarray
+    stamps: np.ndarray
+    values: FloatArray
+
+    @staticmethod
+    def of(got: list[tuple[Any, ...]]) -> _Rows:
+        received = np.array([g[0] for g in got], dtype=np.int64)
+        stamps = np.array([g[1] for g in got], dtype=np.int64)
+        values = np.array([g[2] for g in got], dtype=np.float64).reshape(len(got), -1)
+        return _Rows(received, stamps, values)
+
+
+def _stamped(msg: Any, read: Callable[[Any], tuple[float, ...]]) -> tuple[int, tuple[float, ...]]:
+    return stamp_ns(msg), read(msg)
+
+
+#: Per role, the function that turns one message of a type into the role's numbers.
+_READERS: dict[str, Callable[[str], Callable[[Any], tuple[float, ...]]]] = {
+    "drone": lambda kind: POSITION_TYPES[kind].read,
+    "subject": lambda kind: POSITION_TYPES[kind].read,
+    "gimbal": lambda kind: ATTITUDE_TYPES[kind][0],
+    "camera_info": lambda kind: CAMERA_INFO_TYPES[kind],
+    "boxes": lambda kind: BOX_TYPES[kind],
+}
+
+
+def _times(rows: _Rows, origin: int, topic: str, notes: list[str]) -> FloatArray:
     """Seconds since ``origin`` [ns]: header stamps where every message has one close to its
     receive time (one clock with the other topics), else the receive times."""
-    received = np.array([t for t, _ in rows], dtype=np.int64)
-    stamps = np.array([stamp_ns(m) for _, m in rows], dtype=np.int64)
-    use = received
-    if rows and (stamps > 0).all():
-        if np.median(np.abs(stamps - received)) <= _STAMP_AGREES_NS:
-            use = stamps
+    use = rows.received
+    if (rows.stamps > 0).all():
+        if np.median(np.abs(rows.stamps - rows.received)) <= _STAMP_AGREES_NS:
+            use = rows.stamps
         else:
             notes.append(f"{topic}: header stamps on another clock; the bag's receive times used")
     return (use - origin).astype(np.float64) / _NS
@@ -288,12 +318,9 @@ def _fields(kind: str) -> str:
     return POSITION_TYPES[kind].fields
 
 
-def _fixes(file: Path, rows: list[tuple[int, Any]], t: FloatArray, kind: str, topic: str) -> Fixes:
-    spec = POSITION_TYPES[kind]
-    values = np.array([spec.read(m) for _, m in rows], dtype=np.float64).reshape(-1, 4)
-    fixes = Fixes.clean(
-        t, values[:, 0], values[:, 1], values[:, 2], spec.alt_ref, topic, values[:, 3]
-    )
+def _fixes(file: Path, rows: _Rows, t: FloatArray, kind: str, topic: str) -> Fixes:
+    v = rows.values
+    fixes = Fixes.clean(t, v[:, 0], v[:, 1], v[:, 2], POSITION_TYPES[kind].alt_ref, topic, v[:, 3])
     if fixes is None:
         raise file_error(file, f"topic {topic}: no valid fix")
     return fixes
@@ -306,29 +333,23 @@ def _increasing(t: FloatArray, values: FloatArray) -> tuple[FloatArray, FloatArr
     return t[keep], values[keep]
 
 
-def _attitude(rows: list[tuple[int, Any]], t: FloatArray, kind: str, topic: str) -> Series:
-    read, ros = ATTITUDE_TYPES[kind]
-    q = np.array([read(m) for _, m in rows], dtype=np.float64).reshape(-1, 4)
-    if ros:
-        q = frd_ned_from_flu_enu(q)
+def _attitude(rows: _Rows, t: FloatArray, ros: bool, topic: str) -> Series:
+    q = frd_ned_from_flu_enu(rows.values) if ros else rows.values
     ok = np.isfinite(q).all(axis=1) & (np.linalg.norm(q, axis=1) > 0.5)
     tt, qq = _increasing(t[ok], q[ok])
     return Series(tt, qq, ("qw", "qx", "qy", "qz"), "1", topic)
 
 
-def _focal(rows: list[tuple[int, Any]], t: FloatArray, topic: str, camera: Camera) -> Series:
-    read = CAMERA_INFO_TYPES["sensor_msgs/msg/CameraInfo"]
-    fx_w = np.array([read(m) for _, m in rows], dtype=np.float64).reshape(-1, 2)
+def _focal(rows: _Rows, t: FloatArray, topic: str, camera: Camera) -> Series:
+    fx, width = rows.values[:, 0], rows.values[:, 1]
     with np.errstate(divide="ignore", invalid="ignore"):
         # f_x in the model's pixels (exactly f_x when the widths agree) times its pitch
-        f = fx_w[:, 0] * (camera.width_px / fx_w[:, 1]) * camera.pixel_width
+        f = fx * (camera.width_px / width) * camera.pixel_width
     ok = np.isfinite(f) & (f > 0)
     tt, ff = _increasing(t[ok], f[ok, None])
     return Series(tt, ff, ("focal_m",), "m", topic)
 
 
-def _boxes(rows: list[tuple[int, Any]], t: FloatArray, kind: str, topic: str) -> Series:
-    read = BOX_TYPES[kind]
-    b = np.array([read(m) for _, m in rows], dtype=np.float64).reshape(-1, 4)
-    tt, bb = _increasing(t, b)
+def _boxes(rows: _Rows, t: FloatArray, topic: str) -> Series:
+    tt, bb = _increasing(t, rows.values)
     return Series(tt, bb, ("u_px", "v_px", "w_px", "h_px"), "px", topic)

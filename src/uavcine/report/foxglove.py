@@ -93,14 +93,13 @@ def _json_type(values: np.ndarray) -> str:
     return "string"
 
 
-def _cell(v: Any) -> Any:
-    if isinstance(v, np.bool_ | bool):
-        return bool(v)
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.floating | float):
-        return float(v) if math.isfinite(v) else None
-    return str(v)
+def _cells(values: np.ndarray) -> list[Any]:
+    """A column (K,) as JSON values: bool, int, float (None where not finite) or str."""
+    if values.dtype.kind in "biu":
+        return list(values.tolist())
+    if values.dtype.kind == "f":
+        return [x if math.isfinite(x) else None for x in values.tolist()]
+    return [str(v) for v in values.tolist()]
 
 
 def _schema(name: str, fields: Mapping[str, str], columns: Mapping[str, np.ndarray]) -> bytes:
@@ -191,18 +190,24 @@ def write_mcap(
                 )
                 proto[topic] = writer.register_channel(topic, "protobuf", sid)
         data = {c: np.asarray(v) for c, v in columns.items()}
+        cells = {c: _cells(data[c]) for ch in channels for c in ch.fields.values()}
+        if overlay is not None:
+            u_px = (np.nan_to_num(data[overlay.box_u]) + cx).tolist()
+            v_px = (np.nan_to_num(data[overlay.box_v]) + cy).tolist()
+            r_px = np.nan_to_num(data[overlay.radius], posinf=0.0).tolist()
+            f_m = np.nan_to_num(data[overlay.focal], nan=0.0, posinf=0.0).tolist()
+            oks = np.asarray(data[overlay.ok], dtype=bool).tolist()
+            labels = [str(x) for x in data[overlay.label].tolist()]
         for k, t in enumerate(t_ns.tolist()):
             for ch, cid in zip(channels, ids, strict=True):
-                msg = {f: _cell(data[c][k]) for f, c in ch.fields.items()}
+                msg = {f: cells[c][k] for f, c in ch.fields.items()}
                 body = json.dumps(msg, separators=(",", ":")).encode()
                 writer.add_message(cid, log_time=t, data=body, publish_time=t, sequence=k)
             if overlay is None:
                 continue
             stamp = Timestamp(seconds=t // _NS, nanos=t % _NS)
-            u = float(np.nan_to_num(data[overlay.box_u][k])) + cx
-            v = float(np.nan_to_num(data[overlay.box_v][k])) + cy
-            r = float(np.nan_to_num(data[overlay.radius][k], posinf=0.0))
-            colour = green if bool(data[overlay.ok][k]) else red
+            u, v, r = u_px[k], v_px[k], r_px[k]
+            colour = green if oks[k] else red
             ann = ImageAnnotations(
                 timestamp=stamp,
                 circles=[
@@ -228,7 +233,7 @@ def write_mcap(
                     TextAnnotation(
                         timestamp=stamp,
                         position=Point2(x=u + r + 8.0, y=v),
-                        text=str(data[overlay.label][k]),
+                        text=labels[k],
                         font_size=28.0,
                         text_color=white,
                         background_color=shade,
@@ -236,9 +241,7 @@ def write_mcap(
                 ],
             )
             _put(writer, proto["/uavcine/annotations"], t, k, ann)
-            f = float(data[overlay.focal][k])
-            fx = f / camera.pixel_width if math.isfinite(f) else 0.0
-            fy = f / camera.pixel_height if math.isfinite(f) else 0.0
+            fx, fy = f_m[k] / camera.pixel_width, f_m[k] / camera.pixel_height
             cal = CameraCalibration(
                 timestamp=stamp,
                 frame_id="uavcine_camera",

@@ -241,14 +241,14 @@ def _pick_topics(file: Path, types: dict[str, str], chosen: dict[str, str]) -> d
             positions.remove(picked["subject"])
     if "drone" not in picked:
         drone = [t for t in positions if free[t] in _DRONE_FIRST] or [
-            t for t in positions if not _SUBJECT_NAME.search(t)
+            t for t in positions if not _SUBJECT_NAME.search(t) and free[t] not in SUBJECT_TYPES
         ]
         if not drone:
+            kinds = [k.rsplit("/", 1)[-1] for k in POSITION_TYPES if k not in SUBJECT_TYPES]
             raise file_error(
                 file,
-                "no drone position topic (a "
-                + ", ".join(k.rsplit("/", 1)[-1] for k in POSITION_TYPES)
-                + "; choose one with --topic drone=NAME)",
+                f"no drone position topic (a {', '.join(kinds)} not named as the subject's; "
+                "choose one with --topic drone=NAME)",
             )
         picked["drone"] = _one(file, "drone", drone, _MAVROS_GLOBAL)
     for role, prefer in (("gimbal", _GIMBAL_NAME), ("camera_info", None), ("boxes", None)):

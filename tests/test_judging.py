@@ -4,6 +4,7 @@ radius model equals the per-shot loop it replaces, and every tool runs its estim
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -280,3 +281,40 @@ def test_rule_validation_runs_one_filter_per_cell(monkeypatch: pytest.MonkeyPatc
     scores = rv.score_rules(cfg, [cell], truth)
     assert len(calls) == 1  # three rule variants x (causal, kf-cv), one filter run
     assert {s.variant for s in scores} == set(rv.RULE_VARIANTS)
+
+
+SWEEP = """\
+name: judged
+seed: 3
+data: {synthetic: 2, duration_s: 3, clips_per_track: 1}
+fixed: {track: synthetic, motion: orbit, dynamics: teleport}
+grid:
+  noise_sigma: [0.1, 0.3]
+  shot: [LS, MCU, CU]
+  rule: [paper, tracker]
+  estimator: [paper, kf-ca]
+"""
+
+
+def test_sweep_cells_sharing_a_loop_run_it_once_with_the_rows_of_their_own_loops(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from uavcine.experiments.sweep_cell import run_cell, run_cells
+    from uavcine.experiments.sweep_run import group_cells
+    from uavcine.experiments.sweep_spec import load_sweep
+
+    path = tmp_path / "s.yaml"
+    path.write_text(SWEEP, encoding="utf-8")
+    cells = load_sweep(path).cells
+    groups = group_cells(cells)
+    # 2 sigmas x 2 estimators share a loop each; shot x rule (6 cells) are judged on it.
+    assert sorted(len(g) for g in groups) == [6] * 4
+    assert sorted(c.cell_id for g in groups for c in g) == sorted(c.cell_id for c in cells)
+    alone = {c.cell_id: run_cell(c) for c in cells}  # one loop per cell, as before
+    calls = _count(monkeypatch)
+    for g in groups:
+        for row in run_cells(g):
+            assert row == alone[row["cell_id"]]
+    assert calls == [2, 2]  # kf-ca once per sigma (the paper reading runs no filter)
+    with pytest.raises(ValueError, match="do not share one loop"):
+        run_cells([groups[0][0], groups[1][0]])

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import warnings
-from collections.abc import Mapping
+from collections.abc import Sequence
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -31,8 +31,11 @@ from uavcine.experiments.metrics import Confusion, average_precision, roc_auc
 from uavcine.experiments.sweep_data import DataSettings
 from uavcine.experiments.sweep_spec import PARAMETERS, PROTOCOL_DISTANCE, Cell, SweepError
 from uavcine.experiments.tracker_cell import track_cell
+from uavcine.loop.estimator_loop import EstimatorScores
+from uavcine.loop.judging import judge_state
+from uavcine.loop.loop_state import LoopState, estimate_loop
 from uavcine.loop.protocol import Clip, cut_clips, default_tracks, unit_noise
-from uavcine.loop.simulation import ClosedLoopResult, SimulationConfig, simulate_estimators
+from uavcine.loop.simulation import ClosedLoopResult, SimulationConfig
 from uavcine.model.camera import Camera
 from uavcine.model.motions import Motion, MotionType, make_motion
 from uavcine.model.shots import ShotType
@@ -42,10 +45,13 @@ from uavcine.util.validation import FloatArray
 from uavcine.vision.render import Renderer
 
 __all__ = [
+    "JUDGED_PARAMS",
     "PROB_EDGES",
     "RATIO_EDGES",
     "TRACKER_RENDER_SIZE",
+    "loop_key",
     "run_cell",
+    "run_cells",
     "sweep_motion",
 ]
 
@@ -190,6 +196,22 @@ def _tracker_failures(
     return np.asarray(tracked.failure, dtype=bool), np.asarray(tracked.judged, dtype=bool)
 
 
+#: Parameters only the judgement reads (:func:`uavcine.loop.judging.judge_state`): cells that
+#: differ in nothing else share one pass of the loop and its estimator (:func:`run_cells`).
+JUDGED_PARAMS = ("shot", "rule", "w", "p_threshold")
+
+
+def loop_key(cell: Cell) -> tuple[Any, ...] | None:
+    """What a cell's loop state depends on (cells with equal keys share it); None for a cell
+    with a tracker's ground truth, which films its own shot."""
+    p = cell.params
+    if p["tracker"] is not None:
+        return None
+    own = tuple(sorted((k, repr(v)) for k, v in p.items() if k not in JUDGED_PARAMS))
+    loop = tuple(sorted((k, repr(v)) for k, v in (cell.loop or {}).items()))
+    return own, repr(cell.spec), cell.data, cell.seed, cell.noise_seed, cell.track_path, loop
+
+
 def run_cell(cell: Cell) -> dict[str, Any]:
     """Simulate one cell and score it: a flat row of
     :func:`uavcine.experiments.sweep_store.results_schema` (runs on a worker).
@@ -201,19 +223,47 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     Brier score), the RMS error of the predicted position, and the score histograms (bins
     :data:`RATIO_EDGES`, :data:`PROB_EDGES`) that pool into PR/ROC curves over cells.
     """
-    p: Mapping[str, Any] = cell.params
+    return run_cells([cell])[0]
+
+
+def run_cells(cells: Sequence[Cell]) -> list[dict[str, Any]]:
+    """:func:`run_cell` of cells that share a :func:`loop_key` (one task): the loop and its
+    estimator run once, each cell is judged on that state with its shot, rule and radius."""
+    if len({loop_key(c) for c in cells}) != 1 or (len(cells) > 1 and loop_key(cells[0]) is None):
+        raise ValueError("run_cells: the cells do not share one loop")
+    first = cells[0]
+    p = first.params
     fps = float(p["fps"])
-    names, positions = _clips(p["track"], cell.track_path, fps, cell.data, cell.seed)
+    names, positions = _clips(p["track"], first.track_path, fps, first.data, first.seed)
     z_target, z_uav, lag = _noise(
-        p["track"], cell.track_path, fps, cell.data, cell.seed, p["noise_model"], cell.noise_seed
-    )
+        p["track"], first.track_path, fps, first.data, first.seed, p["noise_model"],
+        first.noise_seed,
+    )  # fmt: skip
     sigma = float(p["noise_sigma"])
+    sim = _config(first)
+    motion = sweep_motion(p["motion"], first.data.duration_s, float(p["distance"]))
+    state = estimate_loop(
+        positions,
+        positions + lag + sigma * z_target,
+        sigma * z_uav,
+        motion,
+        sim,
+        {p["estimator"]: first.spec},
+        sigma=sigma,
+        uav_sigma=0.0 if sim.uav_noise == "rule" else sigma,  # as the evaluation counts it
+        placement=p["placement"],
+    )[p["estimator"]]
+    return [_row(c, state, len(names), positions) for c in cells]
+
+
+def _config(cell: Cell) -> SimulationConfig:
+    """The cell's loop parameters and the sweep's loop section, through the one builder."""
+    p = cell.params
     # The tracker-aware rule judges with the ground-truth tracker's calibrated reach; with the
     # geometric ground truth (and for the paper's rule) the radius is the paper's w k r.
     tracker_reach = p["rule"] == "tracker" and p["tracker"] is not None
-    # The cell's loop parameters and the sweep's loop section, through the one builder.
     values = {n: p[n] for n in ("fps", "rule", "dynamics", "ground_truth", "w")}
-    sim = SimulationConfig.from_params(
+    return SimulationConfig.from_params(
         {
             **values,
             **(cell.loop or {}),
@@ -221,21 +271,15 @@ def run_cell(cell: Cell) -> dict[str, Any]:
             "tracker": p["tracker"] if tracker_reach else "paper",
         }
     )
-    motion = sweep_motion(p["motion"], cell.data.duration_s, float(p["distance"]))
+
+
+def _row(cell: Cell, state: LoopState, clips: int, positions: FloatArray) -> dict[str, Any]:
+    """The cell's row (:func:`run_cell`) from the loop state it shares."""
+    p = cell.params
+    sim = _config(cell)
     coverage = ShotType.parse(p["shot"]).coverage
-    scores = simulate_estimators(
-        positions,
-        positions + lag + sigma * z_target,
-        sigma * z_uav,
-        motion,
-        coverage,
-        sim,
-        {p["estimator"]: cell.spec},
-        sigma=sigma,
-        uav_sigma=0.0 if sim.uav_noise == "rule" else sigma,  # as the evaluation counts it
-        placement=p["placement"],
-        p_threshold=float(p["p_threshold"]),
-    )[p["estimator"]]
+    verdict = judge_state(state, coverage, rule=sim.rule, r_max=sim.r_max)
+    scores = EstimatorScores.of(verdict, float(p["p_threshold"]))
     failure = scores.result.failure
     judged = np.ones(failure.shape, dtype=bool)
     if p["tracker"] is not None:
@@ -257,7 +301,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         "cell_id": cell.cell_id,
         **{param.name: p[param.name] for param in PARAMETERS},
         "estimator_spec": json.dumps(cell.spec.params(), sort_keys=True),
-        "clips": len(names),
+        "clips": clips,
         "frames": frames,
         "failures": int(np.count_nonzero(failure)),
         **_scores(eq1, "eq1"),

@@ -5,9 +5,11 @@
 1. skips the cells whose part file holds their result (a re-run resumes; an incomplete part is
    deleted and its cell computed again: :func:`uavcine.experiments.sweep_store.done_cells`);
 2. submits the others to a Dask cluster (a :class:`distributed.LocalCluster` of processes with
-   one thread each by default, or an existing scheduler by address), one task per cell
-   (:func:`uavcine.experiments.sweep_cell.run_cell`), with ``retries`` and the scheduler's
-   ``allowed-failures`` so that a task whose worker dies is run again elsewhere;
+   one thread each by default, or an existing scheduler by address), one task per group of cells
+   that share a closed loop (:func:`group_cells`: they differ in the shot, the rule or the radius
+   only; :func:`uavcine.experiments.sweep_cell.run_cells` runs the loop and its estimator once
+   and judges each), with ``retries`` and the scheduler's ``allowed-failures`` so that a task
+   whose worker dies is run again elsewhere (a task that fails for good fails its cells);
 3. writes each result as it arrives (:func:`distributed.as_completed`) to its part file, then
    consolidates ``results.parquet`` (:mod:`uavcine.experiments.sweep_store`).
 
@@ -22,12 +24,13 @@ view of the loaded pools); ``run.json`` records it.
 
 from __future__ import annotations
 
+import functools
 import logging
 import multiprocessing
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import ExitStack, contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,7 +46,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from uavcine.experiments.sweep_cell import run_cell
+from uavcine.experiments.sweep_cell import loop_key, run_cells
 from uavcine.experiments.sweep_spec import RESULTS_VERSION, Cell, SweepError, SweepSpec, load_sweep
 from uavcine.experiments.sweep_store import consolidate, done_cells, write_part
 from uavcine.util.extras import require
@@ -67,6 +70,7 @@ __all__ = [
     "dask_client",
     "execute",
     "failure_message",
+    "group_cells",
     "run_sweep",
     "thread_report",
 ]
@@ -272,7 +276,15 @@ def execute(
     skipped = len(sweep.cells) - len(todo)
     failed: dict[str, str] = {}
     threads: dict[str, Any] = {}
-    task = runner or run_cell
+    # Cells that share a loop (they differ in the shot, the rule or the radius only) are one
+    # task: the loop and its estimator run once for them (sweep_cell.run_cells). A test's
+    # ``runner`` runs cell by cell.
+    if runner is None:
+        groups = group_cells(todo)
+        task: Callable[[list[Cell]], list[dict[str, Any]]] = run_cells
+    else:
+        groups = [[c] for c in todo]
+        task = functools.partial(_each, runner)
     with ExitStack() as stack:
         # The cluster first: a scheduler that does not answer leaves no file behind.
         client = stack.enter_context(dask_client(scheduler, workers, processes)) if todo else None
@@ -291,20 +303,24 @@ def execute(
             bar.start(len(sweep.cells), skipped)
             futures = {
                 client.submit(
-                    task, cell, key=f"uavcine-cell-{cell.cell_id}", pure=False, retries=RETRIES
-                ): cell
-                for cell in todo
-            }
+                    task, group, key=f"uavcine-cell-{group[0].cell_id}", pure=False,
+                    retries=RETRIES,
+                ): group
+                for group in groups
+            }  # fmt: skip
             try:
                 for future in as_completed(futures):
-                    cell = futures[future]
+                    group = futures[future]
                     try:
-                        row = future.result()
-                    except Exception as exc:  # a cell that failed for good: report, go on
-                        failed[cell.cell_id] = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                        rows = future.result()
+                    except Exception as exc:  # cells that failed for good: report, go on
+                        for cell in group:
+                            failed[cell.cell_id] = f"{type(exc).__name__}: {exc}".splitlines()[0]
                     else:
-                        write_part(parts, row)
-                    bar.advance()
+                        for row in rows:
+                            write_part(parts, row)
+                    for _ in group:
+                        bar.advance()
                     future.release()
             except KeyboardInterrupt:
                 # Said at once: closing the workers takes a moment (CLOSE_TIMEOUT_S at most).
@@ -339,6 +355,20 @@ def execute(
         },
     )
     return run
+
+
+def group_cells(cells: Sequence[Cell]) -> list[list[Cell]]:
+    """The cells by :func:`uavcine.experiments.sweep_cell.loop_key`, in the order of their first
+    cell (a cell with a tracker's ground truth alone)."""
+    groups: dict[object, list[Cell]] = {}
+    for c in cells:
+        key = loop_key(c)
+        groups.setdefault(("cell", c.cell_id) if key is None else key, []).append(c)
+    return list(groups.values())
+
+
+def _each(runner: Callable[[Cell], dict[str, Any]], cells: list[Cell]) -> list[dict[str, Any]]:
+    return [runner(c) for c in cells]
 
 
 def failure_message(run: SweepRun) -> str:

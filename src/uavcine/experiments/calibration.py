@@ -36,6 +36,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from uavcine.estimation.estimators import ESTIMATORS
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.jump_trials import (
     CALIBRATION_BORDERS_PX,
@@ -49,9 +50,10 @@ from uavcine.experiments.reach_fit import ReachFit, cell_crossings, fit_reach
 from uavcine.experiments.threshold_fit import ThresholdFit, fit_threshold
 from uavcine.experiments.tracker_eval import agreement_row
 from uavcine.experiments.tracker_pool import CellJob, run_cell_jobs
+from uavcine.loop.judging import judge_state
+from uavcine.loop.loop_state import estimate_loop
 from uavcine.loop.params import default
 from uavcine.loop.protocol import protocol_motion
-from uavcine.loop.simulation import simulate_variants
 from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import PAPER_W, AdaptiveRMax
 from uavcine.model.motions import MotionType
@@ -399,10 +401,19 @@ def compare_w(
             progress(done, total)
 
     runs = run_cell_jobs(jobs, render_size=render_size, workers=workers, on_clip=tick)
+    # The calibrated R_max is judged on the same loops: one pass per motion (the paper's
+    # reading), judged for every shot and tracker model.
+    paper = {"paper": ESTIMATORS["paper"]}
+    states = {
+        m: estimate_loop(
+            positions, measured, uav, protocol_motion(m, config.duration_s), base, paper,
+            sigma=sigma,
+        )["paper"]
+        for m in config.motions
+    }  # fmt: skip
     out: dict[str, dict[str, dict[str, dict[str, float | int | None]]]] = {}
     for i, name in enumerate(names):
         model = models[name] if models is not None else tracker_model(name)
-        alt = replace(base, r_max=model)
         conf: dict[str, dict[tuple[ShotType, MotionType], Confusion]] = {
             "w=1.5": {},
             "w=calibrated": {},
@@ -416,16 +427,8 @@ def compare_w(
             run = runs[i * len(grid) + k]
             cell = run.tracked
             conf["w=1.5"][(s, m)] = cell.judged_pair(run.variants.labels[reading][0], cell.failure)
-            other = simulate_variants(
-                positions,
-                measured,
-                uav,
-                protocol_motion(m, config.duration_s),
-                s.coverage,
-                alt,
-                [reading],
-            )
-            conf["w=calibrated"][(s, m)] = cell.judged_pair(other.labels[reading][0], cell.failure)
+            other = judge_state(states[m], s.coverage, r_max=model).predicted_failure
+            conf["w=calibrated"][(s, m)] = cell.judged_pair(other, cell.failure)
             geo = cell.judged_pair(run.variants.labels[reading][1], cell.failure)
             agree["geometric"][s] = agree["geometric"][s] + geo
             agree["jump"][s] = agree["jump"][s] + cell.judged_pair(cell.jump_failure, cell.failure)

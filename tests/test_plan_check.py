@@ -305,7 +305,7 @@ def test_tracker_fix_says_distance_does_not_help() -> None:
         assert fix.deviation_m > fix.tolerance_m
         if fix.distance_scale is None:
             assert "no camera distance fixes the tracker limit" in fix.note
-            assert f"{SCALE_RANGE[0]:g}x and {SCALE_RANGE[1]:g}x" in fix.note
+            assert f"{SCALE_RANGE[0]:g}x to {SCALE_RANGE[1]:g}x" in fix.note
         else:
             assert "second-order" in fix.note
 

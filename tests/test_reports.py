@@ -285,8 +285,13 @@ def test_no_noise_run_with_undefined_scores(tmp_path: Path) -> None:
     reports.write_evaluation_report(res, tmp_path)
     page = _page(tmp_path)
     assert "n/a" in page
-    assert "No noise sweep in this run." in page
-    for name in ("fmax_vts.png", "paths.png", "scores.png"):
+    # No sweep: no empty section, and scores.png is the bars alone (no half-empty figure).
+    assert 'id="sweep"' not in page and "no noise sweep" not in page.lower()
+    w_in, h_in = figures.figure_size("scores_bars")
+    size = _png_size((tmp_path / "scores.png").read_bytes())
+    assert size == (round(w_in * kit.DPI), round(h_in * kit.DPI))
+    assert len(figures.scores_figure(res.to_json(), 0.0).axes) == 1
+    for name in ("fmax_vts.png", "paths.png"):
         assert _png_size((tmp_path / name).read_bytes())[0] > 0
 
 

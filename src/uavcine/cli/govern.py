@@ -13,10 +13,14 @@ the geometric ground truth; the rule and radius model default to the tools'
 paper`` is the paper's reading) and prints the markdown table of
 :func:`uavcine.report.governor.scenario_table`. ``--report DIR`` writes ``DIR/pareto.png``
 (loss rate against fidelity per policy), ``DIR/governor.json`` and ``DIR/table.md``.
+``--report DIR`` also writes ``DIR/report.html`` (:mod:`uavcine.report.governor_page`: the
+results in sentences first, saying plainly where a policy lost the subject more often than
+``fixed``). A line per closed loop on stderr shows the progress.
 
 ``--mavlink`` and ``--video`` govern one clip: the first scenario's first synthetic rider, the
-first motion, ``--clip-seconds`` long, under the first policy given other than ``fixed``
-(``smooth`` by default). ``--mavlink OUT.tlog`` writes its zoom schedule as
+first motion, ``--clip-seconds`` long, under ``--video-policy`` (by default the one policy
+``--policy`` names, else ``smooth``, the recommended one), which the messages and the page name.
+``--mavlink OUT.tlog`` writes its zoom schedule as
 ``MAV_CMD_SET_CAMERA_ZOOM`` (``ZOOM_TYPE_FOCAL_LENGTH``) commands
 (:mod:`uavcine.planning.governor_mavlink`), timed from ``--start-us``; ``--video`` renders fixed
 beside governed with a real tracker's box (``--video-tracker``, KCF; the ``vision`` extra).
@@ -43,8 +47,11 @@ __all__ = ["govern", "register"]
 #: The motions of a scenario by default (orbit-fast and flyby-close are one motion each).
 DEFAULT_MOTIONS = ("chase", "lts", "orbit", "flyby")
 SCENARIO_MOTIONS = {"orbit-fast": ("orbit",), "flyby-close": ("flyby",)}
-#: What ``--report DIR`` writes.
-REPORT_FILES = ("pareto.png", "governor.json", "table.md")
+#: What ``--report DIR`` writes (:data:`uavcine.report.governor_page.REPORT_FILES`).
+REPORT_FILES = ("pareto.png", "governor.json", "table.md", "report.html")
+#: The policy ``--video`` and ``--mavlink`` govern the clip with when ``--video-policy`` is not
+#: given and ``--policy`` names more than one: the recommended one.
+RECOMMENDED_POLICY = "smooth"
 
 
 def register(app: typer.Typer) -> None:
@@ -74,7 +81,8 @@ def govern(
         str, typer.Option(help="Radius model: paper, kcf, csrt, mosse, medianflow, mil [tools'].")
     ] = TOOL_DEFAULTS["tracker"],
     report: Annotated[
-        Path | None, typer.Option(help="Write pareto.png, governor.json and table.md here.")
+        Path | None,
+        typer.Option(help="Write report.html, pareto.png, governor.json and table.md here."),
     ] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
     mavlink: Annotated[
@@ -89,6 +97,13 @@ def govern(
     start_us: Annotated[
         int, typer.Option(help="--mavlink: time of the clip's frame 0 [us since the epoch].")
     ] = 0,
+    video_policy: Annotated[
+        str | None,
+        typer.Option(
+            help="--video / --mavlink: the policy to govern the clip with [the one --policy "
+            f"names, else {RECOMMENDED_POLICY}]."
+        ),
+    ] = None,
     video_tracker: Annotated[
         str, typer.Option(help="--video / --tracker-truth: the OpenCV tracker.")
     ] = "kcf",
@@ -107,8 +122,13 @@ def govern(
     from uavcine.model.motions import MotionType
     from uavcine.model.shots import ShotType
     from uavcine.planning.policies import POLICIES
-    from uavcine.report.governor import pareto_figure, run_scenarios, scenario_json, scenario_table
-    from uavcine.util.io import check_output_paths, deferred_renames, write_json, write_text
+    from uavcine.report.governor import run_scenarios, scenario_json, scenario_table
+    from uavcine.report.governor_page import (
+        relative_link,
+        scenario_verdicts,
+        write_governor_report,
+    )
+    from uavcine.util.io import check_output_paths, deferred_renames
 
     names = scenarios or ["canopy"]
     for n in names:
@@ -118,6 +138,15 @@ def govern(
     for p in chosen:
         if p not in POLICIES:
             fail(f"--policy: unknown policy {p!r} (expected one of: {', '.join(POLICIES)})")
+    if video_policy is not None and video_policy not in POLICIES:
+        fail(
+            f"--video-policy: unknown policy {video_policy!r} (expected one of: "
+            f"{', '.join(POLICIES)})"
+        )
+    requested_policies = [p for p in (policies or []) if p != "fixed"]
+    clip_policy = video_policy or (
+        requested_policies[0] if len(set(requested_policies)) == 1 else RECOMMENDED_POLICY
+    )
     chosen = list(dict.fromkeys(["fixed", *chosen]))
     try:
         shot_type = ShotType.parse(shot)
@@ -161,8 +190,17 @@ def govern(
         [("--report", report)],
     )
     results = {}
-    for n in names:
-        ms = motion_types or [MotionType.parse(m) for m in SCENARIO_MOTIONS.get(n, DEFAULT_MOTIONS)]
+    per_scenario = {
+        n: motion_types or [MotionType.parse(m) for m in SCENARIO_MOTIONS.get(n, DEFAULT_MOTIONS)]
+        for n in names
+    }
+    cells = sum(len(ms) for ms in per_scenario.values())  # closed loops: one per motion
+    done = 0
+
+    def progress(what: str, k: int, _total: int) -> None:
+        typer.echo(f"govern: {what} ({done + k + 1}/{cells} closed loops) ...", err=True)
+
+    for n, ms in per_scenario.items():
         results.update(
             run_scenarios(
                 [n],
@@ -173,8 +211,10 @@ def govern(
                 seed=seed,
                 sim=sim,
                 policies=chosen,
+                progress=progress,
             )
         )
+        done += len(ms)
     table = scenario_table(results)
     payload = {
         "command": "govern",
@@ -187,27 +227,25 @@ def govern(
         "seed": seed,
         "scenarios": scenario_json(results),
     }
-    if not to_stdout(json_out):
+    echo = not to_stdout(json_out)
+    if echo:
         typer.echo(table)
+        for line in scenario_verdicts(results):
+            typer.echo(line)
     with deferred_renames():  # every file of the run, or none
-        if report is not None:
-            report.mkdir(parents=True, exist_ok=True)
-            pareto_figure(results, report / "pareto.png")
-            write_json(report / "governor.json", payload)
-            write_text(report / "table.md", table + "\n")
-            typer.echo(f"wrote {report}/pareto.png, governor.json, table.md", err=True)
         if tracker_truth:
             payload["tracker_truth"] = _tracker_truth(
                 names[0], motion_types, shot_type, sim, chosen, clip_seconds, seed, clip_riders,
-                video_tracker.lower(), echo=not to_stdout(json_out),
+                video_tracker.lower(), echo=echo,
             )  # fmt: skip
+        clip = None
         if mavlink is not None or video is not None:
-            _one_clip(
+            clip = _one_clip(
                 names[0],
                 motion_types,
                 shot_type,
                 sim,
-                chosen,
+                clip_policy,
                 clip_seconds,
                 seed,
                 mavlink=mavlink,
@@ -215,6 +253,13 @@ def govern(
                 start_us=start_us,
                 tracker=video_tracker.lower(),
             )
+        if report is not None:
+            if clip is not None and video is not None:
+                clip = {**clip, "href": relative_link(video, report)}
+            write_governor_report(
+                report, results, payload, table, video=clip if video is not None else None
+            )
+            typer.echo(f"wrote {report}/{', '.join(REPORT_FILES)}", err=True)
         write_result(json_out, payload)
 
 
@@ -223,7 +268,7 @@ def _one_clip(
     motion_types: list[MotionType] | None,
     shot: ShotType,
     sim: SimulationConfig,
-    policies: list[str],
+    policy: str,
     seconds: float,
     seed: int,
     *,
@@ -231,28 +276,37 @@ def _one_clip(
     video: Path | None,
     start_us: int,
     tracker: str,
-) -> None:
-    """``--mavlink`` and ``--video`` (module docstring)."""
+) -> dict[str, object]:
+    """``--mavlink`` and ``--video`` (module docstring) under ``policy``; returns what the page
+    says of the clip (``where`` and, with ``--video``, ``verdicts``)."""
     from uavcine.model.motions import MotionType
     from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
+    from uavcine.report.governed import worse_sentence
     from uavcine.report.governor import governed_clip
     from uavcine.report.governor_video import write_governed_video
 
     motion = (
         motion_types or [MotionType.parse(m) for m in SCENARIO_MOTIONS.get(name, DEFAULT_MOTIONS)]
     )[0]
-    policy = next((p for p in policies if p != "fixed"), "smooth")
     clip = governed_clip(name, motion, shot, sim, policy, duration_s=seconds, seed=seed)
     g = clip.governed[policy]
-    where = f"{name}, {motion.value}, {shot.value} requested, {policy}, {seconds:g} s"
+    where = f"{name}, {motion.value}, {shot.value} requested, policy {policy}, {seconds:g} s"
+    info: dict[str, object] = {"where": where}
     if mavlink is not None:
         cmds = zoom_commands(clip.result.t_next, g.focal[0], start_us=start_us)
         n = write_zoom_tlog(mavlink, cmds)
         typer.echo(f"wrote {mavlink}: {n} MAV_CMD_SET_CAMERA_ZOOM commands ({where})", err=True)
     if video is not None:
+        typer.echo(f"rendering {video}: fixed beside {policy} ({where}) ...", err=True)
         _, rates = write_governed_video(video, clip, tracker=tracker)
         lost = ", ".join(f"{p} {r:.3f}" for p, r in rates.items())
         typer.echo(f"wrote {video} ({where}); {tracker} loss rate: {lost}", err=True)
+        worse = worse_sentence(policy, rates.get(policy), rates.get("fixed"), "fixed")
+        verdicts = [] if worse is None or policy == "fixed" else [f"{tracker} tracker: {worse}"]
+        for v in verdicts:
+            typer.echo(v, err=True)
+        info["verdicts"] = verdicts
+    return info
 
 
 def _tracker_truth(
@@ -293,5 +347,17 @@ def _tracker_truth(
                 f"| {p} | {r['tracker_loss_rate']:.3f} | {r['geometric_loss_rate']:.3f} "
                 f"| {r['fidelity']:.3f} | {r['switches_per_min']:.2f} |"
             )
-    return {"scenario": name, "motion": motion.value, "tracker": tracker, "riders": riders,
-            "clip_seconds": seconds, "by_policy": rows}  # fmt: skip
+    out: dict[str, object] = {
+        "scenario": name,
+        "motion": motion.value,
+        "tracker": tracker,
+        "riders": riders,
+        "clip_seconds": seconds,
+        "by_policy": rows,
+    }
+    if echo:
+        from uavcine.report.governor_page import tracker_verdicts
+
+        for line in tracker_verdicts(out):
+            typer.echo(line)
+    return out

@@ -33,6 +33,7 @@ from uavcine.planning.fixes import DEFAULT_MIN_DISTANCE_M
 from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
 from uavcine.planning.plan_govern import check_policy
 from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema, with_estimator
+from uavcine.report.governed import governed_lines
 from uavcine.report.plan import write_plan_report
 from uavcine.util.extras import ensure
 from uavcine.util.io import check_output_paths, deferred_renames
@@ -170,6 +171,10 @@ def print_check(check: PlanCheck, console: Console) -> None:
             "n/a" if s["mean_p_fail"] is None else f"{s['mean_p_fail']:.3f}",
         )
     console.print(table)
+    if "governor" in summary:
+        names = [s["name"] for s in summary["shots"]]
+        for line in governed_lines(summary["governor"], names):
+            console.print(escape(line), highlight=False)
     intervals = [(s["name"], iv) for s in summary["shots"] for iv in s["intervals"]]
     if not intervals:
         return

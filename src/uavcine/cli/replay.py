@@ -38,6 +38,8 @@ from uavcine.planning.replay_govern import (
     zoom_schedule,
 )
 from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
+from uavcine.report.governed import schedule_lines
+from uavcine.report.replay_shots import shot_lines
 from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import missing_subject
 from uavcine.sources.srt import DEFAULT_DJI_CAMERA, DJI_CAMERAS, dji_camera
@@ -271,11 +273,8 @@ def replay_command(
     )
     with deferred_renames():  # every file of the run, or none
         paths = write_replay(rep, folder, timeline=timeline, merge_gap_s=DEFAULT_MERGE_GAP_S)
-        if report:
-            from uavcine.report.replay import write_replay_report
-
-            paths.update(write_replay_report(rep, folder))
         s = summary(rep)
+        schedule = None
         if govern is not None:
             schedule = zoom_schedule(rep, requested, govern)
             paths["zoom_schedule"] = write_table(
@@ -286,8 +285,13 @@ def replay_command(
                 cmds = zoom_commands(schedule["t_s"], schedule["governed_focal_m"])
                 write_zoom_tlog(mavlink, cmds)
                 paths["mavlink"] = mavlink
+        if report:
+            from uavcine.report.replay import write_replay_report
+
+            governed = None if schedule is None else (schedule, s["governor"])
+            paths.update(write_replay_report(rep, folder, governed=governed))
         if not to_stdout(json_out):
-            typer.echo(_text(s))
+            typer.echo(_text(s, rep))
         write_result(json_out, s, announce=False)
     if json_out is not None and not to_stdout(json_out):
         paths["json"] = Path(json_out)
@@ -296,7 +300,7 @@ def replay_command(
         raise SystemExit(rep.exit_code)
 
 
-def _text(s: dict[str, object]) -> str:
+def _text(s: dict[str, object], rep: Replay) -> str:
     lines = [
         f"{s['flight']} ({s['format']}) vs {s['subject']}: {s['frames']} frames, "
         f"aligned on {s['clock']}"
@@ -307,8 +311,7 @@ def _text(s: dict[str, object]) -> str:
         lines.append(f"  WARNING: {warning}")
     for note in s["notes"]:  # type: ignore[attr-defined]
         lines.append(f"  note: {note}")
-    for x in s["shots"]:  # type: ignore[attr-defined]
-        lines.append(f"  {x['shot_type']:>4}: feasible {x['feasible_fraction']:.1%} of the frames")
+    lines += shot_lines(rep)
     over = s["over_limit"]
     if over:
         lines.append(f"  recorded zoom over f_max in {s['over_limit_frames']} frames:")
@@ -316,4 +319,6 @@ def _text(s: dict[str, object]) -> str:
             lines.append(f"    {iv['start_s']:.2f}-{iv['end_s']:.2f} s: {iv['note']}")
     elif s["focal_recorded"]:
         lines.append("  recorded zoom within f_max throughout")
+    if "governor" in s:
+        lines += schedule_lines(s["governor"])  # type: ignore[arg-type]
     return "\n".join(lines)

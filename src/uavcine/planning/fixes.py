@@ -391,6 +391,7 @@ def suggest_fix(
         counts["tracker"] + counts["both"],
         counts["zoom"] + counts["both"],
         ctx.min_distance,
+        rule=ctx.rule,
     )
     return Fix(
         shot_type=shot_type,
@@ -416,8 +417,15 @@ def fix_note(
     tracker_frames: int,
     zoom_frames: int,
     min_distance: float = DEFAULT_MIN_DISTANCE_M,
+    *,
+    rule: str = "paper",
 ) -> str:
-    """The fix in one sentence (distances below ``min_distance`` [m] were never considered)."""
+    """The fix in one sentence (distances below ``min_distance`` [m] were never considered).
+
+    What makes the tracker limit fail is said as the rule judges it: under the paper's rule the
+    one-frame prediction error across the view against what the shot tolerates (first order),
+    under the tracker rule the image's move from the tracker's previous box, which can exceed the
+    tracker's reach although the prediction error alone is within the tolerance."""
     parts = [
         f"{shot_type.value} is feasible throughout"
         if shot_type is not None
@@ -451,10 +459,21 @@ def fix_note(
                 + (", where the tracker limit still fails" if tracker_frames else "")
             )
     if tracker_frames:
-        parts.append(
-            "no camera distance fixes the tracker limit: the target's one-frame prediction "
-            f"error across the view reaches {deviation:.2f} m where the shot tolerates "
-            f"{tolerance:.2f} m at any distance (f_max/f_s moves by {sensitivity:.1%} between "
-            f"{SCALE_RANGE[0]:g}x and {SCALE_RANGE[1]:g}x the distance, on a typical frame)"
+        moves = (
+            f"{SCALE_RANGE[0]:g}x to {SCALE_RANGE[1]:g}x the distance moves f_max/f_s by "
+            f"{sensitivity:.1%} on a typical frame"
         )
+        if rule == "tracker":
+            why = (
+                "the subject's image moves further from the tracker's previous box than the "
+                "tracker reaches, P(failure) > 1/2"
+            )
+        elif deviation > tolerance:
+            why = (
+                f"the target's one-frame prediction error across the view reaches "
+                f"{deviation:.2f} m where the shot tolerates {tolerance:.2f} m at any distance"
+            )
+        else:
+            why = "the target's one-frame deviation from the prediction leaves R_max"
+        parts.append(f"no camera distance fixes the tracker limit: {why} ({moves})")
     return "; ".join(parts)

@@ -40,6 +40,7 @@ from uavcine.experiments.reading_map import ReadingMap
 from uavcine.model.motions import MotionType
 from uavcine.report.evaluation_figures import (
     MOTION_NAMES,
+    WINDOW_S,
     Sample,
     fmax_figure,
     load_samples,
@@ -57,6 +58,7 @@ from uavcine.report.kit import (
     mpl_text,
     page,
     palette_png,
+    relative_link,
     table,
     write_files,
 )
@@ -312,19 +314,12 @@ def _html_page(
             "JSON's *_macro keys; its precision, recall and f1 are those of the summed counts)."
         )
         + "</p>",
-        '<p class="note">Contents: <a href="#params">parameters</a> · <a href="#table1">Table 1'
+        '<p class="note">Contents: <a href="#table1">Table 1'
         '</a> · <a href="#motion">per motion</a> · <a href="#cells">per cell</a> · '
         '<a href="#readings">readings</a> · <a href="#sweep">noise sweep</a> · '
         '<a href="#feasible">other positive class</a> · <a href="#figures">figures</a> · '
-        '<a href="#interactive">vector chart</a></p>',
+        '<a href="#interactive">vector chart</a> · <a href="#params">parameters</a></p>',
     ]
-
-    parts.append('<h2 id="params">Parameters</h2>')
-    parts.append(_params_table(p))
-    clips = ", ".join(result.clips)
-    parts.append(
-        f"<details><summary>{esc(len(result.clips))} clips</summary><p>{esc(clips)}</p></details>"
-    )
 
     by_shot: dict[str, Mapping[str, Any]] = {s: doc["by_shot"][s] for s in shots}
     by_shot["Mean"] = doc["mean"]
@@ -379,9 +374,9 @@ def _html_page(
         )
     )
 
-    parts.append('<h2 id="sweep">Noise sweep: F-measure per shot type (failure rate)</h2>')
     sweep: Mapping[str, Mapping[str, Any]] = doc["sigma_sweep"]
     if sweep:
+        parts.append('<h2 id="sweep">Noise sweep: F-measure per shot type (failure rate)</h2>')
         sweep_rows = []
         for sigma, r in sweep.items():
             cells: list[object] = [sigma]
@@ -395,8 +390,6 @@ def _html_page(
         parts.append(
             table(["sigma [m]", *shots, "Mean F", "Mean P", "Mean R"], sweep_rows, num_from=0)
         )
-    else:
-        parts.append('<p class="note">No noise sweep in this run.</p>')
 
     other = "feasible" if doc["positive_class"] == "infeasible" else "infeasible"
     flipped = doc[f"positive_{other}"]
@@ -436,7 +429,9 @@ def _html_page(
                 name,
                 pngs[name],
                 f"{MOTION_NAMES.get(sample.motion, sample.motion.value)}: f_s vs f_max, and "
-                "the target's offset vs R_max, over the sample clip.",
+                f"the target's offset vs R_max, over {WINDOW_S:g} s of the sample clip (the "
+                "window with the most failures and predictions; the whole clip in the vector "
+                "chart below for the first motion).",
             )
         )
 
@@ -450,6 +445,16 @@ def _html_page(
         parts.append(f'<div class="chart">{interactive}</div>')
     else:
         parts.append('<p class="note">No sample clip in this result.</p>')
+
+    # The run's parameters last, collapsed: the results above are what a reader came for.
+    clips = ", ".join(result.clips)
+    parts += [
+        '<h2 id="params">Parameters</h2>',
+        f"<details><summary>{esc(len(p))} parameters of this run</summary>"
+        + _params_table(p)
+        + "</details>",
+        f"<details><summary>{esc(len(result.clips))} clips</summary><p>{esc(clips)}</p></details>",
+    ]
     return page("uavcine evaluation report", parts, head=[VIEWPORT])
 
 
@@ -480,8 +485,6 @@ def _agreement_section(
 
 
 def _video_link(video: Path, out: Path) -> str:
-    """``video`` relative to the page's folder when it is inside it, else as given."""
-    try:
-        return video.resolve().relative_to(out.resolve()).as_posix()
-    except ValueError:
-        return video.as_posix()
+    """``video`` as a link from the page in ``out`` (:func:`uavcine.report.kit.relative_link`):
+    a path relative to the working directory would break once the page is opened."""
+    return relative_link(video, out)

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -31,16 +30,17 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from numpy.typing import NDArray
 
-from uavcine.experiments.evaluation import EvaluationResult
-from uavcine.experiments.metrics import Confusion
 from uavcine.model.camera import Camera
 from uavcine.model.motions import MotionType
 from uavcine.report.kit import DPI, fmt_score, mpl_text
+from uavcine.report.palette import shot_colour
+from uavcine.report.samples import WINDOW_S, Sample, load_samples, sliced, window
 from uavcine.report.tables import PAPER_TABLE_1, table1_score
 from uavcine.util.validation import FloatArray
 
 __all__ = [
     "MOTION_NAMES",
+    "WINDOW_S",
     "Sample",
     "figure_size",
     "fmax_figure",
@@ -50,6 +50,8 @@ __all__ = [
     "paths_figure",
     "reading_map_figure",
     "scores_figure",
+    "sliced",
+    "window",
 ]
 
 BoolArray = NDArray[np.bool_]
@@ -68,6 +70,10 @@ _C_FS = "tab:blue"
 _C_FMAX = "black"
 _C_TRUTH = "tab:red"
 _C_PRED = "tab:orange"
+# Opaque light tints of the prediction and the truth for shaded frames: translucent tints are
+# blends that the page's 32-colour palette merged into one grey-beige.
+_C_PRED_FILL = "#fde9b0"
+_C_TRUTH_FILL = "#f3b3b3"
 _C_BAND = "#f6dc8c"  # the paper's +-0.03 band: survives the page's 32-colour palette
 _OUTCOMES: tuple[tuple[str, str, str, float], ...] = (
     # (name, colour, marker, size) in drawing order: the rare classes on top.
@@ -84,75 +90,6 @@ _METRICS: tuple[tuple[str, str, int, str], ...] = (
 )
 
 
-# --- the sample clips --------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class Sample:
-    """One motion type's sample clip, typed: arrays of M decisions (judged frames t + 1)."""
-
-    motion: MotionType
-    t: FloatArray
-    focal_length: FloatArray
-    f_max: FloatArray
-    offset_px: FloatArray
-    r_max_px: FloatArray
-    predicted: BoolArray
-    failure: BoolArray
-    camera_position: FloatArray
-    target_position: FloatArray | None
-
-    @property
-    def confusion(self) -> Confusion:
-        return Confusion.from_arrays(self.predicted, self.failure)
-
-    def outcome(self) -> NDArray[np.int_]:
-        """Index into :data:`_OUTCOMES` per frame: 0 TN, 1 FP, 2 TP, 3 FN."""
-        p, a = self.predicted, self.failure
-        return np.where(a, np.where(p, 2, 3), np.where(p, 1, 0))
-
-
-def load_samples(result: EvaluationResult) -> list[Sample]:
-    """The samples in the run's motion order, with the target's path where it can be had."""
-    order = [m for m in result.config.motions if m in result.samples]
-    order += [m for m in result.samples if m not in order]
-    out = []
-    for m in order:
-        raw = result.samples[m]
-        t = np.asarray(raw["t"], dtype=np.float64)
-        target = raw.get("target_position")
-        out.append(
-            Sample(
-                motion=m,
-                t=t,
-                focal_length=np.asarray(raw["focal_length"], dtype=np.float64),
-                f_max=np.asarray(raw["f_max"], dtype=np.float64),
-                offset_px=np.asarray(raw["offset_px"], dtype=np.float64),
-                r_max_px=np.asarray(raw["r_max_px"], dtype=np.float64),
-                predicted=np.asarray(raw["predicted_failure"], dtype=bool),
-                failure=np.asarray(raw["failure"], dtype=bool),
-                camera_position=np.asarray(raw["camera_position"], dtype=np.float64),
-                target_position=_align(target, t.size),
-            )
-        )
-    return out
-
-
-def _align(target: object, m: int) -> FloatArray | None:
-    """The target's positions at the judged frames, (M, 3): either given so, or the whole clip
-    (M + 3 frames: decisions are about frames 3 .. N-1)."""
-    if target is None:
-        return None
-    p = np.asarray(target, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 3:
-        return None
-    if p.shape[0] == m:
-        return p
-    if p.shape[0] == m + 3:
-        return p[3:]
-    return None
-
-
 # --- matplotlib figures ------------------------------------------------------------------------
 
 
@@ -162,6 +99,8 @@ def figure_size(kind: str, n_motions: int = 1) -> tuple[float, float]:
         return (11.0, 8.5)
     if kind == "scores":
         return (14.0, 5.5)
+    if kind == "scores_bars":
+        return (8.0, 5.5)
     if kind == "reading_map":
         return (13.0, 10.0)
     if kind == "paths":
@@ -212,8 +151,13 @@ def _clip_label(name: str, n_inf: int, n_far: int, bound: str, where: str) -> st
     return f"{name} = {' or '.join(parts)}: drawn at the {where}"
 
 
-def fmax_figure(s: Sample, shot: str, clip_name: str, camera: Camera) -> Figure:
-    """f_s vs f_max (log, mm), offset vs R_max (px) and the failure strip for one sample clip."""
+def fmax_figure(
+    whole: Sample, shot: str, clip_name: str, camera: Camera, *, seconds: float = WINDOW_S
+) -> Figure:
+    """f_s vs f_max (log, mm), offset vs R_max (px) and the failure strip over ``seconds`` of
+    one sample clip (:func:`window`); the title gives the whole clip's scores."""
+    a, b = window(whole, seconds)
+    s = sliced(whole, a, b)
     fig = Figure(figsize=figure_size("fmax"), dpi=DPI, layout="constrained")
     gs = fig.add_gridspec(3, 1, height_ratios=[3.2, 2.2, 0.9])
     ax1 = fig.add_subplot(gs[0])
@@ -257,8 +201,7 @@ def fmax_figure(s: Sample, shot: str, clip_name: str, camera: Camera) -> Figure:
         hi,
         where=s.predicted,
         step="mid",
-        color=_C_PRED,
-        alpha=0.18,
+        color=_C_PRED_FILL,
         lw=0,
         label="predicted failure (f_s > f_max)",
     )
@@ -271,7 +214,7 @@ def fmax_figure(s: Sample, shot: str, clip_name: str, camera: Camera) -> Figure:
             ms=9,
             mew=1.2,
             transform=ax1.get_xaxis_transform(),
-            label="ground-truth failure (offset > R_max), ticks at the bottom",
+            label=f"ground-truth failure ({s.truth}), ticks at the bottom",
             zorder=2,
         )
     for f, name in ((camera.focal_min, "min"), (camera.focal_max, "max")):
@@ -304,10 +247,9 @@ def fmax_figure(s: Sample, shot: str, clip_name: str, camera: Camera) -> Figure:
         top,
         where=s.failure,
         step="mid",
-        color=_C_TRUTH,
-        alpha=0.12,
+        color=_C_TRUTH_FILL,
         lw=0,
-        label="ground-truth failure (offset > R_max)",
+        label=f"ground-truth failure ({s.truth})",
     )
     over = off > top
     if over.any():
@@ -339,7 +281,12 @@ def fmax_figure(s: Sample, shot: str, clip_name: str, camera: Camera) -> Figure:
             sel = mask & (outcome == k)
             if sel.any():
                 ax3.plot(t[sel], np.full(int(sel.sum()), row), "|", color=colour, ms=12, mew=1.5)
-    ax3.set_yticks([0.0, 1.0], ["predicted\n(f_s > f_max)", "ground truth\n(offset > R_max)"])
+    truth_tick = (
+        "ground truth\n(tracker lost)"
+        if s.truth != "offset > R_max"
+        else ("ground truth\n(offset > R_max)")
+    )
+    ax3.set_yticks([0.0, 1.0], ["predicted\n(f_s > f_max)", truth_tick])
     ax3.set_ylim(-0.6, 2.3)
     ax3.set_xlabel("clip time [s]")
     ax3.grid(True, axis="x", alpha=0.25)
@@ -356,12 +303,14 @@ def fmax_figure(s: Sample, shot: str, clip_name: str, camera: Camera) -> Figure:
     if t.size:
         ax3.set_xlim(float(t[0]), float(t[-1]))
 
-    c = s.confusion
+    c = whole.confusion
+    span = f"{float(t[0]):.1f}-{float(t[-1]):.1f} s" if t.size else "no frames"
     fig.suptitle(
         f"{MOTION_NAMES.get(s.motion, s.motion.value)}, {shot} shot: precision "
-        f"{fmt_score(c.precision)}, recall {fmt_score(c.recall)} on this clip "
-        f"({int(s.failure.sum())} failures, {int(s.predicted.sum())} predicted, {t.size} frames)\n"
-        f"clip {mpl_text(clip_name)}",
+        f"{fmt_score(c.precision)}, recall {fmt_score(c.recall)} over the whole clip "
+        f"({int(whole.failure.sum())} failures, {int(whole.predicted.sum())} predicted, "
+        f"{whole.t.size} frames)\nshown: {span}, the {seconds:g} s with the most failures and "
+        f"predictions; clip {mpl_text(clip_name)}",
         fontsize=11,
     )
     return fig
@@ -433,8 +382,14 @@ def paths_figure(samples: Sequence[Sample], shot: str, clip_name: str) -> Figure
 
 def scores_figure(doc: Mapping[str, Any], noise_sigma: float) -> Figure:
     """Bars of F/P/R per shot type vs the paper's Table 1, and the scores vs the noise sigma."""
-    fig = Figure(figsize=figure_size("scores"), dpi=DPI, layout="constrained")
-    ax1, ax2 = fig.subplots(1, 2, width_ratios=[1.25, 1.0])
+    sweep: Mapping[str, Mapping[str, Any]] = doc["sigma_sweep"]
+    # Without a noise sweep the figure is the bars alone (no half-empty figure).
+    size = figure_size("scores") if sweep else figure_size("scores_bars")
+    fig = Figure(figsize=size, dpi=DPI, layout="constrained")
+    if sweep:
+        ax1, ax2 = fig.subplots(1, 2, width_ratios=[1.25, 1.0])
+    else:
+        ax1 = fig.subplots()
     shots: list[str] = list(doc["params"]["shots"])
     rows: dict[str, Mapping[str, Any]] = {s: doc["by_shot"][s] for s in shots}
     rows["Mean"] = doc["mean"]
@@ -478,17 +433,13 @@ def scores_figure(doc: Mapping[str, Any], noise_sigma: float) -> Figure:
     )
     ax1.set_title(f"This run (solid) vs the paper (hatched); noise sigma = {noise_sigma:g} m")
 
-    sweep: Mapping[str, Mapping[str, Any]] = doc["sigma_sweep"]
     if not sweep:
-        ax2.text(0.5, 0.5, "no noise sweep in this run", ha="center", va="center")
-        ax2.set_axis_off()
         return fig
     sigmas = [float(k) for k in sweep]
     twin = ax2.twinx()
-    # Shot types get colours of their own: blue/orange/green mean F/P/R in the left panel.
-    colours = ["tab:purple", "tab:brown", "tab:cyan", "tab:olive", "tab:pink", "tab:gray"]
-    for k, shot in enumerate(shots):
-        colour = colours[k % len(colours)]
+    # One colour per shot type, the report's (palette.SHOT_COLOURS).
+    for shot in shots:
+        colour = shot_colour(shot)
         f1 = [_nan(table1_score(row["by_shot"][shot], "f1")) for row in sweep.values()]
         rate = [100.0 * float(row["failure_rate"][shot]) for row in sweep.values()]
         ax2.plot(sigmas, f1, "o-", color=colour, lw=1.8, label=f"{shot}: F-measure")

@@ -7,7 +7,7 @@ scores (:mod:`uavcine.experiments.governor_eval`), which sit in two sub-packages
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -26,6 +26,7 @@ from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
 from uavcine.planning.governor import Governed, GovernorInputs, govern, governor_inputs
 from uavcine.planning.policies import POLICIES, Smoothness, crop_factor
+from uavcine.report.kit import png_bytes
 from uavcine.util.io import atomic_path
 from uavcine.util.validation import FloatArray
 
@@ -36,6 +37,7 @@ __all__ = [
     "governed_loop",
     "governor_json",
     "pareto_figure",
+    "pareto_png",
     "run_cell",
     "run_scenarios",
     "scenario_json",
@@ -144,9 +146,14 @@ def run_scenarios(
     sim: SimulationConfig,
     policies: Sequence[str] = POLICIES,
     smoothness: Smoothness = Smoothness(),
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> dict[str, Scores]:
-    """Every policy on every named scenario (:mod:`uavcine.experiments.scenarios`)."""
+    """Every policy on every named scenario (:mod:`uavcine.experiments.scenarios`);
+    ``progress(what, done, total)`` is called before each closed loop (one per scenario,
+    motion and shot)."""
     out: dict[str, Scores] = {}
+    total = len(names) * len(motions) * len(shots)
+    done = 0
     for name in names:
         sc = scenario(name)
         d = sc.draw(synthetic=synthetic, duration_s=duration_s, fps=sim.fps, seed=seed)
@@ -154,6 +161,9 @@ def run_scenarios(
         for m in motions:
             motion = sc.motion(m, duration_s)
             for s in shots:
+                if progress is not None:
+                    progress(f"{name}, {m.value}, {s.value}", done, total)
+                done += 1
                 res = run_cell(
                     d.true, d.measured, d.uav_error, motion, s, sim, sigma=sc.sigma,
                     sigma_t=d.sigma_t, policies=policies, smoothness=smoothness,
@@ -191,29 +201,84 @@ def scenario_table(results: Mapping[str, Scores]) -> str:
     return "\n".join(lines)
 
 
+def _spread(y: Sequence[float], gap: float, lo: float = 0.03, hi: float = 0.97) -> list[float]:
+    """Label heights (axes fraction) for points at heights ``y``: in the points' order, at
+    least ``gap`` apart, inside [lo, hi] (labels of close points would overlap otherwise)."""
+    order = sorted(range(len(y)), key=lambda i: y[i])
+    out = [0.0] * len(y)
+    prev = lo - gap
+    for i in order:
+        prev = max(y[i], prev + gap)
+        out[i] = prev
+    top = max(out, default=hi)
+    if top > hi:  # shift the stack down into the panel
+        out = [max(lo, v - (top - hi)) for v in out]
+    return out
+
+
 def pareto_figure(results: Mapping[str, Scores], path: Path) -> Path:
-    """Loss rate against fidelity per policy (one panel per scenario), PNG at ``path``."""
+    """:func:`pareto_png` written at ``path`` (atomically)."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(pareto_png(results))
+    return path
+
+
+def pareto_png(results: Mapping[str, Scores]) -> bytes:
+    """Loss rate against fidelity per policy (one panel per scenario), as PNG bytes.
+
+    Each point is labelled with its policy and shot switches per minute, the labels stacked
+    apart (:func:`_spread`) with a thin line to their point; one legend under all panels."""
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
     n = len(results)
-    fig = Figure(figsize=(3.2 * n, 3.2), dpi=100, layout="constrained")
+    fig = Figure(figsize=(max(4.2 * n, 6.0), 4.2), dpi=100, layout="constrained")
     axes = fig.subplots(1, n, squeeze=False)[0]
     marks = dict(zip(POLICIES, "osD^*", strict=True))
+    colours = dict(
+        zip(POLICIES, ("black", "#4e79a7", "#f28e2b", "#1b5e20", "#b07aa1"), strict=True)
+    )
+    seen: dict[str, Line2D] = {}
     for ax, (name, scores) in zip(axes, results.items(), strict=True):
-        for p, cells in scores.items():
-            s = pool(cells.values())
-            ax.plot(s.fidelity, s.loss_rate, marks.get(p, "o"), label=p, ms=7)
-            ax.annotate(f"{s.switches_per_min:.1f}/min", (s.fidelity, s.loss_rate), fontsize=7)
+        pooled = {p: pool(cells.values()) for p, cells in scores.items()}
+        top = max((s.loss_rate for s in pooled.values()), default=0.0)
+        ax.set_xlim(-0.02, 1.5)  # room on the right for the labels
+        ax.set_ylim(0, max(top * 1.25, 1e-3))
+        for p, s in pooled.items():
+            (line,) = ax.plot(
+                s.fidelity, s.loss_rate, marks.get(p, "o"), color=colours.get(p, "grey"), ms=7
+            )
+            seen.setdefault(p, line)
+        y0, y1 = ax.get_ylim()
+        frac = [(s.loss_rate - y0) / (y1 - y0) for s in pooled.values()]
+        for (p, s), y in zip(pooled.items(), _spread(frac, 0.09), strict=True):
+            ax.annotate(
+                f"{p} {s.switches_per_min:.1f}/min",
+                (s.fidelity, s.loss_rate),
+                xytext=(1.04, y),
+                textcoords=("data", "axes fraction"),
+                fontsize=7,
+                va="center",
+                color=colours.get(p, "grey"),
+                arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "0.6"},
+            )
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("fidelity (share at the requested shot)")
-        ax.set_xlim(-0.02, 1.02)
-        ax.set_ylim(bottom=0)
+        ax.set_xticks([0, 0.25, 0.5, 0.75, 1.0])
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("tracker-loss rate")
-    axes[-1].legend(fontsize=7)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    return path
+    fig.legend(
+        handles=[
+            Line2D([], [], ls="none", marker=h.get_marker(), color=h.get_color(), ms=7, label=p)
+            for p, h in seen.items()
+        ],
+        loc="outside lower center",
+        ncols=len(seen),
+        fontsize=8,
+        title="policy (labels: shot switches per minute)",
+        title_fontsize=8,
+    )
+    return png_bytes(fig)
 
 
 @dataclass(frozen=True, slots=True)

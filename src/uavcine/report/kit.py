@@ -51,6 +51,7 @@ __all__ = [
     "page",
     "palette_png",
     "png_bytes",
+    "relative_link",
     "table",
     "write_files",
 ]
@@ -225,20 +226,32 @@ def palette_png(fig: Figure, colors: int = 256) -> bytes:
     """The figure, at its own dpi, as a ``colors``-colour PNG without metadata.
 
     About half the size of matplotlib's RGBA PNG and no visible difference for line plots (32
-    colours still draw the anti-aliased edges of a few flat colours, at a third less); the
-    palette comes from a deterministic octree quantiser without dithering, so the same figure
-    gives the same bytes.
+    colours still draw the anti-aliased edges of a few flat colours). The palette comes from
+    PIL's maximum-coverage quantiser without dithering, deterministic, so the same figure gives
+    the same bytes. Not the fast octree: its palette entries are bucket centres, so it never
+    keeps pure white, and with 32 colours it merged the white background with a light shading
+    into one beige (the evaluation's fly-over figure lost its shading and legend swatch).
     """
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
     rgba = np.asarray(canvas.buffer_rgba())
     image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]))
     palette = image.quantize(
-        colors=colors, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
+        colors=colors, method=Image.Quantize.MAXCOVERAGE, dither=Image.Dither.NONE
     )
     buf = io.BytesIO()
     palette.save(buf, format="PNG")
     return buf.getvalue()
+
+
+def relative_link(target: str | os.PathLike[str], page_dir: str | os.PathLike[str]) -> str:
+    """``target`` as a link from a page in ``page_dir``: relative to that folder (``../clip.mp4``
+    when beside it), so that the link works wherever the page is opened from.
+
+    >>> relative_link("out/clip.mp4", "out/report")
+    '../clip.mp4'
+    """
+    return Path(os.path.relpath(Path(target).resolve(), Path(page_dir).resolve())).as_posix()
 
 
 def write_files(out_dir: str | os.PathLike[str], files: Mapping[str, bytes]) -> dict[str, Path]:

@@ -35,8 +35,12 @@ from mpl_toolkits.axes_grid1.anchored_artists import (  # type: ignore[import-un
     AnchoredSizeBar,
 )
 
-from uavcine.model.shots import SHOT_TYPES
+from uavcine.model.feasibility import judge
+from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
+from uavcine.planning.fixes import planned_fmax
 from uavcine.planning.plan_check import PlanCheck
+from uavcine.report import palette
+from uavcine.report.governed import PLAN_HEAD, plan_rows, plan_verdict
 from uavcine.report.kit import (
     PLAN_CSS,
     data_uri,
@@ -58,30 +62,60 @@ __all__ = [
     "write_plan_report",
 ]
 
-_PALETTE = (
-    "#4e79a7",
-    "#f28e2b",
-    "#76b7b2",
-    "#edc948",
-    "#b07aa1",
-    "#9c755f",
-    "#bab0ac",
-    "#59a14f",
+#: Codes of :func:`type_reasons`: why a shot type is (not) feasible at a frame.
+OK, TRACKER_LIMIT, LENS_RANGE, BOTH_LIMITS = 0, 1, 2, 3
+_REASON_COLOURS = (palette.FEASIBLE, palette.TRACKER, palette.LENS, palette.BOTH)
+_REASON_LABELS = (
+    "feasible",
+    "tracker limit (f_max < f_s)",
+    "lens cannot reach f_s",
+    "both",
 )
-_BAD = "#e15759"
-
-
-def _colour(i: int) -> str:
-    return _PALETTE[i % len(_PALETTE)]
 
 
 def _intervals(check: PlanCheck) -> list[tuple[float, float]]:
     return [(iv.start_s, iv.end_s) for s in check.shots for iv in s.intervals]
 
 
+def type_reasons(check: PlanCheck) -> np.ndarray:
+    """Why each shot type is or is not feasible at each judged frame, (K, 6) of :data:`OK`,
+    :data:`TRACKER_LIMIT`, :data:`LENS_RANGE` or :data:`BOTH_LIMITS` (columns ELS .. CU).
+
+    The check keeps only whether each type is feasible (``ok_<type>``); the reason is judged
+    again here from the timeline's positions, velocity deviations and boxes through the
+    checker's own functions (:func:`uavcine.planning.fixes.planned_fmax`,
+    :func:`uavcine.model.feasibility.judge`), so it agrees with ``ok_<type>`` frame by frame."""
+    tl = check.timeline
+    est = check.plan.estimator
+    config = check.plan.simulation_config()
+    cam = config.camera
+    x = np.stack([tl["x1_m"], tl["x2_m"], tl["x3_m"]], axis=-1).astype(float)
+    q = np.stack([tl["q1_mps"], tl["q2_mps"], tl["q3_mps"]], axis=-1).astype(float)
+    box = np.stack([tl["box_u_px"], tl["box_v_px"]], axis=-1).astype(float)
+    dist = np.asarray(tl["distance_m"], dtype=float)
+    out = np.zeros((len(dist), len(SHOT_TYPES)), dtype=np.int8)
+    if len(dist) == 0:
+        return out
+    radius = check.plan.target.radius
+    for k, st in enumerate(SHOT_TYPES):
+        f_s = focal_length_for_coverage(
+            st.coverage, dist, radius, camera=cam, exact=est.exact_focal
+        )
+        f_max, _ = planned_fmax(
+            x, q, st.coverage, cam, config.r_max, est.fps, rule=est.rule, box=box
+        )
+        tracker_ok, zoom_ok = judge(f_s, f_max, cam.focal_min, cam.focal_max)
+        out[:, k] = np.select(
+            [tracker_ok & zoom_ok, zoom_ok, tracker_ok],
+            [OK, TRACKER_LIMIT, LENS_RANGE],
+            BOTH_LIMITS,
+        )
+    return out
+
+
 def timeline_figure(check: PlanCheck) -> Figure:
-    """The timeline of a check (module docstring), 12 x 7.5 in."""
-    fig = Figure(figsize=(12, 7.5), layout="constrained")
+    """The timeline of a check (module docstring), 12 x 8 in."""
+    fig = Figure(figsize=(12, 8), layout="constrained")
     ax_shots, ax_band, ax_f = fig.subplots(
         3, 1, sharex=True, gridspec_kw={"height_ratios": [0.7, 1.8, 2.2]}
     )
@@ -90,12 +124,15 @@ def timeline_figure(check: PlanCheck) -> Figure:
     bad = _intervals(check)
     for ax in (ax_shots, ax_band, ax_f):
         for a, b in bad:
-            ax.axvspan(a, b, color=_BAD, alpha=0.18, lw=0)
+            ax.axvspan(a, b, color=palette.INFEASIBLE, alpha=0.18, lw=0)
 
-    # Shots as bars.
+    # Shots as bars, in their shot type's colour.
     for s in check.shots:
         ax_shots.broken_barh(
-            [(s.start_s, s.end_s - s.start_s)], (0.1, 0.8), color=_colour(s.index), alpha=0.85
+            [(s.start_s, s.end_s - s.start_s)],
+            (0.1, 0.8),
+            color=palette.shot_colour(s.shot_type),
+            alpha=0.85,
         )
         ax_shots.text(
             (s.start_s + s.end_s) / 2,
@@ -115,40 +152,58 @@ def timeline_figure(check: PlanCheck) -> Figure:
         fontsize=10,
     )
 
-    # Band of feasible shot types, per shot so that gaps stay empty.
-    cmap = ListedColormap(["#f0f0f0", "#8cc084"])
+    # Why each shot type is or is not feasible, per shot so that gaps stay empty (no data).
+    reasons = type_reasons(check)
+    cmap = ListedColormap(list(_REASON_COLOURS))
     y_edges = np.arange(len(SHOT_TYPES) + 1) - 0.5
+    governed = check.governor is not None and "governed_shot" in tl
     for s in check.shots:
         rows = tl["shot_index"] == s.index
         if not rows.any():
             continue
         t = tl["t_s"][rows]
         edges = np.concatenate([t - 0.5 / fps, [t[-1] + 0.5 / fps]])
-        ok = np.stack([tl[f"ok_{st.value}"][rows] for st in SHOT_TYPES]).astype(float)
-        ax_band.pcolormesh(edges, y_edges, ok, cmap=cmap, vmin=0, vmax=1, shading="flat")
+        ax_band.pcolormesh(
+            edges, y_edges, reasons[rows].T.astype(float), cmap=cmap, vmin=-0.5, vmax=3.5,
+            shading="flat",
+        )  # fmt: skip
         planned = np.full(len(t), s.shot_type.rank, dtype=float)
         ax_band.plot(t, planned, color="black", lw=1.5)
         infeasible = ~tl["feasible"][rows]
-        ax_band.plot(t[infeasible], planned[infeasible], "|", color=_BAD, ms=6)
+        ax_band.plot(t[infeasible], planned[infeasible], "|", color=palette.INFEASIBLE, ms=6)
+        if governed:
+            rank = np.array([ShotType(v).rank for v in tl["governed_shot"][rows]], dtype=float)
+            ax_band.step(t, rank, where="mid", color="#1b5e20", lw=1.0, ls="--")
     ax_band.set_yticks(range(len(SHOT_TYPES)), [st.value for st in SHOT_TYPES])
     ax_band.set_ylim(-0.5, len(SHOT_TYPES) - 0.5)
-    ax_band.set_ylabel("shot type\n(green: feasible)")
+    ax_band.set_ylabel("shot type")
+    band_handles: list[Any] = [
+        Patch(facecolor=c, edgecolor="0.6", lw=0.5, label=n)
+        for c, n in zip(_REASON_COLOURS, _REASON_LABELS, strict=True)
+    ]
+    band_handles += [
+        Patch(facecolor=palette.NO_DATA, edgecolor="0.6", lw=0.5, label="no frame judged"),
+        Line2D([], [], color="black", lw=1.5, label="planned shot type"),
+        Line2D(
+            [], [], color=palette.INFEASIBLE, ls="none", marker="|", ms=6,
+            label="planned, infeasible",
+        ),
+    ]  # fmt: skip
+    if governed:
+        band_handles.append(
+            Line2D([], [], color="#1b5e20", lw=1.0, ls="--", label=f"governed ({check.governor})")
+        )
     ax_band.legend(
-        handles=[
-            Patch(color="#8cc084", label="feasible"),
-            Patch(color="#f0f0f0", label="not feasible"),
-            Line2D([], [], color="black", lw=1.5, label="planned shot type"),
-            Line2D([], [], color=_BAD, ls="none", marker="|", ms=6, label="planned, infeasible"),
-        ],
+        handles=band_handles,
         loc="lower left",
         bbox_to_anchor=(0.0, 1.0),  # above the panel: the CU row stays visible
-        ncols=4,
+        ncols=len(band_handles),
         fontsize=7,
         frameon=False,
         borderaxespad=0.1,
     )
 
-    # f_s against f_max [mm].
+    # f_s against f_max [mm], and at every infeasible frame the limit that decided it.
     cam = check.plan.camera.build()
     for s in check.shots:
         rows = tl["shot_index"] == s.index
@@ -157,91 +212,104 @@ def timeline_figure(check: PlanCheck) -> Figure:
         t = tl["t_s"][rows]
         f_max = tl["f_max_m"][rows]
         shown = np.where(np.isfinite(f_max), f_max, np.nan) * 1e3
-        label = s.index == check.shots[0].index
-        ax_f.plot(t, tl["f_s_m"][rows] * 1e3, color="black", lw=1.4, label="f_s" if label else None)
-        ax_f.plot(t, shown, color=_colour(s.index), lw=0.9, label="f_max" if label else None)
+        ax_f.plot(t, tl["f_s_m"][rows] * 1e3, color="black", lw=1.4)
+        ax_f.plot(t, shown, color=palette.shot_colour(s.shot_type), lw=0.8, alpha=0.9)
+        if governed:
+            ax_f.plot(t, tl["governed_focal_m"][rows] * 1e3, color="#1b5e20", lw=1.0, ls="--")
     draw_lens_limits(ax_f, cam)
     ax_f.set_yscale("log")
+    lo, hi = ax_f.get_ylim()
+    reason = tl["reason"]
+    tracker = np.isin(reason, ("tracker", "both"))
+    lens = np.isin(reason, ("zoom", "both"))
+    if tracker.any():
+        # f_max below f_s: P(failure) > 1/2 at that frame. One frame's dip is thinner than a
+        # pixel of the line; the marker makes every such frame visible.
+        ax_f.plot(
+            tl["t_s"][tracker],
+            np.clip(tl["f_max_m"][tracker] * 1e3, lo, hi),
+            "v", color=palette.INFEASIBLE, ms=4, mec="black", mew=0.3, clip_on=False, zorder=6,
+        )  # fmt: skip
+    if lens.any():
+        ax_f.plot(
+            tl["t_s"][lens], tl["f_s_m"][lens] * 1e3, "s", color=palette.LENS, ms=3,
+            mec="#4a5a70", mew=0.5, zorder=5,
+        )  # fmt: skip
+    ax_f.set_ylim(lo, hi)
     ax_f.set_ylabel("focal length [mm]")
     ax_f.set_xlabel("plan time [s]")
-    ax_f.legend(
-        handles=[
-            Line2D([], [], color="black", lw=1.4, label="f_s (focal length used)"),
-            Line2D([], [], color="0.5", lw=0.9, label="f_max (in the shot's colour)"),
-            Patch(color=_BAD, alpha=0.18, label="infeasible interval"),
-        ],
-        loc="upper right",
-        fontsize=8,
-        framealpha=0.95,
-    )
+    f_handles: list[Any] = [
+        Line2D([], [], color="black", lw=1.4, label="f_s (planned shot)"),
+        Line2D([], [], color="0.5", lw=0.8, label="f_max (in the shot type's colour)"),
+        Line2D(
+            [], [], color=palette.INFEASIBLE, ls="none", marker="v", ms=4, mec="black", mew=0.3,
+            label="infeasible: f_max < f_s, P(failure) > 1/2 (marker at f_max)",
+        ),
+        Line2D(
+            [], [], color=palette.LENS, ls="none", marker="s", ms=3, mec="#4a5a70", mew=0.5,
+            label="infeasible: f_s outside the lens (marker at f_s)",
+        ),
+        Patch(color=palette.INFEASIBLE, alpha=0.18, label="infeasible interval"),
+    ]  # fmt: skip
+    if governed:
+        f_handles.append(
+            Line2D([], [], color="#1b5e20", lw=1.0, ls="--", label="governed focal length")
+        )
+    ax_f.legend(handles=f_handles, loc="upper left", fontsize=7, framealpha=0.95, ncols=2)
     if check.shots:
         ax_f.set_xlim(check.shots[0].start_s, check.shots[-1].end_s)
     return fig
 
 
 def map_figure(check: PlanCheck) -> Figure:
-    """Top-down map: target track, UAV path per shot, infeasible stretches in red; 8 x 8 in."""
+    """Top-down map: target track, UAV path per shot (in its shot type's colour), infeasible
+    stretches as a red band under both; 8 x 8 in."""
     fig = Figure(figsize=(8, 8), layout="constrained")
     ax = fig.subplots()
     tl = check.timeline
     k0 = -check.span_start  # row of plan frame 0
     k1 = k0 + check.plan.end_frame + 1
     path = check.target_true[k0:k1]
-    # The UAV paths on top of the target's line (a path alongside the target would hide under
-    # it otherwise); they zigzag: the TCS heading comes from the noisy velocity estimate.
-    ax.plot(path[:, 0], path[:, 1], color="black", lw=1.4, label="target (true)", zorder=2)
-    if len(path):
-        ax.plot(
-            path[0, 0],
-            path[0, 1],
-            "*",
-            color="gold",
-            mec="black",
-            ms=14,
-            zorder=7,
-            label="start (plan time 0)",
-        )
     bad = ~tl["feasible"]
+    # The infeasible frames as a wide translucent band *under* the lines: a track with many
+    # infeasible frames stays visible (dots on top of it buried it).
+    for east, north in (("uav_e_m", "uav_n_m"), ("target_e_m", "target_n_m")):
+        e = np.where(bad, tl[east], np.nan)
+        n = np.where(bad, tl[north], np.nan)
+        ax.plot(e, n, color=palette.INFEASIBLE, lw=6, alpha=0.45, zorder=1, solid_capstyle="round")
+        lone = bad & ~np.roll(bad, 1) & ~np.roll(bad, -1)  # a single frame draws no segment
+        ax.plot(tl[east][lone], tl[north][lone], "o", color=palette.INFEASIBLE, ms=5, alpha=0.45,
+                mew=0, zorder=1)  # fmt: skip
+    ax.plot(path[:, 0], path[:, 1], color="black", lw=1.4, label="target (true)", zorder=2)
     for s in check.shots:
         rows = tl["shot_index"] == s.index
         if not rows.any():
             continue
+        colour = palette.shot_colour(s.shot_type)
         ax.plot(
             tl["uav_e_m"][rows],
             tl["uav_n_m"][rows],
-            color=_colour(s.index),
+            color=colour,
             lw=1.0,
             alpha=0.9,
             zorder=3,
             label=f"UAV: {s.name} ({s.motion} {s.shot_type.value})",
         )
         first = np.flatnonzero(rows)[0]
-        ax.plot(
-            tl["target_e_m"][first],
-            tl["target_n_m"][first],
-            "o",
-            color=_colour(s.index),
-            mec="black",
-            zorder=6,
-        )
+        where = (tl["target_e_m"][first], tl["target_n_m"][first])
+        ax.plot(*where, "o", color=colour, mec="black", ms=6, zorder=6)
+        # Beside the marker, on a white box above every line and marker: always readable.
         ax.annotate(
-            s.name,
-            (tl["target_e_m"][first], tl["target_n_m"][first]),
-            xytext=(4, 4),
-            textcoords="offset points",
-            fontsize=8,
-        )
-    if bad.any():
-        ax.plot(tl["uav_e_m"][bad], tl["uav_n_m"][bad], ".", color=_BAD, ms=2, alpha=0.6, zorder=4)
+            s.name, where, xytext=(7, -3), textcoords="offset points", fontsize=8, zorder=8,
+            va="top", bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none"},
+        )  # fmt: skip
+    if len(path):
         ax.plot(
-            tl["target_e_m"][bad],
-            tl["target_n_m"][bad],
-            ".",
-            color=_BAD,
-            ms=4,
-            zorder=5,
-            label="infeasible frames",
-        )
+            path[0, 0], path[0, 1], "*", color="gold", mec="black", ms=11, zorder=7,
+            label="start (plan time 0)",
+        )  # fmt: skip
+    if bad.any():
+        ax.plot([], [], color=palette.INFEASIBLE, lw=6, alpha=0.45, label="infeasible frames")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
@@ -310,10 +378,25 @@ def fold_fixes(intervals: Sequence[Mapping[str, Any]]) -> list[FixGroup]:
     return out
 
 
+#: The interval's reason in words (``why`` of :class:`uavcine.planning.fixes.Interval`).
+_WHY = {"tracker": "tracker limit", "zoom": "lens range", "both": "tracker and lens"}
+
+
+def shot_fixes(intervals: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The clauses of one shot's fix notes after the first (the shot type that holds, which
+    the interval table gives), each once, those that differ only in their numbers folded into
+    one with ranges (:func:`fold_fixes`)."""
+    clauses = [
+        {"fix": {"note": c}} for iv in intervals for c in str(iv["fix"]["note"]).split("; ")[1:]
+    ]
+    return [g.note for g in fold_fixes(clauses)]
+
+
 def _html(check: PlanCheck, timeline_png: bytes, map_png: bytes) -> str:
     summary = check.summary()
     rows = []
     intervals = []
+    fixes = []
     for s in summary["shots"]:
         margin = "n/a" if s["min_margin"] is None else f"{s['min_margin']:+.1%}"
         rows.append(
@@ -332,16 +415,31 @@ def _html(check: PlanCheck, timeline_png: bytes, map_png: bytes) -> str:
             margins = [iv["worst_margin"] for iv in group.intervals]
             known = [m for m in margins if m is not None]
             worst = f"{min(known):+.1%}" if known else "n/a"
+            first = group.intervals[0]["fix"]
+            distances = sorted(
+                {
+                    f"{iv['fix']['distance_m']:.1f} m"
+                    for iv in group.intervals
+                    if iv["fix"]["distance_m"] is not None
+                }
+            )
             intervals.append(
                 (
                     s["name"],
                     ", ".join(f"{iv['start_s']:.2f}-{iv['end_s']:.2f}" for iv in group.intervals)
                     + " s",
                     sum(int(iv["frames"]) for iv in group.intervals),
-                    "/".join(sorted({str(iv["reason"]) for iv in group.intervals})),
+                    "/".join(sorted({_WHY[str(iv["reason"])] for iv in group.intervals})),
                     worst,
-                    group.note,
+                    first["shot_type"] or "none",
+                    ", ".join(distances) or "none",
                 )
+            )
+        if s["intervals"]:
+            fixes.append(
+                f"<li><b>{esc(s['name'])}</b> ({esc(s['shot_type'])}): "
+                + esc("; ".join(shot_fixes(s["intervals"])) or "a wider shot type (table)")
+                + "</li>"
             )
     n_intervals = sum(len(s["intervals"]) for s in summary["shots"])
     status = (
@@ -350,9 +448,16 @@ def _html(check: PlanCheck, timeline_png: bytes, map_png: bytes) -> str:
         else f"{n_intervals} infeasible interval(s) (exit code 1)"
     )
     head = ("shot", "motion", "type", "time", "frames", "infeasible", "min margin", "lost (sim.)")
-    iv_head = ("shot", "intervals", "frames", "why", "worst", "fix (once per shot and kind)")
+    iv_head = (
+        "shot", "intervals", "frames", "why", "worst margin", "feasible throughout",
+        "distance fix",
+    )  # fmt: skip
     iv_table = (
-        "<h2>Infeasible intervals</h2>" + table(iv_head, intervals, num_from=None, sep="")
+        "<h2>Infeasible intervals</h2>"
+        + table(iv_head, intervals, num_from=None, sep="")
+        + "<h3>Fixes, once per shot</h3><ul>"
+        + "".join(fixes)
+        + "</ul>"
         if intervals
         else ""
     )
@@ -367,16 +472,39 @@ def _html(check: PlanCheck, timeline_png: bytes, map_png: bytes) -> str:
         f"R_max: {esc(est.r_max.policy)}, noise: {esc(noise.model)} sigma {esc(noise.sigma)} m,\n"
         f'seed {est.seed}. "Lost (sim.)" counts the frames where the simulated tracker lost the '
         "target in\nthis noise draw: far fewer than the infeasible frames where the lens is the "
-        "limit (why: zoom or both),\nbecause the simulated camera then films at the lens's "
+        "limit (why: lens range),\nbecause the simulated camera then films at the lens's "
         "limit, a wider shot than planned, which the tracker may hold.</p>",
         table(head, rows, num_from=None, sep=""),
         iv_table,
+    ]
+    if "governor" in summary:
+        body.append(governed_html(summary["governor"], [s["name"] for s in summary["shots"]]))
+    body += [
         "<h2>Timeline</h2>",
+        '<p class="note">Shot-type band: why each type is or is not feasible at each frame '
+        "(tracker limit: f_max &lt; f_s, i.e. P(failure) &gt; 1/2; lens range: the lens cannot "
+        "reach that type's f_s at the planned distance; white: no frame judged, between shots "
+        "or in the estimator's warm-up). Focal-length panel: a red triangle at f_max marks each "
+        "frame the tracker limit fails, a square at f_s each frame the lens cannot reach.</p>",
         f'<img alt="timeline" src="{data_uri(timeline_png)}">',
         "<h2>Map</h2>",
         f'<img alt="map" src="{data_uri(map_png)}">',
     ]
     return page(f"Plan check: {summary['plan']}", body, css=PLAN_CSS)
+
+
+def governed_html(block: Mapping[str, Any], names: Sequence[str]) -> str:
+    """``check-plan --govern``'s section of report.html: per shot and overall, the fidelity
+    (share of frames at the planned shot type), the simulated loss rate as planned and governed,
+    and the shot switches per minute (the summary's ``governor`` block)."""
+    return (
+        f"<h2>Governed: what the drone would shoot under {esc(block['policy'])}</h2>"
+        f"<p><b>{esc(plan_verdict(block))}</b></p>"
+        + table(PLAN_HEAD, plan_rows(block, names), num_from=1, sep="")
+        + '<p class="note">Fidelity: share of frames at the planned shot type. Loss: share of '
+        "frames where the simulated tracker (this noise draw) loses the subject. The timeline "
+        "draws the governed shot type and focal length dashed.</p>"
+    )
 
 
 def write_plan_report(check: PlanCheck, out_dir: str | os.PathLike[str]) -> dict[str, Path]:

@@ -14,15 +14,20 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from uavcine.planning.replay import Replay
 from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, runs, summary
+from uavcine.report import palette
+from uavcine.report.governed import schedule_verdict
 from uavcine.report.kit import (
     PLAN_CSS,
     draw_lens_limits,
@@ -34,13 +39,15 @@ from uavcine.report.kit import (
     table,
     write_files,
 )
+from uavcine.report.replay_shots import lens_note, lens_reach, shot_shares
 from uavcine.util.io import write_text
 
 __all__ = ["map_figure", "timeline_figure", "write_replay_report"]
 
-_BAD = "#e15759"
+_BAD = palette.INFEASIBLE
 _DRONE = "#4e79a7"
 _SUBJECT = "#222222"
+_GOVERNED = "#1b5e20"
 
 
 def _shade(ax: Any, rep: Replay) -> None:
@@ -55,8 +62,9 @@ def _gapped(t: np.ndarray, v: np.ndarray, fps: float) -> tuple[np.ndarray, np.nd
     return np.insert(t, cut, np.nan), np.insert(v.astype(float), cut, np.nan)
 
 
-def timeline_figure(rep: Replay) -> Figure:
-    """The timeline of a replay (module docstring), 12 x 7.5 in."""
+def timeline_figure(rep: Replay, schedule: Mapping[str, np.ndarray] | None = None) -> Figure:
+    """The timeline of a replay (module docstring), 12 x 7.5 in; with ``schedule`` (``replay
+    --govern``'s zoom schedule) the governed focal length too."""
     fig = Figure(figsize=(12, 7.5), layout="constrained")
     ax_d, ax_band, ax_f = fig.subplots(
         3, 1, sharex=True, gridspec_kw={"height_ratios": [1.2, 1.6, 2.2]}
@@ -86,19 +94,52 @@ def timeline_figure(rep: Replay) -> Figure:
         mpl_text(f"{rep.log.path.name} ({rep.log.format}): {status}"), loc="left", fontsize=10
     )
 
-    cmap = ListedColormap(["#f0f0f0", "#8cc084"])
+    # Why each shot type is (not) feasible: the lens cannot reach its f_s at the distance
+    # flown, or the tracker limit (f_s > f_max), or both.
+    cmap = ListedColormap([palette.FEASIBLE, palette.TRACKER, palette.LENS, palette.BOTH])
     shots = rep.shots
+    cam = rep.options.camera
+    codes = np.stack(
+        [
+            np.select(
+                [tl[f"ok_{s.value}"], lens_reach(rep, s.value)],
+                [0, 1],
+                np.where(tl[f"f_s_{s.value}_m"] <= tl[f"f_max_{s.value}_m"], 2, 3),
+            )
+            for s in shots
+        ]
+    ).astype(float)
     y_edges = np.arange(len(shots) + 1) - 0.5
     cut = np.flatnonzero(np.diff(t) > 1.5 / fps) + 1
     for idx in np.split(np.arange(t.size), cut):
         if idx.size == 0:
             continue
         edges = np.concatenate([t[idx] - 0.5 / fps, [t[idx[-1]] + 0.5 / fps]])
-        ok = np.stack([tl[f"ok_{s.value}"][idx] for s in shots]).astype(float)
-        ax_band.pcolormesh(edges, y_edges, ok, cmap=cmap, vmin=0, vmax=1, shading="flat")
+        ax_band.pcolormesh(
+            edges, y_edges, codes[:, idx], cmap=cmap, vmin=-0.5, vmax=3.5, shading="flat"
+        )
+    if schedule is not None:
+        rank = np.array([[s.value for s in shots].index(v) for v in schedule["governed_shot"]])
+        ax_band.plot(*_gapped(t, rank, fps), color=_GOVERNED, lw=1.0, ls="--")
     ax_band.set_yticks(range(len(shots)), [s.value for s in shots])
     ax_band.set_ylim(-0.5, len(shots) - 0.5)
-    ax_band.set_ylabel("shot type\n(green: feasible)")
+    ax_band.set_ylabel("shot type")
+    handles: list[Any] = [
+        Patch(facecolor=c, edgecolor="0.6", lw=0.5, label=n)
+        for c, n in (
+            (palette.FEASIBLE, "feasible"),
+            (palette.TRACKER, "tracker limit (f_max < f_s)"),
+            (palette.LENS, "lens cannot reach f_s at this distance"),
+            (palette.BOTH, "both"),
+            (palette.NO_DATA, "not replayed (gap)"),
+        )
+    ]
+    if schedule is not None:
+        handles.append(Line2D([], [], color=_GOVERNED, lw=1.0, ls="--", label="governed shot"))
+    ax_band.legend(
+        handles=handles, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=len(handles),
+        fontsize=7, frameon=False, borderaxespad=0.1,
+    )  # fmt: skip
 
     f_max = np.where(np.isfinite(tl["f_max_m"]), tl["f_max_m"], np.nan) * 1e3
     ax_f.plot(
@@ -114,14 +155,24 @@ def timeline_figure(rep: Replay) -> Figure:
             lw=1.4,
             label="focal length used (log)",
         )
-    cam = rep.options.camera
+    if schedule is not None:
+        ax_f.plot(
+            *_gapped(t, np.asarray(schedule["governed_focal_m"]) * 1e3, fps),
+            color=_GOVERNED,
+            lw=1.2,
+            ls="--",
+            label="governed focal length (zoom_schedule.csv)",
+        )
     draw_lens_limits(ax_f, cam)
     ax_f.set_yscale("log")
     # f_max is +inf or astronomically large where the subject barely deviates: show the range
     # around the lens, where the decision is.
     ax_f.set_ylim(cam.focal_min * 1e3 / 3, cam.focal_max * 1e3 * 100)
     ax_f.set_ylabel("focal length [mm]")
-    ax_f.set_xlabel(f"time [s] ({'UTC-aligned' if rep.clock == 'utc' else 'log clock'})")
+    ax_f.set_xlabel(
+        "time on the log's clock [s]"
+        + (" (the subject's track aligned by UTC)" if rep.clock == "utc" else "")
+    )
     ax_p = ax_f.twinx()
     ax_p.plot(*_gapped(t, tl["p_fail"], fps), color="#b07aa1", lw=0.8, label="P(failure)")
     ax_p.set_ylim(0, 1)
@@ -177,7 +228,13 @@ def map_figure(rep: Replay) -> Figure:
     return fig
 
 
-def _html(rep: Replay, s: dict[str, Any], timeline_png: bytes, map_png: bytes) -> str:
+def _html(
+    rep: Replay,
+    s: dict[str, Any],
+    timeline_png: bytes,
+    map_png: bytes,
+    governed: Mapping[str, Any] | None = None,
+) -> str:
     over = s["over_limit"]
     status = (
         f"the recorded zoom exceeded f_max in {s['over_limit_frames']} frames "
@@ -190,9 +247,11 @@ def _html(rep: Replay, s: dict[str, Any], timeline_png: bytes, map_png: bytes) -
             else "the log records no focal length: feasibility only (exit code 0)"
         )
     )
+    shares = {x.shot_type: x for x in shot_shares(rep)}
     shot_rows = [
         (
             x["shot_type"],
+            f"{shares[x['shot_type']].lens_fraction:.1%}",
             x["feasible_frames"],
             f"{x['feasible_fraction']:.1%}",
             ", ".join(f"{iv['start_s']:.1f}-{iv['end_s']:.1f}" for iv in x["intervals"][:8])
@@ -209,6 +268,15 @@ def _html(rep: Replay, s: dict[str, Any], timeline_png: bytes, map_png: bytes) -
         for iv in over
     ]
     motion_rows = [(f"{m['start_s']:.1f}-{m['end_s']:.1f} s", m["motion"]) for m in s["motions"]]
+    seconds: dict[str, float] = {}
+    stretches: dict[str, int] = {}
+    for m in s["motions"]:
+        seconds[m["motion"]] = seconds.get(m["motion"], 0.0) + m["end_s"] - m["start_s"]
+        stretches[m["motion"]] = stretches.get(m["motion"], 0) + 1
+    motion_summary = [
+        (name, f"{seconds[name]:.0f} s", stretches[name])
+        for name in sorted(seconds, key=lambda n: -seconds[n])
+    ]
     dist = s["distance_m"]
     body = [
         f"<h1>Flight replay: {esc(s['flight'])}</h1>",
@@ -227,13 +295,24 @@ def _html(rep: Replay, s: dict[str, Any], timeline_png: bytes, map_png: bytes) -
         "<h2>How the files were read, what was assumed</h2>",
         "<ul>" + "".join(f"<li>{esc(n)}</li>" for n in s["notes"]) + "</ul>",
         "<h2>Shot types</h2>",
+        *([f'<p class="bad">{esc(note)}</p>'] if (note := lens_note(rep.options.camera)) else []),
         table(
-            ("shot type", "feasible frames", "fraction", "intervals [s]"),
+            (
+                "shot type",
+                "lens frames it",
+                "feasible frames",
+                "feasible (lens and tracker)",
+                "feasible intervals [s]",
+            ),
             shot_rows,
             num_from=None,
             sep="",
         ),
+        '<p class="note">"Lens frames it": the lens reaches the shot type\'s focal length at the '
+        'distance flown. "Feasible": and the tracker would hold the subject there too.</p>',
     ]
+    if governed is not None:
+        body.append(schedule_html(governed))
     if over_rows:
         body += [
             "<h2>Recorded zoom over the tracker limit</h2>",
@@ -245,22 +324,43 @@ def _html(rep: Replay, s: dict[str, Any], timeline_png: bytes, map_png: bytes) -
         "<h2>Map</h2>",
         figure("map.png", map_png, "drone and subject in the common ENU frame"),
         "<h2>Motion the geometry resembles (heuristic)</h2>",
-        table(("interval", "motion"), motion_rows[:40], num_from=None, sep=""),
+        table(("motion", "time", "stretches of 1 s or more"), motion_summary, num_from=1, sep=""),
+        f"<details><summary>all {len(motion_rows)} stretches</summary>"
+        + table(("interval", "motion"), motion_rows, num_from=None, sep="")
+        + "</details>",
     ]
     return page(f"Flight replay: {s['flight']}", body, css=PLAN_CSS)
 
 
+def schedule_html(s: Mapping[str, Any]) -> str:
+    """``replay --govern``'s section of report.html (the summary's ``governor`` block of
+    :func:`uavcine.planning.replay_govern.schedule_summary`)."""
+    return (
+        f"<h2>Governed zoom schedule ({esc(s['policy'])}, {esc(s['requested'])} requested)</h2>"
+        f"<p><b>{esc(schedule_verdict(s))}</b></p>"
+        '<p class="note">zoom_schedule.csv has the governed focal length frame by frame; the '
+        "timeline draws it dashed.</p>"
+    )
+
+
 def write_replay_report(
-    rep: Replay, out_dir: str | os.PathLike[str], *, merge_gap_s: float = DEFAULT_MERGE_GAP_S
+    rep: Replay,
+    out_dir: str | os.PathLike[str],
+    *,
+    merge_gap_s: float = DEFAULT_MERGE_GAP_S,
+    governed: tuple[Mapping[str, np.ndarray], Mapping[str, Any]] | None = None,
 ) -> dict[str, Path]:
     """Write ``timeline.png``, ``map.png`` and ``report.html`` (self-contained) atomically;
-    returns ``timeline_png``, ``map_png``, ``html`` -> path."""
+    returns ``timeline_png``, ``map_png``, ``html`` -> path. ``governed``: ``replay --govern``'s
+    zoom schedule (:func:`uavcine.planning.replay_govern.zoom_schedule`) and its summary
+    (:func:`~uavcine.planning.replay_govern.schedule_summary`), drawn and told on the page."""
     out = Path(out_dir)
-    t_png = png_bytes(timeline_figure(rep))
+    schedule, block = governed if governed is not None else (None, None)
+    t_png = png_bytes(timeline_figure(rep, schedule))
     m_png = png_bytes(map_figure(rep))
     written = write_files(out, {"timeline.png": t_png, "map.png": m_png})
     html_path = out / "report.html"
-    write_text(html_path, _html(rep, summary(rep, merge_gap_s), t_png, m_png))
+    write_text(html_path, _html(rep, summary(rep, merge_gap_s), t_png, m_png, block))
     return {
         "timeline_png": written["timeline.png"],
         "map_png": written["map.png"],

@@ -301,6 +301,8 @@ def test_report_of_a_tracker_run_has_the_agreement_and_the_video(
     noisy: tuple[TrackerEvaluationResult, Path], tmp_path: Path
 ) -> None:
     from uavcine.report.evaluation import write_evaluation_report
+    from uavcine.report.evaluation_figures import fmax_figure, load_samples
+    from uavcine.report.kit import relative_link
 
     result, video = noisy
     index = write_evaluation_report(result, tmp_path / "r", video=video)
@@ -308,4 +310,16 @@ def test_report_of_a_tracker_run_has_the_agreement_and_the_video(
     assert 'id="agreement"' in page and "kcf tracker" in page
     block = result.agreement_json()["geometric"]["all"]  # type: ignore[index]
     assert f'<td class="num">{block["frames"]}</td>' in page
-    assert f'href="{video.as_posix()}"' in page  # outside the report folder: by its path
+    # Outside the report folder: relative to the page, so that it opens from anywhere.
+    rel = relative_link(video, tmp_path / "r")
+    assert rel.startswith("../") and f'href="{rel}"' in page
+    assert (tmp_path / "r" / rel).resolve() == video.resolve()
+    # The tracker ground truth is the tracker's loss, not the geometric offset > R_max.
+    samples = load_samples(result)
+    assert samples and all(s.truth == "the tracker lost the target" for s in samples)
+    fig = fmax_figure(samples[0], "CU", "clip", result.config.sim.camera)
+    legends = [
+        t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()
+    ]
+    assert any("the tracker lost the target" in t for t in legends)
+    assert not any("offset > R_max" in t for t in legends)

@@ -19,6 +19,7 @@ sizes are exact (:func:`figure_size`). Matplotlib is used through :class:`matplo
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -40,6 +41,8 @@ from uavcine.util.validation import FloatArray
 
 __all__ = [
     "MOTION_NAMES",
+    "PREDICTED_FILL",
+    "TRUTH_FILL",
     "WINDOW_S",
     "Sample",
     "figure_size",
@@ -70,10 +73,10 @@ _C_FS = "tab:blue"
 _C_FMAX = "black"
 _C_TRUTH = "tab:red"
 _C_PRED = "tab:orange"
-# Opaque light tints of the prediction and the truth for shaded frames: translucent tints are
-# blends that the page's 32-colour palette merged into one grey-beige.
-_C_PRED_FILL = "#fde9b0"
-_C_TRUTH_FILL = "#f3b3b3"
+#: Opaque light tints of the predicted and the ground-truth failures' shaded frames: translucent
+#: tints are blends, which the page's 32-colour palette merged into one grey-beige.
+PREDICTED_FILL = "#fde9b0"
+TRUTH_FILL = "#f3b3b3"
 _C_BAND = "#f6dc8c"  # the paper's +-0.03 band: survives the page's 32-colour palette
 _OUTCOMES: tuple[tuple[str, str, str, float], ...] = (
     # (name, colour, marker, size) in drawing order: the rare classes on top.
@@ -105,7 +108,8 @@ def figure_size(kind: str, n_motions: int = 1) -> tuple[float, float]:
         return (13.0, 10.0)
     if kind == "paths":
         ncols, nrows = _grid(n_motions)
-        return (4.5 * ncols, 4.25 * nrows + 0.75)
+        # At least 9 in: one panel's 4.5 in would crop the title and the four-column legend.
+        return (max(4.5 * ncols, 9.0), 4.25 * nrows + 0.75)
     raise ValueError(f"unknown figure kind {kind!r}")
 
 
@@ -201,7 +205,7 @@ def fmax_figure(
         hi,
         where=s.predicted,
         step="mid",
-        color=_C_PRED_FILL,
+        color=PREDICTED_FILL,
         lw=0,
         label="predicted failure (f_s > f_max)",
     )
@@ -247,7 +251,7 @@ def fmax_figure(
         top,
         where=s.failure,
         step="mid",
-        color=_C_TRUTH_FILL,
+        color=TRUTH_FILL,
         lw=0,
         label=f"ground-truth failure ({s.truth})",
     )
@@ -373,8 +377,14 @@ def paths_figure(samples: Sequence[Sample], shot: str, clip_name: str) -> Figure
     ]
     fig.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=8)
     note = "" if has_target else " (target path unavailable: the tracks could not be re-read)"
+    # Wrapped to the figure's width: one panel (a single motion) is 4.5 in wide, narrower than
+    # the title on one line, which the canvas then cropped.
+    width_chars = int(fig.get_figwidth() * DPI / 7.5)
     fig.suptitle(
-        f"Top-down view (east-north, metres), {shot} shot, clip {mpl_text(clip_name)}{note}",
+        textwrap.fill(
+            f"Top-down view (east-north, metres), {shot} shot, clip {mpl_text(clip_name)}{note}",
+            width_chars,
+        ),
         fontsize=11,
     )
     return fig

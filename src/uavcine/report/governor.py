@@ -12,6 +12,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from uavcine.estimation.estimators import EstimatorSpec
 from uavcine.estimation.names import parse_estimator
@@ -26,6 +28,7 @@ from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
 from uavcine.planning.governor import Governed, GovernorInputs, govern, governor_inputs
 from uavcine.planning.policies import POLICIES, Smoothness, crop_factor
+from uavcine.report import palette
 from uavcine.report.kit import png_bytes
 from uavcine.util.io import atomic_path
 from uavcine.util.validation import FloatArray
@@ -36,6 +39,7 @@ __all__ = [
     "governed_clip",
     "governed_loop",
     "governor_json",
+    "pareto_fig",
     "pareto_figure",
     "pareto_png",
     "run_cell",
@@ -224,20 +228,20 @@ def pareto_figure(results: Mapping[str, Scores], path: Path) -> Path:
 
 
 def pareto_png(results: Mapping[str, Scores]) -> bytes:
-    """Loss rate against fidelity per policy (one panel per scenario), as PNG bytes.
+    """:func:`pareto_fig` as PNG bytes (no metadata)."""
+    return png_bytes(pareto_fig(results))
+
+
+def pareto_fig(results: Mapping[str, Scores]) -> Figure:
+    """Loss rate against fidelity per policy (one panel per scenario).
 
     Each point is labelled with its policy and shot switches per minute, the labels stacked
     apart (:func:`_spread`) with a thin line to their point; one legend under all panels."""
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
-
     n = len(results)
     fig = Figure(figsize=(max(4.2 * n, 6.0), 4.2), dpi=100, layout="constrained")
     axes = fig.subplots(1, n, squeeze=False)[0]
     marks = dict(zip(POLICIES, "osD^*", strict=True))
-    colours = dict(
-        zip(POLICIES, ("black", "#4e79a7", "#f28e2b", "#1b5e20", "#b07aa1"), strict=True)
-    )
+    colours = palette.POLICY_COLOURS
     seen: dict[str, Line2D] = {}
     for ax, (name, scores) in zip(axes, results.items(), strict=True):
         pooled = {p: pool(cells.values()) for p, cells in scores.items()}
@@ -278,7 +282,7 @@ def pareto_png(results: Mapping[str, Scores]) -> bytes:
         title="policy (labels: shot switches per minute)",
         title_fontsize=8,
     )
-    return png_bytes(fig)
+    return fig
 
 
 @dataclass(frozen=True, slots=True)

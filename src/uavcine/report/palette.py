@@ -24,10 +24,12 @@ from uavcine.model.shots import ShotType
 __all__ = [
     "BOTH",
     "FEASIBLE",
+    "GOVERNED",
     "INFEASIBLE",
     "LENS",
     "NOT_FEASIBLE",
     "NO_DATA",
+    "POLICY_COLOURS",
     "SHOT_COLOURS",
     "TRACKER",
     "shot_colour",
@@ -59,6 +61,18 @@ BOTH = "#c99bb8"
 NOT_FEASIBLE = "#f0f0f0"
 #: No frame judged there (between shots, the estimator's warm-up, a gap in the log).
 NO_DATA = "white"
+#: What a shot governor commands (its shot type and focal length, dashed).
+GOVERNED = "#1b5e20"
+#: One colour per governor policy (:data:`uavcine.planning.policies.POLICIES`).
+POLICY_COLOURS = MappingProxyType(
+    {
+        "fixed": "black",
+        "fallback": "#4e79a7",
+        "probabilistic": "#f28e2b",
+        "smooth": GOVERNED,
+        "oracle": "#b07aa1",
+    }
+)
 
 
 def shot_colour(shot: ShotType | str) -> str:

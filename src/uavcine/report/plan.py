@@ -173,7 +173,7 @@ def timeline_figure(check: PlanCheck) -> Figure:
         ax_band.plot(t[infeasible], planned[infeasible], "|", color=palette.INFEASIBLE, ms=6)
         if governed:
             rank = np.array([ShotType(v).rank for v in tl["governed_shot"][rows]], dtype=float)
-            ax_band.step(t, rank, where="mid", color="#1b5e20", lw=1.0, ls="--")
+            ax_band.step(t, rank, where="mid", color=palette.GOVERNED, lw=1.0, ls="--")
     ax_band.set_yticks(range(len(SHOT_TYPES)), [st.value for st in SHOT_TYPES])
     ax_band.set_ylim(-0.5, len(SHOT_TYPES) - 0.5)
     ax_band.set_ylabel("shot type")
@@ -191,7 +191,14 @@ def timeline_figure(check: PlanCheck) -> Figure:
     ]  # fmt: skip
     if governed:
         band_handles.append(
-            Line2D([], [], color="#1b5e20", lw=1.0, ls="--", label=f"governed ({check.governor})")
+            Line2D(
+                [],
+                [],
+                color=palette.GOVERNED,
+                lw=1.0,
+                ls="--",
+                label=f"governed ({check.governor})",
+            )
         )
     ax_band.legend(
         handles=band_handles,
@@ -215,7 +222,9 @@ def timeline_figure(check: PlanCheck) -> Figure:
         ax_f.plot(t, tl["f_s_m"][rows] * 1e3, color="black", lw=1.4)
         ax_f.plot(t, shown, color=palette.shot_colour(s.shot_type), lw=0.8, alpha=0.9)
         if governed:
-            ax_f.plot(t, tl["governed_focal_m"][rows] * 1e3, color="#1b5e20", lw=1.0, ls="--")
+            ax_f.plot(
+                t, tl["governed_focal_m"][rows] * 1e3, color=palette.GOVERNED, lw=1.0, ls="--"
+            )
     draw_lens_limits(ax_f, cam)
     ax_f.set_yscale("log")
     lo, hi = ax_f.get_ylim()
@@ -253,7 +262,7 @@ def timeline_figure(check: PlanCheck) -> Figure:
     ]  # fmt: skip
     if governed:
         f_handles.append(
-            Line2D([], [], color="#1b5e20", lw=1.0, ls="--", label="governed focal length")
+            Line2D([], [], color=palette.GOVERNED, lw=1.0, ls="--", label="governed focal length")
         )
     ax_f.legend(handles=f_handles, loc="upper left", fontsize=7, framealpha=0.95, ncols=2)
     if check.shots:
@@ -309,7 +318,9 @@ def map_figure(check: PlanCheck) -> Figure:
             label="start (plan time 0)",
         )  # fmt: skip
     if bad.any():
-        ax.plot([], [], color=palette.INFEASIBLE, lw=6, alpha=0.45, label="infeasible frames")
+        ax.plot(
+            [], [], color=palette.INFEASIBLE, lw=6, alpha=0.45, zorder=1, label="infeasible frames"
+        )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")

@@ -47,7 +47,7 @@ __all__ = ["map_figure", "timeline_figure", "write_replay_report"]
 _BAD = palette.INFEASIBLE
 _DRONE = "#4e79a7"
 _SUBJECT = "#222222"
-_GOVERNED = "#1b5e20"
+_GOVERNED = palette.GOVERNED
 
 
 def _shade(ax: Any, rep: Replay) -> None:

@@ -65,6 +65,10 @@ def test_palette_has_one_distinct_colour_per_shot_type() -> None:
     assert tuple(palette.SHOT_COLOURS) == SHOT_TYPES
     assert len({to_hex(c) for c in palette.SHOT_COLOURS.values()}) == len(SHOT_TYPES)
     assert palette.shot_colour("cu") == palette.SHOT_COLOURS[ShotType.CU]
+    # Clear of the evaluation's F/P/R colours (same figure: scores.png), by a visible margin.
+    for metric in ("tab:blue", "tab:orange", "tab:green"):
+        for colour in palette.SHOT_COLOURS.values():
+            assert np.abs(np.subtract(to_rgb(colour), to_rgb(metric))).max() > 60 / 255
     assert set(palette.POLICY_COLOURS) == {"fixed", "fallback", "probabilistic", "smooth", "oracle"}
 
 

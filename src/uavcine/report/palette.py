@@ -6,12 +6,12 @@ governed zoom, the evaluation's noise sweep, the sweeps' per-shot panels) takes 
 (:data:`FEASIBLE`, :data:`INFEASIBLE`, ...) are shared the same way. No matplotlib here: the
 module is a table.
 
-The shot colours run from the widest (cool, light) to the tightest (warm, dark) so that the
-order reads at a glance, and stay apart from the verdicts' red and green.
+The shot colours stay apart from the colours that mean something else on the same pages: the
+metrics' blue, orange and green, the verdicts' red and green.
 
 >>> shot_colour("CU") == SHOT_COLOURS[ShotType.CU]
 True
->>> len(set(SHOT_COLOURS.values())) == len(SHOT_TYPES)
+>>> len(set(SHOT_COLOURS.values())) == len(ShotType)
 True
 """
 
@@ -35,15 +35,16 @@ __all__ = [
     "shot_colour",
 ]
 
-#: Shot type -> colour (hex), widest to tightest.
+#: Shot type -> colour (hex), widest to tightest. Clear of the metrics' blue, orange and green
+#: (F-measure, precision, recall in the evaluation's bars) and of the verdicts' red and green.
 SHOT_COLOURS = MappingProxyType(
     {
         ShotType.ELS: "#76b7b2",
-        ShotType.VLS: "#4e79a7",
-        ShotType.LS: "#59a14f",
-        ShotType.MS: "#edc948",
-        ShotType.MCU: "#f28e2b",
-        ShotType.CU: "#b07aa1",
+        ShotType.VLS: "#bcbd22",
+        ShotType.LS: "#edc948",
+        ShotType.MS: "#9c755f",
+        ShotType.MCU: "#d37295",
+        ShotType.CU: "#8f6bb8",
     }
 )
 

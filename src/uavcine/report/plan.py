@@ -396,11 +396,33 @@ _WHY = {"tracker": "tracker limit", "zoom": "lens range", "both": "tracker and l
 def shot_fixes(intervals: Sequence[Mapping[str, Any]]) -> list[str]:
     """The clauses of one shot's fix notes after the first (the shot type that holds, which
     the interval table gives), each once, those that differ only in their numbers folded into
-    one with ranges (:func:`fold_fixes`)."""
+    one with ranges (:func:`fold_fixes`); a clause that holds for some of the intervals only
+    says for which ("at 8.60-8.63 s: ...", or "in 3 of 9 intervals: ...").
+
+    >>> ivs = [{"start_s": 1.0, "end_s": 1.1, "fix": {"note": "CU; no distance (0.1%)"}},
+    ...        {"start_s": 5.0, "end_s": 5.1, "fix": {"note": "CU; no distance (0.3%)"}},
+    ...        {"start_s": 8.0, "end_s": 8.1, "fix": {"note": "CU; or fly closer, at 9 m"}}]
+    >>> shot_fixes(ivs)
+    ['at 1.00-1.10, 5.00-5.10 s: no distance (0.1-0.3%)', 'at 8.00-8.10 s: fly closer, at 9 m']
+    """
     clauses = [
-        {"fix": {"note": c}} for iv in intervals for c in str(iv["fix"]["note"]).split("; ")[1:]
+        {"fix": {"note": c.removeprefix("or ")}, "interval": k}
+        for k, iv in enumerate(intervals)
+        for c in str(iv["fix"]["note"]).split("; ")[1:]
     ]
-    return [g.note for g in fold_fixes(clauses)]
+    out = []
+    for g in fold_fixes(clauses):
+        which = sorted({int(c["interval"]) for c in g.intervals})
+        if len(which) == len(intervals):
+            out.append(g.note)
+        elif len(which) <= 3:
+            times = ", ".join(
+                f"{intervals[k]['start_s']:.2f}-{intervals[k]['end_s']:.2f}" for k in which
+            )
+            out.append(f"at {times} s: {g.note}")
+        else:
+            out.append(f"in {len(which)} of {len(intervals)} intervals: {g.note}")
+    return out
 
 
 def _html(check: PlanCheck, timeline_png: bytes, map_png: bytes) -> str:

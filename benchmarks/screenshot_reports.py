@@ -3,12 +3,12 @@
     .venv/bin/python benchmarks/screenshot_reports.py [--out out/screens] [--no-sweep]
         [--chromium /usr/bin/chromium] [--page NAME=FILE.html ...]
 
-Builds the reports first (evaluation, plan check, sweep, replay; in ``OUT/reports``) with the
-installed ``uavcine`` next to this Python, unless pages are given with ``--page``; then renders
-each page at 1300 x 3000 px in Debian's ``chromium`` (``apt-get install chromium``), offline (no
-network, a fresh profile per page), to ``OUT/<name>.png``. Prints one line per page: its size
-(the pages must stay under 1 MB) and the screenshot. Look at the PNGs: the script checks that a
-page renders, not that it reads well.
+Builds the reports first (evaluation, plan check, sweep, replay, governor; in ``OUT/reports``)
+with the installed ``uavcine`` next to this Python, unless pages are given with ``--page``; then
+renders each page at 1300 x 3000 px in Debian's ``chromium`` (``apt-get install chromium``),
+offline (no network, a fresh profile per page), to ``OUT/<name>.png``. Prints one line per
+page: its size (the pages must stay under 1 MB) and the screenshot. Look at the PNGs: the
+script checks that a page renders, not that it reads well.
 
 Exit code 0 when every page rendered and is <= 1 MB, 1 otherwise, 2 when Chromium is missing.
 """
@@ -65,6 +65,11 @@ def build_reports(out: Path, sweep: bool) -> dict[str, Path]:
         str(out / "replay"),
     )
     pages["replay"] = out / "replay" / "report.html"
+    _uavcine(
+        "govern", "--scenario", "canopy", "--synthetic", "2", "--duration", "20",
+        "--report", str(out / "governor"),
+    )  # fmt: skip
+    pages["governor"] = out / "governor" / "report.html"
     if sweep:
         _uavcine(
             "sweep", "examples/sweep-noise.yaml", "--workers", "2", "--out", str(out / "sweep")

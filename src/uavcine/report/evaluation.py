@@ -3,15 +3,16 @@
 :func:`write_evaluation_report` writes into a directory
 
 * ``fmax_<motion>.png``: for the sample clip of each motion type (the first clip, the tightest
-  shot of the run), the focal length used f_s against f_max over time, and the target's distance
-  from the image centre against R_max, with the predicted and the ground-truth failures;
+  shot of the run), over its 6 s with the most failures and predictions, the focal length used
+  f_s against f_max, and the target's distance from the image centre against R_max, with the
+  predicted and the ground-truth failures;
 * ``paths.png``: top-down (east-north) paths of the target and of the UAV for those clips, the
   UAV's positions coloured by the outcome of the rule;
 * ``scores.png``: F-measure, precision and recall per shot type next to the paper's Table 1, and
   the F-measure and failure rate against the noise sigma;
-* ``index.html``: the run's parameters, every table of :meth:`EvaluationResult.to_json`, the PNGs
-  (embedded as data URIs) and one inline SVG chart of f_s vs f_max: the page needs no other
-  file, no script and no network, and stays under 1 MB.
+* ``index.html``: every table of :meth:`EvaluationResult.to_json`, the PNGs (embedded as data
+  URIs), one inline SVG chart of f_s vs f_max and, last and collapsed, the run's parameters: the
+  page needs no other file, no script and no network, and stays under 1 MB.
 
 Everything is rendered in memory first and the files are written only once all of it succeeded,
 each to a temporary name then renamed (:func:`uavcine.util.io.atomic_path`), ``index.html`` last: a
@@ -98,8 +99,8 @@ def write_evaluation_report(
         Directory to write into (created if needed). Existing files of the same names are
         replaced; other files are left alone.
     video : str or os.PathLike, optional
-        The tracker run's video (``evaluate --video``), linked from the page (relative to
-        ``out_dir`` when it lies inside it, else by its path); it is not copied.
+        The tracker run's video (``evaluate --video``), linked from the page by its path
+        relative to ``out_dir`` (:func:`uavcine.report.kit.relative_link`); it is not copied.
 
     Returns
     -------

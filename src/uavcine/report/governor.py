@@ -246,7 +246,7 @@ def pareto_fig(results: Mapping[str, Scores]) -> Figure:
     for ax, (name, scores) in zip(axes, results.items(), strict=True):
         pooled = {p: pool(cells.values()) for p, cells in scores.items()}
         top = max((s.loss_rate for s in pooled.values()), default=0.0)
-        ax.set_xlim(-0.02, 1.5)  # room on the right for the labels
+        ax.set_xlim(-0.02, 1.62)  # room on the right for the labels
         ax.set_ylim(0, max(top * 1.25, 1e-3))
         for p, s in pooled.items():
             (line,) = ax.plot(

@@ -1,14 +1,17 @@
 """Pictures of a plan check: a timeline, a top-down map and one self-contained HTML page.
 
-* **Timeline** (:func:`timeline_figure`): the planned shots as coloured bars; the band of
-  feasible shot types over time (y = ELS..CU, shaded where feasible, the planned type drawn as a
-  line); f_s against f_max on a log axis with the lens's zoom range; infeasible intervals shaded
-  red on every panel.
+* **Timeline** (:func:`timeline_figure`): the planned shots as bars in their shot type's colour
+  (:mod:`uavcine.report.palette`); the band of shot types over time saying why each is or is
+  not feasible at each frame (:func:`type_reasons`: feasible, the tracker limit, the lens range,
+  both; white where no frame was judged), the planned type drawn as a line; f_s against f_max on
+  a log axis with the lens's zoom range, a marker at every frame the tracker limit (at f_max)
+  or the lens (at f_s) decided; infeasible intervals shaded red on every panel; with
+  ``--govern`` the governed shot type and focal length dashed.
 * **Map** (:func:`map_figure`): east/north in the trajectory's world frame, the target's track over
-  the plan, the UAV's commanded path per shot, infeasible frames in red on both.
-* **HTML** (:func:`write_plan_report`): both PNGs inlined as base64 and the summary tables; no
-  external URLs, scripts or fonts, so it opens anywhere offline. Built with
-  :mod:`uavcine.report.kit`.
+  the plan, the UAV's commanded path per shot, infeasible frames as a red band under both.
+* **HTML** (:func:`write_plan_report`): both PNGs inlined as base64 and the summary tables, the
+  fixes once per shot (:func:`shot_fixes`) and the governed section; no external URLs, scripts
+  or fonts, so it opens anywhere offline. Built with :mod:`uavcine.report.kit`.
 
 Figures are :class:`matplotlib.figure.Figure` objects (no pyplot, no global state) and PNGs are
 :func:`uavcine.report.kit.png_bytes` (no metadata), so the bytes depend only on the check (and

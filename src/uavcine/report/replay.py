@@ -1,14 +1,18 @@
 """Pictures of a replayed flight: a timeline, a top-down map and one self-contained HTML page.
 
 * **Timeline** (:func:`timeline_figure`): the drone-to-subject distance and the subject's speed;
-  the band of feasible shot types over time (y = widest..tightest, green where feasible);
+  the band of shot types over time (y = widest..tightest) saying why each is or is not feasible
+  (the tracker limit, the lens range at the distance flown, both);
   f_max (the rule's) against the focal length recorded in the log, on a log axis with the lens's
   zoom range, and P(failure) of that zoom on a second axis; frames where the recorded zoom was
-  over the limit shaded red on every panel.
+  over the limit shaded red on every panel; with ``--govern`` the governed shot and focal
+  length dashed. The time axis is the log's clock.
 * **Map** (:func:`map_figure`): east/north in the replay's common ENU frame, the drone's and the
   subject's smoothed paths over the replayed frames, over-limit frames in red.
-* **HTML** (:func:`write_replay_report`): both PNGs inlined, the summary tables and the notes
-  saying how the files were read and what was assumed. Built with :mod:`uavcine.report.kit`.
+* **HTML** (:func:`write_replay_report`): both PNGs inlined, the summary tables (per shot type
+  the share the lens frames and the share feasible: :mod:`uavcine.report.replay_shots`), the
+  governed schedule, the motion summary and the notes saying how the files were read and what
+  was assumed. Built with :mod:`uavcine.report.kit`.
 """
 
 from __future__ import annotations

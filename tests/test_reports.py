@@ -287,6 +287,7 @@ def test_no_noise_run_with_undefined_scores(tmp_path: Path) -> None:
     assert "n/a" in page
     # No sweep: no empty section, and scores.png is the bars alone (no half-empty figure).
     assert 'id="sweep"' not in page and "no noise sweep" not in page.lower()
+    assert 'href="#sweep"' not in page  # no link to a section that is not there
     w_in, h_in = figures.figure_size("scores_bars")
     size = _png_size((tmp_path / "scores.png").read_bytes())
     assert size == (round(w_in * kit.DPI), round(h_in * kit.DPI))

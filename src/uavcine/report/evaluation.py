@@ -317,8 +317,9 @@ def _html_page(
         + "</p>",
         '<p class="note">Contents: <a href="#table1">Table 1'
         '</a> · <a href="#motion">per motion</a> · <a href="#cells">per cell</a> · '
-        '<a href="#readings">readings</a> · <a href="#sweep">noise sweep</a> · '
-        '<a href="#feasible">other positive class</a> · <a href="#figures">figures</a> · '
+        '<a href="#readings">readings</a> · '
+        + ('<a href="#sweep">noise sweep</a> · ' if doc["sigma_sweep"] else "")
+        + '<a href="#feasible">other positive class</a> · <a href="#figures">figures</a> · '
         '<a href="#interactive">vector chart</a> · <a href="#params">parameters</a></p>',
     ]
 

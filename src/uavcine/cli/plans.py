@@ -42,6 +42,9 @@ __all__ = ["check_plan_command", "plan_schema_command", "print_check", "register
 
 #: Intervals listed on the terminal; the rest are in summary.json and report.html.
 _MAX_INTERVALS = 12
+#: Shots listed on the terminal (a plan may have 10^4: a table that long is read in the files,
+#: and rendering it took longer than checking the plan).
+_MAX_SHOTS = 40
 
 
 def register(app: typer.Typer) -> None:
@@ -156,7 +159,7 @@ def print_check(check: PlanCheck, console: Console) -> None:
     )
     for name, justify in columns:
         table.add_column(name, justify=justify)
-    for s in summary["shots"]:
+    for s in summary["shots"][:_MAX_SHOTS]:
         margin = "n/a" if s["min_margin"] is None else f"{s['min_margin']:+.1%}"
         table.add_row(
             escape(s["name"]),
@@ -170,6 +173,13 @@ def print_check(check: PlanCheck, console: Console) -> None:
             "n/a" if s["mean_p_fail"] is None else f"{s['mean_p_fail']:.3f}",
         )
     console.print(table)
+    rest = summary["shots"][_MAX_SHOTS:]
+    if rest:
+        bad = sum(1 for s in rest if s["infeasible_frames"])
+        console.print(
+            f"... and {len(rest)} more shots, {bad} of them with infeasible frames "
+            "(summary.json, report.html)"
+        )
     intervals = [(s["name"], iv) for s in summary["shots"] for iv in s["intervals"]]
     if not intervals:
         return
@@ -204,8 +214,8 @@ def print_check(check: PlanCheck, console: Console) -> None:
     console.print(fixes)
     if len(intervals) > _MAX_INTERVALS:
         console.print(f"... and {len(intervals) - _MAX_INTERVALS} more (summary.json, report.html)")
-    seen = set()
-    for name, iv in intervals:  # the first fix of each shot in words
-        if name not in seen:
+    seen: set[str] = set()
+    for name, iv in intervals:  # the first fix of each shot in words (of the first shots)
+        if name not in seen and len(seen) < _MAX_INTERVALS:
             seen.add(name)
             console.print(f"{escape(name)}: {escape(iv['fix']['note'])}", highlight=False)

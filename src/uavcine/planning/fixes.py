@@ -149,7 +149,7 @@ def rule_radius(
 def planned_fmax(
     x: FloatArray,
     q: FloatArray,
-    coverage: float,
+    coverage: float | FloatArray,
     camera: Camera,
     policy: RMaxPolicy,
     fps: float,
@@ -157,9 +157,10 @@ def planned_fmax(
     rule: str = "paper",
     box: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """The rule's f_max (:func:`uavcine.model.feasibility.rule_f_max`) for one coverage at
-    positions x (..., 3), the tracker rule's box at frame t ``box`` (..., 2) [px] (None: at the
-    centre): (f_max (...), its radius [px] (...) or ())."""
+    """The rule's f_max (:func:`uavcine.model.feasibility.rule_f_max`) for a coverage (or
+    coverages, broadcast against x[..., 0]) at positions x (..., 3), the tracker rule's box at
+    frame t ``box`` (..., 2) [px] (None: at the centre): (f_max (...), its radius [px] (...)
+    or ())."""
     r = rule_radius(coverage, camera, policy, rule, box)
     box_px = box if rule == "tracker" and box is not None else None
     f = rule_f_max(rule, x, q, r, fps=fps, pixel_size=camera.pixel_size, box_px=box_px)
@@ -182,19 +183,29 @@ def judge_frames(
     """The feasibility columns of a window's decisions, x and q (M, 3), under ``rule`` (the
     tracker rule's box at frame t (M, 2) [px]: :func:`planned_fmax`)."""
     dist = np.linalg.norm(x, axis=-1)
-    kw = {"rule": rule, "box": box}
-    f_s = focal_length_for_coverage(coverage, dist, radius, camera=camera, exact=exact)
-    f_max, r_max = planned_fmax(x, q, coverage, camera, policy, fps, **kw)  # type: ignore[arg-type]
-    tracker_ok, zoom_ok = judge(f_s, f_max, camera.focal_min, camera.focal_max)
+    # The planned coverage and the six shot types' in one call, along a leading axis (C, M): a
+    # short shot's few frames made seven calls per shot the cost of a plan of 10^4 shots. Each
+    # row is what a call of its own gives, to the bit (tests/test_plan_many_shots.py), except
+    # where the radius is one number per coverage: Eq (1)'s kernel multiplies a scalar R_max
+    # into s_y first, so those keep their own calls.
+    covs = np.array([coverage, *(s.coverage for s in SHOT_TYPES)])
+    f_all = focal_length_for_coverage(covs[:, None], dist, radius, camera=camera, exact=exact)
+    boxes = None if box is None else box[None]
+    if np.ndim(rule_radius(coverage, camera, policy, rule, box)) > 0:  # a radius per frame
+        m_all, r_all = planned_fmax(
+            x[None], q[None], covs[:, None], camera, policy, fps, rule=rule, box=boxes
+        )
+    else:
+        kw = {"rule": rule, "box": box}
+        fr = [planned_fmax(x, q, c, camera, policy, fps, **kw) for c in covs]  # type: ignore[arg-type]
+        m_all, r_all = np.stack([f for f, _ in fr]), np.stack([r for _, r in fr])[:, None]
+    t_all, z_all = judge(f_all, m_all, camera.focal_min, camera.focal_max)
+    r_all = np.broadcast_to(r_all, m_all.shape)
+    f_s, f_max, r_max, tracker_ok, zoom_ok = f_all[0], m_all[0], r_all[0], t_all[0], z_all[0]
     reason = np.select(
         [tracker_ok & zoom_ok, zoom_ok, tracker_ok], ["ok", "tracker", "zoom"], default="both"
     )
-    ok = np.empty((len(dist), len(SHOT_TYPES)), dtype=bool)
-    for k, shot in enumerate(SHOT_TYPES):
-        fk = focal_length_for_coverage(shot.coverage, dist, radius, camera=camera, exact=exact)
-        mk, _ = planned_fmax(x, q, shot.coverage, camera, policy, fps, **kw)  # type: ignore[arg-type]
-        tk, zk = judge(fk, mk, camera.focal_min, camera.focal_max)
-        ok[:, k] = tk & zk
+    ok = (t_all[1:] & z_all[1:]).T  # (M, 6)
     mask = (ok * (1 << np.arange(len(SHOT_TYPES)))).sum(axis=-1)
     tight = tightest_shot(ok)
     names = np.array([s.value for s in SHOT_TYPES] + [""])
@@ -209,7 +220,7 @@ def judge_frames(
         "f_s_m": f_s,
         "f_max_m": f_max,
         "margin": f_max / f_s - 1.0,
-        "r_max_px": np.broadcast_to(r_max, dist.shape).copy(),
+        "r_max_px": r_max.copy(),
         "tracker_ok": tracker_ok,
         "zoom_ok": zoom_ok,
         "feasible": tracker_ok & zoom_ok,

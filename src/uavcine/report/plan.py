@@ -71,6 +71,11 @@ _PALETTE = (
 _BAD = "#e15759"
 
 
+#: Shots named on the pictures: beyond this many the names overlap into a smear, and a
+#: legend entry or a label per shot made the report of a plan of 10^3 shots take minutes.
+MAX_LABELLED_SHOTS = 40
+
+
 def _colour(i: int) -> str:
     return _PALETTE[i % len(_PALETTE)]
 
@@ -93,10 +98,13 @@ def timeline_figure(check: PlanCheck) -> Figure:
             ax.axvspan(a, b, color=_BAD, alpha=0.18, lw=0)
 
     # Shots as bars.
+    labelled = len(check.shots) <= MAX_LABELLED_SHOTS
     for s in check.shots:
         ax_shots.broken_barh(
             [(s.start_s, s.end_s - s.start_s)], (0.1, 0.8), color=_colour(s.index), alpha=0.85
         )
+        if not labelled:
+            continue
         ax_shots.text(
             (s.start_s + s.end_s) / 2,
             0.5,
@@ -202,10 +210,17 @@ def map_figure(check: PlanCheck) -> Figure:
             label="start (plan time 0)",
         )
     bad = ~tl["feasible"]
+    labelled = len(check.shots) <= MAX_LABELLED_SHOTS
+    named = False
     for s in check.shots:
         rows = tl["shot_index"] == s.index
         if not rows.any():
             continue
+        if labelled:
+            label: str | None = f"UAV: {s.name} ({s.motion} {s.shot_type.value})"
+        else:  # one entry for all, on the first path drawn
+            label = None if named else f"UAV ({len(check.shots)} shots)"
+            named = True
         ax.plot(
             tl["uav_e_m"][rows],
             tl["uav_n_m"][rows],
@@ -213,8 +228,10 @@ def map_figure(check: PlanCheck) -> Figure:
             lw=1.0,
             alpha=0.9,
             zorder=3,
-            label=f"UAV: {s.name} ({s.motion} {s.shot_type.value})",
+            label=label,
         )
+        if not labelled:
+            continue
         first = np.flatnonzero(rows)[0]
         ax.plot(
             tl["target_e_m"][first],

@@ -361,3 +361,46 @@ def test_21_deferred_renames_drop_every_file_on_an_error(tmp_path):
         io.write_text(tmp_path / "b.txt", "b")
     assert _files(tmp_path) == ["b.txt", "new", "new/a.txt"]
     assert (tmp_path / "b.txt").read_text(encoding="utf-8") == "b"
+
+
+def test_21_sweep_ctrl_c_while_the_cluster_starts_stops_it_without_a_traceback(capsys, monkeypatch):
+    """Ctrl-C inside LocalCluster's constructor left a half-started cluster that distributed's
+    exit hook failed to close (``AssertionError: Status.init`` after our message): it is held
+    until the cluster exists, said at once, and the cluster is closed."""
+    import signal
+
+    from uavcine.experiments import sweep_run
+
+    closed = []
+
+    class Starting:
+        def __init__(self, **kwargs):
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the workers start
+            closed.append(False)
+
+        def close(self, timeout=None):
+            closed[-1] = True
+
+    def no_client(cluster):
+        raise AssertionError("a client was made after Ctrl-C")
+
+    monkeypatch.setattr(sweep_run, "LocalCluster", Starting)
+    monkeypatch.setattr(sweep_run, "Client", no_client)
+    with pytest.raises(KeyboardInterrupt), sweep_run.dask_client("local", 1, processes=False):
+        raise AssertionError("the sweep went on after Ctrl-C")
+    assert closed == [True]
+    assert capsys.readouterr().err == f"{sweep_run.STOPPING}\n"  # once, at once
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back
+
+
+def test_21_sweep_ctrl_c_before_any_cell_names_no_parts(capsys, here, monkeypatch):
+    from uavcine.experiments import sweep_run
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_run, "execute", interrupt)
+    code, _, err = run_cli(capsys, "sweep", str(SWEEP), "--out", "s")
+    assert code == 130
+    assert err.splitlines()[-1] == "uavcine: interrupted: nothing was written"
+    assert _files(here) == []

@@ -59,8 +59,8 @@ def replay_target(tmp_path: Path, target: Path, *extra: str) -> tuple[list[str],
 
 def test_item01_huge_smoothing_is_refused(tmp_path, capsys):
     args, out = replay_target(tmp_path, SUBJECT, "--smoothing", "1e308")
-    line = refused(capsys, *args, out=out, names=("'smoothing'", "1e+308", "3600"))
-    assert "must be a number of seconds in [0, 3600]" in line
+    line = refused(capsys, *args, out=out, names=("--smoothing", "1e+308"))
+    assert line == "uavcine: error: --smoothing: must be in [0, 3600]: 1e+308"  # the option named
 
 
 # --- item 2: shots shorter than two frames -------------------------------------------------------

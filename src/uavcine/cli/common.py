@@ -52,11 +52,12 @@ def fail(message: str) -> NoReturn:
 
 
 #: What the command in progress says it keeps when Ctrl-C stops it (:func:`on_interrupt`).
-_interrupt_note: list[str] = []
+_interrupt_note: list[str | Callable[[], str | None]] = []
 
 
-def on_interrupt(note: str) -> None:
-    """Tell the user ``note`` (what is kept, how to resume) if Ctrl-C stops the command."""
+def on_interrupt(note: str | Callable[[], str | None]) -> None:
+    """Tell the user ``note`` (what is kept, how to resume) if Ctrl-C stops the command; a
+    callable is asked then (None: nothing to say, e.g. no cell was done yet)."""
     _interrupt_note[:] = [note]
 
 
@@ -64,7 +65,7 @@ def interrupt_note() -> str | None:
     """The note of :func:`on_interrupt`, once (None if the command set none)."""
     note = _interrupt_note[0] if _interrupt_note else None
     _interrupt_note.clear()
-    return note
+    return note() if callable(note) else note
 
 
 #: The help of every command's ``--json``: one meaning everywhere.

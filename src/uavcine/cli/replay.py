@@ -41,7 +41,7 @@ from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_r
 from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import missing_subject
 from uavcine.sources.srt import DEFAULT_DJI_CAMERA, DJI_CAMERAS, dji_camera
-from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S
+from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MAX_SMOOTHING_S
 from uavcine.util.io import check_output_paths, deferred_renames, write_table
 from uavcine.util.validation import in_range
 
@@ -248,7 +248,7 @@ def replay_command(
         sigma=check("noise_sigma", sigma, where="--sigma"),
         max_gap_s=check("max_gap_s", max_gap, where="--max-gap"),
         target_radius=check("target_radius", radius, where="--radius"),
-        smoothing_s=smoothing,
+        smoothing_s=in_range(smoothing, "--smoothing", 0.0, MAX_SMOOTHING_S),
         subject_altitude=altitude,
     )
     folder = out if out is not None else Path("out") / f"replay-{flight.stem}"

@@ -62,9 +62,15 @@ def sweep(
     spec = load_sweep(sweep_file)
     out_dir = out if out is not None else Path("sweeps") / sweep_file.stem
     check_output_paths([("--json", json_to)], [("--out", out_dir)])  # before the cluster starts
-    on_interrupt(f"the cells done are kept in {out_dir / 'parts'}: run the sweep again to resume")
     ids = [c.cell_id for c in spec.cells]
     parts = out_dir / "parts"
+
+    def kept() -> str | None:  # said only when some cell's part is there
+        if not (parts.is_dir() and any(parts.iterdir())):
+            return None
+        return f"the cells done are kept in {parts}: run the sweep again to resume"
+
+    on_interrupt(kept)
     todo = len(ids) - (len(done_cells(ids, parts)) if parts.is_dir() else 0)
     if todo:  # starting the workers takes seconds with no output of its own
         where = f"a local Dask cluster ({workers} workers)" if scheduler == "local" else scheduler

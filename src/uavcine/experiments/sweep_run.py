@@ -25,7 +25,9 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import ExitStack, contextmanager, suppress
@@ -83,6 +85,9 @@ CONNECT_TIMEOUT_S = 5.0
 #: not waited for (a cell's computation is lost either way, its part is not written).
 CLOSE_TIMEOUT_S = 2.0
 
+#: Said at once on Ctrl-C: stopping the workers takes a moment (:data:`CLOSE_TIMEOUT_S`).
+STOPPING = "sweep: interrupted: stopping the workers ..."
+
 #: Environment of the worker processes (set before they start, hence before numpy's import).
 THREAD_ENV: Mapping[str, str] = {
     "OMP_NUM_THREADS": "1",
@@ -138,6 +143,28 @@ class PinThreads(WorkerPlugin):
 
 
 @contextmanager
+def _held_interrupt() -> Iterator[list[int]]:
+    """Hold Ctrl-C (SIGINT) until the end of the block: the list yielded gets an entry per
+    Ctrl-C, the first said at once. Only the main thread receives signals; elsewhere nothing
+    is held."""
+    held: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield held
+        return
+
+    def hold(signum: int, frame: object) -> None:
+        if not held:
+            print(STOPPING, file=sys.stderr, flush=True)
+        held.append(signum)
+
+    previous = signal.signal(signal.SIGINT, hold)
+    try:
+        yield held
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextmanager
 def dask_client(scheduler: str, workers: int, processes: bool = True) -> Iterator[Client]:
     """A Dask client with :class:`PinThreads` registered: on a new local cluster of ``workers``
     one-thread workers (closed afterwards) for ``scheduler="local"``, else on the scheduler at
@@ -152,14 +179,20 @@ def dask_client(scheduler: str, workers: int, processes: bool = True) -> Iterato
                 "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
             }
         ):
-            cluster = LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=processes,
-                dashboard_address=":0",  # a free port: never collide with another cluster
-                silence_logs=logging.ERROR,
-            )
+            # Ctrl-C inside the constructor left a cluster half started, which distributed's
+            # exit hook then failed to close (a traceback after our message): held until the
+            # cluster exists, then it is stopped like any other.
+            with _held_interrupt() as held:
+                cluster = LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=processes,
+                    dashboard_address=":0",  # a free port: never collide with another cluster
+                    silence_logs=logging.ERROR,
+                )
             try:
+                if held:
+                    raise KeyboardInterrupt
                 client = Client(cluster)
                 try:
                     client.register_plugin(plugin)
@@ -167,6 +200,11 @@ def dask_client(scheduler: str, workers: int, processes: bool = True) -> Iterato
                 finally:
                     client.close()
             except BaseException as exc:  # Ctrl-C or an error: stop now, not after the cells
+                if isinstance(exc, KeyboardInterrupt):
+                    if not held:  # else said already
+                        print(STOPPING, file=sys.stderr, flush=True)
+                    # The scheduler's complaints about the workers killed on purpose.
+                    logging.getLogger("distributed").setLevel(logging.CRITICAL)
                 if isinstance(exc, KeyboardInterrupt) and processes:
                     # The workers are this process's children: killed, they need no goodbye
                     # (a running cell is lost either way; its part is not written).
@@ -188,6 +226,9 @@ def dask_client(scheduler: str, workers: int, processes: bool = True) -> Iterato
         try:
             client.register_plugin(plugin)
             yield client
+        except KeyboardInterrupt:
+            print(STOPPING, file=sys.stderr, flush=True)
+            raise
         finally:
             client.close()
 
@@ -306,9 +347,7 @@ def execute(
                         write_part(parts, row)
                     bar.advance()
                     future.release()
-            except KeyboardInterrupt:
-                # Said at once: closing the workers takes a moment (CLOSE_TIMEOUT_S at most).
-                print("sweep: interrupted: stopping the workers ...", file=sys.stderr, flush=True)
+            except KeyboardInterrupt:  # dask_client says so and stops the workers
                 with suppress(Exception):  # a remote scheduler's workers stop too
                     client.cancel(list(futures), force=True)
                 raise

@@ -7,8 +7,10 @@ tracking in turn, one every 0.1 s) are written here, then what the command runs 
 process: the plan read and validated (:func:`uavcine.planning.plans.load_plan`), the check
 (:func:`uavcine.planning.plan_check.check_plan`), the timeline and summary written
 (:func:`uavcine.planning.plan_check.write_check`) and the terminal summary
-(:func:`uavcine.cli.plans.print_check`, to a null console). ``--report`` also times the pictures
-and the page (:func:`uavcine.report.plan.write_plan_report`) of the 10^3-shot plan.
+(:func:`uavcine.cli.plans.print_check`, to a null console): wall time per phase and the
+process's CPU time (the machine is shared: CPU time moves less with the other load).
+``--report`` also times the pictures and the page
+(:func:`uavcine.report.plan.write_plan_report`) of the 10^3-shot plan.
 
 Target: 10^4 short shots in under 60 s. Writes ``benchmarks/results/plan_shots.json`` with the
 machine; exit code 0 when the target is met, 1 otherwise.
@@ -69,6 +71,7 @@ def write_plan(path: Path, shots: int) -> None:
 
 def one_run(path: Path, out: Path, report: bool) -> dict[str, float]:
     """The phases of one ``check-plan --no-report`` [s] (and of the report, with ``report``)."""
+    c0 = time.process_time()
     t0 = time.perf_counter()
     plan = load_plan(path)
     t1 = time.perf_counter()
@@ -80,9 +83,12 @@ def one_run(path: Path, out: Path, report: bool) -> dict[str, float]:
     t4 = time.perf_counter()
     phases = {"load_s": t1 - t0, "check_s": t2 - t1, "write_s": t3 - t2, "print_s": t4 - t3}
     phases["total_s"] = t4 - t0
+    phases["cpu_s"] = time.process_time() - c0  # less sensitive to the machine's other load
     if report:
+        c4 = time.process_time()
         write_plan_report(check, out)
         phases["report_s"] = time.perf_counter() - t4
+        phases["report_cpu_s"] = time.process_time() - c4
     return phases
 
 

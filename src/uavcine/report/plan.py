@@ -76,6 +76,11 @@ _REASON_LABELS = (
 )
 
 
+#: Shots named on the pictures: beyond this many the names overlap into a smear, and a
+#: legend entry or a label per shot made the report of a plan of 10^3 shots take minutes.
+MAX_LABELLED_SHOTS = 40
+
+
 def _intervals(check: PlanCheck) -> list[tuple[float, float]]:
     return [(iv.start_s, iv.end_s) for s in check.shots for iv in s.intervals]
 
@@ -130,6 +135,7 @@ def timeline_figure(check: PlanCheck) -> Figure:
             ax.axvspan(a, b, color=palette.INFEASIBLE, alpha=0.18, lw=0)
 
     # Shots as bars, in their shot type's colour.
+    labelled = len(check.shots) <= MAX_LABELLED_SHOTS
     for s in check.shots:
         ax_shots.broken_barh(
             [(s.start_s, s.end_s - s.start_s)],
@@ -137,6 +143,8 @@ def timeline_figure(check: PlanCheck) -> Figure:
             color=palette.shot_colour(s.shot_type),
             alpha=0.85,
         )
+        if not labelled:
+            continue
         ax_shots.text(
             (s.start_s + s.end_s) / 2,
             0.5,
@@ -293,11 +301,18 @@ def map_figure(check: PlanCheck) -> Figure:
         ax.plot(tl[east][lone], tl[north][lone], "o", color=palette.INFEASIBLE, ms=5, alpha=0.45,
                 mew=0, zorder=1)  # fmt: skip
     ax.plot(path[:, 0], path[:, 1], color="black", lw=1.4, label="target (true)", zorder=2)
+    labelled = len(check.shots) <= MAX_LABELLED_SHOTS
+    named = False
     for s in check.shots:
         rows = tl["shot_index"] == s.index
         if not rows.any():
             continue
         colour = palette.shot_colour(s.shot_type)
+        if labelled:
+            label: str | None = f"UAV: {s.name} ({s.motion} {s.shot_type.value})"
+        else:  # one entry for all, on the first path drawn
+            label = None if named else f"UAV ({len(check.shots)} shots)"
+            named = True
         ax.plot(
             tl["uav_e_m"][rows],
             tl["uav_n_m"][rows],
@@ -305,8 +320,10 @@ def map_figure(check: PlanCheck) -> Figure:
             lw=1.0,
             alpha=0.9,
             zorder=3,
-            label=f"UAV: {s.name} ({s.motion} {s.shot_type.value})",
+            label=label,
         )
+        if not labelled:
+            continue
         first = np.flatnonzero(rows)[0]
         where = (tl["target_e_m"][first], tl["target_n_m"][first])
         ax.plot(*where, "o", color=colour, mec="black", ms=6, zorder=6)

@@ -151,6 +151,16 @@ def q_estimator_option(where: str = "") -> Any:
     )
 
 
+def zoom_type_option() -> Any:
+    """``--zoom-type range|focal-length|hfov``: how ``--mavlink`` states the zoom."""
+    return typer.Option(
+        "--zoom-type",
+        metavar="range|focal-length|hfov",
+        help="--mavlink: MAV_CMD_SET_CAMERA_ZOOM as percent of the zoom range (ArduPilot), "
+        "focal length [mm] or horizontal field of view [deg].",
+    )
+
+
 def estimator_options(**values: str | None) -> dict[str, str | None]:
     """The values of ``--rule``, ``--tracker``, ``--q-estimator`` (keyword = field name),
     checked: a ``ValueError`` of one line naming the option. None stays None (not given)."""

@@ -5,7 +5,8 @@ Usage::
     uavcine govern [--scenario canopy ...] [--policy smooth ...] [--shot CU] [--motion chase ...]
                    [--synthetic 6] [--duration 60] [--seed 0] [--rule tracker] [--tracker kcf]
                    [--report DIR] [--json PATH]
-                   [--mavlink OUT.tlog] [--video OUT.mp4|gif] [--clip-seconds 10] [--start-us T]
+                   [--mavlink OUT.tlog [--zoom-type range|focal-length|hfov]]
+                   [--video OUT.mp4|gif] [--clip-seconds 10] [--start-us T]
 
 Runs :func:`uavcine.report.governor.run_scenarios` (every policy on one closed loop per cell,
 the geometric ground truth; the rule and radius model default to the tools'
@@ -17,8 +18,9 @@ paper`` is the paper's reading) and prints the markdown table of
 ``--mavlink`` and ``--video`` govern one clip: the first scenario's first synthetic rider, the
 first motion, ``--clip-seconds`` long, under the first policy given other than ``fixed``
 (``smooth`` by default). ``--mavlink OUT.tlog`` writes its zoom schedule as
-``MAV_CMD_SET_CAMERA_ZOOM`` (``ZOOM_TYPE_FOCAL_LENGTH``) commands
-(:mod:`uavcine.planning.governor_mavlink`), timed from ``--start-us``; ``--video`` renders fixed
+``MAV_CMD_SET_CAMERA_ZOOM`` commands (``--zoom-type``: ``ZOOM_TYPE_RANGE`` for ArduPilot,
+``ZOOM_TYPE_FOCAL_LENGTH`` by default, ``ZOOM_TYPE_HORIZONTAL_FOV``;
+:mod:`uavcine.planning.governor_mavlink`), timed from ``--start-us``; ``--video`` renders fixed
 beside governed with a real tracker's box (``--video-tracker``, KCF; the ``vision`` extra).
 """
 
@@ -29,8 +31,9 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from uavcine.cli.common import JSON_HELP, fail, to_stdout, write_result
+from uavcine.cli.common import JSON_HELP, fail, to_stdout, write_result, zoom_type_option
 from uavcine.loop.params import TOOL_DEFAULTS
+from uavcine.planning.governor_mavlink import DEFAULT_ZOOM_TYPE, check_zoom_type
 from uavcine.util.extras import ensure
 
 if TYPE_CHECKING:
@@ -83,6 +86,7 @@ def govern(
     video: Annotated[
         Path | None, typer.Option(help="Write one clip, fixed beside governed (.mp4 or .gif).")
     ] = None,
+    zoom_type: Annotated[str, zoom_type_option()] = DEFAULT_ZOOM_TYPE,
     clip_seconds: Annotated[
         float, typer.Option(help="Length of the --mavlink / --video clip [s].")
     ] = 10.0,
@@ -141,6 +145,10 @@ def govern(
         fail(str(exc))
     if mavlink is not None and mavlink.suffix.lower() != ".tlog":
         fail(f"--mavlink: the file must end in .tlog: {mavlink}")
+    try:
+        check_zoom_type(zoom_type)
+    except ValueError as exc:
+        fail(str(exc))
     if not 1 <= clip_riders <= 100:
         fail(f"--clip-riders must be in [1, 100]: {clip_riders}")
     if tracker_truth:
@@ -211,6 +219,7 @@ def govern(
                 clip_seconds,
                 seed,
                 mavlink=mavlink,
+                zoom_type=zoom_type,
                 video=video,
                 start_us=start_us,
                 tracker=video_tracker.lower(),
@@ -228,11 +237,14 @@ def _one_clip(
     seed: int,
     *,
     mavlink: Path | None,
+    zoom_type: str,
     video: Path | None,
     start_us: int,
     tracker: str,
 ) -> None:
-    """``--mavlink`` and ``--video`` (module docstring)."""
+    """``--mavlink`` and ``--video``: one clip of the first scenario's first rider, governed by
+    the first policy other than ``fixed``; its zoom schedule as MAVLink zoom commands of
+    ``zoom_type`` and its video, fixed beside governed."""
     from uavcine.model.motions import MotionType
     from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
     from uavcine.report.governor import governed_clip
@@ -247,8 +259,11 @@ def _one_clip(
     where = f"{name}, {motion.value}, {shot.value} requested, {policy}, {seconds:g} s"
     if mavlink is not None:
         cmds = zoom_commands(clip.result.t_next, g.focal[0], start_us=start_us)
-        n = write_zoom_tlog(mavlink, cmds)
-        typer.echo(f"wrote {mavlink}: {n} MAV_CMD_SET_CAMERA_ZOOM commands ({where})", err=True)
+        n = write_zoom_tlog(mavlink, cmds, camera=sim.camera, zoom_type=zoom_type)
+        typer.echo(
+            f"wrote {mavlink}: {n} MAV_CMD_SET_CAMERA_ZOOM commands, {zoom_type} ({where})",
+            err=True,
+        )
     if video is not None:
         _, rates = write_governed_video(video, clip, tracker=tracker)
         lost = ", ".join(f"{p} {r:.3f}" for p, r in rates.items())

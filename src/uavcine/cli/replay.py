@@ -23,11 +23,17 @@ from uavcine.cli.common import (
     to_stdout,
     tracker_option,
     write_result,
+    zoom_type_option,
 )
 from uavcine.loop.params import PARAMS, TOOL_DEFAULTS, check
 from uavcine.model.camera import DEFAULT_FPS, MAX_CROP_FACTOR, ZENMUSE_Z30, Camera
 from uavcine.model.shots import ShotType
-from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
+from uavcine.planning.governor_mavlink import (
+    DEFAULT_ZOOM_TYPE,
+    check_zoom_type,
+    write_zoom_tlog,
+    zoom_commands,
+)
 from uavcine.planning.replay import MAX_OFFSET_S, Replay, ReplayOptions, replay, shot_list
 from uavcine.planning.replay_altitude import SubjectAltitude
 from uavcine.planning.replay_checks import check_zoom_camera
@@ -207,6 +213,7 @@ def replay_command(
             metavar="OUT.tlog", help="With --govern: the schedule as MAVLink zoom commands."
         ),
     ] = None,
+    zoom_type: Annotated[str, zoom_type_option()] = DEFAULT_ZOOM_TYPE,
     subject_altitude: Annotated[
         str,
         typer.Option(
@@ -227,6 +234,7 @@ def replay_command(
         raise ValueError(f"--shot: {exc}") from None
     if mavlink is not None and govern is None:
         raise ValueError("--mavlink needs --govern POLICY")
+    check_zoom_type(zoom_type)
     if govern_shot is not None and govern is None:
         raise ValueError("--govern-shot needs --govern POLICY (it is the governed shot)")
     if crop_factor is not None:
@@ -284,7 +292,7 @@ def replay_command(
             s["governor"] = schedule_summary(schedule, requested, govern, rep.options.fps)
             if mavlink is not None:
                 cmds = zoom_commands(schedule["t_s"], schedule["governed_focal_m"])
-                write_zoom_tlog(mavlink, cmds)
+                write_zoom_tlog(mavlink, cmds, camera=rep.options.camera, zoom_type=zoom_type)
                 paths["mavlink"] = mavlink
         if not to_stdout(json_out):
             typer.echo(_text(s))

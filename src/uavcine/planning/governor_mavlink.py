@@ -1,13 +1,32 @@
 """The governor's zoom schedule as MAVLink commands: ``MAV_CMD_SET_CAMERA_ZOOM`` in a ``.tlog``.
 
-Zoom type: ``ZOOM_TYPE_FOCAL_LENGTH`` (param1 = 3), param2 the focal length in millimetres
-(the lens's own, 4.3-129 mm on the Zenmuse Z30, not the 35 mm equivalent). Why not
-``ZOOM_TYPE_CONTINUOUS`` (a zoom *rate*, -1 / 0 / +1): the governor already chooses a focal
-length per frame and limits its rate itself (:class:`uavcine.planning.policies.Smoothness`); an
-absolute setpoint is idempotent, so a dropped or repeated command does not drift the zoom,
-and a flight stack that only has rate control can close the loop on the camera's reported
-focal length (``CAMERA_SETTINGS.focalLength``). The spec says the type suits cameras whose zoom
-range is known: the governor knows it (:class:`uavcine.model.camera.Camera`).
+MAVLink sets a camera's zoom with ``MAV_CMD_SET_CAMERA_ZOOM`` (command 531): param1 the
+``CAMERA_ZOOM_TYPE``, param2 the value. The governor chooses an absolute focal length per frame
+and limits its rate itself (:class:`uavcine.planning.policies.Smoothness`), so the schedule is
+written as absolute setpoints, never as a rate (``ZOOM_TYPE_CONTINUOUS``) or steps: a dropped or
+repeated command then cannot drift the zoom. Three of the absolute types, chosen by
+:data:`ZOOM_TYPES` (``--zoom-type`` on the command line):
+
+``range`` (``ZOOM_TYPE_RANGE``, param1 = 2)
+    The zoom as a percentage of the camera's range, 0 at ``focal_min``, 100 at ``focal_max``,
+    linear in the focal length (that is, in the optical zoom factor f / f_min). This is what
+    ArduPilot's camera library takes (``AP_Camera``: zoom by rate, ``ZoomType::RATE``, or by
+    percent, ``ZoomType::PCT``; it has no focal-length type) and reports back as
+    ``CAMERA_SETTINGS.zoomLevel``, a percentage too. A camera whose percentage is not linear in
+    the focal length needs its own table: check its manual.
+``focal-length`` (``ZOOM_TYPE_FOCAL_LENGTH``, param1 = 3, the default)
+    The lens's own focal length in millimetres (4.3-129 mm on the Zenmuse Z30, not the 35 mm
+    equivalent). The spec says this type suits only cameras whose zoom range is known, as it is
+    here (:class:`uavcine.model.camera.Camera`).
+``hfov`` (``ZOOM_TYPE_HORIZONTAL_FOV``, param1 = 4)
+    The horizontal field of view in degrees, 2 atan(W s_x / 2f) for a pinhole camera of W
+    pixels of width s_x: the quantity ``CAMERA_FOV_STATUS.hfov`` reports.
+
+What a flight stack can read back to close the loop: ``CAMERA_SETTINGS.zoomLevel`` (percent of
+the range; ``focusLevel`` likewise) and ``CAMERA_FOV_STATUS.hfov`` / ``vfov`` [deg] change with
+the zoom; ``CAMERA_INFORMATION`` carries ``focal_length`` [mm] and ``sensor_size_h`` / ``_v``
+[mm] (a fixed description of the camera, not a live zoom). No message reports a live focal
+length.
 
 One ``COMMAND_LONG`` (target system 1, the camera component ``MAV_COMP_ID_CAMERA``, param3 = 0:
 all cameras, the reserved param4 and param7 NaN as the spec's defaults) at the first frame and
@@ -30,9 +49,28 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pymavlink.dialects.v20 import common as mavlink  # type: ignore[import-untyped]
 
+from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.util.io import atomic_path
 
-__all__ = ["MAX_TIME_US", "ZoomCommand", "write_zoom_tlog", "zoom_commands"]
+__all__ = [
+    "DEFAULT_ZOOM_TYPE",
+    "MAX_TIME_US",
+    "ZOOM_TYPES",
+    "ZoomCommand",
+    "check_zoom_type",
+    "write_zoom_tlog",
+    "zoom_commands",
+    "zoom_value",
+]
+
+#: ``--zoom-type`` names -> MAVLink ``CAMERA_ZOOM_TYPE`` (module docstring of
+#: :mod:`uavcine.planning.governor_mavlink`: what each means and which stack takes it).
+ZOOM_TYPES: dict[str, int] = {
+    "range": mavlink.ZOOM_TYPE_RANGE,
+    "focal-length": mavlink.ZOOM_TYPE_FOCAL_LENGTH,
+    "hfov": mavlink.ZOOM_TYPE_HORIZONTAL_FOV,
+}
+DEFAULT_ZOOM_TYPE = "focal-length"
 
 #: The latest time a ``.tlog`` record holds [us since the epoch]: its 8-byte unsigned field.
 MAX_TIME_US = 2**64 - 1
@@ -74,21 +112,61 @@ def zoom_commands(
     return out
 
 
+def check_zoom_type(name: str, where: str = "--zoom-type") -> str:
+    """``name`` if it is one of :data:`ZOOM_TYPES`, else a ``ValueError`` naming ``where``."""
+    if name not in ZOOM_TYPES:
+        raise ValueError(f"{where}: unknown zoom type {name!r} (expected {', '.join(ZOOM_TYPES)})")
+    return name
+
+
+def zoom_value(focal_mm: float, camera: Camera, zoom_type: str) -> float:
+    """param2 of ``MAV_CMD_SET_CAMERA_ZOOM`` for a focal length ``focal_mm`` [mm] of ``camera``.
+
+    ``range``: 100 (f - f_min) / (f_max - f_min) [%], f clipped to the zoom range (0 for a
+    fixed lens); ``focal-length``: f [mm]; ``hfov``: 2 atan(W s_x / 2f) [deg].
+
+    >>> round(zoom_value(129.0, ZENMUSE_Z30, "range"), 6), zoom_value(4.3, ZENMUSE_Z30, "range")
+    (100.0, 0.0)
+    >>> round(zoom_value(40.0, ZENMUSE_Z30, "hfov"), 3)  # 5.568 mm wide sensor at 40 mm
+    7.963
+    """
+    kind = check_zoom_type(zoom_type, "zoom_type")
+    f_m = focal_mm * 1e-3
+    if kind == "focal-length":
+        return focal_mm
+    if kind == "hfov":
+        return math.degrees(2.0 * math.atan(camera.width_px * camera.pixel_width / (2.0 * f_m)))
+    span = camera.focal_max - camera.focal_min
+    if span <= 0:
+        return 0.0
+    return 100.0 * min(max((f_m - camera.focal_min) / span, 0.0), 1.0)
+
+
 def write_zoom_tlog(
     path: str | os.PathLike[str],
     commands: list[ZoomCommand],
     *,
+    camera: Camera = ZENMUSE_Z30,
+    zoom_type: str = DEFAULT_ZOOM_TYPE,
     target_system: int = 1,
     target_component: int = mavlink.MAV_COMP_ID_CAMERA,
 ) -> int:
-    """Write ``commands`` as ``COMMAND_LONG`` records of a ``.tlog`` (module docstring);
-    returns the number written."""
+    """Write ``commands`` as ``COMMAND_LONG`` records of a ``.tlog``; returns the number written.
+
+    Each is ``MAV_CMD_SET_CAMERA_ZOOM`` with param1 = ``ZOOM_TYPES[zoom_type]`` and param2 =
+    :func:`zoom_value` of its focal length for ``camera`` (``range``: percent of the camera's
+    zoom range, what ArduPilot takes; ``focal-length``: mm; ``hfov``: degrees), param3 = 0 (all
+    cameras), param4 and param7 NaN (reserved), sent by system 255 (a companion computer) to
+    ``target_system`` / ``target_component``. Records: 8-byte big-endian time [us since the
+    epoch], then the MAVLink 2 packet, as pymavlink's ``mavlogfile`` reads them.
+    """
+    kind = ZOOM_TYPES[check_zoom_type(zoom_type, "zoom_type")]
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         for c in commands:
             msg = mavlink.MAVLink_command_long_message(
                 target_system, target_component, mavlink.MAV_CMD_SET_CAMERA_ZOOM, 0,
-                float(mavlink.ZOOM_TYPE_FOCAL_LENGTH), float(c.focal_mm), 0.0, math.nan,
+                float(kind), zoom_value(c.focal_mm, camera, zoom_type), 0.0, math.nan,
                 0.0, 0.0, math.nan,
             )  # fmt: skip
             fh.write(struct.pack(">Q", c.time_us) + msg.pack(mav))

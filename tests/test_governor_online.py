@@ -53,7 +53,7 @@ def _online(
         policy=policy,
         config=CONFIGS[rule],
         sigma=sigma,
-        estimator=estimator,
+        q_estimator=estimator,
     )
     fps = CONFIGS[rule].fps
     out: list[GovernedShot] = []
@@ -86,7 +86,7 @@ def test_online_equals_batch_frame_for_frame(motion: MotionType, policy: str, ru
     focal = np.array([s.focal_length for s in online])
     np.testing.assert_allclose(focal, batch.focal[0], rtol=0, atol=1e-12)
     assert [s.shot.rank for s in online] == batch.shot[0].tolist()
-    p = np.array([s.p_failure for s in online])
+    p = np.array([s.p_fail for s in online])
     np.testing.assert_allclose(p, gi.p_failure(batch.focal)[0], rtol=1e-7, atol=1e-10)
     if policy == "smooth" and rule == "paper":
         # The clip makes the governor work: it leaves the close-up and zooms back in.
@@ -103,7 +103,7 @@ def test_online_equals_batch_for_every_estimator(estimator: str, policy: str, ru
     assert len(online) == batch.focal.shape[1]
     np.testing.assert_allclose([s.focal_length for s in online], batch.focal[0], rtol=0, atol=1e-12)
     assert [s.shot.rank for s in online] == batch.shot[0].tolist()
-    p = np.array([s.p_failure for s in online])
+    p = np.array([s.p_fail for s in online])
     np.testing.assert_allclose(p, gi.p_failure(batch.focal)[0], rtol=1e-7, atol=1e-10)
 
 
@@ -112,7 +112,7 @@ def test_online_equals_batch_with_uav_dynamics(motion: MotionType) -> None:
     online, batch, gi = _online(motion, "paper-m210", "smooth")
     np.testing.assert_allclose([s.focal_length for s in online], batch.focal[0], rtol=0, atol=1e-12)
     assert [s.shot.rank for s in online] == batch.shot[0].tolist()
-    p = np.array([s.p_failure for s in online])
+    p = np.array([s.p_fail for s in online])
     np.testing.assert_allclose(p, gi.p_failure(batch.focal)[0], rtol=1e-7, atol=1e-10)
 
 
@@ -130,17 +130,38 @@ def test_warmup_and_bad_arguments() -> None:
     mot = scenario("canopy").motion(MotionType.CHASE, 10.0)
     gov = ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot)
     first = gov.update(0.0, (0, 0, 0), (0.0, 0.0, 0.0))
-    assert first.reason == "warmup" and first.shot is ShotType.CU and math.isnan(first.p_failure)
+    assert first.reason == "warmup" and first.shot is ShotType.CU and math.isnan(first.p_fail)
     assert SHOT_TYPES.index(first.shot) == 5
     with pytest.raises(ValueError, match="oracle"):
         ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, policy="oracle")
     for name in ("causal", "kf-cv-ss", "kalman"):
         with pytest.raises(ValueError, match="kf-cv, kf-ca or polyfit-N"):
-            ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, estimator=name)
+            ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, q_estimator=name)
     with pytest.raises(ValueError, match="requested_shot"):
         ShotGovernor(ZENMUSE_Z30, 1.5, mot)
     with pytest.raises(ValueError, match="uav_noise"):
         ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, config=SimulationConfig(uav_noise="rule"))
+
+
+def test_old_names_warn_and_still_work() -> None:
+    # GovernedShot.p_failure and ShotGovernor(estimator=) were renamed in 0.2 to the monitor's
+    # names (Decision.p_fail, q_estimator=): aliases for one release, with a DeprecationWarning.
+    mot = scenario("canopy").motion(MotionType.CHASE, 10.0)
+    with pytest.warns(DeprecationWarning, match=r"estimator=.*use ShotGovernor\(q_estimator="):
+        old = ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, estimator="kf-ca")
+    new = ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, q_estimator="kf-ca")
+    with (
+        pytest.raises(ValueError, match="kf-cv, kf-ca or polyfit-N"),
+        pytest.warns(DeprecationWarning),
+    ):
+        ShotGovernor(ZENMUSE_Z30, ShotType.CU, mot, estimator="causal")
+    fixes = [(0.2 * k, 0.1 * k, 0.0) for k in range(40)]
+    for k, fix in enumerate(fixes):
+        a = old.update(k / 30, (0.0, -10.0, 10.0), fix)
+        b = new.update(k / 30, (0.0, -10.0, 10.0), fix)
+    assert a == b and a.reason != "warmup" and 0.0 <= a.p_fail <= 1.0
+    with pytest.warns(DeprecationWarning, match=r"GovernedShot\.p_failure is deprecated"):
+        assert a.p_failure == a.p_fail
 
 
 def test_rice_exceedance_is_exact_zero_or_one_far_from_the_circle() -> None:

@@ -133,7 +133,7 @@ def test_monitor_and_governor_judge_the_same_inputs_alike(case: str, estimator: 
     cfg = SimulationConfig(**settings) if settings else None
     governor = ShotGovernor(
         ZENMUSE_Z30, ShotType.CU, mot, policy="fixed", config=cfg, sigma=sc.sigma,
-        estimator=estimator,
+        q_estimator=estimator,
     )  # fmt: skip
     rng = np.random.default_rng(0)
     judged = 0
@@ -153,7 +153,7 @@ def test_monitor_and_governor_judge_the_same_inputs_alike(case: str, estimator: 
         assert dg.t == pytest.approx(dm.t, abs=1e-12)
         assert dg.focal_length == pytest.approx(min(max(dm.f_s, 0.0043), 0.129), rel=1e-12)
         # (P = 1 - the integral: in the far tail, rounding of 1 leaves ~1e-15 absolute.)
-        assert dg.p_failure == pytest.approx(dm.p_fail, rel=1e-9, abs=1e-14)
+        assert dg.p_fail == pytest.approx(dm.p_fail, rel=1e-9, abs=1e-14)
     assert judged > 200 and boxes > 100
 
 

@@ -71,3 +71,60 @@ def test_documented_api():
     f_s = uavcine.focal_length_for_coverage(0.85, 30.0, 1.0)
     assert float(f_s) == pytest.approx(0.85 * 1080 * 2.9e-6 * 30 / 2)
     assert uavcine.__version__ == "0.1.0"
+
+
+#: What an on-board engineer configures FeasibilityMonitor and ShotGovernor with (issue 21).
+ONBOARD = {
+    "FeasibilityMonitor", "Decision", "ShotGovernor", "GovernedShot", "Camera", "ZENMUSE_Z30",
+    "DJI_CAMERAS", "DjiCamera", "dji_camera", "radius_model", "TrackerModel", "tracker_model",
+    "AdaptiveRMax", "FixedRMax", "SimulationConfig", "tool_config", "Smoothness", "EnuFrame",
+}  # fmt: skip
+
+
+def test_the_onboard_building_blocks_are_exported():
+    assert set(uavcine.__all__) >= ONBOARD
+    from uavcine.loop.config import SimulationConfig
+    from uavcine.planning.governor_online import GovernedShot
+
+    assert uavcine.SimulationConfig is SimulationConfig and uavcine.GovernedShot is GovernedShot
+    kcf = uavcine.tracker_model("kcf")
+    assert isinstance(kcf, uavcine.TrackerModel) and uavcine.radius_model("kcf") == kcf
+    cam = uavcine.dji_camera("mavic_3").camera()
+    assert isinstance(cam, uavcine.Camera) and cam.focal_min < cam.focal_max
+    assert uavcine.tool_config().rule == "tracker"
+
+
+def _documented(obj):
+    yield obj
+    if isinstance(obj, type):
+        for name, member in vars(obj).items():
+            if not name.startswith("_") and (callable(member) or isinstance(member, property)):
+                yield member
+
+
+def test_public_docstrings_carry_their_own_text():
+    # help() shows an object's docstring, not its module's: "(module docstring)" sends the reader
+    # nowhere. Every public object and public method says what it needs to itself.
+    bad = [
+        f"{name}.{getattr(m, '__name__', '')}"
+        for name in uavcine.__all__
+        for m in _documented(getattr(uavcine, name))
+        if "module docstring" in (getattr(m, "__doc__", None) or "")
+    ]
+    assert bad == []
+
+
+def test_enu_frame_matches_pymap3d():
+    pymap3d = pytest.importorskip("pymap3d")
+    rng = np.random.default_rng(7)
+    for lat0, lon0, alt0 in ((45.0, 7.0, 200.0), (-33.9, 151.2, 0.0), (89.9, -179.9, 3000.0)):
+        frame = uavcine.EnuFrame(lat0, lon0, alt0)
+        lat = np.clip(lat0 + rng.normal(0, 0.02, 20), -90, 90)
+        lon = lon0 + rng.normal(0, 0.02, 20)
+        alt = alt0 + rng.normal(0, 50, 20)
+        ref = np.column_stack(pymap3d.geodetic2enu(lat, lon, alt, lat0, lon0, alt0, deg=True))
+        got = np.array([frame.enu(a, b, c) for a, b, c in zip(lat, lon, alt, strict=True)])
+        np.testing.assert_allclose(got, ref, atol=1e-6)  # 1 um over ~2 km
+    assert frame.enu(lat0, lon0, alt0) == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
+    with pytest.raises(ValueError, match="'lat_deg' must be in \\[-90, 90\\] degrees: 91"):
+        uavcine.EnuFrame(91.0, 0.0)

@@ -62,7 +62,10 @@ class SimulationConfig:
         The feasibility rule (:mod:`uavcine.model.feasibility`): the image offset from the centre
         at t + 1 (the paper), or the displacement since frame t that a tracker must follow.
     q_estimator : str
-        Reading of q_t (module docstring), or an estimator's name (:data:`QEstimator`).
+        How q_t (the target's deviation from uniform linear motion over the next frame) is
+        read: ``causal`` (v^_t - v^_{t-1}, what a drone knows at t), ``lookahead`` (from the
+        fix at t + 1) or ``oracle`` (the true position), the paper's readings; or an
+        estimator's name (``kf-cv``, ``kf-ca``, ``polyfit-N``: :data:`QEstimator`).
     ground_truth : {"geometric", "measured"}
         Which target position at t+1 the ground truth projects.
     exact_focal : bool

@@ -98,7 +98,17 @@ class FixedRMax:
 
 @dataclass(frozen=True, slots=True)
 class AdaptiveRMax:
-    """The paper's adaptive R_max = min(H/2, w k r), k the border factor (module docstring)."""
+    """The paper's adaptive search radius R_max = min(H/2, w k r) [px] (Section 5).
+
+    r = R_im / s_y is the ROI radius [px], ``w`` the tracker's search-region factor (1.5, the
+    padding of the original KCF) and k = clip((H/2 - r) / ((w - 1) r), 0, 1) the border factor:
+    the fraction of the search padding (w - 1) r that fits between the centred ROI's edge and
+    the nearer frame border (1 while it all fits, 0 once the ROI fills the frame height). With
+    w = 1.5 and coverages 0.30 / 0.675 / 0.85 on 1080 lines, R_max = 243 / 526.5 / 243 px.
+
+    >>> [float(AdaptiveRMax()(r, 1080)) for r in (162.0, 364.5, 459.0)]
+    [243.0, 526.5, 243.0]
+    """
 
     w: float = PAPER_W
 
@@ -126,8 +136,8 @@ class AdaptiveRMax:
 #: height (a fixed radius, the paper's w k r, or a tracker's calibrated reach).
 RMaxPolicy = FixedRMax | AdaptiveRMax | TrackerModel
 
-#: The rules (module docstring): the paper's offset from the centre, or the displacement a
-#: tracker must follow.
+#: The rules: ``paper``, the next image within R of the image centre (Eq 6), or ``tracker``,
+#: the image's displacement from the tracker's previous box within its reach R.
 RULES: tuple[str, ...] = ("paper", "tracker")
 
 

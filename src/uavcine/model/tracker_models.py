@@ -64,7 +64,14 @@ _COEFFICIENTS = ("slope", "intercept_px", "cap_px", "border_gain")
 
 @dataclass(frozen=True, slots=True)
 class TrackerModel:
-    """A tracker's reach between consecutive frames (module docstring), calibrated.
+    """A tracker's calibrated reach: how far the target's image may move between two frames.
+
+    reach(r, b) = min(slope r' + intercept, cap, border_gain b') / s [px of the camera], with r
+    the ROI radius (half its larger side) and b the distance from the ROI's centre to the
+    nearest frame border; primes are those lengths at the calibration resolution
+    (:data:`CALIBRATION_HEIGHT_PX` = 360 lines: s = 360 / the camera's height), because the
+    trackers were calibrated on 640 x 360 renders (``uavcine calibrate --write-models``; the
+    presets ship in ``uavcine/data/tracker_models.json``, :func:`tracker_model` reads one).
 
     Attributes
     ----------

@@ -56,6 +56,7 @@ from uavcine.model.shots import SHOT_TYPES, ShotType
 from uavcine.model.tracker_models import TrackerModel
 from uavcine.planning import policies as pol
 from uavcine.planning.governor import SHOT_EDGE_TOL, candidate_grid
+from uavcine.util.deprecation import warn_renamed
 from uavcine.util.validation import positive_float
 
 __all__ = ["ONLINE_POLICIES", "REASONS", "GovernedShot", "ShotGovernor", "tool_config"]
@@ -92,9 +93,11 @@ class GovernedShot(NamedTuple):
         The coverage it gives at the planned distance.
     shot : ShotType
         The shot type of that coverage.
-    p_failure : float
+    p_fail : float
         P(tracking failure) at ``focal_length`` under the estimator's Gaussian; nan in the
-        warm-up.
+        warm-up (the name of :attr:`uavcine.planning.decision.Decision.p_fail` and of the
+        timelines' ``p_fail`` column; ``p_failure``, its name before 0.2, is a deprecated
+        alias).
     reason : str
         One of :data:`REASONS`: ``requested`` (at the requested shot), ``risk`` (wider: the
         tighter level is not safe), ``hold`` (wider: the tighter level is safe but has not been
@@ -107,12 +110,34 @@ class GovernedShot(NamedTuple):
     focal_length: float
     coverage: float
     shot: ShotType
-    p_failure: float
+    p_fail: float
     reason: str
+
+    @property
+    def p_failure(self) -> float:
+        """Deprecated alias of :attr:`p_fail` (its name before 0.2; removed in 0.3)."""
+        warn_renamed("GovernedShot.p_failure", "GovernedShot.p_fail")
+        return self.p_fail
 
 
 class ShotGovernor:
-    """Frame-by-frame focal length for a requested shot (module docstring).
+    """Frame-by-frame focal length for a requested shot, as an on-board node picks it.
+
+    Each :meth:`update` takes frame t's fixes (the measured UAV and target positions in ENU
+    metres, the sigma the receiver reports, the tracker's box) and returns the
+    :class:`GovernedShot` of frame t + 1: the focal length to command, the shot it gives,
+    P(failure) there and why. Per update: the closed loop's placement (the target's predicted
+    position, the TCS heading, the motion's planned UAV position there); the estimator's
+    prediction and variance, scaled by (sigma_t / sigma)^2; per candidate coverage between the
+    requested shot and the widest, its focal length (clamped to the lens), the rule's radius
+    and P(failure | f); then the policy: ``fixed`` (always the requested shot),
+    ``fallback`` (the tightest shot level with f_s <= f_max), ``probabilistic`` (the tightest
+    with P(failure) <= ``alpha``) or ``smooth`` (that, held for ``smoothness.hold_s`` before
+    zooming back in, at a limited zoom rate). The defaults are the tools'
+    (:func:`tool_config`: the tracker-aware rule, KCF's reach, ``kf-cv``), as
+    :class:`~uavcine.planning.monitor.FeasibilityMonitor`'s; the first frames are
+    ``reason="warmup"`` (the requested shot). Equal to the batch governor frame for frame,
+    given the same fixes. Scalar, no numpy per update.
 
     Parameters
     ----------
@@ -132,9 +157,11 @@ class ShotGovernor:
         P(failure).
     sigma : float
         The per-axis sigma of the receivers the estimator assumes [m] (> 0).
-    estimator : str
+    q_estimator : str
         ``kf-cv`` (default, :data:`~uavcine.loop.params.TOOL_DEFAULTS`), ``kf-ca`` or
-        ``polyfit-N``: the batch governor's estimators with an on-line form that equals them.
+        ``polyfit-N``: the batch governor's estimators with an on-line form that equals them
+        (the monitor's keyword and the CLI's ``--q-estimator``; ``estimator=``, its name before
+        0.2, is a deprecated alias).
     smoothness : Smoothness
         The smooth policy's constraints.
     alpha : float, optional
@@ -174,24 +201,28 @@ class ShotGovernor:
         policy: str = "smooth",
         config: SimulationConfig | None = None,
         sigma: float = default("noise_sigma"),
-        estimator: str = TOOL_DEFAULTS["q_estimator"],
+        q_estimator: str = TOOL_DEFAULTS["q_estimator"],
         smoothness: pol.Smoothness = pol.Smoothness(),
         alpha: float | None = None,
+        estimator: str | None = None,
     ) -> None:
+        if estimator is not None:
+            warn_renamed("ShotGovernor(estimator=...)", "ShotGovernor(q_estimator=...)")
+            q_estimator = estimator
         if policy not in ONLINE_POLICIES:
             raise ValueError(
                 f"'policy' must be one of {', '.join(ONLINE_POLICIES)} on line (the oracle "
                 f"knows the next frame's ground truth): {policy!r}"
             )
         try:
-            par = online_parameters(estimator)
+            par = online_parameters(q_estimator)
         except ValueError:
             par = None
         if par is None or par.steady_state:
             raise ValueError(
-                "'estimator' must be kf-cv, kf-ca or polyfit-N on line (the paper's readings "
+                "'q_estimator' must be kf-cv, kf-ca or polyfit-N on line (the paper's readings "
                 f"have no Gaussian of their own here; -ss differs in its first second): "
-                f"{estimator!r}"
+                f"{q_estimator!r}"
             )
         cov = (
             requested_shot.coverage
@@ -215,7 +246,7 @@ class ShotGovernor:
         self._alpha = smoothness.alpha if alpha is None else float(alpha)
         self._sigma = positive_float(sigma, "sigma")
         self._dt = 1.0 / cfg.fps
-        est = make_online(estimator, cfg.fps, self._sigma)
+        est = make_online(q_estimator, cfg.fps, self._sigma)
         assert est is not None
         self._est: OnlineKalman | OnlinePolyfit = est
         # The UAV receiver's variance only where it does not cancel (the batch path's comment).
@@ -262,7 +293,7 @@ class ShotGovernor:
         sigma: float | None = None,
         box_offset_px: tuple[float, float] | None = None,
     ) -> GovernedShot:
-        """Take frame t's fixes and govern frame t + 1 (module docstring).
+        """Take frame t's fixes and return the shot to command at frame t + 1.
 
         Parameters
         ----------
@@ -277,6 +308,11 @@ class ShotGovernor:
             Rule ``tracker``: the tracker's box centre at frame t relative to the principal
             point [px], at the focal length this governor commanded for frame t; default the
             centre.
+
+        Returns
+        -------
+        GovernedShot
+            Frame t + 1's focal length [m], coverage, shot type, P(failure) and reason.
         """
         del uav_position  # the decision uses the setpoint (docstring)
         pe, pn, pu = target_position

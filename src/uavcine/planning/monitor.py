@@ -66,7 +66,19 @@ _REASONS = (("both", "tracker"), ("zoom", "ok"))  # [tracker_ok][zoom_ok]
 
 
 class FeasibilityMonitor:
-    """Frame-by-frame feasibility of one shot (module docstring).
+    """Frame-by-frame feasibility of one planned shot, as an on-board node decides it.
+
+    Each :meth:`update` takes frame t's measured UAV and target positions (ENU metres, e.g.
+    from :class:`uavcine.sources.geodesy.EnuFrame`) and returns the :class:`Decision` about
+    frame t + 1: the target's predicted position (uniform linear motion, ULM), the target-centred
+    frame (TCS) oriented by its course over ``heading_window_s``, the motion's planned UAV
+    position there (the decision judges the commanded shot; the measured UAV position gives
+    ``position_error`` only), q_t from ``q_estimator``, then f_s against f_max of ``rule``
+    (Eq 1 and Eq 6; the ``tracker`` rule judges the image's move from the tracker's previous
+    box, ``box_offset_px``) and P(failure) from the estimator's Gaussian. The six shot types are
+    judged too (``Decision.tightest``). The same decisions and P(failure) as the batch checker
+    (:func:`uavcine.check_plan`) given the same fixes, but the first frames, until the filter
+    has fixes and the target has moved, are ``reason="warmup"``. Scalar, no numpy per update.
 
     Parameters
     ----------
@@ -218,7 +230,7 @@ class FeasibilityMonitor:
         *,
         box_offset_px: tuple[float, float] | None = None,
     ) -> Decision:
-        """Take frame t's fixes and decide (module docstring).
+        """Take frame t's fixes and decide about frame t + 1 (``lookahead``: frame t).
 
         Parameters
         ----------

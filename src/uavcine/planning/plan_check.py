@@ -241,7 +241,9 @@ def check_plan(
     min_distance_m: float = DEFAULT_MIN_DISTANCE_M,
     govern: str | None = None,
 ) -> PlanCheck:
-    """Fly a plan in simulation and judge every frame (module docstring).
+    """Fly a plan in simulation; judge each frame's f_s against f_max, the lens and 6 shot types.
+
+    Infeasible frames form intervals per shot, each with a suggested fix.
 
     Parameters
     ----------

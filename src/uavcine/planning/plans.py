@@ -146,8 +146,11 @@ MAX_PLAN_FRAMES = 3_000_000
 
 
 class Plan(StrictModel):
-    """A cinematography plan (module docstring); build it with :func:`load_plan` or
-    :func:`parse_plan`."""
+    """A cinematography plan: the camera, the target (a track file, ``package:NAME`` for a
+    shipped one, or a synthetic rider), the noise and estimator settings, and the shots, each
+    ``{name, motion: {type, ...}, shot: CU | coverage: 0.7, start, duration}``. Build it with
+    :func:`load_plan` (a YAML or JSON file) or :func:`parse_plan`; ``uavcine plan-schema``
+    prints its JSON Schema."""
 
     model_config = ConfigDict(
         extra="forbid",

@@ -267,7 +267,9 @@ def test_help_lists_every_command_without_loading_them(capsys):
 
     code, out, err = run(capsys, "--help")
     assert (code, err) == (0, "")
-    listed = [line.split()[0] for line in out.split("Commands:")[1].splitlines() if line.strip()]
+    lines = out.split("Commands:")[1].splitlines()
+    # A command's line starts at the indent; its summary may wrap onto deeper-indented lines.
+    listed = [line.split()[0] for line in lines if line.startswith("  ") and line[2] != " "]
     assert listed == ["fmax", "shot", "focal", *LAZY_COMMANDS]
     assert "--debug" in out
 

@@ -109,6 +109,10 @@ def _typer_app(cls: type[TyperGroup] | None = None, completion: bool = False) ->
     )
 
 
+#: A summary length no command's first sentence reaches (click cuts longer ones with "...").
+_WHOLE = 10_000
+
+
 class _Placeholder(TyperCommand):
     """Stands for a lazy command in the group until it is used: has its name and help only."""
 
@@ -142,11 +146,13 @@ class _LazyGroup(TyperGroup):
 
     def format_commands(self, ctx: Any, formatter: Any) -> None:
         # As TyperGroup's, but from the placeholders: listing the commands imports none of them.
+        # Each summary whole (its first sentence), wrapped, never cut to "...": a summary cut
+        # at the terminal's width says half of what the command does, and in a pipe or a log
+        # there is no terminal to widen.
         commands = [(n, c) for n, c in self.commands.items() if not c.hidden]
         if commands:
-            limit = formatter.width - 6 - max(len(n) for n, _ in commands)
             with formatter.section("Commands"):
-                formatter.write_dl([(n, c.get_short_help_str(limit)) for n, c in commands])
+                formatter.write_dl([(n, c.get_short_help_str(_WHOLE)) for n, c in commands])
 
 
 def _load(name: str, lazy: LazyCommand) -> Any:

@@ -15,7 +15,8 @@ from __future__ import annotations
 import json
 import types
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any, NoReturn
 
 import typer
@@ -23,6 +24,7 @@ from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
 
 __all__ = [
     "JSON_HELP",
+    "OptionErrors",
     "PlainCommand",
     "UserError",
     "emit",
@@ -49,6 +51,37 @@ class UserError(Exception):
 def fail(message: str) -> NoReturn:
     """Stop the command with a one-line user error (exit code 2)."""
     raise UserError(message)
+
+
+class OptionErrors:
+    """The one-line errors of a command's options, reported all at once.
+
+    Each independent check runs in ``with errors.check():`` (a ``ValueError`` or
+    :class:`UserError` there is kept) or reports with :meth:`add`; :meth:`done` stops the
+    command with every message in one line (``"; "`` between them, exit code 2), so that a user
+    fixes all the options in one run. A check that needs an earlier one's value goes after
+    :meth:`done`.
+    """
+
+    def __init__(self) -> None:
+        self.messages: list[str] = []
+
+    @contextmanager
+    def check(self) -> Iterator[None]:
+        """Keep this block's ``ValueError`` / :class:`UserError` message and carry on."""
+        try:
+            yield
+        except (ValueError, UserError) as exc:
+            self.messages.append(str(exc))
+
+    def add(self, message: str) -> None:
+        """Keep ``message``, one line naming the option."""
+        self.messages.append(message)
+
+    def done(self) -> None:
+        """Stop with every message kept (exit code 2); nothing if there is none."""
+        if self.messages:
+            fail("; ".join(dict.fromkeys(self.messages)))
 
 
 #: What the command in progress says it keeps when Ctrl-C stops it (:func:`on_interrupt`).

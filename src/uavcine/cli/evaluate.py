@@ -21,7 +21,14 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-from uavcine.cli.common import JSON_HELP, fail, to_stdout, wide_console, write_result
+from uavcine.cli.common import (
+    JSON_HELP,
+    OptionErrors,
+    fail,
+    to_stdout,
+    wide_console,
+    write_result,
+)
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
 from uavcine.experiments.options import EVALUATION_GROUND_TRUTHS, check_evaluation_options
 from uavcine.loop.config import GroundTruth, SimulationConfig
@@ -180,18 +187,23 @@ def evaluate(
 ) -> None:
     """Reproduce Table 1: score the rule f_s <= f_max against the geometric ground truth."""
     with_tracker = ground_truth == "tracker"
+    errors = OptionErrors()  # every bad option in one message
     if ground_truth not in GROUND_TRUTH_CHOICES:
-        fail(f"--ground-truth must be one of {', '.join(GROUND_TRUTH_CHOICES)}: {ground_truth!r}")
+        choices = ", ".join(GROUND_TRUTH_CHOICES)
+        errors.add(f"--ground-truth must be one of {choices}: {ground_truth!r}")
     if governor is not None:
         from uavcine.planning.policies import POLICIES
 
         if governor not in POLICIES:  # before the evaluation, not after it
             names = ", ".join(POLICIES)
-            fail(f"--governor: unknown policy {governor!r} (expected one of: {names})")
+            errors.add(f"--governor: unknown policy {governor!r} (expected one of: {names})")
     if workers < 1:
-        fail(f"--workers must be >= 1: {workers}")
+        errors.add(f"--workers must be >= 1: {workers}")
     if video is not None and not with_tracker:
-        fail("--video needs --ground-truth tracker")
+        errors.add("--video needs --ground-truth tracker")
+    if fs is not None and fs not in FS_READINGS:
+        errors.add(f"--fs must be one of {', '.join(FS_READINGS)}: {fs!r}")
+    errors.done()
     if with_tracker:
         ensure("vision", "cv2")
     if with_tracker:
@@ -202,8 +214,6 @@ def evaluate(
         duration = tracked.duration_s if duration is None else duration
         clips_per_track = tracked.clips_per_track if clips_per_track is None else clips_per_track
         no_sweep = no_sweep or not tracked.sweep
-    if fs is not None and fs not in FS_READINGS:
-        fail(f"--fs must be one of {', '.join(FS_READINGS)}: {fs!r}")
     given = {
         "synthetic": synthetic,
         "duration_s": duration,

@@ -31,7 +31,14 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from uavcine.cli.common import JSON_HELP, fail, to_stdout, write_result, zoom_type_option
+from uavcine.cli.common import (
+    JSON_HELP,
+    OptionErrors,
+    fail,
+    to_stdout,
+    write_result,
+    zoom_type_option,
+)
 from uavcine.loop.params import TOOL_DEFAULTS
 from uavcine.planning.governor_mavlink import DEFAULT_ZOOM_TYPE, check_zoom_type
 from uavcine.util.extras import ensure
@@ -107,7 +114,7 @@ def govern(
     from uavcine.experiments.options import check_evaluation_options
     from uavcine.experiments.scenarios import SCENARIOS
     from uavcine.loop.config import SimulationConfig
-    from uavcine.loop.params import PARAMS, check, check_name
+    from uavcine.loop.params import PARAMS, check_all, check_name
     from uavcine.model.motions import MotionType
     from uavcine.model.shots import ShotType
     from uavcine.planning.policies import POLICIES
@@ -115,54 +122,56 @@ def govern(
     from uavcine.util.io import check_output_paths, deferred_renames, write_json, write_text
 
     names = scenarios or ["canopy"]
+    chosen = policies or list(POLICIES)
+    errors = OptionErrors()  # every bad option in one message
     for n in names:
         if n not in SCENARIOS:
-            fail(f"--scenario: unknown scenario {n!r} (expected one of: {', '.join(SCENARIOS)})")
-    chosen = policies or list(POLICIES)
+            known = ", ".join(SCENARIOS)
+            errors.add(f"--scenario: unknown scenario {n!r} (expected one of: {known})")
     for p in chosen:
         if p not in POLICIES:
-            fail(f"--policy: unknown policy {p!r} (expected one of: {', '.join(POLICIES)})")
+            errors.add(f"--policy: unknown policy {p!r} (expected one of: {', '.join(POLICIES)})")
     chosen = list(dict.fromkeys(["fixed", *chosen]))
-    try:
-        shot_type = ShotType.parse(shot)
-    except ValueError as exc:
-        fail(f"--shot: {exc}")
-    if shot_type.rank == 0:
-        fail("--shot: ELS is the widest shot: there is nothing to govern")
-    try:
+    with errors.check():
+        try:
+            shot_type = ShotType.parse(shot)
+        except ValueError as exc:
+            fail(f"--shot: {exc}")
+        if shot_type.rank == 0:
+            fail("--shot: ELS is the widest shot: there is nothing to govern")
+    with errors.check():
         motion_types = [MotionType.parse(m) for m in motions] if motions else None
+    with errors.check():
         # The schema's names and bounds (loop.params), and the one builder of the loop's config.
         given = {"rule": rule, "tracker": tracker, "synthetic": synthetic, "seed": seed}
         given["duration_s"] = duration
-        values = {k: check(k, v, where=PARAMS[k].flag) for k, v in given.items()}
+        values = check_all({k: (v, PARAMS[k].flag) for k, v in given.items()})
         if values["synthetic"] < 1:
             raise ValueError("--synthetic: govern needs at least one rider: 0")
-        if video is not None or tracker_truth:
-            video_tracker = check_name("opencv_tracker", video_tracker, where="--video-tracker")
         sim = SimulationConfig.from_params(values)
         check_evaluation_options({**values, "fps": sim.fps}, ground_truth="geometric")
-    except ValueError as exc:
-        fail(str(exc))
+    if video is not None or tracker_truth:
+        with errors.check():
+            video_tracker = check_name("opencv_tracker", video_tracker, where="--video-tracker")
     if mavlink is not None and mavlink.suffix.lower() != ".tlog":
-        fail(f"--mavlink: the file must end in .tlog: {mavlink}")
-    try:
+        errors.add(f"--mavlink: the file must end in .tlog: {mavlink}")
+    with errors.check():
         check_zoom_type(zoom_type)
-    except ValueError as exc:
-        fail(str(exc))
     if not 1 <= clip_riders <= 100:
-        fail(f"--clip-riders must be in [1, 100]: {clip_riders}")
-    if tracker_truth:
-        ensure("vision", "cv2")
-    if video is not None:
-        ensure("vision", "cv2")
-        if video.suffix.lower() not in (".mp4", ".gif"):
-            fail(f"--video: the file must end in .mp4 or .gif: {video}")
-    if not 2.0 <= clip_seconds <= 600.0:
-        fail(f"--clip-seconds must be in [2, 600] s: {clip_seconds}")
+        errors.add(f"--clip-riders must be in [1, 100]: {clip_riders}")
+    if video is not None and video.suffix.lower() not in (".mp4", ".gif"):
+        errors.add(f"--video: the file must end in .mp4 or .gif: {video}")
     from uavcine.planning.governor_mavlink import MAX_TIME_US
 
-    if not 0 <= start_us <= MAX_TIME_US - round(clip_seconds * 1e6):
-        fail(f"--start-us must be in [0, 2^64 - 1] us less the clip (a .tlog's time): {start_us}")
+    if not 2.0 <= clip_seconds <= 600.0:
+        errors.add(f"--clip-seconds must be in [2, 600] s: {clip_seconds}")
+    elif not 0 <= start_us <= MAX_TIME_US - round(clip_seconds * 1e6):
+        errors.add(
+            f"--start-us must be in [0, 2^64 - 1] us less the clip (a .tlog's time): {start_us}"
+        )
+    errors.done()
+    if tracker_truth or video is not None:
+        ensure("vision", "cv2")
     check_output_paths(  # before the scenarios' minutes, not after
         [("--json", json_out), ("--mavlink", mavlink), ("--video", video)]
         + [("--report", report / n) for n in REPORT_FILES if report is not None],

@@ -17,6 +17,7 @@ import typer
 
 from uavcine.cli.common import (
     JSON_HELP,
+    OptionErrors,
     estimator_options,
     q_estimator_option,
     rule_option,
@@ -25,7 +26,7 @@ from uavcine.cli.common import (
     write_result,
     zoom_type_option,
 )
-from uavcine.loop.params import PARAMS, TOOL_DEFAULTS, check
+from uavcine.loop.params import PARAMS, TOOL_DEFAULTS, check_all
 from uavcine.model.camera import DEFAULT_FPS, MAX_CROP_FACTOR, ZENMUSE_Z30, Camera
 from uavcine.model.shots import ShotType
 from uavcine.planning.governor_mavlink import (
@@ -224,38 +225,51 @@ def replay_command(
     ] = "gnss",
 ) -> None:
     """Replay a real flight frame by frame: the feasible shots, and a zoom over f_max (exit 1)."""
+    errors = OptionErrors()  # every bad option in one message
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
-        raise ValueError(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
+        errors.add(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
     if subject not in ("follow_target", "estimate"):
-        raise ValueError(f"--subject must be follow_target or estimate: {subject!r}")
+        errors.add(f"--subject must be follow_target or estimate: {subject!r}")
     try:
         shots = shot_list(shot)
     except ValueError as exc:
-        raise ValueError(f"--shot: {exc}") from None
+        errors.add(f"--shot: {exc}")
     if mavlink is not None and govern is None:
-        raise ValueError("--mavlink needs --govern POLICY")
-    check_zoom_type(zoom_type)
+        errors.add("--mavlink needs --govern POLICY")
+    with errors.check():
+        check_zoom_type(zoom_type)
     if govern_shot is not None and govern is None:
-        raise ValueError("--govern-shot needs --govern POLICY (it is the governed shot)")
+        errors.add("--govern-shot needs --govern POLICY (it is the governed shot)")
     if crop_factor is not None:
-        in_range(crop_factor, "--crop-factor", 0.0, MAX_CROP_FACTOR, lo_open=True)
+        with errors.check():
+            in_range(crop_factor, "--crop-factor", 0.0, MAX_CROP_FACTOR, lo_open=True)
+    with errors.check():
+        altitude = SubjectAltitude.parse(subject_altitude)
+    with errors.check():
+        chosen = estimator_options(rule=rule, tracker=tracker, q_estimator=q_estimator)
+    with errors.check():
+        in_range(offset, "--offset", -MAX_OFFSET_S, MAX_OFFSET_S)
+    with errors.check():
+        given = {"noise_sigma": (sigma, "--sigma"), "max_gap_s": (max_gap, "--max-gap")}
+        given["target_radius"] = (radius, "--radius")
+        given |= {"fps": (fps, "--fps")} if fps is not None else {}
+        numbers = check_all(given)
+    errors.done()
     try:
         requested = ShotType.parse(govern_shot) if govern_shot is not None else shots[-1]
     except ValueError as exc:
         raise ValueError(f"--govern-shot: {exc}") from None
     check_request(govern, requested, shots)  # before the replay's minutes, not after
-    altitude = SubjectAltitude.parse(subject_altitude)
-    chosen = estimator_options(rule=rule, tracker=tracker, q_estimator=q_estimator)
     options = ReplayOptions(
-        fps=check("fps", fps, where="--fps") if fps is not None else DEFAULT_FPS,
+        fps=numbers.get("fps", DEFAULT_FPS),
         offset_s=in_range(offset, "--offset", -MAX_OFFSET_S, MAX_OFFSET_S),
         shots=shots,
         q_estimator=str(chosen["q_estimator"]),
         rule=str(chosen["rule"]),
         tracker=str(chosen["tracker"]),
-        sigma=check("noise_sigma", sigma, where="--sigma"),
-        max_gap_s=check("max_gap_s", max_gap, where="--max-gap"),
-        target_radius=check("target_radius", radius, where="--radius"),
+        sigma=numbers["noise_sigma"],
+        max_gap_s=numbers["max_gap_s"],
+        target_radius=numbers["target_radius"],
         smoothing_s=smoothing,
         subject_altitude=altitude,
     )

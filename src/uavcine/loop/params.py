@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Mapping
+from contextlib import suppress
 from dataclasses import dataclass, field
 from functools import cache
 from typing import Annotated, Any, Literal
@@ -56,6 +57,7 @@ __all__ = [
     "Protocol",
     "bounded",
     "check",
+    "check_all",
     "check_name",
     "default",
     "is_filter",
@@ -407,11 +409,15 @@ class Protocol:
         explicit = {k: v for k, v in given.items() if v is not None}
         merged = {p.name: p.default for p in PARAMETERS} | dict(self.values) | explicit
         if self.heading_frames is not None and "heading_window_s" not in explicit:
-            merged["heading_window_s"] = self.heading_frames / float(check("fps", merged["fps"]))
-        return {
-            name: check(name, v, where=PARAMS[name].flag if name in explicit else self.name)
-            for name, v in merged.items()
-        }
+            with suppress(ValueError):  # a bad fps: check_all reports it
+                fps = float(check("fps", merged["fps"]))
+                merged["heading_window_s"] = self.heading_frames / fps
+        return check_all(
+            {
+                name: (v, PARAMS[name].flag if name in explicit else self.name)
+                for name, v in merged.items()
+            }
+        )
 
 
 #: The protocols ``--protocol`` names. ``uavcine`` is this project's (the defaults);
@@ -457,6 +463,27 @@ def default(name: str) -> Any:
 @cache
 def _adapter(name: str) -> TypeAdapter[Any]:
     return TypeAdapter(PARAMS[name].annotation)
+
+
+def check_all(items: Mapping[str, tuple[object, str | None]]) -> dict[str, Any]:
+    """:func:`check` of every ``name: (value, where)``: the checked values, or one
+    ``ValueError`` that names every bad one (``"; "`` between them), so that a user fixes all
+    the options of a command in one run.
+
+    >>> check_all({"fps": (-1, "--fps"), "seed": (1.5, "--seed"), "synthetic": (2, None)})
+    Traceback (most recent call last):
+    ValueError: --fps: must be in (0, 1000]: -1.0; --seed: must be an integer: 1.5
+    """
+    out: dict[str, Any] = {}
+    errors: list[str] = []
+    for name, (value, where) in items.items():
+        try:
+            out[name] = check(name, value, where=where)
+        except ValueError as exc:
+            errors.append(str(exc))
+    if errors:
+        raise ValueError("; ".join(errors))
+    return out
 
 
 def check_name(kind: str, value: object, *, where: str) -> str:

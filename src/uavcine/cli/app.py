@@ -77,6 +77,10 @@ LAZY_COMMANDS: Mapping[str, LazyCommand] = {
     "examples": LazyCommand(
         "uavcine.cli.examples", "Copy the example plans and sweeps into a folder (or list them)."
     ),
+    "docs": LazyCommand(
+        "uavcine.cli.docs",
+        "List, print or locate the documentation shipped with uavcine (offline, this version).",
+    ),
     "govern": LazyCommand(
         "uavcine.cli.govern",
         "Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute.",

@@ -47,6 +47,7 @@ from uavcine.planning.replay_govern import (
 from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
 from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import missing_subject
+from uavcine.sources.shipped import resolve_shipped
 from uavcine.sources.srt import DEFAULT_DJI_CAMERA, DJI_CAMERAS, dji_camera
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S
 from uavcine.util.io import check_output_paths, deferred_renames, write_table
@@ -134,14 +135,18 @@ def run_replay(
 
 def replay_command(
     flight: Annotated[
-        Path, typer.Argument(help="Drone log: PX4 .ulg, ArduPilot .bin, .tlog, DJI .SRT.")
+        Path,
+        typer.Argument(
+            help="Drone log: PX4 .ulg, ArduPilot .bin, .tlog, DJI .SRT; package:NAME for one "
+            "shipped with uavcine (package:mavic_pro.SRT)."
+        ),
     ],
     target: Annotated[
         Path | None,
         typer.Option(
             "--target",
-            help="Subject's own track (FIT, GPX, CSV, NMEA) [default: the "
-            "log's follow-target topic].",
+            help="Subject's own track (FIT, GPX, CSV, NMEA; package:NAME for a shipped one) "
+            "[default: the log's follow-target topic].",
         ),
     ] = None,
     subject: Annotated[
@@ -226,6 +231,11 @@ def replay_command(
 ) -> None:
     """Replay a real flight frame by frame: the feasible shots, and a zoom over f_max (exit 1)."""
     errors = OptionErrors()  # every bad option in one message
+    with errors.check():
+        flight = resolve_shipped(flight, "flightlogs", where="FLIGHT")
+    if target is not None:
+        with errors.check():
+            target = resolve_shipped(target, "tracks", where="--target")
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
         errors.add(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
     if subject not in ("follow_target", "estimate"):

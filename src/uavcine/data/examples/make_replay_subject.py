@@ -1,13 +1,14 @@
-"""Write examples/replay-subject.gpx: the synthetic subject of the replay demo (docs/replay.md).
+"""Write replay-subject.gpx beside this script: the synthetic subject of the replay demo.
 
-The drone is real: src/uavcine/data/flightlogs/mavic_pro.SRT, a DJI Mavic Pro's telemetry (one fix
+The drone is real: the shipped package:mavic_pro.SRT, a DJI Mavic Pro's telemetry (one fix
 per second over 467 s, Mackay, Australia, 2017-08-05). The subject is NOT real: nobody's track was
 recorded with that flight. We assume a subject on the ground that leads the drone along its own
 ground track by LEAD_S seconds (what a follow-me flight looks like from above), plus a steady
 sideways offset of SIDE_M metres, and write it as a GPX track with the SRT's UTC times, as a
-rider's watch would. Run from the repository root:
+rider's watch would. Run it wherever ``uavcine examples DIR`` copied it (or in a clone's
+``examples/``):
 
-    .venv/bin/python examples/make_replay_subject.py
+    python DIR/make_replay_subject.py
 """
 
 from __future__ import annotations
@@ -19,13 +20,13 @@ import gpxpy.gpx
 import numpy as np
 import pymap3d
 
+from uavcine.sources.shipped import resolve_shipped
 from uavcine.sources.srt import read_srt
 
 LEAD_S = 6.0  # the subject is where the drone will be 6 s later
 SIDE_M = 8.0  # and 8 m to the east of that point
-ROOT = Path(__file__).resolve().parent.parent
-FLIGHT = ROOT / "src" / "uavcine" / "data" / "flightlogs" / "mavic_pro.SRT"
-OUT = ROOT / "examples" / "replay-subject.gpx"
+FLIGHT = resolve_shipped("package:mavic_pro.SRT", "flightlogs", where="FLIGHT")
+OUT = Path(__file__).resolve().parent / "replay-subject.gpx"
 
 
 def main() -> None:

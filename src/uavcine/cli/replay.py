@@ -45,6 +45,7 @@ from uavcine.planning.replay_govern import (
     zoom_schedule,
 )
 from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
+from uavcine.sources.camera_zoom import recorded_focal
 from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import missing_subject
 from uavcine.sources.shipped import resolve_shipped
@@ -110,6 +111,10 @@ def run_replay(
         check_zoom_camera(cam)
     rate = log.frame_rate_hz
     notes, assumed = [], []
+    focal, how = recorded_focal(log, cam)  # a MAVLink zoom level or field of view, as f
+    if how is not None:
+        log = dataclasses.replace(log, focal_m=focal)
+        notes.append(how)
     if rate is not None and not fps_given:
         opt = dataclasses.replace(opt, fps=rate)
         notes.append(f"frame rate {rate:g} Hz: the SRT's own timing (--fps not given)")

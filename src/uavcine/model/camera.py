@@ -10,11 +10,22 @@ then needs f_s = 0.85 * 1080 * 2.9 um * 30 / 2 = 40 mm (Eq 14), well inside the 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from uavcine.util.validation import positive_float
 
-__all__ = ["DEFAULT_FPS", "MAX_CROP_FACTOR", "MAX_FPS", "ZENMUSE_Z30", "Camera"]
+__all__ = [
+    "DEFAULT_FPS",
+    "MAX_CROP_FACTOR",
+    "MAX_FPS",
+    "ZENMUSE_Z30",
+    "Camera",
+    "focal_for_horizontal_fov",
+    "focal_for_zoom_percent",
+    "horizontal_fov_deg",
+    "zoom_percent",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +74,11 @@ class Camera:
         """(W, H) [px]."""
         return (self.width_px, self.height_px)
 
+    @property
+    def sensor_width(self) -> float:
+        """W s_x: the width of the sensor area the video uses [m]."""
+        return self.width_px * self.pixel_width
+
 
 #: The video frame rate F [Hz] of the paper's evaluation, the default of every tool (video at
 #: 30 fps; uavcine.loop.params builds its parameter table from it).
@@ -85,3 +101,48 @@ ZENMUSE_Z30 = Camera(
     focal_max=129e-3,
     name="DJI Zenmuse Z30 (1/2.8in CMOS, 4.3-129 mm, 1920x1080)",
 )
+
+
+# --- the zoom as flight stacks state it ----------------------------------------------------------
+# MAVLink states a zoom as a percentage of the lens's range (MAV_CMD_SET_CAMERA_ZOOM with
+# ZOOM_TYPE_RANGE; CAMERA_SETTINGS.zoomLevel) or as a horizontal field of view (ZOOM_TYPE_
+# HORIZONTAL_FOV; CAMERA_FOV_STATUS.hfov). The governor's commands and the replay's reading of a
+# log both convert through these four, one owner for each mapping. The percentage is taken linear
+# in the focal length (in the optical zoom factor f / f_min): a camera with another mapping needs
+# its own table.
+
+
+def zoom_percent(focal: float, camera: Camera) -> float:
+    """100 (f - f_min) / (f_max - f_min) [%] of ``focal`` [m], clipped to [0, 100]; 0 for a
+    fixed lens.
+
+    >>> zoom_percent(0.129, ZENMUSE_Z30), zoom_percent(0.0043, ZENMUSE_Z30)
+    (100.0, 0.0)
+    """
+    span = camera.focal_max - camera.focal_min
+    if span <= 0:
+        return 0.0
+    return 100.0 * min(max((focal - camera.focal_min) / span, 0.0), 1.0)
+
+
+def focal_for_zoom_percent(percent: float, camera: Camera) -> float:
+    """The focal length [m] at ``percent`` of the zoom range (clipped to [0, 100]): the inverse
+    of :func:`zoom_percent`."""
+    p = min(max(float(percent), 0.0), 100.0)
+    return camera.focal_min + p / 100.0 * (camera.focal_max - camera.focal_min)
+
+
+def horizontal_fov_deg(focal: float, sensor_width: float) -> float:
+    """2 atan(w / 2f) [deg]: the horizontal field of view of a pinhole camera of sensor width
+    ``sensor_width`` (W s_x) [m] at ``focal`` [m]."""
+    return math.degrees(2.0 * math.atan(sensor_width / (2.0 * focal)))
+
+
+def focal_for_horizontal_fov(hfov_deg: float, sensor_width: float) -> float:
+    """w / (2 tan(hfov / 2)) [m]: the inverse of :func:`horizontal_fov_deg`.
+
+    >>> w = ZENMUSE_Z30.width_px * ZENMUSE_Z30.pixel_width
+    >>> round(focal_for_horizontal_fov(horizontal_fov_deg(0.04, w), w), 12)
+    0.04
+    """
+    return sensor_width / (2.0 * math.tan(math.radians(hfov_deg) / 2.0))

@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pymavlink.dialects.v20 import common as mavlink  # type: ignore[import-untyped]
 
-from uavcine.model.camera import ZENMUSE_Z30, Camera
+from uavcine.model.camera import ZENMUSE_Z30, Camera, horizontal_fov_deg, zoom_percent
 from uavcine.util.io import atomic_path
 
 __all__ = [
@@ -131,15 +131,11 @@ def zoom_value(focal_mm: float, camera: Camera, zoom_type: str) -> float:
     7.963
     """
     kind = check_zoom_type(zoom_type, "zoom_type")
-    f_m = focal_mm * 1e-3
     if kind == "focal-length":
         return focal_mm
     if kind == "hfov":
-        return math.degrees(2.0 * math.atan(camera.width_px * camera.pixel_width / (2.0 * f_m)))
-    span = camera.focal_max - camera.focal_min
-    if span <= 0:
-        return 0.0
-    return 100.0 * min(max((f_m - camera.focal_min) / span, 0.0), 1.0)
+        return horizontal_fov_deg(focal_mm * 1e-3, camera.sensor_width)
+    return zoom_percent(focal_mm * 1e-3, camera)
 
 
 def write_zoom_tlog(

@@ -210,6 +210,13 @@ class FlightLog:
         Gimbal attitude: a quaternion (w, x, y, z) or angles [rad], if logged.
     focal_m : Series or None
         The real focal length used [m], one column ``focal_m``, if logged.
+    zoom : Series or None
+        The zoom where the log states it otherwise (MAVLink): one column ``hfov_deg``
+        (``CAMERA_FOV_STATUS.hfov`` [deg]) or ``zoom_pct`` (``CAMERA_SETTINGS.zoomLevel``, percent
+        of the lens's range), if logged; :func:`uavcine.sources.camera_zoom.recorded_focal` turns
+        it into ``focal_m`` for a camera.
+    sensor_width_m : float or None
+        The sensor width the log states (``CAMERA_INFORMATION.sensor_size_h``) [m], if any.
     utc_offset_s : float or None
         Unix time [s] = log time + this; None when the file does not know UTC.
     notes : tuple of str
@@ -230,6 +237,8 @@ class FlightLog:
     subject_estimate: Fixes | None = None
     gimbal: Series | None = None
     focal_m: Series | None = None
+    zoom: Series | None = None
+    sensor_width_m: float | None = None
     utc_offset_s: float | None = None
     notes: tuple[str, ...] = field(default=())
     segments: tuple[tuple[float, float], ...] = field(default=())

@@ -13,8 +13,12 @@ Read from the log:
 * **the mount**: DataFlash ``MNT`` (roll, pitch, yaw [deg], the attitude reached when logged, else
   the demanded one), telemetry ``MOUNT_STATUS`` (``pointing_a/b/c``: pitch, roll, yaw in
   centidegrees); stored as angles [rad] (roll, pitch, yaw);
-* **the zoom**: neither format logs the focal length used (MAVLink ``CAMERA_SETTINGS`` has a zoom
-  level in percent of the lens's range, not a focal length), so it is not read.
+* **the zoom**: neither format logs the focal length used. A telemetry log may hold what MAVLink
+  states instead: ``CAMERA_FOV_STATUS.hfov`` (the horizontal field of view [deg], preferred),
+  else ``CAMERA_SETTINGS.zoomLevel`` (percent of the lens's range; NaN: unknown), with
+  ``CAMERA_INFORMATION.sensor_size_h`` [mm]; they are kept as ``FlightLog.zoom`` and
+  ``sensor_width_m``, and the replay converts them for its camera
+  (:mod:`uavcine.sources.camera_zoom`). DataFlash zoom is not read.
 
 Times: a DataFlash log's clock is ``TimeUS`` [us since boot]; UTC from the GPS week and
 milliseconds (``GWk``, ``GMS``; GPS time is UTC + 18 s since 2017). A tlog stamps every message
@@ -56,6 +60,9 @@ _TLOG_TYPES = (
     "GPS_RAW_INT",
     "FOLLOW_TARGET",
     "MOUNT_STATUS",
+    "CAMERA_FOV_STATUS",
+    "CAMERA_SETTINGS",
+    "CAMERA_INFORMATION",
 )
 
 
@@ -194,16 +201,43 @@ def read_tlog(path: str | Path) -> FlightLog:
             dtype=np.float64,
         )
         gimbal = _angles(t, np.radians(ang / 100.0), "MOUNT_STATUS")
-    notes.append("no focal length recorded (MAVLink telemetry logs none)")
+    zoom = _tlog_zoom(rows["CAMERA_FOV_STATUS"], "hfov", "hfov_deg", "CAMERA_FOV_STATUS")
+    if zoom is None:
+        zoom = _tlog_zoom(rows["CAMERA_SETTINGS"], "zoomLevel", "zoom_pct", "CAMERA_SETTINGS")
+    widths = [m.sensor_size_h for _, m in rows["CAMERA_INFORMATION"] if m.sensor_size_h > 0]
+    sensor = float(widths[-1]) * 1e-3 if widths else None
+    if zoom is None:
+        notes.append("no zoom recorded (no CAMERA_FOV_STATUS.hfov, no CAMERA_SETTINGS.zoomLevel)")
+    else:
+        notes.append(f"zoom from {zoom.source} ({len(zoom.time_s)} messages)")
     return FlightLog(
         path=file,
         format="MAVLink telemetry log",
         vehicle=vehicle,
         subject=subject,
         gimbal=gimbal,
+        zoom=zoom,
+        sensor_width_m=sensor,
         utc_offset_s=0.0,
         notes=tuple(notes),
     )
+
+
+def _tlog_zoom(
+    rows: list[tuple[float, Any]], field: str, column: str, source: str
+) -> Series | None:
+    """One field of a camera message as a series, its unknown (NaN) and out-of-range samples
+    dropped (hfov in (0, 180) deg, zoomLevel in [0, 100] %)."""
+    if not rows:
+        return None
+    t = np.array([t for t, _ in rows], dtype=np.float64)
+    v = np.array([getattr(m, field) for _, m in rows], dtype=np.float64)
+    ok = np.isfinite(t) & np.isfinite(v)
+    ok &= (v > 0) & (v < 180) if column == "hfov_deg" else (v >= 0) & (v <= 100)
+    if not ok.any():
+        return None
+    order = np.argsort(t[ok], kind="stable")
+    return Series(t[ok][order], v[ok][order][:, None], (column,), column.split("_")[-1], source)
 
 
 def _messages(log: Any, types: Iterable[str]) -> Iterable[Any]:

@@ -79,7 +79,8 @@ WIDE = 0.3
 def disk_exceedance_one(
     m1: float, m2: float, c11: float, c12: float, c22: float, radius: float
 ) -> float:
-    """P(|X| > R) for X ~ N((m1, m2), [[c11, c12], [c12, c22]]), one frame (module docstring).
+    """P(|X| > R) for X ~ N((m1, m2), [[c11, c12], [c12, c22]]), one frame: the chance a
+    Gaussian image offset leaves the disk of radius R (the on-board P(failure)).
 
     Units are any, but the same for all: [px, px^2, px], or per metre of focal length
     [px/m, px^2/m^2, px/m] (what counts is the ratio). R <= 0 (or nan) gives 1; a degenerate

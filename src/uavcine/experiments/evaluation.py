@@ -361,7 +361,8 @@ def run_evaluation(
     *,
     progress: Callable[[int, int], None] | None = None,
 ) -> EvaluationResult:
-    """Run the whole protocol (see the module docstring).
+    """Run the whole protocol: the clips through the closed loop, the rule scored against the
+    ground truth per motion x shot cell, the readings of q_t and the noise sweep (Table 1).
 
     Parameters
     ----------

@@ -62,7 +62,8 @@ class ScenarioDraw:
 
 @dataclass(frozen=True, slots=True)
 class Scenario:
-    """A named scenario (module docstring).
+    """A named scenario: synthetic riders, a receiver whose sigma changes over the clip (it
+    reports it), the motions to fly; :meth:`draw` makes the clips.
 
     Attributes
     ----------

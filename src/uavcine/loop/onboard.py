@@ -239,7 +239,8 @@ def image_gaussian(
 
 
 class Placement:
-    """The closed loop's placement, one fix at a time (module docstring).
+    """The closed loop's placement, one fix at a time: the ULM prediction p^_{t+1}, the TCS
+    heading over the course window, the motion's planned UAV position and the look-at gimbal.
 
     After :meth:`observe` with frame t's fix: ``step`` (t counted from the first fix),
     ``velocity`` v^_t (None at the first fix), ``velocity_prev`` v^_{t-1} (None before the

@@ -63,8 +63,9 @@ __all__ = [
     "zoom_value",
 ]
 
-#: ``--zoom-type`` names -> MAVLink ``CAMERA_ZOOM_TYPE`` (module docstring of
-#: :mod:`uavcine.planning.governor_mavlink`: what each means and which stack takes it).
+#: ``--zoom-type`` names -> MAVLink ``CAMERA_ZOOM_TYPE``: ``range`` percent of the lens's zoom
+#: range (what ArduPilot takes), ``focal-length`` millimetres, ``hfov`` horizontal field of view
+#: in degrees.
 ZOOM_TYPES: dict[str, int] = {
     "range": mavlink.ZOOM_TYPE_RANGE,
     "focal-length": mavlink.ZOOM_TYPE_FOCAL_LENGTH,

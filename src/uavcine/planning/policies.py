@@ -208,7 +208,10 @@ def smooth(
     s: Smoothness,
     fps: float,
 ) -> FloatArray:
-    """The smooth policy (module docstring), (C, M); ``p_levels`` (C, M, L) P(failure) per
+    """The smooth policy's coverage per clip and frame, (C, M): zoom out at once when the
+    current level's P(failure) exceeds alpha, zoom in one level at a time after the tighter
+    level has been safe for ``hold_s`` and the shot has lasted ``min_shot_s``, at the rates of
+    :class:`Smoothness`. ``p_levels`` (C, M, L) P(failure) per
     level, ``step_in``/``step_out`` (M,) from :func:`coverage_steps`. Starts at the requested
     shot."""
     lv = tuple(float(v) for v in levels)
@@ -232,7 +235,8 @@ def oracle(
     s: Smoothness,
     fps: float,
 ) -> FloatArray:
-    """The oracle (module docstring), (C, M); ``fail_levels`` (C, M, L) the ground truth.
+    """The oracle's coverage per clip and frame, (C, M): the tightest level the next frame's
+    ground truth holds, under the smooth policy's constraints; ``fail_levels`` (C, M, L).
 
     The cap per frame is the tightest level whose next frame holds; a zoom-out is held for
     ``min_shot_s`` (a sliding minimum of the cap over the frames that follow it), and the

@@ -251,7 +251,7 @@ def replay(
     subject_clock: str = "log",
     options: ReplayOptions | None = None,
 ) -> Replay:
-    """Replay a flight against the subject's fixes (module docstring).
+    """Replay a flight against the subject's fixes, judged frame by frame as the closed loop.
 
     Parameters
     ----------

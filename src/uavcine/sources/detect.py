@@ -32,7 +32,7 @@ _SRT_HINT = re.compile(r"-->|\[latitude|\[longt?itude|GPS\s*\(|focal_len|SrtCnt|
 
 
 def detect_format(path: str | Path) -> str:
-    """One of :data:`FLIGHT_FORMATS` for the file, from its content (module docstring).
+    """One of :data:`FLIGHT_FORMATS` for the file, from its content (not its name).
 
     Raises
     ------
@@ -81,7 +81,7 @@ def detect_format(path: str | Path) -> str:
 def read_flight(
     path: str | Path, *, camera: str | None = None, crop_factor: float | None = None
 ) -> FlightLog:
-    """Read a drone's flight log of any supported format (module docstring).
+    """Read a flight log of any supported format (.ulg, .bin, .tlog, .SRT, NMEA), by content.
 
     Parameters
     ----------

@@ -99,7 +99,7 @@ def _flush_c_stdio() -> None:
 
 
 def read_dataflash(path: str | Path) -> FlightLog:
-    """Read an ArduPilot DataFlash ``.bin`` log (module docstring).
+    """Read an ArduPilot DataFlash ``.bin`` log: ``POS`` (else ``GPS``), ``FOLL``, ``MNT``, UTC.
 
     Raises
     ------
@@ -148,7 +148,7 @@ def read_dataflash(path: str | Path) -> FlightLog:
 
 
 def read_tlog(path: str | Path) -> FlightLog:
-    """Read a MAVLink telemetry log ``.tlog`` (module docstring).
+    """Read a MAVLink ``.tlog``: drone and subject fixes, the mount and the camera's zoom.
 
     Raises
     ------

@@ -52,7 +52,7 @@ def looks_like_nmea(path: str | Path, *, lines: int = 20) -> bool:
 
 
 def read_nmea(path: str | Path) -> list[RawTrack]:
-    """Read an NMEA 0183 log as one track (module docstring).
+    """Read an NMEA 0183 log (GGA, RMC, GLL sentences) as one track.
 
     Raises
     ------

@@ -138,7 +138,7 @@ _LON_KEYS = ("longitude", "longtitude", "lon")
 def read_srt(
     path: str | Path, *, camera: str | None = None, crop_factor: float | None = None
 ) -> FlightLog:
-    """Read a DJI ``.SRT`` file (module docstring).
+    """Read a DJI ``.SRT`` telemetry file: fixes, home point, gimbal, focal_len per block.
 
     Parameters
     ----------

@@ -60,7 +60,7 @@ _US = 1e-6
 
 
 def read_ulog(path: str | Path) -> FlightLog:
-    """Read a PX4 ULog file (module docstring).
+    """Read a PX4 ULog: the drone's position, ``follow_target`` (and its estimate), the gimbal.
 
     Raises
     ------

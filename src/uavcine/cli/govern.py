@@ -5,7 +5,8 @@ Usage::
     uavcine govern [--scenario canopy ...] [--policy smooth ...] [--shot CU] [--motion chase ...]
                    [--synthetic 6] [--duration 60] [--seed 0] [--rule tracker] [--tracker kcf]
                    [--report DIR] [--json PATH]
-                   [--mavlink OUT.tlog] [--video OUT.mp4|gif] [--clip-seconds 10] [--start-us T]
+                   [--mavlink OUT.tlog [--zoom-type range|focal-length|hfov]]
+                   [--video OUT.mp4|gif] [--clip-seconds 10] [--start-us T]
 
 Runs :func:`uavcine.report.governor.run_scenarios` (every policy on one closed loop per cell,
 the geometric ground truth; the rule and radius model default to the tools'
@@ -21,8 +22,9 @@ results in sentences first, saying plainly where a policy lost the subject more 
 first motion, ``--clip-seconds`` long, under ``--video-policy`` (by default the one policy
 ``--policy`` names, else ``smooth``, the recommended one), which the messages and the page name.
 ``--mavlink OUT.tlog`` writes its zoom schedule as
-``MAV_CMD_SET_CAMERA_ZOOM`` (``ZOOM_TYPE_FOCAL_LENGTH``) commands
-(:mod:`uavcine.planning.governor_mavlink`), timed from ``--start-us``; ``--video`` renders fixed
+``MAV_CMD_SET_CAMERA_ZOOM`` commands (``--zoom-type``: ``ZOOM_TYPE_RANGE`` for ArduPilot,
+``ZOOM_TYPE_FOCAL_LENGTH`` by default, ``ZOOM_TYPE_HORIZONTAL_FOV``;
+:mod:`uavcine.planning.governor_mavlink`), timed from ``--start-us``; ``--video`` renders fixed
 beside governed with a real tracker's box (``--video-tracker``, KCF; the ``vision`` extra).
 """
 
@@ -33,8 +35,16 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from uavcine.cli.common import JSON_HELP, fail, to_stdout, write_result
+from uavcine.cli.common import (
+    JSON_HELP,
+    OptionErrors,
+    fail,
+    to_stdout,
+    write_result,
+    zoom_type_option,
+)
 from uavcine.loop.params import TOOL_DEFAULTS
+from uavcine.planning.governor_mavlink import DEFAULT_ZOOM_TYPE, check_zoom_type
 from uavcine.util.extras import ensure
 
 if TYPE_CHECKING:
@@ -91,6 +101,7 @@ def govern(
     video: Annotated[
         Path | None, typer.Option(help="Write one clip, fixed beside governed (.mp4 or .gif).")
     ] = None,
+    zoom_type: Annotated[str, zoom_type_option()] = DEFAULT_ZOOM_TYPE,
     clip_seconds: Annotated[
         float, typer.Option(help="Length of the --mavlink / --video clip [s].")
     ] = 10.0,
@@ -118,7 +129,7 @@ def govern(
     from uavcine.experiments.options import check_evaluation_options
     from uavcine.experiments.scenarios import SCENARIOS
     from uavcine.loop.config import SimulationConfig
-    from uavcine.loop.params import PARAMS, check, check_name
+    from uavcine.loop.params import PARAMS, check_all, check_name
     from uavcine.model.motions import MotionType
     from uavcine.model.shots import ShotType
     from uavcine.planning.policies import POLICIES
@@ -131,15 +142,17 @@ def govern(
     from uavcine.util.io import check_output_paths, deferred_renames
 
     names = scenarios or ["canopy"]
+    chosen = policies or list(POLICIES)
+    errors = OptionErrors()  # every bad option in one message
     for n in names:
         if n not in SCENARIOS:
-            fail(f"--scenario: unknown scenario {n!r} (expected one of: {', '.join(SCENARIOS)})")
-    chosen = policies or list(POLICIES)
+            known = ", ".join(SCENARIOS)
+            errors.add(f"--scenario: unknown scenario {n!r} (expected one of: {known})")
     for p in chosen:
         if p not in POLICIES:
-            fail(f"--policy: unknown policy {p!r} (expected one of: {', '.join(POLICIES)})")
+            errors.add(f"--policy: unknown policy {p!r} (expected one of: {', '.join(POLICIES)})")
     if video_policy is not None and video_policy not in POLICIES:
-        fail(
+        errors.add(
             f"--video-policy: unknown policy {video_policy!r} (expected one of: "
             f"{', '.join(POLICIES)})"
         )
@@ -148,42 +161,46 @@ def govern(
         requested_policies[0] if len(set(requested_policies)) == 1 else RECOMMENDED_POLICY
     )
     chosen = list(dict.fromkeys(["fixed", *chosen]))
-    try:
-        shot_type = ShotType.parse(shot)
-    except ValueError as exc:
-        fail(f"--shot: {exc}")
-    if shot_type.rank == 0:
-        fail("--shot: ELS is the widest shot: there is nothing to govern")
-    try:
+    with errors.check():
+        try:
+            shot_type = ShotType.parse(shot)
+        except ValueError as exc:
+            fail(f"--shot: {exc}")
+        if shot_type.rank == 0:
+            fail("--shot: ELS is the widest shot: there is nothing to govern")
+    with errors.check():
         motion_types = [MotionType.parse(m) for m in motions] if motions else None
+    with errors.check():
         # The schema's names and bounds (loop.params), and the one builder of the loop's config.
         given = {"rule": rule, "tracker": tracker, "synthetic": synthetic, "seed": seed}
         given["duration_s"] = duration
-        values = {k: check(k, v, where=PARAMS[k].flag) for k, v in given.items()}
+        values = check_all({k: (v, PARAMS[k].flag) for k, v in given.items()})
         if values["synthetic"] < 1:
             raise ValueError("--synthetic: govern needs at least one rider: 0")
-        if video is not None or tracker_truth:
-            video_tracker = check_name("opencv_tracker", video_tracker, where="--video-tracker")
         sim = SimulationConfig.from_params(values)
         check_evaluation_options({**values, "fps": sim.fps}, ground_truth="geometric")
-    except ValueError as exc:
-        fail(str(exc))
+    if video is not None or tracker_truth:
+        with errors.check():
+            video_tracker = check_name("opencv_tracker", video_tracker, where="--video-tracker")
     if mavlink is not None and mavlink.suffix.lower() != ".tlog":
-        fail(f"--mavlink: the file must end in .tlog: {mavlink}")
+        errors.add(f"--mavlink: the file must end in .tlog: {mavlink}")
+    with errors.check():
+        check_zoom_type(zoom_type)
     if not 1 <= clip_riders <= 100:
-        fail(f"--clip-riders must be in [1, 100]: {clip_riders}")
-    if tracker_truth:
-        ensure("vision", "cv2")
-    if video is not None:
-        ensure("vision", "cv2")
-        if video.suffix.lower() not in (".mp4", ".gif"):
-            fail(f"--video: the file must end in .mp4 or .gif: {video}")
-    if not 2.0 <= clip_seconds <= 600.0:
-        fail(f"--clip-seconds must be in [2, 600] s: {clip_seconds}")
+        errors.add(f"--clip-riders must be in [1, 100]: {clip_riders}")
+    if video is not None and video.suffix.lower() not in (".mp4", ".gif"):
+        errors.add(f"--video: the file must end in .mp4 or .gif: {video}")
     from uavcine.planning.governor_mavlink import MAX_TIME_US
 
-    if not 0 <= start_us <= MAX_TIME_US - round(clip_seconds * 1e6):
-        fail(f"--start-us must be in [0, 2^64 - 1] us less the clip (a .tlog's time): {start_us}")
+    if not 2.0 <= clip_seconds <= 600.0:
+        errors.add(f"--clip-seconds must be in [2, 600] s: {clip_seconds}")
+    elif not 0 <= start_us <= MAX_TIME_US - round(clip_seconds * 1e6):
+        errors.add(
+            f"--start-us must be in [0, 2^64 - 1] us less the clip (a .tlog's time): {start_us}"
+        )
+    errors.done()
+    if tracker_truth or video is not None:
+        ensure("vision", "cv2")
     check_output_paths(  # before the scenarios' minutes, not after
         [("--json", json_out), ("--mavlink", mavlink), ("--video", video)]
         + [("--report", report / n) for n in REPORT_FILES if report is not None],
@@ -249,6 +266,7 @@ def govern(
                 clip_seconds,
                 seed,
                 mavlink=mavlink,
+                zoom_type=zoom_type,
                 video=video,
                 start_us=start_us,
                 tracker=video_tracker.lower(),
@@ -273,12 +291,15 @@ def _one_clip(
     seed: int,
     *,
     mavlink: Path | None,
+    zoom_type: str,
     video: Path | None,
     start_us: int,
     tracker: str,
 ) -> dict[str, object]:
-    """``--mavlink`` and ``--video`` (module docstring) under ``policy``; returns what the page
-    says of the clip (``where`` and, with ``--video``, ``verdicts``)."""
+    """``--mavlink`` and ``--video`` under ``policy``: one clip of the first scenario's first
+    rider, its zoom schedule as MAVLink zoom commands of ``zoom_type`` and its video, fixed
+    beside governed; returns what the page says of the clip (``where`` and, with ``--video``,
+    ``verdicts``)."""
     from uavcine.model.motions import MotionType
     from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
     from uavcine.report.governed import worse_sentence
@@ -294,8 +315,11 @@ def _one_clip(
     info: dict[str, object] = {"where": where}
     if mavlink is not None:
         cmds = zoom_commands(clip.result.t_next, g.focal[0], start_us=start_us)
-        n = write_zoom_tlog(mavlink, cmds)
-        typer.echo(f"wrote {mavlink}: {n} MAV_CMD_SET_CAMERA_ZOOM commands ({where})", err=True)
+        n = write_zoom_tlog(mavlink, cmds, camera=sim.camera, zoom_type=zoom_type)
+        typer.echo(
+            f"wrote {mavlink}: {n} MAV_CMD_SET_CAMERA_ZOOM commands, {zoom_type} ({where})",
+            err=True,
+        )
     if video is not None:
         typer.echo(f"rendering {video}: fixed beside {policy} ({where}) ...", err=True)
         _, rates = write_governed_video(video, clip, tracker=tracker)

@@ -17,6 +17,7 @@ import typer
 
 from uavcine.cli.common import (
     JSON_HELP,
+    OptionErrors,
     estimator_options,
     mcap_option,
     q_estimator_option,
@@ -24,11 +25,17 @@ from uavcine.cli.common import (
     to_stdout,
     tracker_option,
     write_result,
+    zoom_type_option,
 )
-from uavcine.loop.params import PARAMS, TOOL_DEFAULTS, check
+from uavcine.loop.params import PARAMS, TOOL_DEFAULTS, check_all
 from uavcine.model.camera import DEFAULT_FPS, MAX_CROP_FACTOR, ZENMUSE_Z30, Camera
 from uavcine.model.shots import ShotType
-from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
+from uavcine.planning.governor_mavlink import (
+    DEFAULT_ZOOM_TYPE,
+    check_zoom_type,
+    write_zoom_tlog,
+    zoom_commands,
+)
 from uavcine.planning.replay import MAX_OFFSET_S, Replay, ReplayOptions, replay, shot_list
 from uavcine.planning.replay_altitude import SubjectAltitude
 from uavcine.planning.replay_checks import check_zoom_camera
@@ -41,8 +48,10 @@ from uavcine.planning.replay_govern import (
 from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
 from uavcine.report.governed import schedule_lines
 from uavcine.report.replay_shots import shot_lines
+from uavcine.sources.camera_zoom import recorded_focal
 from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import missing_subject
+from uavcine.sources.shipped import resolve_shipped
 from uavcine.sources.srt import DEFAULT_DJI_CAMERA, DJI_CAMERAS, dji_camera
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MAX_SMOOTHING_S
 from uavcine.util.extras import ensure
@@ -108,6 +117,10 @@ def run_replay(
         check_zoom_camera(cam)
     rate = log.frame_rate_hz
     notes, assumed = [], []
+    focal, how = recorded_focal(log, cam)  # a MAVLink zoom level or field of view, as f
+    if how is not None:
+        log = dataclasses.replace(log, focal_m=focal)
+        notes.append(how)
     if rate is not None and not fps_given:
         opt = dataclasses.replace(opt, fps=rate)
         notes.append(f"frame rate {rate:g} Hz: the SRT's own timing (--fps not given)")
@@ -142,15 +155,15 @@ def replay_command(
         Path,
         typer.Argument(
             help="Drone log: PX4 .ulg, ArduPilot .bin, .tlog, DJI .SRT, a ROS 2 bag (folder, "
-            ".db3 or .mcap)."
+            ".db3 or .mcap); package:NAME for one shipped with uavcine (package:mavic_pro.SRT)."
         ),
     ],
     target: Annotated[
         Path | None,
         typer.Option(
             "--target",
-            help="Subject's own track (FIT, GPX, CSV, NMEA) [default: the "
-            "log's follow-target topic].",
+            help="Subject's own track (FIT, GPX, CSV, NMEA; package:NAME for a shipped one) "
+            "[default: the log's follow-target topic].",
         ),
     ] = None,
     subject: Annotated[
@@ -233,6 +246,7 @@ def replay_command(
         ),
     ] = None,
     mcap: Annotated[Path | None, mcap_option()] = None,
+    zoom_type: Annotated[str, zoom_type_option()] = DEFAULT_ZOOM_TYPE,
     subject_altitude: Annotated[
         str,
         typer.Option(
@@ -243,38 +257,59 @@ def replay_command(
     ] = "gnss",
 ) -> None:
     """Replay a real flight frame by frame: the feasible shots, and a zoom over f_max (exit 1)."""
+    errors = OptionErrors()  # every bad option in one message
+    with errors.check():
+        flight = resolve_shipped(flight, "flightlogs", where="FLIGHT")
+    if target is not None:
+        with errors.check():
+            target = resolve_shipped(target, "tracks", where="--target")
     if Path(timeline).suffix.lower() not in (".csv", ".parquet") or Path(timeline).name != timeline:
-        raise ValueError(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
+        errors.add(f"--timeline must be a file name ending in .csv or .parquet: {timeline!r}")
     if subject not in ("follow_target", "estimate"):
-        raise ValueError(f"--subject must be follow_target or estimate: {subject!r}")
+        errors.add(f"--subject must be follow_target or estimate: {subject!r}")
     try:
         shots = shot_list(shot)
     except ValueError as exc:
-        raise ValueError(f"--shot: {exc}") from None
+        errors.add(f"--shot: {exc}")
     if mavlink is not None and govern is None:
-        raise ValueError("--mavlink needs --govern POLICY")
+        errors.add("--mavlink needs --govern POLICY")
+    with errors.check():
+        check_zoom_type(zoom_type)
     if govern_shot is not None and govern is None:
-        raise ValueError("--govern-shot needs --govern POLICY (it is the governed shot)")
+        errors.add("--govern-shot needs --govern POLICY (it is the governed shot)")
     if crop_factor is not None:
-        in_range(crop_factor, "--crop-factor", 0.0, MAX_CROP_FACTOR, lo_open=True)
+        with errors.check():
+            in_range(crop_factor, "--crop-factor", 0.0, MAX_CROP_FACTOR, lo_open=True)
+    with errors.check():
+        altitude = SubjectAltitude.parse(subject_altitude)
+    with errors.check():
+        chosen = estimator_options(rule=rule, tracker=tracker, q_estimator=q_estimator)
+    with errors.check():
+        in_range(offset, "--offset", -MAX_OFFSET_S, MAX_OFFSET_S)
+    with errors.check():
+        given = {"noise_sigma": (sigma, "--sigma"), "max_gap_s": (max_gap, "--max-gap")}
+        given["target_radius"] = (radius, "--radius")
+        given |= {"fps": (fps, "--fps")} if fps is not None else {}
+        numbers = check_all(given)
+    with errors.check():
+        in_range(smoothing, "--smoothing", 0.0, MAX_SMOOTHING_S)
+    errors.done()
     try:
         requested = ShotType.parse(govern_shot) if govern_shot is not None else shots[-1]
     except ValueError as exc:
         raise ValueError(f"--govern-shot: {exc}") from None
     check_request(govern, requested, shots)  # before the replay's minutes, not after
-    altitude = SubjectAltitude.parse(subject_altitude)
-    chosen = estimator_options(rule=rule, tracker=tracker, q_estimator=q_estimator)
     options = ReplayOptions(
-        fps=check("fps", fps, where="--fps") if fps is not None else DEFAULT_FPS,
+        fps=numbers.get("fps", DEFAULT_FPS),
         offset_s=in_range(offset, "--offset", -MAX_OFFSET_S, MAX_OFFSET_S),
         shots=shots,
         q_estimator=str(chosen["q_estimator"]),
         rule=str(chosen["rule"]),
         tracker=str(chosen["tracker"]),
-        sigma=check("noise_sigma", sigma, where="--sigma"),
-        max_gap_s=check("max_gap_s", max_gap, where="--max-gap"),
-        target_radius=check("target_radius", radius, where="--radius"),
-        smoothing_s=in_range(smoothing, "--smoothing", 0.0, MAX_SMOOTHING_S),
+        sigma=numbers["noise_sigma"],
+        max_gap_s=numbers["max_gap_s"],
+        target_radius=numbers["target_radius"],
+        smoothing_s=smoothing,
         subject_altitude=altitude,
     )
     folder = out if out is not None else Path("out") / f"replay-{flight.stem}"
@@ -315,7 +350,7 @@ def replay_command(
             s["governor"] = schedule_summary(schedule, requested, govern, rep.options.fps)
             if mavlink is not None:
                 cmds = zoom_commands(schedule["t_s"], schedule["governed_focal_m"])
-                write_zoom_tlog(mavlink, cmds)
+                write_zoom_tlog(mavlink, cmds, camera=rep.options.camera, zoom_type=zoom_type)
                 paths["mavlink"] = mavlink
         if mcap is not None:
             from uavcine.report.foxglove_channels import write_replay_mcap

@@ -36,7 +36,7 @@ _SRT_HINT = re.compile(r"-->|\[latitude|\[longt?itude|GPS\s*\(|focal_len|SrtCnt|
 
 
 def detect_format(path: str | Path) -> str:
-    """One of :data:`FLIGHT_FORMATS` for the file, from its content (module docstring).
+    """One of :data:`FLIGHT_FORMATS` for the file, from its content (not its name).
 
     Raises
     ------
@@ -96,7 +96,7 @@ def read_flight(
     topics: Mapping[str, str] | None = None,
     sensor: Camera = ZENMUSE_Z30,
 ) -> FlightLog:
-    """Read a drone's flight log of any supported format (module docstring).
+    """Read a flight log of any supported format (.ulg, .bin, .tlog, .SRT, NMEA), by content.
 
     Parameters
     ----------

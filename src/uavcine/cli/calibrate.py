@@ -29,6 +29,7 @@ import typer
 
 import uavcine
 from uavcine.cli.common import JSON_HELP, to_stdout, write_result
+from uavcine.loop.params import NAMES, check_name
 from uavcine.util.extras import ensure
 from uavcine.util.io import check_output_paths, write_text
 
@@ -74,6 +75,7 @@ def _command(
     json_out: Path | None,
     write_models: bool = False,
     models: Path | None = None,
+    scene: str = "sphere",
 ) -> str:
     """The command line of this run (its non-default options), for the docs' notes."""
     words = ["uavcine calibrate"]
@@ -92,6 +94,7 @@ def _command(
     words += [f"--json {json_out}"] if json_out is not None else []
     words += ["--write-models"] if write_models else []
     words += [f"--models {models}"] if models is not None else []
+    words += [f"--scene {scene}"] if scene != NAMES["scene"][0] else []
     return " ".join(words)
 
 
@@ -142,6 +145,13 @@ def calibrate_command(
     doc: Annotated[Path, typer.Option(help="The markdown file --write-docs rewrites.")] = Path(
         "docs/trackers.md"
     ),
+    scene: Annotated[
+        str,
+        typer.Option(
+            help=f"What the trials and the comparison render ({'|'.join(NAMES['scene'])}); 3d "
+            "needs the 'render' extra (docs/scenes.md)."
+        ),
+    ] = NAMES["scene"][0],
 ) -> None:
     """Measure each tracker's reach on rendered one-frame jumps (the tracker models' presets)."""
     if trials is not None and trials < 1:
@@ -154,6 +164,7 @@ def calibrate_command(
         raise ValueError(f"--workers must be >= 1: {workers}")
     if compare and compare_only:
         raise ValueError("give one of --compare and --compare-only")
+    scene = check_name("scene", scene, where="--scene")
     if write_models and compare_only:
         raise ValueError("--write-models needs a calibration: drop --compare-only")
     from uavcine.model.tracker_models import models_path
@@ -168,6 +179,8 @@ def calibrate_command(
     if write_docs and not doc.is_file():  # a typo would start a new file of five tables
         raise ValueError(f"--doc {doc}: no such file (--write-docs replaces its tables' blocks)")
     ensure("vision", "cv2")
+    if scene == "3d":
+        ensure("render", "moderngl")
     # Imported here, not at the top: OpenCV and the model stack would otherwise load with every
     # command of the CLI, which registers this one at start-up.
     import cv2
@@ -190,7 +203,7 @@ def calibrate_command(
     names = [make_tracker(t).name for t in tracker] if tracker else list(TRACKER_NAMES)
     command = _command(
         tracker, trials, repeats, seed, boot, compare, compare_only, workers, json_out,
-        write_models, models if write_models else None,
+        write_models, models if write_models else None, scene,
     )  # fmt: skip
     t_all = time.perf_counter()
     say = _err if to_stdout(json_out) else typer.echo  # stdout holds the JSON alone
@@ -203,7 +216,13 @@ def calibrate_command(
                 _err(f"  {name}: {done}/{total} cells")
 
         cal = calibrate(
-            names, trials=trials, repeats=repeats, seed=seed, n_boot=boot, progress=report
+            names,
+            trials=trials,
+            repeats=repeats,
+            seed=seed,
+            n_boot=boot,
+            progress=report,
+            scene=scene,
         )
         seconds = time.perf_counter() - t_all
         w_table, r_table, c_table = calibration_table(cal), reach_table(cal), cells_table(cal)
@@ -253,7 +272,7 @@ def calibrate_command(
                 last[0] = now
                 _err(f"  comparison: {done}/{total} clips")
 
-        cmp = compare_w(names, fitted, workers=workers, progress=tick)
+        cmp = compare_w(names, fitted, workers=workers, progress=tick, scene=scene)
         seconds = time.perf_counter() - t0
         table = comparison_table(cmp)
         agreement = agreement_table(cmp)

@@ -25,7 +25,14 @@ from uavcine.cli.common import JSON_HELP, fail, to_stdout, wide_console, write_r
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
 from uavcine.experiments.options import EVALUATION_GROUND_TRUTHS, check_evaluation_options
 from uavcine.loop.config import GroundTruth, SimulationConfig
-from uavcine.loop.params import FS_READINGS, NAMES, PARAMS, PROTOCOLS, resolve_protocol
+from uavcine.loop.params import (
+    FS_READINGS,
+    NAMES,
+    PARAMS,
+    PROTOCOLS,
+    check_name,
+    resolve_protocol,
+)
 from uavcine.loop.protocol import default_tracks
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
@@ -152,6 +159,14 @@ def evaluate(
             f"tracker ({', '.join(NAMES['opencv_tracker'])}).",
         ),
     ] = None,
+    scene: Annotated[
+        str,
+        typer.Option(
+            help=f"What the tracker sees ({'|'.join(NAMES['scene'])}): the sphere, or the 3D "
+            "scene (a cyclist among trees, poles and buildings, blur, noise; the 'render' "
+            "extra; docs/scenes.md). Needs --ground-truth tracker."
+        ),
+    ] = NAMES["scene"][0],
     video: Annotated[
         Path | None, typer.Option(help="Write the first clip's camera view here (.mp4 or .gif).")
     ] = None,
@@ -192,8 +207,16 @@ def evaluate(
         fail(f"--workers must be >= 1: {workers}")
     if video is not None and not with_tracker:
         fail("--video needs --ground-truth tracker")
+    try:
+        scene = check_name("scene", scene, where="--scene")
+    except ValueError as exc:
+        fail(str(exc))
+    if scene != NAMES["scene"][0] and not with_tracker:
+        fail("--scene needs --ground-truth tracker")
     if with_tracker:
         ensure("vision", "cv2")
+        if scene == "3d":
+            ensure("render", "moderngl")
     if with_tracker:
         # Imported here: the tracker ground truth needs OpenCV, which the other modes do not.
         from uavcine.experiments.tracker_defaults import RECOMMENDED_CLI_DEFAULTS as tracked
@@ -247,6 +270,10 @@ def evaluate(
             fail(f"--track {path}: no such file")
     # The tracker ground truth keeps the geometric one beside it (its agreement table).
     reading: GroundTruth = "measured" if ground_truth == "measured" else "geometric"
+    if scene != NAMES["scene"][0]:  # the loop aims at the subject's radius, from its mesh
+        from uavcine.vision.scenes import scene_radius
+
+        values["target_radius"] = scene_radius(scene, values["target_radius"])
     sim = SimulationConfig.from_params({**values, "ground_truth": reading})
     grid: dict[str, Any] = {}
     if motion:  # in the order given, each once
@@ -286,7 +313,12 @@ def evaluate(
         tracked_result = _with_progress(
             f"tracking ({name})",
             lambda cb: run_tracker_evaluation(
-                config, name, keep_video=video is not None, progress=cb, workers=workers
+                config,
+                name,
+                keep_video=video is not None,
+                progress=cb,
+                workers=workers,
+                scene=scene,
             ),
             unit="frames",
             per_step=round(values["duration_s"] * values["fps"]),  # the library counts clips

@@ -57,7 +57,7 @@ from uavcine.model.feasibility import PAPER_W, AdaptiveRMax
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.model.tracker_models import CALIBRATION_HEIGHT_PX, TrackerModel, tracker_model
-from uavcine.vision.render import Renderer
+from uavcine.vision.scenes import make_renderer
 from uavcine.vision.trackers import TRACKER_NAMES, make_tracker
 
 __all__ = [
@@ -148,6 +148,7 @@ def calibrate(
     n_boot: int = 500,
     render_size: tuple[int, int] = (640, 360),
     progress: Callable[[str, int, int], None] | None = None,
+    scene: str = "sphere",
 ) -> dict[str, TrackerCalibration]:
     """Run both series of :func:`jump_trials` and the fits for each tracker (module notes).
 
@@ -167,12 +168,15 @@ def calibrate(
         Bootstrap resamples per cell (and replicates of the model fit).
     progress : callable, optional
         ``progress(tracker, done, total)`` in cells.
+    scene : str
+        What the trials show (:data:`uavcine.vision.scenes.SCENES`); in the 3D scene the
+        subject is scaled to the trials' R_t (:mod:`uavcine.vision.scene3d.render3d`).
 
     Returns
     -------
     dict of str to TrackerCalibration
     """
-    renderer = Renderer(ZENMUSE_Z30, render_size)
+    renderer = make_renderer(scene, ZENMUSE_Z30, render_size)
     scale = render_size[1] / CALIBRATION_HEIGHT_PX
     borders = [float(b) * scale for b in borders_px]
     out: dict[str, TrackerCalibration] = {}
@@ -328,6 +332,7 @@ def compare_w(
     render_size: tuple[int, int] = (640, 360),
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    scene: str = "sphere",
 ) -> dict[str, dict[str, dict[str, dict[str, float | int | None]]]]:
     """Score the rule against each tracker with the paper's w = 1.5 and with the tracker's model.
 
@@ -351,6 +356,8 @@ def compare_w(
         Processes (:func:`uavcine.experiments.tracker_pool.run_cell_jobs`).
     progress : callable, optional
         ``progress(done, total)`` in tracked clips.
+    scene : str
+        What the clips show (:data:`uavcine.vision.scenes.SCENES`).
 
     Returns
     -------
@@ -398,7 +405,7 @@ def compare_w(
         if progress is not None:
             progress(done, total)
 
-    runs = run_cell_jobs(jobs, render_size=render_size, workers=workers, on_clip=tick)
+    runs = run_cell_jobs(jobs, render_size=render_size, workers=workers, on_clip=tick, scene=scene)
     out: dict[str, dict[str, dict[str, dict[str, float | int | None]]]] = {}
     for i, name in enumerate(names):
         model = models[name] if models is not None else tracker_model(name)

@@ -53,6 +53,7 @@ from uavcine.model.shots import focal_length_for_coverage
 from uavcine.util.validation import FloatArray
 from uavcine.vision.intrinsics import silhouette_bounds
 from uavcine.vision.render import Renderer
+from uavcine.vision.scenes import SceneRenderer
 from uavcine.vision.trackers import Tracker, make_tracker
 from uavcine.vision.tracking import failure_mask, iou, roi_radius_px
 
@@ -253,7 +254,7 @@ def jump_trials(
     camera: Camera = ZENMUSE_Z30,
     fps: float = default("fps"),
     target_radius: float = default("target_radius"),
-    renderer: Renderer | None = None,
+    renderer: SceneRenderer | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> JumpTrials:
     """Run the one-frame jump experiment for one tracker (module notes).
@@ -290,7 +291,7 @@ def jump_trials(
         Frame rate [Hz] (how far the target rides between frames).
     target_radius : float
         R_t [m].
-    renderer : Renderer, optional
+    renderer : SceneRenderer, optional
         Reuse a renderer (default: a new one for ``camera`` and ``render_size``).
     progress : callable, optional
         ``progress(done, total)`` after each (coverage, border, ratio).
@@ -368,7 +369,7 @@ class _Setup:
     """What every trial of one coverage shares."""
 
     trk: Tracker
-    rend: Renderer
+    rend: SceneRenderer
     f: float
     k: FloatArray
     warmup: int
@@ -402,7 +403,11 @@ def _one_trial(
     speed = float(rng.uniform(*_SPEED_M_S))
     altitude = float(rng.choice(_ALTITUDES_M))
     azimuth = float(rng.uniform(-math.pi, math.pi))
-    start = np.array([rng.uniform(0.0, 2000.0), rng.uniform(0.0, 2000.0), setup.radius])
+    # On the ground: the sphere's centre R_t above it, the 3D subject's reference point its
+    # half height (the renderer's ground_below).
+    start = np.array(
+        [rng.uniform(0.0, 2000.0), rng.uniform(0.0, 2000.0), setup.rend.ground_below(setup.radius)]
+    )
     horizontal = math.sqrt(max(_DISTANCE_M**2 - altitude**2, 0.0))
     x_tcs = np.array([horizontal * math.cos(azimuth), horizontal * math.sin(azimuth), altitude])
     wcs_from_tcs = _rot_z(psi)

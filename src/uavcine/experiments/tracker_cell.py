@@ -3,7 +3,8 @@
 :func:`track_cell` takes a closed loop already run (:class:`uavcine.loop.simulation.
 ClosedLoopResult`: the camera the loop actually used, position, gimbal rotation and focal length,
 at every judged frame t + 1), renders each judged frame of each clip with that camera and the true
-target (:class:`uavcine.vision.Renderer`), and runs a tracker through the rendered clip
+target (:class:`uavcine.vision.Renderer`, or the 3D scene's: ``--scene``), and runs a tracker
+through the rendered clip
 (:func:`track_clip`). Its per-frame failure (the rules of :mod:`uavcine.vision.tracking`: lost
 flag, IoU < 0.3, centre error above the ROI radius, target out of the frame) is the ground truth
 of :mod:`uavcine.experiments.tracker_eval` and of the sweeps' ``tracker`` cells.
@@ -65,7 +66,8 @@ from uavcine.experiments.metrics import Confusion
 from uavcine.loop.simulation import ClosedLoopResult, SimulationConfig
 from uavcine.model.geometry import headings_from_velocities, tcs_from_wcs_rotation
 from uavcine.util.validation import FloatArray
-from uavcine.vision.render import Renderer, render_pixel_size, sphere_roi_px
+from uavcine.vision.clip import ClipViews
+from uavcine.vision.scenes import SceneRenderer
 from uavcine.vision.trackers import Tracker, make_tracker
 from uavcine.vision.tracking import DEFAULT_IOU_THRESHOLD, failure_mask
 
@@ -291,32 +293,18 @@ def body_rotations(positions: FloatArray, fps: float) -> FloatArray:
     return tcs_from_wcs_rotation(heading)
 
 
-def _frames(
-    renderer: Renderer,
-    camera_position: FloatArray,
-    cam_from_wcs: FloatArray,
-    focal_length: FloatArray,
-    target: FloatArray,
-    body: FloatArray,
-    radius: float,
-) -> Iterator[U8Image]:
-    """Render one clip's frames lazily: arrays (M, ...) of the clip."""
-    for m in range(target.shape[0]):
-        # The ground sits R_t below the target (module notes): shift the scene vertically.
-        lift = np.array([0.0, 0.0, target[m, 2] - radius])
-        frame = renderer.render(
-            camera_position[m] - lift,
-            cam_from_wcs[m],
-            float(focal_length[m]),
-            target[m] - lift,
-            radius,
-            target_body_from_wcs=body[m],
-        )
-        yield frame.image
+def _views(
+    loop: ClosedLoopResult, clip: int, target: FloatArray, body: FloatArray, fps: float
+) -> ClipViews:
+    """One clip's views: the loop's cameras, the true target (M, 3) and its body (M, 3, 3)."""
+    return ClipViews(
+        loop.camera_position[clip], loop.cam_from_wcs[clip], loop.focal_length[clip], target,
+        body, fps,
+    )  # fmt: skip
 
 
 def render_clip(
-    renderer: Renderer,
+    renderer: SceneRenderer,
     loop: ClosedLoopResult,
     clip: int,
     true_positions: FloatArray,
@@ -326,7 +314,7 @@ def render_clip(
 
     Parameters
     ----------
-    renderer : Renderer
+    renderer : SceneRenderer
         The renderer (its ``camera`` should be ``sim.camera``).
     loop : ClosedLoopResult
         The closed loop (its cameras at the judged frames).
@@ -338,10 +326,8 @@ def render_clip(
         The loop's configuration (frame rate, R_t).
     """
     body = body_rotations(true_positions[None], sim.fps)[0]
-    return _frames(
-        renderer, loop.camera_position[clip], loop.cam_from_wcs[clip], loop.focal_length[clip],
-        true_positions[3:], body, sim.target_radius,
-    )  # fmt: skip
+    views = _views(loop, clip, true_positions[3:], body, sim.fps)
+    return iter(renderer.clip_frames(views, sim.target_radius))
 
 
 def track_cell(
@@ -350,7 +336,7 @@ def track_cell(
     true_positions: FloatArray,
     sim: SimulationConfig,
     *,
-    renderer: Renderer,
+    renderer: SceneRenderer,
     reinit: Reinit = "same",
     on_clip: Callable[[], None] | None = None,
 ) -> TrackedCell:
@@ -370,7 +356,7 @@ def track_cell(
         The clips' true target positions the loop filmed [m].
     sim : SimulationConfig
         The loop's configuration: frame rate, camera, R_t.
-    renderer : Renderer
+    renderer : SceneRenderer
         Renders the views (its ``camera`` should be ``sim.camera``).
     reinit : {"same", "next"}
         Re-initialisation after failures (module notes).
@@ -389,14 +375,15 @@ def track_cell(
         )
     size = renderer.output_size_px
     cam = sim.camera
-    pixel = render_pixel_size(cam.pixel_size, cam.image_size_px, size)
-    rot = loop.cam_from_wcs
     target = true_positions[:, 3:]
     radius = sim.target_radius
-    # Every ROI of every clip at once; rendering and tracking are per frame by nature.
-    roi, visible = sphere_roi_px(
-        target, radius, loop.camera_position, rot, loop.focal_length, pixel, size
-    )
+    body = body_rotations(true_positions, sim.fps)
+    views = [_views(loop, c, target[c], body[c], sim.fps) for c in range(c_count)]
+    # Every ROI of a clip at once (the scene's exact silhouette boxes); rendering and tracking
+    # are per frame by nature.
+    rois = [renderer.clip_rois(v, radius) for v in views]
+    roi = np.stack([r for r, _ in rois]).reshape(c_count, m_count, 4)
+    visible = np.stack([v for _, v in rois]).reshape(c_count, m_count)
     truth = clip_rois(roi, visible, size)
     scale = size[0] / cam.width_px
     r_max = loop.r_max_px * scale
@@ -406,16 +393,12 @@ def track_cell(
     # NaN compares False: a frame whose target (or previous target) is unseen counts as a jump.
     jump_failure[:, 1:] = ~(jump <= r_max[:, 1:])
 
-    body = body_rotations(true_positions, sim.fps)
     trk = make_tracker(tracker)
     tracked = np.full((c_count, m_count, 4), np.nan)
     failure = np.zeros((c_count, m_count), dtype=bool)
     judged = np.zeros((c_count, m_count), dtype=bool)
     for c in range(c_count):
-        frames = _frames(
-            renderer, loop.camera_position[c], rot[c], loop.focal_length[c], target[c], body[c],
-            radius,
-        )  # fmt: skip
+        frames = iter(renderer.clip_frames(views[c], radius))
         run = track_clip(trk, frames, truth[c], visible[c], reinit=reinit)
         tracked[c], failure[c], judged[c] = run.rois, run.failed, run.judged
         if on_clip is not None:

@@ -51,7 +51,7 @@ from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.util.extras import require
 from uavcine.util.validation import FloatArray
-from uavcine.vision.render import Renderer
+from uavcine.vision.scenes import make_renderer
 from uavcine.vision.trackers import make_tracker
 from uavcine.vision.tracking import DEFAULT_IOU_THRESHOLD
 
@@ -91,6 +91,8 @@ class VideoClip:
         The loop's configuration.
     render_size : (int, int)
         (W, H) of the renders the cell was tracked on [px].
+    scene : str
+        The scene it was tracked on (:data:`uavcine.vision.scenes.SCENES`).
     """
 
     cell: TrackedCell
@@ -100,6 +102,7 @@ class VideoClip:
     geometric_failure: BoolArray
     sim: SimulationConfig
     render_size: tuple[int, int]
+    scene: str = "sphere"
 
 
 @dataclass(frozen=True, slots=True)
@@ -244,6 +247,7 @@ def run_tracker_evaluation(
     progress: Callable[[int, int], None] | None = None,
     reinit: Reinit = "same",
     workers: int = 1,
+    scene: str = "sphere",
 ) -> TrackerEvaluationResult:
     """The protocol of :func:`uavcine.experiments.evaluation.run_evaluation` with a tracker as
     ground truth.
@@ -267,6 +271,9 @@ def run_tracker_evaluation(
         Re-initialisation after a failure (module notes).
     workers : int
         Processes over the cells (1: this process). The numbers do not depend on it (MIL aside).
+    scene : str
+        What the tracker sees (:data:`uavcine.vision.scenes.SCENES`): the sphere, or the 3D
+        scene (the ``render`` extra) with its subject scaled to ``config.sim.target_radius``.
 
     Returns
     -------
@@ -287,8 +294,8 @@ def run_tracker_evaluation(
         raise ValueError(f"'reinit' must be one of {', '.join(REINIT_MODES)}: {reinit!r}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"'workers' must be an integer >= 1: {workers!r}")
-    renderer = Renderer(config.sim.camera, render_size)  # validates render_size
-    size = renderer.output_size_px
+    # Validates render_size and the scene (and the extra it needs) before any loop runs.
+    size = make_renderer(scene, config.sim.camera, render_size).output_size_px
 
     clips = config.clips()
     positions = np.stack([c.position for c in clips])
@@ -338,7 +345,9 @@ def run_tracker_evaluation(
     results = {
         j.key: run
         for j, run in zip(
-            jobs, run_cell_jobs(jobs, render_size=size, workers=workers, on_clip=tick), strict=True
+            jobs,
+            run_cell_jobs(jobs, render_size=size, workers=workers, on_clip=tick, scene=scene),
+            strict=True,
         )
     }
 
@@ -385,7 +394,7 @@ def run_tracker_evaluation(
     if keep_video:
         first = results[("main", config.noise_sigma, config.motions[0], config.shots[0])]
         predicted, geo = _labels(first, main_geo)
-        video = VideoClip(first.tracked, 0, positions[0], predicted[0], geo[0], sim, size)
+        video = VideoClip(first.tracked, 0, positions[0], predicted[0], geo[0], sim, size, scene)
     # Decisions per cell that can be judged: all but each clip's first (initialisation) frame.
     frames = int(positions.shape[0] * (positions.shape[1] - 4))
     return TrackerEvaluationResult(

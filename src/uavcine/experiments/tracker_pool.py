@@ -28,7 +28,7 @@ from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.util.extras import require
 from uavcine.util.validation import FloatArray
-from uavcine.vision.render import Renderer
+from uavcine.vision.scenes import SceneRenderer, make_renderer
 
 __all__ = ["CellJob", "TrackedJob", "run_cell_jobs"]
 
@@ -77,7 +77,7 @@ class CellJob:
     def key(self) -> tuple[str, float, MotionType, ShotType]:
         return (self.kind, self.sigma, self.motion, self.shot)
 
-    def run(self, renderer: Renderer, on_clip: Callable[[], None] | None = None) -> TrackedJob:
+    def run(self, renderer: SceneRenderer, on_clip: Callable[[], None] | None = None) -> TrackedJob:
         """Run the closed loop once, then the tracker in it (:func:`track_cell`)."""
         variants = simulate_variants(
             self.true_positions,
@@ -122,9 +122,9 @@ def _init_worker() -> None:
     cv2.setNumThreads(1)  # one process per core: no nested thread pools
 
 
-def _run_job(job: CellJob, render_size: tuple[int, int]) -> TrackedJob:
+def _run_job(job: CellJob, render_size: tuple[int, int], scene: str) -> TrackedJob:
     """A worker's task: its renderer comes with the job, not from process state."""
-    return job.run(Renderer(job.sim.camera, render_size))
+    return job.run(make_renderer(scene, job.sim.camera, render_size))
 
 
 def run_cell_jobs(
@@ -133,6 +133,7 @@ def run_cell_jobs(
     render_size: tuple[int, int] = (640, 360),
     workers: int = 1,
     on_clip: Callable[[int], None] | None = None,
+    scene: str = "sphere",
 ) -> list[TrackedJob]:
     """Run and track several cells, in this process or in ``workers`` processes, in order.
 
@@ -146,6 +147,8 @@ def run_cell_jobs(
         Processes (1: this process, clip by clip progress).
     on_clip : callable, optional
         ``on_clip(n)`` after n more clips are tracked.
+    scene : str
+        What the clips show (:data:`uavcine.vision.scenes.SCENES`).
 
     Returns
     -------
@@ -157,7 +160,7 @@ def run_cell_jobs(
     if not jobs:
         return []
     if workers == 1 or len(jobs) == 1:
-        renderer = Renderer(jobs[0].sim.camera, render_size)
+        renderer = make_renderer(scene, jobs[0].sim.camera, render_size)
         tick = None if on_clip is None else (lambda: on_clip(1))
         return [j.run(renderer, tick) for j in jobs]
     results = []
@@ -168,7 +171,7 @@ def run_cell_jobs(
         mp_context=multiprocessing.get_context("spawn"),
         initializer=_init_worker,
     ) as pool:
-        futures = [pool.submit(_run_job, j, render_size) for j in jobs]
+        futures = [pool.submit(_run_job, j, render_size, scene) for j in jobs]
         for j, fut in zip(jobs, futures, strict=True):
             results.append(fut.result())
             if on_clip is not None:

@@ -50,6 +50,7 @@ __all__ = [
     "PROTOCOLS",
     "Q_ESTIMATORS",
     "Q_FILTERS",
+    "SCENES",
     "TOOL_DEFAULTS",
     "UAV_NOISE_READINGS",
     "Param",
@@ -80,6 +81,10 @@ FS_READINGS: dict[str, bool] = {"exact": True, "eq14": False}
 GROUND_TRUTHS: tuple[str, ...] = ("geometric", "measured")
 PLACEMENTS: tuple[str, ...] = ("ulm", "estimator")
 NOISE_MODELS: tuple[str, ...] = ("white", "gnss")
+#: ``--scene``: what the rendered views show: the checkered sphere (fast, the default) or the 3D
+#: scene of the ``render`` extra (:func:`uavcine.vision.scenes.make_renderer` builds either; a
+#: test keeps the two in step).
+SCENES: tuple[str, ...] = ("sphere", "3d")
 
 
 def _not_bool(v: object) -> object:
@@ -374,6 +379,7 @@ NAMES: dict[str, tuple[str, ...]] = {
     "q_estimator": (*Q_ESTIMATORS, *Q_FILTERS, "polyfit-N"),
     "dynamics": tuple(DYNAMICS),
     "ground_truth": GROUND_TRUTHS,
+    "scene": SCENES,
 }
 
 

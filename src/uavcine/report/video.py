@@ -26,7 +26,7 @@ from uavcine.experiments.tracker_eval import VideoClip
 from uavcine.util.extras import require
 from uavcine.util.io import atomic_path
 from uavcine.util.validation import FloatArray
-from uavcine.vision.render import Renderer
+from uavcine.vision.scenes import make_renderer
 
 with require("vision"):
     import cv2
@@ -184,7 +184,7 @@ def annotated_frames(video: VideoClip) -> Iterator[U8Image]:
     """
     cell, clip = video.cell, video.clip
     loop = cell.loop
-    renderer = Renderer(video.sim.camera, video.render_size)
+    renderer = make_renderer(video.scene, video.sim.camera, video.render_size)
     frames = render_clip(renderer, loop, clip, video.true_positions, video.sim)
     for m, image in enumerate(frames):
         if not cell.judged[clip, m]:

@@ -2,7 +2,8 @@
 missing one gives.
 
 The core install (geometry, shots, plan checking, the monitor, track replay) needs none of
-OpenCV, Dask or pyarrow; they come with the extras ``vision``, ``sweeps`` and ``parquet``.
+OpenCV, Dask, pyarrow or moderngl; they come with the extras ``vision``, ``sweeps``,
+``parquet`` and ``render``.
 Each import of them is wrapped in :func:`require`, so a user without the extra reads one line
 naming it instead of a ``ModuleNotFoundError`` traceback::
 
@@ -26,6 +27,7 @@ EXTRAS = {
     "vision": "OpenCV (cv2): rendered views and real trackers",
     "sweeps": "Dask and pyarrow: parameter sweeps",
     "parquet": "pyarrow: Parquet timelines",
+    "render": "moderngl on Mesa's EGL: the 3D scene (--scene 3d)",
 }
 
 

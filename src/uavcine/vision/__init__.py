@@ -2,6 +2,9 @@
 
 * :mod:`uavcine.vision.render`: the camera view of a textured ground plane and the target sphere,
   with the exact ROI of the sphere's silhouette.
+* :mod:`uavcine.vision.scene3d`: the 3D scene (the ``render`` extra): articulated subjects,
+  clutter, shadows, motion blur and noise, behind the same interface;
+  :mod:`uavcine.vision.scenes` picks either (``--scene sphere|3d``).
 * :mod:`uavcine.vision.trackers`: OpenCV's KCF, CSRT, MOSSE, MedianFlow and MIL behind one
   interface.
 * :mod:`uavcine.vision.tracking`: a tracker run over a clip with known ROIs, failure detection and

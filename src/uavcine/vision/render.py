@@ -70,6 +70,7 @@ silhouette is unbounded), or whose silhouette's bounding box misses the image, i
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,6 +85,7 @@ from uavcine.util.validation import (
     as_vectors,
     positive_float,
 )
+from uavcine.vision.clip import ClipViews
 from uavcine.vision.intrinsics import (
     render_intrinsics,
     render_pixel_size,
@@ -309,6 +311,33 @@ class Renderer:
         if i1 >= i0 and j1 >= j0:
             self._draw_sphere(image, mask, cam, rot, k, c, radius, body, (i0, i1, j0, j1))
         return RenderedFrame(image, roi, clipped, centre, True, level, mask)
+
+    def ground_below(self, target_radius: float) -> float:
+        """How far the ground lies below the target's centre in a clip [m]: R_t."""
+        return float(target_radius)
+
+    def clip_rois(
+        self, views: ClipViews, target_radius: float = 1.0
+    ) -> tuple[FloatArray, BoolArray]:
+        """Exact ROIs (M, 4) [px] (not clipped) and visibility (M,) of a clip
+        (:func:`sphere_roi_px`, vectorised)."""
+        return sphere_roi_px(
+            views.target_position, target_radius, views.camera_position, views.cam_from_wcs,
+            views.focal_length, self.pixel_size, self.output_size_px,
+        )  # fmt: skip
+
+    def clip_frames(self, views: ClipViews, target_radius: float = 1.0) -> Iterator[U8Image]:
+        """The clip's BGR frames (H, W, 3), lazily, over a flat ground R_t below the target: the
+        scene is shifted vertically by the target's altitude minus R_t, which changes neither the
+        camera's view of the target nor the ROI."""
+        for m in range(views.target_position.shape[0]):
+            lift = np.array([0.0, 0.0, views.target_position[m, 2] - target_radius])
+            frame = self.render(
+                views.camera_position[m] - lift, views.cam_from_wcs[m],
+                float(views.focal_length[m]), views.target_position[m] - lift, target_radius,
+                target_body_from_wcs=views.target_body_from_wcs[m],
+            )  # fmt: skip
+            yield frame.image
 
     # ----------------------------------------------------------------------------------------
 

@@ -14,6 +14,8 @@ import os
 
 os.environ.setdefault("LP_NUM_THREADS", "1")
 
+from collections import deque
+from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -41,12 +43,9 @@ def views(radius: float, speed: float, frames: int = 3) -> ClipViews:
     return ClipViews(cam, rot, np.full(frames, f), target, body, FPS)
 
 
-def last(frames: object) -> np.ndarray:
-    out = None
-    for out in frames:  # type: ignore[attr-defined]
-        pass
-    assert out is not None
-    return np.asarray(out)
+def last(frames: Iterator[np.ndarray]) -> np.ndarray:
+    """The last of a clip's frames (the blur needs the clip's motion)."""
+    return np.asarray(deque(frames, maxlen=1)[0])
 
 
 def main() -> None:

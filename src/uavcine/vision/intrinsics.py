@@ -13,7 +13,13 @@ from numpy.typing import ArrayLike, NDArray
 from uavcine.model.geometry import image_size_pair, pixel_size_pair
 from uavcine.util.validation import FloatArray, as_finite, as_positive, as_vectors, positive_float
 
-__all__ = ["render_intrinsics", "render_pixel_size", "silhouette_bounds", "sphere_roi_px"]
+__all__ = [
+    "check_view",
+    "render_intrinsics",
+    "render_pixel_size",
+    "silhouette_bounds",
+    "sphere_roi_px",
+]
 
 BoolArray = NDArray[np.bool_]
 
@@ -75,6 +81,20 @@ def render_intrinsics(
     sx, sy = render_pixel_size(pixel_size, sensor_size_px, output_size_px)
     w, h = image_size_pair(output_size_px, "output_size_px")
     return np.array([[f / sx, 0.0, (w - 1) / 2], [0.0, f / sy, (h - 1) / 2], [0.0, 0.0, 1.0]])
+
+
+def check_view(
+    camera_position: ArrayLike, cam_from_wcs: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """One view's camera centre (3,) [m] and rotation (3, 3), checked (a renderer's entry)."""
+    cam = as_vectors(camera_position, "camera_position")
+    rot = as_finite(cam_from_wcs, "cam_from_wcs")
+    if cam.shape != (3,) or rot.shape != (3, 3):
+        raise ValueError(
+            "'camera_position' must have shape (3,) and 'cam_from_wcs' (3, 3): "
+            f"got {cam.shape} and {rot.shape}"
+        )
+    return cam, rot
 
 
 # --------------------------------------------------------------------------------------------

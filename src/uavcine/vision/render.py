@@ -87,6 +87,7 @@ from uavcine.util.validation import (
 )
 from uavcine.vision.clip import ClipViews
 from uavcine.vision.intrinsics import (
+    check_view,
     render_intrinsics,
     render_pixel_size,
     silhouette_bounds,
@@ -269,13 +270,7 @@ class Renderer:
         -------
         RenderedFrame
         """
-        cam = as_vectors(camera_position, "camera_position")
-        rot = as_finite(cam_from_wcs, "cam_from_wcs")
-        if cam.shape != (3,) or rot.shape != (3, 3):
-            raise ValueError(
-                "'camera_position' must have shape (3,) and 'cam_from_wcs' (3, 3): "
-                f"got {cam.shape} and {rot.shape}"
-            )
+        cam, rot = check_view(camera_position, cam_from_wcs)
         k = self.intrinsics(focal_length)
         w, h = self.output_size_px
         image = np.empty((h, w, 3), np.uint8)

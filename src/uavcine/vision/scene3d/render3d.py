@@ -51,7 +51,7 @@ from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.model.geometry import image_size_pair
 from uavcine.util.validation import FloatArray, as_finite, as_vectors, positive_float
 from uavcine.vision.clip import ClipViews, Motion, motions
-from uavcine.vision.intrinsics import render_intrinsics, render_pixel_size
+from uavcine.vision.intrinsics import check_view, render_intrinsics, render_pixel_size
 from uavcine.vision.render import AMBIENT, SKY_BGR, SUN_WCS, RenderedFrame
 from uavcine.vision.scene3d import gl
 from uavcine.vision.scene3d.meshes import (
@@ -247,13 +247,7 @@ class Renderer3D:
 
         ``texture_level`` of the result is 0 (OpenGL picks the mip level per pixel).
         """
-        cam = as_vectors(camera_position, "camera_position")
-        rot = as_finite(cam_from_wcs, "cam_from_wcs")
-        if cam.shape != (3,) or rot.shape != (3, 3):
-            raise ValueError(
-                "'camera_position' must have shape (3,) and 'cam_from_wcs' (3, 3): "
-                f"got {cam.shape} and {rot.shape}"
-            )
+        cam, rot = check_view(camera_position, cam_from_wcs)
         f = positive_float(focal_length, "focal_length")
         tgt = None if target_position is None else as_vectors(target_position, "target_position")
         scale = 1.0 if target_radius is None else positive_float(target_radius, "target_radius")

@@ -130,8 +130,8 @@ def test_clip_rois_are_the_rendered_frames_rois() -> None:
     rois, visible = renderer.clip_rois(views, renderer.subject_radius)
     frames = list(renderer.clip_frames(views, renderer.subject_radius))
     assert visible.all() and len(frames) == m
-    # The pedalling moves the legs: the boxes change over the clip, and each is the box of the
-    # subject's pixels in its frame (here by colour, against a plain render of the ground).
+    # Each ROI is the box of the subject's pixels in its frame (here by colour, against a plain
+    # render of the ground), the pedalling legs included.
     ground_only = Renderer3D(scene=PLAIN, texture=TEXTURE)
     below = ground_only.ground_below(ground_only.subject_radius)
     for i in range(m):
@@ -150,6 +150,10 @@ def test_radius_encloses_every_pose_and_the_body_follows_the_heading() -> None:
             pts = subject_mesh(subject, phase).triangles.reshape(-1, 3)
             assert np.linalg.norm(pts, axis=1).max() <= r + 1e-9
     assert subject_radius("car") > subject_radius("cyclist") > subject_radius("runner") > 0.8
+    # The cyclist pedals and the runner strides; a quarter cycle moves the legs by centimetres.
+    for subject in ("cyclist", "runner"):
+        a, b = (subject_mesh(subject, p).triangles for p in (0.0, np.pi / 2))
+        assert a.shape == b.shape and np.abs(a - b).max() > 0.05
     # Heading 90 deg: the cyclist's length lies along north (y), not east.
     renderer = Renderer3D(scene=PLAIN, texture=TEXTURE)
     tgt = np.array([0.0, 0.0, 1.0])

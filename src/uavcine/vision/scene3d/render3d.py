@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 from uavcine.model.camera import ZENMUSE_Z30, Camera
@@ -68,7 +68,7 @@ from uavcine.vision.texture import GroundTexture, make_ground_texture
 
 __all__ = ["Renderer3D", "Scene3D"]
 
-BoolArray = np.ndarray
+BoolArray = NDArray[np.bool_]
 
 
 @dataclass(frozen=True, slots=True)

@@ -192,3 +192,32 @@ def test_scene_option_is_checked(capsys: pytest.CaptureFixture[str]) -> None:
     assert code == 2 and "--scene: unknown 'cube'" in err, err
     code, _, err = run_cli(capsys, "evaluate", "--scene", "3d")
     assert code == 2 and "--scene needs --ground-truth tracker" in err, err
+
+
+def test_tracker_ground_truth_on_the_3d_scene_whatever_the_workers() -> None:
+    """``evaluate --ground-truth tracker --scene 3d``'s library path: the true ROIs are the
+    cyclist's silhouette boxes (not the sphere's), and 1 or 2 processes give the same numbers."""
+    import json
+
+    from uavcine.experiments.evaluation import EvaluationConfig
+    from uavcine.experiments.tracker_eval import run_tracker_evaluation
+    from uavcine.loop.simulation import SimulationConfig
+    from uavcine.model.motions import MotionType
+    from uavcine.model.shots import ShotType
+
+    config = EvaluationConfig(
+        tracks=(), synthetic=1, duration_s=2.0, motions=(MotionType.LTS, MotionType.CHASE),
+        shots=(ShotType.LS,), sigma_sweep=(), noise_sigma=0.25,
+        sim=SimulationConfig(target_radius=subject_radius("cyclist")),
+    )  # fmt: skip
+    size = (320, 180)
+    one = run_tracker_evaluation(config, "kcf", render_size=size, scene="3d", keep_video=True)
+    two = run_tracker_evaluation(config, "kcf", render_size=size, scene="3d", workers=2)
+    assert json.dumps(one.to_json(), sort_keys=True) == json.dumps(two.to_json(), sort_keys=True)
+    sphere = run_tracker_evaluation(config, "kcf", render_size=size, keep_video=True)
+    assert one.video is not None and sphere.video is not None
+    truth_3d, truth_sphere = one.video.cell.true_roi_px, sphere.video.cell.true_roi_px
+    seen = np.isfinite(truth_3d).all(axis=-1) & np.isfinite(truth_sphere).all(axis=-1)
+    assert seen.any()
+    # The cyclist is narrower than its enclosing sphere: its boxes are thinner.
+    assert (truth_3d[seen][:, 2] < truth_sphere[seen][:, 2]).mean() > 0.5

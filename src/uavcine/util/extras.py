@@ -2,8 +2,8 @@
 missing one gives.
 
 The core install (geometry, shots, plan checking, the monitor, track replay) needs none of
-OpenCV, Dask, pyarrow or the ROS 2 readers; they come with the extras ``vision``, ``sweeps``,
-``parquet`` and ``ros``.
+OpenCV, Dask, pyarrow, the ROS 2 readers or moderngl; they come with the extras ``vision``,
+``sweeps``, ``parquet``, ``ros`` and ``render``.
 Each import of them is wrapped in :func:`require`, so a user without the extra reads one line
 naming it instead of a ``ModuleNotFoundError`` traceback::
 
@@ -28,6 +28,7 @@ EXTRAS = {
     "sweeps": "Dask and pyarrow: parameter sweeps",
     "parquet": "pyarrow: Parquet timelines",
     "ros": "rosbags, mcap and Foxglove's protobuf schemas: ROS 2 bags in, Foxglove MCAP out",
+    "render": "moderngl on Mesa's EGL: the 3D scene (--scene 3d)",
 }
 
 

@@ -106,7 +106,8 @@ def test_govern_tracker_truth_judges_each_policy_by_kcf(
     # MCU, not the default CU: KCF's cost grows with the box (CU's takes 6x as long), and the
     # smooth policy still leaves the requested shot here (fidelity ~0.72).
     args = ["govern", "--synthetic", "1", "--duration", "2", "--motion", "chase", "--policy",
-            "smooth", "--shot", "MCU", "--clip-seconds", "2", "--tracker-truth", "--json", "-"]  # fmt: skip
+            "smooth", "--shot", "MCU", "--clip-seconds", "2", "--tracker-truth",
+            "--json", "-"]  # fmt: skip
     code, out, _ = run_cli(capsys, *args)
     assert code == 0
     rows = json.loads(out)["tracker_truth"]["by_policy"]

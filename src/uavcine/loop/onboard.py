@@ -485,6 +485,11 @@ class FrameKernel:
         """:meth:`radius` of each (coverage, focal length [m]) pair, the box ``box_per_m``
         [px/m] scaled to each focal length (the governor's candidates)."""
         bu, bv = box_per_m
+        if bu == 0.0 and bv == 0.0:  # the centre at every focal length: one border distance
+            return rule_radius_one(
+                self.radius_model, self.rois(coverages), self._w, self._h, rule=self.rule,
+                box_u_px=0.0, box_v_px=0.0,
+            )  # fmt: skip
         return rule_radius_one(
             self.radius_model,
             self.rois(coverages),

@@ -417,7 +417,7 @@ class ShotGovernor:
     def _radii(self, idx: Sequence[int], focal: list[float], fd: float) -> list[float]:
         """:meth:`_radius` of each candidate ``idx[j]`` at ``focal[j]`` [m], in one pass."""
         k = self._kernel
-        if self._tracker_model:
+        if self._tracker_model and len(idx) > 1:
             return k.radius_each([k.achieved(f, fd) for f in focal], self._box, focal)
         return [self._radius(i, f, fd) for i, f in zip(idx, focal, strict=True)]
 

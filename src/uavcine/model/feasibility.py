@@ -237,7 +237,7 @@ def rule_radius_one(
     if isinstance(r_max, TrackerModel):
         border: float | list[float] = height_px / 2.0
         if rule == "tracker" and box_u_px is not None:
-            if isinstance(box_u_px, int | float):
+            if isinstance(box_u_px, (int, float)):
                 border = _border_one(box_u_px, box_v_px, width_px, height_px)  # type: ignore[arg-type]
             else:
                 border = [

@@ -29,9 +29,10 @@ True
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
@@ -132,15 +133,18 @@ class TrackerModel:
         """:meth:`reach_px` of several ROIs with one border distance, or one per ROI, on Python
         floats (the on-board kernel's; the same arithmetic, a test keeps the two equal)."""
         s = CALIBRATION_HEIGHT_PX / float(image_height_px)
-        borders: Sequence[float] = (
-            [border_px] * len(roi_radius_px) if isinstance(border_px, int | float) else border_px
-        )
+        if isinstance(border_px, (int, float)):
+            borders: Iterable[float] = itertools.repeat(border_px)
+        elif len(border_px) == len(roi_radius_px):
+            borders = border_px
+        else:
+            raise ValueError(f"{len(roi_radius_px)} ROIs but {len(border_px)} border distances")
         gain = self.border_gain
         finite_gain = math.isfinite(gain)
         slope, intercept, cap = self.slope, self.intercept_px, self.cap_px
         out = []
         last = cut = math.nan
-        for roi, border in zip(roi_radius_px, borders, strict=True):
+        for roi, border in zip(roi_radius_px, borders, strict=False):  # lengths checked above
             if border != last:  # the cut once per border distance
                 last = border
                 b = border * s

@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 from pymavlink import mavutil
 
-_CTYPES = {"uint64_t": "Q", "double": "d", "float": "f", "uint8_t": "B", "int32_t": "i"}
+_CTYPES = {
+    "uint64_t": "Q", "double": "d", "float": "f", "uint8_t": "B", "int32_t": "i", "bool": "?",
+}  # fmt: skip
 
 
 def write_ulog(path: Path, topics: dict[str, tuple[Sequence[tuple[str, str]], np.ndarray]]) -> None:
@@ -32,7 +34,7 @@ def write_ulog(path: Path, topics: dict[str, tuple[Sequence[tuple[str, str]], np
         fmt = "<" + "".join(_CTYPES[t] for t, _ in fields)
         for row in rows:
             values = [
-                int(v) if _CTYPES[t] in "QBi" else float(v)
+                int(v) if _CTYPES[t] in "QBi?" else float(v)
                 for (t, _), v in zip(fields, row, strict=True)
             ]
             items.append((int(row[0]), struct.pack("<H", msg_id) + struct.pack(fmt, *values)))

@@ -34,6 +34,10 @@ EXTRA_TYPES = {
     "px4_msgs/msg/VehicleGlobalPosition": (
         "uint64 timestamp\nfloat64 lat\nfloat64 lon\nfloat32 alt\nfloat32 alt_ellipsoid\n"
     ),
+    "px4_msgs/msg/VehicleLocalPosition": (
+        "uint64 timestamp\nbool xy_global\nfloat32 x\nfloat32 y\nfloat32 z\nfloat64 ref_lat\n"
+        "float64 ref_lon\nfloat32 ref_alt\n"
+    ),
     "px4_msgs/msg/FollowTarget": "uint64 timestamp\nfloat64 lat\nfloat64 lon\nfloat32 alt\n",
     "px4_msgs/msg/GimbalDeviceAttitudeStatus": "uint64 timestamp\nfloat32[4] q\n",
 }

@@ -281,6 +281,55 @@ def test_px4_bag_replays_as_the_same_ulog(tmp_path: Path) -> None:
             np.testing.assert_array_equal(from_bag.timeline[k], v, err_msg=k)
 
 
+def test_px4_local_position_bag_replays_as_the_same_ulog(tmp_path: Path) -> None:
+    """The drone as px4_msgs/VehicleLocalPosition (NED about its AMSL reference, as PX4 publishes
+    it without a global fix) replays as the same numbers in a ULog's vehicle_local_position."""
+    import pymap3d
+
+    f = _flight()
+    us = (f["t"] * 1e6 + 1e6).astype(np.int64) + 3000 * (np.arange(len(f["t"])) % 3)
+    for i in range(us.size):  # one double for both readers' clocks (the test above)
+        while int(us[i]) * 1e-6 != int(us[i]) * 1000 / 1e9:
+            us[i] += 1
+    ref_alt = float(np.float32(f["drone_alt"][0] - 5.0))
+    n, e, d = (
+        np.asarray(v, dtype=np.float32)
+        for v in pymap3d.geodetic2ned(f["drone_lat"], f["lon"], f["drone_alt"], LAT0, LON0, ref_alt)
+    )
+    sub = np.column_stack([us, f["sub_lat"], f["sub_lon"], f["sub_alt"] + 48.0])
+    pos = [("uint64_t", "timestamp"), ("double", "lat"), ("double", "lon"), ("float", "alt")]
+    local = [("uint64_t", "timestamp"), ("bool", "xy_global"), ("float", "x"), ("float", "y")]
+    local += [("float", "z"), ("double", "ref_lat"), ("double", "ref_lon"), ("float", "ref_alt")]
+    ones = np.ones(len(us))
+    rows = np.column_stack([us, ones, n, e, d, LAT0 * ones, LON0 * ones, ref_alt * ones])
+    write_ulog(
+        tmp_path / "f.ulg",
+        {"vehicle_local_position": (local, rows), "follow_target": (pos, sub)},
+    )
+    ns = [int(u) * 1000 for u in us]
+    drone = [
+        (t, px4("VehicleLocalPosition", t, xy_global=True, x=float(x), y=float(y), z=float(z),
+                ref_lat=LAT0, ref_lon=LON0, ref_alt=ref_alt))
+        for t, x, y, z in zip(ns, n, e, d, strict=True)
+    ]  # fmt: skip
+    target = [
+        (t, px4("FollowTarget", t, lat=r[1], lon=r[2], alt=r[3]))
+        for t, r in zip(ns, sub, strict=True)
+    ]
+    topics = {
+        "/fmu/out/vehicle_local_position": ("px4_msgs/msg/VehicleLocalPosition", drone),
+        "/fmu/out/follow_target": ("px4_msgs/msg/FollowTarget", target),
+    }
+    from_bag = run_replay(write_bag(tmp_path / "px4", topics, storage="mcap"))
+    from_ulog = run_replay(tmp_path / "f.ulg")
+    assert from_bag.log.vehicle.alt_ref is AltRef.AMSL
+    for k, v in from_ulog.timeline.items():
+        if v.dtype.kind == "f":
+            np.testing.assert_allclose(from_bag.timeline[k], v, rtol=1e-9, atol=1e-9, err_msg=k)
+        else:
+            np.testing.assert_array_equal(from_bag.timeline[k], v, err_msg=k)
+
+
 def test_mcap_out_is_readable_and_on_the_bags_clock(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -10,8 +10,11 @@ numbers, so that :mod:`uavcine.sources.rosbag` finds a role's topics by type alo
   ``status.status`` of ``STATUS_NO_FIX`` (-1) is no fix), ``geographic_msgs/msg/
   GeoPointStamped`` (above the ellipsoid, per ``GeoPoint``), ``px4_msgs/msg/
   VehicleGlobalPosition`` (``alt`` AMSL, ``alt_ellipsoid`` beside it: the geoid separation per
-  fix, as the ULog reader keeps it) and ``px4_msgs/msg/FollowTarget`` (``alt`` above the
-  ellipsoid: the ground station's phone GNSS, as in :mod:`uavcine.sources.ulog`);
+  fix, as the ULog reader keeps it), ``px4_msgs/msg/VehicleLocalPosition`` (``x``/``y``/``z``
+  NED [m] about its reference ``ref_lat``/``ref_lon``/``ref_alt`` (AMSL), placed on the globe
+  as the ULog reader places ``vehicle_local_position``; ``xy_global`` false is no fix) and
+  ``px4_msgs/msg/FollowTarget`` (``alt`` above the ellipsoid: the ground station's phone GNSS,
+  as in :mod:`uavcine.sources.ulog`);
 * **attitude** of the gimbal/camera, stored as a quaternion (w, x, y, z) of the camera body
   **FRD in NED** (the convention of :func:`uavcine.planning.replay_pointing.gimbal_pitch`):
   ``geometry_msgs/msg/QuaternionStamped`` and ``PoseStamped`` are ROS' (REP 103: body FLU, x
@@ -78,6 +81,21 @@ def _px4_global(m: Any) -> tuple[float, float, float, float]:
     return (float(m.lat), float(m.lon), float(m.alt), ell - float(m.alt))
 
 
+def _px4_local(m: Any) -> tuple[float, float, float, float]:
+    import pymap3d
+
+    x, y, z = float(m.x), float(m.y), float(m.z)
+    ref_lat, ref_lon = float(m.ref_lat), float(m.ref_lon)
+    ok = bool(getattr(m, "xy_global", True)) and math.isfinite(x) and math.isfinite(y)
+    if not ok or ref_lat == 0.0 or ref_lon == 0.0:
+        return (math.nan, math.nan, math.nan, math.nan)
+    # Each message with its own reference: PX4 moves it on an estimator reset.
+    lat, lon, alt = pymap3d.ned2geodetic(
+        x, y, z if math.isfinite(z) else 0.0, ref_lat, ref_lon, float(m.ref_alt), deg=True
+    )
+    return (float(lat), float(lon), float(alt), math.nan)
+
+
 def _px4_follow(m: Any) -> tuple[float, float, float, float]:
     return (float(m.lat), float(m.lon), float(m.alt), math.nan)
 
@@ -92,6 +110,9 @@ POSITION_TYPES: dict[str, PositionType] = {
     ),
     "px4_msgs/msg/VehicleGlobalPosition": PositionType(
         _px4_global, AltRef.AMSL, "lat/lon/alt (AMSL; alt_ellipsoid gives the geoid separation)"
+    ),
+    "px4_msgs/msg/VehicleLocalPosition": PositionType(
+        _px4_local, AltRef.AMSL, "x/y/z NED about ref_lat/ref_lon/ref_alt (AMSL)"
     ),
     "px4_msgs/msg/FollowTarget": PositionType(
         _px4_follow, AltRef.ELLIPSOID, "lat/lon/alt (WGS84 ellipsoid)"

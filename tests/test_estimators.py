@@ -82,6 +82,29 @@ def test_steady_state_gain_is_the_limit_of_the_riccati_recursion(model, q, sigma
     np.testing.assert_allclose(f @ p_upd @ f.T + qm, p_inf, rtol=1e-9, atol=1e-15)
 
 
+@pytest.mark.parametrize(("model", "q", "r"), [("cv", 0.3, [0.0625]), ("ca", 0.1, [0.0025, 0.36])])
+def test_riccati_equals_the_plain_recursion_bit_for_bit(model, q, r):
+    # riccati stops iterating once P_{k+1|k} repeats bit for bit: the same bits as iterating
+    # every step (an independent copy of the recursion), long after it has converged.
+    f, qm = (cv_model if model == "cv" else ca_model)(FPS, q)
+    n, ra, steps = f.shape[0], np.asarray(r), 3000
+    p = np.broadcast_to(np.eye(n) * 10.0, (ra.size, n, n)).copy()
+    gains, covs = [], []
+    eye = np.eye(n)
+    for _ in range(steps):
+        pp = f @ p @ f.T + qm
+        covs.append(pp)
+        kk = pp[:, :, 0] / (pp[:, 0, 0] + ra)[:, None]
+        gains.append(kk)
+        ikh = eye - kk[:, :, None] * eye[0]
+        p = ikh @ pp @ ikh.transpose(0, 2, 1) + ra[:, None, None] * (kk[:, :, None] * kk[:, None])
+    covs.append(f @ p @ f.T + qm)
+    gain, p_pred = riccati(f, qm, ra, np.eye(n) * 10.0, steps)
+    assert np.array_equal(gain.view(np.int64), np.array(gains).view(np.int64))
+    assert np.array_equal(p_pred.view(np.int64), np.array(covs).view(np.int64))
+    assert np.array_equal(p_pred[-1], p_pred[-2])  # it did converge: the shortcut was taken
+
+
 def test_steady_state_filter_equals_the_time_varying_one_after_convergence():
     rng = np.random.default_rng(2)
     truth = _ca_target(rng, n=900)

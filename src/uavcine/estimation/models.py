@@ -108,6 +108,13 @@ def riccati(
         p_pred[k] = pp
         if k == steps:
             break
+        if k > 0 and np.array_equal(pp.view(np.int64), p_pred[k - 1].view(np.int64)):
+            # P_{k+1|k} is a function of P_{k|k-1} alone: once it repeats bit for bit (a few
+            # hundred steps in), every later gain and covariance repeats it too, so filling
+            # them in gives the same bits as iterating (the schedule of a long log in ms).
+            gain[k:] = gain[k - 1]
+            p_pred[k + 1 :] = pp
+            break
         s = pp[:, 0, 0] + ra  # S = H P H' + R
         kk = pp[:, :, 0] / s[:, None]  # K = P H' / S
         gain[k] = kk

@@ -9,6 +9,7 @@ run's files behind (files they would have replaced are put back).
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import tempfile
@@ -298,13 +299,44 @@ def write_table(
     with atomic_path(target) as tmp, tmp.open("w", encoding="utf-8", newline="") as fh:
         writer = csv.writer(fh, lineterminator="\n")
         writer.writerow(order)
-        writer.writerows(zip(*cells, strict=True))
+        if len(order) == 1:  # the csv module writes a lone empty field as ""
+            writer.writerows(zip(*cells, strict=True))
+        else:
+            # Numbers never need quotes and text is quoted here as the csv module would quote
+            # it, so joining the cells gives its bytes in a fraction of its time per field.
+            plain = "iub" if _CSV_SPECIAL.intersection(nan) else "fiub"  # fields unquoted
+            quoted = [
+                c if columns[name].dtype.kind in plain else _csv_quoted(c)
+                for name, c in zip(order, cells, strict=True)
+            ]
+            fh.writelines(",".join(row) + "\n" for row in zip(*quoted, strict=True))
     return target
 
 
+#: Characters that may make the csv module quote a field (QUOTE_MINIMAL; the module decides).
+_CSV_SPECIAL = frozenset(',"\r\n')
+
+
 def _csv_cells(values: np.ndarray, nan: str) -> list[str]:
+    """The fields of one column before the csv module's quoting."""
     if values.dtype == bool:
-        return ["true" if v else "false" for v in values.tolist()]
+        return np.where(values, "true", "false").tolist()
     if values.dtype.kind == "f":
-        return [nan if v != v else repr(v) for v in values.tolist()]
+        # repr is the shortest round-trip form, the format's costly part: map it without a
+        # Python-level test per value, then put the NaN cells in.
+        cells = list(map(repr, values.tolist()))
+        for i in np.flatnonzero(np.isnan(values)).tolist():
+            cells[i] = nan
+        return cells
     return [str(v) for v in values.tolist()]
+
+
+def _csv_quoted(cells: list[str]) -> list[str]:
+    """Fields as the csv module writes them between others: those it would quote, quoted."""
+    out = cells.copy()
+    for i, cell in enumerate(cells):
+        if _CSV_SPECIAL.intersection(cell):
+            buf = io.StringIO()
+            csv.writer(buf, lineterminator="\n").writerow(["", cell])
+            out[i] = buf.getvalue()[1:-1]
+    return out

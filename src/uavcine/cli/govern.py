@@ -43,7 +43,7 @@ from uavcine.cli.common import (
     write_result,
     zoom_type_option,
 )
-from uavcine.loop.params import TOOL_DEFAULTS
+from uavcine.loop.params import NAMES, TOOL_DEFAULTS
 from uavcine.planning.governor_mavlink import DEFAULT_ZOOM_TYPE, check_zoom_type
 from uavcine.util.extras import ensure
 
@@ -124,12 +124,20 @@ def govern(
     clip_riders: Annotated[
         int, typer.Option(help="--tracker-truth: synthetic riders (clips of --clip-seconds).")
     ] = 1,
+    scene: Annotated[
+        str,
+        typer.Option(
+            help=f"--video / --tracker-truth: what the tracker sees ({'|'.join(NAMES['scene'])}"
+            "); 3d (the 'render' extra) also aims the loop at its subject's radius "
+            "(docs/scenes.md)."
+        ),
+    ] = NAMES["scene"][0],
 ) -> None:
     """Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute."""
     from uavcine.experiments.options import check_evaluation_options
     from uavcine.experiments.scenarios import SCENARIOS
     from uavcine.loop.config import SimulationConfig
-    from uavcine.loop.params import PARAMS, check_all, check_name
+    from uavcine.loop.params import PARAMS, check_all, check_name, default
     from uavcine.model.motions import MotionType
     from uavcine.model.shots import ShotType
     from uavcine.planning.policies import POLICIES
@@ -171,12 +179,21 @@ def govern(
     with errors.check():
         motion_types = [MotionType.parse(m) for m in motions] if motions else None
     with errors.check():
+        scene = check_name("scene", scene, where="--scene")
+        if scene != NAMES["scene"][0] and video is None and not tracker_truth:
+            raise ValueError("--scene needs --video or --tracker-truth")
+    with errors.check():
         # The schema's names and bounds (loop.params), and the one builder of the loop's config.
         given = {"rule": rule, "tracker": tracker, "synthetic": synthetic, "seed": seed}
         given["duration_s"] = duration
         values = check_all({k: (v, PARAMS[k].flag) for k, v in given.items()})
         if values["synthetic"] < 1:
             raise ValueError("--synthetic: govern needs at least one rider: 0")
+        if scene in NAMES["scene"][1:]:
+            from uavcine.vision.scenes import scene_radius
+
+            # As evaluate --scene 3d: the whole run aims at the subject's radius, from its mesh.
+            values["target_radius"] = scene_radius(scene, default("target_radius"))
         sim = SimulationConfig.from_params(values)
         check_evaluation_options({**values, "fps": sim.fps}, ground_truth="geometric")
     if video is not None or tracker_truth:
@@ -201,6 +218,8 @@ def govern(
     errors.done()
     if tracker_truth or video is not None:
         ensure("vision", "cv2")
+        if scene != NAMES["scene"][0]:
+            ensure("render", "moderngl")
     check_output_paths(  # before the scenarios' minutes, not after
         [("--json", json_out), ("--mavlink", mavlink), ("--video", video)]
         + [("--report", report / n) for n in REPORT_FILES if report is not None],
@@ -242,6 +261,7 @@ def govern(
         "synthetic": synthetic,
         "duration_s": duration,
         "seed": seed,
+        **({} if scene == NAMES["scene"][0] else {"scene": scene}),  # the sphere's bytes unchanged
         "scenarios": scenario_json(results),
     }
     echo = not to_stdout(json_out)
@@ -253,7 +273,7 @@ def govern(
         if tracker_truth:
             payload["tracker_truth"] = _tracker_truth(
                 names[0], motion_types, shot_type, sim, chosen, clip_seconds, seed, clip_riders,
-                video_tracker.lower(), echo=echo,
+                video_tracker.lower(), echo=echo, scene=scene,
             )  # fmt: skip
         clip = None
         if mavlink is not None or video is not None:
@@ -270,6 +290,7 @@ def govern(
                 video=video,
                 start_us=start_us,
                 tracker=video_tracker.lower(),
+                scene=scene,
             )
         if report is not None:
             if clip is not None and video is not None:
@@ -295,6 +316,7 @@ def _one_clip(
     video: Path | None,
     start_us: int,
     tracker: str,
+    scene: str,
 ) -> dict[str, object]:
     """``--mavlink`` and ``--video`` under ``policy``: one clip of the first scenario's first
     rider, its zoom schedule as MAVLink zoom commands of ``zoom_type`` and its video, fixed
@@ -322,7 +344,7 @@ def _one_clip(
         )
     if video is not None:
         typer.echo(f"rendering {video}: fixed beside {policy} ({where}) ...", err=True)
-        _, rates = write_governed_video(video, clip, tracker=tracker)
+        _, rates = write_governed_video(video, clip, tracker=tracker, scene=scene)
         lost = ", ".join(f"{p} {r:.3f}" for p, r in rates.items())
         typer.echo(f"wrote {video} ({where}); {tracker} loss rate: {lost}", err=True)
         worse = worse_sentence(policy, rates.get(policy), rates.get("fixed"), "fixed")
@@ -345,6 +367,7 @@ def _tracker_truth(
     tracker: str,
     *,
     echo: bool,
+    scene: str,
 ) -> dict[str, object]:
     """``--tracker-truth``: the policies judged by the real tracker (one motion)."""
     from uavcine.model.motions import MotionType
@@ -360,7 +383,7 @@ def _tracker_truth(
         synthetic=riders, others=others,
     )  # fmt: skip
     typer.echo(f"tracking {riders} x {seconds:g} s x {len(clip.governed)} policies ...", err=True)
-    rows = tracker_truth(clip, tracker=tracker)
+    rows = tracker_truth(clip, tracker=tracker, scene=scene)
     if echo:
         typer.echo(f"\n{tracker} ground truth: {name}, {motion.value}, {shot.value} requested, "
                    f"{riders} rider(s) x {seconds:g} s")  # fmt: skip

@@ -3,12 +3,14 @@
 Usage::
 
     uavcine validate-rules [--tracker kcf ...] [--noise 0.25 ...] [--seed 0] [--workers N]
-                           [--cache DIR] [--json PATH]
+                           [--scene sphere|3d] [--cache DIR] [--json PATH]
 
 Runs :mod:`uavcine.experiments.rule_validation` (the closed loop, rendered and tracked; minutes
 per tracker and noise level) and prints the markdown table of
 :func:`uavcine.report.rule_validation.validation_table`. ``--cache`` keeps each cell's tracker
-ground truth, so a second run (e.g. with new tracker presets) only re-scores.
+ground truth, so a second run (e.g. with new tracker presets) only re-scores. ``--scene 3d``
+tracks the 3D scene (the ``render`` extra; docs/scenes.md) with the loop aiming at its subject's
+radius.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from typing import Annotated
 import typer
 
 from uavcine.cli.common import JSON_HELP, fail, to_stdout, write_result
+from uavcine.loop.params import NAMES, check_name
 from uavcine.util.extras import ensure
 from uavcine.util.io import check_output_paths
 
@@ -43,11 +46,24 @@ def validate_rules(
     cache: Annotated[
         Path | None, typer.Option(help="Keep each cell's tracker ground truth here.")
     ] = None,
+    scene: Annotated[
+        str,
+        typer.Option(
+            help=f"What the trackers see ({'|'.join(NAMES['scene'])}); 3d needs the 'render' "
+            "extra (docs/scenes.md)."
+        ),
+    ] = NAMES["scene"][0],
     json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
 ) -> None:
     """Score every feasibility rule against real OpenCV trackers (kappa and F per shot)."""
+    try:
+        scene = check_name("scene", scene, where="--scene")
+    except ValueError as exc:
+        fail(str(exc))
     check_output_paths([("--json", json_out)], [("--cache", cache)])  # before the tracking
     ensure("vision", "cv2")
+    if scene != NAMES["scene"][0]:
+        ensure("render", "moderngl")
     from uavcine.experiments import rule_validation as rv
     from uavcine.report.rule_validation import validation_table
     from uavcine.vision.trackers import TRACKER_NAMES
@@ -64,19 +80,22 @@ def validate_rules(
         fail(f"--workers must be >= 1: {workers}")
     if seed < 0:
         fail(f"--seed must be >= 0: {seed}")
-    config = rv.validation_config(seed)
+    config = rv.validation_config(seed, scene)
     fit = rv.synthetic_clips(config)  # thresholds fitted there, every score on the real rides
     scores = []
     for t in names:
         cells = rv.cell_inputs(config, t, sigmas)
         print(f"{t}: tracking {len(cells)} cells ...", file=sys.stderr, flush=True)
-        truth = rv.track_ground_truth(config, cells, cache=cache, workers=workers)
+        truth = rv.track_ground_truth(config, cells, cache=cache, workers=workers, scene=scene)
         scores += rv.score_rules(config, cells, truth, fit_clips=fit)
     if not to_stdout(json_out):
         typer.echo(validation_table(scores))
+    # The scene's key only off the default: the sphere's files stay byte for byte as before.
+    where = {} if scene == NAMES["scene"][0] else {"scene": scene}
     write_result(
         json_out,
         {
+            **where,
             "trackers": names,
             "sigmas": sigmas,
             "seed": seed,

@@ -25,7 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +45,7 @@ from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.util.io import atomic_path
 from uavcine.util.validation import FloatArray
+from uavcine.vision.scenes import scene_radius
 
 __all__ = [
     "RULE_VARIANTS",
@@ -60,13 +61,17 @@ __all__ = [
 ]
 
 
-def validation_config(seed: int = 0) -> EvaluationConfig:
+def validation_config(seed: int = 0, scene: str = "sphere") -> EvaluationConfig:
     """The clips of the validation: one 8 s clip of each shipped cycling track and two 8 s
     synthetic cyclists, LTS and CHASE x LS / CU (the shots of issue 10's measurement, which
     found kappa 0.06 for the paper's rule on LS against KCF), the UAV flying to its setpoints
     at once (``dynamics: teleport``, as in that measurement), white noise, no sweep. Rendering
     and tracking cost 10-80 ms a frame (docs/trackers.md): this is ~25 min of CPU for three
-    trackers at three noise levels."""
+    trackers at three noise levels. In the 3D ``scene`` the loop aims with the subject's
+    enclosing radius (:func:`uavcine.vision.scenes.scene_radius`), as ``evaluate --scene 3d``."""
+    sim = SimulationConfig(dynamics="teleport")
+    if scene != "sphere":
+        sim = replace(sim, target_radius=scene_radius(scene, sim.target_radius))
     return EvaluationConfig(
         tracks=default_tracks(),
         synthetic=2,
@@ -76,7 +81,7 @@ def validation_config(seed: int = 0) -> EvaluationConfig:
         sigma_sweep=(),
         motions=(MotionType.LTS, MotionType.CHASE),
         shots=(ShotType.LS, ShotType.CU),
-        sim=SimulationConfig(dynamics="teleport"),
+        sim=sim,
     )
 
 
@@ -117,11 +122,13 @@ def cell_inputs(
     ]
 
 
-def _key(cell: CellInputs, config: EvaluationConfig) -> str:
+def _key(cell: CellInputs, config: EvaluationConfig, scene: str) -> str:
     h = hashlib.sha256()
     for a in (cell.true_positions, cell.measured_positions, cell.uav_errors):
         h.update(np.ascontiguousarray(a).tobytes())
     h.update(repr((cell.tracker, cell.motion.value, cell.shot.value, config.sim)).encode())
+    if scene != "sphere":  # the sphere's cached cells keep their names
+        h.update(scene.encode())
     return h.hexdigest()[:16]
 
 
@@ -138,16 +145,19 @@ def track_ground_truth(
     cache: Path | None = None,
     workers: int = 1,
     progress: Callable[[int], None] | None = None,
+    scene: str = "sphere",
 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The tracker's (failure, judged) frames, bool (C, M) each, for every cell, in order.
+    """The tracker's (failure, judged) frames, bool (C, M) each, for every cell, in order, on
+    the rendered views of ``scene`` (:data:`uavcine.vision.scenes.SCENES`; give the 3D scene a
+    :func:`validation_config` of the same scene, so that the loop aims with its subject's radius).
 
     With ``cache`` (a folder), each cell's result is kept in ``<cache>/<hash>.npz`` (the hash
-    of its inputs and closed-loop configuration) and reused by later calls.
+    of its inputs, closed-loop configuration and scene) and reused by later calls.
     """
     out: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(cells)
     todo: list[int] = []
     for i, c in enumerate(cells):
-        path = None if cache is None else cache / f"{_key(c, config)}.npz"
+        path = None if cache is None else cache / f"{_key(c, config, scene)}.npz"
         if path is not None and path.is_file():
             with np.load(path) as z:
                 out[i] = (z["failure"], z["judged"])
@@ -175,13 +185,13 @@ def track_ground_truth(
     step = max(1, workers)
     for k in range(0, len(jobs), step):
         chunk = list(zip(todo[k : k + step], jobs[k : k + step], strict=True))
-        runs = run_cell_jobs([j for _, j in chunk], workers=workers, on_clip=progress)
+        runs = run_cell_jobs([j for _, j in chunk], workers=workers, on_clip=progress, scene=scene)
         for (i, _), run in zip(chunk, runs, strict=True):
             result = (run.tracked.failure, run.tracked.judged)
             out[i] = result
             if cache is not None:
                 cache.mkdir(parents=True, exist_ok=True)
-                target = cache / f"{_key(cells[i], config)}.npz"
+                target = cache / f"{_key(cells[i], config, scene)}.npz"
                 with atomic_path(target) as tmp, tmp.open("wb") as fh:
                     np.savez_compressed(fh, failure=result[0], judged=result[1])
     return [o for o in out if o is not None]

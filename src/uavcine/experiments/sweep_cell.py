@@ -13,7 +13,8 @@ tracker runs through the clip (:func:`uavcine.experiments.tracker_cell.track_cel
 loop: it is not run twice); its failures replace the geometric ``failure`` and only its judged
 frames are scored. It follows the paper's placement and the protocol's motion, so it needs
 ``placement: ulm`` and ``distance: 30``, and it costs milliseconds per frame (use few, short
-clips).
+clips). The views show the sweep's ``data.scene`` (:func:`uavcine.vision.scenes.make_renderer`:
+the sphere, or the 3D scene of the ``render`` extra, 4-7x slower).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from uavcine.model.shots import ShotType
 from uavcine.sources.tracks import TrackWarning
 from uavcine.util.extras import require
 from uavcine.util.validation import FloatArray
-from uavcine.vision.render import Renderer
+from uavcine.vision.scenes import SceneRenderer, make_renderer
 
 __all__ = [
     "JUDGED_PARAMS",
@@ -177,22 +178,25 @@ def _scores(c: Confusion, prefix: str) -> dict[str, Any]:
 
 
 @lru_cache(maxsize=2)
-def _renderer(camera: Camera, size: tuple[int, int]) -> Renderer:
+def _renderer(camera: Camera, size: tuple[int, int], scene: str) -> SceneRenderer:
     """The tracker ground truth's renderer (one per worker process); OpenCV on one thread."""
     with require("vision"):
         import cv2
 
     cv2.setNumThreads(1)  # one thread per worker, like BLAS
-    return Renderer(camera, size)
+    return make_renderer(scene, camera, size)
 
 
 def _tracker_failures(
-    tracker: str, loop: ClosedLoopResult, positions: FloatArray, sim: SimulationConfig
+    tracker: str,
+    loop: ClosedLoopResult,
+    positions: FloatArray,
+    sim: SimulationConfig,
+    scene: str,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The tracker's failures and judged frames (C, M) in the cell's own closed loop."""
-    tracked = track_cell(
-        tracker, loop, positions, sim, renderer=_renderer(sim.camera, TRACKER_RENDER_SIZE)
-    )
+    renderer = _renderer(sim.camera, TRACKER_RENDER_SIZE, scene)
+    tracked = track_cell(tracker, loop, positions, sim, renderer=renderer)
     return np.asarray(tracked.failure, dtype=bool), np.asarray(tracked.judged, dtype=bool)
 
 
@@ -285,7 +289,9 @@ def _row(cell: Cell, state: LoopState, clips: int, positions: FloatArray) -> dic
     if p["tracker"] is not None:
         # The paper's placement (sweep_spec checks it): the loop the tracker films is the one
         # whose scores its failures judge, run once.
-        failure, judged = _tracker_failures(p["tracker"], scores.result, positions, sim)
+        failure, judged = _tracker_failures(
+            p["tracker"], scores.result, positions, sim, cell.data.scene
+        )
     # Score the judged frames (all of them for the geometric ground truth).
     failure = failure[judged]
     predicted = scores.result.predicted_failure[judged]

@@ -34,11 +34,15 @@ class DataSettings:
         Clip length [s].
     clips_per_track : int
         Clips per recorded track file (0 = all).
+    scene : str
+        What the tracker cells' views show (:data:`uavcine.loop.params.NAMES` ``["scene"]``):
+        the sphere, or the 3D scene (the ``render`` extra; docs/scenes.md).
     """
 
     synthetic: int = default("synthetic")
     duration_s: float = default("duration_s")
     clips_per_track: int = default("clips_per_track")
+    scene: str = "sphere"
 
 
 def track_error(track: str, base_dir: Path, data: DataSettings) -> str | None:

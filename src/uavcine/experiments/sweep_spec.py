@@ -89,6 +89,12 @@ def _tracker(v: object) -> str | None:
     return name
 
 
+def _scene(v: object) -> str:
+    if not isinstance(v, str) or v.lower() not in NAMES["scene"]:
+        raise ValueError(f"unknown scene {v!r} (expected one of: {', '.join(NAMES['scene'])})")
+    return v.lower()
+
+
 def _whole_number(v: object) -> object:
     """Counts: not booleans (YAML's true would pass as 1), and ``1e9`` (a string to YAML 1.1)
     read as the number it spells, so that it meets the cell limit and not a parse error."""
@@ -242,6 +248,7 @@ class _Data(BaseModel):
     synthetic: _Synthetic = default("synthetic")  # type: ignore[valid-type]
     duration_s: _Duration = default("duration_s")  # type: ignore[valid-type]
     clips_per_track: _ClipsPerTrack = default("clips_per_track")  # type: ignore[valid-type]
+    scene: Annotated[str, AfterValidator(_scene)] = NAMES["scene"][0]
 
 
 #: The closed loop's parameters that no grid sweeps, set once for all cells in the ``loop``
@@ -426,6 +433,13 @@ def _build(path: Path, model: _SweepFile) -> SweepSpec:
     _check_size(grid, model.random.samples if model.random is not None else None)
     estimators = _estimators(model)
     data = DataSettings(**model.data.model_dump())
+    if data.scene != NAMES["scene"][0] and "target_radius" not in model.loop.model_fields_set:
+        from uavcine.vision.scenes import scene_radius  # only then: it pulls in the renderers
+
+        # As evaluate --scene 3d: every cell's loop aims at the subject's radius, from its mesh.
+        loop = model.loop
+        radius = scene_radius(data.scene, loop.target_radius)
+        model = model.model_copy(update={"loop": loop.model_copy(update={"target_radius": radius})})
     fixed = {k: v for k, v in model.fixed.model_dump().items() if v is not None}
     # Check the values that depend on other sections: estimator names, track files.
     base_dir = path.parent
@@ -540,6 +554,8 @@ def _make_cell(
             "synthetic": data.synthetic,
             "duration_s": float(data.duration_s),
             "clips_per_track": data.clips_per_track,
+            # Only off the default: the sphere sweeps' ids (and results) stay theirs.
+            **({} if data.scene == NAMES["scene"][0] else {"scene": data.scene}),
         },
         "seed": model.seed,
         "common_random_numbers": model.common_random_numbers,

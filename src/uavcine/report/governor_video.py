@@ -3,7 +3,9 @@ video), and the policies judged by a real tracker (the tracker ground truth).
 
 Both render the closed loop with each policy's focal lengths (:func:`uavcine.report.governor.
 governed_loop`: the camera poses do not depend on the shot) and run an OpenCV tracker on the
-views (:func:`uavcine.experiments.tracker_cell.track_cell`). Needs the ``vision`` extra.
+views (:func:`uavcine.experiments.tracker_cell.track_cell`), in the sphere or the 3D ``scene``
+(:func:`uavcine.vision.scenes.make_renderer`; docs/scenes.md). Needs the ``vision`` extra, and
+the ``render`` extra for the 3D scene.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from uavcine.model.shots import ShotType
 from uavcine.planning.policies import crop_factor
 from uavcine.report.governor import GovernedClip, governed_loop
 from uavcine.report.video import annotate_frame, check_video_path, write_video
-from uavcine.vision.render import Renderer
+from uavcine.vision.scenes import make_renderer
 
 __all__ = ["tracker_truth", "write_governed_video"]
 
@@ -32,13 +34,15 @@ def write_governed_video(
     *,
     tracker: str = "kcf",
     render_size: tuple[int, int] = (480, 270),
+    scene: str = "sphere",
 ) -> tuple[Path, dict[str, float]]:
     """Fixed beside governed: both views rendered with their focal lengths, a real tracker
     (``tracker``) run on each, its box on the view (:func:`uavcine.report.video.annotate_frame`);
-    an MP4 or GIF at ``path``. Returns the path and each side's tracker-loss rate."""
+    an MP4 or GIF at ``path``, rendered in ``scene``. Returns the path and each side's
+    tracker-loss rate."""
     check_video_path(path)
     sim = clip.inputs.config
-    renderer = Renderer(sim.camera, render_size)
+    renderer = make_renderer(scene, sim.camera, render_size)
     sides = list(clip.governed)
     cells = {
         p: track_cell(tracker, governed_loop(clip, p), clip.draw.true, sim, renderer=renderer)
@@ -77,14 +81,18 @@ def write_governed_video(
 
 
 def tracker_truth(
-    clip: GovernedClip, *, tracker: str = "kcf", render_size: tuple[int, int] = (640, 360)
+    clip: GovernedClip,
+    *,
+    tracker: str = "kcf",
+    render_size: tuple[int, int] = (640, 360),
+    scene: str = "sphere",
 ) -> dict[str, dict[str, float]]:
     """Every policy of ``clip`` judged by a real tracker on the rendered views: per policy the
     tracker-loss rate (judged frames, :func:`uavcine.experiments.tracker_cell.track_cell`,
     re-initialised on the next frame as there) beside the geometric loss rate, the fidelity and
-    the switches per minute."""
+    the switches per minute; the views rendered in ``scene``."""
     sim = clip.inputs.config
-    renderer = Renderer(sim.camera, render_size)
+    renderer = make_renderer(scene, sim.camera, render_size)
     requested = int(clip.governed["fixed"].shot.max())
     crop = crop_factor(sim.camera)
     out: dict[str, dict[str, float]] = {}

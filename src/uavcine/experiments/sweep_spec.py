@@ -46,6 +46,7 @@ from uavcine.loop.config import CONFIG_PARAMS
 from uavcine.loop.params import NAMES, PARAMS, Q_ESTIMATORS, Param, bounded, default
 from uavcine.util.errors import describe_error, field_path
 from uavcine.util.loader import DocumentError, load_document
+from uavcine.vision.scenes import scene_radius
 
 __all__ = [
     "LOOP_SETTINGS",
@@ -434,8 +435,6 @@ def _build(path: Path, model: _SweepFile) -> SweepSpec:
     estimators = _estimators(model)
     data = DataSettings(**model.data.model_dump())
     if data.scene != NAMES["scene"][0] and "target_radius" not in model.loop.model_fields_set:
-        from uavcine.vision.scenes import scene_radius  # only then: it pulls in the renderers
-
         # As evaluate --scene 3d: every cell's loop aims at the subject's radius, from its mesh.
         loop = model.loop
         radius = scene_radius(data.scene, loop.target_radius)

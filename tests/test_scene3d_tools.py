@@ -17,10 +17,14 @@ from uavcine.experiments import sweep_cell, tracker_pool
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.sweep_spec import SweepError, load_sweep
 from uavcine.loop.simulation import SimulationConfig
+from uavcine.model.geometry import cam_from_wcs, tcs_from_wcs_rotation
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.report import governor_video
 from uavcine.vision import scenes
+from uavcine.vision.clip import ClipViews
+from uavcine.vision.scene3d import Renderer3D, Scene3D
+from uavcine.vision.scene3d.codec import h264_frames
 from uavcine.vision.scene3d.meshes import subject_radius
 
 pytest.importorskip("moderngl")
@@ -147,3 +151,38 @@ def test_govern_video_on_the_3d_scene(
         assert im.size[0] > 3 * im.size[1] and im.n_frames > 10
     code, _, err = run_cli(capsys, *GOVERN, "--scene", "3d")
     assert code == 2 and "--scene needs --video or --tracker-truth" in err, err
+
+
+# --- H.264 -----------------------------------------------------------------------------------
+
+
+def test_h264_compression_before_the_tracker() -> None:
+    """The 3D scene's clip through libx264 (PyAV): one frame out per frame in, the same bytes
+    for the same inputs, more loss at a lower bitrate, and 0 leaves the frames alone."""
+    pytest.importorskip("av")
+
+    m = 12
+    t = np.arange(m) / 30.0
+    tgt = np.stack([100.0 + 8.0 * t, np.full(m, -50.0), np.zeros(m)], axis=-1)
+    cam = tgt + np.array([-20.0, -10.0, 10.0])
+    rot = np.stack([cam_from_wcs(c, p, 0.0) for c, p in zip(cam, tgt, strict=True)])
+    body = np.broadcast_to(tcs_from_wcs_rotation(0.0), (m, 3, 3))
+    views = ClipViews(cam, rot, np.full(m, 0.02), tgt, body, 30.0)
+
+    def frames(bitrate: float) -> list[np.ndarray]:
+        renderer = Renderer3D(output_size_px=(320, 180), scene=Scene3D(h264_bitrate_bps=bitrate))
+        return list(renderer.clip_frames(views))
+
+    raw, high, low = frames(0.0), frames(2e6), frames(1e5)
+    assert len(high) == len(low) == m and high[0].shape == raw[0].shape == (180, 320, 3)
+    np.testing.assert_array_equal(np.stack(frames(2e6)), np.stack(high))  # deterministic
+
+    def err(xs: list[np.ndarray]) -> float:
+        diffs = [np.abs(x.astype(int) - r).mean() for x, r in zip(xs, raw, strict=True)]
+        return float(np.mean(diffs))
+
+    assert 0 < err(high) < err(low)
+    with pytest.raises(ValueError, match="even frame size: 321 x 180"):
+        next(h264_frames([np.zeros((180, 321, 3), np.uint8)], 30.0, 1e6))
+    with pytest.raises(ValueError, match="'bitrate_bps' must be > 0"):
+        next(h264_frames([], 30.0, 0.0))

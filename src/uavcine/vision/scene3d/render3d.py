@@ -30,7 +30,9 @@ Camera artefacts, in order:
    is not blurred).
 2. **Sensor noise**: Gaussian, ``noise_dn`` [digital numbers of 0-255] per channel, seeded by the
    scene's seed, the frame's index and a hash of the view (same inputs, same bytes).
-3. No H.264: OpenCV's wheels carry no H.264 encoder (its VideoWriter opens only 'mp4v' here).
+3. **H.264** (off by default, ``h264_bitrate_bps``): a clip's frames through libx264 and back
+   at that bitrate (:mod:`uavcine.vision.scene3d.codec`, PyAV's wheel: OpenCV's has no H.264
+   encoder).
 
 Clutter and a distractor (another subject of the same look, beside the target at a fixed body
 offset, its own phase) are occluders drawn with the subject; ``clutter=False`` and
@@ -54,6 +56,7 @@ from uavcine.vision.clip import ClipViews, Motion, motions
 from uavcine.vision.intrinsics import check_view, render_intrinsics, render_pixel_size
 from uavcine.vision.render import AMBIENT, SKY_BGR, SUN_WCS, RenderedFrame
 from uavcine.vision.scene3d import gl
+from uavcine.vision.scene3d.codec import h264_frames
 from uavcine.vision.scene3d.meshes import (
     DEFAULT_SUBJECT,
     SUBJECTS,
@@ -101,6 +104,10 @@ class Scene3D:
         Sub-frames over the exposure (odd).
     noise_dn : float
         Sensor noise sigma [DN]; 0: none.
+    h264_bitrate_bps : float
+        H.264 compression of a clip's frames at this bitrate [bit/s] before the tracker sees
+        them (:func:`uavcine.vision.scene3d.codec.h264_frames`; ``clip_frames`` only: a single
+        ``render`` is one uncompressed view); 0: none.
     seed : int
         Seed of the clutter layout, the ground texture and the noise.
     """
@@ -117,15 +124,17 @@ class Scene3D:
     exposure_s: float = 0.01
     blur_samples: int = 3
     noise_dn: float = 2.0
+    h264_bitrate_bps: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
         if self.subject not in SUBJECTS:
             raise ValueError(f"'subject' must be one of {', '.join(SUBJECTS)}: {self.subject!r}")
-        if not (self.exposure_s >= 0 and self.noise_dn >= 0 and self.clutter_density >= 0):
+        values = (self.exposure_s, self.noise_dn, self.clutter_density, self.h264_bitrate_bps)
+        if not all(v >= 0 for v in values):
             raise ValueError(
-                "'exposure_s', 'noise_dn' and 'clutter_density' must be >= 0: "
-                f"{self.exposure_s}, {self.noise_dn}, {self.clutter_density}"
+                "'exposure_s', 'noise_dn', 'clutter_density' and 'h264_bitrate_bps' must be "
+                f">= 0: {', '.join(map(str, values))}"
             )
         if self.blur_samples < 1 or self.blur_samples % 2 == 0:
             raise ValueError(f"'blur_samples' must be an odd integer >= 1: {self.blur_samples}")
@@ -282,7 +291,14 @@ class Renderer3D:
     def clip_frames(self, views: ClipViews, target_radius: float | None = None) -> Any:
         """The clip's BGR frames (H, W, 3), lazily, over a flat ground under the subject: the
         scene is shifted vertically by the target's altitude minus its ground distance, which
-        changes neither the camera's view of the target nor the ROI."""
+        changes neither the camera's view of the target nor the ROI. With
+        ``scene.h264_bitrate_bps`` they come through H.264 at that bitrate."""
+        frames = self._clip_frames(views, target_radius)
+        if self.scene.h264_bitrate_bps > 0:
+            return h264_frames(frames, float(views.fps), self.scene.h264_bitrate_bps)
+        return frames
+
+    def _clip_frames(self, views: ClipViews, target_radius: float | None) -> Any:
         scale = self._scale(target_radius)
         below = subject_half_height(self.scene.subject) * scale
         ph = phases(self.scene.subject, views.target_position)

@@ -28,7 +28,7 @@ from typing import Annotated
 import typer
 
 import uavcine
-from uavcine.cli.common import JSON_HELP, to_stdout, write_result
+from uavcine.cli.common import JSON_HELP, scene_option, to_stdout, write_result
 from uavcine.loop.params import NAMES, check_name
 from uavcine.util.extras import ensure
 from uavcine.util.io import check_output_paths, write_text
@@ -145,13 +145,9 @@ def calibrate_command(
     doc: Annotated[Path, typer.Option(help="The markdown file --write-docs rewrites.")] = Path(
         "docs/trackers.md"
     ),
-    scene: Annotated[
-        str,
-        typer.Option(
-            help=f"What the trials and the comparison render ({'|'.join(NAMES['scene'])}); 3d "
-            "needs the 'render' extra (docs/scenes.md)."
-        ),
-    ] = NAMES["scene"][0],
+    scene: Annotated[str, scene_option("What the trials and the comparison render")] = NAMES[
+        "scene"
+    ][0],
 ) -> None:
     """Measure each tracker's reach on rendered one-frame jumps (the tracker models' presets)."""
     if trials is not None and trials < 1:

@@ -203,6 +203,17 @@ def zoom_type_option() -> Any:
     )
 
 
+def scene_option(what: str, *, needs: str = "") -> Any:
+    """``--scene sphere|3d`` (the names of :data:`uavcine.loop.params.NAMES` ``["scene"]``):
+    ``what`` the tool renders, and what else the option ``needs``."""
+    from uavcine.loop.params import NAMES  # here: every command imports this module
+
+    return typer.Option(
+        help=f"{what} ({'|'.join(NAMES['scene'])}); 3d needs the 'render' extra "
+        f"(docs/scenes.md){needs}."
+    )
+
+
 def estimator_options(**values: str | None) -> dict[str, str | None]:
     """The values of ``--rule``, ``--tracker``, ``--q-estimator`` (keyword = field name),
     checked: a ``ValueError`` of one line naming the option. None stays None (not given)."""

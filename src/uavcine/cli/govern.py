@@ -39,6 +39,7 @@ from uavcine.cli.common import (
     JSON_HELP,
     OptionErrors,
     fail,
+    scene_option,
     to_stdout,
     write_result,
     zoom_type_option,
@@ -126,10 +127,9 @@ def govern(
     ] = 1,
     scene: Annotated[
         str,
-        typer.Option(
-            help=f"--video / --tracker-truth: what the tracker sees ({'|'.join(NAMES['scene'])}"
-            "); 3d (the 'render' extra) also aims the loop at its subject's radius "
-            "(docs/scenes.md)."
+        scene_option(
+            "--video / --tracker-truth: what the tracker sees",
+            needs="; 3d also aims the loop at its subject's radius",
         ),
     ] = NAMES["scene"][0],
 ) -> None:

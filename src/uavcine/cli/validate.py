@@ -21,7 +21,7 @@ from typing import Annotated
 
 import typer
 
-from uavcine.cli.common import JSON_HELP, fail, to_stdout, write_result
+from uavcine.cli.common import JSON_HELP, fail, scene_option, to_stdout, write_result
 from uavcine.loop.params import NAMES, check_name
 from uavcine.util.extras import ensure
 from uavcine.util.io import check_output_paths
@@ -46,13 +46,7 @@ def validate_rules(
     cache: Annotated[
         Path | None, typer.Option(help="Keep each cell's tracker ground truth here.")
     ] = None,
-    scene: Annotated[
-        str,
-        typer.Option(
-            help=f"What the trackers see ({'|'.join(NAMES['scene'])}); 3d needs the 'render' "
-            "extra (docs/scenes.md)."
-        ),
-    ] = NAMES["scene"][0],
+    scene: Annotated[str, scene_option("What the trackers see")] = NAMES["scene"][0],
     json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
 ) -> None:
     """Score every feasibility rule against real OpenCV trackers (kappa and F per shot)."""

@@ -186,3 +186,31 @@ def test_h264_compression_before_the_tracker() -> None:
         next(h264_frames([np.zeros((180, 321, 3), np.uint8)], 30.0, 1e6))
     with pytest.raises(ValueError, match="'bitrate_bps' must be > 0"):
         next(h264_frames([], 30.0, 0.0))
+
+
+# --- Parked cars -----------------------------------------------------------------------------
+
+
+def test_parked_cars_join_the_clutter_and_leave_the_rest() -> None:
+    from uavcine.vision.scene3d.world import clutter_mesh, layout_clutter
+    from uavcine.vision.texture import make_ground_texture
+
+    texture = make_ground_texture(0, size_px=256)
+    plain = layout_clutter(texture, 3)
+    cars = layout_clutter(texture, 3, cars_per_km2=20000.0)
+    assert not (plain.kind == 3).any() and (cars.kind == 3).sum() > 10
+    others = cars.kind != 3  # the other kinds' draws are untouched by asking for cars
+    np.testing.assert_array_equal(cars.position[others], plain.position)
+    np.testing.assert_array_equal(cars.size[others], plain.size)
+    car = cars.position[cars.kind == 3][0]
+    mesh = clutter_mesh(cars, car, 1.0)  # only what stands within 1 m of the car's centre
+    assert mesh is not None
+    z = mesh.triangles[..., 2]
+    assert abs(z.min()) < 0.05  # on its wheels, on the ground
+    np.testing.assert_allclose(np.ptp(mesh.triangles[..., :2].reshape(-1, 2), axis=0).max(),
+                               4.2, atol=0.05)  # fmt: skip
+    with pytest.raises(ValueError, match="'parked_cars_per_km2' must be >= 0"):
+        Scene3D(parked_cars_per_km2=-1.0)
+    # The default scene parks none: its frames are those from before the option.
+    renderer = Renderer3D(output_size_px=(160, 90), scene=Scene3D(parked_cars_per_km2=0.0))
+    assert renderer._clutter is not None and not (renderer._clutter.kind == 3).any()

@@ -86,6 +86,8 @@ class Scene3D:
         Trees, poles and buildings (occluders).
     clutter_density : float
         Scale of :data:`~uavcine.vision.scene3d.world.DENSITY_PER_KM2`.
+    parked_cars_per_km2 : float
+        Parked cars (the car subject's mesh) among the clutter [1/km^2]; 0: none.
     clutter_radius_m : float
         Clutter is drawn within this distance of the subject [m].
     clearance_m : float
@@ -115,6 +117,7 @@ class Scene3D:
     subject: str = DEFAULT_SUBJECT
     clutter: bool = True
     clutter_density: float = 1.0
+    parked_cars_per_km2: float = 0.0
     clutter_radius_m: float = 250.0
     clearance_m: float = 3.0
     shadows: bool = True
@@ -130,10 +133,12 @@ class Scene3D:
     def __post_init__(self) -> None:
         if self.subject not in SUBJECTS:
             raise ValueError(f"'subject' must be one of {', '.join(SUBJECTS)}: {self.subject!r}")
-        values = (self.exposure_s, self.noise_dn, self.clutter_density, self.h264_bitrate_bps)
+        values = (self.exposure_s, self.noise_dn, self.clutter_density, self.h264_bitrate_bps,
+                  self.parked_cars_per_km2)  # fmt: skip
         if not all(v >= 0 for v in values):
             raise ValueError(
-                "'exposure_s', 'noise_dn', 'clutter_density' and 'h264_bitrate_bps' must be "
+                "'exposure_s', 'noise_dn', 'clutter_density', 'h264_bitrate_bps' and "
+                "'parked_cars_per_km2' must be "
                 f">= 0: {', '.join(map(str, values))}"
             )
         if self.blur_samples < 1 or self.blur_samples % 2 == 0:
@@ -197,9 +202,10 @@ class Renderer3D:
         self.pixel_size = render_pixel_size(
             camera.pixel_size, camera.image_size_px, self.output_size_px
         )
+        sc = self.scene
         self._clutter: Clutter | None = (
-            layout_clutter(self.texture, self.scene.seed, self.scene.clutter_density)
-            if self.scene.clutter
+            layout_clutter(self.texture, sc.seed, sc.clutter_density, sc.parked_cars_per_km2)
+            if sc.clutter
             else None
         )
         self._clutter_key: tuple[object, ...] | None = None

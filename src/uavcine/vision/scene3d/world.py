@@ -1,4 +1,5 @@
-"""The world around the subject: seeded, periodic clutter (trees, poles, buildings) on the ground.
+"""The world around the subject: seeded, periodic clutter (trees, poles, buildings and, if asked,
+parked cars) on the ground.
 
 Clutter is laid out once per seed over one tile of side ``period_m`` (the ground texture's
 period, so clutter and texture repeat together), by a Poisson draw of each kind; a tile copy is
@@ -16,14 +17,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavcine.util.validation import FloatArray
-from uavcine.vision.scene3d.meshes import Mesh, box, concat, cone, tube
+from uavcine.vision.scene3d.meshes import (
+    Mesh,
+    box,
+    concat,
+    cone,
+    subject_half_height,
+    subject_mesh,
+    tube,
+)
 from uavcine.vision.texture import GroundTexture
 
 __all__ = ["Clutter", "clutter_mesh", "layout_clutter"]
 
 #: Items per km^2 of each kind (a suburban edge: a tree every ~30 m, a pole every ~70 m).
 DENSITY_PER_KM2 = {"tree": 1000.0, "pole": 200.0, "building": 60.0}
-_KINDS = tuple(DENSITY_PER_KM2)
+#: The kinds, in the order they are drawn: parked cars last, so that asking for them leaves the
+#: draws (and so the layout) of the others as they were.
+_KINDS = (*DENSITY_PER_KM2, "car")
 
 
 class Clutter(NamedTuple):
@@ -32,7 +43,7 @@ class Clutter(NamedTuple):
     Attributes
     ----------
     kind : ndarray of int, shape (K,)
-        Index into ("tree", "pole", "building").
+        Index into ("tree", "pole", "building", "car").
     position : ndarray, shape (K, 2)
         Ground position (x, y) in the tile [m], in [0, period_m).
     size : ndarray, shape (K, 3)
@@ -50,20 +61,29 @@ class Clutter(NamedTuple):
     period_m: float
 
 
-def layout_clutter(texture: GroundTexture, seed: int, density_scale: float = 1.0) -> Clutter:
-    """Draw the clutter of one tile (module notes); same seed, same clutter."""
+def layout_clutter(
+    texture: GroundTexture, seed: int, density_scale: float = 1.0, cars_per_km2: float = 0.0
+) -> Clutter:
+    """Draw the clutter of one tile (module notes); same seed, same clutter. ``cars_per_km2``
+    parked cars (the car subject's mesh, :func:`uavcine.vision.scene3d.meshes.subject_mesh`)
+    are drawn after the other kinds, which they leave unchanged; they are not scaled by
+    ``density_scale``."""
     rng = np.random.default_rng([seed, 22])
     period = texture.period_m
     area_km2 = (period / 1000.0) ** 2
     kinds, pos, size, yaw = [], [], [], []
     for k, name in enumerate(_KINDS):
-        n = int(rng.poisson(DENSITY_PER_KM2[name] * area_km2 * density_scale))
+        per_km2 = cars_per_km2 if name == "car" else DENSITY_PER_KM2[name] * density_scale
+        n = int(rng.poisson(per_km2 * area_km2))
         p = rng.uniform(0, period, (n, 2))
         if name == "tree":
             s = np.column_stack([rng.uniform(2.5, 5.0, n), np.zeros(n), rng.uniform(5, 11, n)])
             s[:, 1] = s[:, 0]
         elif name == "pole":
             s = np.column_stack([np.full(n, 0.25), np.full(n, 0.25), rng.uniform(6, 9, n)])
+        elif name == "car":  # the car mesh's extent (length, width, height)
+            tri = subject_mesh("car").triangles.reshape(-1, 3)
+            s = np.tile(np.ptp(tri, axis=0), (n, 1))
         else:
             s = np.column_stack(
                 [rng.uniform(8, 20, n), rng.uniform(8, 15, n), rng.uniform(4, 12, n)]
@@ -71,7 +91,7 @@ def layout_clutter(texture: GroundTexture, seed: int, density_scale: float = 1.0
         kinds.append(np.full(n, k))
         pos.append(p)
         size.append(s)
-        yaw.append(rng.uniform(0, np.pi, n))
+        yaw.append(rng.uniform(0, np.pi if name != "car" else 2 * np.pi, n))
     out = Clutter(
         np.concatenate(kinds), np.concatenate(pos), np.concatenate(size), np.concatenate(yaw),
         period,
@@ -147,9 +167,11 @@ def _item(kind: int, p: FloatArray, size: FloatArray, yaw: float) -> Mesh:
                      (80, 80, 80), sides=3),
             ]
         )  # fmt: skip
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    if kind == 3:  # a parked car: the car subject, on its wheels, heading yaw
+        return subject_mesh("car").moved(rot, np.array([x, y, subject_half_height("car")]))
     # building: a box turned by yaw, with a darker roof
     walls = box([-w / 2, -d / 2, 0.0], [w / 2, d / 2, h], (170, 190, 210), texture=0.8)
     roof = box([-w / 2 - 0.3, -d / 2 - 0.3, h], [w / 2 + 0.3, d / 2 + 0.3, h + 0.4], (60, 60, 120))
-    c, s = np.cos(yaw), np.sin(yaw)
-    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     return concat([walls, roof]).moved(rot, np.array([x, y, 0.0]))

@@ -3,7 +3,8 @@ a replay, measured"): ``python benchmarks/replay_q_readings.py``.
 
 Replays ``mavic_pro.SRT`` against ``examples/replay-subject.gpx`` (``--camera mavic_pro``) with
 ``causal``, ``lookahead`` and ``kf-cv`` and prints, for each, the median and 95th percentile of
-|q| [m/s], the track's own one-frame deviation from constant velocity
+|q| [m/s] (for ``kf-cv`` its own one-frame prediction error: the replay's camera aims at the
+filter's prediction), the track's own one-frame deviation from constant velocity
 |p_{t+1} - 2 p_t + p_{t-1}| F [m/s], the median f_max [m], the mean P(failure) and the feasible
 fraction of every shot type. Deterministic: no timing, no randomness.
 """

@@ -161,13 +161,15 @@ def _weave(n: int = 400) -> np.ndarray:
 
 @pytest.mark.parametrize(
     ("rule", "tracker", "estimator"),
-    [("tracker", "kcf", "kf-cv"), ("paper", "paper", "causal"), ("tracker", "csrt", "kf-ca")],
+    [("tracker", "kcf", "lookahead"), ("paper", "paper", "causal"), ("tracker", "csrt", "causal")],
 )
 def test_replay_columns_equal_the_old_loop_on_copies_of_the_track(
     rule: str, tracker: str, estimator: str
 ) -> None:
     # The old judge_stretch: simulate_estimators on one copy of the track per shot type, the
     # camera at the drone's recorded positions. The new one judges one state for all shots.
+    # (The paper's readings: a filter's replay aims at its own prediction instead, see
+    # tests/test_replay.py::test_filter_replay_aims_at_its_own_prediction.)
     from uavcine.estimation.names import parse_estimator
     from uavcine.estimation.readings import paper_prediction
     from uavcine.loop.placement import headings, tcs_from_wcs_yaw

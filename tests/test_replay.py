@@ -434,20 +434,22 @@ def test_over_limit_from_the_subjects_deviation() -> None:
     assert (rep.timeline["coverage_used"] < 0.6).all()
 
 
-def _weaving_clip(n: int = 240, fps: float = 30.0) -> np.ndarray:
-    """A subject running north at 6 m/s, dodging 2 m sideways at 3 rad/s, (N, 3) [m]."""
+def _weaving_clip(n: int = 240, fps: float = 30.0, rate: float = 3.0) -> np.ndarray:
+    """A subject running north at 6 m/s, dodging 2 m sideways at ``rate`` [rad/s], (N, 3) [m]."""
     t = np.arange(n) / fps
-    return np.column_stack([2.0 * np.sin(3.0 * t), 6.0 * t, 0.2 * np.sin(0.7 * t)])
+    return np.column_stack([2.0 * np.sin(rate * t), 6.0 * t, 0.2 * np.sin(0.7 * t)])
 
 
 @pytest.mark.parametrize(
     ("rule", "tracker", "estimator"),
-    [("tracker", "kcf", "kf-cv"), ("tracker", "csrt", "causal"), ("paper", "paper", "kf-ca")],
+    [("tracker", "kcf", "lookahead"), ("tracker", "csrt", "causal"), ("paper", "paper", "causal")],
 )
 def test_replay_judges_as_the_closed_loop(rule: str, tracker: str, estimator: str) -> None:
     # Fly a chase with the closed loop (teleporting UAV, no noise), record where its camera
     # was, and replay that "log": the replay's f_max, P(failure) and verdict for the shot
     # equal the loop's frame by frame (and so the monitor's, which is tested equal to it).
+    # The paper's readings aim at the ULM point in both; a filter's replay aims at its own
+    # prediction (test_filter_replay_aims_at_its_own_prediction).
     from uavcine.estimation.names import parse_estimator
     from uavcine.loop.estimator_loop import simulate_estimators
     from uavcine.model.motions import Chase
@@ -484,12 +486,68 @@ def test_replay_judges_as_the_closed_loop(rule: str, tracker: str, estimator: st
         cols[f"f_s_{shot.value}_m"] <= ZENMUSE_Z30.focal_max
     )
     np.testing.assert_array_equal(cols[f"ok_{shot.value}"], ~res.predicted_failure[0] & zoom_ok)
-    if tracker != "csrt":  # both verdicts occur (CSRT's reach holds the dodge throughout)
-        assert 0 < np.count_nonzero(cols[f"ok_{shot.value}"]) < len(p) - 3
+    # The paper's readings on an exact track hold the CU almost throughout (both verdicts on a
+    # fast dodge: test_recorded_zoom_judged_as_the_loop_at_that_coverage); the limit is not
+    # trivially infinite.
+    assert np.isfinite(cols[f"f_max_{shot.value}_m"]).mean() > 0.9
     if rule == "tracker":  # the box is the subject's image at t: non-zero after frame 0
         assert (cols["prev_offset_per_m"][1:] > 0).all() and cols["prev_offset_per_m"][0] == 0
         assert np.isfinite(cols["box_u_px"]).all()
     assert ((cols["p_fail"] >= 0) & (cols["p_fail"] <= 1)).all()
+
+
+@pytest.mark.parametrize("estimator", ["kf-cv", "kf-ca", "polyfit-5"])
+def test_filter_replay_aims_at_its_own_prediction(estimator: str) -> None:
+    # Issue 18 item 6: a filter's q in a replay is its own one-frame prediction error,
+    # F (p_{t+1} - p*_{t+1}), the camera (where the drone was) looking at p*_{t+1}; not the
+    # filter's lag behind the ULM point. Recomputed here from the estimator itself.
+    from uavcine.estimation.estimators import estimate
+    from uavcine.estimation.names import parse_estimator
+    from uavcine.loop.placement import headings, tcs_from_wcs_yaw
+    from uavcine.planning.replay import judge_stretch
+
+    opt = ReplayOptions(q_estimator=estimator, rule="paper", tracker="paper", sigma=0.3)
+    p = _weaving_clip()
+    drone = p + np.array([0.0, -25.0, 8.0])
+    cols = judge_stretch(drone, p, np.full(len(p), np.nan), opt)
+    spec = parse_estimator(estimator)
+    assert spec is not None
+    aim = estimate(spec, p[None], 30.0, 0.3).position[0]
+    heading = headings(p[None], opt.simulation_config())[0]
+    c, s = np.cos(heading), np.sin(heading)
+    q = tcs_from_wcs_yaw((p[3:] - aim) * 30.0, c, s)
+    np.testing.assert_allclose(
+        np.column_stack([cols[f"q{i}_mps"] for i in (1, 2, 3)]), q, atol=1e-9
+    )
+    x = tcs_from_wcs_yaw(drone[3:] - aim, c, s)
+    np.testing.assert_allclose(np.column_stack([cols[f"x{i}_m"] for i in (1, 2, 3)]), x, atol=1e-9)
+    # The paper's rule, Eq (1), on that q and x.
+    cov = np.array(
+        [
+            {t.value: t.coverage for t in SHOT_TYPES}.get(v, SHOT_TYPES[0].coverage)
+            for v in cols["tightest_shot"]
+        ]
+    )
+    r = AdaptiveRMax()(cov * ZENMUSE_Z30.height_px / 2, ZENMUSE_Z30.height_px)
+    expected = tracker_limit(x, q, r, fps=30.0, pixel_size=ZENMUSE_Z30.pixel_size)
+    some = cols["tightest_shot"] != ""  # elsewhere the widest type's lens is clamped
+    assert some.mean() > 0.5
+    np.testing.assert_allclose(cols["f_max_m"][some], expected[some], rtol=1e-9)
+
+
+def test_a_filters_lag_is_not_charged_as_motion() -> None:
+    # The drone chases the dodging subject rigidly, so its image barely moves: aimed at the
+    # filter's prediction the tracker rule holds the MS throughout (aimed at the ULM point,
+    # with q the filter's lag behind it, 769e53f judged 38 % of these frames lost).
+    from uavcine.planning.replay import judge_stretch
+
+    p = _weaving_clip()
+    cols = judge_stretch(
+        p + np.array([0.0, -25.0, 8.0]), p, np.full(len(p), np.nan), ReplayOptions(sigma=0.3)
+    )
+    assert cols["ok_MS"].all()
+    box = np.hypot(cols["box_u_px"], cols["box_v_px"])
+    assert np.median(box) > 50  # the subject sits off-centre by the lag, where the box follows
 
 
 def test_recorded_zoom_judged_as_the_loop_at_that_coverage() -> None:
@@ -500,17 +558,17 @@ def test_recorded_zoom_judged_as_the_loop_at_that_coverage() -> None:
 
     opt = ReplayOptions(sigma=0.3)  # the tools' defaults: tracker rule, KCF, kf-cv
     assert (opt.rule, opt.tracker, opt.q_estimator) == ("tracker", "kcf", "kf-cv")
-    p = _weaving_clip()
+    p = _weaving_clip(rate=9.0)  # a dodge fast enough for KCF to lose a close-up
     drone = p + np.array([0.0, -25.0, 8.0])
     first = judge_stretch(drone, p, np.full(len(p), np.nan), opt)
-    focal = np.concatenate([[np.nan] * 3, first["f_s_MS_m"]])
+    focal = np.concatenate([[np.nan] * 3, first["f_s_CU_m"]])
     cols = judge_stretch(drone, p, focal, opt)
-    np.testing.assert_allclose(cols["coverage_used"], ShotType.MS.coverage, rtol=1e-9)
-    np.testing.assert_allclose(cols["focal_m"], first["f_s_MS_m"], rtol=1e-9)
-    np.testing.assert_allclose(cols["f_max_m"], first["f_max_MS_m"], rtol=1e-9)
-    np.testing.assert_allclose(cols["p_fail"], first["p_fail_MS"], rtol=1e-7, atol=1e-12)
+    np.testing.assert_allclose(cols["coverage_used"], ShotType.CU.coverage, rtol=1e-9)
+    np.testing.assert_allclose(cols["focal_m"], first["f_s_CU_m"], rtol=1e-9)
+    np.testing.assert_allclose(cols["f_max_m"], first["f_max_CU_m"], rtol=1e-9)
+    np.testing.assert_allclose(cols["p_fail"], first["p_fail_CU"], rtol=1e-7, atol=1e-12)
     np.testing.assert_array_equal(cols["over_limit"], cols["focal_m"] > cols["f_max_m"])
-    np.testing.assert_array_equal(cols["over_limit"], ~first["ok_MS"])
+    np.testing.assert_array_equal(cols["over_limit"], ~first["ok_CU"])
     assert 0 < np.count_nonzero(cols["over_limit"]) < len(p) - 3
 
 

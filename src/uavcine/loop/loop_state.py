@@ -23,12 +23,25 @@ from uavcine.estimation.readings import READING_VARIANCE, PaperPrediction, paper
 from uavcine.estimation.readings import velocity as ulm_velocity
 from uavcine.loop.config import Placement, SimulationConfig
 from uavcine.loop.params import PLACEMENTS
-from uavcine.loop.placement import Pose, check_clips, headings, pose, tcs_from_wcs_yaw
+from uavcine.loop.placement import (
+    Pose,
+    aimed_at,
+    check_clips,
+    headings,
+    pose,
+    tcs_from_wcs_yaw,
+)
 from uavcine.model.geometry import headings_from_velocities
 from uavcine.model.motions import Motion
 from uavcine.util.validation import FloatArray
 
-__all__ = ["LoopState", "axis_variance", "estimate_loop"]
+__all__ = ["AIMS", "LoopState", "axis_variance", "estimate_loop"]
+
+#: What the camera looks at (:func:`estimate_loop`): the placement's predicted target (the
+#: closed loop: the UAV is placed by the paper's ULM prediction and the estimator's q is its
+#: predicted deviation from it), or each estimator's own prediction (a replay: the camera aimed
+#: at what the estimator expected, and q is how far the subject was from it).
+AIMS: tuple[str, ...] = ("placement", "estimate")
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,6 +95,7 @@ def estimate_loop(
     sigma: ArrayLike,
     uav_sigma: ArrayLike | None = None,
     placement: Placement = "ulm",
+    aim: str = "placement",
 ) -> dict[str, LoopState]:
     """Run each estimator once through the closed loop (module docstring).
 
@@ -89,6 +103,14 @@ def estimate_loop(
     shot's coverage (the lens is the judgement's). With ``placement="ulm"`` (the paper) the pose
     is computed once and shared by the estimators; with ``"estimator"`` each places the UAV by
     its own prediction and velocity (heading).
+
+    ``aim="estimate"`` (one clip, ``placement="ulm"``, a teleporting camera: the replay) keeps
+    the camera where the motion puts it and turns it to each estimator's own prediction
+    p*_{t+1} (:func:`uavcine.loop.placement.aimed_at`); q is then the deviation of where the
+    subject was from where the camera aimed, q = F (p_{t+1} - p*_{t+1}): the estimator's own
+    one-frame prediction error, not its lag behind the ULM point. The paper's readings keep
+    their q and the ULM aim (``lookahead`` is already F (p_{t+1} - p^_{t+1}); ``causal`` is
+    the paper's on-line reading).
 
     Returns
     -------
@@ -99,6 +121,10 @@ def estimate_loop(
     check_clips(p, pm, uav_errors)
     if placement not in PLACEMENTS:
         raise ValueError(f"'placement' must be one of {', '.join(PLACEMENTS)}: {placement!r}")
+    if aim not in AIMS:
+        raise ValueError(f"'aim' must be one of {', '.join(AIMS)}: {aim!r}")
+    if aim == "estimate" and placement != "ulm":
+        raise ValueError("aim='estimate' turns the ULM placement's camera: placement='ulm'")
     s2 = axis_variance(sigma, "sigma")
     u2 = s2 if uav_sigma is None else axis_variance(uav_sigma, "uav_sigma")
     fps = config.fps
@@ -129,6 +155,9 @@ def estimate_loop(
             at = pose(est.position, heading, uav_errors, motion, config)
         if q_paper is not None and placement == "ulm":
             q_wcs = q_paper  # the reading's own q: simulate_variants' numbers exactly
+        elif aim == "estimate":
+            at = aimed_at(at, est.position)
+            q_wcs = (judged_next - est.position) * fps
         else:
             q_wcs = (est.position - at.target) * fps
         out[name] = LoopState(

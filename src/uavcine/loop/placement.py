@@ -35,6 +35,7 @@ from uavcine.util.validation import FloatArray
 __all__ = [
     "Loop",
     "Pose",
+    "aimed_at",
     "check_clips",
     "failure_labels",
     "headings",
@@ -207,6 +208,28 @@ def pose(
         camera_position=camera_position,
         look=look,
         x_rule=x_rule,
+    )
+
+
+def aimed_at(at: Pose, target: FloatArray) -> Pose:
+    """The same camera, looking at ``target`` (1, M, 3) instead [m, WCS]: the TCS moves its origin
+    there (same heading), so x_plan = camera - target in its axes and the look-at gimbal points
+    at it; the camera does not move. A replay's camera is where the log says the drone was and
+    looks at the estimator's own prediction (:func:`uavcine.loop.loop_state.estimate_loop`,
+    ``aim="estimate"``). One clip, a teleporting camera without receiver error: the setpoint is
+    the camera."""
+    if target.shape[0] != 1 or at.target.shape != target.shape or at.look.ndim != 3:
+        raise ValueError(
+            f"aimed_at needs one clip of a teleporting camera: target {target.shape}, "
+            f"pose {at.target.shape}"
+        )
+    x_plan = tcs_from_wcs_yaw(at.camera_position - target, at.cos, at.sin)[0]
+    return replace(
+        at,
+        x_plan=x_plan,
+        target=target,
+        setpoint=at.camera_position,
+        look=look_at_rotation(-x_plan),
     )
 
 

@@ -406,6 +406,26 @@ def judge_stretch(
         x * (_CLOSE * radius / np.linalg.norm(x, axis=-1, keepdims=True)),
         x,
     )
+    name = opt.q_estimator
+    spec = parse_estimator(name)
+    estimator = {name: ESTIMATORS["paper"] if spec is None else spec}
+    # One estimator pass over the track (the truth and what the estimator sees), the camera
+    # where the log says the drone was; every shot type and the recorded zoom are judged on it.
+    track = p_s[None]
+    state = estimate_loop(
+        track,
+        track,
+        np.zeros_like(track),
+        cast(Motion, _Recorded(x)),
+        config,
+        estimator,
+        sigma=opt.sigma,
+        uav_sigma=opt.uav_sigma,
+        aim="estimate",
+    )[name]
+    # The camera looks at the estimator's own prediction (the ULM point for the paper's
+    # readings): the drone in that TCS.
+    x = state.pose.x_plan
     dist_x = np.linalg.norm(x, axis=-1)
     m, n_shots = len(x), len(opt.shots)
     focal = focal[3:]
@@ -422,22 +442,6 @@ def judge_stretch(
     if has.any():  # the recorded zoom's clip (the widest coverage where none is recorded)
         rows.append(np.where(has, cov_used, cov_shots[0]))
     coverage = np.stack(rows)  # (C, M): the loop broadcasts the coverage against (C, M)
-    name = opt.q_estimator
-    spec = parse_estimator(name)
-    estimator = {name: ESTIMATORS["paper"] if spec is None else spec}
-    # One estimator pass over the track (the truth and what the estimator sees), the camera
-    # where the log says the drone was; every shot type and the recorded zoom are judged on it.
-    track = p_s[None]
-    state = estimate_loop(
-        track,
-        track,
-        np.zeros_like(track),
-        cast(Motion, _Recorded(x)),
-        config,
-        estimator,
-        sigma=opt.sigma,
-        uav_sigma=opt.uav_sigma,
-    )[name]
     # The judgements are independent: at most CLIP_FRAMES coverage-frames at a time.
     per_call = max(1, CLIP_FRAMES // max(m, 1))
     parts = [judge_state(state, coverage[k : k + per_call]) for k in range(0, len(rows), per_call)]

@@ -37,14 +37,15 @@ CLIMB_S = 3.0  # the drone climbs from home to DRONE_UP in the first 3 s
 PITCH_DEG = -math.degrees(math.atan2(DRONE_UP - PHONE_UP, BEHIND))  # the gimbal on the subject
 
 
-def follow_me_ulog(path: Path, seconds: float = 40.0) -> None:
-    """A PX4 Follow-Me log: the subject walks north at 2 m/s, the drone follows."""
+def follow_me_ulog(path: Path, seconds: float = 40.0, pitch_deg: float = PITCH_DEG) -> None:
+    """A PX4 Follow-Me log: the subject walks north at 2 m/s, the drone follows, its gimbal
+    pitched ``pitch_deg`` (default: on the subject)."""
     t = np.arange(0, seconds, 0.1)
     us = (t * 1e6 + 5e6).astype(np.int64)
     dlat = 2.0 * t / 111_195.0
     pos = [("uint64_t", "timestamp"), ("double", "lat"), ("double", "lon"), ("float", "alt")]
     drone_alt = HOME_AMSL + DRONE_UP * np.minimum(t / CLIMB_S, 1.0)
-    half = math.radians(PITCH_DEG) / 2
+    half = math.radians(pitch_deg) / 2
     topics = {
         "vehicle_global_position": (
             [*pos, ("float", "alt_ellipsoid")],

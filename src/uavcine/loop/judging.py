@@ -180,7 +180,9 @@ def failure_probability(
     # Decided, like Eq (1), for the pose the UAV is commanded to: the setpoint and the look-at
     # gimbal (with dynamics the UAV lags behind them; the ground truth sees that, the decision
     # cannot). Rows r1, r2, r3 of cam_from_wcs: the look-at rows (TCS axes) yawed back to WCS.
-    look = look_at_rotation(-loop.x_plan)  # (M, 3, 3)
+    # A teleporting camera looks where commanded (loop.look is that rotation), or where a
+    # replay's logged gimbal pitched it (uavcine.loop.placement.pitched_to).
+    look = loop.look if loop.look.ndim == 3 else look_at_rotation(-loop.x_plan)  # (M, 3, 3)
     rows = [wcs_from_tcs_yaw(look[:, i], loop.cos, loop.sin) for i in range(3)]
     rel = est.position - loop.setpoint
     # (M, 3): per WCS axis, independent; the UAV's error only where it does not cancel.

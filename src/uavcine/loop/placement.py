@@ -42,6 +42,7 @@ __all__ = [
     "image_offsets",
     "image_px",
     "loop_f_max",
+    "pitched_to",
     "place",
     "pose",
     "tcs_from_wcs_yaw",
@@ -231,6 +232,26 @@ def aimed_at(at: Pose, target: FloatArray) -> Pose:
         setpoint=at.camera_position,
         look=look_at_rotation(-x_plan),
     )
+
+
+def pitched_to(at: Pose, pitch: FloatArray) -> Pose:
+    """The same teleporting camera with its optical axis at the elevation ``pitch`` (M,) [rad, up
+    positive; NaN: keep the look-at] in the azimuth of its aim: a replay's logged gimbal pitch
+    (:mod:`uavcine.planning.replay_pointing`), whose yaw is often in the vehicle's frame and is
+    not used. The images of the subject (the tracker's box at t, P(failure)'s mean) then sit
+    where that camera saw them."""
+    if at.look.ndim != 3 or np.shape(pitch) != at.x_plan.shape[:1]:
+        raise ValueError(
+            f"pitched_to needs a teleporting camera and (M,) pitches: {np.shape(pitch)}"
+        )
+    o = -at.x_plan
+    h = np.hypot(o[:, 0], o[:, 1])
+    has = np.isfinite(pitch) & (h > 0)
+    p = np.where(has, pitch, 0.0)
+    scale = np.cos(p) / np.where(has, h, 1.0)
+    axis = np.column_stack([o[:, 0] * scale, o[:, 1] * scale, np.sin(p)])
+    look = np.where(has[:, None, None], look_at_rotation(np.where(has[:, None], axis, o)), at.look)
+    return replace(at, look=look)
 
 
 def with_lens(at: Pose, coverage: FloatArray | float, config: SimulationConfig) -> Loop:

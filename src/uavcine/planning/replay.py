@@ -48,7 +48,7 @@ from uavcine.loop.dynamics import TELEPORT
 from uavcine.loop.judging import judge_state
 from uavcine.loop.loop_state import estimate_loop
 from uavcine.loop.params import TOOL_DEFAULTS, check, default
-from uavcine.loop.placement import headings, tcs_from_wcs_yaw
+from uavcine.loop.placement import headings, pitched_to, tcs_from_wcs_yaw
 from uavcine.model.camera import DEFAULT_FPS, ZENMUSE_Z30, Camera
 from uavcine.model.feasibility import RMaxPolicy, judge, radius_model, tightest_shot
 from uavcine.model.motions import Motion
@@ -67,7 +67,7 @@ from uavcine.planning.replay_grid import (
     split_at_gaps,
 )
 from uavcine.planning.replay_motion import motion_labels
-from uavcine.planning.replay_pointing import pointing_columns
+from uavcine.planning.replay_pointing import pitch_at, pointing_columns
 from uavcine.sources.flight import Fixes, FlightError, FlightLog, near_flight
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES
 from uavcine.util.validation import FloatArray, finite_float, positive_float
@@ -369,12 +369,21 @@ class _Recorded:
 
 
 def judge_stretch(
-    p_d: FloatArray, p_s: FloatArray, focal: FloatArray, opt: ReplayOptions
+    p_d: FloatArray,
+    p_s: FloatArray,
+    focal: FloatArray,
+    opt: ReplayOptions,
+    pitch: FloatArray | None = None,
 ) -> dict[str, np.ndarray]:
     """The feasibility columns of one stretch, through the closed loop's own path.
 
     ``p_d``, ``p_s`` (N, 3) are the drone's and the subject's positions on the frame grid, in
-    one ENU frame [m]; ``focal`` (N,) the recorded focal length [m] (NaN where not recorded).
+    one ENU frame [m]; ``focal`` (N,) the recorded focal length [m] (NaN where not recorded);
+    ``pitch`` (N,) the logged gimbal pitch [rad, up positive] (NaN or None where not logged):
+    where logged, the camera's optical axis has that elevation (in the azimuth of its aim,
+    :func:`uavcine.loop.placement.pitched_to`), so the tracker's box at t (the tracker rule's
+    a_t and its border cut) and P(failure)'s mean are the subject's image in the camera as it
+    actually pointed.
     Decisions are t = 2 .. N-2 about the judged frames t + 1 = 3 .. N-1 (M = N - 3 rows).
 
     The estimator runs once (:func:`uavcine.loop.loop_state.estimate_loop`): the subject's
@@ -426,6 +435,8 @@ def judge_stretch(
     # The camera looks at the estimator's own prediction (the ULM point for the paper's
     # readings): the drone in that TCS.
     x = state.pose.x_plan
+    if pitch is not None and np.isfinite(pitch[3:]).any():
+        state = replace(state, pose=pitched_to(state.pose, pitch[3:]))
     dist_x = np.linalg.norm(x, axis=-1)
     m, n_shots = len(x), len(opt.shots)
     focal = focal[3:]
@@ -519,7 +530,7 @@ def _judge(
         ft = log.focal_m.time_s
         inside = (grid >= ft[0] - 1.0 / fps) & (grid <= ft[-1] + 1.0 / fps)
         focal[inside] = np.interp(grid[inside], ft, log.focal_m.values[:, 0])
-    judged = judge_stretch(p_d, p_s, focal, opt)
+    judged = judge_stretch(p_d, p_s, focal, opt, pitch_at(grid, log.gimbal))
     nxt = slice(3, n)
     return {
         "t_s": grid[nxt],

@@ -25,6 +25,7 @@ __all__ = [
     "LOOKS_DOWN_RAD",
     "POINTING_WARN_RAD",
     "gimbal_pitch",
+    "pitch_at",
     "pointing_columns",
     "pointing_summary",
 ]
@@ -61,14 +62,19 @@ def pointing_columns(tl: dict[str, np.ndarray], gimbal: Series | None) -> dict[s
     has no attitude): the gimbal's pitch at each judged frame (interpolated, NaN outside its
     samples) and its minus the line of sight's elevation [rad] (positive: the camera points
     above the subject)."""
-    t = tl["t_s"]
-    nan = np.full(t.shape, np.nan)
+    pitch = pitch_at(tl["t_s"], gimbal)
+    return {"gimbal_pitch_rad": pitch, "pointing_error_rad": pitch - _elevation(tl)}
+
+
+def pitch_at(t: FloatArray, gimbal: Series | None) -> FloatArray:
+    """The gimbal's pitch (K,) [rad, up positive] at times ``t`` (K,) [s, log clock],
+    interpolated, NaN more than 1 s outside its samples or without an attitude."""
     if gimbal is None or gimbal.time_s.size == 0:
-        return {"gimbal_pitch_rad": nan, "pointing_error_rad": nan.copy()}
+        return np.full(np.shape(t), np.nan)
     gt = gimbal.time_s
     pitch = np.interp(t, gt, gimbal_pitch(gimbal))
-    pitch = np.where((t >= gt[0] - 1.0) & (t <= gt[-1] + 1.0), pitch, np.nan)
-    return {"gimbal_pitch_rad": pitch, "pointing_error_rad": pitch - _elevation(tl)}
+    out: FloatArray = np.where((t >= gt[0] - 1.0) & (t <= gt[-1] + 1.0), pitch, np.nan)
+    return out
 
 
 def _elevation(tl: dict[str, np.ndarray]) -> FloatArray:

@@ -68,6 +68,7 @@ from uavcine.planning.replay_grid import (
 )
 from uavcine.planning.replay_motion import motion_labels
 from uavcine.planning.replay_pointing import pitch_at, pointing_columns
+from uavcine.planning.replay_why import f_max_with_zoom, why_not
 from uavcine.sources.flight import Fixes, FlightError, FlightLog, near_flight
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES
 from uavcine.util.validation import FloatArray, finite_float, positive_float
@@ -466,6 +467,11 @@ def judge_stretch(
     f_s = focal_length_for_coverage(cov_shots[:, None], dist_x, radius, camera=cam, exact=exact)
     tracker_ok, zoom_ok = judge(f_s, f_max_all[:n_shots], cam.focal_min, cam.focal_max)
     feasible = (tracker_ok & zoom_ok & ~inside_sphere).T  # (M, S)
+    # The second question: with a zoom that reaches f_s, would the tracker have held it?
+    f_zoom = f_max_with_zoom(state, coverage[:n_shots], f_s, f_max_all[:n_shots], per_call)
+    judged = ~inside_sphere & ~np.isnan(f_s) & ~np.isnan(f_zoom)
+    held = (f_s <= f_zoom) & (f_zoom > 0) & judged
+    why = why_not(feasible.T, held, zoom_ok, judged, f_zoom, cam)
     tight = tightest_shot(feasible)
     # The main columns: the recorded zoom where recorded, else the tightest feasible type
     # (the widest when none).
@@ -498,6 +504,8 @@ def judge_stretch(
     }
     for k, s in enumerate(opt.shots):
         cols[f"ok_{s.value}"] = feasible[:, k]
+        cols[f"held_{s.value}"] = held[k]
+        cols[f"why_{s.value}"] = why[k]
         cols[f"f_s_{s.value}_m"] = f_s[k]
         cols[f"f_max_{s.value}_m"] = f_max_all[k]
         cols[f"p_fail_{s.value}"] = p_fail_all[k]

@@ -19,6 +19,7 @@ import numpy as np
 from uavcine.model.shots import ShotType
 from uavcine.planning.replay import Replay
 from uavcine.planning.replay_pointing import pointing_summary
+from uavcine.planning.replay_why import reason_counts
 from uavcine.util.io import write_json, write_table
 
 __all__ = ["DEFAULT_MERGE_GAP_S", "runs", "summary", "timeline_columns", "write_replay"]
@@ -74,6 +75,16 @@ def timeline_columns(shots: Sequence[ShotType]) -> dict[str, str]:
     cols = dict(_BASE)
     for s in shots:
         cols[f"ok_{s.value}"] = f"{s.value} (coverage {s.coverage}) feasible: tracker and zoom"
+    for s in shots:
+        cols[f"held_{s.value}"] = (
+            f"the tracker would hold {s.value} with a zoom that reaches its f_s (whatever "
+            "this lens's range)"
+        )
+    for s in shots:
+        cols[f"why_{s.value}"] = (
+            f"why {s.value} is not feasible here: tracker, frame border, lens range (a fixed "
+            "or narrow lens gives another shot type), zoom range, no data; empty if feasible"
+        )
     for s in shots:
         cols[f"f_s_{s.value}_m"] = f"focal length of {s.value} at the actual distance [m]"
     for s in shots:
@@ -160,6 +171,8 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
                 "shot_type": s.value,
                 "feasible_frames": int(np.count_nonzero(ok)),
                 "feasible_fraction": _num(float(np.mean(ok))),
+                "held_with_zoom_fraction": _num(float(np.mean(tl[f"held_{s.value}"]))),
+                "why_frames": reason_counts(tl[f"why_{s.value}"]),
                 "mean_p_fail": _num(float(np.mean(tl[f"p_fail_{s.value}"]))),
                 "intervals": [
                     {"start_s": _num(float(t[a])), "end_s": _num(float(t[b]))}

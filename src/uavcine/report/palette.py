@@ -22,6 +22,7 @@ from types import MappingProxyType
 from uavcine.model.shots import ShotType
 
 __all__ = [
+    "BORDER",
     "BOTH",
     "FEASIBLE",
     "GOVERNED",
@@ -58,6 +59,9 @@ TRACKER = "#f4a6a6"
 LENS = "#b9c6d8"
 #: Both limits fail.
 BOTH = "#c99bb8"
+#: Not feasible because no search radius is left (the tracker's box at the frame border, or
+#: the subject filling the frame: R = 0).
+BORDER = "#f2c894"
 #: Not feasible, no reason told apart (the replay's band).
 NOT_FEASIBLE = "#f0f0f0"
 #: No frame judged there (between shots, the estimator's warm-up, a gap in the log).

@@ -2,7 +2,8 @@
 
 * **Timeline** (:func:`timeline_figure`): the drone-to-subject distance and the subject's speed;
   the band of shot types over time (y = widest..tightest) saying why each is or is not feasible
-  (the tracker limit, the lens range at the distance flown, both);
+  (the timeline's ``why_<type>``: the tracker, the frame border, the lens or zoom range, no
+  data);
   f_max (the rule's) against the focal length recorded in the log, on a log axis with the lens's
   zoom range, and P(failure) of that zoom on a second axis; frames where the recorded zoom was
   over the limit shaded red on every panel; with ``--govern`` the governed shot and focal
@@ -43,7 +44,7 @@ from uavcine.report.kit import (
     table,
     write_files,
 )
-from uavcine.report.replay_shots import lens_note, lens_reach, shot_shares
+from uavcine.report.replay_shots import lens_note, shot_shares
 from uavcine.util.io import write_text
 
 __all__ = ["map_figure", "timeline_figure", "write_replay_report"]
@@ -98,18 +99,22 @@ def timeline_figure(rep: Replay, schedule: Mapping[str, np.ndarray] | None = Non
         mpl_text(f"{rep.log.path.name} ({rep.log.format}): {status}"), loc="left", fontsize=10
     )
 
-    # Why each shot type is (not) feasible: the lens cannot reach its f_s at the distance
-    # flown, or the tracker limit (f_s > f_max), or both.
-    cmap = ListedColormap([palette.FEASIBLE, palette.TRACKER, palette.LENS, palette.BOTH])
+    # Why each shot type is (not) feasible (the timeline's why_<type>,
+    # uavcine.planning.replay_why): the tracker, the frame border, the lens (or zoom) range.
+    lens_reason = "lens range" if lens_note(rep.options.camera) else "zoom range"
+    lanes = (
+        ("", palette.FEASIBLE, "feasible"),
+        ("tracker", palette.TRACKER, "tracker (f_max < f_s: a zoom would not help)"),
+        ("frame border", palette.BORDER, "frame border (no search radius left)"),
+        (lens_reason, palette.LENS, f"{lens_reason}: the tracker would hold it with a zoom"),
+        ("no data", palette.NO_DATA, "no judgement / not replayed"),
+    )
+    cmap = ListedColormap([c for _, c, _ in lanes])
     shots = rep.shots
     cam = rep.options.camera
     codes = np.stack(
         [
-            np.select(
-                [tl[f"ok_{s.value}"], lens_reach(rep, s.value)],
-                [0, 1],
-                np.where(tl[f"f_s_{s.value}_m"] <= tl[f"f_max_{s.value}_m"], 2, 3),
-            )
+            np.select([tl[f"why_{s.value}"] == r for r, _, _ in lanes], range(len(lanes)), 0)
             for s in shots
         ]
     ).astype(float)
@@ -120,7 +125,13 @@ def timeline_figure(rep: Replay, schedule: Mapping[str, np.ndarray] | None = Non
             continue
         edges = np.concatenate([t[idx] - 0.5 / fps, [t[idx[-1]] + 0.5 / fps]])
         ax_band.pcolormesh(
-            edges, y_edges, codes[:, idx], cmap=cmap, vmin=-0.5, vmax=3.5, shading="flat"
+            edges,
+            y_edges,
+            codes[:, idx],
+            cmap=cmap,
+            vmin=-0.5,
+            vmax=len(lanes) - 0.5,
+            shading="flat",
         )
     if schedule is not None:
         rank = np.array([[s.value for s in shots].index(v) for v in schedule["governed_shot"]])
@@ -128,16 +139,7 @@ def timeline_figure(rep: Replay, schedule: Mapping[str, np.ndarray] | None = Non
     ax_band.set_yticks(range(len(shots)), [s.value for s in shots])
     ax_band.set_ylim(-0.5, len(shots) - 0.5)
     ax_band.set_ylabel("shot type")
-    handles: list[Any] = [
-        Patch(facecolor=c, edgecolor="0.6", lw=0.5, label=n)
-        for c, n in (
-            (palette.FEASIBLE, "feasible"),
-            (palette.TRACKER, "tracker limit (f_max < f_s)"),
-            (palette.LENS, "lens cannot reach f_s at this distance"),
-            (palette.BOTH, "both"),
-            (palette.NO_DATA, "not replayed (gap)"),
-        )
-    ]
+    handles: list[Any] = [Patch(facecolor=c, edgecolor="0.6", lw=0.5, label=n) for _, c, n in lanes]
     if schedule is not None:
         handles.append(Line2D([], [], color=_GOVERNED, lw=1.0, ls="--", label="governed shot"))
     ax_band.legend(
@@ -258,6 +260,7 @@ def _html(
             f"{shares[x['shot_type']].lens_fraction:.1%}",
             x["feasible_frames"],
             f"{x['feasible_fraction']:.1%}",
+            f"{x['held_with_zoom_fraction']:.1%}",
             ", ".join(f"{iv['start_s']:.1f}-{iv['end_s']:.1f}" for iv in x["intervals"][:8])
             + (" ..." if len(x["intervals"]) > 8 else ""),
         )
@@ -306,6 +309,7 @@ def _html(
                 "lens frames it",
                 "feasible frames",
                 "feasible (lens and tracker)",
+                "tracker holds it with a zoom",
                 "feasible intervals [s]",
             ),
             shot_rows,
@@ -313,7 +317,10 @@ def _html(
             sep="",
         ),
         '<p class="note">"Lens frames it": the lens reaches the shot type\'s focal length at the '
-        'distance flown. "Feasible": and the tracker would hold the subject there too.</p>',
+        'distance flown. "Feasible": and the tracker would hold the subject there too (which shot '
+        'type this lens gave). "With a zoom": the tracker would hold it with a lens that reaches '
+        "the type's focal length, whatever this lens's range (which shot types a zoom could "
+        "have given).</p>",
     ]
     if governed is not None:
         body.append(schedule_html(governed))

@@ -5,7 +5,9 @@ A share of "feasible" frames mixes two things: whether the lens reaches the shot
 length at the distance flown (a property of the flight and the lens), and whether the tracker
 would hold the subject there (the rule). With a narrow zoom range, such as a small drone's digital
 zoom, the distance alone picks one shot type or two per frame, so "ELS 44.9 %" says which shot
-type the lens gave, not a choice. :func:`shot_shares` keeps the two apart; :func:`shot_lines`
+type the lens gave, not a choice. :func:`shot_shares` keeps the two apart, and adds a third
+share, the frames where the tracker would have held the type with a zoom (``held_<type>``,
+:mod:`uavcine.planning.replay_why`); :func:`shot_lines`
 and :func:`lens_note` are the terminal's and the page's words. No matplotlib here.
 """
 
@@ -18,13 +20,9 @@ import numpy as np
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import judge
 from uavcine.planning.replay import Replay
+from uavcine.planning.replay_why import NARROW_ZOOM
 
 __all__ = ["NARROW_ZOOM", "ShotShare", "lens_note", "lens_reach", "shot_lines", "shot_shares"]
-
-#: A zoom range narrower than this ratio (f_max / f_min of the lens) spans about one step of
-#: the shot types' nominal coverages (ELS 0.025 ... CU 1.1, two to four times apart): the
-#: distance then decides the shot type.
-NARROW_ZOOM = 4.0
 
 
 class ShotShare(NamedTuple):
@@ -35,6 +33,9 @@ class ShotShare(NamedTuple):
     lens_fraction: float
     #: ... and the tracker would hold it too (the rule's ``ok_<type>``).
     feasible_fraction: float
+    #: The tracker would hold it with a zoom that reaches f_s (``held_<type>``), whatever
+    #: this lens's range.
+    held_fraction: float
 
 
 def lens_reach(rep: Replay, shot: str) -> np.ndarray:
@@ -56,6 +57,7 @@ def shot_shares(rep: Replay) -> list[ShotShare]:
                 s.value,
                 float(np.count_nonzero(lens_reach(rep, s.value))) / n,
                 float(np.count_nonzero(ok)) / n,
+                float(np.count_nonzero(rep.timeline[f"held_{s.value}"])) / n,
             )
         )
     return out
@@ -84,6 +86,7 @@ def shot_lines(rep: Replay) -> list[str]:
     for s in shot_shares(rep):
         lines.append(
             f"  {s.shot_type:>4}: the lens frames it in {s.lens_fraction:.1%} of the frames, "
-            f"feasible (tracker too) in {s.feasible_fraction:.1%}"
+            f"feasible (tracker too) in {s.feasible_fraction:.1%}; with a zoom the tracker "
+            f"would hold it in {s.held_fraction:.1%}"
         )
     return lines

@@ -51,6 +51,7 @@ from uavcine.report.replay_shots import shot_lines
 from uavcine.sources.camera_zoom import recorded_focal
 from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import missing_subject
+from uavcine.sources.sensors import RECEIVERS
 from uavcine.sources.shipped import resolve_shipped
 from uavcine.sources.srt import DEFAULT_DJI_CAMERA, DJI_CAMERAS, dji_camera
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MAX_SMOOTHING_S
@@ -255,6 +256,22 @@ def replay_command(
             "ground at take-off, or its GNSS + M metres.",
         ),
     ] = "gnss",
+    drone_receiver: Annotated[
+        str | None,
+        typer.Option(
+            metavar="NAME",
+            help=f"The drone's GNSS error model ({', '.join(RECEIVERS)}), with "
+            "--subject-receiver: P(failure), the distance's interval and how sure the verdicts "
+            "are [default: the fixes taken as exact].",
+        ),
+    ] = None,
+    subject_receiver: Annotated[
+        str | None,
+        typer.Option(
+            metavar="NAME",
+            help=f"The subject's GNSS error model ({', '.join(RECEIVERS)}; a phone: phone).",
+        ),
+    ] = None,
 ) -> None:
     """Replay a real flight frame by frame: the feasible shots, and a zoom over f_max (exit 1)."""
     errors = OptionErrors()  # every bad option in one message
@@ -293,6 +310,16 @@ def replay_command(
         numbers = check_all(given)
     with errors.check():
         in_range(smoothing, "--smoothing", 0.0, MAX_SMOOTHING_S)
+    with errors.check():
+        if (drone_receiver is None) != (subject_receiver is None):
+            raise ValueError("--drone-receiver and --subject-receiver go together: give both")
+        if drone_receiver is not None and subject_receiver is not None:
+            for option, name in (
+                ("--drone-receiver", drone_receiver),
+                ("--subject-receiver", subject_receiver),
+            ):
+                if name not in RECEIVERS:
+                    raise ValueError(f"{option} must be one of {', '.join(RECEIVERS)}: {name!r}")
     errors.done()
     try:
         requested = ShotType.parse(govern_shot) if govern_shot is not None else shots[-1]
@@ -311,6 +338,8 @@ def replay_command(
         target_radius=numbers["target_radius"],
         smoothing_s=smoothing,
         subject_altitude=altitude,
+        drone_receiver=drone_receiver,
+        subject_receiver=subject_receiver,
     )
     folder = out if out is not None else Path("out") / f"replay-{flight.stem}"
     names = [timeline, "summary.json"]
@@ -396,6 +425,8 @@ def _text(s: dict[str, object], rep: Replay) -> str:
     for note in s["notes"]:  # type: ignore[attr-defined]
         lines.append(f"  note: {note}")
     lines += shot_lines(rep)
+    sure = s["uncertainty"]
+    lines.append(f"  how sure: {sure.get('statement', sure.get('note'))}")  # type: ignore[attr-defined]
     over = s["over_limit"]
     if over:
         lines.append(f"  recorded zoom over f_max in {s['over_limit_frames']} frames:")

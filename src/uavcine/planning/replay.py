@@ -68,6 +68,12 @@ from uavcine.planning.replay_grid import (
 )
 from uavcine.planning.replay_motion import motion_labels
 from uavcine.planning.replay_pointing import pitch_at, pointing_columns
+from uavcine.planning.replay_uncertainty import (
+    Receivers,
+    distance_halfwidth,
+    receivers,
+    sure_verdicts,
+)
 from uavcine.planning.replay_why import f_max_with_zoom, why_not
 from uavcine.sources.flight import Fixes, FlightError, FlightLog, near_flight
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES
@@ -141,6 +147,11 @@ class ReplayOptions:
     subject_altitude : SubjectAltitude
         Which altitude the subject had (``--subject-altitude``; default its GNSS, converted to
         the drone's reference).
+    drone_receiver, subject_receiver : str, optional
+        The receivers' error models (:data:`uavcine.sources.sensors.RECEIVERS`, e.g. ``px4-fit``
+        and ``phone``), both or neither: their frame-to-frame change enters P(failure), their
+        stationary error the distance's 95 % interval and which verdicts are sure
+        (:mod:`uavcine.planning.replay_uncertainty`). Without them the fixes are taken as exact.
     """
 
     fps: float = DEFAULT_FPS
@@ -159,6 +170,8 @@ class ReplayOptions:
     min_heading_speed: float = default("min_heading_speed")
     heading_window_s: float = default("heading_window_s")
     subject_altitude: SubjectAltitude = GNSS_ALTITUDE
+    drone_receiver: str | None = None
+    subject_receiver: str | None = None
 
     def __post_init__(self) -> None:
         positive_float(self.fps, "fps")
@@ -175,6 +188,15 @@ class ReplayOptions:
         check("heading_window_s", self.heading_window_s)
         if not self.shots:
             raise ValueError("'shots' must name at least one shot type")
+        if (self.drone_receiver is None) != (self.subject_receiver is None):
+            raise ValueError("'drone_receiver' and 'subject_receiver' go together: give both")
+        self.receivers()  # the names are checked there
+
+    def receivers(self) -> Receivers | None:
+        """The two receivers' relative error, None without them."""
+        if self.drone_receiver is None or self.subject_receiver is None:
+            return None
+        return receivers(self.drone_receiver, self.subject_receiver, self.fps)
 
     @property
     def radius(self) -> RMaxPolicy:
@@ -438,6 +460,10 @@ def judge_stretch(
     x = state.pose.x_plan
     if pitch is not None and np.isfinite(pitch[3:]).any():
         state = replace(state, pose=pitched_to(state.pose, pitch[3:]))
+    rx = opt.receivers()
+    if rx is not None:  # the receivers' frame-to-frame change moves the image too
+        est = state.estimate
+        state = replace(state, estimate=replace(est, variance=est.variance + rx.step_variance))
     dist_x = np.linalg.norm(x, axis=-1)
     m, n_shots = len(x), len(opt.shots)
     focal = focal[3:]
@@ -472,6 +498,11 @@ def judge_stretch(
     judged = ~inside_sphere & ~np.isnan(f_s) & ~np.isnan(f_zoom)
     held = (f_s <= f_zoom) & (f_zoom > 0) & judged
     why = why_not(feasible.T, held, zoom_ok, judged, f_zoom, cam)
+    half = np.zeros(m) if rx is None else distance_halfwidth(x, rx.sigma)
+    sure = sure_verdicts(
+        held, cov_shots, dist_x, half, cam, radius=radius, exact=exact,
+        closest=_CLOSE * radius,
+    )  # fmt: skip
     tight = tightest_shot(feasible)
     # The main columns: the recorded zoom where recorded, else the tightest feasible type
     # (the widest when none).
@@ -499,6 +530,7 @@ def judge_stretch(
         "box_u_px": box[:, 0],
         "box_v_px": box[:, 1],
         "p_fail": p_fail_all[at],
+        "distance_pm95_m": half,
         "over_limit": over,
         "motion_like": motion_labels(x, fps),
     }
@@ -506,6 +538,7 @@ def judge_stretch(
         cols[f"ok_{s.value}"] = feasible[:, k]
         cols[f"held_{s.value}"] = held[k]
         cols[f"why_{s.value}"] = why[k]
+        cols[f"sure_{s.value}"] = sure[k]
         cols[f"f_s_{s.value}_m"] = f_s[k]
         cols[f"f_max_{s.value}_m"] = f_max_all[k]
         cols[f"p_fail_{s.value}"] = p_fail_all[k]

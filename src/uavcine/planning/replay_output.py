@@ -22,7 +22,14 @@ from uavcine.planning.replay_pointing import pointing_summary
 from uavcine.planning.replay_why import reason_counts
 from uavcine.util.io import write_json, write_table
 
-__all__ = ["DEFAULT_MERGE_GAP_S", "runs", "summary", "timeline_columns", "write_replay"]
+__all__ = [
+    "DEFAULT_MERGE_GAP_S",
+    "runs",
+    "summary",
+    "timeline_columns",
+    "uncertainty_summary",
+    "write_replay",
+]
 
 #: Runs of frames at most this far apart [s] form one interval.
 DEFAULT_MERGE_GAP_S = 0.5
@@ -55,6 +62,8 @@ _BASE = {
     "pixels, right of the principal point [px]",
     "box_v_px": "... below it [px]",
     "p_fail": "P(tracking failure) of that zoom: the estimator's predicted Gaussian on the image",
+    "distance_pm95_m": "half-width of the distance's 95 % interval from the receivers' errors "
+    "[m] (0: no receivers given, the fixes taken as exact)",
     "over_limit": "the recorded focal length exceeded f_max: the tracker would likely have "
     "lost the subject",
     "motion_like": "motion type the geometry resembles (heuristic, replay_motion.py)",
@@ -84,6 +93,10 @@ def timeline_columns(shots: Sequence[ShotType]) -> dict[str, str]:
         cols[f"why_{s.value}"] = (
             f"why {s.value} is not feasible here: tracker, frame border, lens range (a fixed "
             "or narrow lens gives another shot type), zoom range, no data; empty if feasible"
+        )
+    for s in shots:
+        cols[f"sure_{s.value}"] = (
+            f"ok_{s.value} is the same at both ends of the distance's 95 % interval"
         )
     for s in shots:
         cols[f"f_s_{s.value}_m"] = f"focal length of {s.value} at the actual distance [m]"
@@ -139,6 +152,35 @@ def _why(fills: int, frames: int, rule: str) -> str:
     return f"{fills} frame(s): {none_left}; the others: {moves}"
 
 
+def uncertainty_summary(rep: Replay) -> dict[str, Any]:
+    """The summary's ``uncertainty`` block: the receivers, the relative sigma per axis [m], the
+    distance's median 95 % half-width [m], the share of frame-shot verdicts that are sure and a
+    one-line ``statement``; without receivers a note that the fixes were taken as exact."""
+    tl = rep.timeline
+    rx = rep.options.receivers()
+    if rx is None:
+        return {
+            "note": "no receivers given (--drone-receiver, --subject-receiver): the fixes are "
+            "taken as exact, so no distance interval and every verdict counts as sure"
+        }
+    sure = np.stack([tl[f"sure_{s.value}"] for s in rep.shots])
+    half = float(np.median(tl["distance_pm95_m"]))
+    share = float(np.mean(sure))
+    return {
+        "drone_receiver": rx.drone,
+        "subject_receiver": rx.subject,
+        "relative_sigma_m": [_num(float(v)) for v in rx.sigma],
+        "distance_pm95_median_m": _num(half),
+        "sure_fraction": _num(share),
+        "statement": (
+            f"with the drone's {rx.drone} and the subject's {rx.subject} receivers the distance "
+            f"is known to +-{half:.1f} m (95 %, median); {share:.1%} of the frame-by-shot "
+            "verdicts are the same across that interval (the rest could flip: the lens's range "
+            "at the distance, not the tracker, decides them)"
+        ),
+    }
+
+
 def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, Any]:
     """The JSON summary of a replay (no paths beyond the file names, no clock: byte-stable)."""
     tl = rep.timeline
@@ -173,6 +215,7 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
                 "feasible_fraction": _num(float(np.mean(ok))),
                 "held_with_zoom_fraction": _num(float(np.mean(tl[f"held_{s.value}"]))),
                 "why_frames": reason_counts(tl[f"why_{s.value}"]),
+                "sure_fraction": _num(float(np.mean(tl[f"sure_{s.value}"]))),
                 "mean_p_fail": _num(float(np.mean(tl[f"p_fail_{s.value}"]))),
                 "intervals": [
                     {"start_s": _num(float(t[a])), "end_s": _num(float(t[b]))}
@@ -224,6 +267,7 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
             "median": _num(float(np.median(tl["distance_m"]))),
             "max": _num(float(np.max(tl["distance_m"]))),
         },
+        "uncertainty": uncertainty_summary(rep),
         "pointing": pointing_summary(tl, None if rep.log.gimbal is None else rep.log.gimbal.source),
         "shots": shots,
         "motions": motions,

@@ -291,6 +291,7 @@ def _html(
         *(f'<p class="bad"><b>Assumed:</b> {esc(a)}</p>' for a in s["assumptions"]),
         *(f'<p class="bad"><b>Warning:</b> {esc(w)}</p>' for w in s["warnings"]),
         f"<p>Pointing: {esc(_pointing_line(s['pointing']))}</p>",
+        f"<p>How sure: {esc(s['uncertainty'].get('statement', s['uncertainty'].get('note')))}</p>",
         f"<p>Read as {esc(s['format'])}; subject: {esc(s['subject'])}; aligned on "
         f"{esc('UTC' if s['clock'] == 'utc' else 'the log clock')} (offset {s['offset_s']:g} s). "
         f"Camera: {esc(s['camera'])}. {s['fps']:g} fps, rule {esc(s['rule'])}, radius model "

@@ -35,6 +35,7 @@ from uavcine.util.validation import (
 )
 
 __all__ = [
+    "PHONE",
     "PX4_FIT",
     "RECEIVERS",
     "GaussMarkovGNSS",
@@ -211,6 +212,25 @@ class GaussMarkovGNSS:
         object.__setattr__(self, "latency_s", nonnegative_float(self.latency_s, "latency_s"))
         object.__setattr__(self, "phase_s", finite_float(self.phase_s, "phase_s"))
 
+    def total_sigma(self) -> FloatArray:
+        """Stationary per-axis standard deviation of a fix, sqrt(sigma_markov^2 +
+        sigma_white^2), shape (3,) [m] (E, N, U)."""
+        out: FloatArray = np.hypot(np.asarray(self.sigma_markov), np.asarray(self.sigma_white))
+        return out
+
+    def frame_step_variance(self, fps: float) -> FloatArray:
+        """Mean variance of the held error's change from one frame to the next, (3,) [m^2].
+
+        A new fix arrives in a frame with probability min(1, rate / fps) (zero-order hold);
+        its change is the Markov increment over 1 / rate, 2 sigma_markov^2 (1 - phi), plus two
+        white draws, 2 sigma_white^2 (phi = exp(-1 / (rate tau))). A tracker follows a steady
+        offset; this change is what moves the subject's image between frames.
+        """
+        phi = np.exp(-1.0 / (self.rate_hz * np.asarray(self.tau_s)))
+        step = 2.0 * np.square(self.sigma_markov) * (1.0 - phi) + 2.0 * np.square(self.sigma_white)
+        out: FloatArray = min(1.0, self.rate_hz / positive_float(fps, "fps")) * step
+        return out
+
     def sample(self, t: ArrayLike, rng: np.random.Generator) -> FloatArray:
         """Draw the error of the fix held at each frame time.
 
@@ -362,6 +382,22 @@ PX4_FIT = GaussMarkovGNSS(
     latency_s=0.11,
 )
 
+#: A smartphone's GNSS (a Follow-Me subject's phone): GPS.gov gives "GPS-enabled smartphones
+#: are typically accurate to within a 4.9 m radius under open sky" (gps.gov/systems/gps/
+#: performance/accuracy); read as the 95 % radius of a circular Gaussian, 4.9 / 2.45 = 2.0 m per
+#: horizontal axis. Assumed, not measured: 1.5x that vertically (3.0 m), 1 Hz fixes, 0.3 m of
+#: fix-to-fix jitter and a correlation time of 60 s (the order of the px4-fit receiver's).
+PHONE = GaussMarkovGNSS(
+    sigma_markov=(2.0, 2.0, 3.0),
+    tau_s=60.0,
+    sigma_white=(0.3, 0.3, 0.45),
+    rate_hz=1.0,
+)
+
 #: Named receivers: ``datasheet`` (the class defaults, from receiver datasheets and the
-#: literature) and ``px4-fit`` (:data:`PX4_FIT`).
-RECEIVERS: dict[str, GaussMarkovGNSS] = {"datasheet": GaussMarkovGNSS(), "px4-fit": PX4_FIT}
+#: literature), ``px4-fit`` (:data:`PX4_FIT`) and ``phone`` (:data:`PHONE`).
+RECEIVERS: dict[str, GaussMarkovGNSS] = {
+    "datasheet": GaussMarkovGNSS(),
+    "px4-fit": PX4_FIT,
+    "phone": PHONE,
+}

@@ -489,6 +489,7 @@ def judge_stretch(
     r_all = np.concatenate([j.loop.r_max for j in parts])
     box_all = np.concatenate([j.loop.box for j in parts])
     over_all = np.concatenate([j.predicted_failure for j in parts])
+    del parts  # the judgements' geometry: not held through the zoom question's judgement
     q = state.q_tcs[0]
     f_s = focal_length_for_coverage(cov_shots[:, None], dist_x, radius, camera=cam, exact=exact)
     tracker_ok, zoom_ok = judge(f_s, f_max_all[:n_shots], cam.focal_min, cam.focal_max)

@@ -53,12 +53,16 @@ def why_not(
     limit with a zoom that reaches f_s [m]; ``camera`` the lens (its zoom ratio names the lens
     reason).
     """
-    lens = "lens range" if camera.focal_max / camera.focal_min < NARROW_ZOOM else "zoom range"
-    out: np.ndarray = np.select(
-        [ok, ~judged, held & ~reach, f_max_zoom <= 0],
-        ["", "no data", lens, "frame border"],
-        "tracker",
+    lens = REASONS.index(
+        "lens range" if camera.focal_max / camera.focal_min < NARROW_ZOOM else "zoom range"
     )
+    code = np.select(
+        [ok, ~judged, held & ~reach, f_max_zoom <= 0],
+        [0, REASONS.index("no data"), lens, REASONS.index("frame border")],
+        REASONS.index("tracker"),
+    )
+    # One pointer per frame to the shared names (a '<U12' array is 48 bytes a frame).
+    out: np.ndarray = np.array(REASONS, dtype=object)[code]
     return out
 
 

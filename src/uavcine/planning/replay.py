@@ -17,8 +17,9 @@ was used exceeded what the tracker tolerates.
    :func:`uavcine.loop.judging.judge_state`): the estimator ``q_estimator`` (the paper's
    readings, ``kf-cv``, ``kf-ca``, ``polyfit-N``) gives q_t and P(failure), the TCS is the
    loop's (its ULM prediction p^_{t+1}, heading from the subject's course), the camera is the
-   drone's
-   **actual** position x_{t+1} looking at p^_{t+1}, and ``rule`` with the radius model
+   drone's **actual** position x_{t+1} looking at the estimator's own prediction (p^_{t+1} for
+   the paper's readings; a filter's q is then its own one-frame prediction error), pitched as
+   the gimbal logged where it did, and ``rule`` with the radius model
    ``tracker`` gives f_max (:func:`uavcine.model.feasibility.rule_f_max`; for the tracker rule
    the box at t is the subject's logged image at t, the reach cut at the frame border), for
    every shot type zoomed to its f_s and for the focal length the log recorded; the feasible

@@ -42,8 +42,8 @@ _BASE = {
     "x2_m": "... j (left) [m]",
     "x3_m": "... k (up) [m]",
     "heading_rad": "TCS heading: the subject's course [rad from east]",
-    "q1_mps": "velocity deviation q_t in TCS axes (the estimator's, against the ULM "
-    "prediction), i [m/s]",
+    "q1_mps": "velocity deviation q_t in TCS axes: a filter's own one-frame prediction error "
+    "(where the subject was minus where the camera aimed), the paper's readings' q, i [m/s]",
     "q2_mps": "... j [m/s]",
     "q3_mps": "... k [m/s]",
     "subject_speed_mps": "subject's horizontal speed [m/s]",
@@ -58,8 +58,9 @@ _BASE = {
     "type's f_s; clamped to the lens)",
     "prev_offset_per_m": "tracker rule: a_t = |o_t| / f_t, the box's offset at frame t per metre "
     "of focal length [px/m] (0 with the paper's rule and at a stretch's first frame)",
-    "box_u_px": "tracker rule: the box at frame t (the logged subject's image), in frame t + 1's "
-    "pixels, right of the principal point [px]",
+    "box_u_px": "tracker rule: the box at frame t (the logged subject's image in the camera as "
+    "it pointed: the gimbal's pitch where logged), in frame t + 1's pixels, right of the "
+    "principal point [px]",
     "box_v_px": "... below it [px]",
     "p_fail": "P(tracking failure) of that zoom: the estimator's predicted Gaussian on the image",
     "distance_pm95_m": "half-width of the distance's 95 % interval from the receivers' errors "

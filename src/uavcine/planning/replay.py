@@ -17,8 +17,9 @@ was used exceeded what the tracker tolerates.
    :func:`uavcine.loop.judging.judge_state`): the estimator ``q_estimator`` (the paper's
    readings, ``kf-cv``, ``kf-ca``, ``polyfit-N``) gives q_t and P(failure), the TCS is the
    loop's (its ULM prediction p^_{t+1}, heading from the subject's course), the camera is the
-   drone's
-   **actual** position x_{t+1} looking at p^_{t+1}, and ``rule`` with the radius model
+   drone's **actual** position x_{t+1} looking at the estimator's own prediction (p^_{t+1} for
+   the paper's readings; a filter's q is then its own one-frame prediction error), pitched as
+   the gimbal logged where it did, and ``rule`` with the radius model
    ``tracker`` gives f_max (:func:`uavcine.model.feasibility.rule_f_max`; for the tracker rule
    the box at t is the subject's logged image at t, the reach cut at the frame border), for
    every shot type zoomed to its f_s and for the focal length the log recorded; the feasible
@@ -48,7 +49,7 @@ from uavcine.loop.dynamics import TELEPORT
 from uavcine.loop.judging import judge_state
 from uavcine.loop.loop_state import estimate_loop
 from uavcine.loop.params import TOOL_DEFAULTS, check, default
-from uavcine.loop.placement import headings, tcs_from_wcs_yaw
+from uavcine.loop.placement import headings, pitched_to, tcs_from_wcs_yaw
 from uavcine.model.camera import DEFAULT_FPS, ZENMUSE_Z30, Camera
 from uavcine.model.feasibility import RMaxPolicy, judge, radius_model, tightest_shot
 from uavcine.model.motions import Motion
@@ -67,7 +68,14 @@ from uavcine.planning.replay_grid import (
     split_at_gaps,
 )
 from uavcine.planning.replay_motion import motion_labels
-from uavcine.planning.replay_pointing import pointing_columns
+from uavcine.planning.replay_pointing import pitch_at, pointing_columns
+from uavcine.planning.replay_uncertainty import (
+    Receivers,
+    distance_halfwidth,
+    receivers,
+    sure_verdicts,
+)
+from uavcine.planning.replay_why import f_max_with_zoom, why_not
 from uavcine.sources.flight import Fixes, FlightError, FlightLog, near_flight
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES
 from uavcine.util.validation import FloatArray, finite_float, positive_float
@@ -140,6 +148,11 @@ class ReplayOptions:
     subject_altitude : SubjectAltitude
         Which altitude the subject had (``--subject-altitude``; default its GNSS, converted to
         the drone's reference).
+    drone_receiver, subject_receiver : str, optional
+        The receivers' error models (:data:`uavcine.sources.sensors.RECEIVERS`, e.g. ``px4-fit``
+        and ``phone``), both or neither: their frame-to-frame change enters P(failure), their
+        stationary error the distance's 95 % interval and which verdicts are sure
+        (:mod:`uavcine.planning.replay_uncertainty`). Without them the fixes are taken as exact.
     """
 
     fps: float = DEFAULT_FPS
@@ -158,6 +171,8 @@ class ReplayOptions:
     min_heading_speed: float = default("min_heading_speed")
     heading_window_s: float = default("heading_window_s")
     subject_altitude: SubjectAltitude = GNSS_ALTITUDE
+    drone_receiver: str | None = None
+    subject_receiver: str | None = None
 
     def __post_init__(self) -> None:
         positive_float(self.fps, "fps")
@@ -174,6 +189,15 @@ class ReplayOptions:
         check("heading_window_s", self.heading_window_s)
         if not self.shots:
             raise ValueError("'shots' must name at least one shot type")
+        if (self.drone_receiver is None) != (self.subject_receiver is None):
+            raise ValueError("'drone_receiver' and 'subject_receiver' go together: give both")
+        self.receivers()  # the names are checked there
+
+    def receivers(self) -> Receivers | None:
+        """The two receivers' relative error, None without them."""
+        if self.drone_receiver is None or self.subject_receiver is None:
+            return None
+        return receivers(self.drone_receiver, self.subject_receiver, self.fps)
 
     @property
     def radius(self) -> RMaxPolicy:
@@ -369,12 +393,21 @@ class _Recorded:
 
 
 def judge_stretch(
-    p_d: FloatArray, p_s: FloatArray, focal: FloatArray, opt: ReplayOptions
+    p_d: FloatArray,
+    p_s: FloatArray,
+    focal: FloatArray,
+    opt: ReplayOptions,
+    pitch: FloatArray | None = None,
 ) -> dict[str, np.ndarray]:
     """The feasibility columns of one stretch, through the closed loop's own path.
 
     ``p_d``, ``p_s`` (N, 3) are the drone's and the subject's positions on the frame grid, in
-    one ENU frame [m]; ``focal`` (N,) the recorded focal length [m] (NaN where not recorded).
+    one ENU frame [m]; ``focal`` (N,) the recorded focal length [m] (NaN where not recorded);
+    ``pitch`` (N,) the logged gimbal pitch [rad, up positive] (NaN or None where not logged):
+    where logged, the camera's optical axis has that elevation (in the azimuth of its aim,
+    :func:`uavcine.loop.placement.pitched_to`), so the tracker's box at t (the tracker rule's
+    a_t and its border cut) and P(failure)'s mean are the subject's image in the camera as it
+    actually pointed.
     Decisions are t = 2 .. N-2 about the judged frames t + 1 = 3 .. N-1 (M = N - 3 rows).
 
     The estimator runs once (:func:`uavcine.loop.loop_state.estimate_loop`): the subject's
@@ -406,6 +439,32 @@ def judge_stretch(
         x * (_CLOSE * radius / np.linalg.norm(x, axis=-1, keepdims=True)),
         x,
     )
+    name = opt.q_estimator
+    spec = parse_estimator(name)
+    estimator = {name: ESTIMATORS["paper"] if spec is None else spec}
+    # One estimator pass over the track (the truth and what the estimator sees), the camera
+    # where the log says the drone was; every shot type and the recorded zoom are judged on it.
+    track = p_s[None]
+    state = estimate_loop(
+        track,
+        track,
+        np.zeros_like(track),
+        cast(Motion, _Recorded(x)),
+        config,
+        estimator,
+        sigma=opt.sigma,
+        uav_sigma=opt.uav_sigma,
+        aim="estimate",
+    )[name]
+    # The camera looks at the estimator's own prediction (the ULM point for the paper's
+    # readings): the drone in that TCS.
+    x = state.pose.x_plan
+    if pitch is not None and np.isfinite(pitch[3:]).any():
+        state = replace(state, pose=pitched_to(state.pose, pitch[3:]))
+    rx = opt.receivers()
+    if rx is not None:  # the receivers' frame-to-frame change moves the image too
+        est = state.estimate
+        state = replace(state, estimate=replace(est, variance=est.variance + rx.step_variance))
     dist_x = np.linalg.norm(x, axis=-1)
     m, n_shots = len(x), len(opt.shots)
     focal = focal[3:]
@@ -422,22 +481,6 @@ def judge_stretch(
     if has.any():  # the recorded zoom's clip (the widest coverage where none is recorded)
         rows.append(np.where(has, cov_used, cov_shots[0]))
     coverage = np.stack(rows)  # (C, M): the loop broadcasts the coverage against (C, M)
-    name = opt.q_estimator
-    spec = parse_estimator(name)
-    estimator = {name: ESTIMATORS["paper"] if spec is None else spec}
-    # One estimator pass over the track (the truth and what the estimator sees), the camera
-    # where the log says the drone was; every shot type and the recorded zoom are judged on it.
-    track = p_s[None]
-    state = estimate_loop(
-        track,
-        track,
-        np.zeros_like(track),
-        cast(Motion, _Recorded(x)),
-        config,
-        estimator,
-        sigma=opt.sigma,
-        uav_sigma=opt.uav_sigma,
-    )[name]
     # The judgements are independent: at most CLIP_FRAMES coverage-frames at a time.
     per_call = max(1, CLIP_FRAMES // max(m, 1))
     parts = [judge_state(state, coverage[k : k + per_call]) for k in range(0, len(rows), per_call)]
@@ -447,10 +490,21 @@ def judge_stretch(
     r_all = np.concatenate([j.loop.r_max for j in parts])
     box_all = np.concatenate([j.loop.box for j in parts])
     over_all = np.concatenate([j.predicted_failure for j in parts])
+    del parts  # the judgements' geometry: not held through the zoom question's judgement
     q = state.q_tcs[0]
     f_s = focal_length_for_coverage(cov_shots[:, None], dist_x, radius, camera=cam, exact=exact)
     tracker_ok, zoom_ok = judge(f_s, f_max_all[:n_shots], cam.focal_min, cam.focal_max)
     feasible = (tracker_ok & zoom_ok & ~inside_sphere).T  # (M, S)
+    # The second question: with a zoom that reaches f_s, would the tracker have held it?
+    f_zoom = f_max_with_zoom(state, coverage[:n_shots], f_s, f_max_all[:n_shots], per_call)
+    judged = ~inside_sphere & ~np.isnan(f_s) & ~np.isnan(f_zoom)
+    held = (f_s <= f_zoom) & (f_zoom > 0) & judged
+    why = why_not(feasible.T, held, zoom_ok, judged, f_zoom, cam)
+    half = np.zeros(m) if rx is None else distance_halfwidth(x, rx.sigma)
+    sure = sure_verdicts(
+        held, cov_shots, dist_x, half, cam, radius=radius, exact=exact,
+        closest=_CLOSE * radius,
+    )  # fmt: skip
     tight = tightest_shot(feasible)
     # The main columns: the recorded zoom where recorded, else the tightest feasible type
     # (the widest when none).
@@ -478,11 +532,15 @@ def judge_stretch(
         "box_u_px": box[:, 0],
         "box_v_px": box[:, 1],
         "p_fail": p_fail_all[at],
+        "distance_pm95_m": half,
         "over_limit": over,
         "motion_like": motion_labels(x, fps),
     }
     for k, s in enumerate(opt.shots):
         cols[f"ok_{s.value}"] = feasible[:, k]
+        cols[f"held_{s.value}"] = held[k]
+        cols[f"why_{s.value}"] = why[k]
+        cols[f"sure_{s.value}"] = sure[k]
         cols[f"f_s_{s.value}_m"] = f_s[k]
         cols[f"f_max_{s.value}_m"] = f_max_all[k]
         cols[f"p_fail_{s.value}"] = p_fail_all[k]
@@ -515,7 +573,7 @@ def _judge(
         ft = log.focal_m.time_s
         inside = (grid >= ft[0] - 1.0 / fps) & (grid <= ft[-1] + 1.0 / fps)
         focal[inside] = np.interp(grid[inside], ft, log.focal_m.values[:, 0])
-    judged = judge_stretch(p_d, p_s, focal, opt)
+    judged = judge_stretch(p_d, p_s, focal, opt, pitch_at(grid, log.gimbal))
     nxt = slice(3, n)
     return {
         "t_s": grid[nxt],

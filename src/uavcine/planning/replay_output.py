@@ -19,9 +19,17 @@ import numpy as np
 from uavcine.model.shots import ShotType
 from uavcine.planning.replay import Replay
 from uavcine.planning.replay_pointing import pointing_summary
+from uavcine.planning.replay_why import reason_counts
 from uavcine.util.io import write_json, write_table
 
-__all__ = ["DEFAULT_MERGE_GAP_S", "runs", "summary", "timeline_columns", "write_replay"]
+__all__ = [
+    "DEFAULT_MERGE_GAP_S",
+    "runs",
+    "summary",
+    "timeline_columns",
+    "uncertainty_summary",
+    "write_replay",
+]
 
 #: Runs of frames at most this far apart [s] form one interval.
 DEFAULT_MERGE_GAP_S = 0.5
@@ -34,8 +42,8 @@ _BASE = {
     "x2_m": "... j (left) [m]",
     "x3_m": "... k (up) [m]",
     "heading_rad": "TCS heading: the subject's course [rad from east]",
-    "q1_mps": "velocity deviation q_t in TCS axes (the estimator's, against the ULM "
-    "prediction), i [m/s]",
+    "q1_mps": "velocity deviation q_t in TCS axes: a filter's own one-frame prediction error "
+    "(where the subject was minus where the camera aimed), the paper's readings' q, i [m/s]",
     "q2_mps": "... j [m/s]",
     "q3_mps": "... k [m/s]",
     "subject_speed_mps": "subject's horizontal speed [m/s]",
@@ -50,10 +58,13 @@ _BASE = {
     "type's f_s; clamped to the lens)",
     "prev_offset_per_m": "tracker rule: a_t = |o_t| / f_t, the box's offset at frame t per metre "
     "of focal length [px/m] (0 with the paper's rule and at a stretch's first frame)",
-    "box_u_px": "tracker rule: the box at frame t (the logged subject's image), in frame t + 1's "
-    "pixels, right of the principal point [px]",
+    "box_u_px": "tracker rule: the box at frame t (the logged subject's image in the camera as "
+    "it pointed: the gimbal's pitch where logged), in frame t + 1's pixels, right of the "
+    "principal point [px]",
     "box_v_px": "... below it [px]",
     "p_fail": "P(tracking failure) of that zoom: the estimator's predicted Gaussian on the image",
+    "distance_pm95_m": "half-width of the distance's 95 % interval from the receivers' errors "
+    "[m] (0: no receivers given, the fixes taken as exact)",
     "over_limit": "the recorded focal length exceeded f_max: the tracker would likely have "
     "lost the subject",
     "motion_like": "motion type the geometry resembles (heuristic, replay_motion.py)",
@@ -74,6 +85,20 @@ def timeline_columns(shots: Sequence[ShotType]) -> dict[str, str]:
     cols = dict(_BASE)
     for s in shots:
         cols[f"ok_{s.value}"] = f"{s.value} (coverage {s.coverage}) feasible: tracker and zoom"
+    for s in shots:
+        cols[f"held_{s.value}"] = (
+            f"the tracker would hold {s.value} with a zoom that reaches its f_s (whatever "
+            "this lens's range)"
+        )
+    for s in shots:
+        cols[f"why_{s.value}"] = (
+            f"why {s.value} is not feasible here: tracker, frame border, lens range (a fixed "
+            "or narrow lens gives another shot type), zoom range, no data; empty if feasible"
+        )
+    for s in shots:
+        cols[f"sure_{s.value}"] = (
+            f"ok_{s.value} is the same at both ends of the distance's 95 % interval"
+        )
     for s in shots:
         cols[f"f_s_{s.value}_m"] = f"focal length of {s.value} at the actual distance [m]"
     for s in shots:
@@ -128,6 +153,35 @@ def _why(fills: int, frames: int, rule: str) -> str:
     return f"{fills} frame(s): {none_left}; the others: {moves}"
 
 
+def uncertainty_summary(rep: Replay) -> dict[str, Any]:
+    """The summary's ``uncertainty`` block: the receivers, the relative sigma per axis [m], the
+    distance's median 95 % half-width [m], the share of frame-shot verdicts that are sure and a
+    one-line ``statement``; without receivers a note that the fixes were taken as exact."""
+    tl = rep.timeline
+    rx = rep.options.receivers()
+    if rx is None:
+        return {
+            "note": "no receivers given (--drone-receiver, --subject-receiver): the fixes are "
+            "taken as exact, so no distance interval and every verdict counts as sure"
+        }
+    sure = np.stack([tl[f"sure_{s.value}"] for s in rep.shots])
+    half = float(np.median(tl["distance_pm95_m"]))
+    share = float(np.mean(sure))
+    return {
+        "drone_receiver": rx.drone,
+        "subject_receiver": rx.subject,
+        "relative_sigma_m": [_num(float(v)) for v in rx.sigma],
+        "distance_pm95_median_m": _num(half),
+        "sure_fraction": _num(share),
+        "statement": (
+            f"with the drone's {rx.drone} and the subject's {rx.subject} receivers the distance "
+            f"is known to +-{half:.1f} m (95 %, median); {share:.1%} of the frame-by-shot "
+            "verdicts are the same across that interval (the rest could flip: the lens's range "
+            "at the distance, not the tracker, decides them)"
+        ),
+    }
+
+
 def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, Any]:
     """The JSON summary of a replay (no paths beyond the file names, no clock: byte-stable)."""
     tl = rep.timeline
@@ -160,6 +214,9 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
                 "shot_type": s.value,
                 "feasible_frames": int(np.count_nonzero(ok)),
                 "feasible_fraction": _num(float(np.mean(ok))),
+                "held_with_zoom_fraction": _num(float(np.mean(tl[f"held_{s.value}"]))),
+                "why_frames": reason_counts(tl[f"why_{s.value}"]),
+                "sure_fraction": _num(float(np.mean(tl[f"sure_{s.value}"]))),
                 "mean_p_fail": _num(float(np.mean(tl[f"p_fail_{s.value}"]))),
                 "intervals": [
                     {"start_s": _num(float(t[a])), "end_s": _num(float(t[b]))}
@@ -211,6 +268,7 @@ def summary(rep: Replay, merge_gap_s: float = DEFAULT_MERGE_GAP_S) -> dict[str, 
             "median": _num(float(np.median(tl["distance_m"]))),
             "max": _num(float(np.max(tl["distance_m"]))),
         },
+        "uncertainty": uncertainty_summary(rep),
         "pointing": pointing_summary(tl, None if rep.log.gimbal is None else rep.log.gimbal.source),
         "shots": shots,
         "motions": motions,

@@ -59,17 +59,29 @@ def test_smooth_ignores_a_wider_level_that_is_barely_safer() -> None:
     assert (out[0, 1:] == 0.675).all()  # not 0.3: its risk is within futility of MCU's
 
 
-def test_oracle_is_below_the_safe_cap_rate_limited_and_early() -> None:
+def test_oracle_is_the_bounds_schedule_rate_limited_and_early() -> None:
     s = pol.Smoothness()
     m = 600
     fail = _risk(m, 200, 210) > 0
     step_in, step_out = np.full(m, 0.002), np.full(m, 0.05)
-    out = pol.oracle(LEVELS, fail, step_in, step_out, s, FPS)[0]
+    sched = pol.oracle(LEVELS, fail, step_in, step_out, s, FPS, budget=0)
+    out = sched.coverage[0]
     assert (out[200:210] <= 0.675 + 1e-12).all()  # safe where it matters
-    assert out[199] < 0.85  # it knew: the zoom-out began before the risky frame
+    # It knew: the coverage is on MCU from the schedule's first MCU frame; the lead is the
+    # largest zoom-out's, 11 frames (0.85 - 0.3 at 0.05 a frame), and not more.
+    first = int(np.flatnonzero(sched.levels[0] == 2)[0])
+    assert first <= 200 and out[first] <= 0.675 + 1e-12
+    assert out[first - 12] == 0.85 and out[first - 11] < 0.85
     d = np.diff(out)
-    assert d.max() <= 0.002 + 1e-12 and -d.max() >= -0.05 - 1e-12 and d.min() >= -0.05 - 1e-12
-    assert (out[210 : 200 + round(s.min_shot_s * FPS)] <= 0.675 + 1e-12).all()
+    assert d.max() <= 0.002 + 1e-12 and d.min() >= -0.05 - 1e-12
+    # On MCU (not wider: it fails nowhere) for exactly the minimum shot, then back to CU.
+    assert set(sched.levels[0].tolist()) == {2, 3}
+    assert (sched.levels[0] == 2).sum() == round(s.min_shot_s * FPS)
+    assert out[-1] == pytest.approx(0.85)
+    # With one loss allowed it stays on the requested shot where that costs one loss only.
+    fail1 = _risk(m, 200, 201) > 0
+    one = pol.oracle(LEVELS, fail1, step_in, step_out, s, FPS, budget=1)
+    assert (one.levels == 3).all()
 
 
 def test_smoothness_rejects_bad_values() -> None:

@@ -384,7 +384,11 @@ def govern(
     elif policy == "smooth":
         cmd = pol.smooth(levels, inputs.p_fail[..., lv_idx], step_in, step_out, s, fps)
     elif policy == "oracle":
-        cmd = pol.oracle(levels, inputs.fail[..., lv_idx], step_in, step_out, s, fps)
+        # The budget: the smooth policy's losses in the bound's own model (each level held).
+        fail_lv = inputs.fail[..., lv_idx]
+        ref = pol.smooth_schedule(levels, inputs.p_fail[..., lv_idx], step_in, step_out, s, fps)
+        budget = int(np.take_along_axis(fail_lv, ref.levels[..., None], axis=-1).sum())
+        cmd = pol.oracle(levels, fail_lv, step_in, step_out, s, fps, budget=budget).coverage
     else:
         raise ValueError(f"unknown policy {policy!r} (expected one of: {', '.join(pol.POLICIES)})")
     focal = inputs.focal(cmd)

@@ -13,9 +13,9 @@ from :mod:`uavcine.planning.governor` (the rule, P(failure), the ground truth):
   zoom in one level at a time, only after the tighter level has been safe (P <= alpha_in) for
   ``hold_s`` and the current level has lasted ``min_shot_s``, and move the zoom at most at the
   asymmetric rates (fast out, slow in: Tordoff & Murray's reactive zoom);
-* :func:`oracle`: knows which levels the next frame's ground truth holds; the tightest such,
-  held for ``min_shot_s`` around every zoom-out and rate-limited with the same rates (it knows
-  the future, so it starts zooming out early enough): the upper bound under the same constraints.
+* :func:`oracle`: the hindsight bound (:mod:`uavcine.planning.hindsight`): knowing every
+  frame's ground truth, the schedule with the most frames at the requested shot that loses no
+  more than the smooth policy, under the same minimum shot, one level per zoom-in, and rates.
 
 Rates are in mm/s of 35 mm-equivalent focal length; :func:`coverage_steps` turns them into the
 largest coverage change per frame at the requested shot's focal length, so that the dolly zoom
@@ -26,16 +26,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import tightest_shot
+from uavcine.planning import hindsight
 from uavcine.util.validation import FloatArray
 
 __all__ = [
     "LEAST_RISK_TOL",
     "POLICIES",
+    "LevelSchedule",
     "Smoothness",
     "coverage_steps",
     "crop_factor",
@@ -43,7 +46,9 @@ __all__ = [
     "fixed",
     "oracle",
     "probabilistic",
+    "rate_limited",
     "smooth",
+    "smooth_schedule",
     "smooth_step",
 ]
 
@@ -200,6 +205,41 @@ def smooth_step(
     return cov
 
 
+class LevelSchedule(NamedTuple):
+    """A policy's shot levels and commanded coverages, (C, M) each."""
+
+    levels: np.ndarray  # level index per frame (0 = widest)
+    coverage: FloatArray  # the commanded coverage, rate-limited towards the level
+
+
+def smooth_schedule(
+    levels: FloatArray,
+    p_levels: FloatArray,
+    step_in: FloatArray,
+    step_out: FloatArray,
+    s: Smoothness,
+    fps: float,
+) -> LevelSchedule:
+    """The smooth policy's levels and coverage per clip and frame: zoom out at once when the
+    current level's P(failure) exceeds alpha, zoom in one level at a time after the tighter
+    level has been safe for ``hold_s`` and the shot has lasted ``min_shot_s``, at the rates of
+    :class:`Smoothness`. ``p_levels`` (C, M, L) P(failure) per level, ``step_in``/``step_out``
+    (M,) from :func:`coverage_steps`. Starts at the requested shot."""
+    lv = tuple(float(v) for v in levels)
+    p = np.asarray(p_levels, dtype=np.float64)
+    c_count, m_count, _ = p.shape
+    out = np.empty((c_count, m_count))
+    idx = np.empty((c_count, m_count), dtype=np.int64)
+    si, so = np.asarray(step_in).tolist(), np.asarray(step_out).tolist()
+    for c in range(c_count):
+        state = [float(len(lv) - 1), 0.0, 0.0, lv[-1]]
+        rows = p[c].tolist()
+        for m in range(m_count):
+            out[c, m] = smooth_step(state, rows[m], lv, si[m], so[m], s, fps)
+            idx[c, m] = int(state[0])
+    return LevelSchedule(idx, out)
+
+
 def smooth(
     levels: FloatArray,
     p_levels: FloatArray,
@@ -208,22 +248,23 @@ def smooth(
     s: Smoothness,
     fps: float,
 ) -> FloatArray:
-    """The smooth policy's coverage per clip and frame, (C, M): zoom out at once when the
-    current level's P(failure) exceeds alpha, zoom in one level at a time after the tighter
-    level has been safe for ``hold_s`` and the shot has lasted ``min_shot_s``, at the rates of
-    :class:`Smoothness`. ``p_levels`` (C, M, L) P(failure) per
-    level, ``step_in``/``step_out`` (M,) from :func:`coverage_steps`. Starts at the requested
-    shot."""
-    lv = tuple(float(v) for v in levels)
-    p = np.asarray(p_levels, dtype=np.float64)
-    c_count, m_count, _ = p.shape
-    out = np.empty((c_count, m_count))
-    si, so = np.asarray(step_in).tolist(), np.asarray(step_out).tolist()
-    for c in range(c_count):
-        state = [float(len(lv) - 1), 0.0, 0.0, lv[-1]]
-        rows = p[c].tolist()
-        for m in range(m_count):
-            out[c, m] = smooth_step(state, rows[m], lv, si[m], so[m], s, fps)
+    """The smooth policy's coverage per clip and frame, (C, M) (:func:`smooth_schedule`)."""
+    return smooth_schedule(levels, p_levels, step_in, step_out, s, fps).coverage
+
+
+def rate_limited(
+    target: FloatArray, step_in: FloatArray, step_out: FloatArray, start: float
+) -> FloatArray:
+    """The commanded coverage that follows ``target`` (C, M) from ``start`` at most
+    ``step_in``/``step_out`` (M,) a frame, as :func:`smooth_step` moves it:
+    c_t = min(max(target_t, c_{t-1} - out_t), c_{t-1} + in_t)."""
+    tg = np.asarray(target, dtype=np.float64)
+    si, so = np.asarray(step_in, float), np.asarray(step_out, float)
+    out = np.empty_like(tg)
+    cov = np.full(tg.shape[0], float(start))
+    for m in range(tg.shape[1]):  # a recursion in time, vectorised over clips
+        cov = np.minimum(np.maximum(tg[:, m], cov - so[m]), cov + si[m])
+        out[:, m] = cov
     return out
 
 
@@ -234,28 +275,23 @@ def oracle(
     step_out: FloatArray,
     s: Smoothness,
     fps: float,
-) -> FloatArray:
-    """The oracle's coverage per clip and frame, (C, M): the tightest level the next frame's
-    ground truth holds, under the smooth policy's constraints; ``fail_levels`` (C, M, L).
-
-    The cap per frame is the tightest level whose next frame holds; a zoom-out is held for
-    ``min_shot_s`` (a sliding minimum of the cap over the frames that follow it), and the
-    largest rate-limited coverage below the cap is the infimal convolution with a cone of
-    slopes ``step_in`` (forwards) and ``step_out`` (backwards): two cumulative minima, as for
-    the synthetic rider's speed profile.
-    """
-    ok = ~np.asarray(fail_levels, dtype=bool)
-    # Where every level fails, none is better than the requested one.
-    ok |= ~ok.any(axis=-1, keepdims=True)
-    cap = _tightest(np.asarray(levels, float), ok)  # (C, M)
-    hold = max(1, round(s.min_shot_s * fps))
-    m_count = cap.shape[1]
-    # cap'_t = min(cap_{t-hold+1} .. cap_t): stay out for min_shot_s after each dip.
-    padded = np.concatenate([np.full((cap.shape[0], hold - 1), np.inf), cap], axis=1)
-    held = np.lib.stride_tricks.sliding_window_view(padded, hold, axis=1).min(axis=-1)
-    a = np.concatenate([[0.0], np.cumsum(np.asarray(step_in, float)[1:])])  # (M,)
-    b = np.concatenate([[0.0], np.cumsum(np.asarray(step_out, float)[1:])])
-    forward = np.minimum.accumulate(held - a, axis=1) + a
-    backward = (np.minimum.accumulate((held + b)[:, ::-1], axis=1))[:, ::-1] - b
-    out: FloatArray = np.minimum(forward, backward)[:, :m_count]
-    return out
+    *,
+    budget: int,
+) -> LevelSchedule:
+    """The hindsight bound's schedule (:mod:`uavcine.planning.hindsight`): the most frames at
+    the requested shot with at most ``budget`` losses (pooled over clips) among the level
+    schedules under the minimum-shot rule, knowing ``fail_levels`` (C, M, L) (each level's
+    ground truth held). Its coverage is rate-limited as the smooth policy's, each zoom-out begun
+    early enough (it knows the future) to be on the level by the frame the schedule needs it:
+    the target is the widest level of the next ``lead`` frames, ``lead`` the frames of the
+    largest zoom-out at the slowest zoom-out rate."""
+    hold = hindsight.min_shot_frames(s.min_shot_s, fps)
+    bound = hindsight.hindsight_bound(np.asarray(fail_levels, dtype=bool), budget, hold)
+    lv = np.asarray(levels, dtype=np.float64)
+    sched = bound.schedule.levels
+    target = lv[sched]
+    lead = math.ceil((lv[-1] - lv[0]) / float(np.min(step_out)) - 1e-9)
+    if lead > 0:
+        padded = np.concatenate([target, np.full((target.shape[0], lead), lv[-1])], axis=1)
+        target = np.lib.stride_tricks.sliding_window_view(padded, lead + 1, axis=1).min(axis=-1)
+    return LevelSchedule(sched, rate_limited(target, step_in, step_out, float(lv[-1])))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from clirun import run_cli
@@ -116,3 +117,31 @@ def test_govern_tracker_truth_judges_each_policy_by_kcf(
         0.0 <= r["tracker_loss_rate"] <= 1.0 and r["judged_frames"] > 0 for r in rows.values()
     )
     assert rows["fixed"]["fidelity"] == 1.0
+
+
+def test_govern_over_seeds_gives_each_seeds_scores_and_a_t_interval(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from scipy.stats import t
+
+    args = ["govern", "--scenario", "canopy", "--synthetic", "1", "--duration", "6",
+            "--motion", "chase", "--policy", "smooth", "--seed", "4"]  # fmt: skip
+    code, out, _ = run_cli(capsys, *args, "--seeds", "3", "--json", "-")
+    assert code == 0
+    doc = json.loads(out)
+    over = doc["over_seeds"]
+    assert over["seeds"] == [4, 5, 6]
+    loss = over["scenarios"]["canopy"]["smooth"]["loss_rate"]
+    # Each seed's value is that seed's own run, the first is the main table's.
+    assert loss["per_seed"][0] == doc["scenarios"]["canopy"]["smooth"]["all"]["loss_rate"]
+    code, one, _ = run_cli(capsys, *args[:-1], "5", "--json", "-")
+    assert (
+        loss["per_seed"][1] == json.loads(one)["scenarios"]["canopy"]["smooth"]["all"]["loss_rate"]
+    )
+    # The interval, from an independent copy of the formula.
+    x = np.array(loss["per_seed"])
+    half = t.ppf(0.975, 2) * x.std(ddof=1) / np.sqrt(3)
+    assert loss["mean"] == pytest.approx(x.mean(), abs=1e-6)
+    assert loss["ci95"] == pytest.approx([x.mean() - half, x.mean() + half], abs=2e-6)
+    code, _, err = run_cli(capsys, "govern", "--seeds", "0")
+    assert code == 2 and "--seeds" in err

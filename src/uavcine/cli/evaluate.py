@@ -98,6 +98,10 @@ def evaluate(
             PARAMS["seed"].flag, help=_help("seed", " and the synthetic cyclists [default: 0]")
         ),
     ] = None,
+    clip_start: Annotated[
+        str | None,
+        typer.Option(PARAMS["clip_start"].flag, help=_with_default("clip_start")),
+    ] = None,
     fps: Annotated[
         float | None, typer.Option(PARAMS["fps"].flag, help=_with_default("fps"))
     ] = None,
@@ -239,6 +243,7 @@ def evaluate(
         "synthetic": synthetic,
         "duration_s": duration,
         "clips_per_track": clips_per_track,
+        "clip_start": clip_start,
         "seed": seed,
         "fps": fps,
         "noise_sigma": noise,
@@ -295,6 +300,7 @@ def evaluate(
         synthetic=values["synthetic"],
         duration_s=values["duration_s"],
         clips_per_track=values["clips_per_track"],
+        clip_start=values["clip_start"],
         seed=values["seed"],
         noise_sigma=values["noise_sigma"],
         noise_model=values["noise_model"],

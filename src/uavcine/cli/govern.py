@@ -84,6 +84,13 @@ def govern(
     synthetic: Annotated[int, typer.Option(help="Synthetic riders per scenario.")] = 6,
     duration: Annotated[float, typer.Option(help="Clip length [s].")] = 60.0,
     seed: Annotated[int, typer.Option(help="Seed of the riders and the noise.")] = 0,
+    seeds: Annotated[
+        int,
+        typer.Option(
+            help="Run the seeds --seed .. --seed + N - 1 and add each score's mean and 95 % "
+            "t-interval over them (the table above them is --seed's)."
+        ),
+    ] = 1,
     rule: Annotated[
         str, typer.Option(help="Feasibility rule: paper or tracker [the tools' default].")
     ] = TOOL_DEFAULTS["rule"],
@@ -133,7 +140,14 @@ def govern(
     from uavcine.model.motions import MotionType
     from uavcine.model.shots import ShotType
     from uavcine.planning.policies import POLICIES
-    from uavcine.report.governor import run_scenarios, scenario_json, scenario_table
+    from uavcine.report.governor import (
+        Scores,
+        run_scenarios,
+        scenario_json,
+        scenario_table,
+        seed_json,
+        seed_table,
+    )
     from uavcine.report.governor_page import (
         relative_link,
         scenario_verdicts,
@@ -186,6 +200,8 @@ def govern(
         errors.add(f"--mavlink: the file must end in .tlog: {mavlink}")
     with errors.check():
         check_zoom_type(zoom_type)
+    if not 1 <= seeds <= 100:
+        errors.add(f"--seeds must be in [1, 100]: {seeds}")
     if not 1 <= clip_riders <= 100:
         errors.add(f"--clip-riders must be in [1, 100]: {clip_riders}")
     if video is not None and video.suffix.lower() not in (".mp4", ".gif"):
@@ -206,32 +222,38 @@ def govern(
         + [("--report", report / n) for n in REPORT_FILES if report is not None],
         [("--report", report)],
     )
-    results = {}
+    seed_list = [seed + i for i in range(seeds)]
+    per_seed: list[dict[str, Scores]] = []
     per_scenario = {
         n: motion_types or [MotionType.parse(m) for m in SCENARIO_MOTIONS.get(n, DEFAULT_MOTIONS)]
         for n in names
     }
-    cells = sum(len(ms) for ms in per_scenario.values())  # closed loops: one per motion
+    cells = sum(len(ms) for ms in per_scenario.values()) * seeds  # one loop per motion, seed
     done = 0
 
     def progress(what: str, k: int, _total: int) -> None:
-        typer.echo(f"govern: {what} ({done + k + 1}/{cells} closed loops) ...", err=True)
+        at = f", seed {run_seed}" if seeds > 1 else ""
+        typer.echo(f"govern: {what}{at} ({done + k + 1}/{cells} closed loops) ...", err=True)
 
-    for n, ms in per_scenario.items():
-        results.update(
-            run_scenarios(
-                [n],
-                motions=ms,
-                shots=[shot_type],
-                synthetic=synthetic,
-                duration_s=duration,
-                seed=seed,
-                sim=sim,
-                policies=chosen,
-                progress=progress,
+    for run_seed in seed_list:
+        one: dict[str, Scores] = {}
+        for n, ms in per_scenario.items():
+            one.update(
+                run_scenarios(
+                    [n],
+                    motions=ms,
+                    shots=[shot_type],
+                    synthetic=synthetic,
+                    duration_s=duration,
+                    seed=run_seed,
+                    sim=sim,
+                    policies=chosen,
+                    progress=progress,
+                )
             )
-        )
-        done += len(ms)
+            done += len(ms)
+        per_seed.append(one)
+    results = per_seed[0]
     table = scenario_table(results)
     payload = {
         "command": "govern",
@@ -244,17 +266,41 @@ def govern(
         "seed": seed,
         "scenarios": scenario_json(results),
     }
+    if seeds > 1:
+        payload["over_seeds"] = seed_json(per_seed, seed_list)
     echo = not to_stdout(json_out)
     if echo:
         typer.echo(table)
         for line in scenario_verdicts(results):
             typer.echo(line)
+        if seeds > 1:
+            typer.echo(
+                f"\nOver seeds {seed_list[0]}-{seed_list[-1]} ({seeds}): mean [95 % Student-t "
+                "interval over the seeds]"
+            )
+            typer.echo(seed_table(per_seed))
     with deferred_renames():  # every file of the run, or none
         if tracker_truth:
-            payload["tracker_truth"] = _tracker_truth(
-                names[0], motion_types, shot_type, sim, chosen, clip_seconds, seed, clip_riders,
-                video_tracker.lower(), echo=echo,
-            )  # fmt: skip
+            truths = [
+                _tracker_truth(
+                    names[0],
+                    motion_types,
+                    shot_type,
+                    sim,
+                    chosen,
+                    clip_seconds,
+                    s,
+                    clip_riders,
+                    video_tracker.lower(),
+                    echo=echo,
+                )
+                for s in seed_list
+            ]
+            payload["tracker_truth"] = truths[0]
+            if seeds > 1:
+                payload["tracker_truth_over_seeds"] = _truth_over_seeds(
+                    truths, seed_list, echo=echo
+                )
         clip = None
         if mavlink is not None or video is not None:
             clip = _one_clip(
@@ -331,6 +377,29 @@ def _one_clip(
             typer.echo(v, err=True)
         info["verdicts"] = verdicts
     return info
+
+
+def _truth_over_seeds(
+    truths: list[dict[str, object]], seeds: list[int], *, echo: bool
+) -> dict[str, object]:
+    """``--tracker-truth --seeds N``: each policy's tracker and geometric loss and fidelity,
+    mean and 95 % t-interval over the seeds."""
+    from uavcine.experiments.governor_eval import t_interval
+    from uavcine.report.governor import seed_rows
+
+    keys = ("tracker_loss_rate", "geometric_loss_rate", "fidelity")
+    rows = [t["by_policy"] for t in truths]
+    out = seed_rows(rows, keys)  # type: ignore[arg-type]
+    if echo:
+        tracker = truths[0]["tracker"]
+        typer.echo(f"\n{tracker} ground truth over seeds {seeds[0]}-{seeds[-1]} ({len(seeds)}): "
+                   "mean [95 % Student-t interval over the seeds]")  # fmt: skip
+        typer.echo(f"| policy | {tracker} loss | geometric loss | fidelity |")
+        typer.echo("|---|---|---|---|")
+        for p in out:
+            cells = [t_interval([float(r[p][k]) for r in rows]).text() for k in keys]  # type: ignore[index]
+            typer.echo(f"| {p} | " + " | ".join(cells) + " |")
+    return {"seeds": seeds, "interval": "95 % Student-t over seeds", "by_policy": out}
 
 
 def _tracker_truth(

@@ -39,6 +39,13 @@ def validate_rules(
         list[float] | None, typer.Option(help="Noise sigma(s) [m] [0.1, 0.25, 0.5].")
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the noise draws and the cyclists.")] = 0,
+    clip_start: Annotated[
+        str,
+        typer.Option(
+            help="Where each track's 8 s clip starts: first (the ride's first 8 s) or random "
+            "(a position drawn with --seed)."
+        ),
+    ] = "first",
     workers: Annotated[int, typer.Option(help="Processes (same numbers).")] = 1,
     cache: Annotated[
         Path | None, typer.Option(help="Keep each cell's tracker ground truth here.")
@@ -64,7 +71,13 @@ def validate_rules(
         fail(f"--workers must be >= 1: {workers}")
     if seed < 0:
         fail(f"--seed must be >= 0: {seed}")
-    config = rv.validation_config(seed)
+    from uavcine.loop.params import check_name
+
+    try:
+        clip_start = check_name("clip_start", clip_start, where="--clip-start")
+    except ValueError as exc:
+        fail(str(exc))
+    config = rv.validation_config(seed, clip_start)
     fit = rv.synthetic_clips(config)  # thresholds fitted there, every score on the real rides
     scores = []
     for t in names:
@@ -80,6 +93,7 @@ def validate_rules(
             "trackers": names,
             "sigmas": sigmas,
             "seed": seed,
+            **({"clip_start": clip_start} if clip_start != "first" else {}),
             "fit_clips": [c.name for i, c in enumerate(config.clips()) if i in fit],
             "report_clips": [c.name for i, c in enumerate(config.clips()) if i not in fit],
             "scores": [s.as_dict() for s in scores],

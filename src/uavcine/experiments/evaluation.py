@@ -89,6 +89,9 @@ class EvaluationConfig:
         Number of synthetic cyclists (seeds ``seed``, ``seed + 1``, ...), one clip each.
     duration_s : float
         Clip length [s].
+    clip_start : {"first", "random"}
+        Where a track's clips start (:func:`uavcine.loop.protocol.cut_clips`): ``first``, or
+        ``random`` (seeded by ``seed``).
     seed : int
         Seed of the noise draws and of the synthetic cyclists.
     noise_sigma : float
@@ -114,6 +117,7 @@ class EvaluationConfig:
     synthetic: int = default("synthetic")
     duration_s: float = default("duration_s")
     clips_per_track: int = default("clips_per_track")
+    clip_start: str = default("clip_start")
     seed: int = default("seed")
     noise_sigma: float = default("noise_sigma")
     noise_model: str = default("noise_model")
@@ -128,6 +132,7 @@ class EvaluationConfig:
         for name in names:
             object.__setattr__(self, name, check(name, getattr(self, name)))
         check("noise_model", self.noise_model)
+        check("clip_start", self.clip_start)
         check("positive", self.positive)
         if self.protocol not in PROTOCOLS:
             raise ValueError(f"unknown protocol {self.protocol!r} ({', '.join(PROTOCOLS)})")
@@ -148,6 +153,7 @@ class EvaluationConfig:
             synthetic=self.synthetic,
             seed=self.seed,
             max_gap_s=self.max_gap_s,
+            clip_start=self.clip_start,
         )
 
     def noise(self, clips: Sequence[Clip]) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -179,6 +185,8 @@ class EvaluationConfig:
             "synthetic": self.synthetic,
             "duration_s": self.duration_s,
             "clips_per_track": self.clips_per_track,
+            # Recorded where not the default, so that the default outputs stay as they were.
+            **({"clip_start": self.clip_start} if self.clip_start != "first" else {}),
             "max_gap_s": self.max_gap_s,
             "seed": self.seed,
             "fps": sim.fps,

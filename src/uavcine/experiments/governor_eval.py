@@ -17,14 +17,15 @@ import); :mod:`uavcine.report.governor` runs them over the evaluation's cells an
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from uavcine.util.validation import FloatArray
 
-__all__ = ["GovernorScore", "pool", "score"]
+__all__ = ["GovernorScore", "SeedInterval", "pool", "score", "t_interval"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,3 +110,46 @@ def pool(scores: Iterable[GovernorScore]) -> GovernorScore:
         minutes=sum(x.minutes for x in items),
         max_zoom_rate_mm_s=max((x.max_zoom_rate_mm_s for x in items), default=0.0),
     )
+
+
+@dataclass(frozen=True, slots=True)
+class SeedInterval:
+    """A score over seeds: the mean and its two-sided 95 % Student-t interval (n - 1 degrees of
+    freedom; the seeds are independent draws of riders and noise, each seed's score one
+    value). With one seed the interval is the point."""
+
+    mean: float
+    low: float
+    high: float
+    n: int
+
+    def as_dict(self) -> dict[str, float | int | list[float]]:
+        return {
+            "mean": round(self.mean, 6),
+            "ci95": [round(self.low, 6), round(self.high, 6)],
+            "seeds": self.n,
+        }
+
+    def text(self, digits: int = 3) -> str:
+        """``mean [low, high]``."""
+        if self.n < 2:
+            return f"{self.mean:.{digits}f}"
+        return f"{self.mean:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]"
+
+
+def t_interval(values: Sequence[float]) -> SeedInterval:
+    """The mean of ``values`` (one per seed) and its 95 % t-interval, mean +- t_{0.975, n-1}
+    s / sqrt(n) with s the sample standard deviation; NaN values (a ratio to a zero) are
+    dropped."""
+    x = [float(v) for v in values if not math.isnan(float(v))]
+    n = len(x)
+    if n == 0:
+        return SeedInterval(math.nan, math.nan, math.nan, 0)
+    mean = sum(x) / n
+    if n < 2:
+        return SeedInterval(mean, mean, mean, n)
+    from scipy.stats import t  # the evaluation stack: imported where used
+
+    sd = math.sqrt(sum((v - mean) ** 2 for v in x) / (n - 1))
+    half = float(t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
+    return SeedInterval(mean, mean - half, mean + half, n)

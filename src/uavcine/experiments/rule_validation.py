@@ -60,17 +60,19 @@ __all__ = [
 ]
 
 
-def validation_config(seed: int = 0) -> EvaluationConfig:
+def validation_config(seed: int = 0, clip_start: str = "first") -> EvaluationConfig:
     """The clips of the validation: one 8 s clip of each shipped cycling track and two 8 s
     synthetic cyclists, LTS and CHASE x LS / CU (the shots of issue 10's measurement, which
     found kappa 0.06 for the paper's rule on LS against KCF), the UAV flying to its setpoints
     at once (``dynamics: teleport``, as in that measurement), white noise, no sweep. Rendering
     and tracking cost 10-80 ms a frame (docs/trackers.md): this is ~25 min of CPU for three
-    trackers at three noise levels."""
+    trackers at three noise levels. ``clip_start="random"``: each track's clip at a seeded
+    random position in the ride instead of its first 8 s."""
     return EvaluationConfig(
         tracks=default_tracks(),
         synthetic=2,
         clips_per_track=1,
+        clip_start=clip_start,
         duration_s=8.0,
         seed=seed,
         sigma_sweep=(),

@@ -325,6 +325,14 @@ PARAMETERS: tuple[Param, ...] = (
         False,
         "clips per track file, 0 = all",
     ),
+    Param(
+        "clip_start",
+        Literal["first", "random"],  # uavcine.loop.protocol.CLIP_STARTS (tested equal)
+        "first",
+        False,
+        "where a track's clips start: first (windows from each segment's start, spread evenly) "
+        "or random (seeded random positions)",
+    ),
     Param("synthetic", bounded(0, 10_000, integer=True), 6, False, "number of synthetic cyclists"),
     # A Garmin in smart recording logs every ~6 s: a fixed 5 s limit would cut its rides into
     # pieces of seconds; the default keeps the shipped tracks' segments as they were.

@@ -29,6 +29,7 @@ from uavcine.sources.tracks import (
 from uavcine.util.validation import FloatArray
 
 __all__ = [
+    "CLIP_STARTS",
     "Clip",
     "clip_rng",
     "cut_clips",
@@ -84,6 +85,10 @@ def frames_per_clip(duration_s: float, fps: float) -> int:
     return math.floor(duration_s * fps + 1e-9) + 1
 
 
+#: Where a track's clips start (:func:`cut_clips`'s ``clip_start``; the schema's ``clip_start``).
+CLIP_STARTS: tuple[str, ...] = ("first", "random")
+
+
 def cut_clips(
     tracks: Sequence[Path],
     *,
@@ -93,35 +98,50 @@ def cut_clips(
     synthetic: int,
     seed: int,
     max_gap_s: float = DEFAULT_MAX_GAP_S,
+    clip_start: str = "first",
 ) -> list[Clip]:
     """Cut track files and synthetic cyclists into clips of ``duration_s`` [s] at ``fps`` [Hz].
 
     A track's segments are cut into consecutive non-overlapping windows; up to
-    ``clips_per_track`` of them (0 = all), evenly spread over the file, are kept. Synthetic
-    cyclists have seeds ``seed``, ``seed + 1``, ..., one clip each. Fixes more than
-    ``max_gap_s`` [s] apart split a track into segments.
+    ``clips_per_track`` of them (0 = all), evenly spread over the file, are kept
+    (``clip_start="first"``: one clip per track is its first ``duration_s``). With
+    ``clip_start="random"`` each segment's windows start at a seeded random frame of the first
+    window (so a window can start anywhere in the ride) and the kept ones are a seeded random
+    choice: the generator is seeded with (``seed``, the track's position in ``tracks``), so a
+    clip does not move when another track is added. Synthetic cyclists have seeds ``seed``,
+    ``seed + 1``, ..., one clip each. Fixes more than ``max_gap_s`` [s] apart split a track
+    into segments.
 
     Raises
     ------
     TrackError
         If a track has no segment as long as one clip.
     """
+    if clip_start not in CLIP_STARTS:
+        raise ValueError(f"'clip_start' must be one of {', '.join(CLIP_STARTS)}: {clip_start!r}")
     n = frames_per_clip(duration_s, fps)
     clips: list[Clip] = []
-    for path in tracks:
-        windows = [
-            Clip(f"{traj.name}@{start / fps:g}s", traj.position[start : start + n])
-            for traj in load_trajectories(
-                path, fps, min_duration_s=min(10.0, duration_s), max_gap_s=max_gap_s
-            )
-            for start in range(0, len(traj) - n + 1, n)
-        ]
+    for index, path in enumerate(tracks):
+        rng = np.random.default_rng([seed, index]) if clip_start == "random" else None
+        windows = []
+        for traj in load_trajectories(
+            path, fps, min_duration_s=min(10.0, duration_s), max_gap_s=max_gap_s
+        ):
+            spare = len(traj) - n  # frames a window can move and stay in the segment
+            phase = 0 if rng is None or spare < 0 else int(rng.integers(0, min(n, spare + 1)))
+            windows += [
+                Clip(f"{traj.name}@{start / fps:g}s", traj.position[start : start + n])
+                for start in range(phase, len(traj) - n + 1, n)
+            ]
         if not windows:
             raise TrackError(
                 f"{path}: no segment is as long as one clip ({duration_s:g} s, --duration)"
             )
-        k = clips_per_track or len(windows)
-        pick = np.unique(np.linspace(0, len(windows) - 1, min(k, len(windows))).round().astype(int))
+        k = min(clips_per_track or len(windows), len(windows))
+        if rng is None:
+            pick = np.unique(np.linspace(0, len(windows) - 1, k).round().astype(int))
+        else:
+            pick = np.sort(rng.choice(len(windows), size=k, replace=False))
         clips.extend(windows[i] for i in pick)
     for i in range(synthetic):
         traj = synthetic_cyclist(duration_s, fps, seed=seed + i)

@@ -7,6 +7,7 @@ scores (:mod:`uavcine.experiments.governor_eval`), which sit in two sub-packages
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -17,7 +18,7 @@ from matplotlib.lines import Line2D
 
 from uavcine.estimation.names import parse_estimator
 from uavcine.experiments.evaluation import EvaluationConfig
-from uavcine.experiments.governor_eval import GovernorScore, pool, score
+from uavcine.experiments.governor_eval import GovernorScore, pool, score, t_interval
 from uavcine.experiments.scenarios import ScenarioDraw, scenario
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.judging import judge_state
@@ -37,6 +38,7 @@ from uavcine.util.validation import FloatArray
 __all__ = [
     "GOVERNOR_ESTIMATOR",
     "GovernedClip",
+    "Scores",
     "governed_clip",
     "governed_loop",
     "governor_json",
@@ -47,6 +49,9 @@ __all__ = [
     "run_scenarios",
     "scenario_json",
     "scenario_table",
+    "seed_json",
+    "seed_rows",
+    "seed_table",
 ]
 
 #: The estimator whose Gaussian gives the governor's P(failure) under the paper's readings
@@ -206,6 +211,79 @@ def scenario_table(results: Mapping[str, Scores]) -> str:
                 f"| {s.max_zoom_rate_mm_s:.0f} |"
             )
     return "\n".join(lines)
+
+
+def _per_seed(
+    per_seed: Sequence[Mapping[str, Scores]],
+) -> dict[str, dict[str, dict[str, list[float]]]]:
+    """``{scenario: {policy: {score: [one value per seed]}}}``: loss, loss / fixed, fidelity,
+    switches per minute, each pooled over the seed's cells."""
+    out: dict[str, dict[str, dict[str, list[float]]]] = {}
+    for results in per_seed:
+        for name, scores in results.items():
+            base = pool(scores["fixed"].values()).loss_rate if "fixed" in scores else math.nan
+            for p, cells in scores.items():
+                s = pool(cells.values())
+                row = out.setdefault(name, {}).setdefault(p, {})
+                row.setdefault("loss_rate", []).append(s.loss_rate)
+                row.setdefault("loss_share", []).append(
+                    s.loss_rate / base if base > 0 else math.nan
+                )
+                row.setdefault("fidelity", []).append(s.fidelity)
+                row.setdefault("switches_per_min", []).append(s.switches_per_min)
+    return out
+
+
+def seed_json(per_seed: Sequence[Mapping[str, Scores]], seeds: Sequence[int]) -> dict[str, object]:
+    """The scores over seeds, JSON-ready: per scenario and policy, each score's mean, 95 %
+    t-interval over the seeds (:func:`uavcine.experiments.governor_eval.t_interval`) and the
+    values per seed."""
+    rows = _per_seed(per_seed)
+    return {
+        "seeds": list(seeds),
+        "interval": "95 % Student-t over seeds",
+        "scenarios": {
+            n: {
+                p: {
+                    k: {**t_interval(v).as_dict(), "per_seed": [round(x, 6) for x in v]}
+                    for k, v in r.items()
+                }
+                for p, r in by_policy.items()
+            }
+            for n, by_policy in rows.items()
+        },
+    }
+
+
+def seed_table(per_seed: Sequence[Mapping[str, Scores]]) -> str:
+    """Markdown: per scenario and policy, the loss, loss / fixed, fidelity and switches per
+    minute as mean [95 % t-interval over seeds]."""
+    lines = [
+        "| scenario | policy | loss | loss / fixed | fidelity | switches/min |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, by_policy in _per_seed(per_seed).items():
+        for p, r in by_policy.items():
+            cells = [
+                t_interval(r[k]).text(2 if k in ("loss_share", "switches_per_min") else 3)
+                for k in ("loss_rate", "loss_share", "fidelity", "switches_per_min")
+            ]
+            lines.append(f"| {name} | {p} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def seed_rows(
+    per_seed: Sequence[Mapping[str, Mapping[str, float]]], keys: Sequence[str]
+) -> dict[str, dict[str, dict[str, object]]]:
+    """``{policy: {key: mean, ci95, per_seed}}`` of rows ``{policy: {key: value}}``, one
+    mapping per seed (``--tracker-truth``'s rows)."""
+    out: dict[str, dict[str, dict[str, object]]] = {}
+    for p in per_seed[0]:
+        out[p] = {}
+        for k in keys:
+            v = [float(rows[p][k]) for rows in per_seed]
+            out[p][k] = {**t_interval(v).as_dict(), "per_seed": [round(x, 6) for x in v]}
+    return out
 
 
 def _spread(y: Sequence[float], gap: float, lo: float = 0.03, hi: float = 0.97) -> list[float]:

@@ -40,6 +40,7 @@ MODELS_BLOCK = ("<!-- tracker-models:begin -->", "<!-- tracker-models:end -->")
 CELLS_BLOCK = ("<!-- tracker-cells:begin -->", "<!-- tracker-cells:end -->")
 COMPARISON_BLOCK = ("<!-- comparison:begin -->", "<!-- comparison:end -->")
 AGREEMENT_BLOCK = ("<!-- agreement:begin -->", "<!-- agreement:end -->")
+CANVAS_BLOCK = ("<!-- wide-canvas:begin -->", "<!-- wide-canvas:end -->")
 
 
 def register(app: typer.Typer) -> None:
@@ -76,6 +77,7 @@ def _command(
     write_models: bool = False,
     models: Path | None = None,
     scene: str = "sphere",
+    canvas: str | None = None,
 ) -> str:
     """The command line of this run (its non-default options), for the docs' notes."""
     words = ["uavcine calibrate"]
@@ -94,12 +96,55 @@ def _command(
     words += [f"--json {json_out}"] if json_out is not None else []
     words += ["--write-models"] if write_models else []
     words += [f"--models {models}"] if models is not None else []
+    words += [f"--canvas {canvas}"] if canvas is not None else []
     words += [f"--scene {scene}"] if scene != NAMES["scene"][0] else []
     return " ".join(words)
 
 
 def _err(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
+
+
+def _canvas(text: str) -> tuple[int, int]:
+    """``WxH`` -> (W, H), a 16:9 canvas at least 640x360 (``ValueError`` naming ``--canvas``)."""
+    parts = text.lower().split("x")
+    try:
+        w, h = (int(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"--canvas must be WxH, e.g. 1920x1080: {text!r}") from None
+    if w * 9 != h * 16 or w < 640:
+        raise ValueError(f"--canvas must be 16:9 and at least 640x360: {text!r}")
+    return w, h
+
+
+def _wide(
+    names: list[str],
+    size: tuple[int, int],
+    trials: int,
+    seed: int,
+    boot: int,
+    command: str,
+    json_out: Path | None,
+    doc: Path | None,
+) -> None:
+    """``--canvas``: :func:`uavcine.experiments.wide_reach.compare_canvases` and its table."""
+    from uavcine.experiments.wide_reach import canvas_table, compare_canvases
+
+    t0 = time.perf_counter()
+    rows = compare_canvases(names, trials=trials, seed=seed, n_boot=boot, canvas=size,
+                            progress=lambda what: _err(f"  {what} ..."))  # fmt: skip
+    seconds = time.perf_counter() - t0
+    table = canvas_table(rows, size)
+    (_err if to_stdout(json_out) else typer.echo)(table)
+    _err(f"\nwide canvas: {seconds:.0f} s")
+    if doc is not None:
+        note = (
+            f"Command: `{command}` (centred ROIs, random directions that keep the ROI in the "
+            f"frame, {trials} trials per cell and canvas, {boot} bootstrap resamples); it took "
+            f"{seconds:.0f} s."
+        )
+        update_doc(doc, CANVAS_BLOCK, table + "\n\n" + note)
+    write_result(json_out, {"canvas": list(size), "rows": [r.as_dict() for r in rows]})
 
 
 def calibrate_command(
@@ -152,6 +197,14 @@ def calibrate_command(
             "needs the 'render' extra (docs/scenes.md)."
         ),
     ] = NAMES["scene"][0],
+    canvas: Annotated[
+        str | None,
+        typer.Option(
+            help="WxH (16:9, e.g. 1920x1080): instead of the calibration, the centred reach at "
+            "MCU and CU on 640x360 and on this canvas with the same ROI in pixels (the jump "
+            "stays in the frame) [--trials: 16 per cell]."
+        ),
+    ] = None,
 ) -> None:
     """Measure each tracker's reach on rendered one-frame jumps (the tracker models' presets)."""
     if trials is not None and trials < 1:
@@ -164,6 +217,9 @@ def calibrate_command(
         raise ValueError(f"--workers must be >= 1: {workers}")
     if compare and compare_only:
         raise ValueError("give one of --compare and --compare-only")
+    size = _canvas(canvas) if canvas is not None else None
+    if size is not None and (compare or compare_only or write_models):
+        raise ValueError("--canvas goes alone: not with --compare, --compare-only, --write-models")
     scene = check_name("scene", scene, where="--scene")
     if write_models and compare_only:
         raise ValueError("--write-models needs a calibration: drop --compare-only")
@@ -203,12 +259,15 @@ def calibrate_command(
     names = [make_tracker(t).name for t in tracker] if tracker else list(TRACKER_NAMES)
     command = _command(
         tracker, trials, repeats, seed, boot, compare, compare_only, workers, json_out,
-        write_models, models if write_models else None, scene,
+        write_models, models if write_models else None, scene, canvas,
     )  # fmt: skip
     t_all = time.perf_counter()
     say = _err if to_stdout(json_out) else typer.echo  # stdout holds the JSON alone
     fitted: dict[str, TrackerModel] | None = None
     out: dict[str, object] = {}
+    if size is not None:
+        _wide(names, size, trials or 16, seed, boot, command, json_out, doc if write_docs else None)
+        return
     if not compare_only:
 
         def report(name: str, done: int, total: int) -> None:

@@ -100,3 +100,24 @@ def test_smooth_and_fixed_schedules_are_in_the_space_and_do_not_beat_the_bound()
             f.sum()
             <= b.schedule.fidelity.sum() + b.lam * (loss.sum() - b.schedule.losses.sum()) + 1e-6
         )
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_bound_spends_the_budget_the_multiplier_leaves(seed: int) -> None:
+    """Short clips: the Lagrangian's vertex may lose less and frame less than smooth; the
+    bound's schedule is never below the candidates' fidelity within the budget, and never
+    above the brute-force optimum."""
+    rng = np.random.default_rng(200 + seed)
+    fail = rng.random((2, 7, 3)) < np.array([0.05, 0.3, 0.5])
+    hold = 2
+    points = [_brute(fail[c : c + 1], 0.0, hold)[1] for c in range(2)]
+    # A candidate of the space: zoom out at frame 2 to the middle level, back at frame 4.
+    cand = np.array([[2, 2, 1, 1, 2, 2, 2]] * 2)
+    assert hs.in_space(cand, hold, 2).all()
+    f_c, l_c = hs.schedule_score(cand, fail)
+    b = hs.hindsight_bound(fail, int(l_c.sum()), hold, candidates=[cand])
+    assert hs.in_space(b.schedule.levels, hold, 2).all()
+    assert b.schedule.losses.sum() <= l_c.sum()
+    assert b.schedule.fidelity.sum() >= f_c.sum()
+    best = max(f0 + f1 for (f0, l0), (f1, l1) in itertools.product(*points) if l0 + l1 <= l_c.sum())
+    assert b.schedule.fidelity.sum() <= best <= b.dual_fidelity + 1e-9

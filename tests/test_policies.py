@@ -67,11 +67,11 @@ def test_oracle_is_the_bounds_schedule_rate_limited_and_early() -> None:
     sched = pol.oracle(LEVELS, fail, step_in, step_out, s, FPS, budget=0)
     out = sched.coverage[0]
     assert (out[200:210] <= 0.675 + 1e-12).all()  # safe where it matters
-    # It knew: the coverage is on MCU from the schedule's first MCU frame; the lead is the
-    # largest zoom-out's, 11 frames (0.85 - 0.3 at 0.05 a frame), and not more.
+    # It knew: the coverage is on MCU from the schedule's first MCU frame, and began to zoom
+    # out just in time (0.175 at 0.05 a frame: 3.5 frames), not before.
     first = int(np.flatnonzero(sched.levels[0] == 2)[0])
     assert first <= 200 and out[first] <= 0.675 + 1e-12
-    assert out[first - 12] == 0.85 and out[first - 11] < 0.85
+    assert (out[: first - 3] == 0.85).all() and out[first - 3] < 0.85
     d = np.diff(out)
     assert d.max() <= 0.002 + 1e-12 and d.min() >= -0.05 - 1e-12
     # On MCU (not wider: it fails nowhere) for exactly the minimum shot, then back to CU.

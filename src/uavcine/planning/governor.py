@@ -388,7 +388,9 @@ def govern(
         fail_lv = inputs.fail[..., lv_idx]
         ref = pol.smooth_schedule(levels, inputs.p_fail[..., lv_idx], step_in, step_out, s, fps)
         budget = int(np.take_along_axis(fail_lv, ref.levels[..., None], axis=-1).sum())
-        cmd = pol.oracle(levels, fail_lv, step_in, step_out, s, fps, budget=budget).coverage
+        cmd = pol.oracle(
+            levels, fail_lv, step_in, step_out, s, fps, budget=budget, candidates=(ref.levels,)
+        ).coverage
     else:
         raise ValueError(f"unknown policy {policy!r} (expected one of: {', '.join(pol.POLICIES)})")
     focal = inputs.focal(cmd)

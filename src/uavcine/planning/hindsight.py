@@ -18,15 +18,19 @@ taken as instantaneous here, the rate limits are applied to the bound's schedule
 :func:`best_schedule` maximises F - lambda L (F frames at the requested level, L losses) over
 :math:`\\mathcal{S}` by dynamic programming over the states (level, frames on it capped at H),
 vectorised over clips, levels and ages; the frame loop is O(M). For that lambda no schedule of
-:math:`\\mathcal{S}` has both F >= F* and L < L*, nor F > F* with L <= L*
-(F <= F* + lambda (L - L*)). :func:`hindsight_bound` picks lambda by bisection so that L* is at
-most a budget (the smooth policy's losses in the same model): the most fidelity any schedule of
-:math:`\\mathcal{S}` can have while losing no more than that.
+:math:`\\mathcal{S}` has F > F* with L <= L* (F <= F* + lambda (L - L*)).
+:func:`hindsight_bound` picks lambda by bisection so that L* is at most a budget (the smooth
+policy's losses in the same model), then spends what the multiplier leaves of the budget (the
+frontier is integer, so the Lagrangian reaches only its convex hull's vertices): its schedule
+is in :math:`\\mathcal{S}`, within the budget and never below the smooth policy's fidelity; its
+``dual_fidelity`` is an upper bound on F*(budget), the most fidelity any schedule of
+:math:`\\mathcal{S}` can have while losing no more (weak duality).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -164,11 +168,24 @@ def best_schedule(fail: np.ndarray, lam: float, hold: int) -> Schedule:
 
 
 def hindsight_bound(
-    fail: np.ndarray, budget: int, hold: int, *, iterations: int = 30
+    fail: np.ndarray,
+    budget: int,
+    hold: int,
+    *,
+    iterations: int = 30,
+    candidates: Sequence[np.ndarray] = (),
 ) -> HindsightBound:
-    """The most fidelity with pooled losses <= ``budget``: bisection on lambda over
-    [0, M + 1] (at lambda > M one loss outweighs every frame of fidelity, so the schedule there
-    has the fewest losses the space allows; if even that exceeds ``budget``, it is returned)."""
+    """The most fidelity with pooled losses <= ``budget`` (module notes).
+
+    A bisection on lambda over [0, M + 1] (at lambda > M one loss outweighs every frame of
+    fidelity, so the schedule there has the fewest losses the space allows; if even that
+    exceeds ``budget``, it is returned). Lagrange multipliers reach only the frontier's convex
+    hull, and with the budget pooled over clips the last feasible lambda may leave some of it
+    unspent; so each clip then takes, greedily by fidelity gained per loss spent, the schedule
+    of the bracket's other end or of ``candidates`` (schedules of the space, (C, M) level
+    indices: the smooth policy's), and the result is never below the best single candidate
+    within the budget. ``dual_fidelity`` bounds F*(budget) from above whatever the gap.
+    """
     f = np.asarray(fail, dtype=bool)
     lo, hi = 0.0, float(f.shape[1] + 1)
     best = best_schedule(f, lo, hold)
@@ -176,7 +193,7 @@ def hindsight_bound(
     if int(best.losses.sum()) <= budget:
         return HindsightBound(best, lo, budget, dual)
     feasible = best_schedule(f, hi, hold)
-    lam = hi
+    lam, above = hi, best
     dual = min(dual, _dual(feasible, hi, budget))
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
@@ -185,8 +202,39 @@ def hindsight_bound(
         if int(s.losses.sum()) <= budget:
             hi, feasible, lam = mid, s, mid
         else:
-            lo = mid
-    return HindsightBound(feasible, lam, budget, dual)
+            lo, above = mid, s
+    if int(feasible.losses.sum()) > budget:
+        return HindsightBound(feasible, lam, budget, dual)
+    others = [above, *(Schedule(c, *schedule_score(c, f)) for c in candidates)]
+    mixed = _spend(feasible, others, budget)
+    for c in others[1:]:  # a whole candidate within the budget, if it has more fidelity
+        if int(c.losses.sum()) <= budget and c.fidelity.sum() > mixed.fidelity.sum():
+            mixed = c
+    return HindsightBound(mixed, lam, budget, dual)
+
+
+def _spend(base: Schedule, others: Sequence[Schedule], budget: int) -> Schedule:
+    """``base`` with clips swapped for another schedule's, the swap of most fidelity per loss
+    first, while the pooled losses stay <= ``budget`` (a loop over clips, not frames)."""
+    levels = base.levels.copy()
+    fid, loss = base.fidelity.copy(), base.losses.copy()
+    spare = budget - int(loss.sum())
+    while True:
+        best: tuple[float, int, int] | None = None
+        for k, o in enumerate(others):
+            d_f = o.fidelity - fid
+            d_l = o.losses - loss
+            for c in np.flatnonzero((d_f > 0) & (d_l <= spare)).tolist():
+                ratio = math.inf if d_l[c] <= 0 else float(d_f[c]) / float(d_l[c])
+                if best is None or ratio > best[0]:
+                    best = (ratio, k, c)
+        if best is None:
+            break
+        _, k, c = best
+        o = others[k]
+        spare -= int(o.losses[c] - loss[c])
+        levels[c], fid[c], loss[c] = o.levels[c], o.fidelity[c], o.losses[c]
+    return Schedule(levels, fid, loss)
 
 
 def _dual(s: Schedule, lam: float, budget: int) -> float:

@@ -277,21 +277,26 @@ def oracle(
     fps: float,
     *,
     budget: int,
+    candidates: tuple[np.ndarray, ...] = (),
 ) -> LevelSchedule:
     """The hindsight bound's schedule (:mod:`uavcine.planning.hindsight`): the most frames at
     the requested shot with at most ``budget`` losses (pooled over clips) among the level
     schedules under the minimum-shot rule, knowing ``fail_levels`` (C, M, L) (each level's
-    ground truth held). Its coverage is rate-limited as the smooth policy's, each zoom-out begun
-    early enough (it knows the future) to be on the level by the frame the schedule needs it:
-    the target is the widest level of the next ``lead`` frames, ``lead`` the frames of the
-    largest zoom-out at the slowest zoom-out rate."""
+    ground truth held); ``candidates``, schedules of that space (level indices (C, M), the
+    smooth policy's), that the bound's schedule must not fall below. Its coverage is
+    rate-limited as the smooth policy's, each zoom-out begun just early enough (it knows the
+    future) to be on the level by the frame the schedule needs it: the target is
+    min_k (level_{t+k} + the zoom-out of k frames), the backward cone of the zoom-out rate (a
+    reversed cumulative minimum)."""
     hold = hindsight.min_shot_frames(s.min_shot_s, fps)
-    bound = hindsight.hindsight_bound(np.asarray(fail_levels, dtype=bool), budget, hold)
+    bound = hindsight.hindsight_bound(
+        np.asarray(fail_levels, dtype=bool), budget, hold, candidates=candidates
+    )
     lv = np.asarray(levels, dtype=np.float64)
     sched = bound.schedule.levels
-    target = lv[sched]
-    lead = math.ceil((lv[-1] - lv[0]) / float(np.min(step_out)) - 1e-9)
-    if lead > 0:
-        padded = np.concatenate([target, np.full((target.shape[0], lead), lv[-1])], axis=1)
-        target = np.lib.stride_tricks.sliding_window_view(padded, lead + 1, axis=1).min(axis=-1)
+    # b_t = the zoom-out from frame 0 to t; min_{u >= t} (level_u + b_u - b_t).
+    b = np.concatenate([[0.0], np.cumsum(np.asarray(step_out, float)[1:])])
+    cone = np.minimum.accumulate((lv[sched] + b)[:, ::-1], axis=1)[:, ::-1] - b
+    # The level itself where the cone does not bind (b's rounding must not move it by 1e-16).
+    target = np.where(cone < lv[sched] - 1e-12, cone, lv[sched])
     return LevelSchedule(sched, rate_limited(target, step_in, step_out, float(lv[-1])))

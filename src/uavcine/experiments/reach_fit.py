@@ -22,7 +22,8 @@ coverage x border distance x direction, on the measured jump in pixels):
 No cap is fitted: the free reach of the larger ROIs is censored by the frame (the longest jump
 that keeps a CU ROI in a 640 x 360 frame is about 1.1 r), so the data cannot show one;
 ``cap_px`` stays ``inf`` (:mod:`uavcine.experiments.wide_reach` measures that reach on a wider
-canvas: CSRT's and MOSSE's keep growing up to CU, docs/trackers.md). Cells whose crossing is censored (no failure, or only failures, or a
+canvas: CSRT's and MOSSE's keep growing up to CU, docs/trackers.md). Cells whose crossing is
+censored (no failure, or only failures, or a
 crossing beyond the longest jump tried) are left out of the fits and listed, and so are the
 centred cells whose crossing lies beyond :data:`FRAME_LIMITED` of their longest jump: there the
 frame, not the tracker, bounds the jumps (the longest random jumps end with the ROI against a

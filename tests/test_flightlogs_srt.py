@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from uavcine.sources.detect import detect_format, read_flight
-from uavcine.sources.flight import FlightError
+from uavcine.sources.flight import FlightError, FlightWarning
 from uavcine.sources.srt import DJI_CAMERAS, dji_camera, read_srt
 
 SRT = Path(__file__).parent / "data" / "flightlogs" / "dji-srt"
@@ -31,10 +31,18 @@ GOOD = {
 }
 
 
+#: Samples joined from two camera models with two altitude references: read with a warning.
+MIXED_MODELS = ("mix_p4rtk_mavic2pro.srt",)
+
+
 @pytest.mark.parametrize("name", sorted(GOOD))
 def test_every_good_sample(name: str) -> None:
     n, lat, lon, alt, ref, utc, focal = GOOD[name]
-    log = read_flight(SRT / name)
+    if name in MIXED_MODELS:  # its second model's blocks have no height above take-off
+        with pytest.warns(FlightWarning, match="no height above take-off"):
+            log = read_flight(SRT / name)
+    else:
+        log = read_flight(SRT / name)
     assert detect_format(SRT / name) == "srt" and log.format == "DJI SRT"
     v = log.vehicle
     assert len(v) == n

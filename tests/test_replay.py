@@ -21,7 +21,7 @@ from uavcine.model.shots import SHOT_TYPES, coverage_for_focal_length
 from uavcine.planning.replay import ReplayOptions, replay, split_at_gaps
 from uavcine.planning.replay_motion import motion_labels
 from uavcine.planning.replay_output import runs, summary, write_replay
-from uavcine.sources.flight import Fixes, FlightError, FlightLog, Series
+from uavcine.sources.flight import Fixes, FlightError, FlightLog, FlightWarning, Series
 
 ROOT = Path(__file__).parent.parent
 DEMO_FLIGHT = ROOT / "src" / "uavcine" / "data" / "flightlogs" / "mavic_pro.SRT"
@@ -401,7 +401,11 @@ def test_every_shipped_sample_replays(name: str) -> None:
     # for an altitude above sea level), on the log's clock: every format reaches the judgement.
     from uavcine.sources.detect import read_flight
 
-    log = read_flight(SAMPLES / name)
+    if name.endswith("mix_p4rtk_mavic2pro.srt"):  # two models, two altitude references
+        with pytest.warns(FlightWarning, match="no height above take-off"):
+            log = read_flight(SAMPLES / name)
+    else:
+        log = read_flight(SAMPLES / name)
     v = log.vehicle
     dlon = 12.0 / (M_PER_DEG * np.cos(np.radians(v.lat_deg)))
     below = v.alt_m - 20 if v.alt_ref == "amsl" else v.alt_m * 0

@@ -74,7 +74,7 @@ def build_reports(out: Path, sweep: bool) -> dict[str, Path]:
         _uavcine(
             "sweep", "examples/sweep-noise.yaml", "--workers", "2", "--out", str(out / "sweep")
         )
-        pages["sweep"] = out / "sweep" / "index.html"
+        pages["sweep"] = out / "sweep" / "report" / "index.html"  # the sweep writes OUT/report
     return pages
 
 

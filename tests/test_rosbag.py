@@ -198,18 +198,33 @@ def test_both_storages_replay_alike(tmp_path: Path) -> None:
     assert any(n.startswith("tracker (/tracker/detections): lost in 60 of") for n in a.notes)
 
 
-def test_px4_bag_replays_as_the_same_ulog(tmp_path: Path) -> None:
-    """px4_msgs topics in a bag (as PX4's uXRCE-DDS bridge publishes them) and the same
-    numbers in a ULog give the same replay."""
-    f = _flight()
+def _px4_clock_us(t: np.ndarray) -> np.ndarray:
+    """PX4 boot-clock stamps [us] for times ``t`` [s] that a ULog and a bag read alike."""
     # A jitter of 0..6 ms keeps the span off a whole number of frames: there the resampling
     # grid's floor drops the last frame for a 1-ulp shorter span (us * 1e-6 vs ns / 1e9).
-    us = (f["t"] * 1e6 + 1e6).astype(np.int64) + 3000 * (np.arange(len(f["t"])) % 3)
+    us = (t * 1e6 + 1e6).astype(np.int64) + 3000 * (np.arange(len(t)) % 3)
     # Times both readers turn into the same double (the ULog's us * 1e-6, the bag's ns / 1e9):
     # the replay's 0.1 s binning of dense fixes moves a fix to the next bin for one ulp.
     for i in range(us.size):
         while int(us[i]) * 1e-6 != int(us[i]) * 1000 / 1e9:
             us[i] += 1
+    return us
+
+
+def _assert_same_timeline(got: dict[str, np.ndarray], want: dict[str, np.ndarray]) -> None:
+    """Every column of ``want`` in ``got``: floats within 1e-9, the others equal."""
+    for k, v in want.items():
+        if v.dtype.kind == "f":
+            np.testing.assert_allclose(got[k], v, rtol=1e-9, atol=1e-9, err_msg=k)
+        else:
+            np.testing.assert_array_equal(got[k], v, err_msg=k)
+
+
+def test_px4_bag_replays_as_the_same_ulog(tmp_path: Path) -> None:
+    """px4_msgs topics in a bag (as PX4's uXRCE-DDS bridge publishes them) and the same
+    numbers in a ULog give the same replay."""
+    f = _flight()
+    us = _px4_clock_us(f["t"])
     und = 48.0  # geoid separation: alt_ellipsoid - alt
     q = frd_ned_from_flu_enu(np.array([_ros_gimbal()]))[0]
     pos = [("uint64_t", "timestamp"), ("double", "lat"), ("double", "lon"), ("float", "alt")]
@@ -274,11 +289,7 @@ def test_px4_bag_replays_as_the_same_ulog(tmp_path: Path) -> None:
     from_ulog = run_replay(tmp_path / "f.ulg")
     assert from_bag.log.utc_offset_s is None and from_bag.subject_source == "/fmu/out/follow_target"
     assert "the geoid separation" in "\n".join(from_bag.log.notes)
-    for k, v in from_ulog.timeline.items():
-        if v.dtype.kind == "f":
-            np.testing.assert_allclose(from_bag.timeline[k], v, rtol=1e-9, atol=1e-9, err_msg=k)
-        else:
-            np.testing.assert_array_equal(from_bag.timeline[k], v, err_msg=k)
+    _assert_same_timeline(from_bag.timeline, from_ulog.timeline)
 
 
 def test_px4_local_position_bag_replays_as_the_same_ulog(tmp_path: Path) -> None:
@@ -287,10 +298,7 @@ def test_px4_local_position_bag_replays_as_the_same_ulog(tmp_path: Path) -> None
     import pymap3d
 
     f = _flight()
-    us = (f["t"] * 1e6 + 1e6).astype(np.int64) + 3000 * (np.arange(len(f["t"])) % 3)
-    for i in range(us.size):  # one double for both readers' clocks (the test above)
-        while int(us[i]) * 1e-6 != int(us[i]) * 1000 / 1e9:
-            us[i] += 1
+    us = _px4_clock_us(f["t"])
     ref_alt = float(np.float32(f["drone_alt"][0] - 5.0))
     n, e, d = (
         np.asarray(v, dtype=np.float32)
@@ -323,11 +331,7 @@ def test_px4_local_position_bag_replays_as_the_same_ulog(tmp_path: Path) -> None
     from_bag = run_replay(write_bag(tmp_path / "px4", topics, storage="mcap"))
     from_ulog = run_replay(tmp_path / "f.ulg")
     assert from_bag.log.vehicle.alt_ref is AltRef.AMSL
-    for k, v in from_ulog.timeline.items():
-        if v.dtype.kind == "f":
-            np.testing.assert_allclose(from_bag.timeline[k], v, rtol=1e-9, atol=1e-9, err_msg=k)
-        else:
-            np.testing.assert_array_equal(from_bag.timeline[k], v, err_msg=k)
+    _assert_same_timeline(from_bag.timeline, from_ulog.timeline)
 
 
 def test_mcap_out_is_readable_and_on_the_bags_clock(

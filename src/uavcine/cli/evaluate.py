@@ -25,6 +25,7 @@ from uavcine.cli.common import (
     JSON_HELP,
     OptionErrors,
     fail,
+    scene_option,
     to_stdout,
     wide_console,
     write_result,
@@ -172,10 +173,10 @@ def evaluate(
     ] = None,
     scene: Annotated[
         str,
-        typer.Option(
-            help=f"What the tracker sees ({'|'.join(NAMES['scene'])}): the sphere, or the 3D "
-            "scene (a cyclist among trees, poles and buildings, blur, noise; the 'render' "
-            "extra; docs/scenes.md). Needs --ground-truth tracker."
+        scene_option(
+            "What the tracker sees: the sphere, or a cyclist among trees, poles and buildings,"
+            " with blur and noise",
+            needs="; needs --ground-truth tracker",
         ),
     ] = NAMES["scene"][0],
     video: Annotated[

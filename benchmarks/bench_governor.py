@@ -29,7 +29,7 @@ from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import AdaptiveRMax
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.planning.governor_online import ONLINE_POLICIES, ShotGovernor
+from uavcine.onboard.governor import ONLINE_POLICIES, ShotGovernor
 from uavcine.util.io import write_json
 
 TARGET_MEDIAN_US = {"smooth": 15.0, "fixed": 50.0, "fallback": 50.0, "probabilistic": 50.0}

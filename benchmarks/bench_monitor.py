@@ -30,7 +30,7 @@ from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import AdaptiveRMax
 from uavcine.model.motions import Motion, MotionType, make_motion
 from uavcine.model.shots import ShotType
-from uavcine.planning.monitor import FeasibilityMonitor
+from uavcine.onboard.monitor import FeasibilityMonitor
 from uavcine.sources.synthetic import synthetic_cyclist
 from uavcine.util.io import write_json
 

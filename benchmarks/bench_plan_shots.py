@@ -1,12 +1,12 @@
 """Time of ``uavcine check-plan --no-report`` for plans of many short shots (issue 19, item 2).
 
-A plan's format allows 10^4 shots (:data:`uavcine.planning.plans.MAX_SHOTS`); with shots of
+A plan's format allows 10^4 shots (:data:`uavcine.preflight.plans.MAX_SHOTS`); with shots of
 0.04 s (one or two judged frames at 30 fps) the check's cost is its per-shot overhead, not its
 frames. Plans of 10^3 and 10^4 such shots on the synthetic cyclist (chase, orbit and lateral
 tracking in turn, one every 0.1 s) are written here, then what the command runs is timed in
-process: the plan read and validated (:func:`uavcine.planning.plans.load_plan`), the check
-(:func:`uavcine.planning.plan_check.check_plan`), the timeline and summary written
-(:func:`uavcine.planning.plan_check.write_check`) and the terminal summary
+process: the plan read and validated (:func:`uavcine.preflight.plans.load_plan`), the check
+(:func:`uavcine.preflight.plan_check.check_plan`), the timeline and summary written
+(:func:`uavcine.preflight.plan_check.write_check`) and the terminal summary
 (:func:`uavcine.cli.plans.print_check`, to a null console): wall time per phase and the
 process's CPU time (the machine is shared: CPU time moves less with the other load).
 ``--report`` also times the pictures and the page
@@ -38,8 +38,8 @@ from rich.console import Console
 
 from benchkit import cpu_model, machine
 from uavcine.cli.plans import print_check
-from uavcine.planning.plan_check import check_plan, write_check
-from uavcine.planning.plans import load_plan
+from uavcine.preflight.plan_check import check_plan, write_check
+from uavcine.preflight.plans import load_plan
 from uavcine.report.plan import write_plan_report
 from uavcine.util.io import write_json
 

@@ -2,7 +2,7 @@
 
 Three measurements on synthetic data written here (so that they do not depend on a sample):
 
-* **replay**: :func:`uavcine.planning.replay.replay` of a 10 min flight after parsing: the drone
+* **replay**: :func:`uavcine.postflight.replay.replay` of a 10 min flight after parsing: the drone
   (10 Hz fixes) 25 m behind a subject weaving along a road at 6 m/s (10 Hz ground-station fixes),
   judged at 30 fps (18 000 frames, all six shot types, a recorded focal length). Target: >= 1000x
   real time, i.e. < 0.6 s.
@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from benchkit import cpu_model
-from uavcine.planning.replay import ReplayOptions, replay
+from uavcine.postflight.replay import ReplayOptions, replay
 from uavcine.sources.detect import read_flight
 from uavcine.sources.flight import Fixes, FlightLog, Series
 from uavcine.util.io import write_json

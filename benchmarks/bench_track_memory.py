@@ -37,7 +37,7 @@ import numpy as np
 
 from benchkit import cpu_model, machine
 from uavcine.cli.replay import run_replay
-from uavcine.planning.replay import ReplayOptions
+from uavcine.postflight.replay import ReplayOptions
 from uavcine.util.io import write_json
 
 RESULTS = Path(__file__).parent / "results" / "track_memory.json"

@@ -18,6 +18,9 @@ import numpy as np
 
 from uavcine.estimation.names import parse_estimator
 from uavcine.experiments.scenarios import scenario
+from uavcine.governing import hindsight as hs
+from uavcine.governing import policies as pol
+from uavcine.governing.batch import governor_inputs
 from uavcine.loop.config import SimulationConfig
 from uavcine.loop.judging import judge_state
 from uavcine.loop.loop_state import estimate_loop
@@ -25,9 +28,6 @@ from uavcine.loop.params import check_all
 from uavcine.loop.simulation import simulate
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.planning import hindsight as hs
-from uavcine.planning import policies as pol
-from uavcine.planning.governor import governor_inputs
 from uavcine.report.governor import GOVERNOR_ESTIMATOR
 
 

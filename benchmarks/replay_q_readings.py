@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from uavcine.cli.replay import run_replay
-from uavcine.planning.replay import ReplayOptions
+from uavcine.postflight.replay import ReplayOptions
 
 ROOT = Path(__file__).resolve().parent.parent
 FLIGHT = ROOT / "src" / "uavcine" / "data" / "flightlogs" / "mavic_pro.SRT"

@@ -3,7 +3,13 @@ imported across modules, modules of one concern (a few hundred lines).
 
 Layers, lowest first; a module imports its own sub-package or a lower layer, never a higher one:
 
-    util < model < estimation, sources < vision, loop < experiments, planning < report < cli
+    util < model < estimation, sources < vision, loop < governing
+         < experiments, preflight, postflight, onboard < report < cli
+
+``governing`` is the shot governor's core that the three tools share: pre-flight (plans, the
+checker), post-flight (replay) and on-board (monitor, on-line governor, MAVLink) never import
+each other. ``planning`` holds only the deprecated aliases of the modules that were there; nothing
+imports it.
 
 (the top-level ``uavcine/__init__.py`` re-exports the public API and is above everything but the
 CLI; ``__main__`` is the CLI's).
@@ -24,12 +30,16 @@ LAYER = {
     "sources": 2,
     "vision": 3,
     "loop": 3,
-    "experiments": 4,
-    "planning": 4,
-    "report": 5,
-    "": 6,  # uavcine/__init__.py
-    "cli": 7,
-    "__main__": 8,
+    "governing": 4,
+    "experiments": 5,
+    "preflight": 5,
+    "postflight": 5,
+    "onboard": 5,
+    "report": 6,
+    "": 7,  # uavcine/__init__.py
+    "cli": 8,
+    "__main__": 9,
+    "planning": 10,  # deprecated aliases (uavcine.planning.monitor -> uavcine.onboard.monitor)
 }
 MAX_LINES = 600
 
@@ -153,9 +163,59 @@ def test_the_monitor_imports_no_track_reader_nor_scipy() -> None:
     import sys
 
     code = (
-        "import sys, uavcine.planning.monitor; "
+        "import sys, uavcine.onboard.monitor; "
         "print(','.join(m for m in ('scipy', 'gpxpy', 'garmin_fit_sdk', 'pymap3d', 'pynmea2') "
         "if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+_NO_SCIPY = '''
+import sys
+
+class NoScipy:
+    """Refuses scipy, as on a drone's computer without it."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "scipy" or name.startswith("scipy."):
+            raise ImportError(f"scipy is blocked: {name}")
+        return None
+
+sys.meta_path.insert(0, NoScipy())
+import uavcine.onboard
+from uavcine.model.camera import ZENMUSE_Z30
+from uavcine.model.motions import Orbit
+from uavcine.model.shots import ShotType
+from uavcine.onboard.decision import Decision
+from uavcine.onboard.governor import ONLINE_POLICIES, ShotGovernor
+from uavcine.onboard.mavlink import zoom_commands
+from uavcine.onboard.monitor import FeasibilityMonitor
+
+motion = Orbit(distance=20.0, altitude=8.0, angular_speed=0.3)
+monitor = FeasibilityMonitor(ZENMUSE_Z30, ShotType.CU, motion)
+governors = [ShotGovernor(ZENMUSE_Z30, ShotType.CU, motion, policy=p) for p in ONLINE_POLICIES]
+for k in range(60):
+    t = k / 30
+    subject = (6.0 * t, 0.1 * (k % 3), 0.0)
+    drone = (subject[0], subject[1] - 20.0, 8.0)
+    d = monitor.update(t, drone, subject)
+    shots = [g.update(t, drone, subject, sigma=0.1) for g in governors]
+assert isinstance(d, Decision) and 0.0 <= d.p_fail <= 1.0, d
+assert all(s.focal_length > 0.0 for s in shots), shots
+print(len(ONLINE_POLICIES), d.reason, sorted(m for m in sys.modules if m.startswith("scipy")))
+'''
+
+
+def test_the_onboard_package_works_without_scipy() -> None:
+    """On board, scipy may not be installed: the monitor, every on-line policy of the governor
+    and the MAVLink glue import and run with scipy refused by an import hook."""
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", _NO_SCIPY], capture_output=True, text=True, check=False
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    n, _, loaded = out.stdout.split(maxsplit=2)
+    assert int(n) >= 3 and loaded.strip() == "[]", out.stdout

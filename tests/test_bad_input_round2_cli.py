@@ -17,7 +17,7 @@ from clirun import run_cli
 from uavcine.model.camera import MAX_CROP_FACTOR, MAX_FPS
 from uavcine.model.constraints import MAX_DEVIATION_M_S, MAX_PIXEL_SIZE_M, MAX_R_MAX_PX
 from uavcine.model.shots import MAX_DISTANCE_M, MAX_TARGET_RADIUS_M
-from uavcine.planning.replay import MAX_OFFSET_S
+from uavcine.postflight.replay import MAX_OFFSET_S
 from uavcine.util import io
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -164,7 +164,7 @@ def test_11_unwritable_outputs_are_refused_before_the_work(capsys, here, monkeyp
     import uavcine.cli.evaluate
     import uavcine.cli.plans
     import uavcine.cli.replay
-    import uavcine.planning.plan_check
+    import uavcine.preflight.plan_check
     import uavcine.report.governor
     from uavcine.experiments import evaluation
 
@@ -173,7 +173,7 @@ def test_11_unwritable_outputs_are_refused_before_the_work(capsys, here, monkeyp
 
     monkeypatch.setattr(uavcine.cli.replay, "run_replay", no_work)
     monkeypatch.setattr(uavcine.cli.plans, "check_plan", no_work)
-    monkeypatch.setattr(uavcine.planning.plan_check, "check_plan", no_work)
+    monkeypatch.setattr(uavcine.preflight.plan_check, "check_plan", no_work)
     monkeypatch.setattr(uavcine.report.governor, "run_scenarios", no_work)
     monkeypatch.setattr(uavcine.cli.evaluate, "run_evaluation", no_work)
     monkeypatch.setattr(evaluation, "run_evaluation", no_work)

@@ -1,4 +1,4 @@
-"""Tests of uavcine.planning.governor's batch path against the closed loop it scales."""
+"""Tests of uavcine.governing.batch's batch path against the closed loop it scales."""
 
 from __future__ import annotations
 
@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 
 from uavcine.experiments.scenarios import scenario
+from uavcine.governing.batch import GovernorInputs, govern, governor_inputs
+from uavcine.governing.candidates import candidate_grid
+from uavcine.governing.policies import POLICIES
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.simulation import simulate
 from uavcine.model.feasibility import radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.planning.governor import GovernorInputs, candidate_grid, govern, governor_inputs
-from uavcine.planning.policies import POLICIES
 
 CFG = SimulationConfig()
 CONFIGS = {

@@ -73,7 +73,7 @@ def test_govern_writes_the_zoom_schedule_as_mavlink(
 
 
 def test_zoom_commands_keep_a_deadband() -> None:
-    from uavcine.planning.governor_mavlink import zoom_commands
+    from uavcine.onboard.mavlink import zoom_commands
 
     cmds = zoom_commands([0.0, 0.1, 0.2, 0.3], [0.04, 0.04002, 0.035, 0.035], start_us=5)
     assert [(c.time_us, round(c.focal_mm, 6)) for c in cmds] == [(5, 40.0), (200005, 35.0)]

@@ -1,4 +1,4 @@
-"""The governor's MAVLink zoom commands (uavcine.planning.governor_mavlink), read back with
+"""The governor's MAVLink zoom commands (uavcine.onboard.mavlink), read back with
 pymavlink's own decoder: the command, the zoom type and its value as the spec defines them."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from clirun import run_cli
 from uavcine.model.camera import ZENMUSE_Z30, Camera
-from uavcine.planning.governor_mavlink import (
+from uavcine.onboard.mavlink import (
     ZOOM_TYPES,
     write_zoom_tlog,
     zoom_commands,

@@ -10,14 +10,14 @@ import pytest
 
 from uavcine.estimation.failure import rice_exceedance
 from uavcine.experiments.scenarios import scenario
+from uavcine.governing.batch import Governed, GovernorInputs, govern, governor_inputs
 from uavcine.loop.config import SimulationConfig
 from uavcine.loop.simulation import simulate
 from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import SHOT_TYPES, ShotType
-from uavcine.planning.governor import Governed, GovernorInputs, govern, governor_inputs
-from uavcine.planning.governor_online import GovernedShot, ShotGovernor
+from uavcine.onboard.governor import GovernedShot, ShotGovernor
 
 CONFIGS = {
     "paper": SimulationConfig(dynamics="teleport"),

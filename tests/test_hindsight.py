@@ -1,4 +1,4 @@
-"""Tests of uavcine.planning.hindsight: the DP equals brute force over every schedule, and no
+"""Tests of uavcine.governing.hindsight: the DP equals brute force over every schedule, and no
 schedule of the space beats it on the quantity it bounds."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import itertools
 import numpy as np
 import pytest
 
-from uavcine.planning import hindsight as hs
-from uavcine.planning import policies as pol
+from uavcine.governing import hindsight as hs
+from uavcine.governing import policies as pol
 
 
 def _brute(fail: np.ndarray, lam: float, hold: int) -> tuple[float, list[tuple[int, int]]]:

@@ -13,6 +13,7 @@ import pytest
 from uavcine.estimation.estimators import ESTIMATORS
 from uavcine.experiments import rule_validation as rv
 from uavcine.experiments.evaluation import EvaluationConfig, run_evaluation
+from uavcine.governing import batch as governor
 from uavcine.loop import loop_state
 from uavcine.loop.config import SimulationConfig
 from uavcine.loop.estimator_loop import simulate_estimators
@@ -22,10 +23,9 @@ from uavcine.loop.simulation import simulate_shot_variants, simulate_variants
 from uavcine.model.feasibility import radius_model
 from uavcine.model.motions import Chase, MotionType, Orbit
 from uavcine.model.shots import SHOT_TYPES, ShotType
-from uavcine.planning import governor
-from uavcine.planning.plan_check import check_plan
-from uavcine.planning.plans import parse_plan
-from uavcine.planning.replay import ReplayOptions, judge_stretch, replay
+from uavcine.postflight.replay import ReplayOptions, judge_stretch, replay
+from uavcine.preflight.plan_check import check_plan
+from uavcine.preflight.plans import parse_plan
 from uavcine.sources.flight import Fixes, FlightLog
 
 CONFIGS = {

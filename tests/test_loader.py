@@ -10,7 +10,7 @@ from typing import Literal
 import pytest
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from uavcine.planning.plans import PlanError, load_plan
+from uavcine.preflight.plans import PlanError, load_plan
 from uavcine.util.errors import describe_error, field_path, format_validation_error, suggest
 from uavcine.util.loader import (
     MAX_DEPTH,

@@ -1,4 +1,4 @@
-"""Tests of uavcine.planning.monitor: the on-line monitor decides as the batch checker does."""
+"""Tests of uavcine.onboard.monitor: the on-line monitor decides as the batch checker does."""
 
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
 from uavcine.model.motions import MotionType, make_motion
 from uavcine.model.shots import ShotType
-from uavcine.planning.monitor import Decision, FeasibilityMonitor, scalar_position
-from uavcine.planning.plan_check import PlanCheck, check_plan
-from uavcine.planning.plans import parse_plan
+from uavcine.onboard.monitor import Decision, FeasibilityMonitor, scalar_position
+from uavcine.preflight.plan_check import PlanCheck, check_plan
+from uavcine.preflight.plans import parse_plan
 
 SHOTS: list[dict[str, Any]] = [
     {"motion": {"type": "chase"}, "shot": "MCU", "start": 0.5, "duration": 3},

@@ -26,8 +26,8 @@ from uavcine.model.feasibility import (
 )
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.planning.governor_online import ShotGovernor
-from uavcine.planning.monitor import FeasibilityMonitor
+from uavcine.onboard.governor import ShotGovernor
+from uavcine.onboard.monitor import FeasibilityMonitor
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "uavcine"
 
@@ -178,7 +178,7 @@ def test_monitor_and_governor_judge_the_same_inputs_alike(case: str, estimator: 
 #: P(failure) (with the batch owners they call).
 KERNEL = {"loop/onboard.py", "estimation/exceedance.py", "model/constraints_scalar.py"}
 #: The on-line consumers: they take every frame quantity from the kernel.
-ON_LINE = ("planning/monitor.py", "planning/governor_online.py")
+ON_LINE = ("onboard/monitor.py", "onboard/governor.py")
 #: The physics' functions (and their batch owners) no on-line consumer may import: the kernel
 #: calls them.
 PHYSICS = {
@@ -234,7 +234,16 @@ def test_the_kernel_constants_have_one_owner() -> None:
             ):
                 erf_users.add(rel)
             if (
-                rel.split("/")[0] in {"model", "estimation", "loop", "planning"}
+                rel.split("/")[0]
+                in {
+                    "model",
+                    "estimation",
+                    "loop",
+                    "governing",
+                    "onboard",
+                    "preflight",
+                    "postflight",
+                }
                 and isinstance(node, ast.Constant)
                 and node.value in (8.5, 19.0)
                 and (type(node.value) is float)

@@ -87,8 +87,8 @@ def test_from_params_checks_through_the_schema() -> None:
 FRONT_ENDS = (
     "cli/evaluate.py",
     "cli/govern.py",
-    "planning/plans.py",
-    "planning/replay.py",
+    "preflight/plans.py",
+    "postflight/replay.py",
     "experiments/sweep_cell.py",
     "experiments/reliability.py",
 )
@@ -125,7 +125,7 @@ def test_no_frame_rate_literal_in_front_ends(module: str) -> None:
 
 
 def test_plan_sets_the_heading_window(tmp_path: Path) -> None:
-    from uavcine.planning.plans import parse_plan
+    from uavcine.preflight.plans import parse_plan
 
     doc = {
         "target": {"synthetic": {"seed": 1}},
@@ -140,7 +140,7 @@ def test_plan_sets_the_heading_window(tmp_path: Path) -> None:
 
 
 def test_a_plan_without_heading_window_keeps_its_summary_keys() -> None:
-    from uavcine.planning.plans import parse_plan
+    from uavcine.preflight.plans import parse_plan
 
     doc = {
         "target": {"synthetic": {"seed": 1}},
@@ -261,7 +261,7 @@ RULE_CHOICES = RULES
 TRACKER_CHOICES = ("paper", "kcf")
 Q_CHOICES = ("causal", "oracle", "kf-cv", "polyfit-5")
 GROUND_TRUTH_CHOICES = ("geometric", "measured", "tracker")
-# The policies share one governor path (planning.governor.governor_inputs); each is run once
+# The policies share one governor path (governing.batch.governor_inputs); each is run once
 # more on its own below.
 GOVERNOR_CHOICES = (None, "smooth")
 DYNAMICS_CHOICES = tuple(DYNAMICS)

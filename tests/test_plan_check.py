@@ -1,4 +1,4 @@
-"""Tests of uavcine.planning.plan_check (the batch checker), uavcine.report.plan and
+"""Tests of uavcine.preflight.plan_check (the batch checker), uavcine.report.plan and
 uavcine.cli.plans."""
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from uavcine.model.constraints import max_focal_length
 from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
-from uavcine.planning.fixes import DEFAULT_MIN_DISTANCE_M, SCALE_RANGE, ShotContext, suggest_fix
-from uavcine.planning.plan_check import (
+from uavcine.preflight.fixes import DEFAULT_MIN_DISTANCE_M, SCALE_RANGE, ShotContext, suggest_fix
+from uavcine.preflight.plan_check import (
     TIMELINE_COLUMNS,
     PlanCheck,
     check_plan,
@@ -33,7 +33,7 @@ from uavcine.planning.plan_check import (
     write_check,
     write_timeline,
 )
-from uavcine.planning.plans import PlanError, load_plan, parse_plan
+from uavcine.preflight.plans import PlanError, load_plan, parse_plan
 from uavcine.report.plan import fold_fixes, write_plan_report
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -522,7 +522,7 @@ def test_through_the_main_entry_point(tmp_path: Path, capsys: pytest.CaptureFixt
 
 @pytest.mark.parametrize(
     "module",
-    ["planning.plans", "planning.plan_check", "report.plan", "planning.monitor", "cli.plans"],
+    ["preflight.plans", "preflight.plan_check", "report.plan", "onboard.monitor", "cli.plans"],
 )
 def test_module_all_names_exist(module: str) -> None:
     import importlib
@@ -635,7 +635,7 @@ def test_a_failing_report_leaves_nothing_behind(tmp_path: Path) -> None:
 
 def test_check_plan_refuses_an_infinite_merge_gap() -> None:
     """The library entry point checks the gap itself (not only the CLI): one-line PlanError."""
-    from uavcine.planning.plans import PlanError
+    from uavcine.preflight.plans import PlanError
 
     with pytest.raises(PlanError, match=r"merge_gap_s: must be a finite number of seconds"):
         check_plan(load_plan(EXAMPLES / "plan-synthetic.json"), merge_gap_s=math.inf)

@@ -19,9 +19,9 @@ from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
 from uavcine.model.shots import SHOT_TYPES, focal_length_for_coverage
 from uavcine.model.tracker_models import tracker_model
-from uavcine.planning.fixes import judge_frames, planned_fmax
-from uavcine.planning.plan_check import check_plan
-from uavcine.planning.plans import load_plan
+from uavcine.preflight.fixes import judge_frames, planned_fmax
+from uavcine.preflight.plan_check import check_plan
+from uavcine.preflight.plans import load_plan
 from uavcine.report.plan import MAX_LABELLED_SHOTS, map_figure
 
 MOTIONS = ("chase", "orbit", "lts")

@@ -1,4 +1,4 @@
-"""Tests of uavcine.planning.plans: the plan format, its one-line errors, the schema and the
+"""Tests of uavcine.preflight.plans: the plan format, its one-line errors, the schema and the
 examples."""
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
 from uavcine.model.motions import MotionType, Orbit
 from uavcine.model.shots import ShotType
-from uavcine.planning.plan_target import load_target
-from uavcine.planning.plans import (
+from uavcine.preflight.plan_target import load_target
+from uavcine.preflight.plans import (
     PACKAGE_PREFIX,
     Plan,
     PlanError,
@@ -294,7 +294,7 @@ def test_too_many_shots_names_the_count() -> None:
 
 def test_protocol_fields_take_the_parameter_schema() -> None:
     from uavcine.loop.params import PARAMS, TOOL_DEFAULTS
-    from uavcine.planning.plan_sections import EstimatorSettings, NoiseSpec, TargetSpec
+    from uavcine.preflight.plan_sections import EstimatorSettings, NoiseSpec, TargetSpec
 
     for model, field, name in (
         (EstimatorSettings, "fps", "fps"),
@@ -475,9 +475,9 @@ def test_module_docstring_example_is_a_valid_plan() -> None:
 
     import yaml
 
-    import uavcine.planning.plans
+    import uavcine.preflight.plans
 
-    doc = uavcine.planning.plans.__doc__ or ""
+    doc = uavcine.preflight.plans.__doc__ or ""
     block = doc.split(".. code-block:: yaml")[1].split("Conventions")[0]
     plan = parse_plan(yaml.safe_load(textwrap.dedent(block)))
     assert plan.shots[0].motion.motion_type is MotionType.CHASE

@@ -1,12 +1,12 @@
-"""Tests of uavcine.planning.policies: the shot governor's policies on hand-made verdicts."""
+"""Tests of uavcine.governing.policies: the shot governor's policies on hand-made verdicts."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from uavcine.governing import policies as pol
 from uavcine.model.camera import ZENMUSE_Z30
-from uavcine.planning import policies as pol
 
 LEVELS = np.array([0.3, 0.5, 0.675, 0.85])
 FPS = 30.0

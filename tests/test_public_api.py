@@ -84,7 +84,7 @@ ONBOARD = {
 def test_the_onboard_building_blocks_are_exported():
     assert set(uavcine.__all__) >= ONBOARD
     from uavcine.loop.config import SimulationConfig
-    from uavcine.planning.governor_online import GovernedShot
+    from uavcine.onboard.governor import GovernedShot
 
     assert uavcine.SimulationConfig is SimulationConfig and uavcine.GovernedShot is GovernedShot
     kcf = uavcine.tracker_model("kcf")
@@ -128,3 +128,51 @@ def test_enu_frame_matches_pymap3d():
     assert frame.enu(lat0, lon0, alt0) == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
     with pytest.raises(ValueError, match="'lat_deg' must be in \\[-90, 90\\] degrees: 91"):
         uavcine.EnuFrame(91.0, 0.0)
+
+
+# The modules of uavcine/planning/ before it was split by concern (0.2).
+OLD_PLANNING = [
+    "decision",
+    "fixes",
+    "governor",
+    "governor_mavlink",
+    "governor_online",
+    "hindsight",
+    "monitor",
+    "plan_check",
+    "plan_govern",
+    "plan_json",
+    "plan_sections",
+    "plan_shots",
+    "plan_target",
+    "plans",
+    "policies",
+    "replay",
+    "replay_altitude",
+    "replay_checks",
+    "replay_govern",
+    "replay_grid",
+    "replay_motion",
+    "replay_output",
+    "replay_pointing",
+    "replay_tracker",
+    "replay_uncertainty",
+    "replay_why",
+]
+
+
+def test_old_planning_modules_warn_and_give_the_moved_module(monkeypatch) -> None:
+    import uavcine.planning as planning
+
+    assert sorted(planning.MOVED) == sorted(OLD_PLANNING)
+    for old, new in planning.MOVED.items():
+        monkeypatch.delitem(vars(planning), old, raising=False)
+        with pytest.warns(DeprecationWarning, match=rf"uavcine\.planning\.{old} is deprecated: "):
+            module = getattr(planning, old)
+        assert module is importlib.import_module(f"uavcine.{new}")
+    monkeypatch.delitem(vars(planning), "monitor", raising=False)
+    with pytest.warns(DeprecationWarning, match="use uavcine.onboard.monitor"):
+        from uavcine.planning import monitor
+    assert monitor.FeasibilityMonitor is uavcine.FeasibilityMonitor
+    with pytest.raises(AttributeError, match=r"'uavcine\.planning' has no attribute 'nothing'"):
+        _ = planning.nothing

@@ -1,4 +1,4 @@
-"""Tests of the flight replay (uavcine.planning.replay, replay_output, replay_motion, the report
+"""Tests of the flight replay (uavcine.postflight.replay, replay_output, replay_motion, the report
 and the ``replay`` command) on synthetic flights with a known geometry, on ULog and tlog files
 written by the tests, and on the shipped demo (examples/replay-subject.gpx, mavic_pro.SRT)."""
 
@@ -18,9 +18,9 @@ from uavcine.estimation.readings import paper_prediction
 from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import AdaptiveRMax, tracker_limit
 from uavcine.model.shots import SHOT_TYPES, coverage_for_focal_length
-from uavcine.planning.replay import ReplayOptions, replay, split_at_gaps
-from uavcine.planning.replay_motion import motion_labels
-from uavcine.planning.replay_output import runs, summary, write_replay
+from uavcine.postflight.replay import ReplayOptions, replay, split_at_gaps
+from uavcine.postflight.replay_motion import motion_labels
+from uavcine.postflight.replay_output import runs, summary, write_replay
 from uavcine.sources.flight import Fixes, FlightError, FlightLog, FlightWarning, Series
 
 ROOT = Path(__file__).parent.parent
@@ -458,7 +458,7 @@ def test_replay_judges_as_the_closed_loop(rule: str, tracker: str, estimator: st
     from uavcine.loop.estimator_loop import simulate_estimators
     from uavcine.model.motions import Chase
     from uavcine.model.shots import ShotType
-    from uavcine.planning.replay import judge_stretch
+    from uavcine.postflight.replay import judge_stretch
 
     opt = ReplayOptions(rule=rule, tracker=tracker, q_estimator=estimator, sigma=0.3)
     p = _weaving_clip()
@@ -508,7 +508,7 @@ def test_filter_replay_aims_at_its_own_prediction(estimator: str) -> None:
     from uavcine.estimation.estimators import estimate
     from uavcine.estimation.names import parse_estimator
     from uavcine.loop.placement import headings, tcs_from_wcs_yaw
-    from uavcine.planning.replay import judge_stretch
+    from uavcine.postflight.replay import judge_stretch
 
     opt = ReplayOptions(q_estimator=estimator, rule="paper", tracker="paper", sigma=0.3)
     p = _weaving_clip()
@@ -543,7 +543,7 @@ def test_a_filters_lag_is_not_charged_as_motion() -> None:
     # The drone chases the dodging subject rigidly, so its image barely moves: aimed at the
     # filter's prediction the tracker rule holds the MS throughout (aimed at the ULM point,
     # with q the filter's lag behind it, 769e53f judged 38 % of these frames lost).
-    from uavcine.planning.replay import judge_stretch
+    from uavcine.postflight.replay import judge_stretch
 
     p = _weaving_clip()
     cols = judge_stretch(
@@ -558,7 +558,7 @@ def test_recorded_zoom_judged_as_the_loop_at_that_coverage() -> None:
     # A recorded zoom that gives the MS coverage at every frame: its f_max, P(failure) and
     # over-limit verdict are the MS clip's (the same loop state), and over_limit = ~tracker_ok.
     from uavcine.model.shots import ShotType
-    from uavcine.planning.replay import judge_stretch
+    from uavcine.postflight.replay import judge_stretch
 
     opt = ReplayOptions(sigma=0.3)  # the tools' defaults: tracker rule, KCF, kf-cv
     assert (opt.rule, opt.tracker, opt.q_estimator) == ("tracker", "kcf", "kf-cv")
@@ -634,7 +634,7 @@ def test_cli_rule_options_and_their_bad_input(
 
 def test_clip_groups_do_not_change_the_result(monkeypatch: pytest.MonkeyPatch) -> None:
     # The closed loop runs the shot types' clips in groups (memory): any grouping, same numbers.
-    import uavcine.planning.replay as replay_module
+    import uavcine.postflight.replay as replay_module
 
     p = _weaving_clip()
     drone = p + np.array([0.0, -25.0, 8.0])

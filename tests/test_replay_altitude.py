@@ -19,9 +19,9 @@ import pytest
 
 from flightlog_writers import write_ulog
 from uavcine.cli.app import main
-from uavcine.planning.replay import replay
-from uavcine.planning.replay_altitude import SubjectAltitude, common_frame
-from uavcine.planning.replay_output import runs, summary
+from uavcine.postflight.replay import replay
+from uavcine.postflight.replay_altitude import SubjectAltitude, common_frame
+from uavcine.postflight.replay_output import runs, summary
 from uavcine.sources.altref import AltRef
 from uavcine.sources.detect import read_flight, read_subject
 from uavcine.sources.flight import Fixes, FlightLog

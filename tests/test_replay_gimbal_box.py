@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from test_replay_altitude import BEHIND, DRONE_UP, PHONE_UP, PITCH_DEG, follow_me_ulog
-from uavcine.planning.replay import ReplayOptions, replay
+from uavcine.postflight.replay import ReplayOptions, replay
 from uavcine.sources.detect import read_flight
 
 

@@ -15,7 +15,7 @@ import pytest
 
 from test_replay_altitude import follow_me_ulog
 from uavcine.cli.app import main
-from uavcine.planning.replay import replay
+from uavcine.postflight.replay import replay
 from uavcine.sources.altref import AltRef
 from uavcine.sources.detect import read_flight
 from uavcine.sources.flight import FlightError, FlightWarning

@@ -12,8 +12,8 @@ import pytest
 
 from test_replay_why import MAVIC, _walk_away
 from uavcine.cli.app import main
-from uavcine.planning.replay import ReplayOptions, judge_stretch
-from uavcine.planning.replay_uncertainty import Z95, distance_halfwidth, receivers
+from uavcine.postflight.replay import ReplayOptions, judge_stretch
+from uavcine.postflight.replay_uncertainty import Z95, distance_halfwidth, receivers
 from uavcine.sources.sensors import PHONE, PX4_FIT, RECEIVERS
 
 

@@ -17,8 +17,8 @@ import pytest
 from test_replay_altitude import PITCH_DEG
 from test_replay_gimbal_box import _timeline
 from uavcine.model.camera import ZENMUSE_Z30, Camera
-from uavcine.planning.replay import ReplayOptions, judge_stretch
-from uavcine.planning.replay_why import REASONS, reason_counts
+from uavcine.postflight.replay import ReplayOptions, judge_stretch
+from uavcine.postflight.replay_why import REASONS, reason_counts
 from uavcine.sources.srt import DJI_CAMERAS
 
 MAVIC = DJI_CAMERAS["mavic_pro"].camera()

@@ -26,9 +26,9 @@ from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, r
 from uavcine.experiments.governor_eval import GovernorScore
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import SHOT_TYPES, ShotType
-from uavcine.planning.fixes import fix_note
-from uavcine.planning.plan_check import PlanCheck, check_plan, write_check
-from uavcine.planning.plans import load_plan
+from uavcine.preflight.fixes import fix_note
+from uavcine.preflight.plan_check import PlanCheck, check_plan, write_check
+from uavcine.preflight.plans import load_plan
 from uavcine.report import evaluation as evaluation_page
 from uavcine.report import evaluation_figures as figures
 from uavcine.report import palette

@@ -29,9 +29,9 @@ from rosbag_writers import (
 )
 from uavcine.cli.replay import run_replay
 from uavcine.model.camera import ZENMUSE_Z30
-from uavcine.planning.replay import ReplayOptions, replay
-from uavcine.planning.replay_pointing import gimbal_pitch
-from uavcine.planning.replay_tracker import tracker_agreement
+from uavcine.postflight.replay import ReplayOptions, replay
+from uavcine.postflight.replay_pointing import gimbal_pitch
+from uavcine.postflight.replay_tracker import tracker_agreement
 from uavcine.sources.altref import AltRef
 from uavcine.sources.detect import detect_format, read_flight
 from uavcine.sources.flight import Fixes, FlightError, FlightLog, Series

@@ -72,19 +72,19 @@ __version__ = "0.1.0"
 # whole simulation stack (scipy, the track readers): import them on first use, so that
 # `import uavcine` and the small CLI commands stay fast.
 _LAZY = {
-    "Decision": "uavcine.planning.monitor",
-    "FeasibilityMonitor": "uavcine.planning.monitor",
-    "Plan": "uavcine.planning.plans",
-    "PlanError": "uavcine.planning.plans",
-    "load_plan": "uavcine.planning.plans",
-    "plan_schema": "uavcine.planning.plans",
-    "PlanCheck": "uavcine.planning.plan_check",
-    "check_plan": "uavcine.planning.plan_check",
-    "run_check_plan": "uavcine.planning.plan_check",
-    "ShotGovernor": "uavcine.planning.governor_online",
-    "GovernedShot": "uavcine.planning.governor_online",
-    "tool_config": "uavcine.planning.governor_online",
-    "Smoothness": "uavcine.planning.policies",
+    "Decision": "uavcine.onboard.monitor",
+    "FeasibilityMonitor": "uavcine.onboard.monitor",
+    "Plan": "uavcine.preflight.plans",
+    "PlanError": "uavcine.preflight.plans",
+    "load_plan": "uavcine.preflight.plans",
+    "plan_schema": "uavcine.preflight.plans",
+    "PlanCheck": "uavcine.preflight.plan_check",
+    "check_plan": "uavcine.preflight.plan_check",
+    "run_check_plan": "uavcine.preflight.plan_check",
+    "ShotGovernor": "uavcine.onboard.governor",
+    "GovernedShot": "uavcine.onboard.governor",
+    "tool_config": "uavcine.onboard.governor",
+    "Smoothness": "uavcine.governing.policies",
     "SimulationConfig": "uavcine.loop.config",
     "TrackerModel": "uavcine.model.tracker_models",
     "tracker_model": "uavcine.model.tracker_models",
@@ -95,13 +95,13 @@ _LAZY = {
 }
 
 if TYPE_CHECKING:
+    from uavcine.governing.policies import Smoothness
     from uavcine.loop.config import SimulationConfig
     from uavcine.model.tracker_models import TrackerModel, tracker_model
-    from uavcine.planning.governor_online import GovernedShot, ShotGovernor, tool_config
-    from uavcine.planning.monitor import Decision, FeasibilityMonitor
-    from uavcine.planning.plan_check import PlanCheck, check_plan, run_check_plan
-    from uavcine.planning.plans import Plan, PlanError, load_plan, plan_schema
-    from uavcine.planning.policies import Smoothness
+    from uavcine.onboard.governor import GovernedShot, ShotGovernor, tool_config
+    from uavcine.onboard.monitor import Decision, FeasibilityMonitor
+    from uavcine.preflight.plan_check import PlanCheck, check_plan, run_check_plan
+    from uavcine.preflight.plans import Plan, PlanError, load_plan, plan_schema
     from uavcine.sources.geodesy import EnuFrame
     from uavcine.sources.srt import DJI_CAMERAS, DjiCamera, dji_camera
 

@@ -212,7 +212,7 @@ def evaluate(
         choices = ", ".join(GROUND_TRUTH_CHOICES)
         errors.add(f"--ground-truth must be one of {choices}: {ground_truth!r}")
     if governor is not None:
-        from uavcine.planning.policies import POLICIES
+        from uavcine.governing.policies import POLICIES
 
         if governor not in POLICIES:  # before the evaluation, not after it
             names = ", ".join(POLICIES)

@@ -24,7 +24,7 @@ first motion, ``--clip-seconds`` long, under ``--video-policy`` (by default the 
 ``--mavlink OUT.tlog`` writes its zoom schedule as
 ``MAV_CMD_SET_CAMERA_ZOOM`` commands (``--zoom-type``: ``ZOOM_TYPE_RANGE`` for ArduPilot,
 ``ZOOM_TYPE_FOCAL_LENGTH`` by default, ``ZOOM_TYPE_HORIZONTAL_FOV``;
-:mod:`uavcine.planning.governor_mavlink`), timed from ``--start-us``; ``--video`` renders fixed
+:mod:`uavcine.onboard.mavlink`), timed from ``--start-us``; ``--video`` renders fixed
 beside governed with a real tracker's box (``--video-tracker``, KCF; the ``vision`` extra).
 """
 
@@ -45,7 +45,7 @@ from uavcine.cli.common import (
     zoom_type_option,
 )
 from uavcine.loop.params import NAMES, TOOL_DEFAULTS
-from uavcine.planning.governor_mavlink import DEFAULT_ZOOM_TYPE, check_zoom_type
+from uavcine.onboard.mavlink import DEFAULT_ZOOM_TYPE, check_zoom_type
 from uavcine.util.extras import ensure
 
 if TYPE_CHECKING:
@@ -143,11 +143,11 @@ def govern(
     """Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute."""
     from uavcine.experiments.options import check_evaluation_options
     from uavcine.experiments.scenarios import SCENARIOS
+    from uavcine.governing.policies import POLICIES
     from uavcine.loop.config import SimulationConfig
     from uavcine.loop.params import PARAMS, check_all, check_name, default
     from uavcine.model.motions import MotionType
     from uavcine.model.shots import ShotType
-    from uavcine.planning.policies import POLICIES
     from uavcine.report.governor import (
         Scores,
         run_scenarios,
@@ -223,7 +223,7 @@ def govern(
         errors.add(f"--clip-riders must be in [1, 100]: {clip_riders}")
     if video is not None and video.suffix.lower() not in (".mp4", ".gif"):
         errors.add(f"--video: the file must end in .mp4 or .gif: {video}")
-    from uavcine.planning.governor_mavlink import MAX_TIME_US
+    from uavcine.onboard.mavlink import MAX_TIME_US
 
     if not 2.0 <= clip_seconds <= 600.0:
         errors.add(f"--clip-seconds must be in [2, 600] s: {clip_seconds}")
@@ -370,7 +370,7 @@ def _one_clip(
     beside governed; returns what the page says of the clip (``where`` and, with ``--video``,
     ``verdicts``)."""
     from uavcine.model.motions import MotionType
-    from uavcine.planning.governor_mavlink import write_zoom_tlog, zoom_commands
+    from uavcine.onboard.mavlink import write_zoom_tlog, zoom_commands
     from uavcine.report.governed import worse_sentence
     from uavcine.report.governor import governed_clip
     from uavcine.report.governor_video import write_governed_video

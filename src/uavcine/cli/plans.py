@@ -1,7 +1,7 @@
 """CLI commands for cinematography plans: ``check-plan`` and ``plan-schema``.
 
 The main app adds them with :func:`register`. Bad input raises a ``ValueError`` subclass
-(:class:`uavcine.planning.plans.PlanError`) with a one-line message, which the app's ``main``
+(:class:`uavcine.preflight.plans.PlanError`) with a one-line message, which the app's ``main``
 prints as
 ``uavcine: error: ...`` with exit code 2. ``check-plan`` exits with 0 when the plan is feasible
 at every judged frame and 1 when it has infeasible intervals; it raises ``SystemExit`` for that,
@@ -30,10 +30,10 @@ from uavcine.cli.common import (
     write_result,
 )
 from uavcine.model.shots import MAX_DISTANCE_M
-from uavcine.planning.fixes import DEFAULT_MIN_DISTANCE_M
-from uavcine.planning.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
-from uavcine.planning.plan_govern import check_policy
-from uavcine.planning.plans import check_merge_gap, load_plan, plan_schema, with_estimator
+from uavcine.preflight.fixes import DEFAULT_MIN_DISTANCE_M
+from uavcine.preflight.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
+from uavcine.preflight.plan_govern import check_policy
+from uavcine.preflight.plans import check_merge_gap, load_plan, plan_schema, with_estimator
 from uavcine.report.governed import governed_lines
 from uavcine.report.plan import write_plan_report
 from uavcine.util.extras import ensure

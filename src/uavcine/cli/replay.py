@@ -30,22 +30,22 @@ from uavcine.cli.common import (
 from uavcine.loop.params import PARAMS, TOOL_DEFAULTS, check_all
 from uavcine.model.camera import DEFAULT_FPS, MAX_CROP_FACTOR, ZENMUSE_Z30, Camera
 from uavcine.model.shots import ShotType
-from uavcine.planning.governor_mavlink import (
+from uavcine.onboard.mavlink import (
     DEFAULT_ZOOM_TYPE,
     check_zoom_type,
     write_zoom_tlog,
     zoom_commands,
 )
-from uavcine.planning.replay import MAX_OFFSET_S, Replay, ReplayOptions, replay, shot_list
-from uavcine.planning.replay_altitude import SubjectAltitude
-from uavcine.planning.replay_checks import check_zoom_camera
-from uavcine.planning.replay_govern import (
+from uavcine.postflight.replay import MAX_OFFSET_S, Replay, ReplayOptions, replay, shot_list
+from uavcine.postflight.replay_altitude import SubjectAltitude
+from uavcine.postflight.replay_checks import check_zoom_camera
+from uavcine.postflight.replay_govern import (
     SCHEDULE_COLUMNS,
     check_request,
     schedule_summary,
     zoom_schedule,
 )
-from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
+from uavcine.postflight.replay_output import DEFAULT_MERGE_GAP_S, summary, write_replay
 from uavcine.report.governed import schedule_lines
 from uavcine.report.replay_shots import shot_lines
 from uavcine.sources.camera_zoom import recorded_focal
@@ -141,7 +141,7 @@ def run_replay(
             raise missing_subject(log)
         rep = replay(log, chosen, options=opt)
     if log.boxes is not None:
-        from uavcine.planning.replay_tracker import tracker_agreement
+        from uavcine.postflight.replay_tracker import tracker_agreement
 
         found = tracker_agreement(rep)
         if found is not None:

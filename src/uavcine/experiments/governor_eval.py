@@ -11,7 +11,7 @@ Per clip x frame arrays in, one :class:`GovernorScore` out (pooled over clips, a
 * ``max_zoom_rate_mm_s``: the largest focal-length rate, mm/s of 35 mm-equivalent (a dolly zoom
   that keeps a coverage counts too: it is what the lens does).
 
-The policies themselves are in :mod:`uavcine.planning.policies` (a layer this one does not
+The policies themselves are in :mod:`uavcine.governing.policies` (a layer this one does not
 import); :mod:`uavcine.report.governor` runs them over the evaluation's cells and these scores.
 """
 
@@ -81,7 +81,7 @@ def score(
 ) -> GovernorScore:
     """Score one cell, arrays (C, M): ground-truth failures, shot-type index and coverage of
     each frame, focal length [m]; ``crop`` the 35 mm-equivalent factor
-    (:func:`uavcine.planning.policies.crop_factor`)."""
+    (:func:`uavcine.governing.policies.crop_factor`)."""
     f = np.asarray(failure, dtype=bool)
     s = np.asarray(shot)
     c = np.asarray(coverage, dtype=np.float64)

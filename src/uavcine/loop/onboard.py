@@ -1,7 +1,7 @@
 """The on-board kernel: one frame of the closed loop's placement and judgement, in :mod:`math`.
 
-:class:`uavcine.planning.monitor.FeasibilityMonitor` and
-:class:`uavcine.planning.governor_online.ShotGovernor` take every quantity of a frame from here
+:class:`uavcine.onboard.monitor.FeasibilityMonitor` and
+:class:`uavcine.onboard.governor.ShotGovernor` take every quantity of a frame from here
 (scalar, on Python floats, nothing that grows per call), and the kernel takes its physics from
 the owners of the batch forms, so on-line = batch to rounding:
 

@@ -237,7 +237,7 @@ def aimed_at(at: Pose, target: FloatArray) -> Pose:
 def pitched_to(at: Pose, pitch: FloatArray) -> Pose:
     """The same teleporting camera with its optical axis at the elevation ``pitch`` (M,) [rad, up
     positive; NaN: keep the look-at] in the azimuth of its aim: a replay's logged gimbal pitch
-    (:mod:`uavcine.planning.replay_pointing`), whose yaw is often in the vehicle's frame and is
+    (:mod:`uavcine.postflight.replay_pointing`), whose yaw is often in the vehicle's frame and is
     not used. The images of the subject (the tracker's box at t, P(failure)'s mean) then sit
     where that camera saw them."""
     if at.look.ndim != 3 or np.shape(pitch) != at.x_plan.shape[:1]:

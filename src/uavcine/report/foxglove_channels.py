@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from uavcine.planning.plan_check import PlanCheck
-from uavcine.planning.replay import Replay
-from uavcine.planning.replay_tracker import tracker_agreement
+from uavcine.postflight.replay import Replay
+from uavcine.postflight.replay_tracker import tracker_agreement
+from uavcine.preflight.plan_check import PlanCheck
 from uavcine.report.foxglove import Channel, Overlay, clock_ns, write_mcap
 
 __all__ = ["write_check_mcap", "write_replay_mcap"]
@@ -34,7 +34,7 @@ def write_replay_mcap(
 ) -> Path:
     """The replay's timeline as MCAP (:mod:`uavcine.report.foxglove`) on the log's clock
     (``t_s + utc_offset_s``: a ROS 2 bag's own clock), with the governed zoom of ``schedule``
-    (:data:`uavcine.planning.replay_govern.SCHEDULE_COLUMNS`, its rows the timeline's)."""
+    (:data:`uavcine.postflight.replay_govern.SCHEDULE_COLUMNS`, its rows the timeline's)."""
     tl = dict(rep.timeline)
     verdict = {
         "t_s": "t_s",

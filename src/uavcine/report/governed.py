@@ -2,9 +2,9 @@
 ``replay`` (their report.html and their terminal output) and the sentence every governor report
 gives when governing did worse than holding the requested shot.
 
-The numbers come from the summaries the planning layer writes
-(:func:`uavcine.planning.plan_govern.governed_summary`,
-:func:`uavcine.planning.replay_govern.schedule_summary`); nothing is recomputed here. No
+The numbers come from the summaries the pre- and post-flight layers write
+(:func:`uavcine.preflight.plan_govern.governed_summary`,
+:func:`uavcine.postflight.replay_govern.schedule_summary`); nothing is recomputed here. No
 matplotlib: the CLI prints these lines without loading the plotting stack; the pages
 (:mod:`uavcine.report.plan`, :mod:`uavcine.report.replay`) put the same sentences in HTML.
 

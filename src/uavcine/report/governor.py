@@ -1,7 +1,7 @@
 """The shot governor over the evaluation's cells and the named scenarios: the ``governor`` block
 of ``uavcine evaluate --governor`` and the loss-vs-fidelity (Pareto) figure.
 
-It ties the policies (:mod:`uavcine.planning.governor`) to the closed loop's cells and to the
+It ties the policies (:mod:`uavcine.governing.batch`) to the closed loop's cells and to the
 scores (:mod:`uavcine.experiments.governor_eval`), which sit in two sub-packages of one layer.
 """
 
@@ -20,6 +20,8 @@ from uavcine.estimation.names import parse_estimator
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.governor_eval import GovernorScore, pool, score, t_interval
 from uavcine.experiments.scenarios import ScenarioDraw, scenario
+from uavcine.governing.batch import Governed, GovernorInputs, govern, governor_inputs
+from uavcine.governing.policies import POLICIES, Smoothness, crop_factor
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.judging import judge_state
 from uavcine.loop.loop_state import estimate_loop
@@ -28,8 +30,6 @@ from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import simulate
 from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
-from uavcine.planning.governor import Governed, GovernorInputs, govern, governor_inputs
-from uavcine.planning.policies import POLICIES, Smoothness, crop_factor
 from uavcine.report import palette
 from uavcine.report.kit import png_bytes
 from uavcine.util.io import atomic_path

@@ -17,8 +17,8 @@ import numpy as np
 
 from uavcine.experiments.governor_eval import score
 from uavcine.experiments.tracker_cell import render_clip, track_cell
+from uavcine.governing.policies import crop_factor
 from uavcine.model.shots import ShotType
-from uavcine.planning.policies import crop_factor
 from uavcine.report.governor import GovernedClip, governed_loop
 from uavcine.report.video import annotate_frame, check_video_path, write_video
 from uavcine.vision.scenes import make_renderer

@@ -68,7 +68,7 @@ NOT_FEASIBLE = "#f0f0f0"
 NO_DATA = "white"
 #: What a shot governor commands (its shot type and focal length, dashed).
 GOVERNED = "#1b5e20"
-#: One colour per governor policy (:data:`uavcine.planning.policies.POLICIES`).
+#: One colour per governor policy (:data:`uavcine.governing.policies.POLICIES`).
 POLICY_COLOURS = MappingProxyType(
     {
         "fixed": "black",

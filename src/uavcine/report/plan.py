@@ -40,8 +40,8 @@ from mpl_toolkits.axes_grid1.anchored_artists import (  # type: ignore[import-un
 
 from uavcine.model.feasibility import judge
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
-from uavcine.planning.fixes import planned_fmax
-from uavcine.planning.plan_check import PlanCheck
+from uavcine.preflight.fixes import planned_fmax
+from uavcine.preflight.plan_check import PlanCheck
 from uavcine.report import palette
 from uavcine.report.governed import PLAN_HEAD, plan_rows, plan_verdict
 from uavcine.report.kit import (
@@ -91,7 +91,7 @@ def type_reasons(check: PlanCheck) -> np.ndarray:
 
     The check keeps only whether each type is feasible (``ok_<type>``); the reason is judged
     again here from the timeline's positions, velocity deviations and boxes through the
-    checker's own functions (:func:`uavcine.planning.fixes.planned_fmax`,
+    checker's own functions (:func:`uavcine.preflight.fixes.planned_fmax`,
     :func:`uavcine.model.feasibility.judge`), so it agrees with ``ok_<type>`` frame by frame."""
     tl = check.timeline
     est = check.plan.estimator
@@ -409,7 +409,7 @@ def fold_fixes(intervals: Sequence[Mapping[str, Any]]) -> list[FixGroup]:
     return out
 
 
-#: The interval's reason in words (``why`` of :class:`uavcine.planning.fixes.Interval`).
+#: The interval's reason in words (``why`` of :class:`uavcine.preflight.fixes.Interval`).
 _WHY = {"tracker": "tracker limit", "zoom": "lens range", "both": "tracker and lens"}
 
 

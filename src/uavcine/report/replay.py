@@ -29,8 +29,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from uavcine.planning.replay import Replay
-from uavcine.planning.replay_output import DEFAULT_MERGE_GAP_S, runs, summary
+from uavcine.postflight.replay import Replay
+from uavcine.postflight.replay_output import DEFAULT_MERGE_GAP_S, runs, summary
 from uavcine.report import palette
 from uavcine.report.governed import schedule_verdict
 from uavcine.report.kit import (
@@ -100,7 +100,7 @@ def timeline_figure(rep: Replay, schedule: Mapping[str, np.ndarray] | None = Non
     )
 
     # Why each shot type is (not) feasible (the timeline's why_<type>,
-    # uavcine.planning.replay_why): the tracker, the frame border, the lens (or zoom) range.
+    # uavcine.postflight.replay_why): the tracker, the frame border, the lens (or zoom) range.
     lens_reason = "lens range" if lens_note(rep.options.camera) else "zoom range"
     lanes = (
         ("", palette.FEASIBLE, "feasible"),
@@ -346,7 +346,7 @@ def _html(
 
 def schedule_html(s: Mapping[str, Any]) -> str:
     """``replay --govern``'s section of report.html (the summary's ``governor`` block of
-    :func:`uavcine.planning.replay_govern.schedule_summary`)."""
+    :func:`uavcine.postflight.replay_govern.schedule_summary`)."""
     return (
         f"<h2>Governed zoom schedule ({esc(s['policy'])}, {esc(s['requested'])} requested)</h2>"
         f"<p><b>{esc(schedule_verdict(s))}</b></p>"
@@ -364,8 +364,8 @@ def write_replay_report(
 ) -> dict[str, Path]:
     """Write ``timeline.png``, ``map.png`` and ``report.html`` (self-contained) atomically;
     returns ``timeline_png``, ``map_png``, ``html`` -> path. ``governed``: ``replay --govern``'s
-    zoom schedule (:func:`uavcine.planning.replay_govern.zoom_schedule`) and its summary
-    (:func:`~uavcine.planning.replay_govern.schedule_summary`), drawn and told on the page."""
+    zoom schedule (:func:`uavcine.postflight.replay_govern.zoom_schedule`) and its summary
+    (:func:`~uavcine.postflight.replay_govern.schedule_summary`), drawn and told on the page."""
     out = Path(out_dir)
     schedule, block = governed if governed is not None else (None, None)
     t_png = png_bytes(timeline_figure(rep, schedule))

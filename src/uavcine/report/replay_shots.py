@@ -7,7 +7,7 @@ would hold the subject there (the rule). With a narrow zoom range, such as a sma
 zoom, the distance alone picks one shot type or two per frame, so "ELS 44.9 %" says which shot
 type the lens gave, not a choice. :func:`shot_shares` keeps the two apart, and adds a third
 share, the frames where the tracker would have held the type with a zoom (``held_<type>``,
-:mod:`uavcine.planning.replay_why`); :func:`shot_lines`
+:mod:`uavcine.postflight.replay_why`); :func:`shot_lines`
 and :func:`lens_note` are the terminal's and the page's words. No matplotlib here.
 """
 
@@ -19,8 +19,8 @@ import numpy as np
 
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import judge
-from uavcine.planning.replay import Replay
-from uavcine.planning.replay_why import NARROW_ZOOM
+from uavcine.postflight.replay import Replay
+from uavcine.postflight.replay_why import NARROW_ZOOM
 
 __all__ = ["NARROW_ZOOM", "ShotShare", "lens_note", "lens_reach", "shot_lines", "shot_shares"]
 

@@ -1,7 +1,7 @@
 """Latitude, longitude and altitude to local East-North-Up metres, one fix at a time.
 
-The on-board classes (:class:`~uavcine.planning.monitor.FeasibilityMonitor`,
-:class:`~uavcine.planning.governor_online.ShotGovernor`) take positions in a local ENU frame
+The on-board classes (:class:`~uavcine.onboard.monitor.FeasibilityMonitor`,
+:class:`~uavcine.onboard.governor.ShotGovernor`) take positions in a local ENU frame
 [m]; a receiver gives WGS84 latitude and longitude [deg] and an altitude [m].
 :class:`EnuFrame` converts one fix with scalar :mod:`math` (no numpy, no allocation but the
 tuple), the frame of the batch readers (:func:`uavcine.sources.tracks.to_enu`, which uses

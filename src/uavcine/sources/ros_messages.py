@@ -16,7 +16,7 @@ numbers, so that :mod:`uavcine.sources.rosbag` finds a role's topics by type alo
   ``px4_msgs/msg/FollowTarget`` (``alt`` above the ellipsoid: the ground station's phone GNSS,
   as in :mod:`uavcine.sources.ulog`);
 * **attitude** of the gimbal/camera, stored as a quaternion (w, x, y, z) of the camera body
-  **FRD in NED** (the convention of :func:`uavcine.planning.replay_pointing.gimbal_pitch`):
+  **FRD in NED** (the convention of :func:`uavcine.postflight.replay_pointing.gimbal_pitch`):
   ``geometry_msgs/msg/QuaternionStamped`` and ``PoseStamped`` are ROS' (REP 103: body FLU, x
   along the optical axis, in ENU) and are converted; ``px4_msgs/msg/
   GimbalDeviceAttitudeStatus`` ``q`` is PX4's (FRD in NED) already;

@@ -16,7 +16,7 @@ Each **role** of a flight (:data:`ROLES`) is read from one topic, found by its m
   pitch times its width in pixels; with W_info = W, simply f_x times the pixel pitch);
 * ``boxes``: the tracker's ``vision_msgs`` detections (centre and size [px]; NaN rows where it
   reported none), which the replay sets its verdicts against
-  (:mod:`uavcine.planning.replay_tracker`).
+  (:mod:`uavcine.postflight.replay_tracker`).
 
 Every role's topic, type and fields are in the log's notes. Times are seconds on the bag's
 clock: since the whole second before its first message, with ``utc_offset_s`` that second, when

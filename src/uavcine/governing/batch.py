@@ -21,12 +21,12 @@ metre of focal length* [px/m]:
   f^2 S1, :mod:`uavcine.loop.estimator_loop`'s projection for the commanded pose; the UAV
   receiver's variance added for ``tracker`` only, where it does not cancel), so
   P = :func:`uavcine.estimation.failure.disk_exceedance`(m1, S1, R(c(f)) / f) (the Rice
-  survival where S1 is isotropic, as the on-line :class:`~uavcine.planning.governor_online.
+  survival where S1 is isotropic, as the on-line :class:`~uavcine.onboard.governor.
   ShotGovernor` computes it). For ``tracker``
   the mean is m1 - u(p_t) (the tracker searches about its previous box).
 
 :func:`governor_inputs` builds these for a grid of candidate coverages, :func:`govern` runs a
-policy of :mod:`uavcine.planning.policies` and scores the governed focal lengths.
+policy of :mod:`uavcine.governing.policies` and scores the governed focal lengths.
 
 Scale invariance: with a reach proportional to the ROI (the paper's w k r while the search region
 fits, k = 1, i.e. c <= 1 / w; the provisional KCF model 1.03 r), f d > R(c(f)) does not depend on
@@ -43,6 +43,8 @@ import numpy as np
 
 from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec, estimate
 from uavcine.estimation.failure import disk_exceedance
+from uavcine.governing import policies as pol
+from uavcine.governing.candidates import SHOT_EDGE_TOL, candidate_grid
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.judging import image_gaussian
 from uavcine.loop.loop_state import LoopState
@@ -51,40 +53,14 @@ from uavcine.model.camera import Camera
 from uavcine.model.feasibility import RULES, RMaxPolicy, judge, rule_f_max, rule_radius
 from uavcine.model.geometry import look_at_rotation, tcs_from_wcs_rotation
 from uavcine.model.shots import (
-    SHOT_TYPES,
     coverage_for_focal_length,
     focal_length_for_coverage,
     shot_indices_for_coverage,
 )
 from uavcine.model.tracker_models import TrackerModel
-from uavcine.planning import policies as pol
 from uavcine.util.validation import FloatArray
 
-__all__ = [
-    "SHOT_EDGE_TOL",
-    "Governed",
-    "GovernorInputs",
-    "candidate_grid",
-    "govern",
-    "governor_inputs",
-]
-
-
-#: Relative tolerance of a governed frame's shot type: several candidates sit on a shot's lower
-#: edge (0.2, 0.4, 0.6, 0.75), and the coverage a focal length gives back is that edge to
-#: rounding; an edge belongs to the tighter shot (:func:`uavcine.model.shots.
-#: shot_indices_for_coverage`), whichever way the last bit falls.
-SHOT_EDGE_TOL = 1e-9
-
-
-def candidate_grid(requested: float, step: float = 0.025) -> tuple[FloatArray, np.ndarray]:
-    """Candidate coverages from 0.05 up to ``requested`` (widest first, ``requested`` last), and
-    which of them are shot levels (the nominal coverage of a shot type up to the requested)."""
-    grid = np.round(np.arange(0.05, requested - 1e-9, step), 6)
-    grid = np.concatenate([grid, [requested]])
-    nominal = [s.coverage for s in SHOT_TYPES if s.coverage <= requested + 1e-9]
-    is_level = np.array([any(abs(g - v) < 1e-9 for v in nominal) for g in grid])
-    return grid, is_level
+__all__ = ["Governed", "GovernorInputs", "govern", "governor_inputs"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -362,7 +338,7 @@ def govern(
     smoothness: pol.Smoothness = pol.Smoothness(),
     alpha: float | None = None,
 ) -> Governed:
-    """Run ``policy`` (:data:`uavcine.planning.policies.POLICIES`) on the candidates and score
+    """Run ``policy`` (:data:`uavcine.governing.policies.POLICIES`) on the candidates and score
     it: the focal length, coverage and shot per frame, and the ground truth there.
     ``alpha`` (default ``smoothness.alpha``) is the probabilistic policy's threshold."""
     s = smoothness

@@ -1,7 +1,7 @@
 """The target trajectory a plan films: a track segment or a synthetic ride, at the plan's rate.
 
 :func:`load_target` reads (or synthesises) it and checks that every shot fits in it; the checker
-(:mod:`uavcine.planning.plan_check`) and the reports use the :class:`PlanTarget` it returns.
+(:mod:`uavcine.preflight.plan_check`) and the reports use the :class:`PlanTarget` it returns.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from uavcine.model.trajectory import Trajectory
-from uavcine.planning.plans import Plan, PlanError
+from uavcine.preflight.plans import Plan, PlanError
 from uavcine.sources.synthetic import synthetic_cyclist
 from uavcine.sources.tracks import load_trajectories
 

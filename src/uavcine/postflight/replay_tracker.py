@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from uavcine.planning.replay import Replay
+from uavcine.postflight.replay import Replay
 from uavcine.sources.flight import Series
 from uavcine.util.validation import FloatArray
 

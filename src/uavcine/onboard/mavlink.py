@@ -2,7 +2,7 @@
 
 MAVLink sets a camera's zoom with ``MAV_CMD_SET_CAMERA_ZOOM`` (command 531): param1 the
 ``CAMERA_ZOOM_TYPE``, param2 the value. The governor chooses an absolute focal length per frame
-and limits its rate itself (:class:`uavcine.planning.policies.Smoothness`), so the schedule is
+and limits its rate itself (:class:`uavcine.governing.policies.Smoothness`), so the schedule is
 written as absolute setpoints, never as a rate (``ZOOM_TYPE_CONTINUOUS``) or steps: a dropped or
 repeated command then cannot drift the zoom. Three of the absolute types, chosen by
 :data:`ZOOM_TYPES` (``--zoom-type`` on the command line):

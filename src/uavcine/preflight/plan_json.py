@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from uavcine.model.shots import ShotType
-from uavcine.planning.fixes import Interval
+from uavcine.preflight.fixes import Interval
 
 __all__ = ["ShotCheck", "interval_json", "num", "shot_json"]
 

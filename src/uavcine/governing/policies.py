@@ -2,7 +2,7 @@
 
 Every policy works on a grid of candidate coverages (widest first, the requested shot's last) and
 returns the commanded coverage per clip and frame, (C, M). The candidates' per-frame verdicts come
-from :mod:`uavcine.planning.governor` (the rule, P(failure), the ground truth):
+from :mod:`uavcine.governing.batch` (the rule, P(failure), the ground truth):
 
 * :func:`fixed`: always the requested shot (the baseline);
 * :func:`fallback`: the rule's tightest feasible shot level (:func:`uavcine.model.feasibility.
@@ -13,7 +13,7 @@ from :mod:`uavcine.planning.governor` (the rule, P(failure), the ground truth):
   zoom in one level at a time, only after the tighter level has been safe (P <= alpha_in) for
   ``hold_s`` and the current level has lasted ``min_shot_s``, and move the zoom at most at the
   asymmetric rates (fast out, slow in: Tordoff & Murray's reactive zoom);
-* :func:`oracle`: the hindsight bound (:mod:`uavcine.planning.hindsight`): knowing every
+* :func:`oracle`: the hindsight bound (:mod:`uavcine.governing.hindsight`): knowing every
   frame's ground truth, the schedule with the most frames at the requested shot that loses no
   more than the smooth policy, under the same minimum shot, one level per zoom-in, and rates.
 
@@ -30,9 +30,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from uavcine.governing import hindsight
 from uavcine.model.camera import Camera
 from uavcine.model.feasibility import tightest_shot
-from uavcine.planning import hindsight
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -179,7 +179,7 @@ def smooth_step(
     streak of the next tighter level, commanded coverage] in place and returns the coverage.
 
     Scalar on purpose: the batch path loops over clips and frames with it, the on-line
-    :class:`uavcine.planning.governor.ShotGovernor` calls it once per update, so both decide
+    :class:`uavcine.governing.batch.ShotGovernor` calls it once per update, so both decide
     with the same arithmetic.
     """
     level, since, streak, cov = int(state[0]), state[1], state[2], state[3]
@@ -279,7 +279,7 @@ def oracle(
     budget: int,
     candidates: tuple[np.ndarray, ...] = (),
 ) -> LevelSchedule:
-    """The hindsight bound's schedule (:mod:`uavcine.planning.hindsight`): the most frames at
+    """The hindsight bound's schedule (:mod:`uavcine.governing.hindsight`): the most frames at
     the requested shot with at most ``budget`` losses (pooled over clips) among the level
     schedules under the minimum-shot rule, knowing ``fail_levels`` (C, M, L) (each level's
     ground truth held); ``candidates``, schedules of that space (level indices (C, M), the

@@ -1,4 +1,4 @@
-"""The on-line monitor's verdict (:class:`uavcine.planning.monitor.FeasibilityMonitor`)."""
+"""The on-line monitor's verdict (:class:`uavcine.onboard.monitor.FeasibilityMonitor`)."""
 
 from __future__ import annotations
 

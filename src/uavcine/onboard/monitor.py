@@ -1,6 +1,6 @@
 """On-line shot feasibility: one decision per video frame, as an on-board node makes it.
 
-:class:`FeasibilityMonitor` is the batch checker (:mod:`uavcine.planning.plan_check`) turned inside
+:class:`FeasibilityMonitor` is the batch checker (:mod:`uavcine.preflight.plan_check`) turned inside
 out: :meth:`FeasibilityMonitor.update` receives the measured UAV and target positions of frame t
 (WCS, ENU metres) and returns the :class:`Decision` about frame t + 1, with the closed loop's
 placement (:mod:`uavcine.loop.simulation`):
@@ -32,7 +32,7 @@ for frame, to rounding (tests); but the batch back-fills the heading of a window
 below ``min_heading_speed``, where the monitor reports ``reason="warmup"``.
 
 Every quantity of a frame comes from the on-board kernel :mod:`uavcine.loop.onboard`, which
-:class:`uavcine.planning.governor_online.ShotGovernor` shares: the same inputs give the same
+:class:`uavcine.onboard.governor.ShotGovernor` shares: the same inputs give the same
 f_max and P(failure) in both (a test). Speed: scalar :mod:`math`, no numpy per update
 (``benchmarks/bench_monitor.py``).
 """
@@ -56,7 +56,7 @@ from uavcine.model.feasibility import RULES, RMaxPolicy, judge, radius_model
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType
 from uavcine.model.tracker_models import TrackerModel
-from uavcine.planning.decision import Decision
+from uavcine.onboard.decision import Decision
 from uavcine.util.validation import positive_float
 
 __all__ = ["Decision", "FeasibilityMonitor", "scalar_position"]

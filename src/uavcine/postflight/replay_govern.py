@@ -1,14 +1,14 @@
 """``replay --govern POLICY``: a recommended zoom schedule for a real flight.
 
-The replay judges every shot type at every frame of the log (:mod:`uavcine.planning.replay`:
+The replay judges every shot type at every frame of the log (:mod:`uavcine.postflight.replay`:
 the rule's verdict ``ok_<type>`` and P(failure) ``p_fail_<type>`` with the subject's estimator).
-A shot governor's policy (:mod:`uavcine.planning.policies`) then picks, frame by frame, the
+A shot governor's policy (:mod:`uavcine.governing.policies`) then picks, frame by frame, the
 shot the drone should have held given the requested one: the levels are the judged shot types
 from the widest up to the requested. ``oracle`` needs the ground truth, which a real flight does
 not have. The focal length follows from the coverage: at a given distance the subject's image,
 and so its coverage, is proportional to the focal length (Eq 14 and the exact silhouette alike),
 so f = f_s(requested) c / c_requested, clamped to the lens. Each replayed stretch starts afresh
-at the requested shot. :func:`uavcine.planning.governor_mavlink.write_zoom_tlog` turns the
+at the requested shot. :func:`uavcine.onboard.mavlink.write_zoom_tlog` turns the
 schedule into MAVLink zoom commands.
 """
 
@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
+from uavcine.governing import policies as pol
+from uavcine.governing.candidates import SHOT_EDGE_TOL
 from uavcine.model.shots import SHOT_TYPES, ShotType, shot_indices_for_coverage
-from uavcine.planning import policies as pol
-from uavcine.planning.governor import SHOT_EDGE_TOL
-from uavcine.planning.replay import Replay
-from uavcine.planning.replay_checks import check_zoom_camera
+from uavcine.postflight.replay import Replay
+from uavcine.postflight.replay_checks import check_zoom_camera
 
 __all__ = [
     "REPLAY_POLICIES",

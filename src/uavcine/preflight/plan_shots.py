@@ -3,7 +3,7 @@
 A motion is validated by building it (:func:`uavcine.model.motions.make_motion`) after each of its
 numeric parameters has been checked against a finite range (:data:`MOTION_LIMITS`), so that a
 typo such as ``distance: 1e300`` is reported at its field rather than as a non-finite camera
-direction deep inside the checker. The format is described in :mod:`uavcine.planning.plans`.
+direction deep inside the checker. The format is described in :mod:`uavcine.preflight.plans`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from pydantic import (
 
 from uavcine.model.motions import Motion, MotionType, make_motion
 from uavcine.model.shots import SHOT_TYPES, ShotType, shot_type_for_coverage
-from uavcine.planning.plan_sections import (
+from uavcine.preflight.plan_sections import (
     MAX_PLAN_TIME_S,
     NOT_BOOL,
     TIME_EPS,

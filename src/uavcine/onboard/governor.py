@@ -1,6 +1,6 @@
 """The shot governor on line: one focal length per video frame, as an on-board node picks it.
 
-:class:`ShotGovernor` is the batch path of :mod:`uavcine.planning.governor` turned inside out.
+:class:`ShotGovernor` is the batch path of :mod:`uavcine.governing.batch` turned inside out.
 :meth:`ShotGovernor.update` takes frame t's fixes (the measured UAV and target positions, the
 sigma the receiver reports, the tracker's box) and returns the :class:`GovernedShot` of frame
 t + 1: the focal length to command, the shot it gives, P(failure) there and why. Per update:
@@ -11,22 +11,22 @@ t + 1: the focal length to command, the shot it gives, P(failure) there and why.
 2. the estimator (``kf-cv`` by default, ``kf-ca``, ``polyfit-N``;
    :mod:`uavcine.estimation.online`): its prediction p*_{t+1} and variance, plus the UAV
    receiver's for the tracker rule, scaled by (sigma_t / sigma)^2;
-3. per candidate coverage c (the batch's :func:`~uavcine.planning.governor.candidate_grid`):
+3. per candidate coverage c (the batch's :func:`~uavcine.governing.candidates.candidate_grid`):
    its focal length at |x| (clamped to the lens), the achieved coverage, the radius R(c) (a
    tracker model's cut at the frame border by the box) and P(failure | f) of the Gaussian
    image offset per metre of focal length against R / f, from the on-board kernel
    (:class:`uavcine.loop.onboard.FrameKernel`, which the monitor shares);
-4. the policy: ``smooth`` through :func:`uavcine.planning.policies.smooth_step` (the batch's
+4. the policy: ``smooth`` through :func:`uavcine.governing.policies.smooth_step` (the batch's
    own per-frame step), ``probabilistic`` and ``fixed`` as the batch, ``fallback`` with the
    kernel's f_max of the rule on the shot levels (the loop's causal q). ``oracle`` needs the
    future and has no on-line form.
 
 The defaults are the tools' (:data:`uavcine.loop.params.TOOL_DEFAULTS`: the tracker-aware rule,
-KCF's reach, ``kf-cv``), as :class:`~uavcine.planning.monitor.FeasibilityMonitor`'s.
+KCF's reach, ``kf-cv``), as :class:`~uavcine.onboard.monitor.FeasibilityMonitor`'s.
 
 Equal to the batch path frame for frame (``tests/test_governor_online.py``): the same
 decisions and focal lengths to rounding, given the same fixes. One difference by
-construction, as :class:`uavcine.planning.monitor.FeasibilityMonitor`'s: the batch back-fills a
+construction, as :class:`uavcine.onboard.monitor.FeasibilityMonitor`'s: the batch back-fills a
 heading that starts below ``min_heading_speed`` (it knows the future), the governor reports
 ``reason="warmup"`` (and the requested shot) until the target has moved fast enough once.
 
@@ -46,6 +46,8 @@ import numpy as np
 
 from uavcine.estimation.online import OnlineKalman, OnlinePolyfit, make_online, online_parameters
 from uavcine.estimation.readings import causal_q
+from uavcine.governing import policies as pol
+from uavcine.governing.candidates import SHOT_EDGE_TOL, candidate_grid
 from uavcine.loop.config import SimulationConfig
 from uavcine.loop.onboard import FrameKernel, Gaussian, Placement, Pose
 from uavcine.loop.params import TOOL_DEFAULTS, default
@@ -54,8 +56,6 @@ from uavcine.model.feasibility import radius_model
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType
 from uavcine.model.tracker_models import TrackerModel
-from uavcine.planning import policies as pol
-from uavcine.planning.governor import SHOT_EDGE_TOL, candidate_grid
 from uavcine.util.deprecation import warn_renamed
 from uavcine.util.validation import positive_float
 
@@ -95,7 +95,7 @@ class GovernedShot(NamedTuple):
         The shot type of that coverage.
     p_fail : float
         P(tracking failure) at ``focal_length`` under the estimator's Gaussian; nan in the
-        warm-up (the name of :attr:`uavcine.planning.decision.Decision.p_fail` and of the
+        warm-up (the name of :attr:`uavcine.onboard.decision.Decision.p_fail` and of the
         timelines' ``p_fail`` column; ``p_failure``, its name before 0.2, is a deprecated
         alias).
     reason : str
@@ -135,7 +135,7 @@ class ShotGovernor:
     with P(failure) <= ``alpha``) or ``smooth`` (that, held for ``smoothness.hold_s`` before
     zooming back in, at a limited zoom rate). The defaults are the tools'
     (:func:`tool_config`: the tracker-aware rule, KCF's reach, ``kf-cv``), as
-    :class:`~uavcine.planning.monitor.FeasibilityMonitor`'s; the first frames are
+    :class:`~uavcine.onboard.monitor.FeasibilityMonitor`'s; the first frames are
     ``reason="warmup"`` (the requested shot). Equal to the batch governor frame for frame,
     given the same fixes. Scalar, no numpy per update.
 
@@ -301,7 +301,7 @@ class ShotGovernor:
             Time of frame t on the motion's clock [s].
         uav_position, target_position : sequence of 3 floats
             Measured UAV and target positions at frame t, WCS [m]. The UAV's does not enter the
-            decision (the loop flies to the setpoint, :mod:`uavcine.planning.monitor`).
+            decision (the loop flies to the setpoint, :mod:`uavcine.onboard.monitor`).
         sigma : float, optional
             The sigma the receivers report at frame t [m] (default the assumed ``sigma``).
         box_offset_px : (float, float), optional

@@ -1,9 +1,9 @@
 """``check-plan --govern POLICY``: what the drone would actually shoot under a shot governor.
 
-For every shot of a plan the checker's closed loop (:func:`uavcine.planning.plan_check.
-check_plan`) is handed to the governor's batch path (:func:`uavcine.planning.governor.
-governor_inputs` and :func:`~uavcine.planning.governor.govern`, the policies of
-:mod:`uavcine.planning.policies`): the planned shot is the requested one, the policy picks the
+For every shot of a plan the checker's closed loop (:func:`uavcine.preflight.plan_check.
+check_plan`) is handed to the governor's batch path (:func:`uavcine.governing.batch.
+governor_inputs` and :func:`~uavcine.governing.batch.govern`, the policies of
+:mod:`uavcine.governing.policies`): the planned shot is the requested one, the policy picks the
 focal length frame by frame (widening when the tracker would lose the subject), and the
 timeline gains the governed focal length, shot type and simulated loss. The summary gives, per
 shot, the fidelity (share of frames at the planned shot type), the governed loss rate against
@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from uavcine.governing.batch import govern, governor_inputs
+from uavcine.governing.policies import POLICIES
 from uavcine.loop.config import ClosedLoopResult
 from uavcine.loop.loop_state import LoopState
 from uavcine.model.shots import SHOT_TYPES
-from uavcine.planning.governor import govern, governor_inputs
-from uavcine.planning.policies import POLICIES
 from uavcine.util.validation import FloatArray
 
 __all__ = ["GOVERN_COLUMNS", "check_policy", "govern_shot", "governed_summary"]

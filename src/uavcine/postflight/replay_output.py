@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from uavcine.model.shots import ShotType
-from uavcine.planning.replay import Replay
-from uavcine.planning.replay_pointing import pointing_summary
-from uavcine.planning.replay_why import reason_counts
+from uavcine.postflight.replay import Replay
+from uavcine.postflight.replay_pointing import pointing_summary
+from uavcine.postflight.replay_why import reason_counts
 from uavcine.util.io import write_json, write_table
 
 __all__ = [

@@ -68,12 +68,12 @@ Conventions, all in SI units (metres, seconds, radians; focal lengths and pixel 
   ``start``, ``duration``, ``target.start_s`` and a synthetic ``duration`` are at most
   :data:`MAX_PLAN_TIME_S` (24 h), and the target trajectory the plan needs at most
   :data:`MAX_PLAN_FRAMES` frames. Motion parameters have finite ranges
-  (:data:`uavcine.planning.plan_shots.MOTION_LIMITS`: lengths within 10 km).
+  (:data:`uavcine.preflight.plan_shots.MOTION_LIMITS`: lengths within 10 km).
 
 Entry points: :func:`load_plan` (a file), :func:`parse_plan` (a mapping), :func:`plan_schema`
-(the JSON Schema); :func:`uavcine.planning.plan_target.load_target` loads the trajectory the plan
-films. The sections are the models of :mod:`uavcine.planning.plan_sections` and
-:mod:`uavcine.planning.plan_shots`. Every problem is a :class:`PlanError` with a one-line message
+(the JSON Schema); :func:`uavcine.preflight.plan_target.load_target` loads the trajectory the plan
+films. The sections are the models of :mod:`uavcine.preflight.plan_sections` and
+:mod:`uavcine.preflight.plan_shots`. Every problem is a :class:`PlanError` with a one-line message
 naming the file and the field (:func:`uavcine.util.errors.format_validation_error`), e.g.
 ``plan.yaml: shots[2].motion: unknown 'orbitt' (did you mean 'orbit'?)``.
 """
@@ -95,7 +95,7 @@ from pydantic import (
 )
 
 from uavcine.loop.simulation import SimulationConfig
-from uavcine.planning.plan_sections import (
+from uavcine.preflight.plan_sections import (
     MAX_PLAN_TIME_S,
     PACKAGE_PREFIX,
     TIME_EPS,
@@ -109,7 +109,7 @@ from uavcine.planning.plan_sections import (
     SyntheticSpec,
     TargetSpec,
 )
-from uavcine.planning.plan_shots import MotionSpec, ShotSpec
+from uavcine.preflight.plan_shots import MotionSpec, ShotSpec
 from uavcine.util.errors import format_validation_error
 from uavcine.util.loader import DocumentError, load_document
 

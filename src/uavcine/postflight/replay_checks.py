@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from uavcine.model.camera import Camera
-from uavcine.planning.replay_pointing import LOOKS_DOWN_RAD, pointing_summary
+from uavcine.postflight.replay_pointing import LOOKS_DOWN_RAD, pointing_summary
 from uavcine.sources.altref import AltRef
 from uavcine.sources.flight import FlightError, FlightLog
 from uavcine.util.validation import FloatArray
@@ -90,7 +90,7 @@ def check_zoom_camera(camera: Camera) -> None:
 
 def plausibility(log: FlightLog, tl: dict[str, np.ndarray], camera: Camera) -> list[str]:
     """Every warning of a replay's timeline ``tl``: :func:`warnings_for` and the pointing
-    check (:func:`uavcine.planning.replay_pointing.pointing_summary`)."""
+    check (:func:`uavcine.postflight.replay_pointing.pointing_summary`)."""
     above = None
     if log.vehicle.alt_ref == AltRef.TAKEOFF:
         above = np.interp(tl["t_s"], log.vehicle.time_s, log.vehicle.alt_m)
@@ -111,7 +111,7 @@ def warnings_for(
     camera_looks_down: np.ndarray | None = None,
 ) -> list[str]:
     """The doubtful findings of a replay's timeline ``tl`` (columns of
-    :mod:`uavcine.planning.replay_output`), one line each.
+    :mod:`uavcine.postflight.replay_output`), one line each.
 
     ``drone_above_takeoff_m`` (K,) [m]: the drone's height over its take-off point where the log
     records it; ``camera_looks_down`` (K,) bool: the gimbal pitched down (None: no attitude).

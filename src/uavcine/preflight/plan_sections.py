@@ -5,7 +5,7 @@ booleans where a number belongs. The fields that are protocol parameters (the fr
 seed, the q_t reading, the noise model and sigma, w, the target radius, ``exact_focal``,
 ``min_heading_speed``, ``heading_window_s``) take their type, bounds, default and help from
 :data:`uavcine.loop.params.PARAMS`, the one schema the CLI and the sweeps use too. The format is
-described in :mod:`uavcine.planning.plans`.
+described in :mod:`uavcine.preflight.plans`.
 """
 
 from __future__ import annotations

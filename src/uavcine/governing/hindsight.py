@@ -6,14 +6,14 @@ the requested shot last), starting from the requested shot (l_{-1} = L-1), where
 
 * a zoom-out (l_t < l_{t-1}) may come at any frame and skip levels (safety is never delayed);
 * a zoom-in is one level (l_t = l_{t-1} + 1), and only once the current level has lasted
-  ``H = ceil(min_shot_s fps)`` frames (:class:`uavcine.planning.policies.Smoothness`).
+  ``H = ceil(min_shot_s fps)`` frames (:class:`uavcine.governing.policies.Smoothness`).
 
 Every schedule the smooth policy makes is in it (its levels obey exactly these rules; its
 ``hold_s`` is a rule on what it knows, P(failure), not on the schedule, so a bound with
 hindsight need not keep it). A frame scores fidelity 1 at the requested level and a loss where
 the ground truth fails at its level's coverage held (the candidates' ``fail``): the zoom is
 taken as instantaneous here, the rate limits are applied to the bound's schedule afterwards
-(:func:`uavcine.planning.policies.rate_limited`, as for the smooth policy) when it is scored.
+(:func:`uavcine.governing.policies.rate_limited`, as for the smooth policy) when it is scored.
 
 :func:`best_schedule` maximises F - lambda L (F frames at the requested level, L losses) over
 :math:`\\mathcal{S}` by dynamic programming over the states (level, frames on it capped at H),

@@ -63,7 +63,7 @@ from uavcine.loop.loop_state import estimate_loop
 from uavcine.loop.protocol import clip_rng
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES
-from uavcine.planning.fixes import (
+from uavcine.preflight.fixes import (
     DEFAULT_MIN_DISTANCE_M,
     Fix,
     Interval,
@@ -71,15 +71,15 @@ from uavcine.planning.fixes import (
     infeasible_intervals,
     judge_frames,
 )
-from uavcine.planning.plan_govern import (
+from uavcine.preflight.plan_govern import (
     GOVERN_COLUMNS,
     check_policy,
     govern_shot,
     governed_summary,
 )
-from uavcine.planning.plan_json import ShotCheck, num, shot_json
-from uavcine.planning.plan_target import PlanTarget, load_target
-from uavcine.planning.plans import WARMUP_FRAMES, Plan, ShotSpec, check_merge_gap, load_plan
+from uavcine.preflight.plan_json import ShotCheck, num, shot_json
+from uavcine.preflight.plan_target import PlanTarget, load_target
+from uavcine.preflight.plans import WARMUP_FRAMES, Plan, ShotSpec, check_merge_gap, load_plan
 from uavcine.sources.sensors import GaussMarkovGNSS, measure
 from uavcine.util.io import (
     atomic_path,
@@ -251,18 +251,18 @@ def check_plan(
     Parameters
     ----------
     plan : Plan
-        A validated plan (:func:`uavcine.planning.plans.load_plan`).
+        A validated plan (:func:`uavcine.preflight.plans.load_plan`).
     target : PlanTarget, optional
-        Its target trajectory, if already loaded (:func:`uavcine.planning.plans.load_target`).
+        Its target trajectory, if already loaded (:func:`uavcine.preflight.plans.load_target`).
     merge_gap_s : float
         Runs of infeasible frames at most this far apart [s] form one interval (0: every run
         is its own interval). The timeline keeps every frame.
     min_distance_m : float
         Minimum safe distance to the target [m]: no suggested fix flies closer, at any frame
-        (:data:`uavcine.planning.fixes.DEFAULT_MIN_DISTANCE_M`).
+        (:data:`uavcine.preflight.fixes.DEFAULT_MIN_DISTANCE_M`).
     govern : str, optional
-        A shot governor's policy (:data:`uavcine.planning.policies.POLICIES`): the timeline then
-        also says what the drone would shoot under it (:mod:`uavcine.planning.plan_govern`).
+        A shot governor's policy (:data:`uavcine.governing.policies.POLICIES`): the timeline then
+        also says what the drone would shoot under it (:mod:`uavcine.preflight.plan_govern`).
 
     Returns
     -------
@@ -514,7 +514,7 @@ def write_check(
         File name of the timeline (``.csv`` or ``.parquet``).
     report : callable, optional
         ``report(check, folder) -> {key: path}`` writes the pictures into ``folder``, e.g.
-        :func:`uavcine.report.plan.write_plan_report` (the planning layer does not import the
+        :func:`uavcine.report.plan.write_plan_report` (the pre-flight layer does not import the
         report layer: the caller passes it).
 
     Returns
@@ -579,7 +579,7 @@ def run_check_plan(
         Also write the pictures and the HTML report with it (see :func:`write_check`; pass
         :func:`uavcine.report.plan.write_plan_report`).
     merge_gap_s : float
-        See :func:`check_plan`; finite, in [0, :data:`uavcine.planning.plans.MAX_PLAN_TIME_S`].
+        See :func:`check_plan`; finite, in [0, :data:`uavcine.preflight.plans.MAX_PLAN_TIME_S`].
 
     Returns
     -------

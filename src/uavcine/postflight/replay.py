@@ -7,7 +7,7 @@ was used exceeded what the tracker tolerates.
 1. **aligns** them in time: both on UTC where both files know it, else on the log's clock (the
    subject's first fix at the log's t = 0); ``offset_s`` is added to the subject's times;
 2. puts both on **one altitude reference** and in **one ENU frame** (origin: the drone's first
-   fix; :func:`uavcine.planning.replay_altitude.common_frame`) and splits each at gaps longer
+   fix; :func:`uavcine.postflight.replay_altitude.common_frame`) and splits each at gaps longer
    than ``max_gap_s``;
    every stretch where both are recorded is **resampled** at ``fps`` with the tracks' smoothing
    spline (:func:`uavcine.sources.tracks.resample`);
@@ -59,23 +59,23 @@ from uavcine.model.shots import (
     coverage_for_focal_length,
     focal_length_for_coverage,
 )
-from uavcine.planning.replay_altitude import GNSS_ALTITUDE, SubjectAltitude, common_frame
-from uavcine.planning.replay_checks import check_distance, plausibility
-from uavcine.planning.replay_grid import (
+from uavcine.postflight.replay_altitude import GNSS_ALTITUDE, SubjectAltitude, common_frame
+from uavcine.postflight.replay_checks import check_distance, plausibility
+from uavcine.postflight.replay_grid import (
     MIN_STRETCH_FRAMES,
     on_grid,
     segment_stretches,
     split_at_gaps,
 )
-from uavcine.planning.replay_motion import motion_labels
-from uavcine.planning.replay_pointing import pitch_at, pointing_columns
-from uavcine.planning.replay_uncertainty import (
+from uavcine.postflight.replay_motion import motion_labels
+from uavcine.postflight.replay_pointing import pitch_at, pointing_columns
+from uavcine.postflight.replay_uncertainty import (
     Receivers,
     distance_halfwidth,
     receivers,
     sure_verdicts,
 )
-from uavcine.planning.replay_why import f_max_with_zoom, why_not
+from uavcine.postflight.replay_why import f_max_with_zoom, why_not
 from uavcine.sources.flight import Fixes, FlightError, FlightLog, near_flight
 from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES
 from uavcine.util.validation import FloatArray, finite_float, positive_float
@@ -152,7 +152,7 @@ class ReplayOptions:
         The receivers' error models (:data:`uavcine.sources.sensors.RECEIVERS`, e.g. ``px4-fit``
         and ``phone``), both or neither: their frame-to-frame change enters P(failure), their
         stationary error the distance's 95 % interval and which verdicts are sure
-        (:mod:`uavcine.planning.replay_uncertainty`). Without them the fixes are taken as exact.
+        (:mod:`uavcine.postflight.replay_uncertainty`). Without them the fixes are taken as exact.
     """
 
     fps: float = DEFAULT_FPS
@@ -222,7 +222,7 @@ class Replay:
     ----------
     timeline : dict of str to ndarray, each (K,)
         One row per judged frame of every stretch (``TIMELINE_COLUMNS`` of
-        :mod:`uavcine.planning.replay_output`).
+        :mod:`uavcine.postflight.replay_output`).
     shots : tuple of ShotType
     options : ReplayOptions
     log : FlightLog
@@ -235,8 +235,8 @@ class Replay:
     drone_enu, subject_enu : ndarray, shape (N, 3)
         The fixes of both in the common ENU frame [m] (for the map).
     warnings : tuple of str
-        The plausibility checks' findings (:mod:`uavcine.planning.replay_checks`, the pointing
-        check of :mod:`uavcine.planning.replay_pointing`), one line each.
+        The plausibility checks' findings (:mod:`uavcine.postflight.replay_checks`, the pointing
+        check of :mod:`uavcine.postflight.replay_pointing`), one line each.
     assumptions : tuple of str
         What the report's headline must say was assumed (the camera when the file does not
         tell it).

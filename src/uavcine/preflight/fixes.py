@@ -5,7 +5,7 @@ through :func:`uavcine.model.feasibility.tracker_limit` and
 :func:`~uavcine.model.feasibility.judge`, the six shot types' feasible set);
 :func:`infeasible_intervals` groups the infeasible frames and :func:`suggest_fix` proposes the
 tightest shot type that holds over an interval, or a distance
-(see :mod:`uavcine.planning.plan_check` for why a distance rarely fixes the tracker limit).
+(see :mod:`uavcine.preflight.plan_check` for why a distance rarely fixes the tracker limit).
 """
 
 from __future__ import annotations

@@ -1,0 +1,6 @@
+"""Layer 5, after the flight: the replay of a flown log against the subject's track
+(:mod:`~uavcine.postflight.replay`), its inputs (``replay_grid``, ``replay_altitude``,
+``replay_pointing``, ``replay_uncertainty``), its checks and labels (``replay_checks``,
+``replay_motion``, ``replay_why``, ``replay_tracker``), the governed zoom schedule
+(``replay_govern``, over :mod:`uavcine.governing`) and the files it writes (``replay_output``).
+Imports layers 0-4."""

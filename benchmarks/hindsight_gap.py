@@ -1,11 +1,10 @@
 """The hindsight bound against the smooth policy in the bound's own model, and its duality gap.
 
-For one ``canopy`` cell (CU requested, 6 synthetic riders x 60 s, seed 0; chase by default)
-builds the governor's candidates as ``uavcine govern`` does (``report.governor.run_cell``'s
-path for the tools' estimator), runs the smooth policy, and prints, as shares of the frames,
-smooth's fidelity and losses with each level held (the bound's model), the bound's schedule's,
-and the dual upper bound on the most fidelity within smooth's losses (docs/governor.md, "The
-hindsight bound").
+For one ``canopy`` cell (CU requested, 6 synthetic riders x 60 s, seed 0; chase by default) builds
+the governor's candidates as ``uavcine govern`` does (``experiments.governor_runs.run_cell``'s path
+for the tools' estimator), runs the smooth policy, and prints, as shares of the frames, smooth's
+fidelity and losses with each level held (the bound's model), the bound's schedule's, and the dual
+upper bound on the most fidelity within smooth's losses (docs/governor.md, "The hindsight bound").
 
     .venv/bin/python benchmarks/hindsight_gap.py [--rule tracker --tracker kcf] [--motion chase]
 """
@@ -17,6 +16,7 @@ import argparse
 import numpy as np
 
 from uavcine.estimation.names import parse_estimator
+from uavcine.experiments.governor_runs import GOVERNOR_ESTIMATOR
 from uavcine.experiments.scenarios import scenario
 from uavcine.governing import hindsight as hs
 from uavcine.governing import policies as pol
@@ -28,7 +28,6 @@ from uavcine.loop.params import check_all
 from uavcine.loop.simulation import simulate
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.report.governor import GOVERNOR_ESTIMATOR
 
 
 def main() -> None:

@@ -164,8 +164,8 @@ def test_11_unwritable_outputs_are_refused_before_the_work(capsys, here, monkeyp
     import uavcine.cli.evaluate
     import uavcine.cli.plans
     import uavcine.cli.replay
+    import uavcine.experiments.governor_runs
     import uavcine.preflight.plan_check
-    import uavcine.report.governor
     from uavcine.experiments import evaluation
 
     def no_work(*args, **kwargs):
@@ -174,7 +174,7 @@ def test_11_unwritable_outputs_are_refused_before_the_work(capsys, here, monkeyp
     monkeypatch.setattr(uavcine.cli.replay, "run_replay", no_work)
     monkeypatch.setattr(uavcine.cli.plans, "check_plan", no_work)
     monkeypatch.setattr(uavcine.preflight.plan_check, "check_plan", no_work)
-    monkeypatch.setattr(uavcine.report.governor, "run_scenarios", no_work)
+    monkeypatch.setattr(uavcine.experiments.governor_runs, "run_scenarios", no_work)
     monkeypatch.setattr(uavcine.cli.evaluate, "run_evaluation", no_work)
     monkeypatch.setattr(evaluation, "run_evaluation", no_work)
     (here / "d").mkdir()
@@ -319,13 +319,13 @@ INTERRUPTS = {
 def test_21_ctrl_c_says_interrupted_and_what_was_kept(capsys, here, monkeypatch, case):
     import uavcine.cli.plans
     import uavcine.cli.replay
-    import uavcine.report.governor
+    import uavcine.experiments.governor_runs
 
     args, where = INTERRUPTS[case]
     module = {
         "check-plan": uavcine.cli.plans,
         "replay": uavcine.cli.replay,
-        "govern": uavcine.report.governor,
+        "govern": uavcine.experiments.governor_runs,
     }[case]
     monkeypatch.setattr(module, where, _interrupt)
     code, _, err = run_cli(capsys, *args)

@@ -356,7 +356,7 @@ def evaluate(
         index = write_evaluation_report(result, report, video=video)
         typer.echo(f"wrote {index}", err=True)
     if governor is not None:  # imported here: the governor is needed only with --governor
-        from uavcine.report.governor import governor_json
+        from uavcine.experiments.governor_runs import governor_json
 
         try:
             write_result(json_out, {**result.to_json(), **governor_json(config, governor)})

@@ -8,8 +8,8 @@ Usage::
                    [--mavlink OUT.tlog [--zoom-type range|focal-length|hfov]]
                    [--video OUT.mp4|gif] [--clip-seconds 10] [--start-us T]
 
-Runs :func:`uavcine.report.governor.run_scenarios` (every policy on one closed loop per cell,
-the geometric ground truth; the rule and radius model default to the tools'
+Runs :func:`uavcine.experiments.governor_runs.run_scenarios` (every policy on one closed loop
+per cell, the geometric ground truth; the rule and radius model default to the tools'
 :data:`~uavcine.loop.params.TOOL_DEFAULTS`, as the on-line governor's; ``--rule paper --tracker
 paper`` is the paper's reading) and prints the markdown table of
 :func:`uavcine.report.governor.scenario_table`. ``--report DIR`` writes ``DIR/pareto.png``
@@ -141,6 +141,7 @@ def govern(
     ] = NAMES["scene"][0],
 ) -> None:
     """Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute."""
+    from uavcine.experiments.governor_runs import Scores, run_scenarios, scenario_json, seed_json
     from uavcine.experiments.options import check_evaluation_options
     from uavcine.experiments.scenarios import SCENARIOS
     from uavcine.governing.policies import POLICIES
@@ -148,14 +149,7 @@ def govern(
     from uavcine.loop.params import PARAMS, check_all, check_name, default
     from uavcine.model.motions import MotionType
     from uavcine.model.shots import ShotType
-    from uavcine.report.governor import (
-        Scores,
-        run_scenarios,
-        scenario_json,
-        scenario_table,
-        seed_json,
-        seed_table,
-    )
+    from uavcine.report.governor import scenario_table, seed_table
     from uavcine.report.governor_page import (
         relative_link,
         scenario_verdicts,
@@ -369,10 +363,10 @@ def _one_clip(
     rider, its zoom schedule as MAVLink zoom commands of ``zoom_type`` and its video, fixed
     beside governed; returns what the page says of the clip (``where`` and, with ``--video``,
     ``verdicts``)."""
+    from uavcine.experiments.governor_runs import governed_clip
     from uavcine.model.motions import MotionType
     from uavcine.onboard.mavlink import write_zoom_tlog, zoom_commands
     from uavcine.report.governed import worse_sentence
-    from uavcine.report.governor import governed_clip
     from uavcine.report.governor_video import write_governed_video
 
     motion = (
@@ -408,7 +402,7 @@ def _truth_over_seeds(
     """``--tracker-truth --seeds N``: each policy's tracker and geometric loss and fidelity,
     mean and 95 % t-interval over the seeds."""
     from uavcine.experiments.governor_eval import t_interval
-    from uavcine.report.governor import seed_rows
+    from uavcine.experiments.governor_runs import seed_rows
 
     keys = ("tracker_loss_rate", "geometric_loss_rate", "fidelity")
     rows = [t["by_policy"] for t in truths]
@@ -440,8 +434,8 @@ def _tracker_truth(
     scene: str,
 ) -> dict[str, object]:
     """``--tracker-truth``: the policies judged by the real tracker (one motion)."""
+    from uavcine.experiments.governor_runs import governed_clip
     from uavcine.model.motions import MotionType
-    from uavcine.report.governor import governed_clip
     from uavcine.report.governor_video import tracker_truth
 
     motion = (

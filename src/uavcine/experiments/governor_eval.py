@@ -11,8 +11,8 @@ Per clip x frame arrays in, one :class:`GovernorScore` out (pooled over clips, a
 * ``max_zoom_rate_mm_s``: the largest focal-length rate, mm/s of 35 mm-equivalent (a dolly zoom
   that keeps a coverage counts too: it is what the lens does).
 
-The policies themselves are in :mod:`uavcine.governing.policies` (a layer this one does not
-import); :mod:`uavcine.report.governor` runs them over the evaluation's cells and these scores.
+The policies themselves are in :mod:`uavcine.governing.policies`;
+:mod:`uavcine.experiments.governor_runs` runs them over the evaluation's cells and these scores.
 """
 
 from __future__ import annotations

@@ -1,194 +1,24 @@
-"""The shot governor over the evaluation's cells and the named scenarios: the ``governor`` block
-of ``uavcine evaluate --governor`` and the loss-vs-fidelity (Pareto) figure.
-
-It ties the policies (:mod:`uavcine.governing.batch`) to the closed loop's cells and to the
-scores (:mod:`uavcine.experiments.governor_eval`), which sit in two sub-packages of one layer.
+"""The shot governor's runs shown: per scenario and policy, the Markdown tables of
+``uavcine govern`` (one seed, and mean [95 % interval] over seeds) and the loss-vs-fidelity
+(Pareto) figure. The runs themselves are :mod:`uavcine.experiments.governor_runs`'.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from uavcine.estimation.names import parse_estimator
-from uavcine.experiments.evaluation import EvaluationConfig
-from uavcine.experiments.governor_eval import GovernorScore, pool, score, t_interval
-from uavcine.experiments.scenarios import ScenarioDraw, scenario
-from uavcine.governing.batch import Governed, GovernorInputs, govern, governor_inputs
-from uavcine.governing.policies import POLICIES, Smoothness, crop_factor
-from uavcine.loop.config import ClosedLoopResult, SimulationConfig
-from uavcine.loop.judging import judge_state
-from uavcine.loop.loop_state import estimate_loop
-from uavcine.loop.params import TOOL_DEFAULTS
-from uavcine.loop.protocol import protocol_motion
-from uavcine.loop.simulation import simulate
-from uavcine.model.motions import Motion, MotionType
-from uavcine.model.shots import ShotType
+from uavcine.experiments.governor_eval import pool, t_interval
+from uavcine.experiments.governor_runs import Scores, per_seed_scores
+from uavcine.governing.policies import POLICIES
 from uavcine.report import palette
 from uavcine.report.kit import png_bytes
 from uavcine.util.io import atomic_path
-from uavcine.util.validation import FloatArray
 
-__all__ = [
-    "GOVERNOR_ESTIMATOR",
-    "GovernedClip",
-    "Scores",
-    "governed_clip",
-    "governed_loop",
-    "governor_json",
-    "pareto_fig",
-    "pareto_figure",
-    "pareto_png",
-    "run_cell",
-    "run_scenarios",
-    "scenario_json",
-    "scenario_table",
-    "seed_json",
-    "seed_rows",
-    "seed_table",
-]
-
-#: The estimator whose Gaussian gives the governor's P(failure) under the paper's readings
-#: (which have none of their own): the tools' (:data:`uavcine.loop.params.TOOL_DEFAULTS`).
-GOVERNOR_ESTIMATOR: str = TOOL_DEFAULTS["q_estimator"]
-
-#: ``{policy: {(shot, motion): score}}``.
-Scores = dict[str, dict[tuple[ShotType, MotionType], GovernorScore]]
-
-
-def run_cell(
-    true: FloatArray,
-    measured: FloatArray,
-    uav_error: FloatArray,
-    motion: Motion,
-    shot: ShotType,
-    sim: SimulationConfig,
-    *,
-    sigma: float,
-    sigma_t: FloatArray | None,
-    policies: Sequence[str],
-    smoothness: Smoothness = Smoothness(),
-) -> dict[str, GovernorScore]:
-    """One closed loop (the requested shot's), every policy scored on it.
-
-    With ``sim.q_estimator`` an estimator (kf-cv, polyfit-N, ...) the loop is that estimator's
-    (its q in Eq 1, the paper's placement) and its Gaussian gives P(failure); with the paper's
-    readings, the reading's q and the governor's default estimator's Gaussian."""
-    spec = parse_estimator(sim.q_estimator)
-    if spec is None:
-        res = simulate(true, measured, uav_error, motion, shot.coverage, sim)
-        gi = governor_inputs(
-            res, true, measured, uav_error, sim, requested=shot.coverage,
-            sigma=max(sigma, 1e-3), sigma_t=sigma_t, estimator=GOVERNOR_ESTIMATOR,
-        )  # fmt: skip
-    else:  # one estimator pass: the loop's verdicts and the governor's P(failure) share it
-        state = estimate_loop(
-            true, measured, uav_error, motion, sim, {sim.q_estimator: spec}, sigma=sigma
-        )[sim.q_estimator]
-        gi = governor_inputs(
-            judge_state(state, shot.coverage).result(), true, measured, uav_error, sim,
-            requested=shot.coverage, sigma=max(sigma, 1e-3), sigma_t=sigma_t, state=state,
-        )  # fmt: skip
-    crop = crop_factor(sim.camera)
-    out = {}
-    for p in policies:
-        g = govern(gi, p, smoothness=smoothness)
-        out[p] = score(
-            g.failure, g.shot, g.coverage, g.focal, requested_shot=shot.rank,
-            requested_coverage=shot.coverage, fps=sim.fps, crop=crop,
-        )  # fmt: skip
-    return out
-
-
-def _block(scores: Mapping[tuple[ShotType, MotionType], GovernorScore]) -> dict[str, object]:
-    shots = list(dict.fromkeys(s for s, _ in scores))
-    motions = list(dict.fromkeys(m for _, m in scores))
-    return {
-        "by_shot": {
-            s.value: pool(scores[(s, m)] for m in motions if (s, m) in scores).as_dict()
-            for s in shots
-        },
-        "by_motion": {
-            m.value: pool(scores[(s, m)] for s in shots if (s, m) in scores).as_dict()
-            for m in motions
-        },
-        "all": pool(scores.values()).as_dict(),
-    }
-
-
-def governor_json(config: EvaluationConfig, policy: str) -> dict[str, object]:
-    """``{"governor": ...}`` for ``uavcine evaluate --governor POLICY``: the policy on the
-    evaluation's clips and noise, every motion x shot cell, beside the fixed shot."""
-    if policy not in POLICIES:
-        raise ValueError(f"unknown policy {policy!r} (expected one of: {', '.join(POLICIES)})")
-    clips = config.clips()
-    true = np.stack([c.position for c in clips])
-    z_target, z_uav, lag = config.noise(clips)
-    sigma = config.noise_sigma
-    measured, uav = true + lag + sigma * z_target, sigma * z_uav
-    names = list(dict.fromkeys(["fixed", policy]))
-    cells: Scores = {p: {} for p in names}
-    for m in config.motions:
-        motion = protocol_motion(m, config.duration_s)
-        for s in config.shots:
-            out = run_cell(
-                true, measured, uav, motion, s, config.sim, sigma=sigma, sigma_t=None,
-                policies=names,
-            )  # fmt: skip
-            for p in names:
-                cells[p][(s, m)] = out[p]
-    block = {"policy": policy, **_block(cells[policy]), "fixed": _block(cells["fixed"])}
-    return {"governor": block}
-
-
-def run_scenarios(
-    names: Sequence[str],
-    *,
-    motions: Sequence[MotionType],
-    shots: Sequence[ShotType],
-    synthetic: int,
-    duration_s: float,
-    seed: int,
-    sim: SimulationConfig,
-    policies: Sequence[str] = POLICIES,
-    smoothness: Smoothness = Smoothness(),
-    progress: Callable[[str, int, int], None] | None = None,
-) -> dict[str, Scores]:
-    """Every policy on every named scenario (:mod:`uavcine.experiments.scenarios`);
-    ``progress(what, done, total)`` is called before each closed loop (one per scenario,
-    motion and shot)."""
-    out: dict[str, Scores] = {}
-    total = len(names) * len(motions) * len(shots)
-    done = 0
-    for name in names:
-        sc = scenario(name)
-        d = sc.draw(synthetic=synthetic, duration_s=duration_s, fps=sim.fps, seed=seed)
-        cells: Scores = {p: {} for p in policies}
-        for m in motions:
-            motion = sc.motion(m, duration_s)
-            for s in shots:
-                if progress is not None:
-                    progress(f"{name}, {m.value}, {s.value}", done, total)
-                done += 1
-                res = run_cell(
-                    d.true, d.measured, d.uav_error, motion, s, sim, sigma=sc.sigma,
-                    sigma_t=d.sigma_t, policies=policies, smoothness=smoothness,
-                )  # fmt: skip
-                for p in policies:
-                    cells[p][(s, m)] = res[p]
-        out[name] = cells
-    return out
-
-
-def scenario_json(results: Mapping[str, Scores]) -> dict[str, object]:
-    """``{scenario: {policy: block}}``, JSON-ready."""
-    return {n: {p: _block(c) for p, c in r.items()} for n, r in results.items()}
+__all__ = ["pareto_fig", "pareto_figure", "pareto_png", "scenario_table", "seed_table"]
 
 
 def scenario_table(results: Mapping[str, Scores]) -> str:
@@ -213,48 +43,6 @@ def scenario_table(results: Mapping[str, Scores]) -> str:
     return "\n".join(lines)
 
 
-def _per_seed(
-    per_seed: Sequence[Mapping[str, Scores]],
-) -> dict[str, dict[str, dict[str, list[float]]]]:
-    """``{scenario: {policy: {score: [one value per seed]}}}``: loss, loss / fixed, fidelity,
-    switches per minute, each pooled over the seed's cells."""
-    out: dict[str, dict[str, dict[str, list[float]]]] = {}
-    for results in per_seed:
-        for name, scores in results.items():
-            base = pool(scores["fixed"].values()).loss_rate if "fixed" in scores else math.nan
-            for p, cells in scores.items():
-                s = pool(cells.values())
-                row = out.setdefault(name, {}).setdefault(p, {})
-                row.setdefault("loss_rate", []).append(s.loss_rate)
-                row.setdefault("loss_share", []).append(
-                    s.loss_rate / base if base > 0 else math.nan
-                )
-                row.setdefault("fidelity", []).append(s.fidelity)
-                row.setdefault("switches_per_min", []).append(s.switches_per_min)
-    return out
-
-
-def seed_json(per_seed: Sequence[Mapping[str, Scores]], seeds: Sequence[int]) -> dict[str, object]:
-    """The scores over seeds, JSON-ready: per scenario and policy, each score's mean, 95 %
-    t-interval over the seeds (:func:`uavcine.experiments.governor_eval.t_interval`) and the
-    values per seed."""
-    rows = _per_seed(per_seed)
-    return {
-        "seeds": list(seeds),
-        "interval": "95 % Student-t over seeds",
-        "scenarios": {
-            n: {
-                p: {
-                    k: {**t_interval(v).as_dict(), "per_seed": [round(x, 6) for x in v]}
-                    for k, v in r.items()
-                }
-                for p, r in by_policy.items()
-            }
-            for n, by_policy in rows.items()
-        },
-    }
-
-
 def seed_table(per_seed: Sequence[Mapping[str, Scores]]) -> str:
     """Markdown: per scenario and policy, the loss, loss / fixed, fidelity and switches per
     minute as mean [95 % t-interval over seeds]."""
@@ -262,7 +50,7 @@ def seed_table(per_seed: Sequence[Mapping[str, Scores]]) -> str:
         "| scenario | policy | loss | loss / fixed | fidelity | switches/min |",
         "|---|---|---|---|---|---|",
     ]
-    for name, by_policy in _per_seed(per_seed).items():
+    for name, by_policy in per_seed_scores(per_seed).items():
         for p, r in by_policy.items():
             cells = [
                 t_interval(r[k]).text(2 if k in ("loss_share", "switches_per_min") else 3)
@@ -270,20 +58,6 @@ def seed_table(per_seed: Sequence[Mapping[str, Scores]]) -> str:
             ]
             lines.append(f"| {name} | {p} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
-
-
-def seed_rows(
-    per_seed: Sequence[Mapping[str, Mapping[str, float]]], keys: Sequence[str]
-) -> dict[str, dict[str, dict[str, object]]]:
-    """``{policy: {key: mean, ci95, per_seed}}`` of rows ``{policy: {key: value}}``, one
-    mapping per seed (``--tracker-truth``'s rows)."""
-    out: dict[str, dict[str, dict[str, object]]] = {}
-    for p in per_seed[0]:
-        out[p] = {}
-        for k in keys:
-            v = [float(rows[p][k]) for rows in per_seed]
-            out[p][k] = {**t_interval(v).as_dict(), "per_seed": [round(x, 6) for x in v]}
-    return out
 
 
 def _spread(y: Sequence[float], gap: float, lo: float = 0.03, hi: float = 0.97) -> list[float]:
@@ -364,61 +138,3 @@ def pareto_fig(results: Mapping[str, Scores]) -> Figure:
         title_fontsize=8,
     )
     return fig
-
-
-@dataclass(frozen=True, slots=True)
-class GovernedClip:
-    """One clip of a scenario, its closed loop at the requested shot, the candidates and the
-    ``fixed`` and governed choices (``governed[policy]``, each (1, M))."""
-
-    scenario: str
-    policy: str
-    draw: ScenarioDraw
-    result: ClosedLoopResult
-    inputs: GovernorInputs
-    governed: dict[str, Governed]
-
-
-def governed_clip(
-    name: str,
-    motion_type: MotionType,
-    shot: ShotType,
-    sim: SimulationConfig,
-    policy: str,
-    *,
-    duration_s: float,
-    seed: int,
-    smoothness: Smoothness = Smoothness(),
-    synthetic: int = 1,
-    others: Sequence[str] = (),
-) -> GovernedClip:
-    """The first ``synthetic`` riders of scenario ``name`` (seed ``seed``) under ``policy``
-    (and ``fixed`` and ``others``: ``governed`` has each)."""
-    for p in (policy, *others):
-        if p not in POLICIES:
-            raise ValueError(f"unknown policy {p!r} (expected one of: {', '.join(POLICIES)})")
-    sc = scenario(name)
-    d = sc.draw(synthetic=synthetic, duration_s=duration_s, fps=sim.fps, seed=seed)
-    motion = sc.motion(motion_type, duration_s)
-    res = simulate(d.true, d.measured, d.uav_error, motion, shot.coverage, sim)
-    gi = governor_inputs(
-        res, d.true, d.measured, d.uav_error, sim, requested=shot.coverage,
-        sigma=max(sc.sigma, 1e-3), sigma_t=d.sigma_t,
-    )  # fmt: skip
-    names = dict.fromkeys(["fixed", policy, *others])
-    governed = {p: govern(gi, p, smoothness=smoothness) for p in names}
-    return GovernedClip(name, policy, d, res, gi, governed)
-
-
-def governed_loop(clip: GovernedClip, policy: str) -> ClosedLoopResult:
-    """The closed loop with ``policy``'s focal lengths (the camera poses do not depend on the
-    shot) and the radius at them: what the drone would shoot, for the renderer and a tracker."""
-    g = clip.governed[policy]
-    reach = clip.inputs.reach(g.focal, g.coverage)
-    return replace(
-        clip.result,
-        focal_length=g.focal,
-        r_max_px=reach,
-        zoom_clamped=np.zeros(g.focal.shape, dtype=bool),
-        failure=g.failure,
-    )

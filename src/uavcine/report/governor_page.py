@@ -18,8 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from uavcine.experiments.governor_eval import pool
+from uavcine.experiments.governor_runs import Scores
 from uavcine.report.governed import worse_sentence
-from uavcine.report.governor import Scores, pareto_png
+from uavcine.report.governor import pareto_png
 from uavcine.report.kit import VIEWPORT, esc, figure, page, relative_link, table, write_files
 
 __all__ = [

@@ -1,12 +1,11 @@
 """The shot governor on rendered views: fixed beside governed with a real tracker's box (the
 video), and the policies judged by a real tracker (the tracker ground truth).
 
-Both render the closed loop with each policy's focal lengths (:func:`uavcine.report.governor.
-governed_loop`: the camera poses do not depend on the shot) and run an OpenCV tracker on the
-views (:func:`uavcine.experiments.tracker_cell.track_cell`), in the sphere or the 3D ``scene``
-(:func:`uavcine.vision.scenes.make_renderer`; docs/scenes.md). Needs the ``vision`` extra, and
-the ``render`` extra for the 3D scene.
-"""
+Both render the closed loop with each policy's focal lengths
+(:func:`uavcine.experiments.governor_runs.governed_loop`: the camera poses do not depend on the
+shot) and run an OpenCV tracker on the views (:func:`uavcine.experiments.tracker_cell.track_cell`),
+in the sphere or the 3D ``scene`` (:func:`uavcine.vision.scenes.make_renderer`; docs/scenes.md).
+Needs the ``vision`` extra, and the ``render`` extra for the 3D scene."""
 
 from __future__ import annotations
 
@@ -16,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from uavcine.experiments.governor_eval import score
+from uavcine.experiments.governor_runs import GovernedClip, governed_loop
 from uavcine.experiments.tracker_cell import render_clip, track_cell
 from uavcine.governing.policies import crop_factor
 from uavcine.model.shots import ShotType
-from uavcine.report.governor import GovernedClip, governed_loop
 from uavcine.report.video import annotate_frame, check_video_path, write_video
 from uavcine.vision.scenes import make_renderer
 

@@ -6,7 +6,7 @@ frames. Plans of 10^3 and 10^4 such shots on the synthetic cyclist (chase, orbit
 tracking in turn, one every 0.1 s) are written here, then what the command runs is timed in
 process: the plan read and validated (:func:`uavcine.preflight.plans.load_plan`), the check
 (:func:`uavcine.preflight.plan_check.check_plan`), the timeline and summary written
-(:func:`uavcine.preflight.plan_check.write_check`) and the terminal summary
+(:func:`uavcine.preflight.plan_output.write_check`) and the terminal summary
 (:func:`uavcine.cli.plans.print_check`, to a null console): wall time per phase and the
 process's CPU time (the machine is shared: CPU time moves less with the other load).
 ``--report`` also times the pictures and the page
@@ -38,7 +38,8 @@ from rich.console import Console
 
 from benchkit import cpu_model, machine
 from uavcine.cli.plans import print_check
-from uavcine.preflight.plan_check import check_plan, write_check
+from uavcine.preflight.plan_check import check_plan
+from uavcine.preflight.plan_output import write_check
 from uavcine.preflight.plans import load_plan
 from uavcine.report.plan import write_plan_report
 from uavcine.util.io import write_json

@@ -88,7 +88,7 @@ FRONT_ENDS = (
     "cli/evaluate.py",
     "cli/govern.py",
     "preflight/plans.py",
-    "postflight/replay.py",
+    "postflight/replay_options.py",
     "experiments/sweep_cell.py",
     "experiments/reliability.py",
 )

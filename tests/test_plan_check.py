@@ -25,14 +25,9 @@ from uavcine.model.feasibility import AdaptiveRMax, FixedRMax
 from uavcine.model.motions import Motion
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
 from uavcine.preflight.fixes import DEFAULT_MIN_DISTANCE_M, SCALE_RANGE, ShotContext, suggest_fix
-from uavcine.preflight.plan_check import (
-    TIMELINE_COLUMNS,
-    PlanCheck,
-    check_plan,
-    run_check_plan,
-    write_check,
-    write_timeline,
-)
+from uavcine.preflight.plan_check import check_plan
+from uavcine.preflight.plan_output import run_check_plan, write_check, write_timeline
+from uavcine.preflight.plan_result import TIMELINE_COLUMNS, PlanCheck
 from uavcine.preflight.plans import PlanError, load_plan, parse_plan
 from uavcine.report.plan import fold_fixes, write_plan_report
 
@@ -522,7 +517,15 @@ def test_through_the_main_entry_point(tmp_path: Path, capsys: pytest.CaptureFixt
 
 @pytest.mark.parametrize(
     "module",
-    ["preflight.plans", "preflight.plan_check", "report.plan", "onboard.monitor", "cli.plans"],
+    [
+        "preflight.plans",
+        "preflight.plan_check",
+        "preflight.plan_result",
+        "preflight.plan_output",
+        "report.plan",
+        "onboard.monitor",
+        "cli.plans",
+    ],
 )
 def test_module_all_names_exist(module: str) -> None:
     import importlib

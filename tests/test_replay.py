@@ -634,7 +634,7 @@ def test_cli_rule_options_and_their_bad_input(
 
 def test_clip_groups_do_not_change_the_result(monkeypatch: pytest.MonkeyPatch) -> None:
     # The closed loop runs the shot types' clips in groups (memory): any grouping, same numbers.
-    import uavcine.postflight.replay as replay_module
+    import uavcine.postflight.replay_judge as replay_module
 
     p = _weaving_clip()
     drone = p + np.array([0.0, -25.0, 8.0])

@@ -24,10 +24,12 @@ from clirun import run_cli
 from uavcine.cli.plans import print_check
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
 from uavcine.experiments.governor_eval import GovernorScore
+from uavcine.model.feasibility import judge
 from uavcine.model.motions import MotionType
-from uavcine.model.shots import SHOT_TYPES, ShotType
-from uavcine.preflight.fixes import fix_note
-from uavcine.preflight.plan_check import PlanCheck, check_plan, write_check
+from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
+from uavcine.preflight.fixes import fix_note, planned_fmax
+from uavcine.preflight.plan_check import PlanCheck, check_plan
+from uavcine.preflight.plan_output import write_check
 from uavcine.preflight.plans import load_plan
 from uavcine.report import evaluation as evaluation_page
 from uavcine.report import evaluation_figures as figures
@@ -37,7 +39,10 @@ from uavcine.report.governor import pareto_fig
 from uavcine.report.governor_page import scenario_verdicts
 from uavcine.report.kit import esc, palette_png, relative_link
 from uavcine.report.plan import (
+    BOTH_LIMITS,
+    LENS_RANGE,
     OK,
+    TRACKER_LIMIT,
     map_figure,
     shot_fixes,
     timeline_figure,
@@ -103,6 +108,29 @@ def test_type_reasons_agree_with_the_check_frame_by_frame(ride: PlanCheck) -> No
     for k, st in enumerate(SHOT_TYPES):
         np.testing.assert_array_equal(reasons[:, k] == OK, ride.timeline[f"ok_{st.value}"])
     assert {1, 2} <= set(np.unique(reasons).tolist())  # tracker- and lens-limited cells
+
+
+def test_type_reasons_are_the_verdicts_judged_again_from_the_timeline(ride: PlanCheck) -> None:
+    # The check carries each type's reason; judging every type again from the timeline's x, q
+    # and boxes (what the report did before) must give the same reason at every frame.
+    tl, est = ride.timeline, ride.plan.estimator
+    config = ride.plan.simulation_config()
+    cam = config.camera
+    x = np.stack([tl["x1_m"], tl["x2_m"], tl["x3_m"]], axis=-1).astype(float)
+    q = np.stack([tl["q1_mps"], tl["q2_mps"], tl["q3_mps"]], axis=-1).astype(float)
+    box = np.stack([tl["box_u_px"], tl["box_v_px"]], axis=-1).astype(float)
+    dist = np.asarray(tl["distance_m"], dtype=float)
+    reasons = type_reasons(ride)
+    for k, st in enumerate(SHOT_TYPES):
+        f_s = focal_length_for_coverage(
+            st.coverage, dist, ride.plan.target.radius, camera=cam, exact=est.exact_focal
+        )
+        kw = {"rule": est.rule, "box": box}
+        f_max, _ = planned_fmax(x, q, st.coverage, cam, config.r_max, est.fps, **kw)
+        tracker_ok, zoom_ok = judge(f_s, f_max, cam.focal_min, cam.focal_max)
+        verdicts = [tracker_ok & zoom_ok, zoom_ok, tracker_ok]
+        again = np.select(verdicts, [OK, TRACKER_LIMIT, LENS_RANGE], BOTH_LIMITS)
+        np.testing.assert_array_equal(reasons[:, k], again)
 
 
 def test_timeline_marks_the_limit_that_decided_each_infeasible_frame(ride: PlanCheck) -> None:

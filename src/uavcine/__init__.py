@@ -78,9 +78,9 @@ _LAZY = {
     "PlanError": "uavcine.preflight.plans",
     "load_plan": "uavcine.preflight.plans",
     "plan_schema": "uavcine.preflight.plans",
-    "PlanCheck": "uavcine.preflight.plan_check",
+    "PlanCheck": "uavcine.preflight.plan_result",
     "check_plan": "uavcine.preflight.plan_check",
-    "run_check_plan": "uavcine.preflight.plan_check",
+    "run_check_plan": "uavcine.preflight.plan_output",
     "ShotGovernor": "uavcine.onboard.governor",
     "GovernedShot": "uavcine.onboard.governor",
     "tool_config": "uavcine.onboard.governor",
@@ -100,7 +100,9 @@ if TYPE_CHECKING:
     from uavcine.model.tracker_models import TrackerModel, tracker_model
     from uavcine.onboard.governor import GovernedShot, ShotGovernor, tool_config
     from uavcine.onboard.monitor import Decision, FeasibilityMonitor
-    from uavcine.preflight.plan_check import PlanCheck, check_plan, run_check_plan
+    from uavcine.preflight.plan_check import check_plan
+    from uavcine.preflight.plan_output import run_check_plan
+    from uavcine.preflight.plan_result import PlanCheck
     from uavcine.preflight.plans import Plan, PlanError, load_plan, plan_schema
     from uavcine.sources.geodesy import EnuFrame
     from uavcine.sources.srt import DJI_CAMERAS, DjiCamera, dji_camera

@@ -31,8 +31,10 @@ from uavcine.cli.common import (
 )
 from uavcine.model.shots import MAX_DISTANCE_M
 from uavcine.preflight.fixes import DEFAULT_MIN_DISTANCE_M
-from uavcine.preflight.plan_check import DEFAULT_MERGE_GAP_S, PlanCheck, check_plan, write_check
+from uavcine.preflight.plan_check import DEFAULT_MERGE_GAP_S, check_plan
 from uavcine.preflight.plan_govern import check_policy
+from uavcine.preflight.plan_output import write_check
+from uavcine.preflight.plan_result import PlanCheck
 from uavcine.preflight.plans import check_merge_gap, load_plan, plan_schema, with_estimator
 from uavcine.report.governed import governed_lines
 from uavcine.report.plan import write_plan_report

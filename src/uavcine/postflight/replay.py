@@ -25,7 +25,8 @@ was used exceeded what the tracker tolerates.
    every shot type zoomed to its f_s and for the focal length the log recorded; the feasible
    types and the tightest; where a zoom is recorded, whether it was over f_max
    (:func:`uavcine.model.feasibility.judge`): the tracker would likely have lost the subject;
-4. labels the motion each stretch resembles (:func:`motion_labels`).
+4. labels the motion each stretch resembles
+   (:func:`uavcine.postflight.replay_motion.motion_labels`).
 
 The smoothed subject track stands for the truth (``oracle`` = ``lookahead`` here): a real flight
 has no other.
@@ -34,32 +35,12 @@ has no other.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, replace
-from typing import cast
+from dataclasses import dataclass
 
 import numpy as np
 
-from uavcine.estimation.estimators import ESTIMATORS
-from uavcine.estimation.names import parse_estimator
-from uavcine.estimation.online import PAPER_READINGS
-from uavcine.estimation.readings import paper_prediction
-from uavcine.loop.config import SimulationConfig
-from uavcine.loop.dynamics import TELEPORT
-from uavcine.loop.judging import judge_state
-from uavcine.loop.loop_state import estimate_loop
-from uavcine.loop.params import TOOL_DEFAULTS, check, default
-from uavcine.loop.placement import headings, pitched_to, tcs_from_wcs_yaw
-from uavcine.model.camera import DEFAULT_FPS, ZENMUSE_Z30, Camera
-from uavcine.model.feasibility import RMaxPolicy, judge, radius_model, tightest_shot
-from uavcine.model.motions import Motion
-from uavcine.model.shots import (
-    SHOT_TYPES,
-    ShotType,
-    coverage_for_focal_length,
-    focal_length_for_coverage,
-)
-from uavcine.postflight.replay_altitude import GNSS_ALTITUDE, SubjectAltitude, common_frame
+from uavcine.model.shots import ShotType
+from uavcine.postflight.replay_altitude import common_frame
 from uavcine.postflight.replay_checks import check_distance, plausibility
 from uavcine.postflight.replay_grid import (
     MIN_STRETCH_FRAMES,
@@ -67,20 +48,20 @@ from uavcine.postflight.replay_grid import (
     segment_stretches,
     split_at_gaps,
 )
-from uavcine.postflight.replay_motion import motion_labels
-from uavcine.postflight.replay_pointing import pitch_at, pointing_columns
-from uavcine.postflight.replay_uncertainty import (
-    Receivers,
-    distance_halfwidth,
-    receivers,
-    sure_verdicts,
+from uavcine.postflight.replay_judge import judge_stretch
+from uavcine.postflight.replay_options import (
+    MAX_OFFSET_S,
+    SUBJECT_CLOCKS,
+    ReplayOptions,
+    shot_list,
 )
-from uavcine.postflight.replay_why import f_max_with_zoom, why_not
+from uavcine.postflight.replay_pointing import pitch_at, pointing_columns
 from uavcine.sources.flight import Fixes, FlightError, FlightLog, near_flight
-from uavcine.sources.tracks import DEFAULT_MAX_GAP_S, DEFAULT_SMOOTHING_S, MIN_FIXES
-from uavcine.util.validation import FloatArray, finite_float, positive_float
+from uavcine.sources.tracks import MIN_FIXES
+from uavcine.util.validation import FloatArray
 
 __all__ = [
+    "MAX_OFFSET_S",
     "SUBJECT_CLOCKS",
     "Replay",
     "ReplayOptions",
@@ -89,129 +70,6 @@ __all__ = [
     "shot_list",
     "split_at_gaps",
 ]
-
-#: What a subject's times can be (:func:`replay`).
-SUBJECT_CLOCKS = ("log", "utc", "own")
-
-#: Coverage-frames per judgement of :func:`judge_stretch` (~13 MB per 18 000): the peak
-#: memory of a long stretch grows with its length, not with its length times the shot types.
-CLIP_FRAMES = 40_000
-
-#: Closest camera distance judged, in subject radii (the exact silhouette needs |x| > R_t).
-_CLOSE = 1.01
-
-
-#: The largest ``offset_s`` [s] (317 years: any two clocks; 1e308 rounds all times to one).
-MAX_OFFSET_S = 1e10
-
-
-@dataclass(frozen=True, slots=True)
-class ReplayOptions:
-    """How to replay (see :func:`replay`).
-
-    Attributes
-    ----------
-    fps : float
-        Video frame rate F [Hz].
-    offset_s : float
-        Added to the subject's times [s] (positive: the subject's clock runs behind the log's).
-    camera : Camera
-        Resolution, pixel size and zoom range of the drone's camera.
-    shots : tuple of ShotType
-        Shot types judged, widest first.
-    q_estimator : str
-        The estimator of the subject's next position: the paper's readings ``causal``,
-        ``lookahead``, ``oracle`` (= ``lookahead`` here: the smoothed track is the truth) or
-        ``kf-cv``, ``kf-ca``, ``polyfit-N`` (default :data:`~uavcine.loop.params.TOOL_DEFAULTS`).
-    rule : str
-        ``paper`` or ``tracker`` (:data:`uavcine.model.feasibility.RULES`; default the tools').
-    tracker : str
-        Radius model (:func:`uavcine.model.feasibility.radius_model`): ``paper`` (w k r) or a
-        tracker's calibrated reach (default the tools', ``kcf``).
-    r_max : RMaxPolicy, optional
-        A radius model overriding ``tracker`` (e.g. a ``FixedRMax``).
-    sigma : float
-        Per-axis sigma of the subject's fixes the estimator assumes [m] (its P(failure)).
-    uav_sigma : float, optional
-        Per-axis sigma of the drone's own fix [m] (default ``sigma``); counted by the tracker
-        rule's P(failure) only (:func:`uavcine.loop.estimator_loop.simulate_estimators`).
-    max_gap_s : float
-        Longest time between fixes of one body inside a stretch [s].
-    smoothing_s : float
-        Smoothing period of the resampling spline [s].
-    target_radius : float
-        Subject sphere radius R_t [m].
-    min_heading_speed : float
-        Below this subject speed [m/s] the TCS heading holds its last value.
-    heading_window_s : float
-        Baseline of the course estimate that orients the TCS [s] (the closed loop's).
-    subject_altitude : SubjectAltitude
-        Which altitude the subject had (``--subject-altitude``; default its GNSS, converted to
-        the drone's reference).
-    drone_receiver, subject_receiver : str, optional
-        The receivers' error models (:data:`uavcine.sources.sensors.RECEIVERS`, e.g. ``px4-fit``
-        and ``phone``), both or neither: their frame-to-frame change enters P(failure), their
-        stationary error the distance's 95 % interval and which verdicts are sure
-        (:mod:`uavcine.postflight.replay_uncertainty`). Without them the fixes are taken as exact.
-    """
-
-    fps: float = DEFAULT_FPS
-    offset_s: float = 0.0
-    camera: Camera = ZENMUSE_Z30
-    shots: tuple[ShotType, ...] = SHOT_TYPES
-    q_estimator: str = TOOL_DEFAULTS["q_estimator"]
-    rule: str = TOOL_DEFAULTS["rule"]
-    tracker: str = TOOL_DEFAULTS["tracker"]
-    r_max: RMaxPolicy | None = None
-    sigma: float = default("noise_sigma")
-    uav_sigma: float | None = None
-    max_gap_s: float = DEFAULT_MAX_GAP_S
-    smoothing_s: float = DEFAULT_SMOOTHING_S
-    target_radius: float = default("target_radius")
-    min_heading_speed: float = default("min_heading_speed")
-    heading_window_s: float = default("heading_window_s")
-    subject_altitude: SubjectAltitude = GNSS_ALTITUDE
-    drone_receiver: str | None = None
-    subject_receiver: str | None = None
-
-    def __post_init__(self) -> None:
-        positive_float(self.fps, "fps")
-        finite_float(self.offset_s, "offset")
-        positive_float(self.max_gap_s, "max_gap")
-        positive_float(self.target_radius, "target_radius")
-        if self.smoothing_s < 0 or not math.isfinite(self.smoothing_s):
-            raise ValueError(f"'smoothing' must be a finite number >= 0 [s]: {self.smoothing_s}")
-        for name in ("q_estimator", "rule", "tracker"):
-            object.__setattr__(self, name, check(name, getattr(self, name)))
-        check("noise_sigma", self.sigma, where="sigma")
-        if self.uav_sigma is not None:
-            check("noise_sigma", self.uav_sigma, where="uav_sigma")
-        check("heading_window_s", self.heading_window_s)
-        if not self.shots:
-            raise ValueError("'shots' must name at least one shot type")
-        if (self.drone_receiver is None) != (self.subject_receiver is None):
-            raise ValueError("'drone_receiver' and 'subject_receiver' go together: give both")
-        self.receivers()  # the names are checked there
-
-    def receivers(self) -> Receivers | None:
-        """The two receivers' relative error, None without them."""
-        if self.drone_receiver is None or self.subject_receiver is None:
-            return None
-        return receivers(self.drone_receiver, self.subject_receiver, self.fps)
-
-    @property
-    def radius(self) -> RMaxPolicy:
-        """The radius model: ``r_max`` if given, else ``radius_model(tracker)``."""
-        return self.r_max if self.r_max is not None else radius_model(self.tracker)
-
-    def simulation_config(self) -> SimulationConfig:
-        """The closed loop's configuration of the replay (a teleporting camera: it is where
-        the log says the drone was)."""
-        paper = self.q_estimator in PAPER_READINGS
-        names = ("fps", "target_radius", "rule", "min_heading_speed", "heading_window_s")
-        values = {n: getattr(self, n) for n in names} | {"dynamics": TELEPORT.name}
-        values["q_estimator"] = self.q_estimator if paper else "causal"
-        return SimulationConfig.from_params(values, camera=self.camera, r_max=self.radius)
 
 
 @dataclass(frozen=True, slots=True)
@@ -379,174 +237,6 @@ def _span(t: FloatArray) -> str:
     return f"{t[0]:.1f}..{t[-1]:.1f} s"
 
 
-@dataclass(frozen=True, slots=True)
-class _Recorded:
-    """The drone's recorded positions in the predicted TCS as the loop's "motion": the loop
-    places the camera at ``position(t)`` of the judged frames, i.e. where the drone was."""
-
-    x: FloatArray  # (M, 3) [m]
-
-    def position(self, t: np.ndarray) -> FloatArray:
-        if np.shape(t) != self.x.shape[:1]:
-            raise ValueError(f"the recorded motion has {len(self.x)} frames, not {np.shape(t)}")
-        return self.x
-
-
-def judge_stretch(
-    p_d: FloatArray,
-    p_s: FloatArray,
-    focal: FloatArray,
-    opt: ReplayOptions,
-    pitch: FloatArray | None = None,
-) -> dict[str, np.ndarray]:
-    """The feasibility columns of one stretch, through the closed loop's own path.
-
-    ``p_d``, ``p_s`` (N, 3) are the drone's and the subject's positions on the frame grid, in
-    one ENU frame [m]; ``focal`` (N,) the recorded focal length [m] (NaN where not recorded);
-    ``pitch`` (N,) the logged gimbal pitch [rad, up positive] (NaN or None where not logged):
-    where logged, the camera's optical axis has that elevation (in the azimuth of its aim,
-    :func:`uavcine.loop.placement.pitched_to`), so the tracker's box at t (the tracker rule's
-    a_t and its border cut) and P(failure)'s mean are the subject's image in the camera as it
-    actually pointed.
-    Decisions are t = 2 .. N-2 about the judged frames t + 1 = 3 .. N-1 (M = N - 3 rows).
-
-    The estimator runs once (:func:`uavcine.loop.loop_state.estimate_loop`): the subject's
-    track is both the truth and what the estimator sees, the camera is the drone's recorded
-    position (the loop's heading and ULM prediction, the drone in that TCS as the placement,
-    no UAV error) looking at the predicted position. That state is judged
-    (:func:`uavcine.loop.judging.judge_state`) for every shot type (the camera zoomed to its
-    f_s) and for the recorded zoom at once, one row each. So f_max comes from the rule's one
-    function (:func:`uavcine.model.feasibility.rule_f_max`), the tracker rule's box from
-    :func:`uavcine.loop.placement.with_tracker_state` (the subject's image at t, the reach cut
-    at the frame border), P(failure) from the estimator's Gaussian, as in every other tool.
-    """
-    fps, cam, radius = opt.fps, opt.camera, opt.target_radius
-    config = opt.simulation_config()
-    exact = config.exact_focal  # the loop's f_s: the exact silhouette
-    try:
-        heading = headings(p_s[None], config)[0]
-    except ValueError:  # the subject never moves: its TCS has no course (f_max does not care)
-        config = replace(config, min_heading_speed=0.0)
-        heading = headings(p_s[None], config)[0]
-    p_ulm = paper_prediction(p_s, fps).position  # (M, 3)
-    x = tcs_from_wcs_yaw(p_d[3:] - p_ulm, np.cos(heading), np.sin(heading))
-    x = np.where(np.linalg.norm(x, axis=-1, keepdims=True) > 1e-6, x, [0.0, 0.0, 1e-6])
-    # A camera inside the subject's sphere has no silhouette: judged at the sphere's edge, and
-    # nothing is feasible there.
-    inside_sphere = np.linalg.norm(x, axis=-1) <= _CLOSE * radius
-    x = np.where(
-        inside_sphere[:, None],
-        x * (_CLOSE * radius / np.linalg.norm(x, axis=-1, keepdims=True)),
-        x,
-    )
-    name = opt.q_estimator
-    spec = parse_estimator(name)
-    estimator = {name: ESTIMATORS["paper"] if spec is None else spec}
-    # One estimator pass over the track (the truth and what the estimator sees), the camera
-    # where the log says the drone was; every shot type and the recorded zoom are judged on it.
-    track = p_s[None]
-    state = estimate_loop(
-        track,
-        track,
-        np.zeros_like(track),
-        cast(Motion, _Recorded(x)),
-        config,
-        estimator,
-        sigma=opt.sigma,
-        uav_sigma=opt.uav_sigma,
-        aim="estimate",
-    )[name]
-    # The camera looks at the estimator's own prediction (the ULM point for the paper's
-    # readings): the drone in that TCS.
-    x = state.pose.x_plan
-    if pitch is not None and np.isfinite(pitch[3:]).any():
-        state = replace(state, pose=pitched_to(state.pose, pitch[3:]))
-    rx = opt.receivers()
-    if rx is not None:  # the receivers' frame-to-frame change moves the image too
-        est = state.estimate
-        state = replace(state, estimate=replace(est, variance=est.variance + rx.step_variance))
-    dist_x = np.linalg.norm(x, axis=-1)
-    m, n_shots = len(x), len(opt.shots)
-    focal = focal[3:]
-    has = np.isfinite(focal)
-    cov_used = np.where(
-        has,
-        coverage_for_focal_length(
-            np.where(has, focal, 1.0), dist_x, radius, camera=cam, exact=exact
-        ),
-        np.nan,
-    )
-    cov_shots = np.array([s.coverage for s in opt.shots])
-    rows = [np.full(m, c) for c in cov_shots]
-    if has.any():  # the recorded zoom's clip (the widest coverage where none is recorded)
-        rows.append(np.where(has, cov_used, cov_shots[0]))
-    coverage = np.stack(rows)  # (C, M): the loop broadcasts the coverage against (C, M)
-    # The judgements are independent: at most CLIP_FRAMES coverage-frames at a time.
-    per_call = max(1, CLIP_FRAMES // max(m, 1))
-    parts = [judge_state(state, coverage[k : k + per_call]) for k in range(0, len(rows), per_call)]
-    f_max_all = np.concatenate([j.f_max for j in parts])
-    p_fail_all = np.concatenate([j.p_fail for j in parts])
-    focal_all = np.concatenate([j.loop.focal for j in parts])
-    r_all = np.concatenate([j.loop.r_max for j in parts])
-    box_all = np.concatenate([j.loop.box for j in parts])
-    over_all = np.concatenate([j.predicted_failure for j in parts])
-    del parts  # the judgements' geometry: not held through the zoom question's judgement
-    q = state.q_tcs[0]
-    f_s = focal_length_for_coverage(cov_shots[:, None], dist_x, radius, camera=cam, exact=exact)
-    tracker_ok, zoom_ok = judge(f_s, f_max_all[:n_shots], cam.focal_min, cam.focal_max)
-    feasible = (tracker_ok & zoom_ok & ~inside_sphere).T  # (M, S)
-    # The second question: with a zoom that reaches f_s, would the tracker have held it?
-    f_zoom = f_max_with_zoom(state, coverage[:n_shots], f_s, f_max_all[:n_shots], per_call)
-    judged = ~inside_sphere & ~np.isnan(f_s) & ~np.isnan(f_zoom)
-    held = (f_s <= f_zoom) & (f_zoom > 0) & judged
-    why = why_not(feasible.T, held, zoom_ok, judged, f_zoom, cam)
-    half = np.zeros(m) if rx is None else distance_halfwidth(x, rx.sigma)
-    sure = sure_verdicts(
-        held, cov_shots, dist_x, half, cam, radius=radius, exact=exact,
-        closest=_CLOSE * radius,
-    )  # fmt: skip
-    tight = tightest_shot(feasible)
-    # The main columns: the recorded zoom where recorded, else the tightest feasible type
-    # (the widest when none).
-    main = np.where(has, n_shots, np.where(tight >= 0, tight, 0))
-    at = (main, np.arange(m))
-    box = box_all[at]
-    f_main = focal_all[at]
-    over = has & over_all[at]
-    names = np.array([s.value for s in opt.shots] + [""])
-    cols: dict[str, np.ndarray] = {
-        "x1_m": x[:, 0],
-        "x2_m": x[:, 1],
-        "x3_m": x[:, 2],
-        "heading_rad": heading,
-        "q1_mps": q[:, 0],
-        "q2_mps": q[:, 1],
-        "q3_mps": q[:, 2],
-        "f_max_m": f_max_all[at],
-        "r_max_px": r_all[at],
-        "tightest_shot": names[tight],
-        "focal_used_m": focal,
-        "coverage_used": cov_used,
-        "focal_m": f_main,
-        "prev_offset_per_m": np.hypot(box[:, 0], box[:, 1]) / f_main,
-        "box_u_px": box[:, 0],
-        "box_v_px": box[:, 1],
-        "p_fail": p_fail_all[at],
-        "distance_pm95_m": half,
-        "over_limit": over,
-        "motion_like": motion_labels(x, fps),
-    }
-    for k, s in enumerate(opt.shots):
-        cols[f"ok_{s.value}"] = feasible[:, k]
-        cols[f"held_{s.value}"] = held[k]
-        cols[f"why_{s.value}"] = why[k]
-        cols[f"sure_{s.value}"] = sure[k]
-        cols[f"f_s_{s.value}_m"] = f_s[k]
-        cols[f"f_max_{s.value}_m"] = f_max_all[k]
-        cols[f"p_fail_{s.value}"] = p_fail_all[k]
-    return cols
-
-
 def _judge(
     log: FlightLog,
     drone: Fixes,
@@ -588,11 +278,3 @@ def _judge(
         "subject_u_m": p_s[nxt, 2],
         **judged,
     }
-
-
-def shot_list(names: Sequence[str] | None) -> tuple[ShotType, ...]:
-    """Shot types by name (widest first), all of them for None/empty."""
-    if not names:
-        return SHOT_TYPES
-    chosen = {ShotType.parse(n) for n in names}
-    return tuple(s for s in SHOT_TYPES if s in chosen)

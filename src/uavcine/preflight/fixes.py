@@ -181,7 +181,9 @@ def judge_frames(
     box: FloatArray | None = None,
 ) -> dict[str, np.ndarray]:
     """The feasibility columns of a window's decisions, x and q (M, 3), under ``rule`` (the
-    tracker rule's box at frame t (M, 2) [px]: :func:`planned_fmax`)."""
+    tracker rule's box at frame t (M, 2) [px]: :func:`planned_fmax`): the timeline's, and
+    ``why_<type>``, each shot type's ``reason`` (ok, tracker, zoom or both), which the check
+    keeps beside the timeline (:attr:`uavcine.preflight.plan_result.PlanCheck.type_reasons`)."""
     dist = np.linalg.norm(x, axis=-1)
     # The planned coverage and the six shot types' in one call, along a leading axis (C, M): a
     # short shot's few frames made seven calls per shot the cost of a plan of 10^4 shots. Each
@@ -202,9 +204,8 @@ def judge_frames(
     t_all, z_all = judge(f_all, m_all, camera.focal_min, camera.focal_max)
     r_all = np.broadcast_to(r_all, m_all.shape)
     f_s, f_max, r_max, tracker_ok, zoom_ok = f_all[0], m_all[0], r_all[0], t_all[0], z_all[0]
-    reason = np.select(
-        [tracker_ok & zoom_ok, zoom_ok, tracker_ok], ["ok", "tracker", "zoom"], default="both"
-    )
+    # Why each row is (not) feasible, the planned coverage's and each shot type's alike.
+    reasons = np.select([t_all & z_all, z_all, t_all], ["ok", "tracker", "zoom"], default="both")
     ok = (t_all[1:] & z_all[1:]).T  # (M, 6)
     mask = (ok * (1 << np.arange(len(SHOT_TYPES)))).sum(axis=-1)
     tight = tightest_shot(ok)
@@ -224,10 +225,11 @@ def judge_frames(
         "tracker_ok": tracker_ok,
         "zoom_ok": zoom_ok,
         "feasible": tracker_ok & zoom_ok,
-        "reason": reason,
+        "reason": reasons[0],
         "feasible_mask": mask.astype(np.int64),
         **{f"ok_{s.value}": ok[:, k] for k, s in enumerate(SHOT_TYPES)},
         "tightest": names[tight],
+        **{f"why_{s.value}": reasons[k + 1] for k, s in enumerate(SHOT_TYPES)},
     }
 
 

@@ -40,20 +40,17 @@ draw rather than of the shot, and the note says so. The zoom range is different:
 linearly with distance, so the distances that bring f_s into [f_min, f_max_lens] are computed in
 closed form (inverting Eq 14 or the silhouette).
 
-Outputs (:func:`write_check`): the per-frame timeline as CSV (or Parquet when its name ends in
-``.parquet``), ``summary.json``, and with ``report=True`` the pictures of
-:mod:`uavcine.report.plan`. All are written atomically and are byte-identical between runs.
+The result, its timeline's columns and its JSON summary are :mod:`uavcine.preflight.plan_result`'s;
+the files (:func:`uavcine.preflight.plan_output.write_check`: the per-frame timeline as CSV, or
+Parquet when its name ends in ``.parquet``, ``summary.json`` and the report's pictures) are
+:mod:`uavcine.preflight.plan_output`'s, written all or none and byte-identical between runs.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, cast
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -71,23 +68,12 @@ from uavcine.preflight.fixes import (
     infeasible_intervals,
     judge_frames,
 )
-from uavcine.preflight.plan_govern import (
-    GOVERN_COLUMNS,
-    check_policy,
-    govern_shot,
-    governed_summary,
-)
-from uavcine.preflight.plan_json import ShotCheck, num, shot_json
+from uavcine.preflight.plan_govern import GOVERN_COLUMNS, check_policy, govern_shot
+from uavcine.preflight.plan_json import ShotCheck
+from uavcine.preflight.plan_result import TIMELINE_COLUMNS, PlanCheck
 from uavcine.preflight.plan_target import PlanTarget, load_target
-from uavcine.preflight.plans import WARMUP_FRAMES, Plan, ShotSpec, check_merge_gap, load_plan
+from uavcine.preflight.plans import WARMUP_FRAMES, Plan, ShotSpec, check_merge_gap
 from uavcine.sources.sensors import GaussMarkovGNSS, measure
-from uavcine.util.io import (
-    atomic_path,
-    deferred_renames,
-    immediate_renames,
-    write_json,
-    write_table,
-)
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -98,142 +84,11 @@ __all__ = [
     "PlanCheck",
     "ShotCheck",
     "check_plan",
-    "run_check_plan",
-    "write_check",
-    "write_timeline",
 ]
 
 #: Infeasible runs at most this far apart [s] are reported as one interval (noise makes a
 #: marginal shot flicker frame by frame; a director wants the stretch, not every frame).
 DEFAULT_MERGE_GAP_S = 0.5
-
-#: Columns of the per-frame timeline, in file order, with their meaning.
-TIMELINE_COLUMNS: dict[str, str] = {
-    "frame": "plan frame k; the judged frame is at t = k / fps",
-    "t_s": "plan time of the judged frame [s]",
-    "shot_index": "index of the planned shot",
-    "shot": "name of the planned shot",
-    "motion": "its motion type",
-    "shot_type": "its shot type (the type of its coverage)",
-    "coverage": "its coverage c_s",
-    "distance_m": "planned camera-to-target distance |x| [m]",
-    "x1_m": "planned UAV position in the predicted TCS, i [m]",
-    "x2_m": "... j [m]",
-    "x3_m": "... k [m]",
-    "heading_rad": "heading of the predicted TCS [rad]",
-    "q1_mps": "estimated velocity deviation q_t in TCS axes, i [m/s]",
-    "q2_mps": "... j [m/s]",
-    "q3_mps": "... k [m/s]",
-    "f_s_m": "focal length of the planned coverage [m] (not clamped to the lens)",
-    "f_max_m": "Eq (1) for the planned coverage's R_max [m] (inf: no image motion)",
-    "margin": "f_max / f_s - 1",
-    "r_max_px": "search radius R_max of the planned coverage [px]",
-    "tracker_ok": "f_s <= f_max (Eq 6)",
-    "zoom_ok": "f_min <= f_s <= f_max of the lens",
-    "feasible": "tracker_ok and zoom_ok",
-    "reason": "ok, tracker, zoom or both",
-    "feasible_mask": "bit k set when SHOT_TYPES[k] (ELS=bit 0 ... CU=bit 5) is feasible",
-    **{
-        f"ok_{s.value}": f"{s.value} (nominal coverage {s.coverage}) is feasible"
-        for s in SHOT_TYPES
-    },
-    "tightest": "tightest feasible shot type, empty when none",
-    "uav_e_m": "commanded UAV position (its setpoint for the frame), WCS east [m]",
-    "uav_n_m": "... north [m]",
-    "uav_u_m": "... up [m]",
-    "target_e_m": "true target position, WCS east [m]",
-    "target_n_m": "... north [m]",
-    "target_u_m": "... up [m]",
-    "focal_m": "the lens-clamped focal length of the planned coverage [m]",
-    "prev_offset_per_m": "tracker rule: a_t = |o_t| / f_t, frame t's box offset per metre of "
-    "focal length [px/m] (0 with the paper's rule and at a shot's first frame)",
-    "box_u_px": "tracker rule: the box at frame t (the true target's image, where the tracker "
-    "searches at t + 1 whatever the zoom), right of the principal point [px]",
-    "box_v_px": "... below it [px]",
-    "offset_px": "simulated: the true target's distance from the image centre (paper rule) or "
-    "from the box (tracker rule) [px]",
-    "p_fail": "P(tracking failure): the estimator's predicted Gaussian on the image",
-    "lost": "simulated: offset_px > R_max with the lens-clamped focal length",
-}
-
-
-@dataclass(frozen=True, slots=True)
-class PlanCheck:
-    """Result of :func:`check_plan`.
-
-    Attributes
-    ----------
-    plan : Plan
-    target_name : str
-        The trajectory's name (file, session and segment, or the synthetic cyclist).
-    timeline : dict of str to ndarray, each of shape (K,)
-        One row per judged frame (:data:`TIMELINE_COLUMNS`).
-    shots : tuple of ShotCheck
-    span_start : int
-        Plan frame of row 0 of the arrays below (negative when history before plan time 0 was
-        used).
-    target_true, target_measured, uav_errors : ndarray, shape (S, 3)
-        True and measured target positions and the UAV's fix errors over the frames the check
-        used, WCS [m] (for the map and for replaying the fixes into the on-line monitor).
-    """
-
-    plan: Plan
-    target_name: str
-    timeline: dict[str, np.ndarray]
-    shots: tuple[ShotCheck, ...]
-    span_start: int
-    target_true: FloatArray
-    target_measured: FloatArray
-    uav_errors: FloatArray
-    governor: str | None = None  # the policy of check-plan --govern
-
-    @property
-    def fps(self) -> float:
-        """Frame rate [Hz]."""
-        return self.plan.estimator.fps
-
-    @property
-    def feasible(self) -> bool:
-        """Every judged frame of every shot is feasible."""
-        return all(s.infeasible_frames == 0 for s in self.shots)
-
-    @property
-    def exit_code(self) -> int:
-        """0 when feasible throughout, 1 with infeasible intervals (2 is bad input: raised)."""
-        return 0 if self.feasible else 1
-
-    def summary(self) -> dict[str, Any]:
-        """The JSON summary (no paths, no times: byte-stable)."""
-        plan = self.plan
-        tl = self.timeline
-        return {
-            "plan": Path(plan.source).name,
-            "description": plan.description,
-            "target": {
-                "name": self.target_name,
-                "kind": "track" if plan.target.track is not None else "synthetic",
-                "start_s": plan.target.start_s,
-                "radius_m": plan.target.radius,
-            },
-            "camera": plan.camera.build().name,
-            "fps": self.fps,
-            "noise": plan.noise.model_dump(mode="json"),
-            "rule": plan.estimator.rule,
-            "tracker": plan.estimator.tracker,
-            "estimator": plan.estimator.summary_json(),
-            "feasible": self.feasible,
-            "exit_code": self.exit_code,
-            "frames": len(tl["frame"]),
-            "infeasible_frames": int(np.count_nonzero(~tl["feasible"])),
-            "lost_frames": int(np.count_nonzero(tl["lost"])),
-            "mean_p_fail": num(float(np.mean(tl["p_fail"]))) if len(tl["p_fail"]) else None,
-            "shots": [shot_json(s) for s in self.shots],
-            **(
-                {"governor": governed_summary(tl, self.governor, self.fps)}
-                if self.governor is not None
-                else {}
-            ),
-        }
 
 
 def check_plan(
@@ -428,10 +283,12 @@ def check_plan(
         )
     columns = [*TIMELINE_COLUMNS, *(GOVERN_COLUMNS if govern is not None else ())]
     timeline = {c: _concat([r[c] for r in rows], c) for c in columns}
+    why = [_concat([r[f"why_{s.value}"] for r in rows], "reason") for s in SHOT_TYPES]
     return PlanCheck(
         plan=plan,
         target_name=traj.name,
         timeline=timeline,
+        type_reasons=np.stack(why, axis=-1),
         shots=tuple(shots),
         span_start=lo - tgt.origin,
         target_true=true,
@@ -478,122 +335,3 @@ def _concat(parts: Sequence[np.ndarray], column: str) -> np.ndarray:
     kinds = {"shot": str, "motion": str, "shot_type": str, "reason": str, "tightest": str}
     kinds |= {"governed_shot": str}
     return np.zeros(0, dtype=kinds.get(column, float))
-
-
-# --- files --------------------------------------------------------------------------------------
-
-
-def write_timeline(timeline: dict[str, np.ndarray], path: str | os.PathLike[str]) -> Path:
-    """Write the per-frame timeline atomically (:func:`uavcine.util.io.write_table`): Parquet if
-    the name ends in ``.parquet``, else CSV. Returns the path."""
-    extra = [c for c in GOVERN_COLUMNS if c in timeline]
-    return write_table(timeline, [*TIMELINE_COLUMNS, *extra], path)
-
-
-def write_check(
-    check: PlanCheck,
-    out_dir: str | os.PathLike[str],
-    *,
-    timeline: str = "timeline.csv",
-    report: Callable[[PlanCheck, Path], Mapping[str, Path]] | None = None,
-) -> dict[str, Path]:
-    """Write the timeline, ``summary.json`` and the report's files into ``out_dir``, all or none.
-
-    Every file is first written into a temporary folder inside ``out_dir``; only when all of
-    them are written, and none of their names in ``out_dir`` is taken by a folder, are they
-    renamed into place. A failure leaves ``out_dir`` as it was (and removes it if it was made
-    for this).
-
-    Parameters
-    ----------
-    check : PlanCheck
-        The check to write.
-    out_dir : path
-        The output folder (created if needed).
-    timeline : str
-        File name of the timeline (``.csv`` or ``.parquet``).
-    report : callable, optional
-        ``report(check, folder) -> {key: path}`` writes the pictures into ``folder``, e.g.
-        :func:`uavcine.report.plan.write_plan_report` (the pre-flight layer does not import the
-        report layer: the caller passes it).
-
-    Returns
-    -------
-    dict of str to Path
-        ``timeline``, ``summary`` and the report's keys (``timeline_png``, ``map_png``, ``html``).
-    """
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"{out}: exists and is not a folder")
-    for key, name in (("timeline", timeline), ("summary", "summary.json")):
-        if (out / name).is_dir():  # fail before the work (the report's names are checked later)
-            raise IsADirectoryError(f"{out / name}: is a folder, so the {key} cannot be written")
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".check-", suffix=".tmp", dir=out))
-    done = False
-    try:
-        with immediate_renames():  # the staging folder's files are there at once
-            staged = {"timeline": write_timeline(check.timeline, staging / timeline)}
-            write_json(staging / "summary.json", check.summary())
-            staged["summary"] = staging / "summary.json"
-            if report:
-                staged.update(report(check, staging))
-        final = {key: out / path.name for key, path in staged.items()}
-        for key, path in final.items():
-            if path.is_dir():
-                raise IsADirectoryError(f"{path}: is a folder, so the {key} cannot be written")
-        # Each file moves beside its name and all are renamed together (with the run's other
-        # files when the caller defers the renames: uavcine.util.io.deferred_renames).
-        with deferred_renames():
-            for key, path in staged.items():
-                with atomic_path(final[key]) as tmp:
-                    os.replace(path, tmp)
-        done = True
-        return final
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-        if created and not done and not any(out.iterdir()):
-            out.rmdir()
-
-
-def run_check_plan(
-    plan_path: str | os.PathLike[str],
-    out_dir: str | os.PathLike[str] | None = None,
-    *,
-    timeline: str = "timeline.csv",
-    report: Callable[[PlanCheck, Path], Mapping[str, Path]] | None = None,
-    merge_gap_s: float = DEFAULT_MERGE_GAP_S,
-) -> int:
-    """Load, check and write a plan's check; the CLI's exit code.
-
-    Parameters
-    ----------
-    plan_path : path
-        The plan file (YAML or JSON).
-    out_dir : path, optional
-        Output folder; default ``out/<plan stem>`` under the working directory.
-    timeline : str
-        File name of the timeline in ``out_dir`` (``.csv`` or ``.parquet``).
-    report : callable, optional
-        Also write the pictures and the HTML report with it (see :func:`write_check`; pass
-        :func:`uavcine.report.plan.write_plan_report`).
-    merge_gap_s : float
-        See :func:`check_plan`; finite, in [0, :data:`uavcine.preflight.plans.MAX_PLAN_TIME_S`].
-
-    Returns
-    -------
-    int
-        0 when the plan is feasible at every judged frame, 1 when it has infeasible intervals.
-
-    Raises
-    ------
-    PlanError
-        Bad input (the CLI's exit code 2).
-    """
-    merge_gap_s = check_merge_gap(merge_gap_s)
-    plan = load_plan(plan_path)
-    check = check_plan(plan, merge_gap_s=merge_gap_s)
-    folder = Path(out_dir) if out_dir is not None else Path("out") / Path(plan_path).stem
-    write_check(check, folder, timeline=timeline, report=report)
-    return check.exit_code

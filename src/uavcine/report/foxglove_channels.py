@@ -10,7 +10,7 @@ import numpy as np
 
 from uavcine.postflight.replay import Replay
 from uavcine.postflight.replay_tracker import tracker_agreement
-from uavcine.preflight.plan_check import PlanCheck
+from uavcine.preflight.plan_result import PlanCheck
 from uavcine.report.foxglove import Channel, Overlay, clock_ns, write_mcap
 
 __all__ = ["write_check_mcap", "write_replay_mcap"]

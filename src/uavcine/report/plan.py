@@ -38,10 +38,8 @@ from mpl_toolkits.axes_grid1.anchored_artists import (  # type: ignore[import-un
     AnchoredSizeBar,
 )
 
-from uavcine.model.feasibility import judge
-from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
-from uavcine.preflight.fixes import planned_fmax
-from uavcine.preflight.plan_check import PlanCheck
+from uavcine.model.shots import SHOT_TYPES, ShotType
+from uavcine.preflight.plan_result import PlanCheck
 from uavcine.report import palette
 from uavcine.report.governed import PLAN_HEAD, plan_rows, plan_verdict
 from uavcine.report.kit import (
@@ -87,38 +85,14 @@ def _intervals(check: PlanCheck) -> list[tuple[float, float]]:
 
 def type_reasons(check: PlanCheck) -> np.ndarray:
     """Why each shot type is or is not feasible at each judged frame, (K, 6) of :data:`OK`,
-    :data:`TRACKER_LIMIT`, :data:`LENS_RANGE` or :data:`BOTH_LIMITS` (columns ELS .. CU).
-
-    The check keeps only whether each type is feasible (``ok_<type>``); the reason is judged
-    again here from the timeline's positions, velocity deviations and boxes through the
-    checker's own functions (:func:`uavcine.preflight.fixes.planned_fmax`,
-    :func:`uavcine.model.feasibility.judge`), so it agrees with ``ok_<type>`` frame by frame."""
-    tl = check.timeline
-    est = check.plan.estimator
-    config = check.plan.simulation_config()
-    cam = config.camera
-    x = np.stack([tl["x1_m"], tl["x2_m"], tl["x3_m"]], axis=-1).astype(float)
-    q = np.stack([tl["q1_mps"], tl["q2_mps"], tl["q3_mps"]], axis=-1).astype(float)
-    box = np.stack([tl["box_u_px"], tl["box_v_px"]], axis=-1).astype(float)
-    dist = np.asarray(tl["distance_m"], dtype=float)
-    out = np.zeros((len(dist), len(SHOT_TYPES)), dtype=np.int8)
-    if len(dist) == 0:
-        return out
-    radius = check.plan.target.radius
-    for k, st in enumerate(SHOT_TYPES):
-        f_s = focal_length_for_coverage(
-            st.coverage, dist, radius, camera=cam, exact=est.exact_focal
-        )
-        f_max, _ = planned_fmax(
-            x, q, st.coverage, cam, config.r_max, est.fps, rule=est.rule, box=box
-        )
-        tracker_ok, zoom_ok = judge(f_s, f_max, cam.focal_min, cam.focal_max)
-        out[:, k] = np.select(
-            [tracker_ok & zoom_ok, zoom_ok, tracker_ok],
-            [OK, TRACKER_LIMIT, LENS_RANGE],
-            BOTH_LIMITS,
-        )
-    return out
+    :data:`TRACKER_LIMIT`, :data:`LENS_RANGE` or :data:`BOTH_LIMITS` (columns ELS .. CU): the
+    check's own per-type verdicts (:attr:`~uavcine.preflight.plan_result.PlanCheck.type_reasons`,
+    judged with ``ok_<type>``), not judged again here."""
+    why = check.type_reasons
+    codes = np.select(
+        [why == "ok", why == "tracker", why == "zoom"], [OK, TRACKER_LIMIT, LENS_RANGE], BOTH_LIMITS
+    )
+    return codes.astype(np.int8)
 
 
 def timeline_figure(check: PlanCheck) -> Figure:

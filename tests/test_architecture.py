@@ -219,3 +219,40 @@ def test_the_onboard_package_works_without_scipy() -> None:
     assert out.returncode == 0, out.stderr[-2000:]
     n, _, loaded = out.stdout.split(maxsplit=2)
     assert int(n) >= 3 and loaded.strip() == "[]", out.stdout
+
+
+#: Argument and field names with one meaning across the package: what their annotation must not
+#: mention. ``policy`` is a shot governor's policy (the radius model is ``radius_model``),
+#: ``radius`` a length (R_t [m], a disk's radius), never the radius model; ``radius_model`` is
+#: one. (``r_max`` still means both the radius model and R_max in pixels: the public
+#: SimulationConfig.r_max and FeasibilityMonitor(r_max=) beside the model's Eq (1) functions.)
+ONE_MEANING = {"policy": "RMaxPolicy", "radius": "RMaxPolicy", "tracker": "tuple"}
+
+
+def _annotated_names(tree: ast.AST) -> list[tuple[str, str, int]]:
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            a = node.args
+            for arg in [*a.posonlyargs, *a.args, *a.kwonlyargs]:
+                if arg.annotation is not None:
+                    out.append((arg.arg, ast.unparse(arg.annotation), node.lineno))
+            is_property = any(
+                isinstance(d, ast.Name) and d.id == "property" for d in node.decorator_list
+            )
+            if is_property and node.returns is not None:
+                out.append((node.name, ast.unparse(node.returns), node.lineno))
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            out.append((node.target.id, ast.unparse(node.annotation), node.lineno))
+    return out
+
+
+def test_one_meaning_per_argument_name() -> None:
+    bad = []
+    for module, path in MODULES.items():
+        for name, annotation, line in _annotated_names(ast.parse(path.read_text("utf-8"))):
+            if name in ONE_MEANING and ONE_MEANING[name] in annotation:
+                bad.append(f"{module}:{line}: {name}: {annotation}")
+            if name == "radius_model" and "RMaxPolicy" not in annotation:
+                bad.append(f"{module}:{line}: radius_model: {annotation}")
+    assert bad == []

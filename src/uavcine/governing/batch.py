@@ -69,7 +69,7 @@ class GovernorInputs:
     M frames, K candidate coverages ``grid`` (widest first; the requested shot last)."""
 
     config: SimulationConfig
-    radius: RMaxPolicy
+    radius_model: RMaxPolicy
     rule: str
     grid: FloatArray  # (K,)
     is_level: np.ndarray  # (K,) bool
@@ -112,7 +112,7 @@ class GovernorInputs:
         """The rule's radius R [px] at focal lengths ``focal`` giving ``coverage``, (C, M) or
         (C, M, K) with a trailing candidate axis; a tracker model's reach is cut by the
         distance from the box (o_t scaled to ``focal``) to the nearest frame border."""
-        return _reach(self.radius, self.config.camera, focal, coverage, self.box_per_m)
+        return _reach(self.radius_model, self.config.camera, focal, coverage, self.box_per_m)
 
     def p_failure(self, focal: FloatArray) -> FloatArray:
         """P(failure) at focal lengths (C, M): the Gaussian per metre of focal length against
@@ -137,7 +137,7 @@ class GovernorInputs:
         f_prev[:, 1:] = f[:, :-1]
         # The reach cut at the border by the box where it is: f_t u(p_t).
         cam = self.config.camera
-        r = _reach(self.radius, cam, f, self.achieved(f), self.box_per_m, box_focal=f_prev)
+        r = _reach(self.radius_model, cam, f, self.achieved(f), self.box_per_m, box_focal=f_prev)
         with np.errstate(invalid="ignore"):
             d = f[..., None] * self.next_per_m - f_prev[..., None] * self.box_per_m
             jump = np.hypot(d[..., 0], d[..., 1])
@@ -146,7 +146,7 @@ class GovernorInputs:
 
 
 def _reach(
-    radius: RMaxPolicy,
+    radius_model: RMaxPolicy,
     camera: Camera,
     focal: FloatArray,
     coverage: FloatArray,
@@ -160,11 +160,13 @@ def _reach(
     rule_radius`)."""
     h = camera.height_px
     roi = np.asarray(coverage) * h / 2.0
-    if not isinstance(radius, TrackerModel):
-        return rule_radius(radius, roi, camera.width_px, h)
+    if not isinstance(radius_model, TrackerModel):
+        return rule_radius(radius_model, roi, camera.width_px, h)
     f = np.asarray(focal if box_focal is None else box_focal, dtype=np.float64)
     box = box_per_m if f.ndim == box_per_m.ndim - 1 else box_per_m[:, :, None, :]
-    return rule_radius(radius, roi, camera.width_px, h, rule="tracker", box_px=f[..., None] * box)
+    return rule_radius(
+        radius_model, roi, camera.width_px, h, rule="tracker", box_px=f[..., None] * box
+    )
 
 
 def _image_per_metre(
@@ -188,7 +190,7 @@ def governor_inputs(
     config: SimulationConfig,
     *,
     requested: float,
-    radius: RMaxPolicy | None = None,
+    radius_model: RMaxPolicy | None = None,
     rule: str | None = None,
     estimator: str | EstimatorSpec | None = None,
     state: LoopState | None = None,
@@ -208,7 +210,7 @@ def governor_inputs(
         Its configuration.
     requested : float
         The requested shot's coverage.
-    radius : radius model, optional
+    radius_model : RMaxPolicy, optional
         R(c) [px]; default ``config.r_max``.
     rule : {"paper", "tracker"}, optional
         Default ``config.rule``.
@@ -241,7 +243,7 @@ def governor_inputs(
             raise ValueError(f"'estimator' must be one of {names}: {estimator!r}")
         estimator = ESTIMATORS[estimator]
     cam = config.camera
-    rad: RMaxPolicy = config.r_max if radius is None else radius
+    rad: RMaxPolicy = config.r_max if radius_model is None else radius_model
     cov_grid, is_level = candidate_grid(requested) if grid is None else grid
     pixel = cam.pixel_size
     distance = np.linalg.norm(result.x_plan, axis=-1)  # (M,)
@@ -315,9 +317,22 @@ def governor_inputs(
     seen = front_e & in_front
     p = np.where(seen[..., None], p, 1.0)
     return GovernorInputs(
-        config, rad, rule, cov_grid, is_level, distance, disp, u_prev, rule_ok, p, fail,
-        mean, cov, seen, np.where(front[..., None], u_true, np.inf),
-    )  # fmt: skip
+        config=config,
+        radius_model=rad,
+        rule=rule,
+        grid=cov_grid,
+        is_level=is_level,
+        distance=distance,
+        displacement_per_m=disp,
+        box_per_m=u_prev,
+        rule_ok=rule_ok,
+        p_fail=p,
+        fail=fail,
+        mean_per_m=mean,
+        cov_per_m=cov,
+        seen=seen,
+        next_per_m=np.where(front[..., None], u_true, np.inf),
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -125,7 +125,7 @@ class ReplayOptions:
         return receivers(self.drone_receiver, self.subject_receiver, self.fps)
 
     @property
-    def radius(self) -> RMaxPolicy:
+    def radius_model(self) -> RMaxPolicy:
         """The radius model: ``r_max`` if given, else ``radius_model(tracker)``."""
         return self.r_max if self.r_max is not None else radius_model(self.tracker)
 
@@ -136,7 +136,7 @@ class ReplayOptions:
         names = ("fps", "target_radius", "rule", "min_heading_speed", "heading_window_s")
         values = {n: getattr(self, n) for n in names} | {"dynamics": TELEPORT.name}
         values["q_estimator"] = self.q_estimator if paper else "causal"
-        return SimulationConfig.from_params(values, camera=self.camera, r_max=self.radius)
+        return SimulationConfig.from_params(values, camera=self.camera, r_max=self.radius_model)
 
 
 def shot_list(names: Sequence[str] | None) -> tuple[ShotType, ...]:

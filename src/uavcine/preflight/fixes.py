@@ -136,14 +136,16 @@ class Interval:
 def rule_radius(
     coverage: float | FloatArray,
     camera: Camera,
-    policy: RMaxPolicy,
+    radius_model: RMaxPolicy,
     rule: str = "paper",
     box: FloatArray | None = None,
 ) -> FloatArray:
     """The rule's radius [px] for a coverage's ROI (c_s H / 2)
     (:func:`uavcine.model.feasibility.rule_radius`)."""
     roi = np.asarray(coverage, dtype=np.float64) * camera.height_px / 2.0
-    return model_rule_radius(policy, roi, camera.width_px, camera.height_px, rule=rule, box_px=box)
+    return model_rule_radius(
+        radius_model, roi, camera.width_px, camera.height_px, rule=rule, box_px=box
+    )
 
 
 def planned_fmax(
@@ -151,7 +153,7 @@ def planned_fmax(
     q: FloatArray,
     coverage: float | FloatArray,
     camera: Camera,
-    policy: RMaxPolicy,
+    radius_model: RMaxPolicy,
     fps: float,
     *,
     rule: str = "paper",
@@ -161,7 +163,7 @@ def planned_fmax(
     coverages, broadcast against x[..., 0]) at positions x (..., 3), the tracker rule's box at
     frame t ``box`` (..., 2) [px] (None: at the centre): (f_max (...), its radius [px] (...)
     or ())."""
-    r = rule_radius(coverage, camera, policy, rule, box)
+    r = rule_radius(coverage, camera, radius_model, rule, box)
     box_px = box if rule == "tracker" and box is not None else None
     f = rule_f_max(rule, x, q, r, fps=fps, pixel_size=camera.pixel_size, box_px=box_px)
     return f, r
@@ -172,7 +174,7 @@ def judge_frames(
     q: FloatArray,
     coverage: float,
     camera: Camera,
-    policy: RMaxPolicy,
+    radius_model: RMaxPolicy,
     radius: float,
     fps: float,
     exact: bool,
@@ -193,13 +195,13 @@ def judge_frames(
     covs = np.array([coverage, *(s.coverage for s in SHOT_TYPES)])
     f_all = focal_length_for_coverage(covs[:, None], dist, radius, camera=camera, exact=exact)
     boxes = None if box is None else box[None]
-    if np.ndim(rule_radius(coverage, camera, policy, rule, box)) > 0:  # a radius per frame
+    if np.ndim(rule_radius(coverage, camera, radius_model, rule, box)) > 0:  # a radius per frame
         m_all, r_all = planned_fmax(
-            x[None], q[None], covs[:, None], camera, policy, fps, rule=rule, box=boxes
+            x[None], q[None], covs[:, None], camera, radius_model, fps, rule=rule, box=boxes
         )
     else:
         kw = {"rule": rule, "box": box}
-        fr = [planned_fmax(x, q, c, camera, policy, fps, **kw) for c in covs]  # type: ignore[arg-type]
+        fr = [planned_fmax(x, q, c, camera, radius_model, fps, **kw) for c in covs]  # type: ignore[arg-type]
         m_all, r_all = np.stack([f for f, _ in fr]), np.stack([r for _, r in fr])[:, None]
     t_all, z_all = judge(f_all, m_all, camera.focal_min, camera.focal_max)
     r_all = np.broadcast_to(r_all, m_all.shape)
@@ -251,7 +253,9 @@ class ShotContext:
 
     coverage: float
     camera: Camera
-    policy: RMaxPolicy
+    #: The search radius model R_max (:func:`uavcine.model.feasibility.radius_model`).
+    radius_model: RMaxPolicy
+    #: The subject sphere's radius R_t [m].
     radius: float
     fps: float
     exact: bool
@@ -267,10 +271,10 @@ def infeasible_intervals(
     q: FloatArray,
     ctx: ShotContext,
     merge_gap: int,
-    tracker: tuple[FloatArray, FloatArray] | None = None,
+    box: FloatArray | None = None,
 ) -> tuple[Interval, ...]:
     """Runs of infeasible frames of one shot (closer than ``merge_gap`` frames: one run);
-    ``tracker`` = (a_t (M,), box (M, 2)) for the tracker rule."""
+    ``box`` (M, 2) the tracker's box at frame t [px] for the tracker rule."""
     bad = ~cols["feasible"]
     if not bad.any():
         return ()
@@ -309,7 +313,7 @@ def infeasible_intervals(
                     bad[s:e],
                     counts,
                     ctx,
-                    None if tracker is None else (tracker[0][s:e], tracker[1][s:e]),
+                    None if box is None else box[s:e],
                 ),
             )
         )
@@ -323,13 +327,13 @@ def suggest_fix(
     bad: np.ndarray,
     counts: dict[str, int],
     ctx: ShotContext,
-    tracker: tuple[FloatArray, FloatArray] | None = None,
+    box: FloatArray | None = None,
 ) -> Fix:
     """The suggested fix of one interval's frames, x and q (F, 3) (module docstring).
 
-    Under the tracker rule (``tracker`` = a_t (F,), box (F, 2)), a_t scales as 1 / lambda with
-    the distance (the box's angle from the optical axis does, to first order) and the box keeps
-    its pixels."""
+    Under the tracker rule (``box`` (F, 2) the tracker's box at frame t [px]), a_t = |o_t| / f_t
+    scales as 1 / lambda with the distance (the box's angle from the optical axis does, to first
+    order) and the box keeps its pixels."""
     cam, cov, radius = ctx.camera, ctx.coverage, ctx.radius
     common = int(np.bitwise_and.reduce(masks))
     shot_type = SHOT_TYPES[common.bit_length() - 1] if common else None
@@ -358,14 +362,13 @@ def suggest_fix(
     # The box at frame t stays where it is in pixels: at lam times the distance the same
     # coverage has lam times the focal length, so an offset in metres at the target is the
     # same number of pixels.
-    box = None if tracker is None else tracker[1]
     kw = {"rule": ctx.rule, "box": box}
     f_max, r_max = planned_fmax(
         xs,
         np.broadcast_to(q, xs.shape),
         cov,
         cam,
-        ctx.policy,
+        ctx.radius_model,
         ctx.fps,
         **kw,  # type: ignore[arg-type]
     )
@@ -378,7 +381,7 @@ def suggest_fix(
 
     # How much f_max / f_s moves with the distance, relative to the plan's, where finite.
     f_s1 = focal_length_for_coverage(cov, z, radius, camera=cam, exact=ctx.exact)
-    base = planned_fmax(x, q, cov, cam, ctx.policy, ctx.fps, **kw)[0] / f_s1  # type: ignore[arg-type]
+    base = planned_fmax(x, q, cov, cam, ctx.radius_model, ctx.fps, **kw)[0] / f_s1  # type: ignore[arg-type]
     with np.errstate(invalid="ignore", divide="ignore"):
         change = np.abs((f_max / f_s) / base[None] - 1.0)
     change = np.where(np.isfinite(change) & (np.isfinite(base) & (base > 0))[None], change, 0.0)

@@ -136,7 +136,7 @@ def check_plan(
     fps = est.fps
     config = plan.simulation_config()
     camera = config.camera
-    policy = config.r_max
+    radius_model = config.r_max
     spec = est.spec()
     sigma = plan.noise.axis_sigma("target")
     uav_sigma = plan.noise.axis_sigma("uav")  # counted where it does not cancel (the loop's call)
@@ -210,7 +210,7 @@ def check_plan(
             q,
             cov,
             camera,
-            policy,
+            radius_model,
             plan.target.radius,
             fps,
             est.exact_focal,
@@ -260,9 +260,16 @@ def check_plan(
             )
         rows.append(cols)
         ctx = ShotContext(
-            cov, camera, policy, plan.target.radius, fps, est.exact_focal, min_distance_m, est.rule
+            coverage=cov,
+            camera=camera,
+            radius_model=radius_model,
+            radius=plan.target.radius,
+            fps=fps,
+            exact=est.exact_focal,
+            min_distance=min_distance_m,
+            rule=est.rule,
         )
-        fixes = infeasible_intervals(cols, x, q, ctx, merge, (a_t, box))
+        fixes = infeasible_intervals(cols, x, q, ctx, merge, box)
         shots.append(
             ShotCheck(
                 index=i,

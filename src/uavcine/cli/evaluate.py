@@ -2,7 +2,8 @@
 
 The protocol's options (``--fps``, ``--noise``, ``--noise-model``, ``--q-estimator``, ``--seed``,
 ``--synthetic``, ``--duration``, ``--clips-per-track``, ``--heading-window``, ``--uav-noise``,
-``--positive``, ``--fs``, ``--rule``, ``--tracker``, ``--dynamics``) take their flag, default,
+``--positive``, ``--fs``, ``--rule``, ``--tracker``, ``--dynamics``, ``--drone-receiver``,
+``--subject-receiver``) take their flag, default,
 help and validation from :data:`uavcine.loop.params.PARAMS`, the schema the plans and sweeps use
 too. ``--protocol NAME`` applies a named set of values (:data:`uavcine.loop.params.PROTOCOLS`)
 first; explicit options override it. ``--reading-map DIR`` writes the reading map
@@ -111,6 +112,16 @@ def evaluate(
     ] = None,
     noise_model: Annotated[
         str | None, typer.Option(PARAMS["noise_model"].flag, help=_with_default("noise_model"))
+    ] = None,
+    drone_receiver: Annotated[
+        str | None,
+        typer.Option(PARAMS["drone_receiver"].flag, metavar="NAME", help=_help("drone_receiver")),
+    ] = None,
+    subject_receiver: Annotated[
+        str | None,
+        typer.Option(
+            PARAMS["subject_receiver"].flag, metavar="NAME", help=_help("subject_receiver")
+        ),
     ] = None,
     max_gap: Annotated[
         float | None, typer.Option(PARAMS["max_gap_s"].flag, help=_with_default("max_gap_s"))
@@ -249,6 +260,8 @@ def evaluate(
         "fps": fps,
         "noise_sigma": noise,
         "noise_model": noise_model,
+        "drone_receiver": drone_receiver,
+        "subject_receiver": subject_receiver,
         "max_gap_s": max_gap,
         "q_estimator": q_estimator,
         "heading_window_s": heading_window,
@@ -264,6 +277,11 @@ def evaluate(
         check_evaluation_options(values, ground_truth=ground_truth)
     except ValueError as exc:
         fail(str(exc))
+    with_receivers = values["subject_receiver"] is not None or values["drone_receiver"] is not None
+    if with_receivers and (values["subject_receiver"] is None or values["drone_receiver"] is None):
+        fail("--drone-receiver and --subject-receiver go together: give both")
+    if with_receivers and (reading_map is not None or governor is not None):
+        fail("--drone-receiver goes without --reading-map and --governor (noise levels)")
     if reading_map is not None and (with_tracker or json_out or report or governor):
         fail(
             "--reading-map goes alone: not with --ground-truth tracker, --json, --report or "
@@ -294,7 +312,7 @@ def evaluate(
         grid["motions"] = tuple(dict.fromkeys(MotionType.parse(m) for m in motion))
     if shot_names:
         grid["shots"] = tuple(dict.fromkeys(ShotType.parse(s) for s in shot_names))
-    if no_sweep:
+    if no_sweep or with_receivers:  # receivers are not scaled: no noise levels to sweep
         grid["sigma_sweep"] = ()
     config = EvaluationConfig(
         tracks=tracks,
@@ -305,6 +323,8 @@ def evaluate(
         seed=values["seed"],
         noise_sigma=values["noise_sigma"],
         noise_model=values["noise_model"],
+        drone_receiver=values["drone_receiver"],
+        subject_receiver=values["subject_receiver"],
         max_gap_s=values["max_gap_s"],
         sim=sim,
         positive=values["positive"],

@@ -4,13 +4,15 @@ Usage::
 
     uavcine validate-rules [--tracker kcf ...] [--noise 0.25 ...] [--seed 0] [--workers N]
                            [--scene sphere|3d] [--cache DIR] [--json PATH]
+                           [--drone-receiver NAME --subject-receiver NAME]
 
 Runs :mod:`uavcine.experiments.rule_validation` (the closed loop, rendered and tracked; minutes
 per tracker and noise level) and prints the markdown table of
 :func:`uavcine.report.rule_validation.validation_table`. ``--cache`` keeps each cell's tracker
 ground truth, so a second run (e.g. with new tracker presets) only re-scores. ``--scene 3d``
 tracks the 3D scene (the ``render`` extra; docs/scenes.md) with the loop aiming at its subject's
-radius.
+radius. ``--drone-receiver`` / ``--subject-receiver`` (the schema's receiver presets, as
+``evaluate`` and ``replay``) replace the noise levels by the two receivers' errors.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from typing import Annotated
 import typer
 
 from uavcine.cli.common import JSON_HELP, fail, scene_option, to_stdout, write_result
-from uavcine.loop.params import NAMES, check_name
+from uavcine.loop.params import NAMES, PARAMS, check, check_name
+from uavcine.sources.sensors import RECEIVERS
 from uavcine.util.extras import ensure
 from uavcine.util.io import check_output_paths
 
@@ -54,6 +57,24 @@ def validate_rules(
         Path | None, typer.Option(help="Keep each cell's tracker ground truth here.")
     ] = None,
     scene: Annotated[str, scene_option("What the trackers see")] = NAMES["scene"][0],
+    drone_receiver: Annotated[
+        str | None,
+        typer.Option(
+            PARAMS["drone_receiver"].flag,
+            metavar="NAME",
+            help=PARAMS["drone_receiver"].help[0].upper()
+            + PARAMS["drone_receiver"].help[1:]
+            + " (one level).",
+        ),
+    ] = None,
+    subject_receiver: Annotated[
+        str | None,
+        typer.Option(
+            PARAMS["subject_receiver"].flag,
+            metavar="NAME",
+            help=PARAMS["subject_receiver"].help[0].upper() + PARAMS["subject_receiver"].help[1:],
+        ),
+    ] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
 ) -> None:
     """Score every feasibility rule against real OpenCV trackers (kappa and F per shot)."""
@@ -85,7 +106,24 @@ def validate_rules(
         clip_start = check_name("clip_start", clip_start, where="--clip-start")
     except ValueError as exc:
         fail(str(exc))
-    config = rv.validation_config(seed, scene, clip_start)
+    receivers = None
+    try:
+        for name, value in (
+            ("drone_receiver", drone_receiver),
+            ("subject_receiver", subject_receiver),
+        ):
+            check(name, value, where=PARAMS[name].flag)
+    except ValueError as exc:
+        fail(str(exc))
+    if (drone_receiver is None) != (subject_receiver is None):
+        fail("--drone-receiver and --subject-receiver go together: give both")
+    if drone_receiver is not None and subject_receiver is not None:
+        if noise:
+            fail("--noise goes without --drone-receiver: the receivers set the noise")
+        receivers = (drone_receiver, subject_receiver)
+        # The cells' label (rule_validation.cell_inputs): the subject's horizontal sigma.
+        sigmas = [float(RECEIVERS[subject_receiver].total_sigma()[0])]
+    config = rv.validation_config(seed, scene, clip_start, receivers)
     fit = rv.synthetic_clips(config)  # thresholds fitted there, every score on the real rides
     scores = []
     for t in names:
@@ -103,6 +141,11 @@ def validate_rules(
             **where,
             "trackers": names,
             "sigmas": sigmas,
+            **(
+                {"drone_receiver": drone_receiver, "subject_receiver": subject_receiver}
+                if receivers
+                else {}
+            ),
             "seed": seed,
             **({"clip_start": clip_start} if clip_start != "first" else {}),
             "fit_clips": [c.name for i, c in enumerate(config.clips()) if i in fit],

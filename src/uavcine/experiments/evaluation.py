@@ -28,6 +28,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -44,7 +45,7 @@ from uavcine.loop.params import (
     default,
     is_filter,
 )
-from uavcine.loop.protocol import Clip, cut_clips, protocol_motion, unit_noise
+from uavcine.loop.protocol import Clip, cut_clips, protocol_motion, receiver_noise, unit_noise
 from uavcine.loop.simulation import (
     EstimatorScores,
     SimulationConfig,
@@ -55,12 +56,14 @@ from uavcine.loop.simulation import (
 from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
 from uavcine.model.tracker_models import TrackerModel
+from uavcine.sources.sensors import RECEIVERS
 from uavcine.util.validation import FloatArray
 
 __all__ = [
     "DEFAULT_MOTIONS",
     "DEFAULT_SHOTS",
     "DEFAULT_SIGMA_SWEEP",
+    "Draws",
     "EstimatorEvaluationResult",
     "EvaluationConfig",
     "EvaluationResult",
@@ -73,6 +76,15 @@ DEFAULT_SHOTS: tuple[ShotType, ...] = (ShotType.LS, ShotType.MCU, ShotType.CU)
 DEFAULT_MOTIONS: tuple[MotionType, ...] = tuple(MotionType)
 
 DEFAULT_SIGMA_SWEEP: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3, 0.5, 1.0)
+
+
+class Draws(NamedTuple):
+    """One noise level's inputs of the closed loop (:meth:`EvaluationConfig.at_level`)."""
+
+    measured: FloatArray  # (C, N, 3) the subject's fixes [m]
+    uav_errors: FloatArray  # (C, N, 3) the UAV receiver's errors [m]
+    sigma: FloatArray | float  # the subject's per-axis sigma the estimators assume [m]
+    uav_sigma: FloatArray | float  # the UAV's (0 with uav_noise "rule": no camera error) [m]
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +112,10 @@ class EvaluationConfig:
         White noise, or a Gauss-Markov receiver (:class:`uavcine.sources.sensors.GaussMarkovGNSS`,
         10 Hz fixes held to the frames) scaled so that its horizontal per-axis sigma is
         ``noise_sigma``.
+    drone_receiver, subject_receiver : str, optional
+        Receiver presets (:data:`uavcine.sources.sensors.RECEIVERS`) instead of the two above:
+        errors in metres at the receivers' rates and latencies, the estimators assuming each
+        receiver's stationary sigma; both or neither, and no ``sigma_sweep``.
     sim : SimulationConfig
         Frame rate, camera, target radius, R_max and the default readings.
     sigma_sweep : tuple of float
@@ -121,6 +137,8 @@ class EvaluationConfig:
     seed: int = default("seed")
     noise_sigma: float = default("noise_sigma")
     noise_model: str = default("noise_model")
+    drone_receiver: str | None = default("drone_receiver")
+    subject_receiver: str | None = default("subject_receiver")
     max_gap_s: float = default("max_gap_s")
     sim: SimulationConfig = field(default_factory=SimulationConfig)
     sigma_sweep: tuple[float, ...] = DEFAULT_SIGMA_SWEEP
@@ -132,6 +150,12 @@ class EvaluationConfig:
         for name in names:
             object.__setattr__(self, name, check(name, getattr(self, name)))
         check("noise_model", self.noise_model)
+        check("drone_receiver", self.drone_receiver)
+        check("subject_receiver", self.subject_receiver)
+        if (self.drone_receiver is None) != (self.subject_receiver is None):
+            raise ValueError("'drone_receiver' and 'subject_receiver' go together: give both")
+        if self.subject_receiver is not None and self.sigma_sweep:
+            raise ValueError("receivers have no noise levels: 'sigma_sweep' must be empty")
         check("clip_start", self.clip_start)
         check("positive", self.positive)
         if self.protocol not in PROTOCOLS:
@@ -157,8 +181,37 @@ class EvaluationConfig:
         )
 
     def noise(self, clips: Sequence[Clip]) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Unit noise draws of ``clips`` (:func:`uavcine.loop.protocol.unit_noise`)."""
+        """Noise draws of ``clips``: unit draws (:func:`uavcine.loop.protocol.unit_noise`),
+        or the receivers' in metres (:func:`~uavcine.loop.protocol.receiver_noise`); give
+        them to :meth:`at_level`."""
+        if self.subject_receiver is not None and self.drone_receiver is not None:
+            return receiver_noise(
+                clips,
+                fps=self.sim.fps,
+                subject=self.subject_receiver,
+                drone=self.drone_receiver,
+                seed=self.seed,
+            )
         return unit_noise(clips, fps=self.sim.fps, noise_model=self.noise_model, seed=self.seed)
+
+    def at_level(
+        self,
+        positions: FloatArray,
+        noise: tuple[FloatArray, FloatArray, FloatArray],
+        sigma: float | None = None,
+    ) -> Draws:
+        """The closed loop's inputs of true ``positions`` (C, N, 3) [m] and :meth:`noise`'s
+        draws at noise level ``sigma`` [m] (default ``noise_sigma``; receivers have none)."""
+        z_target, z_uav, lag = noise
+        camera = self.sim.uav_noise != "rule"  # where the UAV's error moves the camera
+        if self.subject_receiver is not None and self.drone_receiver is not None:
+            if sigma is not None:
+                raise ValueError("receivers have no noise levels")
+            uav = RECEIVERS[self.drone_receiver].total_sigma()
+            sub = RECEIVERS[self.subject_receiver].total_sigma()
+            return Draws(positions + lag + z_target, z_uav, sub, uav if camera else 0.0)
+        s = self.noise_sigma if sigma is None else sigma
+        return Draws(positions + lag + s * z_target, s * z_uav, s, s if camera else 0.0)
 
     def params(self) -> dict[str, object]:
         """The run's parameters, JSON-ready (file names, not paths, so outputs do not depend on
@@ -192,6 +245,12 @@ class EvaluationConfig:
             "fps": sim.fps,
             "noise_sigma_m": self.noise_sigma,
             "noise_model": self.noise_model,
+            # Recorded where given, so that the default outputs stay as they were.
+            **(
+                {"drone_receiver": self.drone_receiver, "subject_receiver": self.subject_receiver}
+                if self.subject_receiver is not None
+                else {}
+            ),
             "target_radius_m": sim.target_radius,
             "camera": sim.camera.name,
             "r_max": _r_max_json(r_max),
@@ -388,7 +447,7 @@ def run_evaluation(
     """
     clips = config.clips()
     positions = np.stack([c.position for c in clips])
-    z_target, z_uav, lag = config.noise(clips)
+    noise = config.noise(clips)
     readings = [(q, g) for q in Q_ESTIMATORS for g in GROUND_TRUTHS]
     main = (config.sim.q_estimator, config.sim.ground_truth)
     filtered = is_filter(main[0])
@@ -403,7 +462,6 @@ def run_evaluation(
     failures: dict[str, list[np.ndarray]] = {}
     total = len(config.motions) * len(config.shots) * (1 + len(config.sigma_sweep))
     done = 0
-    sigma = config.noise_sigma
 
     def tick() -> None:
         nonlocal done
@@ -416,21 +474,21 @@ def run_evaluation(
         motion = protocol_motion(m, config.duration_s)
         # One loop per motion and noise level: the shots are judged on it (the pose, the
         # UAV's flight and the estimator do not depend on the shot).
-        measured = positions + lag + sigma * z_target
+        draws = config.at_level(positions, noise)
         outs = simulate_shot_variants(
-            positions, measured, sigma * z_uav, motion, coverages, config.sim, readings
+            positions, draws.measured, draws.uav_errors, motion, coverages, config.sim, readings
         )
         state = None
         if filtered:
-            state = _estimator_state(config, positions, measured, sigma * z_uav, motion, sigma)
+            state = _estimator_state(config, positions, draws, motion)
         swept: dict[float, LoopState | list[Variants]] = {}
         for sw in config.sigma_sweep:
-            measured_sw = positions + lag + sw * z_target
+            at = config.at_level(positions, noise, sw)
             swept[sw] = (
-                _estimator_state(config, positions, measured_sw, sw * z_uav, motion, sw)
+                _estimator_state(config, positions, at, motion)
                 if filtered
                 else simulate_shot_variants(
-                    positions, measured_sw, sw * z_uav, motion, coverages, config.sim, [main]
+                    positions, at.measured, at.uav_errors, motion, coverages, config.sim, [main]
                 )
             )
         for k, s in enumerate(config.shots):
@@ -473,24 +531,19 @@ def run_evaluation(
 
 
 def _estimator_state(
-    config: EvaluationConfig,
-    true: FloatArray,
-    measured: FloatArray,
-    uav_errors: FloatArray,
-    motion: Motion,
-    sigma: float,
+    config: EvaluationConfig, true: FloatArray, draws: Draws, motion: Motion
 ) -> LoopState:
     """The closed loop with the configured estimator, placed as in the paper (ULM), assuming
-    the run's sigma for the target (and for the UAV when its error moves the camera): one
-    estimator pass, judged for each shot by :func:`uavcine.loop.judging.judge_state`."""
+    the draws' sigmas (:class:`Draws`): one estimator pass, judged for each shot by
+    :func:`uavcine.loop.judging.judge_state`."""
     name = config.sim.q_estimator
     return estimate_loop(
         true,
-        measured,
-        uav_errors,
+        draws.measured,
+        draws.uav_errors,
         motion,
         config.sim,
         {name: estimator_spec(name)},
-        sigma=sigma,
-        uav_sigma=0.0 if config.sim.uav_noise == "rule" else sigma,
+        sigma=draws.sigma,
+        uav_sigma=draws.uav_sigma,
     )[name]

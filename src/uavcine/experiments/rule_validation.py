@@ -62,7 +62,10 @@ __all__ = [
 
 
 def validation_config(
-    seed: int = 0, scene: str = "sphere", clip_start: str = "first"
+    seed: int = 0,
+    scene: str = "sphere",
+    clip_start: str = "first",
+    receivers: tuple[str, str] | None = None,
 ) -> EvaluationConfig:
     """The clips of the validation: one 8 s clip of each shipped cycling track and two 8 s
     synthetic cyclists, LTS and CHASE x LS / CU (the shots of issue 10's measurement, which
@@ -72,7 +75,7 @@ def validation_config(
     trackers at three noise levels. In the 3D ``scene`` the loop aims with the subject's
     enclosing radius (:func:`uavcine.vision.scenes.scene_radius`), as ``evaluate --scene 3d``.
     ``clip_start="random"``: each track's clip at a seeded random position in the ride instead
-    of its first 8 s."""
+    of its first 8 s. ``receivers`` (drone, subject): presets instead of the white noise."""
     sim = SimulationConfig(dynamics="teleport")
     if scene != "sphere":
         sim = replace(sim, target_radius=scene_radius(scene, sim.target_radius))
@@ -82,6 +85,8 @@ def validation_config(
         clips_per_track=1,
         clip_start=clip_start,
         duration_s=8.0,
+        drone_receiver=None if receivers is None else receivers[0],
+        subject_receiver=None if receivers is None else receivers[1],
         seed=seed,
         sigma_sweep=(),
         motions=(MotionType.LTS, MotionType.CHASE),
@@ -109,22 +114,39 @@ class CellInputs:
     true_positions: FloatArray
     measured_positions: FloatArray
     uav_errors: FloatArray
+    #: The (subject, UAV) sigmas the estimators assume (Draws); None: ``sigma`` for both.
+    assumed: tuple[FloatArray | float, FloatArray | float] | None = None
 
 
 def cell_inputs(
     config: EvaluationConfig, tracker: str, sigmas: Sequence[float]
 ) -> list[CellInputs]:
     """The cells of ``config`` at each noise level, with the protocol's noise draws (the same
-    draws, scaled, at every level and for every tracker: common random numbers)."""
+    draws, scaled, at every level and for every tracker: common random numbers). With
+    receiver presets (``config.subject_receiver``) there is one level, ``sigmas`` is ignored
+    and a cell's ``sigma`` is the subject receiver's horizontal sigma (a label)."""
     clips = config.clips()
     positions = np.stack([c.position for c in clips])
-    z_target, z_uav, lag = config.noise(clips)
-    return [
-        CellInputs(tracker, s, m, sh, positions, positions + lag + s * z_target, s * z_uav)
-        for s in sigmas
-        for m in config.motions
-        for sh in config.shots
-    ]
+    noise = config.noise(clips)
+    if config.subject_receiver is not None:
+        d = config.at_level(positions, noise)
+        label = float(np.asarray(d.sigma).flat[0])
+        return [
+            CellInputs(
+                tracker, label, m, sh, positions, d.measured, d.uav_errors, (d.sigma, d.uav_sigma)
+            )
+            for m in config.motions
+            for sh in config.shots
+        ]
+    out = []
+    for s in sigmas:
+        d = config.at_level(positions, noise, s)
+        out += [
+            CellInputs(tracker, s, m, sh, positions, d.measured, d.uav_errors)
+            for m in config.motions
+            for sh in config.shots
+        ]
+    return out
 
 
 def _key(cell: CellInputs, config: EvaluationConfig, scene: str) -> str:
@@ -182,6 +204,7 @@ def track_ground_truth(
             sim=config.sim,
             readings=((config.sim.q_estimator, config.sim.ground_truth),),
             reinit="same",
+            assumed=cells[i].assumed,
         )
         for i in todo
     ]
@@ -243,6 +266,7 @@ def _predictions(
     out: dict[tuple[str, str], np.ndarray] = {}
     prob: dict[str, FloatArray] = {}
     # One pass of the loop per q (the reading's and the filter's), judged for every variant.
+    sigma, uav_sigma = cell.assumed or (max(cell.sigma, 1e-6), None)
     states = estimate_loop(
         cell.true_positions,
         cell.measured_positions,
@@ -250,7 +274,8 @@ def _predictions(
         motion,
         config.sim,
         {"causal": ESTIMATORS["paper"], "kf-cv": ESTIMATORS["kf-cv"]},
-        sigma=max(cell.sigma, 1e-6),
+        sigma=sigma,
+        uav_sigma=uav_sigma,
     )
     cov = cell.shot.coverage
     for name, (rule, radius) in RULE_VARIANTS.items():

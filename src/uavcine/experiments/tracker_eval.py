@@ -299,7 +299,7 @@ def run_tracker_evaluation(
 
     clips = config.clips()
     positions = np.stack([c.position for c in clips])
-    z_target, z_uav, lag = config.noise(clips)
+    noise = config.noise(clips)
     sim = config.sim
     geometric = tuple((q, g) for q in Q_ESTIMATORS for g in GROUND_TRUTHS)
     main_geo = (sim.q_estimator, sim.ground_truth)
@@ -309,6 +309,7 @@ def run_tracker_evaluation(
     loop_reading = (Q_ESTIMATORS[0], sim.ground_truth) if filtered else main_geo
 
     def job(kind: str, sigma: float, m: MotionType, s: ShotType) -> CellJob:
+        draws = config.at_level(positions, noise, None if kind == "main" else sigma)
         return CellJob(
             kind=kind,
             sigma=sigma,
@@ -316,12 +317,13 @@ def run_tracker_evaluation(
             shot=s,
             tracker=probe.name,
             true_positions=positions,
-            measured_positions=positions + lag + sigma * z_target,
-            uav_errors=sigma * z_uav,
+            measured_positions=draws.measured,
+            uav_errors=draws.uav_errors,
             duration_s=config.duration_s,
             sim=sim,
             readings=geometric if kind == "main" else (loop_reading,),
             reinit=reinit,
+            assumed=(draws.sigma, draws.uav_sigma),
         )
 
     jobs = [

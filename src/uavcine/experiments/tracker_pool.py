@@ -57,7 +57,9 @@ class CellJob:
     (:func:`uavcine.loop.protocol.protocol_motion`), labelled for ``readings``; with
     ``sim.q_estimator`` an estimator (kf-cv, polyfit-N, ...) it is also run on that loop, placed
     as in the paper (so the camera the tracker films is the same), assuming ``sigma`` (and for
-    the UAV ``sigma`` unless ``sim.uav_noise`` is ``rule``, as the evaluation does).
+    the UAV ``sigma`` unless ``sim.uav_noise`` is ``rule``, as the evaluation does), or the
+    per-axis (subject, UAV) sigmas ``assumed`` (receiver presets:
+    :class:`uavcine.experiments.evaluation.Draws`).
     """
 
     kind: str
@@ -72,6 +74,7 @@ class CellJob:
     sim: SimulationConfig
     readings: tuple[tuple[str, str], ...]
     reinit: Reinit
+    assumed: tuple[FloatArray | float, FloatArray | float] | None = None
 
     @property
     def key(self) -> tuple[str, float, MotionType, ShotType]:
@@ -101,6 +104,10 @@ class CellJob:
         if spec is None:
             return TrackedJob(variants, tracked)
         name = self.sim.q_estimator
+        sigma, uav_sigma = self.assumed or (
+            self.sigma,
+            0.0 if self.sim.uav_noise == "rule" else self.sigma,
+        )
         estimated = simulate_estimators(
             self.true_positions,
             self.measured_positions,
@@ -109,8 +116,8 @@ class CellJob:
             self.shot.coverage,
             self.sim,
             {name: spec},
-            sigma=self.sigma,
-            uav_sigma=0.0 if self.sim.uav_noise == "rule" else self.sigma,
+            sigma=sigma,
+            uav_sigma=uav_sigma,
         )[name]
         return TrackedJob(variants, tracked, estimated)
 

@@ -37,6 +37,7 @@ from uavcine.model.motions import MotionType
 from uavcine.model.shots import MAX_DISTANCE_M, MAX_TARGET_RADIUS_M, ShotType
 from uavcine.model.tracker_models import OPENCV_TRACKERS, TRACKER_MODEL_NAMES
 from uavcine.sources.raw_track import DEFAULT_MAX_GAP_S
+from uavcine.sources.sensors import RECEIVERS
 from uavcine.util.errors import describe_error, suggest
 
 __all__ = [
@@ -218,6 +219,24 @@ PARAMETERS: tuple[Param, ...] = (
         cli="--noise",
     ),
     Param("noise_model", Literal["white", "gnss"], "white", False, "white or gnss"),
+    # Named receivers instead of noise_model x noise_sigma (replay's options of the same names):
+    # unscaled, at their own rate and latency. None keeps the noise above.
+    Param(
+        "drone_receiver",
+        Literal[tuple(RECEIVERS)] | None,
+        None,
+        False,
+        f"the UAV's GNSS receiver preset ({', '.join(RECEIVERS)}), with --subject-receiver, "
+        "instead of --noise and --noise-model",
+    ),
+    Param(
+        "subject_receiver",
+        Literal[tuple(RECEIVERS)] | None,
+        None,
+        False,
+        f"the subject's GNSS receiver preset ({', '.join(RECEIVERS)}; a phone: phone), with "
+        "--drone-receiver",
+    ),
     Param(
         "target_radius",
         bounded(0, MAX_TARGET_RADIUS_M, lo_open=True),
@@ -388,6 +407,7 @@ NAMES: dict[str, tuple[str, ...]] = {
     "opencv_tracker": OPENCV_TRACKERS,
     "q_estimator": (*Q_ESTIMATORS, *Q_FILTERS, "polyfit-N"),
     "dynamics": tuple(DYNAMICS),
+    "receiver": tuple(RECEIVERS),
     "ground_truth": GROUND_TRUTHS,
     "scene": SCENES,
 }

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from uavcine.model.motions import Motion, MotionType, make_motion
-from uavcine.sources.sensors import GaussMarkovGNSS, WhiteNoise, measure
+from uavcine.sources.sensors import RECEIVERS, GaussMarkovGNSS, WhiteNoise, measure
 from uavcine.sources.synthetic import synthetic_cyclist
 from uavcine.sources.tracks import (
     DEFAULT_MAX_GAP_S,
@@ -37,6 +37,7 @@ __all__ = [
     "frames_per_clip",
     "protocol_motion",
     "protocol_motion_params",
+    "receiver_noise",
     "unit_noise",
 ]
 
@@ -186,6 +187,36 @@ def unit_noise(
         held = GaussMarkovGNSS(sigma_markov=0.0, sigma_white=0.0)
         for i, clip in enumerate(clips):
             lag[i] = measure(clip.position, t, held, np.random.default_rng(0)) - clip.position
+    return target, uav, lag
+
+
+def receiver_noise(
+    clips: Sequence[Clip], *, fps: float, subject: str, drone: str, seed: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Noise draws of two named receivers (:data:`uavcine.sources.sensors.RECEIVERS`), each
+    (C, N, 3) [m], not scaled: the subject's and the UAV's receiver errors, and the subject's
+    hold lag (the truth at its held fix's epoch, its rate and latency, minus the truth now).
+    Measured = truth + lag + error. The UAV's fix has no lag: its flight controller fuses the
+    GNSS with its IMU, so a late fix does not move where it flies. Per clip the subject's
+    errors are drawn first, then the UAV's, from :func:`clip_rng` (as :func:`unit_noise`)."""
+    for role, name in (("subject_receiver", subject), ("drone_receiver", drone)):
+        if name not in RECEIVERS:
+            raise ValueError(f"'{role}' must be one of {', '.join(RECEIVERS)}: {name!r}")
+    positions = np.stack([c.position for c in clips])
+    t = np.arange(positions.shape[1]) / fps
+    model, uav_model = RECEIVERS[subject], RECEIVERS[drone]
+    target = np.empty_like(positions)
+    uav = np.empty_like(positions)
+    for i, clip in enumerate(clips):
+        rng = clip_rng(seed, clip.name)
+        target[i] = model.sample(t, rng)
+        uav[i] = uav_model.sample(t, rng)
+    epochs = model.fix_times(t)
+    lag = np.zeros_like(positions)
+    if not np.array_equal(epochs, t):  # np.interp clamps epochs before the first frame
+        for i in range(positions.shape[0]):
+            for a in range(3):
+                lag[i, :, a] = np.interp(epochs, t, positions[i, :, a]) - positions[i, :, a]
     return target, uav, lag
 
 

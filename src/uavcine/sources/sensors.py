@@ -23,7 +23,6 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.signal import lfilter
 
 from uavcine.util.validation import (
     FloatArray,
@@ -38,8 +37,11 @@ __all__ = [
     "PHONE",
     "PX4_FIT",
     "RECEIVERS",
+    "RTK",
+    "WHITE",
     "GaussMarkovGNSS",
     "PositionNoise",
+    "Receiver",
     "WhiteNoise",
     "measure",
 ]
@@ -122,6 +124,18 @@ class WhiteNoise:
     def fix_times(self, t: ArrayLike) -> FloatArray:
         """The sensor is read at every frame: the epochs are ``t`` itself, shape (N,) [s]."""
         return _as_times(t).copy()
+
+    def total_sigma(self) -> FloatArray:
+        """Per-axis standard deviation of a fix, shape (3,) [m] (E, N, U)."""
+        out: FloatArray = np.asarray(self.sigma, dtype=np.float64)
+        return out
+
+    def frame_step_variance(self, fps: float) -> FloatArray:
+        """Variance of the error's change from one frame to the next, 2 sigma^2, (3,) [m^2]
+        (a new independent draw every frame, whatever ``fps``)."""
+        positive_float(fps, "fps")
+        out: FloatArray = 2.0 * np.square(self.sigma)
+        return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -267,6 +281,8 @@ class GaussMarkovGNSS:
         w = rng.standard_normal((m, 3))
         drive = w * q
         drive[0] = w[0] * sigma
+        from scipy.signal import lfilter  # here: the parameter schema imports the presets
+
         markov = np.empty((m, 3))
         for axis in range(3):  # three filters with different poles, each vectorised over time
             markov[:, axis] = lfilter([1.0], [1.0, -phi[axis]], drive[:, axis])
@@ -394,10 +410,36 @@ PHONE = GaussMarkovGNSS(
     rate_hz=1.0,
 )
 
-#: Named receivers: ``datasheet`` (the class defaults, from receiver datasheets and the
-#: literature), ``px4-fit`` (:data:`PX4_FIT`) and ``phone`` (:data:`PHONE`).
-RECEIVERS: dict[str, GaussMarkovGNSS] = {
+#: An RTK receiver (a u-blox ZED-F9P class module with a base station a few km away): the
+#: datasheet's 0.01 m + 1 ppm CEP horizontally in RTK fixed is ~1.2 cm per axis at a few km;
+#: read as 2 cm per horizontal axis and 3 cm vertically, correlated (multipath, the base's
+#: own error) over ~30 s with 5 mm / 1 cm of fix-to-fix jitter, 10 Hz fixes and 50 ms of
+#: latency (the F9P's navigation rate and its RTK solution latency). Assumed, not measured.
+RTK = GaussMarkovGNSS(
+    sigma_markov=(0.02, 0.02, 0.03),
+    tau_s=30.0,
+    sigma_white=(0.005, 0.005, 0.01),
+    rate_hz=10.0,
+    latency_s=0.05,
+)
+
+#: The protocol's white noise as a receiver: 0.25 m per axis, independent at every frame, read
+#: at every frame without latency (``noise_model: white`` at the default ``noise_sigma``; no
+#: receiver delivers it: loop.params explains the choice).
+WHITE = WhiteNoise(0.25)
+
+#: What a receiver preset is: a held Gauss-Markov receiver or white noise.
+Receiver = GaussMarkovGNSS | WhiteNoise
+
+#: The receiver presets, the one registry every tool names them from (``replay``'s and
+#: ``evaluate``'s ``--drone-receiver`` / ``--subject-receiver``, the reliability experiment):
+#: ``datasheet`` (the class defaults, from receiver datasheets and the literature),
+#: ``px4-fit`` (:data:`PX4_FIT`), ``phone`` (:data:`PHONE`), ``rtk`` (:data:`RTK`) and
+#: ``white`` (:data:`WHITE`).
+RECEIVERS: dict[str, Receiver] = {
     "datasheet": GaussMarkovGNSS(),
     "px4-fit": PX4_FIT,
     "phone": PHONE,
+    "rtk": RTK,
+    "white": WHITE,
 }

@@ -129,3 +129,35 @@ def test_validate_rules_refuses_a_bad_receiver(capsys: pytest.CaptureFixture[str
 def test_gauss_markov_presets_are_the_receivers_of_their_docstrings() -> None:
     assert isinstance(RECEIVERS["rtk"], GaussMarkovGNSS)
     assert RECEIVERS["rtk"].rate_hz == 10.0 and RECEIVERS["px4-fit"].rate_hz == 5.0
+
+
+def test_shot_achieved_is_the_true_coverage_in_its_bin() -> None:
+    from uavcine.model.camera import ZENMUSE_Z30 as cam
+    from uavcine.model.shots import ShotType, shot_achieved
+
+    # An independent copy of the silhouette's coverage: 2 f R / (H s_y sqrt(z^2 - R^2)).
+    f = 0.05
+    z = np.linspace(5.0, 80.0, 400)
+    cov = 2 * f * 1.0 / (cam.height_px * cam.pixel_height * np.sqrt(z * z - 1.0))
+    for shot in (ShotType.LS, ShotType.MCU, ShotType.CU):
+        inside = (cov >= shot.coverage_min) & (cov < shot.coverage_max)
+        got = shot_achieved(shot.coverage, f, z, 1.0, camera=cam, exact=True)
+        np.testing.assert_array_equal(got, inside)
+        assert inside.any() and (~inside).any()
+    assert not shot_achieved(0.85, 0.05, 0.5, 1.0, camera=cam, exact=True)  # inside the subject
+
+
+def test_the_evaluation_scores_shot_achieved_beside_tracker_held() -> None:
+    white = run_evaluation(_config()).to_json()["shot_achieved"]
+    rtk = run_evaluation(_config(drone_receiver="rtk", subject_receiver="rtk")).to_json()
+    px4 = run_evaluation(_config(drone_receiver="px4-fit", subject_receiver="phone")).to_json()
+    block = px4["shot_achieved"]
+    assert set(block) == {"LS", "MCU", "CU", "all"}  # type: ignore[arg-type]
+    for doc in (white, rtk["shot_achieved"], block):
+        for r in doc.values():  # type: ignore[attr-defined]
+            assert r["achieved_and_held"] <= min(r["achieved"], r["held"])
+    # Metres of receiver error miss the MCU's 60-75 % bin far more often than centimetres.
+    assert block["MCU"]["achieved"] < rtk["shot_achieved"]["MCU"]["achieved"] - 0.2  # type: ignore[index]
+    # "held" is the main ground truth's: 1 - the failure rate.
+    rate = rtk["failure_rate"]["CU"]  # type: ignore[index]
+    assert rtk["shot_achieved"]["CU"]["held"] == pytest.approx(1 - rate, abs=1e-6)  # type: ignore[index]

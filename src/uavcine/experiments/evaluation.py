@@ -34,7 +34,7 @@ import numpy as np
 
 from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec
 from uavcine.experiments.metrics import Confusion, roc_auc, summarize
-from uavcine.loop.judging import judge_state
+from uavcine.loop.judging import judge_state, shot_achieved_frames
 from uavcine.loop.loop_state import LoopState, estimate_loop
 from uavcine.loop.params import (
     GROUND_TRUTHS,
@@ -268,7 +268,9 @@ class EvaluationResult:
 
     ``cells[(q_estimator, ground_truth)][(shot, motion)]`` and ``sweep[sigma][(shot, motion)]``
     (the sweep uses the configured readings). ``samples`` keeps one clip's per-frame results per
-    motion type for the report.
+    motion type for the report. ``achieved[(shot, motion)]``: "shot missed" (the true coverage
+    outside the shot's bin, :func:`uavcine.loop.judging.shot_achieved_frames`) against "tracker
+    lost" (the main ground truth), as a :class:`Confusion` (tn: achieved and held).
     """
 
     config: EvaluationConfig
@@ -277,6 +279,7 @@ class EvaluationResult:
     cells: dict[tuple[str, str], dict[tuple[ShotType, MotionType], Confusion]]
     sweep: dict[float, dict[tuple[ShotType, MotionType], Confusion]]
     samples: dict[MotionType, dict[str, object]]
+    achieved: dict[tuple[ShotType, MotionType], Confusion]
 
     @property
     def main(self) -> dict[tuple[ShotType, MotionType], Confusion]:
@@ -338,6 +341,7 @@ class EvaluationResult:
             f"positive_{other}": self.table(flip=True),
             "variants": variants,
             "sigma_sweep": sweep,
+            "shot_achieved": _achieved_json(self.achieved, self.config.shots),
         }
 
 
@@ -413,6 +417,29 @@ def p_failure_summary(p_fail: np.ndarray, failure: np.ndarray) -> dict[str, floa
     }
 
 
+def _achieved_json(
+    cells: dict[tuple[ShotType, MotionType], Confusion], shots: Sequence[ShotType]
+) -> dict[str, dict[str, float | int]]:
+    """Per shot type (pooled over the motions) and ``all``: the fractions of frames whose shot
+    was achieved, whose tracker held, and both (:attr:`EvaluationResult.achieved`)."""
+
+    def row(total: Confusion) -> dict[str, float | int]:
+        n = total.tp + total.fp + total.tn + total.fn
+        rate = (lambda k: round(k / n, 6)) if n else (lambda k: 0.0)
+        return {
+            "frames": n,
+            "achieved": rate(total.tn + total.fn),
+            "held": rate(total.tn + total.fp),
+            "achieved_and_held": rate(total.tn),
+        }
+
+    out = {
+        s.value: row(sum((c for (x, _), c in cells.items() if x is s), Confusion())) for s in shots
+    }
+    out["all"] = row(sum(cells.values(), Confusion()))
+    return out
+
+
 def _failure_rates(
     cells: dict[tuple[ShotType, MotionType], Confusion], shots: Sequence[ShotType]
 ) -> dict[str, float]:
@@ -458,6 +485,7 @@ def run_evaluation(
         s: {} for s in config.sigma_sweep
     }
     samples: dict[MotionType, dict[str, object]] = {}
+    achieved: dict[tuple[ShotType, MotionType], Confusion] = {}
     p_fail: dict[str, list[np.ndarray]] = {}
     failures: dict[str, list[np.ndarray]] = {}
     total = len(config.motions) * len(config.shots) * (1 + len(config.sigma_sweep))
@@ -505,8 +533,13 @@ def run_evaluation(
                 failures.setdefault(s.value, []).append(est.result.failure)
                 if s is config.shots[-1]:
                     samples[m] = clip_sample(est.result, 0, positions[:, 3:])
-            elif s is config.shots[-1]:
-                samples[m] = out.sample(0, main)
+                judged = est.result
+            else:
+                judged = out.result(main)
+                if s is config.shots[-1]:
+                    samples[m] = out.sample(0, main)
+            hit = shot_achieved_frames(judged, positions[:, 3:], s.coverage, config.sim)
+            achieved[(s, m)] = Confusion.from_arrays(~hit, judged.failure)
             tick()
             for sw, run in swept.items():
                 if isinstance(run, LoopState):
@@ -519,7 +552,7 @@ def run_evaluation(
     frames = int(positions.shape[0] * (positions.shape[1] - 3))
     names = tuple(c.name for c in clips)
     if not filtered:
-        return EvaluationResult(config, names, frames, cells, sweep, samples)
+        return EvaluationResult(config, names, frames, cells, sweep, samples, achieved)
     summary = {
         k: p_failure_summary(np.concatenate(p_fail[k]), np.concatenate(failures[k])) for k in p_fail
     }
@@ -527,7 +560,9 @@ def run_evaluation(
         np.concatenate([a.ravel() for v in p_fail.values() for a in v]),
         np.concatenate([a.ravel() for v in failures.values() for a in v]),
     )
-    return EstimatorEvaluationResult(config, names, frames, cells, sweep, samples, summary)
+    return EstimatorEvaluationResult(
+        config, names, frames, cells, sweep, samples, achieved, summary
+    )
 
 
 def _estimator_state(

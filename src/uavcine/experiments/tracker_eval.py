@@ -45,6 +45,7 @@ from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult
 from uavcine.experiments.metrics import Confusion
 from uavcine.experiments.tracker_cell import REINIT_MODES, BoolArray, Reinit, TrackedCell
 from uavcine.experiments.tracker_pool import CellJob, TrackedJob, run_cell_jobs
+from uavcine.loop.judging import shot_achieved_frames
 from uavcine.loop.params import is_filter
 from uavcine.loop.simulation import GROUND_TRUTHS, Q_ESTIMATORS, SimulationConfig, clip_sample
 from uavcine.model.motions import MotionType
@@ -362,10 +363,14 @@ def run_tracker_evaluation(
     sweep: dict[float, dict[Cell, Confusion]] = {sw: {} for sw in config.sigma_sweep}
     samples: dict[MotionType, dict[str, object]] = {}
     unjudged = 0
+    achieved: dict[Cell, Confusion] = {}
     for m in config.motions:
         for s in config.shots:
             run = results[("main", config.noise_sigma, m, s)]
             labels, cell = run.variants.labels, run.tracked
+            # The lens and the camera are the loop's, whatever judges the tracker.
+            hit = shot_achieved_frames(run.variants.base, positions[:, 3:], s.coverage, sim)
+            achieved[(s, m)] = cell.judged_pair(~hit, cell.failure)
             for q in Q_ESTIMATORS:
                 # The rule's prediction depends on q only, not on the ground truth.
                 predicted = labels[(q, sim.ground_truth)][0]
@@ -406,6 +411,7 @@ def run_tracker_evaluation(
         cells=cells,
         sweep=sweep,
         samples=samples,
+        achieved=achieved,
         tracker=probe.name,
         constructor=probe.constructor,
         render_size=size,

@@ -31,9 +31,16 @@ from uavcine.loop.placement import (
 )
 from uavcine.model.feasibility import RMaxPolicy
 from uavcine.model.geometry import look_at_rotation
+from uavcine.model.shots import shot_achieved
 from uavcine.util.validation import FloatArray
 
-__all__ = ["Judgement", "failure_probability", "image_gaussian", "judge_state"]
+__all__ = [
+    "Judgement",
+    "failure_probability",
+    "image_gaussian",
+    "judge_state",
+    "shot_achieved_frames",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -194,3 +201,22 @@ def failure_probability(
     p_fail = disk_exceedance(mean, cov, loop.r_max)
     out: FloatArray = np.where(front & (loop.r_max > 0), p_fail, 1.0)
     return out
+
+
+def shot_achieved_frames(
+    result: ClosedLoopResult, true_next: FloatArray, coverage: float, config: SimulationConfig
+) -> np.ndarray:
+    """ "Shot achieved" beside "tracker held", (C, M) bool: the coverage the lens used gives at
+    the true distance from the actual camera to the subject at t + 1 (``true_next`` (C, M, 3)
+    [m]) lies in the bin of the shot whose nominal coverage is ``coverage``
+    (:func:`uavcine.model.shots.shot_achieved`). The lens is set for the planned distance, so
+    the receivers' errors of the distance show here, not in the tracker's verdict."""
+    distance = np.linalg.norm(result.camera_position - true_next, axis=-1)
+    return shot_achieved(
+        coverage,
+        result.focal_length,
+        distance,
+        config.target_radius,
+        camera=config.camera,
+        exact=config.exact_focal,
+    )

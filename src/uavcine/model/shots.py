@@ -28,6 +28,7 @@ __all__ = [
     "ShotType",
     "coverage_for_focal_length",
     "focal_length_for_coverage",
+    "shot_achieved",
     "shot_indices_for_coverage",
     "shot_type_for_coverage",
 ]
@@ -186,6 +187,38 @@ def coverage_for_focal_length(
     r = as_positive(target_radius, "target_radius")
     depth = _silhouette_depth(z, r) if exact else z
     return np.asarray(2.0 * r * f / (camera.height_px * camera.pixel_height * depth))
+
+
+def shot_achieved(
+    coverage: ArrayLike,
+    focal_length: ArrayLike,
+    distance: ArrayLike,
+    target_radius: float,
+    *,
+    camera: Camera = ZENMUSE_Z30,
+    exact: bool = False,
+) -> np.ndarray:
+    """Whether the shot was achieved: the coverage that ``focal_length`` [m] gives at the true
+    camera-to-subject ``distance`` [m] lies in the range of the shot type whose nominal
+    coverage is ``coverage`` (both broadcast; bool). A receiver's error makes the distance the
+    lens was set for wrong, so an MCU can come out an MS or a CU; a camera inside the subject
+    (distance <= R_t) achieves nothing.
+
+    >>> bool(shot_achieved(0.675, focal_length_for_coverage(0.675, 30.0, 1.0), 30.0, 1.0))
+    True
+    >>> bool(shot_achieved(0.675, focal_length_for_coverage(0.675, 30.0, 1.0), 26.0, 1.0))
+    False
+    """
+    z = np.asarray(distance, dtype=np.float64)
+    r = float(as_positive(target_radius, "target_radius"))
+    outside = z > r
+    true = coverage_for_focal_length(
+        focal_length, np.where(outside, z, 2.0 * r), r, camera=camera, exact=exact
+    )
+    out: np.ndarray = outside & (
+        shot_indices_for_coverage(true) == shot_indices_for_coverage(coverage)
+    )
+    return out
 
 
 def _outside(z: FloatArray, r: FloatArray) -> FloatArray:

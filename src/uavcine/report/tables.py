@@ -81,6 +81,24 @@ def print_evaluation(result: EvaluationResult, console: Console | None = None) -
         out.print(table)
     if isinstance(result, EstimatorEvaluationResult):
         out.print(p_failure_table(doc["p_failure"]))  # type: ignore[arg-type]
+    out.print(achieved_table(doc["shot_achieved"]))  # type: ignore[arg-type]
+
+
+def achieved_table(block: Mapping[str, Mapping[str, Any]]) -> Table:
+    """The ``shot_achieved`` block: per shot type, the frames whose true coverage is in the
+    shot's bin, whose tracker held (the main ground truth), and both."""
+    table = Table(
+        title="Shot achieved (true coverage in its bin) beside tracker held", title_justify="left"
+    )
+    for name in ("", "frames", "achieved", "held", "both"):
+        table.add_column(name, justify="right" if name else "left")
+    for name, r in block.items():
+        table.add_row(
+            name,
+            str(r["frames"]),
+            *(f"{r[k]:.1%}" for k in ("achieved", "held", "achieved_and_held")),
+        )
+    return table
 
 
 def p_failure_table(block: Mapping[str, Mapping[str, Any]]) -> Table:

@@ -147,11 +147,15 @@ class Estimate:
     variance : ndarray, shape (M, 3)
         Variance of p_{t+1} - p*_{t+1} per WCS axis under the estimator's model [m^2] (the same
         for every clip: the models are linear and time-invariant).
+    step_covariance : ndarray, shape (M, 3), optional
+        Covariance of that error with the previous decision's (p_t - p*_t) [m^2], where the
+        estimator gives it (:func:`uavcine.estimation.fixes_filter.kalman_cv_fixes`).
     """
 
     position: FloatArray
     velocity: FloatArray
     variance: FloatArray
+    step_covariance: FloatArray | None = None
 
 
 # --- Polynomial fits -------------------------------------------------------------------

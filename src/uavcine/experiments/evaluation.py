@@ -45,7 +45,14 @@ from uavcine.loop.params import (
     default,
     is_filter,
 )
-from uavcine.loop.protocol import Clip, cut_clips, protocol_motion, receiver_noise, unit_noise
+from uavcine.loop.protocol import (
+    Clip,
+    cut_clips,
+    protocol_motion,
+    receiver_noise,
+    scaled_gnss,
+    unit_noise,
+)
 from uavcine.loop.simulation import (
     EstimatorScores,
     SimulationConfig,
@@ -56,7 +63,7 @@ from uavcine.loop.simulation import (
 from uavcine.model.motions import Motion, MotionType
 from uavcine.model.shots import ShotType
 from uavcine.model.tracker_models import TrackerModel
-from uavcine.sources.sensors import RECEIVERS
+from uavcine.sources.sensors import RECEIVERS, Receiver
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -85,6 +92,9 @@ class Draws(NamedTuple):
     uav_errors: FloatArray  # (C, N, 3) the UAV receiver's errors [m]
     sigma: FloatArray | float  # the subject's per-axis sigma the estimators assume [m]
     uav_sigma: FloatArray | float  # the UAV's (0 with uav_noise "rule": no camera error) [m]
+    #: The (subject, UAV) receivers that drew the errors, for the receiver-aware filter
+    #: (:func:`uavcine.loop.loop_state.estimate_loop`); None: white draws.
+    receivers: tuple[Receiver, Receiver] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,9 +219,13 @@ class EvaluationConfig:
                 raise ValueError("receivers have no noise levels")
             uav = RECEIVERS[self.drone_receiver].total_sigma()
             sub = RECEIVERS[self.subject_receiver].total_sigma()
-            return Draws(positions + lag + z_target, z_uav, sub, uav if camera else 0.0)
+            pair = (RECEIVERS[self.subject_receiver], RECEIVERS[self.drone_receiver])
+            return Draws(positions + lag + z_target, z_uav, sub, uav if camera else 0.0, pair)
         s = self.noise_sigma if sigma is None else sigma
-        return Draws(positions + lag + s * z_target, s * z_uav, s, s if camera else 0.0)
+        gnss = None
+        if self.noise_model == "gnss":  # unit_noise's receiver, scaled to this level
+            gnss = (scaled_gnss(s), scaled_gnss(s))
+        return Draws(positions + lag + s * z_target, s * z_uav, s, s if camera else 0.0, gnss)
 
     def params(self) -> dict[str, object]:
         """The run's parameters, JSON-ready (file names, not paths, so outputs do not depend on
@@ -569,8 +583,8 @@ def _estimator_state(
     config: EvaluationConfig, true: FloatArray, draws: Draws, motion: Motion
 ) -> LoopState:
     """The closed loop with the configured estimator, placed as in the paper (ULM), assuming
-    the draws' sigmas (:class:`Draws`): one estimator pass, judged for each shot by
-    :func:`uavcine.loop.judging.judge_state`."""
+    the draws' sigmas, or knowing their receivers (:class:`Draws`): one estimator pass, judged
+    for each shot by :func:`uavcine.loop.judging.judge_state`."""
     name = config.sim.q_estimator
     return estimate_loop(
         true,
@@ -581,4 +595,5 @@ def _estimator_state(
         {name: estimator_spec(name)},
         sigma=draws.sigma,
         uav_sigma=draws.uav_sigma,
+        receivers=draws.receivers,
     )[name]

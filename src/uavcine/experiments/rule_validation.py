@@ -43,6 +43,7 @@ from uavcine.loop.protocol import default_tracks, protocol_motion
 from uavcine.model.feasibility import PAPER_W, AdaptiveRMax, radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.sources.sensors import Receiver
 from uavcine.util.io import atomic_path
 from uavcine.util.validation import FloatArray
 from uavcine.vision.scenes import scene_radius
@@ -116,6 +117,8 @@ class CellInputs:
     uav_errors: FloatArray
     #: The (subject, UAV) sigmas the estimators assume (Draws); None: ``sigma`` for both.
     assumed: tuple[FloatArray | float, FloatArray | float] | None = None
+    #: The (subject, UAV) receivers (Draws.receivers): the receiver-aware filter.
+    receivers: tuple[Receiver, Receiver] | None = None
 
 
 def cell_inputs(
@@ -133,7 +136,15 @@ def cell_inputs(
         label = float(np.asarray(d.sigma).flat[0])
         return [
             CellInputs(
-                tracker, label, m, sh, positions, d.measured, d.uav_errors, (d.sigma, d.uav_sigma)
+                tracker,
+                label,
+                m,
+                sh,
+                positions,
+                d.measured,
+                d.uav_errors,
+                (d.sigma, d.uav_sigma),
+                d.receivers,
             )
             for m in config.motions
             for sh in config.shots
@@ -205,6 +216,7 @@ def track_ground_truth(
             readings=((config.sim.q_estimator, config.sim.ground_truth),),
             reinit="same",
             assumed=cells[i].assumed,
+            receivers=cells[i].receivers,
         )
         for i in todo
     ]
@@ -276,6 +288,7 @@ def _predictions(
         {"causal": ESTIMATORS["paper"], "kf-cv": ESTIMATORS["kf-cv"]},
         sigma=sigma,
         uav_sigma=uav_sigma,
+        receivers=cell.receivers,
     )
     cov = cell.shot.coverage
     for name, (rule, radius) in RULE_VARIANTS.items():

@@ -325,6 +325,7 @@ def run_tracker_evaluation(
             readings=geometric if kind == "main" else (loop_reading,),
             reinit=reinit,
             assumed=(draws.sigma, draws.uav_sigma),
+            receivers=draws.receivers,
         )
 
     jobs = [

@@ -26,6 +26,7 @@ from uavcine.loop.simulation import (
 )
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
+from uavcine.sources.sensors import Receiver
 from uavcine.util.extras import require
 from uavcine.util.validation import FloatArray
 from uavcine.vision.scenes import SceneRenderer, make_renderer
@@ -75,6 +76,7 @@ class CellJob:
     readings: tuple[tuple[str, str], ...]
     reinit: Reinit
     assumed: tuple[FloatArray | float, FloatArray | float] | None = None
+    receivers: tuple[Receiver, Receiver] | None = None  # (subject, UAV): receiver-aware filter
 
     @property
     def key(self) -> tuple[str, float, MotionType, ShotType]:
@@ -118,6 +120,7 @@ class CellJob:
             {name: spec},
             sigma=sigma,
             uav_sigma=uav_sigma,
+            receivers=self.receivers,
         )[name]
         return TrackedJob(variants, tracked, estimated)
 

@@ -19,6 +19,7 @@ from uavcine.loop.config import ClosedLoopResult, Placement, SimulationConfig
 from uavcine.loop.judging import Judgement, image_gaussian, judge_state
 from uavcine.loop.loop_state import estimate_loop
 from uavcine.model.motions import Motion
+from uavcine.sources.sensors import Receiver
 from uavcine.util.validation import FloatArray
 
 __all__ = ["EstimatorScores", "image_gaussian", "simulate_estimators"]
@@ -86,6 +87,7 @@ def simulate_estimators(
     uav_sigma: ArrayLike | None = None,
     placement: Placement = "ulm",
     p_threshold: float = 0.5,
+    receivers: tuple[Receiver, Receiver] | None = None,
 ) -> dict[str, EstimatorScores]:
     """Run the closed loop with several estimators of the next position and its uncertainty.
 
@@ -115,6 +117,9 @@ def simulate_estimators(
         prediction and predicted velocity (heading).
     p_threshold : float
         Threshold on P(failure) of the probabilistic rule, in (0, 1).
+    receivers : (Receiver, Receiver), optional
+        The (subject, UAV) receivers that made the fixes: the receiver-aware filter
+        (:func:`uavcine.loop.loop_state.estimate_loop`).
 
     Returns
     -------
@@ -146,6 +151,7 @@ def simulate_estimators(
         sigma=sigma,
         uav_sigma=uav_sigma,
         placement=placement,
+        receivers=receivers,
     )
     return {
         name: EstimatorScores.of(judge_state(state, coverage), p_threshold)

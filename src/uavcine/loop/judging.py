@@ -18,6 +18,7 @@ import numpy as np
 
 from uavcine.estimation.estimators import Estimate
 from uavcine.estimation.failure import disk_exceedance
+from uavcine.estimation.fixes_filter import CorrelatedError
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.loop_state import LoopState
 from uavcine.loop.placement import (
@@ -36,6 +37,7 @@ from uavcine.util.validation import FloatArray
 
 __all__ = [
     "Judgement",
+    "conditioned_failure_probability",
     "failure_probability",
     "image_gaussian",
     "judge_state",
@@ -144,7 +146,11 @@ def judge_state(
         offset_px=offsets,
         predicted_failure=predicted,
         failure=failure,
-        p_fail=failure_probability(loop, state.estimate, state.uav_variance, config),
+        p_fail=(
+            failure_probability(loop, state.estimate, state.uav_variance, config)
+            if state.correlated is None
+            else conditioned_failure_probability(loop, state.estimate, state.correlated, config)
+        ),
     )
 
 
@@ -220,3 +226,58 @@ def shot_achieved_frames(
         camera=config.camera,
         exact=config.exact_focal,
     )
+
+
+def conditioned_failure_probability(
+    loop: Loop, est: Estimate, correlated: CorrelatedError, config: SimulationConfig
+) -> FloatArray:
+    """P(failure) (C, M) of a receiver-aware estimate whose error has a correlated part
+    (:mod:`uavcine.estimation.fixes_filter`), conditioned on what frame t showed.
+
+    Let a = p - p* - u be the target's error against the prediction, relative to the UAV's
+    (it moves the camera), J a its image (the commanded camera's Jacobian, as in
+    :func:`failure_probability`). Per WCS axis its variance is the filter's plus the
+    correlated part's, Sigma_{t+1}, and consecutive frames' errors covary by C (the filter's
+    step covariance plus the correlated part's). Frame t's image of the subject is known: the
+    tracker's box, so b = box - (image of p*_t from frame t's commanded camera) = J_t a_t. The
+    Gaussian of the image at t + 1 given b (the conditional of a joint Gaussian):
+
+        mean = m_{t+1} + X A^-1 b,  cov = J_{t+1} Sigma_{t+1} J_{t+1}' - X A^-1 X',
+        A = J_t Sigma_t J_t',  X = J_{t+1} C J_t'.
+
+    A steady receiver offset is in the box as in the prediction and drops out; only its change
+    between the frames and the filter's own error are left. At a clip's first decision, or
+    where frame t's image is unknown, the unconditioned Gaussian. The paper's rule (the offset
+    from the centre) is not conditioned: there the whole of the correlated error counts.
+    """
+    look = loop.look if loop.look.ndim == 3 else look_at_rotation(-loop.x_plan)
+    rows = [wcs_from_tcs_yaw(look[:, i], loop.cos, loop.sin) for i in range(3)]
+    rel = est.position - loop.setpoint
+    step = est.step_covariance if est.step_covariance is not None else 0.0
+    tracker = config.rule == "tracker"
+    # (M, 3): with the paper's rule the UAV's error cancels (failure_probability's comment).
+    var = est.variance + (correlated.variance if tracker else correlated.subject_variance)
+    cross = step + correlated.step_covariance
+    mean, cov, front = image_gaussian(rows, rel, var, loop.focal, config.camera.pixel_size)
+    if tracker:
+        sx, sy = config.camera.pixel_size
+        depth = np.sum(rows[2] * rel, axis=-1)
+        scale = np.asarray(loop.focal) / np.where(front, depth, 1.0)
+        jac = np.stack([rows[0] * (scale / sx)[..., None], rows[1] * (scale / sy)[..., None]], -2)
+        j1, j0 = jac[..., 1:, :, :], jac[..., :-1, :, :]  # frames t + 1 and t, (C, M-1, 2, 3)
+        a = np.einsum("...ij,...j,...kj->...ik", j0, var[:-1], j0)
+        x = np.einsum("...ij,...j,...kj->...ik", j1, cross[1:], j0)
+        b = loop.box[..., 1:, :] - mean[..., :-1, :]
+        known = np.isfinite(b).all(axis=-1) & front[..., :-1] & (np.linalg.det(a) > 0)
+        safe_a = np.where(known[..., None, None], a, np.eye(2))
+        gain = x @ np.linalg.inv(safe_a)  # X A^-1
+        shift = np.einsum("...ij,...j->...i", gain, np.where(known[..., None], b, 0.0))
+        reduce = gain @ np.swapaxes(x, -1, -2)
+        mean = mean.copy()
+        cov = cov.copy()
+        mean[..., 1:, :] += np.where(known[..., None], shift, 0.0)
+        cov[..., 1:, :, :] -= np.where(known[..., None, None], reduce, 0.0)
+        mean = mean - loop.box
+    p_fail = disk_exceedance(mean, cov, loop.r_max)
+    out: FloatArray = np.where(front & (loop.r_max > 0), p_fail, 1.0)
+    return out

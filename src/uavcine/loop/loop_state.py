@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uavcine.estimation.estimators import Estimate, EstimatorSpec, estimate, polyfit_weights
+from uavcine.estimation.fixes_filter import CorrelatedError, correlated_error, kalman_cv_fixes
 from uavcine.estimation.readings import READING_VARIANCE, PaperPrediction, paper_prediction
 from uavcine.estimation.readings import velocity as ulm_velocity
 from uavcine.loop.config import Placement, SimulationConfig
@@ -33,9 +34,10 @@ from uavcine.loop.placement import (
 )
 from uavcine.model.geometry import headings_from_velocities
 from uavcine.model.motions import Motion
+from uavcine.sources.sensors import GaussMarkovGNSS, Receiver, WhiteNoise
 from uavcine.util.validation import FloatArray
 
-__all__ = ["AIMS", "LoopState", "axis_variance", "estimate_loop"]
+__all__ = ["AIMS", "LoopState", "axis_variance", "estimate_loop", "receiver_estimate"]
 
 #: What the camera looks at (:func:`estimate_loop`): the placement's predicted target (the
 #: closed loop: the UAV is placed by the paper's ULM prediction and the estimator's q is its
@@ -71,6 +73,9 @@ class LoopState:
         Per-axis variance of the UAV's own fix [m^2] (the tracker rule's P(failure) counts it).
     prediction_error : ndarray, shape (C, M)
         |p*_{t+1} - p_{t+1}| [m].
+    correlated : CorrelatedError, optional
+        The receivers' correlated error outside the estimate's variance (a receiver-aware
+        filter, :func:`receiver_estimate`); None: the estimate's variance is all of it.
     """
 
     config: SimulationConfig
@@ -82,6 +87,7 @@ class LoopState:
     q_tcs: FloatArray
     uav_variance: FloatArray
     prediction_error: FloatArray
+    correlated: CorrelatedError | None = None
 
 
 def estimate_loop(
@@ -96,6 +102,7 @@ def estimate_loop(
     uav_sigma: ArrayLike | None = None,
     placement: Placement = "ulm",
     aim: str = "placement",
+    receivers: tuple[Receiver, Receiver] | None = None,
 ) -> dict[str, LoopState]:
     """Run each estimator once through the closed loop (module docstring).
 
@@ -111,6 +118,11 @@ def estimate_loop(
     one-frame prediction error, not its lag behind the ULM point. The paper's readings keep
     their q and the ULM aim (``lookahead`` is already F (p_{t+1} - p^_{t+1}); ``causal`` is
     the paper's on-line reading).
+
+    ``receivers`` (subject, UAV) are the receivers that made the fixes
+    (:data:`uavcine.sources.sensors.RECEIVERS`): with a Gauss-Markov subject receiver the
+    constant-velocity Kalman filters become receiver-aware (:func:`receiver_estimate`), their
+    states carrying the correlated error; ``sigma`` and ``uav_sigma`` serve the others.
 
     Returns
     -------
@@ -140,12 +152,16 @@ def estimate_loop(
     out: dict[str, LoopState] = {}
     for name, spec in estimators.items():
         q_paper: FloatArray | None = None
+        correlated: CorrelatedError | None = None
         if spec.kind == "paper":
             est, q_paper = _paper_estimate(
                 config.q_estimator, prediction, p, pm, fps, s2, measured_gt
             )
         else:
-            est = estimate(spec, pm, fps, np.sqrt(s2))
+            aware = receiver_estimate(spec, pm, fps, receivers, config.uav_noise == "camera")
+            est, correlated = (
+                aware if aware is not None else (estimate(spec, pm, fps, np.sqrt(s2)), None)
+            )
             if measured_gt:  # the judged position carries the sensor's error too
                 est = replace(est, variance=est.variance + s2)
         if shared is not None:
@@ -170,8 +186,59 @@ def estimate_loop(
             q_tcs=tcs_from_wcs_yaw(q_wcs, at.cos, at.sin),
             uav_variance=u2,
             prediction_error=np.linalg.norm(est.position - true_next, axis=-1),
+            correlated=correlated,
         )
     return out
+
+
+def receiver_estimate(
+    spec: EstimatorSpec,
+    measured: FloatArray,
+    fps: float,
+    receivers: tuple[Receiver, Receiver] | None,
+    camera: bool,
+) -> tuple[Estimate, CorrelatedError] | None:
+    """The receiver-aware constant-velocity filter of a Gauss-Markov subject receiver's held
+    fixes ``measured`` (C, N, 3) (:func:`uavcine.estimation.fixes_filter.kalman_cv_fixes`:
+    updates at the fixes' deliveries, at their epochs, R its white part) and the correlated
+    error it leaves (the subject's Gauss-Markov part and, when the UAV's error moves the
+    ``camera``, the UAV receiver's). None where it does not apply: no receivers, white subject
+    fixes (the per-frame filter is then the exact one), or not a time-varying ``kalman-cv``."""
+    if receivers is None or spec.kind != "kalman-cv" or spec.steady_state:
+        return None
+    subject, drone = receivers
+    if not isinstance(subject, GaussMarkovGNSS):
+        return None
+    t = np.arange(measured.shape[1]) / fps
+    epochs = subject.fix_times(t)
+    new = np.concatenate([[True], np.diff(epochs) > 0])
+    run = kalman_cv_fixes(
+        measured,
+        fps,
+        new_fix=new,
+        lag_s=t - epochs,
+        sigma_white=subject.sigma_white,
+        process_noise=spec.q,
+    )
+    uav: dict[str, object] = {}
+    if camera and isinstance(drone, GaussMarkovGNSS):
+        uav = {
+            "uav_markov": drone.sigma_markov,
+            "uav_tau_s": drone.tau_s,
+            "uav_white": drone.sigma_white,
+            "uav_rate_hz": drone.rate_hz,
+        }
+    elif camera and isinstance(drone, WhiteNoise):
+        uav = {"uav_white": drone.sigma}
+    correlated = correlated_error(subject.sigma_markov, subject.tau_s, fps, **uav)  # type: ignore[arg-type]
+    sl = slice(2, measured.shape[1] - 1)  # decisions t = 2 .. N-2 use x_{t+1|t}
+    est = Estimate(
+        np.ascontiguousarray(run.predicted[:, sl, :, 0]),
+        np.ascontiguousarray(run.predicted[:, sl, :, 1]),
+        np.ascontiguousarray(run.variance[sl]),
+        np.ascontiguousarray(run.step_covariance[sl]),
+    )
+    return est, correlated
 
 
 def axis_variance(value: ArrayLike, name: str) -> FloatArray:

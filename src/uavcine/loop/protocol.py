@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +38,7 @@ __all__ = [
     "protocol_motion",
     "protocol_motion_params",
     "receiver_noise",
+    "scaled_gnss",
     "unit_noise",
 ]
 
@@ -171,11 +172,7 @@ def unit_noise(
     scale = 1.0
     if noise_model == "gnss":
         model = GaussMarkovGNSS()
-        # Scale the receiver so that its horizontal per-axis sigma is 1 m (vertical keeps its
-        # ratio to horizontal).
-        sm = np.asarray(model.sigma_markov, dtype=float)
-        sw = np.asarray(model.sigma_white, dtype=float)
-        scale = 1.0 / float(np.hypot(sm.flat[0], sw.flat[0]))
+        scale = _gnss_scale(model)
     target = np.empty_like(positions)
     uav = np.empty_like(positions)
     for i, clip in enumerate(clips):
@@ -188,6 +185,23 @@ def unit_noise(
         for i, clip in enumerate(clips):
             lag[i] = measure(clip.position, t, held, np.random.default_rng(0)) - clip.position
     return target, uav, lag
+
+
+def _gnss_scale(model: GaussMarkovGNSS) -> float:
+    """The factor that makes ``model``'s horizontal per-axis sigma 1 m (vertical keeps its
+    ratio to horizontal)."""
+    sm = np.asarray(model.sigma_markov, dtype=float)
+    sw = np.asarray(model.sigma_white, dtype=float)
+    return 1.0 / float(np.hypot(sm.flat[0], sw.flat[0]))
+
+
+def scaled_gnss(sigma: float) -> GaussMarkovGNSS:
+    """``noise_model: gnss``'s receiver at noise level ``sigma`` [m] (:func:`unit_noise` draws it
+    at 1 m and scales the draws): what a receiver-aware filter of those fixes knows."""
+    model = GaussMarkovGNSS()
+    k = sigma * _gnss_scale(model)
+    sm, sw = np.asarray(model.sigma_markov), np.asarray(model.sigma_white)
+    return replace(model, sigma_markov=tuple(sm * k), sigma_white=tuple(sw * k))
 
 
 def receiver_noise(

@@ -63,7 +63,7 @@ from uavcine.report.kit import (
     table,
     write_files,
 )
-from uavcine.report.tables import PAPER_TABLE_1, table1_score
+from uavcine.report.tables import PAPER_TABLE_1, noise_text, table1_score
 from uavcine.report.tracker_tables import AGREEMENT_HEAD, agreement_cells
 from uavcine.util.io import write_text
 
@@ -308,7 +308,7 @@ def _html_page(
         "<p>"
         + esc(
             f"{doc['clips']} clips x {doc['frames_per_cell']} decisions per (shot, motion) cell; "
-            f"noise {p['noise_model']} sigma = {p['noise_sigma_m']} m; q_t reading "
+            f"noise {noise_text(p)}; q_t reading "
             f"{p['q_estimator']}; ground truth {p['ground_truth']}; protocol {p['protocol']}. "
             f"Positive class: {doc['positive_class']}. Rows of several cells show the macro "
             "average of their cells' precision and recall, as the paper's Mean row does (the "

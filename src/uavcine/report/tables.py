@@ -11,7 +11,14 @@ from rich.table import Table
 from uavcine.experiments.evaluation import EstimatorEvaluationResult, EvaluationResult
 from uavcine.experiments.reading_map import PAPER_TABLE_1
 
-__all__ = ["PAPER_TABLE_1", "p_failure_table", "print_evaluation", "table1_score"]
+__all__ = [
+    "PAPER_TABLE_1",
+    "achieved_table",
+    "noise_text",
+    "p_failure_table",
+    "print_evaluation",
+    "table1_score",
+]
 
 
 def table1_score(row: Mapping[str, Any], key: str) -> Any:
@@ -53,7 +60,7 @@ def print_evaluation(result: EvaluationResult, console: Console | None = None) -
     assert isinstance(p, dict)
     out.print(
         f"{doc['clips']} clips, {doc['frames_per_cell']} decisions per cell; noise "
-        f"{p['noise_model']} sigma = {p['noise_sigma_m']} m; q_t: {p['q_estimator']}; "
+        f"{noise_text(p)}; q_t: {p['q_estimator']}; "
         f"ground truth: {p['ground_truth']}; protocol {p['protocol']}; positive = "
         f"{doc['positive_class']}; rows: macro average over their cells, as the paper's"
     )
@@ -82,6 +89,15 @@ def print_evaluation(result: EvaluationResult, console: Console | None = None) -
     if isinstance(result, EstimatorEvaluationResult):
         out.print(p_failure_table(doc["p_failure"]))  # type: ignore[arg-type]
     out.print(achieved_table(doc["shot_achieved"]))  # type: ignore[arg-type]
+
+
+def noise_text(params: Mapping[str, Any]) -> str:
+    """The run's noise in words: the receiver presets where given, else model and sigma."""
+    if params.get("subject_receiver") is not None:
+        return (
+            f"receivers {params['drone_receiver']} (drone), {params['subject_receiver']} (subject)"
+        )
+    return f"{params['noise_model']} sigma = {params['noise_sigma_m']} m"
 
 
 def achieved_table(block: Mapping[str, Mapping[str, Any]]) -> Table:

@@ -127,3 +127,27 @@ def test_the_evaluation_s_p_failure_uses_the_receiver_aware_filter() -> None:
         doc = run_evaluation(EvaluationConfig(**(base | kw))).to_json()  # type: ignore[arg-type]
         summary = doc["p_failure"]["all"]  # type: ignore[index]
         assert summary["mean_p_failure"] == pytest.approx(summary["failure_rate"], abs=0.03), kw
+
+
+def test_against_a_real_tracker_both_models_score_the_same_tracked_frames() -> None:
+    from dataclasses import replace
+
+    from uavcine.model.motions import MotionType
+    from uavcine.model.shots import ShotType
+
+    base = rr.tools_config("rtk", "phone", synthetic=1, duration_s=4.0)
+    config = replace(
+        base,
+        sim=replace(base.sim, rule="paper", q_estimator="causal"),
+        motions=(MotionType.LTS,),
+        shots=(ShotType.LS,),
+    )
+    samples = rr.tracker_samples(config)
+    (p0, y0, c0, g0), (p1, y1, c1, g1) = samples["before"], samples["after"]
+    assert p0.size == p1.size > 90  # 4 s at 30 fps, less the judged-out first frames
+    np.testing.assert_array_equal(y0, y1)
+    np.testing.assert_array_equal(g0, g1)
+    np.testing.assert_array_equal(c0, c1)
+    assert ((p1 >= 0) & (p1 <= 1)).all() and not np.array_equal(p0, p1)
+    cal = rr.calibration(p1, y1, c1, g1, boot=20)
+    assert cal.clips == 1 and cal.model_rate == pytest.approx(float(np.mean(g1)))

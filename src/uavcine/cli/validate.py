@@ -72,7 +72,9 @@ def validate_rules(
         typer.Option(
             PARAMS["subject_receiver"].flag,
             metavar="NAME",
-            help=PARAMS["subject_receiver"].help[0].upper() + PARAMS["subject_receiver"].help[1:],
+            help=PARAMS["subject_receiver"].help[0].upper()
+            + PARAMS["subject_receiver"].help[1:]
+            + ".",
         ),
     ] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,

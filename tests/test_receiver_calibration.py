@@ -31,10 +31,12 @@ def test_with_a_fix_every_frame_it_is_the_per_frame_filter() -> None:
     np.testing.assert_allclose(run.variance[300:], ref_var[300:, :, 0, 0], rtol=1e-6)
 
 
-def test_its_variances_are_those_of_its_errors_on_held_late_fixes() -> None:
+@pytest.mark.parametrize("markov", [0.0, 1.0])
+def test_its_variances_are_those_of_its_errors_on_held_late_fixes(markov: float) -> None:
     """Monte Carlo: constant-velocity riders with white acceleration (q = 0.3), fixes at 5 Hz
-    delivered 0.11 s late and held, white error 0.2 m: the filter's predicted variance and
-    step covariance are the errors' own."""
+    delivered 0.11 s late and held, white error 0.2 m, and a Gauss-Markov error of 1 m
+    (tau 30 s, the state the filter adds): the filter's predicted variance and step
+    covariance are the errors' own."""
     fps, n, c, q = 30.0, 450, 4000, 0.3
     rng = np.random.default_rng(1)
     dt = 1.0 / fps
@@ -51,11 +53,27 @@ def test_its_variances_are_those_of_its_errors_on_held_late_fixes() -> None:
     new = np.concatenate([[True], np.diff(epoch) > 0])
     # The truth at the (earlier) epoch: linear interpolation, frames before 0 clamp.
     at_epoch = np.stack([np.interp(epoch, t, row) for row in truth])
-    white = rng.standard_normal((c, int(new.sum()))) * 0.2
-    held = white[:, np.cumsum(new) - 1]
+    fixes = int(new.sum())
+    white = rng.standard_normal((c, fixes)) * 0.2
+    # The correlated part at the fixes (5 Hz): AR(1) from its stationary distribution.
+    phi = np.exp(-0.2 / 30.0)
+    m = np.empty((c, fixes))
+    m[:, 0] = rng.standard_normal(c) * markov
+    for j in range(1, fixes):
+        m[:, j] = phi * m[:, j - 1] + rng.standard_normal(c) * markov * np.sqrt(1 - phi**2)
+    held = (white + m)[:, np.cumsum(new) - 1]
     z = np.zeros((c, n, 3))
     z[..., 0] = at_epoch + held
-    run = kalman_cv_fixes(z, fps, new_fix=new, lag_s=t - epoch, sigma_white=0.2, process_noise=q)
+    run = kalman_cv_fixes(
+        z,
+        fps,
+        new_fix=new,
+        lag_s=t - epoch,
+        sigma_white=0.2,
+        process_noise=q,
+        markov_sigma=markov,
+        markov_tau_s=30.0,
+    )
     err = truth[:, 1:] - run.predicted[:, :-1, 0, 0]  # p_{k+1} - x_{k+1|k}
     late = slice(150, n - 1)
     np.testing.assert_allclose(np.var(err[:, late], axis=0), run.variance[late, 0], rtol=0.12)

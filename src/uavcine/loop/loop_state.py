@@ -200,10 +200,10 @@ def receiver_estimate(
 ) -> tuple[Estimate, CorrelatedError] | None:
     """The receiver-aware constant-velocity filter of a Gauss-Markov subject receiver's held
     fixes ``measured`` (C, N, 3) (:func:`uavcine.estimation.fixes_filter.kalman_cv_fixes`:
-    updates at the fixes' deliveries, at their epochs, R its white part) and the correlated
-    error it leaves (the subject's Gauss-Markov part and, when the UAV's error moves the
-    ``camera``, the UAV receiver's). None where it does not apply: no receivers, white subject
-    fixes (the per-frame filter is then the exact one), or not a time-varying ``kalman-cv``."""
+    updates at the fixes' deliveries, at their epochs, R its white part, the Gauss-Markov part
+    an augmented state) and the correlated error it leaves (the UAV receiver's, when its error
+    moves the ``camera``). None where it does not apply: no receivers, white subject fixes (the
+    per-frame filter is then the exact one), or not a time-varying ``kalman-cv``."""
     if receivers is None or spec.kind != "kalman-cv" or spec.steady_state:
         return None
     subject, drone = receivers
@@ -219,18 +219,24 @@ def receiver_estimate(
         lag_s=t - epochs,
         sigma_white=subject.sigma_white,
         process_noise=spec.q,
+        markov_sigma=subject.sigma_markov,
+        markov_tau_s=subject.tau_s,
     )
+    # Decision m judges frame m + 3 against frame m + 2: the frames' delivery schedules from 3.
     uav: dict[str, object] = {}
     if camera and isinstance(drone, GaussMarkovGNSS):
+        uav_epochs = drone.fix_times(t)
         uav = {
             "uav_markov": drone.sigma_markov,
             "uav_tau_s": drone.tau_s,
             "uav_white": drone.sigma_white,
             "uav_rate_hz": drone.rate_hz,
+            "uav_new": np.concatenate([[True], np.diff(uav_epochs) > 0])[3:],
         }
     elif camera and isinstance(drone, WhiteNoise):
         uav = {"uav_white": drone.sigma}
-    correlated = correlated_error(subject.sigma_markov, subject.tau_s, fps, **uav)  # type: ignore[arg-type]
+    # The subject's correlated error is in the filter's state; the UAV's is left.
+    correlated = correlated_error(0.0, 1.0, fps, **uav)  # type: ignore[arg-type]
     sl = slice(2, measured.shape[1] - 1)  # decisions t = 2 .. N-2 use x_{t+1|t}
     est = Estimate(
         np.ascontiguousarray(run.predicted[:, sl, :, 0]),

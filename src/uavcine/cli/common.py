@@ -37,6 +37,7 @@ __all__ = [
     "plain_options",
     "q_estimator_option",
     "readable_metavars",
+    "receiver_option",
     "rule_option",
     "to_stdout",
     "tracker_option",
@@ -212,6 +213,16 @@ def scene_option(what: str, *, needs: str = "") -> Any:
         help=f"{what} ({'|'.join(NAMES['scene'])}); 3d needs the 'render' extra "
         f"(docs/scenes.md){needs}."
     )
+
+
+def receiver_option(name: str, note: str = "") -> Any:
+    """``--drone-receiver`` / ``--subject-receiver`` (``name``: ``drone_receiver`` or
+    ``subject_receiver`` of :data:`uavcine.loop.params.PARAMS`): flag and help from the
+    schema, one meaning in every tool, and a ``note`` of the tool's own."""
+    from uavcine.loop.params import PARAMS  # here: every command imports this module
+
+    p = PARAMS[name]
+    return typer.Option(p.flag, metavar="NAME", help=f"{p.help[0].upper()}{p.help[1:]}{note}.")
 
 
 def estimator_options(**values: str | None) -> dict[str, str | None]:

@@ -26,6 +26,7 @@ from uavcine.cli.common import (
     JSON_HELP,
     OptionErrors,
     fail,
+    receiver_option,
     scene_option,
     to_stdout,
     wide_console,
@@ -113,16 +114,8 @@ def evaluate(
     noise_model: Annotated[
         str | None, typer.Option(PARAMS["noise_model"].flag, help=_with_default("noise_model"))
     ] = None,
-    drone_receiver: Annotated[
-        str | None,
-        typer.Option(PARAMS["drone_receiver"].flag, metavar="NAME", help=_help("drone_receiver")),
-    ] = None,
-    subject_receiver: Annotated[
-        str | None,
-        typer.Option(
-            PARAMS["subject_receiver"].flag, metavar="NAME", help=_help("subject_receiver")
-        ),
-    ] = None,
+    drone_receiver: Annotated[str | None, receiver_option("drone_receiver")] = None,
+    subject_receiver: Annotated[str | None, receiver_option("subject_receiver")] = None,
     max_gap: Annotated[
         float | None, typer.Option(PARAMS["max_gap_s"].flag, help=_with_default("max_gap_s"))
     ] = None,

@@ -23,7 +23,14 @@ from typing import Annotated
 
 import typer
 
-from uavcine.cli.common import JSON_HELP, fail, scene_option, to_stdout, write_result
+from uavcine.cli.common import (
+    JSON_HELP,
+    fail,
+    receiver_option,
+    scene_option,
+    to_stdout,
+    write_result,
+)
 from uavcine.loop.params import NAMES, PARAMS, check, check_name
 from uavcine.sources.sensors import RECEIVERS
 from uavcine.util.extras import ensure
@@ -58,25 +65,9 @@ def validate_rules(
     ] = None,
     scene: Annotated[str, scene_option("What the trackers see")] = NAMES["scene"][0],
     drone_receiver: Annotated[
-        str | None,
-        typer.Option(
-            PARAMS["drone_receiver"].flag,
-            metavar="NAME",
-            help=PARAMS["drone_receiver"].help[0].upper()
-            + PARAMS["drone_receiver"].help[1:]
-            + " (one level).",
-        ),
+        str | None, receiver_option("drone_receiver", " (one noise level)")
     ] = None,
-    subject_receiver: Annotated[
-        str | None,
-        typer.Option(
-            PARAMS["subject_receiver"].flag,
-            metavar="NAME",
-            help=PARAMS["subject_receiver"].help[0].upper()
-            + PARAMS["subject_receiver"].help[1:]
-            + ".",
-        ),
-    ] = None,
+    subject_receiver: Annotated[str | None, receiver_option("subject_receiver")] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
 ) -> None:
     """Score every feasibility rule against real OpenCV trackers (kappa and F per shot)."""

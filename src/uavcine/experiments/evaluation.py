@@ -124,8 +124,9 @@ class EvaluationConfig:
         ``noise_sigma``.
     drone_receiver, subject_receiver : str, optional
         Receiver presets (:data:`uavcine.sources.sensors.RECEIVERS`) instead of the two above:
-        errors in metres at the receivers' rates and latencies, the estimators assuming each
-        receiver's stationary sigma; both or neither, and no ``sigma_sweep``.
+        errors in metres at the receivers' rates and latencies (``kf-cv`` knowing the
+        receivers, :func:`uavcine.loop.loop_state.receiver_estimate`; the other estimators
+        assuming each receiver's stationary sigma); both or neither, and no ``sigma_sweep``.
     sim : SimulationConfig
         Frame rate, camera, target radius, R_max and the default readings.
     sigma_sweep : tuple of float

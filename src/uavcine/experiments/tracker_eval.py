@@ -45,6 +45,7 @@ from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult
 from uavcine.experiments.metrics import Confusion
 from uavcine.experiments.tracker_cell import REINIT_MODES, BoolArray, Reinit, TrackedCell
 from uavcine.experiments.tracker_pool import CellJob, TrackedJob, run_cell_jobs
+from uavcine.loop.judging import shot_achieved_frames
 from uavcine.loop.params import is_filter
 from uavcine.loop.simulation import GROUND_TRUTHS, Q_ESTIMATORS, SimulationConfig, clip_sample
 from uavcine.model.motions import MotionType
@@ -299,7 +300,7 @@ def run_tracker_evaluation(
 
     clips = config.clips()
     positions = np.stack([c.position for c in clips])
-    z_target, z_uav, lag = config.noise(clips)
+    noise = config.noise(clips)
     sim = config.sim
     geometric = tuple((q, g) for q in Q_ESTIMATORS for g in GROUND_TRUTHS)
     main_geo = (sim.q_estimator, sim.ground_truth)
@@ -309,6 +310,7 @@ def run_tracker_evaluation(
     loop_reading = (Q_ESTIMATORS[0], sim.ground_truth) if filtered else main_geo
 
     def job(kind: str, sigma: float, m: MotionType, s: ShotType) -> CellJob:
+        draws = config.at_level(positions, noise, None if kind == "main" else sigma)
         return CellJob(
             kind=kind,
             sigma=sigma,
@@ -316,12 +318,14 @@ def run_tracker_evaluation(
             shot=s,
             tracker=probe.name,
             true_positions=positions,
-            measured_positions=positions + lag + sigma * z_target,
-            uav_errors=sigma * z_uav,
+            measured_positions=draws.measured,
+            uav_errors=draws.uav_errors,
             duration_s=config.duration_s,
             sim=sim,
             readings=geometric if kind == "main" else (loop_reading,),
             reinit=reinit,
+            assumed=(draws.sigma, draws.uav_sigma),
+            receivers=draws.receivers,
         )
 
     jobs = [
@@ -360,10 +364,14 @@ def run_tracker_evaluation(
     sweep: dict[float, dict[Cell, Confusion]] = {sw: {} for sw in config.sigma_sweep}
     samples: dict[MotionType, dict[str, object]] = {}
     unjudged = 0
+    achieved: dict[Cell, Confusion] = {}
     for m in config.motions:
         for s in config.shots:
             run = results[("main", config.noise_sigma, m, s)]
             labels, cell = run.variants.labels, run.tracked
+            # The lens and the camera are the loop's, whatever judges the tracker.
+            hit = shot_achieved_frames(run.variants.base, positions[:, 3:], s.coverage, sim)
+            achieved[(s, m)] = cell.judged_pair(~hit, cell.failure)
             for q in Q_ESTIMATORS:
                 # The rule's prediction depends on q only, not on the ground truth.
                 predicted = labels[(q, sim.ground_truth)][0]
@@ -404,6 +412,7 @@ def run_tracker_evaluation(
         cells=cells,
         sweep=sweep,
         samples=samples,
+        achieved=achieved,
         tracker=probe.name,
         constructor=probe.constructor,
         render_size=size,

@@ -52,6 +52,12 @@ def test_from_params_sets_every_loop_parameter_by_its_schema_name() -> None:
         "heading_window_s": 0.4,
         "dynamics": "teleport",
         "uav_noise": "rule",
+        "aim": "visual",
+        "servo_kp": 4.0,
+        "servo_ki": 1.0,
+        "servo_feedforward": False,
+        "servo_rate": 1.5,
+        "servo_latency": 3,
         "tracker": "csrt",
     }
     camera = dataclasses.replace(ZENMUSE_Z30, focal_max=0.1)

@@ -33,6 +33,7 @@ import numpy as np
 
 from uavcine.estimation.estimators import ESTIMATORS, EstimatorSpec
 from uavcine.experiments.metrics import Confusion, roc_auc, summarize
+from uavcine.loop.config import SERVO_PARAMS
 from uavcine.loop.judging import judge_state
 from uavcine.loop.loop_state import LoopState, estimate_loop
 from uavcine.loop.params import (
@@ -171,6 +172,9 @@ class EvaluationConfig:
             for f in fields(sim)
             if f.name in PARAMS and f.name not in ("fps", "target_radius")
         }
+        if sim.aim == "gnss":  # recorded where not the default: the default outputs as they were
+            for name in ("aim", *SERVO_PARAMS):
+                del loop_params[name]
         estimator = (
             {"estimator_spec": estimator_spec(sim.q_estimator).params()}
             if is_filter(sim.q_estimator)

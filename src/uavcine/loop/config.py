@@ -21,6 +21,8 @@ from uavcine.util.validation import FloatArray
 
 __all__ = [
     "CONFIG_PARAMS",
+    "SERVO_PARAMS",
+    "Aim",
     "ClosedLoopResult",
     "GroundTruth",
     "Placement",
@@ -37,10 +39,12 @@ UavNoise = Literal["camera", "rule"]
 GroundTruth = Literal["geometric", "measured"]
 Placement = Literal["ulm", "estimator"]
 Rule = Literal["paper", "tracker"]
+Aim = Literal["gnss", "visual"]
 _DEFAULT_Q: QEstimator = default("q_estimator")
 _DEFAULT_GT: GroundTruth = default("ground_truth")
 _DEFAULT_RULE: Rule = default("rule")
 _DEFAULT_UAV_NOISE: UavNoise = default("uav_noise")
+_DEFAULT_AIM: Aim = default("aim")
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,6 +88,18 @@ class SimulationConfig:
         Where the UAV receiver's error enters: it displaces the camera (default: the UAV flies
         to where its receiver says it is), or the camera is where commanded and the error is in
         the rule's input only (its measured x; the paper's literal reading).
+    aim : {"gnss", "visual"}
+        What points the gimbal: the GNSS prediction of the subject (default, the paper's loop),
+        or a PI servo on the tracker's box (:mod:`uavcine.loop.servo`; GNSS still places the
+        UAV and sets the zoom).
+    servo_kp, servo_ki : float
+        The servo's proportional [1/s] and integral [1/s^2] gains on the box's angular offset.
+    servo_feedforward : bool
+        Whether the GNSS estimate's line-of-sight rate is fed forward to the servo.
+    servo_rate : float
+        The servo's rate limit on either axis [rad/s] (the dynamics' gimbal rates also apply).
+    servo_latency : int
+        Capture-to-command latency [frames], 1-3: the box of frame j steers frame j + L.
     """
 
     fps: float = default("fps")
@@ -98,6 +114,12 @@ class SimulationConfig:
     heading_window_s: float = default("heading_window_s")
     dynamics: str = default("dynamics")
     uav_noise: UavNoise = _DEFAULT_UAV_NOISE
+    aim: Aim = _DEFAULT_AIM
+    servo_kp: float = default("servo_kp")
+    servo_ki: float = default("servo_ki")
+    servo_feedforward: bool = default("servo_feedforward")
+    servo_rate: float = default("servo_rate")
+    servo_latency: int = default("servo_latency")
 
     def __post_init__(self) -> None:
         for name in CONFIG_PARAMS:
@@ -145,9 +167,18 @@ CONFIG_PARAMS: tuple[str, ...] = (
     "heading_window_s",
     "dynamics",
     "uav_noise",
+    "aim",
+    "servo_kp",
+    "servo_ki",
+    "servo_feedforward",
+    "servo_rate",
+    "servo_latency",
 )
 """The fields of :class:`SimulationConfig` that are protocol parameters (checked by the schema,
 set by :meth:`SimulationConfig.from_params`)."""
+#: The servo's parameters: they mean something only with ``aim: visual`` (the outputs of the
+#: default ``gnss`` loop do not record them, so that they stay as they were).
+SERVO_PARAMS: tuple[str, ...] = tuple(n for n in CONFIG_PARAMS if n.startswith("servo_"))
 #: The parameters of the radius model ``from_params`` builds.
 _RADIUS_PARAMS = ("tracker", "w")
 

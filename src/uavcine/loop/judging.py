@@ -182,9 +182,15 @@ def failure_probability(
     # cannot). Rows r1, r2, r3 of cam_from_wcs: the look-at rows (TCS axes) yawed back to WCS.
     # A teleporting camera looks where commanded (loop.look is that rotation), or where a
     # replay's logged gimbal pitched it (uavcine.loop.placement.pitched_to).
-    look = loop.look if loop.look.ndim == 3 else look_at_rotation(-loop.x_plan)  # (M, 3, 3)
-    rows = [wcs_from_tcs_yaw(look[:, i], loop.cos, loop.sin) for i in range(3)]
-    rel = est.position - loop.setpoint
+    # A servoed gimbal (aim: visual) is where the servo put it, known at t (latency >= 1).
+    servoed = config.aim == "visual"
+    look = loop.look if loop.look.ndim == 3 or servoed else look_at_rotation(-loop.x_plan)
+    rows = [wcs_from_tcs_yaw(look[..., i, :], loop.cos, loop.sin) for i in range(3)]
+    # The servoed gimbal's rule takes the camera at the UAV's fix (loop.x_rule).
+    fix = loop.setpoint
+    if servoed and loop.x_rule is not None:
+        fix = loop.target + wcs_from_tcs_yaw(loop.x_rule, loop.cos, loop.sin)
+    rel = est.position - fix
     # (M, 3): per WCS axis, independent; the UAV's error only where it does not cancel.
     var = est.variance + uav_var if config.rule == "tracker" else est.variance
     mean, cov, front = image_gaussian(rows, rel, var, loop.focal, config.camera.pixel_size)

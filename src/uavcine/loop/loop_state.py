@@ -96,6 +96,7 @@ def estimate_loop(
     uav_sigma: ArrayLike | None = None,
     placement: Placement = "ulm",
     aim: str = "placement",
+    gimbal: tuple[FloatArray, FloatArray] | None = None,
 ) -> dict[str, LoopState]:
     """Run each estimator once through the closed loop (module docstring).
 
@@ -111,6 +112,10 @@ def estimate_loop(
     one-frame prediction error, not its lag behind the ULM point. The paper's readings keep
     their q and the ULM aim (``lookahead`` is already F (p_{t+1} - p^_{t+1}); ``causal`` is
     the paper's on-line reading).
+
+    With ``config.aim == "visual"`` the gimbal is the servo's on the subject's true image, or
+    ``gimbal`` (pan, tilt) (C, M) [rad] when given (a servo run on a tracker's box;
+    :func:`uavcine.loop.placement.pose`).
 
     Returns
     -------
@@ -135,7 +140,16 @@ def estimate_loop(
     prediction = paper_prediction(pm, fps)
     shared: Pose | None = None
     if placement == "ulm":
-        shared = pose(prediction.position, headings(pm, config), uav_errors, motion, config)
+        shared = pose(
+            prediction.position,
+            headings(pm, config),
+            uav_errors,
+            motion,
+            config,
+            subject=true_next,
+            subject_fix=pm[:, 2:-1],
+            gimbal=gimbal,
+        )
 
     out: dict[str, LoopState] = {}
     for name, spec in estimators.items():
@@ -152,7 +166,16 @@ def estimate_loop(
             at = shared
         else:
             heading = headings_from_velocities(est.velocity, min_speed=config.min_heading_speed)
-            at = pose(est.position, heading, uav_errors, motion, config)
+            at = pose(
+                est.position,
+                heading,
+                uav_errors,
+                motion,
+                config,
+                subject=true_next,
+                subject_fix=pm[:, 2:-1],
+                gimbal=gimbal,
+            )
         if q_paper is not None and placement == "ulm":
             q_wcs = q_paper  # the reading's own q: simulate_variants' numbers exactly
         elif aim == "estimate":

@@ -40,6 +40,7 @@ from uavcine.sources.raw_track import DEFAULT_MAX_GAP_S
 from uavcine.util.errors import describe_error, suggest
 
 __all__ = [
+    "AIM_MODES",
     "FS_READINGS",
     "GROUND_TRUTHS",
     "NAMES",
@@ -83,6 +84,10 @@ FS_READINGS: dict[str, bool] = {"exact": True, "eq14": False}
 GROUND_TRUTHS: tuple[str, ...] = ("geometric", "measured")
 PLACEMENTS: tuple[str, ...] = ("ulm", "estimator")
 NOISE_MODELS: tuple[str, ...] = ("white", "gnss")
+#: ``--aim``: what points the gimbal. ``gnss`` (the paper's loop): at the GNSS prediction of the
+#: subject every frame. ``visual`` (what follow-me drones fly): a PI servo on the tracker's box
+#: (:mod:`uavcine.loop.servo`), GNSS still placing the UAV and setting the zoom.
+AIM_MODES: tuple[str, ...] = ("gnss", "visual")
 #: ``--scene``: what the rendered views show: the checkered sphere (fast, the default) or the 3D
 #: scene of the ``render`` extra (:func:`uavcine.vision.scenes.make_renderer` builds either; a
 #: test keeps the two in step).
@@ -262,6 +267,58 @@ PARAMETERS: tuple[Param, ...] = (
         False,
         "UAV and gimbal dynamics: m210-z30 (a DJI Matrice 210 and Zenmuse Z30's speed, "
         "acceleration and gimbal rates) or teleport (at every setpoint at once)",
+    ),
+    Param(
+        "aim",
+        Literal[AIM_MODES],
+        AIM_MODES[0],
+        False,
+        "what points the gimbal: gnss (the GNSS prediction of the subject, the paper's loop) or "
+        "visual (a PI servo on the tracker's box; GNSS still places the UAV and sets the zoom)",
+    ),
+    # The servo's defaults (docs/model.md, "The servoed gimbal"): DJI publishes no gains for
+    # ActiveTrack, so they are a design, not a measurement. The plant is an integrator (a rate-
+    # commanded gimbal) behind the capture-to-command latency tau = L + 1/2 frames (the command's
+    # zero-order hold): 60 deg of phase margin puts the crossover at Kp = (pi / 6) / tau,
+    # 6.3 /s at L = 2 and 30 fps; the PI's zero a decade below it, Ki = Kp^2 / 10.
+    Param(
+        "servo_kp",
+        bounded(0, 100, lo_open=True),
+        6.0,
+        True,
+        "the gimbal servo's proportional gain on the box's angular offset [1/s] (aim: visual)",
+    ),
+    Param(
+        "servo_ki",
+        bounded(0, 1000),
+        3.6,
+        True,
+        "the gimbal servo's integral gain [1/s^2] (aim: visual)",
+    ),
+    Param(
+        "servo_feedforward",
+        bool,
+        True,
+        False,
+        "feed the GNSS estimate's line-of-sight rate forward to the gimbal servo (aim: visual)",
+    ),
+    # The Zenmuse Z30's "max controllable speed" (DJI's spec sheet): pan 180 deg/s; its tilt's
+    # 120 deg/s is the m210-z30 dynamics' own limit, which the servo also obeys.
+    Param(
+        "servo_rate",
+        bounded(0, 100, lo_open=True),
+        math.pi,
+        True,
+        "the gimbal servo's rate limit on either axis [rad/s] (aim: visual)",
+    ),
+    # Assumed: one frame for the tracker to return its box (on board, at the video rate) and one
+    # for the rate command to reach the gimbal. DJI states no figure.
+    Param(
+        "servo_latency",
+        bounded(1, 3, integer=True),
+        2,
+        False,
+        "capture-to-command latency of the gimbal servo [frames] (aim: visual)",
     ),
     Param(
         "q_estimator",

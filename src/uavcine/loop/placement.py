@@ -21,7 +21,8 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
-from uavcine.loop.dynamics import dynamics, fly, gimbal_rotation, point_gimbal
+from uavcine.loop.dynamics import UavLimits, dynamics, fly, gimbal_rotation, point_gimbal
+from uavcine.loop.servo import Servo, servo_gimbal
 from uavcine.model.feasibility import judge, rule_f_max, rule_radius
 from uavcine.model.geometry import (
     headings_from_velocities,
@@ -46,6 +47,7 @@ __all__ = [
     "place",
     "pose",
     "tcs_from_wcs_yaw",
+    "visual_anchor",
     "wcs_from_tcs_yaw",
     "with_lens",
     "with_tracker_state",
@@ -160,6 +162,10 @@ def pose(
     uav_errors: FloatArray,
     motion: Motion,
     config: SimulationConfig,
+    *,
+    subject: FloatArray | None = None,
+    subject_fix: FloatArray | None = None,
+    gimbal: tuple[FloatArray, FloatArray] | None = None,
 ) -> Pose:
     """Fly to the motion's planned position in the predicted TCS (origin ``p_pred`` (C, M, 3),
     ``heading`` (C, M)), look at ``p_pred``; the UAV's own error ``uav_errors`` (C, N, 3)
@@ -180,24 +186,38 @@ def pose(
     c, sn = np.cos(heading), np.sin(heading)
     commanded = p_pred + wcs_from_tcs_yaw(x_plan, c, sn)
     limits = dynamics(config.dynamics)
-    if limits.teleports:
+    rule_noise = config.uav_noise == "rule"
+    if config.aim == "visual":
+        flown = commanded if limits.teleports else _flown(commanded, p_pred, config, limits)
+        camera = flown if rule_noise else flown - uav_errors[:, 3:]
+        if gimbal is None:
+            if subject is None or subject.shape != p_pred.shape:
+                raise ValueError("aim 'visual' needs the true subject positions (C, M, 3)")
+            pan, tilt = servo_gimbal(
+                camera, subject, flown, p_pred, config.fps, Servo.of(config, limits)
+            )
+        else:
+            pan, tilt = gimbal
+        look = gimbal_rotation(pan, tilt) @ np.swapaxes(tcs_from_wcs_rotation(heading), -1, -2)
+    elif limits.teleports:
         flown = commanded
         look = look_at_rotation(-x_plan)  # cam_from_tcs, (M, 3, 3)
     else:
-        # The entry velocity over the first second (fewer frames in a short clip). A clip of one
-        # decision has no displacement to measure, and needs none: the UAV starts at its first
-        # setpoint and v0 only shapes the frames after it.
-        w = min(p_pred.shape[1] - 1, round(config.fps))
-        v0 = (p_pred[:, w] - p_pred[:, 0]) * (config.fps / w) if w > 0 else None
-        flown = fly(commanded, config.fps, limits, v0=v0)
+        flown = _flown(commanded, p_pred, config, limits)
         pan, tilt = point_gimbal(flown, p_pred, config.fps, limits)
         # cam_from_tcs = cam_from_wcs @ wcs_from_tcs, (C, M, 3, 3)
         look = gimbal_rotation(pan, tilt) @ np.swapaxes(tcs_from_wcs_rotation(heading), -1, -2)
     # uav_noise "rule" (the paper's literal reading): the camera is where it flew and the
     # receiver's error is only in what the rule is told, its measured x = x_plan + error.
-    rule_noise = config.uav_noise == "rule"
     camera_position = flown if rule_noise else flown - uav_errors[:, 3:]
     x_rule = x_plan + tcs_from_wcs_yaw(uav_errors[:, 3:], c, sn) if rule_noise else None
+    if config.aim == "visual":
+        # The servo pointed the gimbal from where the UAV is, not from its setpoint: the rule
+        # takes the camera where its receiver says it is (the setpoint only when it teleports),
+        # and the subject where the box anchors it (visual_anchor).
+        fix = flown + uav_errors[:, 3:] if rule_noise else flown
+        shift = visual_anchor(fix, camera_position, subject, subject_fix)
+        x_rule = tcs_from_wcs_yaw(fix - shift - p_pred, c, sn)
     return Pose(
         t_next=t_next,
         x_plan=x_plan,
@@ -210,6 +230,44 @@ def pose(
         look=look,
         x_rule=x_rule,
     )
+
+
+def visual_anchor(
+    fix: FloatArray,
+    camera: FloatArray,
+    subject: FloatArray | None,
+    subject_fix: FloatArray | None,
+) -> FloatArray:
+    """The visual anchor's shift delta_t (C, M, 3) [m, WCS] of the GNSS prediction p^_{t+1}
+    (docs/model.md, "The rule for a servoed camera"): the box at t gives the subject's direction
+    exactly, GNSS only its range, so the subject at t is put on the box's ray from the UAV's fix
+    at the range of its GNSS fix p~_t (``subject_fix``, the judged frames' previous ones),
+    a_t = fix_t + ray_t |p~_t - fix_t|, and the prediction p^_{t+1} = p~_t + v^_t / F moves by
+    delta_t = a_t - p~_t. The box is the subject's true image (the rule is judged given the
+    tracker held at t): ray_t = the direction from the true camera to the true subject
+    (``subject``, the judged frames' true positions). A clip's first decision has no frame t
+    in the loop: delta = 0 there. Zeros without a subject."""
+    shift = np.zeros_like(fix)
+    if subject is None or subject_fix is None or fix.shape[1] < 2:
+        return shift
+    ray = subject[:, :-1] - camera[:, :-1]
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    now = subject_fix[:, 1:]
+    rng = np.linalg.norm(now - fix[:, :-1], axis=-1, keepdims=True)
+    shift[:, 1:] = fix[:, :-1] + ray * rng - now
+    return shift
+
+
+def _flown(
+    commanded: FloatArray, p_pred: FloatArray, config: SimulationConfig, limits: UavLimits
+) -> FloatArray:
+    """:func:`uavcine.loop.dynamics.fly` of the setpoints, entering the clip at the first one
+    with the predicted target's mean velocity over the first second."""
+    # Fewer frames in a short clip. A clip of one decision has no displacement to measure, and
+    # needs none: the UAV starts at its first setpoint and v0 only shapes the frames after it.
+    w = min(p_pred.shape[1] - 1, round(config.fps))
+    v0 = (p_pred[:, w] - p_pred[:, 0]) * (config.fps / w) if w > 0 else None
+    return fly(commanded, config.fps, limits, v0=v0)
 
 
 def aimed_at(at: Pose, target: FloatArray) -> Pose:
@@ -328,6 +386,8 @@ def image_offsets(loop: Loop, target_next: FloatArray, config: SimulationConfig)
 
     With the tracker-aware rule, the displacement from the tracker's box at t instead
     (:func:`with_tracker_state`): |image of ``target_next`` - box| in the pixels of frame t + 1.
+    With ``aim: visual`` and the paper's rule, the distance from the image centre (the gimbal
+    is not on the prediction).
     """
     ut, vt, front_t = image_px(loop, target_next, config)
     if config.rule == "tracker":
@@ -335,6 +395,9 @@ def image_offsets(loop: Loop, target_next: FloatArray, config: SimulationConfig)
             front_t, np.hypot(ut - loop.box[..., 0], vt - loop.box[..., 1]), np.inf
         )
         return jump
+    if config.aim == "visual":  # the paper's rule about the image centre, where nothing aims
+        centre: FloatArray = np.where(front_t, np.hypot(ut, vt), np.inf)
+        return centre
     up, vp, front_p = image_px(loop, loop.target, config)
     out: FloatArray = np.where(front_t & front_p, np.hypot(ut - up, vt - vp), np.inf)
     return out
@@ -388,6 +451,8 @@ def loop_f_max(loop: Loop, q_tcs: FloatArray, config: SimulationConfig) -> Float
         fps=config.fps,
         pixel_size=config.camera.pixel_size,
         box_px=loop.box if config.rule == "tracker" else None,
+        # The servoed gimbal's attitude at t + 1 is known at t (the latency is >= 1 frame).
+        look=loop.look if config.aim == "visual" else None,
     )
 
 

@@ -179,6 +179,8 @@ def simulate_variants(
     coverage: float,
     config: SimulationConfig,
     readings: Sequence[tuple[str, str]],
+    *,
+    gimbal: tuple[FloatArray, FloatArray] | None = None,
 ) -> Variants:
     """:func:`simulate` for several (q_estimator, ground_truth) readings, sharing the geometry.
 
@@ -186,7 +188,14 @@ def simulate_variants(
     reading; each q estimator costs one Eq (1) evaluation and each ground truth one projection.
     """
     return simulate_shot_variants(
-        true_positions, measured_positions, uav_errors, motion, [coverage], config, readings
+        true_positions,
+        measured_positions,
+        uav_errors,
+        motion,
+        [coverage],
+        config,
+        readings,
+        gimbal=gimbal,
     )[0]
 
 
@@ -198,12 +207,16 @@ def simulate_shot_variants(
     coverages: Sequence[float],
     config: SimulationConfig,
     readings: Sequence[tuple[str, str]],
+    *,
+    gimbal: tuple[FloatArray, FloatArray] | None = None,
 ) -> list[Variants]:
     """:func:`simulate_variants` for several shots (``coverages``) of one loop, in order.
 
     The prediction, the TCS and the UAV's flight and gimbal (:func:`uavcine.loop.placement.
     pose`, the expensive part with dynamics) do not depend on the shot: they are computed once,
-    and each shot costs its lens, Eq (1) and the projections.
+    and each shot costs its lens, Eq (1) and the projections. ``gimbal``: the servo's pan and
+    tilt (C, M) [rad] from a run elsewhere, with ``aim: visual`` (:func:`uavcine.loop.
+    placement.pose`).
     """
     p, pm = true_positions, measured_positions
     check_clips(p, pm, uav_errors)
@@ -213,7 +226,16 @@ def simulate_shot_variants(
     fps = config.fps
 
     prediction = paper_prediction(pm, fps)
-    at = pose(prediction.position, headings(pm, config), uav_errors, motion, config)
+    at = pose(
+        prediction.position,
+        headings(pm, config),
+        uav_errors,
+        motion,
+        config,
+        subject=p[:, 3:],
+        subject_fix=pm[:, 2:-1],
+        gimbal=gimbal,
+    )
     q_wcs = {q: prediction.q(q, pm, p, fps) for q in sorted({q for q, _ in readings})}
     out = []
     for coverage in coverages:

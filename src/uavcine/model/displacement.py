@@ -58,6 +58,7 @@ __all__ = [
     "image_motion_per_m",
     "pixel_search_limit",
     "rescaled_search_limit",
+    "servoed_image_per_m",
     "tracker_f_max",
     "tracker_f_max_radii",
     "triangle_limit",
@@ -122,6 +123,34 @@ def image_motion_per_m(
         gu = np.where(front, (b2 * u1 - b1 * u2) * n * inv / sx, np.inf)
         gv = np.where(front, (a3 * (b1 * u1 + b2 * u2) - b3 * d) * inv / sy, np.inf)
     return ImageMotion(_out(gu), _out(gv))
+
+
+def servoed_image_per_m(
+    cam_from_tcs: ArrayLike, x: ArrayLike, q: ArrayLike, *, fps: float, pixel_size: ArrayLike
+) -> ImageMotion:
+    """H = o_{t+1} / f [px/m] for a camera at x (..., 3) in TCS at t + 1 [m] whose gimbal is not
+    on the prediction but at the rotation ``cam_from_tcs`` (..., 3, 3) (the servoed gimbal,
+    ``aim: visual``; docs/model.md, "The rule for a servoed camera"), q (..., 3) [m/s] the
+    deviation from the prediction in TCS axes, F = ``fps``:
+
+        H = (r1 . (q / F - x), r2 . (q / F - x)) / (r3 . (q / F - x)) / (s_x, s_y)
+          = c + G',
+
+    c = (r1 . x, r2 . x) / (r3 . x) / (s_x, s_y) with the sign of -x: where the predicted subject
+    sits in that camera (the servo's residual and its latency), G' the deviation's image motion,
+    Eq (1)'s G when the gimbal is on the prediction (c = 0). Exact (no linearisation); +inf where
+    the deviated subject is at or behind the camera."""
+    r = np.asarray(cam_from_tcs, dtype=np.float64)
+    rel = np.asarray(q, dtype=np.float64) / fps - np.asarray(x, dtype=np.float64)
+    pc = np.matmul(r, rel[..., None])[..., 0]
+    sx, sy = _pair(pixel_size)
+    depth = pc[..., 2]
+    front = depth > 0.0
+    inv = np.where(front, 1.0 / np.where(front, depth, 1.0), np.inf)
+    with np.errstate(invalid="ignore"):
+        hu = np.where(front, pc[..., 0] * inv / sx, np.inf)
+        hv = np.where(front, pc[..., 1] * inv / sy, np.inf)
+    return ImageMotion(_out(hu), _out(hv))
 
 
 _SCALARS = frozenset((float, int, np.float64))

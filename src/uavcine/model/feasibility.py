@@ -52,7 +52,12 @@ from numpy.typing import ArrayLike
 
 from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.model.constraints import max_focal_length
-from uavcine.model.displacement import tracker_f_max, triangle_limit
+from uavcine.model.displacement import (
+    pixel_search_limit,
+    servoed_image_per_m,
+    tracker_f_max,
+    triangle_limit,
+)
 from uavcine.model.shots import SHOT_TYPES, ShotType, focal_length_for_coverage
 from uavcine.model.tracker_models import TrackerModel, tracker_model
 from uavcine.util.validation import FloatArray, as_positive, as_vectors, positive_float
@@ -281,6 +286,7 @@ def rule_f_max(
     pixel_size: ArrayLike,
     box_px: ArrayLike | None = None,
     box_offset_px: ArrayLike = 0.0,
+    look: ArrayLike | None = None,
 ) -> FloatArray:
     """f_max [m] of ``rule`` (``paper`` or ``tracker``) for the planned position ``x`` (..., 3)
     [m] and the velocity deviation ``q`` (..., 3) [m/s] in TCS axes and the radius
@@ -289,9 +295,17 @@ def rule_f_max(
     exact limit (:func:`uavcine.model.displacement.tracker_f_max`); without it, its distance
     from the centre ``box_offset_px`` (...) gives the triangle bound
     (:func:`uavcine.model.displacement.triangle_limit`). Every batch tool takes f_max from
-    here."""
+    here.
+
+    ``look`` (..., 3, 3), the gimbal's ``cam_from_tcs`` at t + 1 when it is not on the
+    prediction (the servoed gimbal, ``aim: visual``): the subject's image per metre of focal
+    length is then the projection through it (:func:`uavcine.model.displacement.
+    servoed_image_per_m`, H = c + G'), and f_max the largest f with |f H - o_t| <= R (o_t = 0
+    for the paper's rule: |f H| <= R, Eq (1)'s form about the servo's residual)."""
     if rule not in RULES:
         raise ValueError(f"unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
+    if look is not None:
+        return _servoed_f_max(rule, x, q, radius_px, look, fps, pixel_size, box_px, box_offset_px)
     f_r = tracker_limit(x, q, radius_px, fps=fps, pixel_size=pixel_size)
     if rule == "paper":
         return f_r
@@ -306,6 +320,32 @@ def rule_f_max(
         b[..., 0], b[..., 1], r, fps=fps, pixel_size=pixel_size,
     )  # fmt: skip
     return np.broadcast_to(np.asarray(out, dtype=np.float64), np.shape(f_r)).copy()
+
+
+def _servoed_f_max(
+    rule: str,
+    x: ArrayLike,
+    q: ArrayLike,
+    radius_px: ArrayLike,
+    look: ArrayLike,
+    fps: float,
+    pixel_size: ArrayLike,
+    box_px: ArrayLike | None,
+    box_offset_px: ArrayLike,
+) -> FloatArray:
+    """:func:`rule_f_max` through a servoed gimbal ``look`` (its docstring)."""
+    h = servoed_image_per_m(look, x, q, fps=fps, pixel_size=pixel_size)
+    r = np.asarray(radius_px, dtype=np.float64)
+    f_r = np.asarray(pixel_search_limit(h.u, h.v, 0.0, 0.0, r), dtype=np.float64)
+    if rule == "paper":
+        out = f_r
+    elif box_px is None:
+        o = np.asarray(box_offset_px, dtype=np.float64)
+        out = np.asarray(triangle_limit(f_r, r, o), dtype=np.float64)
+    else:
+        b = np.asarray(box_px, dtype=np.float64)
+        out = np.asarray(pixel_search_limit(h.u, h.v, b[..., 0], b[..., 1], r), dtype=np.float64)
+    return np.broadcast_to(out, np.broadcast_shapes(np.shape(h.u), r.shape)).copy()
 
 
 def judge(f_s: B | float, f_max: B | float, focal_min: float, focal_max: float) -> tuple[B, B]:

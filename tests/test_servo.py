@@ -130,3 +130,84 @@ def test_the_visual_aim_needs_the_subject() -> None:
     with pytest.raises(ValueError, match="true subject"):
         pose(pm[:, 3:], np.zeros((3, 147)), ue, protocol_motion(MotionType.CHASE, 5.0),
              SimulationConfig(aim="visual"))  # fmt: skip
+
+
+# --- the rule for a servoed camera ------------------------------------------------------------
+
+
+def test_servoed_image_motion_is_eq1s_g_when_the_gimbal_is_on_the_prediction() -> None:
+    from uavcine.model.displacement import image_motion_per_m, servoed_image_per_m
+    from uavcine.model.geometry import look_at_rotation
+
+    rng = np.random.default_rng(8)
+    x = rng.normal(0.0, 30.0, (400, 3))
+    q = rng.normal(0.0, 2.0, (400, 3))
+    px = (2.9e-6, 3.1e-6)
+    g = image_motion_per_m(*x.T, *q.T, fps=FPS, pixel_size=px)
+    h = servoed_image_per_m(look_at_rotation(-x), x, q, fps=FPS, pixel_size=px)
+    np.testing.assert_allclose(h.u, g.u, rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(h.v, g.v, rtol=1e-9, atol=1e-6)
+
+
+def _project(rot: np.ndarray, cam: np.ndarray, focal: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Pinhole image offsets from the principal point [px] (C, M, 2), written here from Eqs
+    (7)-(9) with the recorded cameras (cam_from_wcs (C, M, 3, 3), centres, focal lengths)."""
+    rel = pts - cam
+    pc = np.einsum("cmij,cmj->cmi", rot, rel)
+    return np.stack([focal * pc[..., 0] / pc[..., 2] / 2.9e-6,
+                     focal * pc[..., 1] / pc[..., 2] / 2.9e-6], -1)  # fmt: skip
+
+
+@pytest.mark.parametrize("rule", ["tracker", "paper"])
+def test_servoed_rule_spends_the_reach_against_an_independent_projection(rule: str) -> None:
+    """The loop's own cameras (servoed gimbal, flying UAV, noisy GNSS), the subject projected
+    through them here: the box at t, the ground truth's displacement (or offset), the visual
+    anchor, and f_max: with q the subject's true deviation from the anchored prediction, the
+    true subject's image at f_max is exactly R from the box (from the centre, paper's rule)."""
+    from uavcine.estimation.estimators import ESTIMATORS
+    from uavcine.loop.judging import judge_state
+    from uavcine.loop.loop_state import estimate_loop
+    from uavcine.loop.placement import tcs_from_wcs_yaw, wcs_from_tcs_yaw
+    from uavcine.model.feasibility import rule_f_max
+
+    p, pm, _ = _clips()
+    ue = np.zeros_like(p)  # the fix is the camera: the anchor's ray starts where it is
+    cfg = SimulationConfig(aim="visual", rule=rule, q_estimator="oracle")  # type: ignore[arg-type]
+    motion = protocol_motion(MotionType.CHASE, 5.0)
+    state = estimate_loop(p, pm, ue, motion, cfg, {"o": ESTIMATORS["paper"]}, sigma=0.25)["o"]
+    j = judge_state(state, ShotType.CU.coverage)
+    r = j.result()
+    rot, cam, f = r.cam_from_wcs, r.camera_position, r.focal_length
+    o_next = _project(rot, cam, f, p[:, 3:])
+    # Frame t of decision k is frame k + 2, judged (and seen) by decision k - 1.
+    o_t = np.zeros_like(o_next)
+    o_t[:, 1:] = _project(rot[:, :-1], cam[:, :-1], f[:, :-1], p[:, 3:-1])
+    if rule == "tracker":
+        np.testing.assert_allclose(r.box_offset_px, o_t, rtol=1e-9, atol=1e-6)
+        gt = np.linalg.norm(o_next - o_t, axis=-1)
+    else:
+        o_t[:] = 0.0
+        gt = np.linalg.norm(o_next, axis=-1)
+    np.testing.assert_allclose(r.offset_px, gt, rtol=1e-9, atol=1e-6)
+    # The anchor: the subject at t on the box's ray at its GNSS fix's range.
+    ray = p[:, 3:-1] - cam[:, :-1]
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    rng = np.linalg.norm(pm[:, 3:-1] - cam[:, :-1], axis=-1, keepdims=True)
+    delta = np.zeros_like(p[:, 3:])
+    delta[:, 1:] = cam[:, :-1] + ray * rng - pm[:, 3:-1]
+    anchored = r.predicted_target + delta
+    c, s = np.cos(r.heading), np.sin(r.heading)
+    x = tcs_from_wcs_yaw(cam - anchored, c, s)
+    assert state.pose.x_rule is not None
+    rule_camera = r.predicted_target + wcs_from_tcs_yaw(state.pose.x_rule, c, s)
+    np.testing.assert_allclose(rule_camera, cam - delta, atol=1e-9)
+    q = tcs_from_wcs_yaw((p[:, 3:] - anchored) * FPS, c, s)
+    box = r.box_offset_px if rule == "tracker" else None
+    f_max = rule_f_max(rule, x, q, r.r_max_px, fps=FPS, pixel_size=(2.9e-6, 2.9e-6),
+                       box_px=box, look=r.look)  # fmt: skip
+    # Where the limit is a root: the box within the reach of the centre, and the subject moving
+    # in the image (at a clip's first frame the servo starts on it: f_max ~ 1e13 m, rounding).
+    ok = (f_max > 0) & (f_max < 1.0) & (np.linalg.norm(o_t, axis=-1) < r.r_max_px)
+    assert ok.mean() > 0.6  # the rest: the UAV's entry, the subject far off the box
+    at = _project(rot, cam, np.where(ok, f_max, 1.0), p[:, 3:])
+    np.testing.assert_allclose(np.linalg.norm(at - o_t, axis=-1)[ok], r.r_max_px[ok], rtol=1e-9)

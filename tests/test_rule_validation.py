@@ -29,7 +29,7 @@ def test_every_rule_is_judged_on_the_same_tracked_frames(
 ) -> None:
     cells = rv.cell_inputs(TINY, "medianflow", [0.25])
     truth = rv.track_ground_truth(TINY, cells, cache=tmp_path)
-    failure, judged = truth[0]
+    failure, judged = truth[0].failure, truth[0].judged
     c, n, _ = cells[0].true_positions.shape
     assert failure.shape == judged.shape == (c, n - 3)
     assert len(list(tmp_path.glob("*.npz"))) == 1

@@ -2,11 +2,12 @@
 
 The protocol's options (``--fps``, ``--noise``, ``--noise-model``, ``--q-estimator``, ``--seed``,
 ``--synthetic``, ``--duration``, ``--clips-per-track``, ``--heading-window``, ``--uav-noise``,
-``--positive``, ``--fs``, ``--rule``, ``--tracker``, ``--dynamics``) take their flag, default,
-help and validation from :data:`uavcine.loop.params.PARAMS`, the schema the plans and sweeps use
-too. ``--protocol NAME`` applies a named set of values (:data:`uavcine.loop.params.PROTOCOLS`)
-first; explicit options override it. ``--reading-map DIR`` writes the reading map
-(:mod:`uavcine.experiments.reading_map`) instead of the evaluation. The main app loads this
+``--positive``, ``--fs``, ``--rule``, ``--tracker``, ``--dynamics``, ``--aim``) take their flag,
+default, help and validation from :data:`uavcine.loop.params.PARAMS`, the schema the plans and
+sweeps use too. ``--protocol NAME`` applies a named set of values
+(:data:`uavcine.loop.params.PROTOCOLS`) first; explicit options override it. ``--reading-map
+DIR`` writes the reading map (:mod:`uavcine.experiments.reading_map`) instead of the
+evaluation. The main app loads this
 module only when the command runs (or its help is asked for): it pulls in the evaluation stack
 (scipy, pydantic).
 """
@@ -31,7 +32,11 @@ from uavcine.cli.common import (
     write_result,
 )
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
-from uavcine.experiments.options import EVALUATION_GROUND_TRUTHS, check_evaluation_options
+from uavcine.experiments.options import (
+    EVALUATION_GROUND_TRUTHS,
+    check_aim_options,
+    check_evaluation_options,
+)
 from uavcine.loop.config import GroundTruth, SimulationConfig
 from uavcine.loop.params import (
     FS_READINGS,
@@ -163,6 +168,7 @@ def evaluate(
     dynamics: Annotated[
         str | None, typer.Option(PARAMS["dynamics"].flag, help=_with_default("dynamics"))
     ] = None,
+    aim: Annotated[str | None, typer.Option(PARAMS["aim"].flag, help=_with_default("aim"))] = None,
     tracker: Annotated[
         str | None,
         typer.Option(
@@ -258,10 +264,12 @@ def evaluate(
         "rule": rule,
         "tracker": tracker,
         "dynamics": dynamics,
+        "aim": aim,
     }
     values = resolve_protocol(protocol, given)
     try:
         check_evaluation_options(values, ground_truth=ground_truth)
+        check_aim_options(values, scene=scene, tracker_truth=with_tracker)
     except ValueError as exc:
         fail(str(exc))
     if reading_map is not None and (with_tracker or json_out or report or governor):

@@ -3,14 +3,17 @@
 Usage::
 
     uavcine validate-rules [--tracker kcf ...] [--noise 0.25 ...] [--seed 0] [--workers N]
-                           [--scene sphere|3d] [--cache DIR] [--json PATH]
+                           [--scene sphere|3d] [--aim gnss|visual] [--dynamics NAME]
+                           [--cache DIR] [--json PATH]
 
 Runs :mod:`uavcine.experiments.rule_validation` (the closed loop, rendered and tracked; minutes
 per tracker and noise level) and prints the markdown table of
 :func:`uavcine.report.rule_validation.validation_table`. ``--cache`` keeps each cell's tracker
 ground truth, so a second run (e.g. with new tracker presets) only re-scores. ``--scene 3d``
 tracks the 3D scene (the ``render`` extra; docs/scenes.md) with the loop aiming at its subject's
-radius.
+radius. ``--aim visual`` servoes the gimbal on each tracker's own box (docs/model.md, "The
+servoed gimbal and its rule"); it needs a flying UAV (``--dynamics m210-z30``; the validation's
+loop teleports by default).
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ from typing import Annotated
 import typer
 
 from uavcine.cli.common import JSON_HELP, fail, scene_option, to_stdout, write_result
-from uavcine.loop.params import NAMES, check_name
+from uavcine.experiments.options import check_aim_options
+from uavcine.loop.params import NAMES, PARAMS, check, check_name
 from uavcine.util.extras import ensure
 from uavcine.util.io import check_output_paths
 
@@ -54,6 +58,20 @@ def validate_rules(
         Path | None, typer.Option(help="Keep each cell's tracker ground truth here.")
     ] = None,
     scene: Annotated[str, scene_option("What the trackers see")] = NAMES["scene"][0],
+    aim: Annotated[
+        str,
+        typer.Option(
+            PARAMS["aim"].flag, help=f"{PARAMS['aim'].help[0].upper()}{PARAMS['aim'].help[1:]}."
+        ),
+    ] = PARAMS["aim"].default,
+    dynamics: Annotated[
+        str,
+        typer.Option(
+            PARAMS["dynamics"].flag,
+            help="UAV and gimbal dynamics of the validation's loop (teleport, or m210-z30 for "
+            "--aim visual).",
+        ),
+    ] = "teleport",
     json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
 ) -> None:
     """Score every feasibility rule against real OpenCV trackers (kappa and F per shot)."""
@@ -85,7 +103,13 @@ def validate_rules(
         clip_start = check_name("clip_start", clip_start, where="--clip-start")
     except ValueError as exc:
         fail(str(exc))
-    config = rv.validation_config(seed, scene, clip_start)
+    try:
+        loop = {"aim": check("aim", aim, where="--aim")}
+        loop["dynamics"] = check_name("dynamics", dynamics, where="--dynamics")
+        check_aim_options(loop, scene=scene, tracker_truth=True)
+    except ValueError as exc:
+        fail(str(exc))
+    config = rv.validation_config(seed, scene, clip_start, **loop)
     fit = rv.synthetic_clips(config)  # thresholds fitted there, every score on the real rides
     scores = []
     for t in names:
@@ -105,6 +129,9 @@ def validate_rules(
             "sigmas": sigmas,
             "seed": seed,
             **({"clip_start": clip_start} if clip_start != "first" else {}),
+            # Recorded off the validation's defaults: their files stay as they were.
+            **({"aim": loop["aim"]} if loop["aim"] != "gnss" else {}),
+            **({"dynamics": loop["dynamics"]} if loop["dynamics"] != "teleport" else {}),
             "fit_clips": [c.name for i, c in enumerate(config.clips()) if i in fit],
             "report_clips": [c.name for i, c in enumerate(config.clips()) if i not in fit],
             "scores": [s.as_dict() for s in scores],

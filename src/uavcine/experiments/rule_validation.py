@@ -25,8 +25,9 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,7 +36,7 @@ from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.metrics import Confusion
 from uavcine.experiments.tracker_eval import agreement_row
 from uavcine.experiments.tracker_pool import CellJob, run_cell_jobs
-from uavcine.loop.config import SimulationConfig
+from uavcine.loop.config import SERVO_PARAMS, SimulationConfig
 from uavcine.loop.estimator_loop import EstimatorScores
 from uavcine.loop.judging import judge_state
 from uavcine.loop.loop_state import estimate_loop
@@ -52,6 +53,7 @@ __all__ = [
     "THRESHOLDS",
     "CellInputs",
     "RuleScore",
+    "TrackerTruth",
     "cell_inputs",
     "score_rules",
     "synthetic_clips",
@@ -62,7 +64,12 @@ __all__ = [
 
 
 def validation_config(
-    seed: int = 0, scene: str = "sphere", clip_start: str = "first"
+    seed: int = 0,
+    scene: str = "sphere",
+    clip_start: str = "first",
+    *,
+    aim: str = "gnss",
+    dynamics: str = "teleport",
 ) -> EvaluationConfig:
     """The clips of the validation: one 8 s clip of each shipped cycling track and two 8 s
     synthetic cyclists, LTS and CHASE x LS / CU (the shots of issue 10's measurement, which
@@ -72,8 +79,9 @@ def validation_config(
     trackers at three noise levels. In the 3D ``scene`` the loop aims with the subject's
     enclosing radius (:func:`uavcine.vision.scenes.scene_radius`), as ``evaluate --scene 3d``.
     ``clip_start="random"``: each track's clip at a seeded random position in the ride instead
-    of its first 8 s."""
-    sim = SimulationConfig(dynamics="teleport")
+    of its first 8 s. ``aim``, ``dynamics``: the loop's (``aim: visual`` needs a flying UAV,
+    :func:`uavcine.experiments.options.check_aim_options`)."""
+    sim = SimulationConfig(dynamics=dynamics, aim=aim)  # type: ignore[arg-type]
     if scene != "sphere":
         sim = replace(sim, target_radius=scene_radius(scene, sim.target_radius))
     return EvaluationConfig(
@@ -127,11 +135,34 @@ def cell_inputs(
     ]
 
 
+class TrackerTruth(NamedTuple):
+    """A cell's tracker ground truth: failure and judged frames, bool (C, M) each, and with
+    ``aim: visual`` the gimbal's pan and tilt (C, M) [rad] the tracker's box steered (the rule
+    is judged on those cameras)."""
+
+    failure: np.ndarray
+    judged: np.ndarray
+    gimbal: tuple[FloatArray, FloatArray] | None = None
+
+
+def _sim_key(sim: SimulationConfig) -> str:
+    """The loop's configuration in the cache key; the gnss aim's as before the aim existed (its
+    cached cells keep their names)."""
+    if sim.aim != "gnss":
+        return repr(sim)
+    skip = {"aim", *SERVO_PARAMS}
+    body = ", ".join(
+        f"{f.name}={getattr(sim, f.name)!r}" for f in fields(sim) if f.name not in skip
+    )
+    return f"{type(sim).__name__}({body})"
+
+
 def _key(cell: CellInputs, config: EvaluationConfig, scene: str) -> str:
     h = hashlib.sha256()
     for a in (cell.true_positions, cell.measured_positions, cell.uav_errors):
         h.update(np.ascontiguousarray(a).tobytes())
-    h.update(repr((cell.tracker, cell.motion.value, cell.shot.value, config.sim)).encode())
+    sim = _sim_key(config.sim)
+    h.update(f"({cell.tracker!r}, {cell.motion.value!r}, {cell.shot.value!r}, {sim})".encode())
     if scene != "sphere":  # the sphere's cached cells keep their names
         h.update(scene.encode())
     return h.hexdigest()[:16]
@@ -151,7 +182,7 @@ def track_ground_truth(
     workers: int = 1,
     progress: Callable[[int], None] | None = None,
     scene: str = "sphere",
-) -> list[tuple[np.ndarray, np.ndarray]]:
+) -> list[TrackerTruth]:
     """The tracker's (failure, judged) frames, bool (C, M) each, for every cell, in order, on
     the rendered views of ``scene`` (:data:`uavcine.vision.scenes.SCENES`; give the 3D scene a
     :func:`validation_config` of the same scene, so that the loop aims with its subject's radius).
@@ -159,13 +190,14 @@ def track_ground_truth(
     With ``cache`` (a folder), each cell's result is kept in ``<cache>/<hash>.npz`` (the hash
     of its inputs, closed-loop configuration and scene) and reused by later calls.
     """
-    out: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(cells)
+    out: list[TrackerTruth | None] = [None] * len(cells)
     todo: list[int] = []
     for i, c in enumerate(cells):
         path = None if cache is None else cache / f"{_key(c, config, scene)}.npz"
         if path is not None and path.is_file():
             with np.load(path) as z:
-                out[i] = (z["failure"], z["judged"])
+                gimbal = (z["pan"], z["tilt"]) if "pan" in z else None
+                out[i] = TrackerTruth(z["failure"], z["judged"], gimbal)
         else:
             todo.append(i)
     jobs = [
@@ -192,13 +224,16 @@ def track_ground_truth(
         chunk = list(zip(todo[k : k + step], jobs[k : k + step], strict=True))
         runs = run_cell_jobs([j for _, j in chunk], workers=workers, on_clip=progress, scene=scene)
         for (i, _), run in zip(chunk, runs, strict=True):
-            result = (run.tracked.failure, run.tracked.judged)
+            result = TrackerTruth(run.tracked.failure, run.tracked.judged, run.gimbal)
             out[i] = result
             if cache is not None:
                 cache.mkdir(parents=True, exist_ok=True)
                 target = cache / f"{_key(cells[i], config, scene)}.npz"
+                arrays = {"failure": result.failure, "judged": result.judged}
+                if run.gimbal is not None:
+                    arrays |= {"pan": run.gimbal[0], "tilt": run.gimbal[1]}
                 with atomic_path(target) as tmp, tmp.open("wb") as fh:
-                    np.savez_compressed(fh, failure=result[0], judged=result[1])
+                    np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
     return [o for o in out if o is not None]
 
 
@@ -235,7 +270,9 @@ class RuleScore:
 
 
 def _predictions(
-    cell: CellInputs, config: EvaluationConfig
+    cell: CellInputs,
+    config: EvaluationConfig,
+    gimbal: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[dict[tuple[str, str], np.ndarray], dict[str, FloatArray]]:
     """Every (variant, q)'s predicted failures (C, M) on the cell's closed loop, and each
     variant's kf-cv P(failure) (C, M)."""
@@ -251,6 +288,7 @@ def _predictions(
         config.sim,
         {"causal": ESTIMATORS["paper"], "kf-cv": ESTIMATORS["kf-cv"]},
         sigma=max(cell.sigma, 1e-6),
+        gimbal=gimbal,
     )
     cov = cell.shot.coverage
     for name, (rule, radius) in RULE_VARIANTS.items():
@@ -277,7 +315,7 @@ def _kappa(c: Confusion) -> float:
 def score_rules(
     config: EvaluationConfig,
     cells: Sequence[CellInputs],
-    truth: Sequence[tuple[np.ndarray, np.ndarray]],
+    truth: Sequence[TrackerTruth | tuple[np.ndarray, np.ndarray]],
     *,
     fit_clips: Sequence[int] = (),
 ) -> list[RuleScore]:
@@ -301,8 +339,10 @@ def score_rules(
     def add(key: tuple[str, float, str, str, str], c: Confusion) -> None:
         pooled[key] = pooled.get(key, Confusion()) + c
 
-    for cell, (failure, judged) in zip(cells, truth, strict=True):
-        predicted, prob = _predictions(cell, config)
+    for cell, t in zip(cells, truth, strict=True):
+        failure, judged = t[0], t[1]
+        gimbal = t.gimbal if isinstance(t, TrackerTruth) else None
+        predicted, prob = _predictions(cell, config, gimbal)
         rep = judged & report[:, None]
         for (variant, q), pred in predicted.items():
             add(

@@ -74,12 +74,14 @@ from uavcine.vision.tracking import DEFAULT_IOU_THRESHOLD, failure_mask
 __all__ = [
     "REINIT_MODES",
     "BoolArray",
+    "ClipTracker",
     "ClipTracking",
     "Reinit",
     "TrackedCell",
     "U8Image",
     "body_rotations",
     "clip_rois",
+    "jump_failures",
     "render_clip",
     "track_cell",
     "track_clip",
@@ -157,53 +159,97 @@ def track_clip(
     -------
     ClipTracking
     """
-    if reinit not in REINIT_MODES:
-        raise ValueError(f"'reinit' must be one of {', '.join(REINIT_MODES)}: {reinit!r}")
     truth = np.asarray(true_rois, dtype=np.float64)
     seen = np.asarray(visible, dtype=bool) & np.isfinite(truth).all(axis=-1)
-    m = truth.shape[0]
-    rois = np.full((m, 4), np.nan)
-    reported = np.zeros(m, dtype=bool)
-    failed = np.zeros(m, dtype=bool)
-    judged = np.zeros(m, dtype=bool)
-    initialised = np.zeros(m, dtype=bool)
+    run = ClipTracker(tracker, truth.shape[0], reinit=reinit, iou_threshold=iou_threshold)
+    for i, frame in enumerate(frames):
+        if i >= run.frames:
+            raise ValueError(f"'frames' has more than the {run.frames} frames of 'true_rois'")
+        run.step(frame, truth[i], bool(seen[i]))
+    return run.result()
 
-    def start(i: int, frame: U8Image) -> bool:
+
+class ClipTracker:
+    """:func:`track_clip` one frame at a time (:meth:`step`), for a loop whose next camera
+    depends on the tracker's box (the servoed gimbal, :mod:`uavcine.experiments.tracker_servo`):
+    the same judgement and re-initialisation, frame by frame.
+
+    Parameters
+    ----------
+    tracker : Tracker
+        As for :func:`track_clip`.
+    frames : int
+        M, the clip's frames.
+    reinit, iou_threshold
+        As for :func:`track_clip`.
+    """
+
+    def __init__(
+        self,
+        tracker: Tracker,
+        frames: int,
+        *,
+        reinit: Reinit = "same",
+        iou_threshold: float = DEFAULT_IOU_THRESHOLD,
+    ) -> None:
+        if reinit not in REINIT_MODES:
+            raise ValueError(f"'reinit' must be one of {', '.join(REINIT_MODES)}: {reinit!r}")
+        self.frames = frames
+        self._tracker = tracker
+        self._reinit = reinit
+        self._iou = iou_threshold
+        self.rois = np.full((frames, 4), np.nan)
+        self.reported = np.zeros(frames, dtype=bool)
+        self.failed = np.zeros(frames, dtype=bool)
+        self.judged = np.zeros(frames, dtype=bool)
+        self.initialised = np.zeros(frames, dtype=bool)
+        self._tracking = False
+        self._count = 0
+
+    def _start(self, i: int, frame: U8Image, truth: FloatArray) -> bool:
         try:
-            tracker.init(frame, truth[i])
+            self._tracker.init(frame, truth)
         except ValueError:
             return False  # OpenCV refused the box (too small, off the image)
-        initialised[i] = True
-        if not judged[i]:  # a judged frame keeps the box the tracker returned on it
-            rois[i], reported[i] = truth[i], True
+        self.initialised[i] = True
+        if not self.judged[i]:  # a judged frame keeps the box the tracker returned on it
+            self.rois[i], self.reported[i] = truth, True
         return True
 
-    tracking = False
-    count = 0
-    for i, frame in enumerate(frames):
-        if i >= m:
-            raise ValueError(f"'frames' has more than the {m} frames of 'true_rois'")
-        count += 1
-        if not tracking:
-            if seen[i] and start(i, frame):
-                tracking = True
-            else:
-                # Nothing to track with (target out of the frame, box refused): the shot is lost.
-                failed[i] = judged[i] = True
-            continue
-        ok, box = tracker.update(frame)
-        rois[i], reported[i], judged[i] = box, ok, True
-        lost = not seen[i] or bool(failure_mask(rois[i], truth[i], ok, iou_threshold=iou_threshold))
-        if lost:
-            failed[i], tracking = True, False
-            if reinit == "same" and seen[i]:
-                # Re-detect on the failing frame itself: frame i + 1 is then tracked from a box on
-                # the target, as every geometric judgement assumes.
-                tracking = start(i, frame)
-    if count != m:
-        raise ValueError(f"'frames' has {count} frames, 'true_rois' {m}")
-    # A clip's first frame only initialises (never judged), even when the target is visible.
-    return ClipTracking(rois, reported, failed, judged, initialised)
+    def step(self, frame: U8Image, truth: FloatArray, seen: bool) -> FloatArray | None:
+        """Track the next frame, its true box ``truth`` (4,) [px] (clipped, :func:`clip_rois`)
+        and whether the target is in it; the box the tracker holds after the frame (the true
+        one where it re-initialised there), or None when it holds none."""
+        i = self._count
+        self._count += 1
+        seen = seen and bool(np.isfinite(truth).all())
+        if not self._tracking:
+            if seen and self._start(i, frame, truth):
+                self._tracking = True
+                return truth
+            # Nothing to track with (target out of the frame, box refused): the shot is lost.
+            self.failed[i] = self.judged[i] = True
+            return None
+        ok, box = self._tracker.update(frame)
+        self.rois[i], self.reported[i], self.judged[i] = box, ok, True
+        lost = not seen or bool(failure_mask(self.rois[i], truth, ok, iou_threshold=self._iou))
+        if not lost:
+            return self.rois[i]
+        self.failed[i], self._tracking = True, False
+        if self._reinit == "same" and seen:
+            # Re-detect on the failing frame itself: frame i + 1 is then tracked from a box on
+            # the target, as every geometric judgement assumes.
+            self._tracking = self._start(i, frame, truth)
+            if self._tracking:
+                return truth
+        return None
+
+    def result(self) -> ClipTracking:
+        """The clip's run (every frame stepped)."""
+        if self._count != self.frames:
+            raise ValueError(f"'frames' has {self._count} frames, 'true_rois' {self.frames}")
+        # A clip's first frame only initialises (never judged), even when the target is visible.
+        return ClipTracking(self.rois, self.reported, self.failed, self.judged, self.initialised)
 
 
 def clip_rois(roi: FloatArray, visible: BoolArray, image_size_px: tuple[int, int]) -> FloatArray:
@@ -280,6 +326,18 @@ class TrackedCell:
     def judged_pair(self, predicted: BoolArray, actual: BoolArray) -> Confusion:
         """Confusion of two (C, M) label arrays over the judged frames."""
         return Confusion.from_arrays(predicted[self.judged], actual[self.judged])
+
+
+def jump_failures(truth: FloatArray, r_max: FloatArray) -> BoolArray:
+    """The jump ground truth (C, M) (module notes): the true ROI's centre (``truth`` (C, M, 4)
+    [render px], NaN where unseen) moved by more than ``r_max`` (C, M) [render px] since the
+    previous frame, or the target (or its previous image) is unseen; False at frame 0."""
+    centre = truth[..., :2] + truth[..., 2:] / 2
+    jump = np.linalg.norm(np.diff(centre, axis=1), axis=-1)  # (C, M - 1), NaN if either unseen
+    out = np.zeros(truth.shape[:2], dtype=bool)
+    # NaN compares False: a frame whose target (or previous target) is unseen counts as a jump.
+    out[:, 1:] = ~(jump <= r_max[:, 1:])
+    return out
 
 
 def body_rotations(positions: FloatArray, fps: float) -> FloatArray:
@@ -387,11 +445,7 @@ def track_cell(
     truth = clip_rois(roi, visible, size)
     scale = size[0] / cam.width_px
     r_max = loop.r_max_px * scale
-    centre = truth[..., :2] + truth[..., 2:] / 2
-    jump = np.linalg.norm(np.diff(centre, axis=1), axis=-1)  # (C, M - 1), NaN if either unseen
-    jump_failure = np.zeros(visible.shape, dtype=bool)
-    # NaN compares False: a frame whose target (or previous target) is unseen counts as a jump.
-    jump_failure[:, 1:] = ~(jump <= r_max[:, 1:])
+    jump_failure = jump_failures(truth, r_max)
 
     trk = make_tracker(tracker)
     tracked = np.full((c_count, m_count, 4), np.nan)

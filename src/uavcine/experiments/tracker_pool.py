@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from uavcine.estimation.names import parse_estimator
 from uavcine.experiments.metrics import Confusion
 from uavcine.experiments.tracker_cell import BoolArray, Reinit, TrackedCell, track_cell
+from uavcine.experiments.tracker_servo import track_servoed_cell
 from uavcine.loop.protocol import protocol_motion
 from uavcine.loop.simulation import (
     EstimatorScores,
@@ -42,6 +43,8 @@ class TrackedJob:
     variants: Variants
     tracked: TrackedCell
     estimated: EstimatorScores | None = None
+    #: With ``aim: visual``, the pan and tilt (C, M) [rad] the tracker's box steered.
+    gimbal: tuple[FloatArray, FloatArray] | None = None
 
     def judged_pair(self, predicted: BoolArray, actual: BoolArray) -> Confusion:
         """Confusion of two (C, M) label arrays over the tracker's judged frames."""
@@ -78,8 +81,10 @@ class CellJob:
         return (self.kind, self.sigma, self.motion, self.shot)
 
     def run(self, renderer: SceneRenderer, on_clip: Callable[[], None] | None = None) -> TrackedJob:
-        """Run the closed loop once, then the tracker in it (:func:`track_cell`)."""
-        variants = simulate_variants(
+        """Run the closed loop once, then the tracker in it (:func:`track_cell`); with
+        ``aim: visual`` the tracker's box steers the gimbal as it runs
+        (:func:`uavcine.experiments.tracker_servo.track_servoed_cell`)."""
+        args = (
             self.true_positions,
             self.measured_positions,
             self.uav_errors,
@@ -88,18 +93,27 @@ class CellJob:
             self.sim,
             self.readings,
         )
-        tracked = track_cell(
-            self.tracker,
-            variants.base,
-            self.true_positions,
-            self.sim,
-            renderer=renderer,
-            reinit=self.reinit,
-            on_clip=on_clip,
-        )
+        gimbal: tuple[FloatArray, FloatArray] | None = None
+        if self.sim.aim == "visual":
+            servoed = track_servoed_cell(
+                self.tracker, *args, renderer=renderer, reinit=self.reinit, on_clip=on_clip
+            )
+            variants, tracked = servoed.variants, servoed.tracked
+            gimbal = (servoed.pan, servoed.tilt)
+        else:
+            variants = simulate_variants(*args)
+            tracked = track_cell(
+                self.tracker,
+                variants.base,
+                self.true_positions,
+                self.sim,
+                renderer=renderer,
+                reinit=self.reinit,
+                on_clip=on_clip,
+            )
         spec = parse_estimator(self.sim.q_estimator)
         if spec is None:
-            return TrackedJob(variants, tracked)
+            return TrackedJob(variants, tracked, gimbal=gimbal)
         name = self.sim.q_estimator
         estimated = simulate_estimators(
             self.true_positions,
@@ -111,8 +125,9 @@ class CellJob:
             {name: spec},
             sigma=self.sigma,
             uav_sigma=0.0 if self.sim.uav_noise == "rule" else self.sigma,
+            gimbal=gimbal,
         )[name]
-        return TrackedJob(variants, tracked, estimated)
+        return TrackedJob(variants, tracked, estimated, gimbal)
 
 
 def _init_worker() -> None:

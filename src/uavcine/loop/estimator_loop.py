@@ -86,6 +86,7 @@ def simulate_estimators(
     uav_sigma: ArrayLike | None = None,
     placement: Placement = "ulm",
     p_threshold: float = 0.5,
+    gimbal: tuple[FloatArray, FloatArray] | None = None,
 ) -> dict[str, EstimatorScores]:
     """Run the closed loop with several estimators of the next position and its uncertainty.
 
@@ -115,6 +116,9 @@ def simulate_estimators(
         prediction and predicted velocity (heading).
     p_threshold : float
         Threshold on P(failure) of the probabilistic rule, in (0, 1).
+    gimbal : (ndarray, ndarray), optional
+        With ``aim: visual``, the servo's pan and tilt (C, M) [rad] from a run elsewhere
+        (:func:`uavcine.loop.placement.pose`).
 
     Returns
     -------
@@ -146,6 +150,7 @@ def simulate_estimators(
         sigma=sigma,
         uav_sigma=uav_sigma,
         placement=placement,
+        gimbal=gimbal,
     )
     return {
         name: EstimatorScores.of(judge_state(state, coverage), p_threshold)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -138,18 +139,11 @@ def estimate_loop(
     judged_next = pm[:, 3:] if measured_gt else true_next
 
     prediction = paper_prediction(pm, fps)
+    # What the servoed gimbal (aim: visual) needs; the gnss aim ignores it.
+    posed = partial(pose, subject=true_next, subject_fix=pm[:, 2:-1], gimbal=gimbal)
     shared: Pose | None = None
     if placement == "ulm":
-        shared = pose(
-            prediction.position,
-            headings(pm, config),
-            uav_errors,
-            motion,
-            config,
-            subject=true_next,
-            subject_fix=pm[:, 2:-1],
-            gimbal=gimbal,
-        )
+        shared = posed(prediction.position, headings(pm, config), uav_errors, motion, config)
 
     out: dict[str, LoopState] = {}
     for name, spec in estimators.items():
@@ -166,16 +160,7 @@ def estimate_loop(
             at = shared
         else:
             heading = headings_from_velocities(est.velocity, min_speed=config.min_heading_speed)
-            at = pose(
-                est.position,
-                heading,
-                uav_errors,
-                motion,
-                config,
-                subject=true_next,
-                subject_fix=pm[:, 2:-1],
-                gimbal=gimbal,
-            )
+            at = posed(est.position, heading, uav_errors, motion, config)
         if q_paper is not None and placement == "ulm":
             q_wcs = q_paper  # the reading's own q: simulate_variants' numbers exactly
         elif aim == "estimate":

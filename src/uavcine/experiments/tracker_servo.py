@@ -41,7 +41,7 @@ from uavcine.util.validation import FloatArray
 from uavcine.vision.clip import ClipViews
 from uavcine.vision.intrinsics import render_pixel_size
 from uavcine.vision.scenes import SceneRenderer
-from uavcine.vision.trackers import make_tracker
+from uavcine.vision.trackers import Tracker, make_tracker
 
 __all__ = ["ServoedCell", "track_servoed_cell"]
 
@@ -67,7 +67,7 @@ class ServoedCell:
 
 
 def track_servoed_cell(
-    tracker: str,
+    tracker: str | Tracker,
     true_positions: FloatArray,
     measured_positions: FloatArray,
     uav_errors: FloatArray,
@@ -83,7 +83,9 @@ def track_servoed_cell(
     """Run the closed loop with the gimbal servoed on a real tracker's box (module docstring).
 
     Parameters are those of :func:`uavcine.loop.simulation.simulate_variants` (``sim.aim`` must
-    be ``"visual"``) and of :func:`uavcine.experiments.tracker_cell.track_cell`.
+    be ``"visual"``) and of :func:`uavcine.experiments.tracker_cell.track_cell`; ``tracker`` is a
+    name (:data:`uavcine.vision.TRACKER_NAMES`) or a tracker object (``init(frame, box)``,
+    ``update(frame) -> (ok, box)``).
     """
     if sim.aim != "visual":
         raise ValueError(f"track_servoed_cell needs aim 'visual': {sim.aim!r}")
@@ -112,7 +114,7 @@ def track_servoed_cell(
     truth = np.full((c_count, m_count, 4), np.nan)
     visible = np.zeros((c_count, m_count), dtype=bool)
     runs = []
-    trk = make_tracker(tracker)
+    trk = make_tracker(tracker) if isinstance(tracker, str) else tracker
     for c in range(c_count):
         run = GimbalServo(ray_angles(target[c, 0] - cam[c, 0]), servo, sim.fps)
         clip = ClipTracker(trk, m_count, reinit=reinit)

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uavcine.loop.config import SimulationConfig
 from uavcine.loop.dynamics import UavLimits, gimbal_angles
 from uavcine.util.validation import FloatArray
 
@@ -82,18 +83,16 @@ class Servo:
     feedforward_frames: int = 1
 
     @classmethod
-    def of(cls, config: object, limits: UavLimits) -> Servo:
+    def of(cls, config: SimulationConfig, limits: UavLimits) -> Servo:
         """The servo of a :class:`~uavcine.loop.config.SimulationConfig` flown with ``limits``."""
-        rate = float(config.servo_rate)  # type: ignore[attr-defined]
-        fps = float(config.fps)  # type: ignore[attr-defined]
         return cls(
-            kp=float(config.servo_kp),  # type: ignore[attr-defined]
-            ki=float(config.servo_ki),  # type: ignore[attr-defined]
-            feedforward=bool(config.servo_feedforward),  # type: ignore[attr-defined]
-            pan_rate=min(rate, limits.gimbal_pan_rate),
-            tilt_rate=min(rate, limits.gimbal_tilt_rate),
-            latency=int(config.servo_latency),  # type: ignore[attr-defined]
-            feedforward_frames=max(1, round(limits.feedforward_s * fps)),
+            kp=config.servo_kp,
+            ki=config.servo_ki,
+            feedforward=config.servo_feedforward,
+            pan_rate=min(config.servo_rate, limits.gimbal_pan_rate),
+            tilt_rate=min(config.servo_rate, limits.gimbal_tilt_rate),
+            latency=config.servo_latency,
+            feedforward_frames=max(1, round(limits.feedforward_s * config.fps)),
         )
 
 

@@ -20,8 +20,9 @@ from uavcine.experiments.evaluation import (
 )
 from uavcine.experiments.metrics import Confusion, aggregate, summarize
 from uavcine.experiments.reading_map import PAPER_TABLE_1, distance, run_reading_map
-from uavcine.loop.params import PARAMS, PROTOCOLS, Q_FILTERS, check, resolve_protocol
+from uavcine.loop.params import PARAMS, Q_FILTERS, check
 from uavcine.loop.protocol import protocol_motion
+from uavcine.loop.protocol_presets import PROTOCOLS, resolve_protocol
 from uavcine.loop.simulation import SimulationConfig, simulate
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType

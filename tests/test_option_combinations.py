@@ -16,15 +16,8 @@ from clirun import run_cli
 from uavcine.experiments.options import check_evaluation_options
 from uavcine.loop.config import CONFIG_PARAMS, SimulationConfig
 from uavcine.loop.dynamics import DYNAMICS
-from uavcine.loop.params import (
-    NAMES,
-    PARAMS,
-    Q_ESTIMATORS,
-    Q_FILTERS,
-    check,
-    check_name,
-    resolve_protocol,
-)
+from uavcine.loop.params import NAMES, PARAMS, Q_ESTIMATORS, Q_FILTERS, check, check_name
+from uavcine.loop.protocol_presets import resolve_protocol
 from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.feasibility import RULES, AdaptiveRMax, FixedRMax, radius_model
 from uavcine.model.tracker_models import TRACKER_MODEL_NAMES
@@ -52,6 +45,12 @@ def test_from_params_sets_every_loop_parameter_by_its_schema_name() -> None:
         "heading_window_s": 0.4,
         "dynamics": "teleport",
         "uav_noise": "rule",
+        "aim": "visual",
+        "servo_kp": 4.0,
+        "servo_ki": 1.0,
+        "servo_feedforward": False,
+        "servo_rate": 1.5,
+        "servo_latency": 3,
         "tracker": "csrt",
     }
     camera = dataclasses.replace(ZENMUSE_Z30, focal_max=0.1)

@@ -2,10 +2,10 @@
 
 The protocol's options (``--fps``, ``--noise``, ``--noise-model``, ``--q-estimator``, ``--seed``,
 ``--synthetic``, ``--duration``, ``--clips-per-track``, ``--heading-window``, ``--uav-noise``,
-``--positive``, ``--fs``, ``--rule``, ``--tracker``, ``--dynamics``, ``--drone-receiver``,
-``--subject-receiver``) take their flag, default,
-help and validation from :data:`uavcine.loop.params.PARAMS`, the schema the plans and sweeps use
-too. ``--protocol NAME`` applies a named set of values (:data:`uavcine.loop.params.PROTOCOLS`)
+``--positive``, ``--fs``, ``--rule``, ``--tracker``, ``--dynamics``, ``--aim``,
+``--drone-receiver``, ``--subject-receiver``) take their flag, default, help and validation
+from :data:`uavcine.loop.params.PARAMS`, the schema the plans and sweeps use too.
+``--protocol NAME`` applies a named set of values (:data:`uavcine.loop.protocol_presets.PROTOCOLS`)
 first; explicit options override it. ``--reading-map DIR`` writes the reading map
 (:mod:`uavcine.experiments.reading_map`) instead of the evaluation. The main app loads this
 module only when the command runs (or its help is asked for): it pulls in the evaluation stack
@@ -33,17 +33,15 @@ from uavcine.cli.common import (
     write_result,
 )
 from uavcine.experiments.evaluation import EvaluationConfig, EvaluationResult, run_evaluation
-from uavcine.experiments.options import EVALUATION_GROUND_TRUTHS, check_evaluation_options
-from uavcine.loop.config import GroundTruth, SimulationConfig
-from uavcine.loop.params import (
-    FS_READINGS,
-    NAMES,
-    PARAMS,
-    PROTOCOLS,
-    check_name,
-    resolve_protocol,
+from uavcine.experiments.options import (
+    EVALUATION_GROUND_TRUTHS,
+    check_aim_options,
+    check_evaluation_options,
 )
+from uavcine.loop.config import GroundTruth, SimulationConfig
+from uavcine.loop.params import FS_READINGS, NAMES, PARAMS, check_name
 from uavcine.loop.protocol import default_tracks
+from uavcine.loop.protocol_presets import PROTOCOLS, resolve_protocol
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.report.tables import print_evaluation
@@ -167,6 +165,7 @@ def evaluate(
     dynamics: Annotated[
         str | None, typer.Option(PARAMS["dynamics"].flag, help=_with_default("dynamics"))
     ] = None,
+    aim: Annotated[str | None, typer.Option(PARAMS["aim"].flag, help=_with_default("aim"))] = None,
     tracker: Annotated[
         str | None,
         typer.Option(
@@ -264,10 +263,12 @@ def evaluate(
         "rule": rule,
         "tracker": tracker,
         "dynamics": dynamics,
+        "aim": aim,
     }
     values = resolve_protocol(protocol, given)
     try:
         check_evaluation_options(values, ground_truth=ground_truth)
+        check_aim_options(values, scene=scene, tracker_truth=with_tracker)
     except ValueError as exc:
         fail(str(exc))
     with_receivers = values["subject_receiver"] is not None or values["drone_receiver"] is not None

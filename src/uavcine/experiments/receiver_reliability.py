@@ -238,7 +238,8 @@ def tracker_samples(
     sim = replace(config.sim, rule="tracker", q_estimator="kf-cv", r_max=radius_model(tracker))
     tools = replace(config, sim=sim)
     acc: dict[str, list[tuple[np.ndarray, ...]]] = {m: [] for m in MODELS}
-    for cell, (failure, judged) in zip(cells, truth, strict=True):
+    for cell, t in zip(cells, truth, strict=True):
+        failure, judged = t.failure, t.judged
         probs = _probabilities(
             tools,
             cell.true_positions,

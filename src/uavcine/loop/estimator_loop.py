@@ -88,6 +88,7 @@ def simulate_estimators(
     placement: Placement = "ulm",
     p_threshold: float = 0.5,
     receivers: tuple[Receiver, Receiver] | None = None,
+    gimbal: tuple[FloatArray, FloatArray] | None = None,
 ) -> dict[str, EstimatorScores]:
     """Run the closed loop with several estimators of the next position and its uncertainty.
 
@@ -120,6 +121,9 @@ def simulate_estimators(
     receivers : (Receiver, Receiver), optional
         The (subject, UAV) receivers that made the fixes: the receiver-aware filter
         (:func:`uavcine.loop.loop_state.estimate_loop`).
+    gimbal : (ndarray, ndarray), optional
+        With ``aim: visual``, the servo's pan and tilt (C, M) [rad] from a run elsewhere
+        (:func:`uavcine.loop.placement.pose`).
 
     Returns
     -------
@@ -152,6 +156,7 @@ def simulate_estimators(
         uav_sigma=uav_sigma,
         placement=placement,
         receivers=receivers,
+        gimbal=gimbal,
     )
     return {
         name: EstimatorScores.of(judge_state(state, coverage), p_threshold)

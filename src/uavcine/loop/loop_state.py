@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -103,6 +104,7 @@ def estimate_loop(
     placement: Placement = "ulm",
     aim: str = "placement",
     receivers: tuple[Receiver, Receiver] | None = None,
+    gimbal: tuple[FloatArray, FloatArray] | None = None,
 ) -> dict[str, LoopState]:
     """Run each estimator once through the closed loop (module docstring).
 
@@ -123,6 +125,9 @@ def estimate_loop(
     (:data:`uavcine.sources.sensors.RECEIVERS`): with a Gauss-Markov subject receiver the
     constant-velocity Kalman filters become receiver-aware (:func:`receiver_estimate`), their
     states carrying the correlated error; ``sigma`` and ``uav_sigma`` serve the others.
+    With ``config.aim == "visual"`` the gimbal is the servo's on the subject's true image, or
+    ``gimbal`` (pan, tilt) (C, M) [rad] when given (a servo run on a tracker's box;
+    :func:`uavcine.loop.placement.pose`).
 
     Returns
     -------
@@ -145,9 +150,11 @@ def estimate_loop(
     judged_next = pm[:, 3:] if measured_gt else true_next
 
     prediction = paper_prediction(pm, fps)
+    # What the servoed gimbal (aim: visual) needs; the gnss aim ignores it.
+    posed = partial(pose, subject=true_next, subject_fix=pm[:, 2:-1], gimbal=gimbal)
     shared: Pose | None = None
     if placement == "ulm":
-        shared = pose(prediction.position, headings(pm, config), uav_errors, motion, config)
+        shared = posed(prediction.position, headings(pm, config), uav_errors, motion, config)
 
     out: dict[str, LoopState] = {}
     for name, spec in estimators.items():
@@ -168,7 +175,7 @@ def estimate_loop(
             at = shared
         else:
             heading = headings_from_velocities(est.velocity, min_speed=config.min_heading_speed)
-            at = pose(est.position, heading, uav_errors, motion, config)
+            at = posed(est.position, heading, uav_errors, motion, config)
         if q_paper is not None and placement == "ulm":
             q_wcs = q_paper  # the reading's own q: simulate_variants' numbers exactly
         elif aim == "estimate":

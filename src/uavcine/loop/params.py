@@ -23,14 +23,13 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Mapping
-from contextlib import suppress
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cache
 from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BeforeValidator, TypeAdapter, ValidationError, WithJsonSchema
 
-from uavcine.loop.dynamics import DYNAMICS, M210_Z30, TELEPORT
+from uavcine.loop.dynamics import DYNAMICS, M210_Z30
 from uavcine.model.camera import DEFAULT_FPS, MAX_FPS
 from uavcine.model.feasibility import PAPER_W, RULES
 from uavcine.model.motions import MotionType
@@ -41,6 +40,7 @@ from uavcine.sources.sensors import RECEIVERS
 from uavcine.util.errors import describe_error, suggest
 
 __all__ = [
+    "AIM_MODES",
     "FS_READINGS",
     "GROUND_TRUTHS",
     "NAMES",
@@ -49,21 +49,18 @@ __all__ = [
     "PARAMS",
     "PLACEMENTS",
     "POSITIVE_CLASSES",
-    "PROTOCOLS",
     "Q_ESTIMATORS",
     "Q_FILTERS",
     "SCENES",
     "TOOL_DEFAULTS",
     "UAV_NOISE_READINGS",
     "Param",
-    "Protocol",
     "bounded",
     "check",
     "check_all",
     "check_name",
     "default",
     "is_filter",
-    "resolve_protocol",
 ]
 
 #: The paper's readings of q_t (:mod:`uavcine.estimation.readings`).
@@ -84,6 +81,10 @@ FS_READINGS: dict[str, bool] = {"exact": True, "eq14": False}
 GROUND_TRUTHS: tuple[str, ...] = ("geometric", "measured")
 PLACEMENTS: tuple[str, ...] = ("ulm", "estimator")
 NOISE_MODELS: tuple[str, ...] = ("white", "gnss")
+#: ``--aim``: what points the gimbal. ``gnss`` (the paper's loop): at the GNSS prediction of the
+#: subject every frame. ``visual`` (what follow-me drones fly): a PI servo on the tracker's box
+#: (:mod:`uavcine.loop.servo`), GNSS still placing the UAV and setting the zoom.
+AIM_MODES: tuple[str, ...] = ("gnss", "visual")
 #: ``--scene``: what the rendered views show: the checkered sphere (fast, the default) or the 3D
 #: scene of the ``render`` extra (:func:`uavcine.vision.scenes.make_renderer` builds either; a
 #: test keeps the two in step).
@@ -283,6 +284,58 @@ PARAMETERS: tuple[Param, ...] = (
         "acceleration and gimbal rates) or teleport (at every setpoint at once)",
     ),
     Param(
+        "aim",
+        Literal[AIM_MODES],
+        AIM_MODES[0],
+        False,
+        "what points the gimbal: gnss (the GNSS prediction of the subject, the paper's loop) or "
+        "visual (a PI servo on the tracker's box; GNSS still places the UAV and sets the zoom)",
+    ),
+    # The servo's defaults (docs/model.md, "The servoed gimbal"): DJI publishes no gains for
+    # ActiveTrack, so they are a design, not a measurement. The plant is an integrator (a rate-
+    # commanded gimbal) behind the capture-to-command latency tau = L + 1/2 frames (the command's
+    # zero-order hold): 60 deg of phase margin puts the crossover at Kp = (pi / 6) / tau,
+    # 6.3 /s at L = 2 and 30 fps; the PI's zero a decade below it, Ki = Kp^2 / 10.
+    Param(
+        "servo_kp",
+        bounded(0, 100, lo_open=True),
+        6.0,
+        True,
+        "the gimbal servo's proportional gain on the box's angular offset [1/s] (aim: visual)",
+    ),
+    Param(
+        "servo_ki",
+        bounded(0, 1000),
+        3.6,
+        True,
+        "the gimbal servo's integral gain [1/s^2] (aim: visual)",
+    ),
+    Param(
+        "servo_feedforward",
+        bool,
+        True,
+        False,
+        "feed the GNSS estimate's line-of-sight rate forward to the gimbal servo (aim: visual)",
+    ),
+    # The Zenmuse Z30's "max controllable speed" (DJI's spec sheet): pan 180 deg/s; its tilt's
+    # 120 deg/s is the m210-z30 dynamics' own limit, which the servo also obeys.
+    Param(
+        "servo_rate",
+        bounded(0, 100, lo_open=True),
+        math.pi,
+        True,
+        "the gimbal servo's rate limit on either axis [rad/s] (aim: visual)",
+    ),
+    # Assumed: one frame for the tracker to return its box (on board, at the video rate) and one
+    # for the rate command to reach the gimbal. DJI states no figure.
+    Param(
+        "servo_latency",
+        bounded(1, 3, integer=True),
+        2,
+        False,
+        "capture-to-command latency of the gimbal servo [frames] (aim: visual)",
+    ),
+    Param(
         "q_estimator",
         Annotated[str, AfterValidator(_q_estimator), WithJsonSchema(_Q_ESTIMATOR_SCHEMA)],
         "causal",
@@ -411,82 +464,6 @@ NAMES: dict[str, tuple[str, ...]] = {
     "ground_truth": GROUND_TRUTHS,
     "scene": SCENES,
 }
-
-
-@dataclass(frozen=True, slots=True)
-class Protocol:
-    """A named set of parameter values (a reading of the paper), applied before explicit
-    options.
-
-    Attributes
-    ----------
-    name : str
-        Its name (``--protocol``).
-    help : str
-        One line.
-    values : mapping of str to object
-        Parameter values it sets (names of :data:`PARAMS`); the others keep their defaults.
-    heading_frames : int or None
-        When set, ``heading_window_s`` is this many frames at the run's frame rate (the paper's
-        one-frame heading follows ``--fps``).
-    """
-
-    name: str
-    help: str
-    values: Mapping[str, Any] = field(default_factory=dict)
-    heading_frames: int | None = None
-
-    def resolve(self, given: Mapping[str, Any]) -> dict[str, Any]:
-        """Every parameter's value, checked: the defaults, this protocol's values, then the
-        ``given`` ones (explicit options; None = not given). A bad value raises ``ValueError``
-        naming the option's flag."""
-        explicit = {k: v for k, v in given.items() if v is not None}
-        merged = {p.name: p.default for p in PARAMETERS} | dict(self.values) | explicit
-        if self.heading_frames is not None and "heading_window_s" not in explicit:
-            with suppress(ValueError):  # a bad fps: check_all reports it
-                fps = float(check("fps", merged["fps"]))
-                merged["heading_window_s"] = self.heading_frames / fps
-        return check_all(
-            {
-                name: (v, PARAMS[name].flag if name in explicit else self.name)
-                for name, v in merged.items()
-            }
-        )
-
-
-#: The protocols ``--protocol`` names. ``uavcine`` is this project's (the defaults);
-#: ``paper`` the paper's literal reading (docs/model.md, "Readings").
-PROTOCOLS: dict[str, Protocol] = {
-    p.name: p
-    for p in (
-        Protocol("uavcine", "this project's defaults (docs/evaluation.md)"),
-        Protocol(
-            "paper",
-            "the paper's literal reading: one-frame heading, Eq (14) f_s, UAV noise only in the "
-            "rule's inputs, positive = infeasible",
-            {
-                "exact_focal": False,
-                "uav_noise": "rule",
-                "rule": "paper",
-                "tracker": "paper",
-                # Eq (1) takes the UAV at its planned position; the paper gives no dynamics.
-                "dynamics": TELEPORT.name,
-                "positive": "infeasible",
-                "q_estimator": "causal",
-                "ground_truth": "geometric",
-                "w": PAPER_W,
-            },
-            heading_frames=1,
-        ),
-    )
-}
-
-
-def resolve_protocol(name: str, given: Mapping[str, Any]) -> dict[str, Any]:
-    """:meth:`Protocol.resolve` of ``PROTOCOLS[name]``; ``ValueError`` for an unknown name."""
-    if name not in PROTOCOLS:
-        raise ValueError(f"--protocol must be one of {', '.join(PROTOCOLS)}: {name!r}")
-    return PROTOCOLS[name].resolve(given)
 
 
 def default(name: str) -> Any:

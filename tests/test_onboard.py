@@ -81,6 +81,10 @@ def test_scalar_rule_is_the_batch_rule() -> None:
         one = [tracker_f_max(*a, *b, u, v, r, fps=30.0, pixel_size=pix)
                for u, v, r in zip(bu, bv, radii, strict=True)]  # fmt: skip
         assert many == one
+        # One box for every reach (the monitor's): each reach's value with that box.
+        same = tracker_f_max_radii(*a, *b, o[0], o[1], radii, fps=30.0, sx=pix[0], sy=pix[1])
+        assert same == [tracker_f_max(*a, *b, o[0], o[1], r, fps=30.0, pixel_size=pix)
+                        for r in radii]  # fmt: skip
     kcf = radius_model("kcf")
     rois = [60.0, 200.0, 480.0]
     for box in ((0.0, 0.0), (900.0, -300.0), (2000.0, 0.0), (np.inf, 0.0)):

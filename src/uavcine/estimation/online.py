@@ -247,36 +247,42 @@ class OnlineKalman:
         self._k = k + 1
         nst = self._n
         k0 = nst - 1
-        z = (e, n, u)
         states = self._states
-        f = self._f
         if k < k0:
-            for axis in range(3):
-                states[axis][k] = z[axis]  # the first fixes, oldest first
+            states[0][k], states[1][k], states[2][k] = e, n, u  # the first fixes, oldest first
             return False
+        f0 = self._f[0]
+        se, sn, su = states
         if k == k0:
             g = self._first
+            z = (e, n, u)
             for axis in range(3):
                 hist = states[axis]
                 hist[k0] = z[axis]
                 states[axis] = [sum(g[i][j] * hist[j] for j in range(nst)) for i in range(nst)]
+            se, sn, su = states
             i_var = 0
         else:
             i = k - k0 - 1
-            gains = self._gain[i if i < len(self._gain) else -1]
-            # x = F x; x = x + K (z - x[0]), written out: F is upper triangular with unit
-            # diagonal (dt on the first, dt^2 / 2 on the second off-diagonal).
-            # The states are updated in place (no allocation per fix).
-            dt = f[0][1]
+            gains = self._gain
+            ke, kn, ku = gains[i if i < len(gains) else -1]
+            # x = F x; x = x + K (z - x[0]), written out per axis (a loop over the axes costs
+            # more than the arithmetic): F is upper triangular with unit diagonal (dt on the
+            # first, dt^2 / 2 on the second off-diagonal). In place: no allocation per fix.
+            dt = f0[1]
             if nst == 2:
-                for x, kk, zi in zip(states, gains, z, strict=True):
-                    p0 = x[0] + dt * x[1]
-                    y = zi - p0
-                    x[0] = p0 + kk[0] * y
-                    x[1] = x[1] + kk[1] * y
+                p0 = se[0] + dt * se[1]
+                y = e - p0
+                se[0], se[1] = p0 + ke[0] * y, se[1] + ke[1] * y
+                p0 = sn[0] + dt * sn[1]
+                y = n - p0
+                sn[0], sn[1] = p0 + kn[0] * y, sn[1] + kn[1] * y
+                p0 = su[0] + dt * su[1]
+                y = u - p0
+                su[0], su[1] = p0 + ku[0] * y, su[1] + ku[1] * y
             else:
-                a2 = f[0][2]
-                for x, kk, zi in zip(states, gains, z, strict=True):
+                a2 = f0[2]
+                for x, kk, zi in ((se, ke, e), (sn, kn, n), (su, ku, u)):
                     p0 = x[0] + dt * x[1] + a2 * x[2]
                     v0 = x[1] + dt * x[2]
                     y = zi - p0
@@ -284,8 +290,6 @@ class OnlineKalman:
                     x[1] = v0 + kk[1] * y
                     x[2] = x[2] + kk[2] * y
             i_var = i + 1
-        f0 = f[0]
-        se, sn, su = states
         if nst == 2:
             d1 = f0[1]
             self.pe, self.pn, self.pu = se[0] + d1 * se[1], sn[0] + d1 * sn[1], su[0] + d1 * su[1]
@@ -294,7 +298,8 @@ class OnlineKalman:
             self.pe = se[0] + d1 * se[1] + d2 * se[2]
             self.pn = sn[0] + d1 * sn[1] + d2 * sn[2]
             self.pu = su[0] + d1 * su[1] + d2 * su[2]
-        self.var = self._var[i_var if i_var < len(self._var) else -1]  # type: ignore[assignment]
+        var = self._var
+        self.var = var[i_var if i_var < len(var) else -1]  # type: ignore[assignment]
         self.ready = True
         return True
 

@@ -511,19 +511,20 @@ class FrameKernel:
         pose: Pose,
         q: tuple[float, float, float],
         radii: list[float],
-        box_u_px: Sequence[float],
-        box_v_px: Sequence[float],
+        box_u_px: float | Sequence[float],
+        box_v_px: float | Sequence[float],
     ) -> list[float]:
         """The rule's f_max [m] per radius [px] for q (TCS axes [m/s]) at the pose's planned
         position: Eq (1), or for the tracker rule the exact limit about the tracker's box o_t
-        [px from the principal point, one per radius: where it searches at t + 1, in pixels
-        whatever the zoom] (:func:`uavcine.model.displacement.tracker_f_max_radii`: G once
-        for all radii, called, not copied)."""
+        [px from the principal point, one per radius or floats, one for all: where it searches
+        at t + 1, in pixels whatever the zoom] (:func:`uavcine.model.displacement.
+        tracker_f_max_radii`: G once for all radii, called, not copied)."""
         if not self.tracker_rule:
             return fmax_radii((pose.x1, pose.x2, pose.x3), q, radii, self.fps, self.sx, self.sy)
+        # q's components one by one: a starred call would build the argument tuple per frame.
         return tracker_f_max_radii(
-            pose.x1, pose.x2, pose.x3, *q, box_u_px, box_v_px, radii, fps=self.fps, sx=self.sx,
-            sy=self.sy,
+            pose.x1, pose.x2, pose.x3, q[0], q[1], q[2], box_u_px, box_v_px, radii, fps=self.fps,
+            sx=self.sx, sy=self.sy,
         )  # fmt: skip
 
     def gaussian(

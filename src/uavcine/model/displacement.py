@@ -206,16 +206,22 @@ def _pixel_search_scalar(gu: float, gv: float, ou: float, ov: float, r: float) -
 
 
 def _pixel_search_each(
-    gu: float, gv: float, box_u: Sequence[float], box_v: Sequence[float], radii: Sequence[float]
+    gu: float,
+    gv: float,
+    box_u: float | Sequence[float],
+    box_v: float | Sequence[float],
+    radii: Sequence[float],
 ) -> list[float]:
     """:func:`pixel_search_limit` of one G for each (box, reach), on floats, in the array
-    path's order of operations."""
+    path's order of operations; a float box is the one box of every reach."""
     g2 = gu * gu + gv * gv
     if not g2 < math.inf:  # behind the camera (or NaN)
         return [0.0] * len(radii)
+    if isinstance(box_u, (int, float)) and isinstance(box_v, (int, float)):
+        return _pixel_search_one_box(gu, gv, g2, box_u, box_v, radii)
     out: list[float] = []
     append = out.append
-    for ou, ov, r in zip(box_u, box_v, radii, strict=True):
+    for ou, ov, r in zip(box_u, box_v, radii, strict=True):  # type: ignore[arg-type]
         if not r > 0.0:  # no reach
             append(0.0)
             continue
@@ -225,6 +231,33 @@ def _pixel_search_each(
             continue
         b = gu * ou + gv * ov
         disc = b * b + g2 * slack
+        if slack > 0.0 or (b > 0.0 and disc >= 0.0):
+            sq = math.sqrt(disc if disc > 0.0 else 0.0)
+            append((b + sq) / g2 if b > 0.0 else slack / (sq - b))
+        else:
+            append(0.0)
+    return out
+
+
+def _pixel_search_one_box(
+    gu: float, gv: float, g2: float, ou: float, ov: float, radii: Sequence[float]
+) -> list[float]:
+    """:func:`_pixel_search_each` with one box o_t for every reach: |o_t|^2 and b = G . o_t
+    once (the same floats as per reach)."""
+    o2 = ou * ou + ov * ov
+    b = gu * ou + gv * ov
+    bb = b * b
+    out: list[float] = []
+    append = out.append
+    for r in radii:
+        if not r > 0.0:  # no reach
+            append(0.0)
+            continue
+        slack = r * r - o2
+        if g2 == 0.0:
+            append(math.inf if slack > 0.0 else 0.0)
+            continue
+        disc = bb + g2 * slack
         if slack > 0.0 or (b > 0.0 and disc >= 0.0):
             sq = math.sqrt(disc if disc > 0.0 else 0.0)
             append((b + sq) / g2 if b > 0.0 else slack / (sq - b))
@@ -301,8 +334,8 @@ def tracker_f_max_radii(
     q1: float,
     q2: float,
     q3: float,
-    box_u: Sequence[float],
-    box_v: Sequence[float],
+    box_u: float | Sequence[float],
+    box_v: float | Sequence[float],
     radii: Sequence[float],
     *,
     fps: float,
@@ -311,7 +344,8 @@ def tracker_f_max_radii(
 ) -> list[float]:
     """:func:`tracker_f_max` of one frame for several reaches, on Python floats: G at x (TCS at
     t + 1) [m] and q [m/s] computed once, then :func:`pixel_search_limit` per reach R [px]
-    (``radii``) with its box o_t [px] (``box_u``, ``box_v``, one per reach); pixel size
+    (``radii``) with its box o_t [px] (``box_u``, ``box_v``: one per reach, or floats, one box
+    for all); pixel size
     ``sx``, ``sy`` [m]. Each value is :func:`tracker_f_max`'s to the bit (the same scalar
     arithmetic): the on-board kernel's (:mod:`uavcine.loop.onboard`)."""
     gu, gv = _image_motion_scalar(x1, x2, x3, q1, q2, q3, fps, sx, sy)

@@ -29,7 +29,6 @@ True
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -140,16 +139,22 @@ class TrackerModel:
         """:meth:`reach_px` of several ROIs with one border distance, or one per ROI, on Python
         floats (the on-board kernel's; the same arithmetic, a test keeps the two equal)."""
         s = CALIBRATION_HEIGHT_PX / float(image_height_px)
-        if isinstance(border_px, (int, float)):
-            borders: Iterable[float] = itertools.repeat(border_px)
-        elif len(border_px) == len(roi_radius_px):
-            borders = border_px
-        else:
-            raise ValueError(f"{len(roi_radius_px)} ROIs but {len(border_px)} border distances")
         gain = self.border_gain
         finite_gain = math.isfinite(gain)
         slope, intercept, cap = self.slope, self.intercept_px, self.cap_px
         out = []
+        if isinstance(border_px, (int, float)):  # one border: the cut once (the on-board case)
+            b = border_px * s
+            cut = gain * (b if b > 0.0 else 0.0) if finite_gain else math.inf
+            for roi in roi_radius_px:
+                free = slope * (roi * s) + intercept
+                free = cap if cap < free else free
+                out.append((cut if cut < free else free) / s)
+            return out
+        if len(border_px) == len(roi_radius_px):
+            borders: Iterable[float] = border_px
+        else:
+            raise ValueError(f"{len(roi_radius_px)} ROIs but {len(border_px)} border distances")
         last = cut = math.nan
         for roi, border in zip(roi_radius_px, borders, strict=False):  # lengths checked above
             if border != last:  # the cut once per border distance

@@ -367,7 +367,9 @@ class FeasibilityMonitor:
         P(failure) of the estimate ``mean`` (WCS [m]) with per-axis variance ``var``."""
         k = self._kernel
         fd = k.focal_depth(pose.distance)
-        f_s = k.focal(self.coverage, fd)
+        f7 = k.focals(self._cov7, fd)
+        planned = self._planned
+        f_s = f7[planned]
         focal = k.clamp(f_s)  # the lens-clamped focal length used
         # The tracker rule: frame t's box o_t (a_vec = o_t / f_t) and, for a tracker model, its
         # reach cut by the box's distance to the frame border.
@@ -385,18 +387,15 @@ class FeasibilityMonitor:
             if self._cut:
                 radii = k.radii_of(self._roi7, (o_u / focal, o_v / focal), focal)
         # f_max of the rule for the six shot types and the planned coverage.
-        n = len(radii)
-        limits = k.f_max(pose, q, radii, (o_u,) * n, (o_v,) * n)
+        limits = k.f_max(pose, q, radii, o_u, o_v)
         mask = 0
         tightest = None
         lo, hi = k.camera.focal_min, k.camera.focal_max
-        f7 = k.focals(self._cov7, fd)
         for i in range(6):
             tk, zk = judge(f7[i], limits[i], lo, hi)
             if tk and zk:
                 mask |= 1 << i
                 tightest = i
-        planned = self._planned
         f_max = limits[planned]
         tracker_ok, zoom_ok = judge(f_s, f_max, lo, hi)
         reason = _REASONS[tracker_ok][zoom_ok]

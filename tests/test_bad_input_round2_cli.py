@@ -111,17 +111,22 @@ def test_06_the_library_refuses_a_camera_inside_the_subject_for_eq14_too():
 # --- 7: a scheduler that does not answer ---------------------------------------------------------
 
 
-def test_07_sweep_to_a_dead_scheduler_fails_soon_and_leaves_nothing(capsys, here):
+def test_07_sweep_to_a_dead_scheduler_fails_soon_and_leaves_nothing(capsys, here, monkeypatch):
     import time
 
-    from uavcine.experiments.sweep_run import CONNECT_TIMEOUT_S
+    from uavcine.experiments import sweep_run
 
+    assert sweep_run.CONNECT_TIMEOUT_S == 5.0  # what a user waits
+    # The test waits a shorter timeout through the same constant (the line names it: it is
+    # the one the connection used), not 5 s of a test worker asleep.
+    monkeypatch.setattr(sweep_run, "CONNECT_TIMEOUT_S", 0.5)
     t0 = time.perf_counter()
     args = ["sweep", str(SWEEP), "--scheduler", "tcp://127.0.0.1:1", "--out", "s"]
-    refused(capsys, here, args, "--scheduler tcp://127.0.0.1:1", "no Dask scheduler answered")
+    refused(capsys, here, args, "--scheduler tcp://127.0.0.1:1", "no Dask scheduler answered",
+            "within 0.5 s")  # fmt: skip
     # Not 32 s: the connection gives up after CONNECT_TIMEOUT_S (a generous margin for the
     # import of dask on a loaded machine).
-    assert time.perf_counter() - t0 < CONNECT_TIMEOUT_S + 25
+    assert time.perf_counter() - t0 < 0.5 + 25
 
 
 # --- 10: --govern-shot without --govern -------------------------------------------------------

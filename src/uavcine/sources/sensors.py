@@ -23,7 +23,6 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.signal import lfilter
 
 from uavcine.util.validation import (
     FloatArray,
@@ -267,6 +266,10 @@ class GaussMarkovGNSS:
         w = rng.standard_normal((m, 3))
         drive = w * q
         drive[0] = w[0] * sigma
+        # Here, not at the top: scipy.signal (and scipy.stats under it) is a third of a second
+        # of start-up that a replay, which takes only the receivers' constants, does not need.
+        from scipy.signal import lfilter
+
         markov = np.empty((m, 3))
         for axis in range(3):  # three filters with different poles, each vectorised over time
             markov[:, axis] = lfilter([1.0], [1.0, -phi[axis]], drive[:, axis])

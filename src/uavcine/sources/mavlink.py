@@ -38,7 +38,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pymavlink import DFReader, mavutil  # type: ignore[import-untyped]
 
 from uavcine.sources.flight import AltRef, Fixes, FlightLog, Series, file_error, one_line
 from uavcine.util.validation import FloatArray
@@ -106,6 +105,10 @@ def read_dataflash(path: str | Path) -> FlightLog:
     FlightError
         If the file is not a DataFlash log or has no drone position.
     """
+    # pymavlink's readers are imported here and in read_tlog, not with the module: every
+    # command that detects a flight log's format imports this one for its magic numbers.
+    from pymavlink import DFReader  # type: ignore[import-untyped]
+
     file = Path(path)
     with file.open("rb") as fh:
         if fh.read(len(DATAFLASH_MAGIC)) != DATAFLASH_MAGIC:
@@ -155,6 +158,8 @@ def read_tlog(path: str | Path) -> FlightLog:
     FlightError
         If the file holds no MAVLink message or no drone position.
     """
+    from pymavlink import mavutil
+
     file = Path(path)
     rows: dict[str, list[tuple[float, Any]]] = {t: [] for t in _TLOG_TYPES}
     try:

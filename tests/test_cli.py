@@ -412,18 +412,24 @@ def test_python_m_uavcine_help_and_version():
         assert r.stdout.startswith(expect)
 
 
-def test_completion_is_enabled():
+def test_completion_is_enabled(capsys, monkeypatch):
     import os
+
+    from uavcine.cli import main
 
     env = {**os.environ, "SHELL": "/bin/bash"}
     r = subprocess.run(
         [str(EXE), "--show-completion"], capture_output=True, text=True, check=False, env=env
     )
     assert r.returncode == 0 and "_UAVCINE_COMPLETE=complete_bash" in r.stdout
-    env |= {"COMP_WORDS": "uavcine check-plan --me", "COMP_CWORD": "2"}
-    env["_UAVCINE_COMPLETE"] = "complete_bash"
-    r = subprocess.run([str(EXE)], capture_output=True, text=True, check=False, env=env)
-    assert (r.returncode, r.stdout.split()) == (0, ["--merge-gap"])
+    # The script's entry point answers the completion protocol: in this process (the script
+    # runs uavcine.cli:main, as here; a second process would only repeat its start-up).
+    completion = {"SHELL": "/bin/bash", "COMP_WORDS": "uavcine check-plan --me", "COMP_CWORD": "2"}
+    for name, value in {**completion, "_UAVCINE_COMPLETE": "complete_bash"}.items():
+        monkeypatch.setenv(name, value)
+    with pytest.raises(SystemExit) as exit_:
+        main([])
+    assert (exit_.value.code, capsys.readouterr().out.split()) == (0, ["--merge-gap"])
 
 
 @pytest.mark.parametrize("name", ALL_COMMANDS)

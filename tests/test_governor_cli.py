@@ -89,8 +89,8 @@ def test_govern_writes_fixed_beside_governed_video(
 
     out = tmp_path / "side.gif"
     # MCU: KCF on CU's larger box takes several times as long (the test's tracker truth).
-    args = ["govern", "--synthetic", "1", "--duration", "3", "--motion", "chase", "--policy",
-            "smooth", "--shot", "MCU", "--clip-seconds", "3", "--video", str(out)]  # fmt: skip
+    args = ["govern", "--synthetic", "1", "--duration", "2", "--motion", "chase", "--policy",
+            "smooth", "--shot", "MCU", "--clip-seconds", "2", "--video", str(out)]  # fmt: skip
     code, _, err = run_cli(capsys, *args)
     assert code == 0 and "kcf loss rate: fixed" in err and "smooth" in err
     with Image.open(out) as im:

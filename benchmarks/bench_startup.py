@@ -18,6 +18,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -44,14 +45,22 @@ COMMANDS = {
 
 
 def _wall(argv: list[str], runs: int) -> dict[str, float]:
-    """Median and min wall time [s] of ``runs`` new processes after one warm-up."""
+    """Median and min wall time [s] of ``runs`` new processes after one warm-up, and their median
+    CPU time (user + system) [s]: on a machine loaded by other jobs the CPU time moves less."""
     subprocess.run(argv, check=True, capture_output=True)  # warm the file cache
-    times = []
+    times, cpu = [], []
     for _ in range(runs):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         subprocess.run(argv, check=True, capture_output=True)
         times.append(time.perf_counter() - start)
-    return {"median_s": statistics.median(times), "min_s": min(times)}
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return {
+        "median_s": statistics.median(times),
+        "min_s": min(times),
+        "cpu_median_s": statistics.median(cpu),
+    }
 
 
 def main() -> int:
@@ -68,12 +77,13 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         replay = _wall([exe, *REPLAY, "--out", tmp], args.replay_runs)
     over = replay["median_s"] - version["median_s"]
+    cpu_over = replay["cpu_median_s"] - version["cpu_median_s"]
     results["--version"] = version
     results["replay demo --no-report"] = replay
     print(
         f"uavcine replay (467 s SRT, --no-report): median {replay['median_s']:.3f} s, "
         f"{over:.3f} s over --version's {version['median_s']:.3f} s "
-        f"(target <= {TARGET_REPLAY_OVER_VERSION_S} s)"
+        f"(target <= {TARGET_REPLAY_OVER_VERSION_S} s); CPU {cpu_over:.3f} s over"
     )
     ok = all(results[name]["median_s"] <= TARGET_S for name in COMMANDS)
     ok = ok and over <= TARGET_REPLAY_OVER_VERSION_S
@@ -88,6 +98,7 @@ def main() -> int:
         "replay_runs": args.replay_runs,
         "target_s": TARGET_S,
         "replay_over_version_s": over,
+        "replay_cpu_over_version_s": cpu_over,
         "target_replay_over_version_s": TARGET_REPLAY_OVER_VERSION_S,
         "meets_target": ok,
         "results": results,

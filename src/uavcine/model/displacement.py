@@ -213,46 +213,32 @@ def _pixel_search_each(
     radii: Sequence[float],
 ) -> list[float]:
     """:func:`pixel_search_limit` of one G for each (box, reach), on floats, in the array
-    path's order of operations; a float box is the one box of every reach."""
+    path's order of operations; a float box is the one box of every reach (|o_t|^2 and
+    G . o_t once: the same floats as per reach)."""
     g2 = gu * gu + gv * gv
     if not g2 < math.inf:  # behind the camera (or NaN)
         return [0.0] * len(radii)
-    if isinstance(box_u, (int, float)) and isinstance(box_v, (int, float)):
-        return _pixel_search_one_box(gu, gv, g2, box_u, box_v, radii)
+    per_reach = not (isinstance(box_u, (int, float)) and isinstance(box_v, (int, float)))
+    if per_reach:
+        us: Sequence[float] = box_u  # type: ignore[assignment]
+        vs: Sequence[float] = box_v  # type: ignore[assignment]
+        if not len(us) == len(vs) == len(radii):
+            raise ValueError(f"{len(radii)} reaches but {len(us)} and {len(vs)} box coordinates")
+    else:
+        o2 = box_u * box_u + box_v * box_v  # type: ignore[operator]
+        b = gu * box_u + gv * box_v  # type: ignore[operator]
+        bb = b * b
     out: list[float] = []
     append = out.append
-    for ou, ov, r in zip(box_u, box_v, radii, strict=True):  # type: ignore[arg-type]
+    for i, r in enumerate(radii):
         if not r > 0.0:  # no reach
             append(0.0)
             continue
-        slack = r * r - (ou * ou + ov * ov)
-        if g2 == 0.0:
-            append(math.inf if slack > 0.0 else 0.0)
-            continue
-        b = gu * ou + gv * ov
-        disc = b * b + g2 * slack
-        if slack > 0.0 or (b > 0.0 and disc >= 0.0):
-            sq = math.sqrt(disc if disc > 0.0 else 0.0)
-            append((b + sq) / g2 if b > 0.0 else slack / (sq - b))
-        else:
-            append(0.0)
-    return out
-
-
-def _pixel_search_one_box(
-    gu: float, gv: float, g2: float, ou: float, ov: float, radii: Sequence[float]
-) -> list[float]:
-    """:func:`_pixel_search_each` with one box o_t for every reach: |o_t|^2 and b = G . o_t
-    once (the same floats as per reach)."""
-    o2 = ou * ou + ov * ov
-    b = gu * ou + gv * ov
-    bb = b * b
-    out: list[float] = []
-    append = out.append
-    for r in radii:
-        if not r > 0.0:  # no reach
-            append(0.0)
-            continue
+        if per_reach:
+            ou, ov = us[i], vs[i]
+            o2 = ou * ou + ov * ov
+            b = gu * ou + gv * ov
+            bb = b * b
         slack = r * r - o2
         if g2 == 0.0:
             append(math.inf if slack > 0.0 else 0.0)

@@ -28,7 +28,6 @@ from typing import Any, cast
 import gpxpy
 import gpxpy.gpx
 import numpy as np
-from garmin_fit_sdk import Decoder, Stream
 
 from uavcine.sources.altref import AltRef
 from uavcine.sources.nmea import NMEA_SUFFIXES, looks_like_nmea, read_nmea
@@ -135,6 +134,9 @@ def _tracks_dir() -> Path:
 
 
 def _read_fit(path: Path) -> list[RawTrack]:
+    # Here, not with the module: a replay of a DJI log against a GPX subject reads no FIT file.
+    from garmin_fit_sdk import Decoder, Stream
+
     stream = Stream.from_byte_array(bytearray(path.read_bytes()))
     if not Decoder(stream).is_fit():
         raise TrackError(f"{path}: not a FIT file (no valid FIT file header)")

@@ -281,7 +281,10 @@ class GaussMarkovGNSS:
         w = rng.standard_normal((m, 3))
         drive = w * q
         drive[0] = w[0] * sigma
-        from scipy.signal import lfilter  # here: the parameter schema imports the presets
+        # Here, not at the top: scipy.signal (and scipy.stats under it) is a third of a second
+        # of start-up that a replay and the parameter schema, which take only the receivers'
+        # constants, do not need.
+        from scipy.signal import lfilter
 
         markov = np.empty((m, 3))
         for axis in range(3):  # three filters with different poles, each vectorised over time

@@ -41,8 +41,6 @@ offset, its own phase) are occluders drawn with the subject; ``clutter=False`` a
 
 from __future__ import annotations
 
-import zlib
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -56,111 +54,17 @@ from uavcine.vision.clip import ClipViews, Motion, motions
 from uavcine.vision.intrinsics import check_view, render_intrinsics, render_pixel_size
 from uavcine.vision.render import AMBIENT, SKY_BGR, SUN_WCS, RenderedFrame
 from uavcine.vision.scene3d import gl
+from uavcine.vision.scene3d.artefacts import SensorNoise, blur_times, mean_of_subframes
 from uavcine.vision.scene3d.codec import h264_frames
-from uavcine.vision.scene3d.meshes import (
-    DEFAULT_SUBJECT,
-    SUBJECTS,
-    Mesh,
-    phases,
-    subject_half_height,
-    subject_mesh,
-    subject_radius,
-)
+from uavcine.vision.scene3d.draw import Gpu, Light, Model
+from uavcine.vision.scene3d.meshes import phases, subject_half_height, subject_mesh, subject_radius
+from uavcine.vision.scene3d.scene import Scene3D
 from uavcine.vision.scene3d.world import Clutter, clutter_mesh, layout_clutter
 from uavcine.vision.texture import GroundTexture, make_ground_texture
 
 __all__ = ["Renderer3D", "Scene3D"]
 
 BoolArray = NDArray[np.bool_]
-
-
-@dataclass(frozen=True, slots=True)
-class Scene3D:
-    """What the 3D scene holds and how the camera records it (module notes).
-
-    Attributes
-    ----------
-    subject : str
-        One of :data:`~uavcine.vision.scene3d.meshes.SUBJECTS`.
-    clutter : bool
-        Trees, poles and buildings (occluders).
-    clutter_density : float
-        Scale of :data:`~uavcine.vision.scene3d.world.DENSITY_PER_KM2`.
-    parked_cars_per_km2 : float
-        Parked cars (the car subject's mesh) among the clutter [1/km^2]; 0: none.
-    clutter_radius_m : float
-        Clutter is drawn within this distance of the subject [m].
-    clearance_m : float
-        Clutter keeps this far from the subject's path [m].
-    shadows : bool
-        The sun's shadow map (a square of 2 ``shadow_extent_m`` around the subject).
-    shadow_extent_m : float
-        Half side of the shadow map's square [m].
-    distractor : bool
-        A look-alike subject beside the target.
-    distractor_offset_m : (float, float)
-        Its offset in the target's body frame (forward, left) [m].
-    exposure_s : float
-        Exposure time of the motion blur [s]; 0: no blur.
-    blur_samples : int
-        Sub-frames over the exposure (odd).
-    noise_dn : float
-        Sensor noise sigma [DN]; 0: none.
-    h264_bitrate_bps : float
-        H.264 compression of a clip's frames at this bitrate [bit/s] before the tracker sees
-        them (:func:`uavcine.vision.scene3d.codec.h264_frames`; ``clip_frames`` only: a single
-        ``render`` is one uncompressed view); 0: none.
-    seed : int
-        Seed of the clutter layout, the ground texture and the noise.
-    """
-
-    subject: str = DEFAULT_SUBJECT
-    clutter: bool = True
-    clutter_density: float = 1.0
-    parked_cars_per_km2: float = 0.0
-    clutter_radius_m: float = 250.0
-    clearance_m: float = 3.0
-    shadows: bool = True
-    shadow_extent_m: float = 30.0
-    distractor: bool = False
-    distractor_offset_m: tuple[float, float] = (-3.0, 2.0)
-    exposure_s: float = 0.01
-    blur_samples: int = 3
-    noise_dn: float = 2.0
-    h264_bitrate_bps: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if self.subject not in SUBJECTS:
-            raise ValueError(f"'subject' must be one of {', '.join(SUBJECTS)}: {self.subject!r}")
-        values = (self.exposure_s, self.noise_dn, self.clutter_density, self.h264_bitrate_bps,
-                  self.parked_cars_per_km2)  # fmt: skip
-        if not all(v >= 0 for v in values):
-            raise ValueError(
-                "'exposure_s', 'noise_dn', 'clutter_density', 'h264_bitrate_bps' and "
-                "'parked_cars_per_km2' must be "
-                f">= 0: {', '.join(map(str, values))}"
-            )
-        if self.blur_samples < 1 or self.blur_samples % 2 == 0:
-            raise ValueError(f"'blur_samples' must be an odd integer >= 1: {self.blur_samples}")
-
-
-@dataclass(slots=True)
-class _Gpu:
-    """The GL objects of one renderer (created at the first frame)."""
-
-    ctx: Any
-    prog: Any
-    shadow_prog: Any
-    fbo: Any
-    shadow_fbo: Any
-    shadow_tex: Any
-    ground_tex: Any
-    ground_vao: Any
-    buffers: dict[str, Any] = field(default_factory=dict)
-
-
-_SHADOW_PX = 1024
 
 
 class Renderer3D:
@@ -210,8 +114,8 @@ class Renderer3D:
         )
         self._clutter_key: tuple[object, ...] | None = None
         self._clutter_origin = np.zeros(3)
-        self._gpu: _Gpu | None = None
-        self._noise_bank: np.ndarray | None = None
+        self._gpu: Gpu | None = None
+        self._noise = SensorNoise(sc.noise_dn, sc.seed)
 
     @property
     def subject_radius(self) -> float:
@@ -364,67 +268,12 @@ class Renderer3D:
         self._clutter_key = key
         self._clutter_origin = np.array([centre[0], centre[1], 0.0])
         gpu = self._ensure_gpu()
-        self._upload(gpu, "clutter", mesh)
+        gpu.upload("clutter", mesh)
 
-    # ----------------------------------------------------------------------------------------
-    # OpenGL
-    # ----------------------------------------------------------------------------------------
-
-    def _ensure_gpu(self) -> _Gpu:
-        if self._gpu is not None:
-            return self._gpu
-        import moderngl  # the context below has required the extra
-
-        ctx = gl.create_context()
-        w, h = self.output_size_px
-        fbo = ctx.framebuffer(
-            color_attachments=[ctx.renderbuffer((w, h), 4)],
-            depth_attachment=ctx.depth_renderbuffer((w, h)),
-        )
-        shadow_tex = ctx.depth_texture((_SHADOW_PX, _SHADOW_PX))
-        shadow_tex.compare_func = "<="
-        shadow_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        shadow_fbo = ctx.framebuffer(depth_attachment=shadow_tex)
-        level0 = np.ascontiguousarray(self.texture.levels[0])
-        n = self.texture.size_px
-        ground_tex = ctx.texture((n, n), 4, level0.tobytes())
-        ground_tex.build_mipmaps()
-        ground_tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-        # Trilinear, not anisotropic: 8x anisotropy costs ~40 % more per frame on llvmpipe.
-        prog = gl.program(ctx)
-        shadow_prog = gl.shadow_program(ctx)
-        # The ground: one quad of side 2 far_m under the camera (camera-relative, z set per frame
-        # through model_off).
-        r = self.far_m
-        quad = np.array(
-            [[-r, -r, 0], [r, -r, 0], [r, r, 0], [-r, -r, 0], [r, r, 0], [-r, r, 0]], np.float32
-        )
-        data = np.hstack([quad, np.zeros((6, 4), np.float32)])
-        vbo = ctx.buffer(data.tobytes())
-        ground_vao = ctx.vertex_array(prog, [(vbo, "3f 3f 1f", "in_pos", "in_col", "in_tex")])
-        self._gpu = _Gpu(ctx, prog, shadow_prog, fbo, shadow_fbo, shadow_tex, ground_tex,
-                         ground_vao)  # fmt: skip
+    def _ensure_gpu(self) -> Gpu:
+        if self._gpu is None:
+            self._gpu = Gpu(self.texture, self.output_size_px, self.far_m)
         return self._gpu
-
-    def _upload(self, gpu: _Gpu, name: str, mesh: Mesh | None) -> None:
-        """(Re)fill the vertex buffer ``name`` with a mesh (None: draw nothing)."""
-        if mesh is None:
-            gpu.buffers.pop(name, None)
-            return
-        t = mesh.triangles.shape[0]
-        data = np.empty((t, 3, 7), np.float32)
-        data[..., :3] = mesh.triangles
-        data[..., 3:6] = mesh.colour[:, None, :]
-        data[..., 6] = mesh.texture[:, None]
-        raw = data.tobytes()
-        old = gpu.buffers.get(name)
-        if old is not None and old[0].size == len(raw):
-            old[0].write(raw)
-            return
-        vbo = gpu.ctx.buffer(raw)
-        vao = gpu.ctx.vertex_array(gpu.prog, [(vbo, "3f 3f 1f", "in_pos", "in_col", "in_tex")])
-        svao = gpu.ctx.vertex_array(gpu.shadow_prog, [(vbo, "3f 16x", "in_pos")])
-        gpu.buffers[name] = (vbo, vao, svao)
 
     def _render(
         self,
@@ -453,9 +302,9 @@ class Renderer3D:
                     [k[0, 0] * c[0] / c[2] + k[0, 2], k[1, 1] * c[1] / c[2] + k[1, 2]]
                 )
             subj = subject_mesh(self.scene.subject, phase)
-            self._upload(gpu, "subject", subj)
+            gpu.upload("subject", subj)
             if self.scene.distractor:
-                self._upload(gpu, "distractor", subject_mesh(self.scene.subject, phase + 2.1))
+                gpu.upload("distractor", subject_mesh(self.scene.subject, phase + 2.1))
         clipped = nan4.copy()
         if visible:
             x_lo, y_lo = max(roi[0] - 0.5, -0.5), max(roi[1] - 0.5, -0.5)
@@ -463,126 +312,43 @@ class Renderer3D:
             y_hi = min(roi[1] - 0.5 + roi[3], h - 0.5)
             clipped = np.array([x_lo + 0.5, y_lo + 0.5, x_hi - x_lo, y_hi - y_lo])
 
-        light = None
+        shadow = None
         if self.scene.shadows and tgt is not None:
-            light = gl.light_matrix(self._sun, tgt - cam, self.scene.shadow_extent_m)
-            self._shadow_pass(gpu, light, cam, tgt, scale, body)
+            shadow = gl.light_matrix(self._sun, tgt - cam, self.scene.shadow_extent_m)
+            gpu.shadow_pass(shadow, self._models(cam, tgt, scale, body))
+        light = Light(self._sun, AMBIENT, shadow)
+        proj = gl.projection(self.intrinsics(f), (w, h), self.far_m)
 
-        samples = self.scene.blur_samples if motion is not None else 1
-        mid = samples // 2
-        acc: np.ndarray | None = None
-        mask = None
-        for s in range(samples):
-            t = self.scene.exposure_s * ((s + 0.5) / samples - 0.5) if samples > 1 else 0.0
-            if s == mid:
-                t = 0.0
+        times = blur_times(self.scene.exposure_s, self.scene.blur_samples if motion else 1)
+        subframes, mask = [], None
+        for s, t in enumerate(times):
             cam_t, rot_t, tgt_t = cam, rot, tgt
             if motion is not None and t != 0.0:
                 cam_t = cam + motion.camera_velocity * t
                 rot_t = rot @ Rotation.from_rotvec(motion.camera_angular_velocity * t).as_matrix().T
                 tgt_t = None if tgt is None else tgt + motion.target_velocity * t
-            rgba = self._draw(gpu, cam_t, rot_t, f, tgt_t, scale, body, light)
-            if s == mid and with_mask:
+            models = self._models(cam_t, tgt_t, scale, body)
+            rgba = gpu.draw(cam_t, rot_t, proj, light, models, self.sky_bgr)
+            if s == len(times) // 2 and with_mask:
                 mask = rgba[..., 3] > 127
-            if samples == 1:
-                acc = rgba[..., :3]
-            elif acc is None:
-                acc = rgba[..., :3].astype(np.uint16)
-            else:
-                acc += rgba[..., :3]
-        assert acc is not None  # samples >= 1
-        if samples > 1:
-            image = ((acc + samples // 2) // samples).astype(np.uint8)
-        else:
-            image = np.ascontiguousarray(acc)
+            subframes.append(rgba[..., :3])
+        image = mean_of_subframes(subframes)
         if self.scene.noise_dn > 0:
-            image = self._noise(image, cam, rot, frame_index)
+            image = self._noise.add(image, cam, rot, frame_index)
         return RenderedFrame(image, roi, clipped, centre, visible, 0, mask)
-
-    def _noise(
-        self, image: np.ndarray, cam: FloatArray, rot: FloatArray, frame_index: int
-    ) -> np.ndarray:
-        """Add the sensor noise: a window, at an offset drawn from the frame's seed, of a
-        seeded noise field twice the frame's size (one draw per renderer; a whole-frame Gaussian
-        draw per frame would cost more than the rasterisation)."""
-        h, w = image.shape[:2]
-        if self._noise_bank is None:
-            rng = np.random.default_rng([self.scene.seed, 7])
-            field = rng.standard_normal((2 * h, 2 * w, 3), dtype=np.float32)
-            self._noise_bank = np.round(field * np.float32(self.scene.noise_dn)).astype(np.int16)
-        view = zlib.crc32(np.concatenate([cam, rot.ravel()]).tobytes())
-        rng = np.random.default_rng([self.scene.seed, frame_index, view])
-        dy, dx = (int(v) for v in rng.integers(0, (h, w)))
-        noisy = image + self._noise_bank[dy : dy + h, dx : dx + w]
-        return np.clip(noisy, 0, 255).astype(np.uint8)
 
     def _models(
         self, cam: FloatArray, tgt: FloatArray | None, scale: float, body: FloatArray
-    ) -> list[tuple[str, FloatArray, FloatArray, float]]:
-        """(buffer, WCS-from-model rotation, camera-relative offset, subject flag) to draw."""
-        out: list[tuple[str, FloatArray, FloatArray, float]] = []
+    ) -> list[Model]:
+        """The meshes to draw from camera ``cam`` (WCS [m])."""
+        out: list[Model] = []
         if "clutter" in (self._gpu.buffers if self._gpu else {}):
-            out.append(("clutter", np.eye(3), self._clutter_origin - cam, 0.0))
+            out.append(Model("clutter", np.eye(3), self._clutter_origin - cam, 0.0))
         if tgt is not None:
             r = scale * body.T
-            out.append(("subject", r, tgt - cam, 1.0))
+            out.append(Model("subject", r, tgt - cam, 1.0))
             if self.scene.distractor:
                 fwd, left = self.scene.distractor_offset_m
                 off = body.T @ np.array([fwd, left, 0.0])
-                out.append(("distractor", r, tgt + off - cam, 0.0))
+                out.append(Model("distractor", r, tgt + off - cam, 0.0))
         return out
-
-    def _shadow_pass(
-        self, gpu: _Gpu, light: FloatArray, cam: FloatArray, tgt: FloatArray, scale: float,
-        body: FloatArray,
-    ) -> None:  # fmt: skip
-        gpu.shadow_fbo.use()
-        gpu.shadow_fbo.clear(depth=1.0)
-        gpu.ctx.enable(gpu.ctx.DEPTH_TEST)
-        prog = gpu.shadow_prog
-        prog["light"].write(gl.mat(light))
-        for name, r, off, _ in self._models(cam, tgt, scale, body):
-            prog["model_rot"].write(gl.mat(r))
-            prog["model_off"].write(gl.vec(off))
-            gpu.buffers[name][2].render()
-
-    def _draw(
-        self, gpu: _Gpu, cam: FloatArray, rot: FloatArray, f: float, tgt: FloatArray | None,
-        scale: float, body: FloatArray, light: FloatArray | None,
-    ) -> np.ndarray:  # fmt: skip
-        """One sub-frame: RGBA (H, W, 4) uint8 with BGR in RGB and the subject's mask in A."""
-        w, h = self.output_size_px
-        ctx, prog = gpu.ctx, gpu.prog
-        gpu.fbo.use()
-        sky = [v / 255.0 for v in self.sky_bgr]
-        gpu.fbo.clear(sky[0], sky[1], sky[2], 0.0, depth=1.0)
-        ctx.enable(ctx.DEPTH_TEST)
-        prog["view_rot"].write(gl.mat(rot))
-        prog["proj"].write(gl.mat(gl.projection(self.intrinsics(f), (w, h), self.far_m)))
-        prog["sun"].write(gl.vec(self._sun))
-        prog["ambient"].value = AMBIENT
-        prog["checker_m"].value = 0.25
-        prog["period_m"].value = self.texture.period_m
-        prog["shadows"].value = 1 if light is not None else 0
-        prog["light"].write(gl.mat(light if light is not None else np.eye(4)))
-        gpu.ground_tex.use(location=0)
-        gpu.shadow_tex.use(location=1)
-        prog["ground_tex"].value = 0
-        prog["shadow_map"].value = 1
-        # Ground: z = 0 in WCS, i.e. -cam_z relative to the camera; its texture coordinates are
-        # WCS x, y modulo the period (float precision however far the camera has travelled).
-        period = self.texture.period_m
-        prog["ground"].value = 1
-        prog["subject"].value = 0.0
-        prog["ground_shift"].write(gl.vec(np.mod(cam[:2], period)))
-        prog["model_rot"].write(gl.mat(np.eye(3)))
-        prog["model_off"].write(gl.vec([0.0, 0.0, -cam[2]]))
-        gpu.ground_vao.render()
-        prog["ground"].value = 0
-        for name, r, off, flag in self._models(cam, tgt, scale, body):
-            prog["subject"].value = flag
-            prog["model_rot"].write(gl.mat(r))
-            prog["model_off"].write(gl.vec(off))
-            gpu.buffers[name][1].render()
-        raw = gpu.fbo.read(components=4, alignment=1)
-        return np.frombuffer(raw, np.uint8).reshape(h, w, 4)

@@ -167,7 +167,8 @@ def test_scene_names_and_radius() -> None:
     assert NAMES["scene"] == SCENES
     assert scene_radius("sphere", 1.25) == 1.25
     assert scene_radius("3d", 1.0) == subject_radius("cyclist")
-    with pytest.raises(ValueError, match="'scene' must be one of sphere, 3d: 'cube'"):
+    assert scene_radius("3d-clouds", 1.0) == subject_radius("cyclist")
+    with pytest.raises(ValueError, match="'scene' must be one of sphere, 3d, 3d-clouds: 'cube'"):
         make_renderer("cube", Renderer3D().camera, (64, 36))
 
 

@@ -231,7 +231,7 @@ def calibrate_command(
     if write_docs and not doc.is_file():  # a typo would start a new file of five tables
         raise ValueError(f"--doc {doc}: no such file (--write-docs replaces its tables' blocks)")
     ensure("vision", "cv2")
-    if scene == "3d":
+    if scene != NAMES["scene"][0]:
         ensure("render", "moderngl")
     # Imported here, not at the top: OpenCV and the model stack would otherwise load with every
     # command of the CLI, which registers this one at start-up.

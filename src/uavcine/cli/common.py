@@ -209,7 +209,7 @@ def scene_option(what: str, *, needs: str = "") -> Any:
     from uavcine.loop.params import NAMES  # here: every command imports this module
 
     return typer.Option(
-        help=f"{what} ({'|'.join(NAMES['scene'])}); 3d needs the 'render' extra "
+        help=f"{what} ({'|'.join(NAMES['scene'])}); the 3d scenes need the 'render' extra "
         f"(docs/scenes.md){needs}."
     )
 

@@ -230,7 +230,7 @@ def evaluate(
     errors.done()
     if with_tracker:
         ensure("vision", "cv2")
-        if scene == "3d":
+        if scene != NAMES["scene"][0]:
             ensure("render", "moderngl")
     if with_tracker:
         # Imported here: the tracker ground truth needs OpenCV, which the other modes do not.

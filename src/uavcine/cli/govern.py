@@ -136,7 +136,7 @@ def govern(
         str,
         scene_option(
             "--video / --tracker-truth: what the tracker sees",
-            needs="; 3d also aims the loop at its subject's radius",
+            needs="; the 3d scenes also aim the loop at their subject's radius",
         ),
     ] = NAMES["scene"][0],
 ) -> None:

@@ -60,7 +60,7 @@ def sweep(
     from uavcine.util.io import check_output_paths
 
     spec = load_sweep(sweep_file)
-    if spec.data.scene == "3d":  # before the cluster starts, not in every cell
+    if spec.data.scene != "sphere":  # before the cluster starts, not in every cell
         ensure("render", "moderngl")
     out_dir = out if out is not None else Path("sweeps") / sweep_file.stem
     check_output_paths([("--json", json_to)], [("--out", out_dir)])  # before the cluster starts

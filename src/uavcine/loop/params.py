@@ -84,9 +84,9 @@ GROUND_TRUTHS: tuple[str, ...] = ("geometric", "measured")
 PLACEMENTS: tuple[str, ...] = ("ulm", "estimator")
 NOISE_MODELS: tuple[str, ...] = ("white", "gnss")
 #: ``--scene``: what the rendered views show: the checkered sphere (fast, the default) or the 3D
-#: scene of the ``render`` extra (:func:`uavcine.vision.scenes.make_renderer` builds either; a
-#: test keeps the two in step).
-SCENES: tuple[str, ...] = ("sphere", "3d")
+#: scenes of the ``render`` extra, ``3d`` and its presets (:data:`uavcine.vision.scene3d.PRESETS`;
+#: :func:`uavcine.vision.scenes.make_renderer` builds any; a test keeps the two in step).
+SCENES: tuple[str, ...] = ("sphere", "3d", "3d-clouds")
 
 
 def _not_bool(v: object) -> object:

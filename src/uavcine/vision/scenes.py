@@ -12,6 +12,7 @@ given, the 3D subject's enclosing radius from its mesh (no OpenGL needed).
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import replace
 from typing import Protocol
 
 import numpy as np
@@ -22,14 +23,14 @@ from uavcine.util.extras import require
 from uavcine.util.validation import FloatArray
 from uavcine.vision.clip import ClipViews
 from uavcine.vision.render import RenderedFrame, Renderer
-from uavcine.vision.scene3d import Renderer3D, Scene3D
-from uavcine.vision.scene3d.meshes import DEFAULT_SUBJECT, subject_radius
+from uavcine.vision.scene3d import PRESETS, Renderer3D
+from uavcine.vision.scene3d.meshes import subject_radius
 
 __all__ = ["SCENES", "SceneRenderer", "make_renderer", "scene_radius"]
 
 #: The scenes :func:`make_renderer` builds (the registry of the names is
 #: :data:`uavcine.loop.params.SCENES`, a layer this one does not import; a test keeps them equal).
-SCENES: tuple[str, ...] = ("sphere", "3d")
+SCENES: tuple[str, ...] = ("sphere", *PRESETS)
 
 
 class SceneRenderer(Protocol):
@@ -69,23 +70,24 @@ def make_renderer(
 
     ``3d`` builds :class:`uavcine.vision.scene3d.Renderer3D` with its default
     :class:`~uavcine.vision.scene3d.Scene3D` (a cyclist, clutter, shadows, blur and noise) and
-    ``seed``; without the ``render`` extra it raises :class:`uavcine.util.extras.
-    MissingExtraError` naming it.
+    ``seed``, the other 3D names their :data:`~uavcine.vision.scene3d.PRESETS`; without the
+    ``render`` extra it raises :class:`uavcine.util.extras.MissingExtraError` naming it.
     """
     if scene == "sphere":
         return Renderer(camera, output_size_px, seed=seed)
-    if scene == "3d":
+    if scene in PRESETS:
         with require("render"):
             import moderngl  # noqa: F401  (fail here, with the extra's name, not at frame 1)
-        return Renderer3D(camera, output_size_px, scene=Scene3D(seed=seed))
+        return Renderer3D(camera, output_size_px, scene=replace(PRESETS[scene], seed=seed))
     raise ValueError(f"'scene' must be one of {', '.join(SCENES)}: {scene!r}")
 
 
 def scene_radius(scene: str, target_radius: float) -> float:
-    """R_t [m] the loop aims with in ``scene``: ``target_radius`` for the sphere, the default 3D
-    subject's enclosing radius (:func:`uavcine.vision.scene3d.meshes.subject_radius`) for 3d."""
+    """R_t [m] the loop aims with in ``scene``: ``target_radius`` for the sphere, the 3D
+    subject's enclosing radius (:func:`uavcine.vision.scene3d.meshes.subject_radius`) for the
+    3D scenes."""
     if scene == "sphere":
         return float(target_radius)
-    if scene == "3d":
-        return subject_radius(DEFAULT_SUBJECT)
+    if scene in PRESETS:
+        return subject_radius(PRESETS[scene].subject)
     raise ValueError(f"'scene' must be one of {', '.join(SCENES)}: {scene!r}")

@@ -45,7 +45,8 @@ class Model(NamedTuple):
 
 
 class Light(NamedTuple):
-    """How a sub-frame is lit: shade = colour (ambient + (1 - ambient) lambert shadow).
+    """How a sub-frame is lit: shade = colour (ambient + sun_gain lambert shadow)
+    (:mod:`uavcine.vision.scene3d.lighting`).
 
     Attributes
     ----------
@@ -53,6 +54,8 @@ class Light(NamedTuple):
         Unit vector towards the sun, WCS.
     ambient : float
         Ambient share of the full light.
+    sun_gain : float
+        The direct sun's factor (1 - ambient under a clear sky).
     shadow : ndarray, shape (4, 4), or None
         The sun's clip from camera-relative WCS (:func:`.gl.light_matrix`) of the shadow map
         drawn by :meth:`Gpu.shadow_pass`; None: no shadows.
@@ -60,6 +63,7 @@ class Light(NamedTuple):
 
     sun: FloatArray
     ambient: float
+    sun_gain: float
     shadow: FloatArray | None
 
 
@@ -159,6 +163,7 @@ class Gpu:
         prog["proj"].write(gl.mat(proj))
         prog["sun"].write(gl.vec(light.sun))
         prog["ambient"].value = light.ambient
+        prog["sun_gain"].value = light.sun_gain
         prog["checker_m"].value = 0.25
         prog["period_m"].value = self.period_m
         prog["shadows"].value = 1 if light.shadow is not None else 0

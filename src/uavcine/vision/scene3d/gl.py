@@ -112,6 +112,7 @@ _FRAGMENT = """
 #version 330
 uniform vec3 sun;
 uniform float ambient;
+uniform float sun_gain;    // the direct sun's factor: 1 - ambient under a clear sky
 uniform float checker_m;
 uniform float subject;     // 1 for the subject (the mask), 0 for the rest
 uniform int ground;        // 1: textured ground plane, normal +z
@@ -151,7 +152,7 @@ void main() {
         }
     }
     float lambert = max(dot(n, sun), 0.0) * lit;
-    f_out = vec4(c * (ambient + (1.0 - ambient) * lambert), subject);
+    f_out = vec4(c * (ambient + sun_gain * lambert), subject);
 }
 """
 

@@ -34,6 +34,10 @@ Camera artefacts, in order:
    at that bitrate (:mod:`uavcine.vision.scene3d.codec`, PyAV's wheel: OpenCV's has no H.264
    encoder).
 
+Lighting. The sun and ambient of each frame come from ``scene.lighting`` at the frame's clip time
+(:mod:`uavcine.vision.scene3d.lighting`; the clouds of a clip are keyed by its first camera
+position); the shadow map is drawn from that frame's sun. None: the fixed sun.
+
 Clutter and a distractor (another subject of the same look, beside the target at a fixed body
 offset, its own phase) are occluders drawn with the subject; ``clutter=False`` and
 ``distractor=False`` leave the ground and the subject alone.
@@ -41,6 +45,7 @@ offset, its own phase) are occluders drawn with the subject; ``clutter=False`` a
 
 from __future__ import annotations
 
+import zlib
 from typing import Any
 
 import numpy as np
@@ -57,6 +62,7 @@ from uavcine.vision.scene3d import gl
 from uavcine.vision.scene3d.artefacts import SensorNoise, blur_times, mean_of_subframes
 from uavcine.vision.scene3d.codec import h264_frames
 from uavcine.vision.scene3d.draw import Gpu, Light, Model
+from uavcine.vision.scene3d.lighting import sun_light
 from uavcine.vision.scene3d.meshes import phases, subject_half_height, subject_mesh, subject_radius
 from uavcine.vision.scene3d.scene import Scene3D
 from uavcine.vision.scene3d.world import Clutter, clutter_mesh, layout_clutter
@@ -149,6 +155,7 @@ class Renderer3D:
         target_phase: float = 0.0,
         motion: Motion | None = None,
         frame_index: int = 0,
+        time_s: float = 0.0,
     ) -> RenderedFrame:
         """Render one view (as :meth:`uavcine.vision.render.Renderer.render`).
 
@@ -163,6 +170,8 @@ class Renderer3D:
             Velocities for the motion blur; None: no blur.
         frame_index : int
             Index of the frame in its clip (seeds the noise).
+        time_s : float
+            Clip time of the view [s], for ``scene.lighting`` (the clouds of clip key 0).
 
         ``texture_level`` of the result is 0 (OpenGL picks the mip level per pixel).
         """
@@ -178,8 +187,9 @@ class Renderer3D:
         )
         if tgt is not None:
             self._ensure_clutter(tgt[None, :2], tgt)
+        light = self._lights(np.array([float(time_s)]), 0)[0]
         return self._render(cam, rot, f, tgt, scale, body, float(target_phase), motion,
-                            int(frame_index), with_mask)  # fmt: skip
+                            int(frame_index), light, with_mask)  # fmt: skip
 
     def clip_rois(
         self, views: ClipViews, target_radius: float | None = None
@@ -216,17 +226,26 @@ class Renderer3D:
         path = views.target_position[:, :2]
         self._ensure_clutter(path, views.target_position[0])
         blur = self.scene.exposure_s > 0
-        for m in range(views.focal_length.shape[0]):
+        n = views.focal_length.shape[0]
+        key = zlib.crc32(np.ascontiguousarray(views.camera_position[0]).tobytes()) if n else 0
+        lights = self._lights(np.arange(n) / float(views.fps), key)
+        for m in range(n):
             lift = np.array([0.0, 0.0, views.target_position[m, 2] - below])
             frame = self._render(
                 views.camera_position[m] - lift, views.cam_from_wcs[m],
                 float(views.focal_length[m]), views.target_position[m] - lift, scale,
                 views.target_body_from_wcs[m], float(ph[m]), moves[m] if blur else None, m,
-                False,
+                lights[m], False,
             )  # fmt: skip
             yield frame.image
 
     # ----------------------------------------------------------------------------------------
+
+    def _lights(self, times_s: FloatArray, key: int) -> list[Light]:
+        """The sun and ambient (no shadow map yet) at clip times (M,) [s] of clip ``key``."""
+        sl = sun_light(self.scene.lighting, times_s, self._sun, AMBIENT, self.scene.seed, key)
+        return [Light(sl.sun[m], float(sl.ambient[m]), float(sl.sun_gain[m]), None)
+                for m in range(times_s.shape[0])]  # fmt: skip
 
     def _scale(self, target_radius: float | None) -> float:
         if target_radius is None:
@@ -286,6 +305,7 @@ class Renderer3D:
         phase: float,
         motion: Motion | None,
         frame_index: int,
+        light: Light,
         with_mask: bool,
     ) -> RenderedFrame:
         gpu = self._ensure_gpu()
@@ -312,11 +332,10 @@ class Renderer3D:
             y_hi = min(roi[1] - 0.5 + roi[3], h - 0.5)
             clipped = np.array([x_lo + 0.5, y_lo + 0.5, x_hi - x_lo, y_hi - y_lo])
 
-        shadow = None
         if self.scene.shadows and tgt is not None:
-            shadow = gl.light_matrix(self._sun, tgt - cam, self.scene.shadow_extent_m)
+            shadow = gl.light_matrix(light.sun, tgt - cam, self.scene.shadow_extent_m)
             gpu.shadow_pass(shadow, self._models(cam, tgt, scale, body))
-        light = Light(self._sun, AMBIENT, shadow)
+            light = light._replace(shadow=shadow)
         proj = gl.projection(self.intrinsics(f), (w, h), self.far_m)
 
         times = blur_times(self.scene.exposure_s, self.scene.blur_samples if motion else 1)

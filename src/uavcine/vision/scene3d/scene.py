@@ -6,9 +6,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from uavcine.vision.scene3d.lighting import CLOUDS, Lighting
 from uavcine.vision.scene3d.meshes import DEFAULT_SUBJECT, SUBJECTS
 
-__all__ = ["Scene3D"]
+__all__ = ["PRESETS", "Scene3D"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +44,9 @@ class Scene3D:
         Sub-frames over the exposure (odd).
     noise_dn : float
         Sensor noise sigma [DN]; 0: none.
+    lighting : Lighting, optional
+        Lighting changes over a clip (:mod:`uavcine.vision.scene3d.lighting`: clouds passing
+        in front of the sun, its drift); None: the sun and sky fixed (the frames as before).
     h264_bitrate_bps : float
         H.264 compression of a clip's frames at this bitrate [bit/s] before the tracker sees
         them (:func:`uavcine.vision.scene3d.codec.h264_frames`; ``clip_frames`` only: a single
@@ -64,6 +68,7 @@ class Scene3D:
     exposure_s: float = 0.01
     blur_samples: int = 3
     noise_dn: float = 2.0
+    lighting: Lighting | None = None
     h264_bitrate_bps: float = 0.0
     seed: int = 0
 
@@ -80,3 +85,12 @@ class Scene3D:
             )
         if self.blur_samples < 1 or self.blur_samples % 2 == 0:
             raise ValueError(f"'blur_samples' must be an odd integer >= 1: {self.blur_samples}")
+
+
+#: The 3D scenes the tools name (``--scene``; :data:`uavcine.loop.params.NAMES` ``["scene"]``
+#: after the sphere): the default scene, and the same under clouds passing in front of the sun
+#: (:data:`~uavcine.vision.scene3d.lighting.CLOUDS`). The tools replace the seed.
+PRESETS: dict[str, Scene3D] = {
+    "3d": Scene3D(),
+    "3d-clouds": Scene3D(lighting=CLOUDS),
+}

@@ -3,10 +3,12 @@
 
 The scene is ``--scene 3d``'s default (:class:`uavcine.vision.scene3d.Scene3D`: a pedalling
 cyclist, clutter within 250 m, the sun's shadow map, 3 sub-frames over a 10 ms exposure, sensor
-noise), plus variants: no blur (one sub-frame), 5 sub-frames, and everything off (the plain
-frame). Poses, with the DJI Zenmuse Z30: a medium close-up (coverage 0.5) and a long shot
-(coverage 0.3) from ~30 m, the cyclist at 8 m/s and the camera following it, every frame a new
-view (``Renderer3D.clip_frames``, the path the tracker ground truth takes).
+noise), plus variants: no blur (one sub-frame), 5 sub-frames, everything off (the plain
+frame), and the presets with lighting changes (``3d-clouds``), a rolling shutter
+(``3d-rolling``), and both; the target is for the default and these three. Poses, with the DJI
+Zenmuse Z30: a medium close-up (coverage 0.5) and a long shot (coverage 0.3) from ~30 m, the
+cyclist at 8 m/s and the camera following it, every frame a new view
+(``Renderer3D.clip_frames``, the path the tracker ground truth takes).
 
 Per core: this process's CPU time per frame (``time.process_time``, all its threads; llvmpipe
 runs with ``LP_NUM_THREADS=1``), which other processes on a shared machine do not inflate; the
@@ -38,8 +40,9 @@ from uavcine.model.camera import ZENMUSE_Z30
 from uavcine.model.geometry import cam_from_wcs, tcs_from_wcs_rotation
 from uavcine.model.shots import focal_length_for_coverage
 from uavcine.vision.clip import ClipViews
-from uavcine.vision.scene3d import Renderer3D, Scene3D, subject_radius
+from uavcine.vision.scene3d import PRESETS, Renderer3D, Scene3D, subject_radius
 from uavcine.vision.scene3d.gl import create_context
+from uavcine.vision.scene3d.lighting import CLOUDS
 
 RESULTS = Path(__file__).resolve().parent / "results" / "render3d.json"
 TARGET_MS = 50.0
@@ -54,7 +57,12 @@ VARIANTS: dict[str, Scene3D] = {
     "plain (no blur, noise, shadows or clutter)": Scene3D(
         clutter=False, shadows=False, exposure_s=0.0, noise_dn=0.0
     ),
+    "clouds (3d-clouds: lighting changes)": PRESETS["3d-clouds"],
+    "rolling shutter 25 ms, 8 bands (3d-rolling)": PRESETS["3d-rolling"],
+    "clouds + rolling shutter 25 ms": Scene3D(lighting=CLOUDS, readout_s=0.025),
 }
+#: The variants the target is for: the tools' scenes (blur with the default 3 sub-frames).
+TARGETED = [next(iter(VARIANTS)), *list(VARIANTS)[-3:]]
 POSES = {"medium_close_up": 0.5, "long_shot": 0.3}
 
 
@@ -95,8 +103,11 @@ def main() -> dict[str, object]:
     runs: dict[str, dict[str, object]] = {}
     for name, scene in VARIANTS.items():
         runs[name] = {pose: bench(scene, cov) for pose, cov in POSES.items()}
-    default = runs[next(iter(VARIANTS))]
-    worst = max(float(p["cpu_ms_per_frame_median"]) for p in default.values())  # type: ignore[arg-type]
+    worst = max(
+        float(p["cpu_ms_per_frame_median"])  # type: ignore[arg-type]
+        for name in TARGETED
+        for p in runs[name].values()
+    )
     info = create_context().info  # the GL strings: which rasteriser ran
     result: dict[str, object] = {
         "benchmark": "render3d",
@@ -121,8 +132,9 @@ def main() -> dict[str, object]:
                 f"{name:52s} {pose:16s} {p['cpu_ms_per_frame_median']:6.1f} ms CPU/frame "
                 f"(wall {p['wall_ms_per_frame_median']:6.1f} ms)"
             )
-    print(f"target <= {TARGET_MS:.0f} ms met: {worst <= TARGET_MS} (worst default pose "
-          f"{worst:.1f} ms); load average {os.getloadavg()[0]:.1f}; wrote {RESULTS}")  # fmt: skip
+    load = os.getloadavg()[0]
+    print(f"target <= {TARGET_MS:.0f} ms met: {worst <= TARGET_MS} (worst pose of the tools' "
+          f"scenes {worst:.1f} ms); load average {load:.1f}; wrote {RESULTS}")  # fmt: skip
     return result
 
 

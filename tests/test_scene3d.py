@@ -166,9 +166,9 @@ def test_radius_encloses_every_pose_and_the_body_follows_the_heading() -> None:
 def test_scene_names_and_radius() -> None:
     assert NAMES["scene"] == SCENES
     assert scene_radius("sphere", 1.25) == 1.25
-    assert scene_radius("3d", 1.0) == subject_radius("cyclist")
-    assert scene_radius("3d-clouds", 1.0) == subject_radius("cyclist")
-    with pytest.raises(ValueError, match="'scene' must be one of sphere, 3d, 3d-clouds: 'cube'"):
+    assert scene_radius("3d", 1.0) == (CYCLIST_R := subject_radius("cyclist"))
+    assert scene_radius("3d-clouds", 1.0) == scene_radius("3d-rolling", 1.0) == CYCLIST_R
+    with pytest.raises(ValueError, match="must be one of sphere, 3d, 3d-clouds, 3d-rolling: 'c"):
         make_renderer("cube", Renderer3D().camera, (64, 36))
 
 

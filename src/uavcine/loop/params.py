@@ -86,7 +86,7 @@ NOISE_MODELS: tuple[str, ...] = ("white", "gnss")
 #: ``--scene``: what the rendered views show: the checkered sphere (fast, the default) or the 3D
 #: scenes of the ``render`` extra, ``3d`` and its presets (:data:`uavcine.vision.scene3d.PRESETS`;
 #: :func:`uavcine.vision.scenes.make_renderer` builds any; a test keeps the two in step).
-SCENES: tuple[str, ...] = ("sphere", "3d", "3d-clouds")
+SCENES: tuple[str, ...] = ("sphere", "3d", "3d-clouds", "3d-rolling")
 
 
 def _not_bool(v: object) -> object:

@@ -1,16 +1,17 @@
-"""The camera's artefacts after the rasteriser: the motion blur's sub-frame times and their mean,
-and the sensor noise (docs/scenes.md, "The camera's artefacts"; H.264 is
-:mod:`uavcine.vision.scene3d.codec`)."""
+"""The camera's artefacts around the rasteriser: the motion blur's sub-frame times and their mean,
+the rolling shutter's bands of rows, and the sensor noise (docs/scenes.md, "The camera's
+artefacts"; H.264 is :mod:`uavcine.vision.scene3d.codec`)."""
 
 from __future__ import annotations
 
+import itertools
 import zlib
 
 import numpy as np
 
 from uavcine.util.validation import FloatArray
 
-__all__ = ["SensorNoise", "blur_times", "mean_of_subframes"]
+__all__ = ["SensorNoise", "blur_times", "mean_of_subframes", "shutter_bands"]
 
 
 def blur_times(exposure_s: float, samples: int) -> list[float]:
@@ -20,6 +21,26 @@ def blur_times(exposure_s: float, samples: int) -> list[float]:
     return [
         0.0 if samples == 1 or k == mid else exposure_s * ((k + 0.5) / samples - 0.5)
         for k in range(samples)
+    ]
+
+
+def shutter_bands(
+    height_px: int, readout_s: float, slices: int
+) -> list[tuple[tuple[int, int], float]]:
+    """The rolling shutter's bands: ((v0, v1), t) for ``slices`` bands of rows [v0, v1) of an
+    image ``height_px`` high, t [s] the time of the band's middle row relative to the frame's.
+
+    Row v (0 at the top, read first) is exposed at t(v) = readout_s ((v + 1/2) / H - 1/2): the
+    readout is centred on the frame's time, so the middle row sees the frame's view and the ROI
+    (the subject at the frame's time) is the subject where the middle rows see it. A band takes
+    its middle row's time, t = readout_s ((v0 + v1) / 2 / H - 1/2); with one band per row it is
+    t(v) exactly.
+    """
+    k = min(int(slices), int(height_px))
+    edges = [round(i * height_px / k) for i in range(k + 1)]
+    return [
+        ((v0, v1), readout_s * ((v0 + v1) / 2 / height_px - 0.5))
+        for v0, v1 in itertools.pairwise(edges)
     ]
 
 

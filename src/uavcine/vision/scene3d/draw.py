@@ -17,7 +17,7 @@ from uavcine.vision.scene3d import gl
 from uavcine.vision.scene3d.meshes import Mesh
 from uavcine.vision.texture import GroundTexture
 
-__all__ = ["SHADOW_PX", "Gpu", "Light", "Model"]
+__all__ = ["SHADOW_PX", "Gpu", "Light", "Model", "View"]
 
 #: Side of the square shadow map [px].
 SHADOW_PX = 1024
@@ -65,6 +65,32 @@ class Light(NamedTuple):
     ambient: float
     sun_gain: float
     shadow: FloatArray | None
+
+
+class View(NamedTuple):
+    """What a camera sees, drawn into some rows of a sub-frame.
+
+    Attributes
+    ----------
+    cam : ndarray, shape (3,)
+        Camera centre, WCS [m].
+    rot : ndarray, shape (3, 3)
+        Camera from WCS.
+    models : list of Model
+        The meshes, relative to ``cam``.
+    rows : (int, int) or None
+        Image rows [v0, v1) it is drawn into (a rolling shutter's band); None: all.
+    shadow_shift : ndarray, shape (3,), or None
+        ``cam`` minus the camera the shadow map was drawn for [m], so that the map's lookup
+        lands where the shadow is; None: no correction (the motion blur's sub-frames, which
+        keep the frame camera's map as they always had: a shift of at most v exposure / 2).
+    """
+
+    cam: FloatArray
+    rot: FloatArray
+    models: list[Model]
+    rows: tuple[int, int] | None
+    shadow_shift: FloatArray | None
 
 
 class Gpu:
@@ -143,23 +169,20 @@ class Gpu:
 
     def draw(
         self,
-        cam: FloatArray,
-        rot: FloatArray,
+        views: list[View],
         proj: FloatArray,
         light: Light,
-        models: list[Model],
         sky_bgr: tuple[int, ...],
     ) -> np.ndarray:
-        """One sub-frame from camera ``cam`` (WCS [m]) with ``rot`` (camera from WCS) and the
-        projection ``proj`` (:func:`.gl.projection`): RGBA (H, W, 4) uint8 with BGR in RGB and
-        the subject's mask in A."""
+        """One sub-frame: each view drawn into its rows (all of them for ``rows=None``) with the
+        projection ``proj`` (:func:`.gl.projection`). RGBA (H, W, 4) uint8 with BGR in RGB and the
+        subject's mask in A."""
         w, h = self.size_px
         ctx, prog = self.ctx, self.prog
         self.fbo.use()
         sky = [v / 255.0 for v in sky_bgr]
         self.fbo.clear(sky[0], sky[1], sky[2], 0.0, depth=1.0)
         ctx.enable(ctx.DEPTH_TEST)
-        prog["view_rot"].write(gl.mat(rot))
         prog["proj"].write(gl.mat(proj))
         prog["sun"].write(gl.vec(light.sun))
         prog["ambient"].value = light.ambient
@@ -167,11 +190,26 @@ class Gpu:
         prog["checker_m"].value = 0.25
         prog["period_m"].value = self.period_m
         prog["shadows"].value = 1 if light.shadow is not None else 0
-        prog["light"].write(gl.mat(light.shadow if light.shadow is not None else np.eye(4)))
         self.ground_tex.use(location=0)
         self.shadow_tex.use(location=1)
         prog["ground_tex"].value = 0
         prog["shadow_map"].value = 1
+        for view in views:
+            if view.rows is not None:
+                self.fbo.scissor = (0, view.rows[0], w, view.rows[1] - view.rows[0])
+            self._draw_view(view, light)
+        if views[-1].rows is not None:
+            self.fbo.scissor = None
+        raw = self.fbo.read(components=4, alignment=1)
+        return np.frombuffer(raw, np.uint8).reshape(h, w, 4)
+
+    def _draw_view(self, view: View, light: Light) -> None:
+        prog, cam = self.prog, view.cam
+        prog["view_rot"].write(gl.mat(view.rot))
+        shadow = np.eye(4) if light.shadow is None else light.shadow
+        if view.shadow_shift is not None:  # the map's frame is the frame camera's (View)
+            shadow = shadow @ _translation(view.shadow_shift)
+        prog["light"].write(gl.mat(shadow))
         # Ground: z = 0 in WCS, i.e. -cam_z relative to the camera; its texture coordinates are
         # WCS x, y modulo the period (float precision however far the camera has travelled).
         prog["ground"].value = 1
@@ -181,10 +219,14 @@ class Gpu:
         prog["model_off"].write(gl.vec([0.0, 0.0, -cam[2]]))
         self.ground_vao.render()
         prog["ground"].value = 0
-        for model in models:
+        for model in view.models:
             prog["subject"].value = model.subject
             prog["model_rot"].write(gl.mat(model.rotation))
             prog["model_off"].write(gl.vec(model.offset))
             self.buffers[model.buffer][1].render()
-        raw = self.fbo.read(components=4, alignment=1)
-        return np.frombuffer(raw, np.uint8).reshape(h, w, 4)
+
+
+def _translation(shift: FloatArray) -> FloatArray:
+    out = np.eye(4)
+    out[:3, 3] = shift
+    return out

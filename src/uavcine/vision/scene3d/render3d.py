@@ -28,9 +28,13 @@ Camera artefacts, in order:
    times t_k. The middle sub-frame is at t = 0: with ``exposure_s = 0`` (or no motion) the frame
    is the plain one. The shadow map is the frame time's for every sub-frame (the subject's shadow
    is not blurred).
-2. **Sensor noise**: Gaussian, ``noise_dn`` [digital numbers of 0-255] per channel, seeded by the
+2. **Rolling shutter** (``readout_s``, 0: off): row v exposed readout_s ((v + 1/2) / H - 1/2)
+   after the frame's time, drawn in ``shutter_slices`` bands of rows, each from the views moved
+   to its middle row's time (:func:`~uavcine.vision.scene3d.artefacts.shutter_bands`); with blur,
+   every sub-frame is such a composite.
+3. **Sensor noise**: Gaussian, ``noise_dn`` [digital numbers of 0-255] per channel, seeded by the
    scene's seed, the frame's index and a hash of the view (same inputs, same bytes).
-3. **H.264** (off by default, ``h264_bitrate_bps``): a clip's frames through libx264 and back
+4. **H.264** (off by default, ``h264_bitrate_bps``): a clip's frames through libx264 and back
    at that bitrate (:mod:`uavcine.vision.scene3d.codec`, PyAV's wheel: OpenCV's has no H.264
    encoder).
 
@@ -59,9 +63,14 @@ from uavcine.vision.clip import ClipViews, Motion, motions
 from uavcine.vision.intrinsics import check_view, render_intrinsics, render_pixel_size
 from uavcine.vision.render import AMBIENT, SKY_BGR, SUN_WCS, RenderedFrame
 from uavcine.vision.scene3d import gl
-from uavcine.vision.scene3d.artefacts import SensorNoise, blur_times, mean_of_subframes
+from uavcine.vision.scene3d.artefacts import (
+    SensorNoise,
+    blur_times,
+    mean_of_subframes,
+    shutter_bands,
+)
 from uavcine.vision.scene3d.codec import h264_frames
-from uavcine.vision.scene3d.draw import Gpu, Light, Model
+from uavcine.vision.scene3d.draw import Gpu, Light, Model, View
 from uavcine.vision.scene3d.lighting import sun_light
 from uavcine.vision.scene3d.meshes import phases, subject_half_height, subject_mesh, subject_radius
 from uavcine.vision.scene3d.scene import Scene3D
@@ -225,7 +234,7 @@ class Renderer3D:
         moves = motions(views)
         path = views.target_position[:, :2]
         self._ensure_clutter(path, views.target_position[0])
-        blur = self.scene.exposure_s > 0
+        moving = self.scene.exposure_s > 0 or self.scene.readout_s > 0
         n = views.focal_length.shape[0]
         key = zlib.crc32(np.ascontiguousarray(views.camera_position[0]).tobytes()) if n else 0
         lights = self._lights(np.arange(n) / float(views.fps), key)
@@ -234,7 +243,7 @@ class Renderer3D:
             frame = self._render(
                 views.camera_position[m] - lift, views.cam_from_wcs[m],
                 float(views.focal_length[m]), views.target_position[m] - lift, scale,
-                views.target_body_from_wcs[m], float(ph[m]), moves[m] if blur else None, m,
+                views.target_body_from_wcs[m], float(ph[m]), moves[m] if moving else None, m,
                 lights[m], False,
             )  # fmt: skip
             yield frame.image
@@ -338,16 +347,20 @@ class Renderer3D:
             light = light._replace(shadow=shadow)
         proj = gl.projection(self.intrinsics(f), (w, h), self.far_m)
 
-        times = blur_times(self.scene.exposure_s, self.scene.blur_samples if motion else 1)
+        sc = self.scene
+        blur = motion is not None and sc.exposure_s > 0
+        times = blur_times(sc.exposure_s, sc.blur_samples if blur else 1)
+        rolling = motion is not None and sc.readout_s > 0
+        bands = shutter_bands(h, sc.readout_s, sc.shutter_slices) if rolling else [(None, 0.0)]
         subframes, mask = [], None
         for s, t in enumerate(times):
-            cam_t, rot_t, tgt_t = cam, rot, tgt
-            if motion is not None and t != 0.0:
-                cam_t = cam + motion.camera_velocity * t
-                rot_t = rot @ Rotation.from_rotvec(motion.camera_angular_velocity * t).as_matrix().T
-                tgt_t = None if tgt is None else tgt + motion.target_velocity * t
-            models = self._models(cam_t, tgt_t, scale, body)
-            rgba = gpu.draw(cam_t, rot_t, proj, light, models, self.sky_bgr)
+            views = []
+            for rows, dt in bands:
+                cam_t, rot_t, tgt_t = _moved(cam, rot, tgt, motion, t + dt)
+                shift = None if rows is None else cam_t - cam
+                models = self._models(cam_t, tgt_t, scale, body)
+                views.append(View(cam_t, rot_t, models, rows, shift))
+            rgba = gpu.draw(views, proj, light, self.sky_bgr)
             if s == len(times) // 2 and with_mask:
                 mask = rgba[..., 3] > 127
             subframes.append(rgba[..., :3])
@@ -371,3 +384,15 @@ class Renderer3D:
                 off = body.T @ np.array([fwd, left, 0.0])
                 out.append(Model("distractor", r, tgt + off - cam, 0.0))
         return out
+
+
+def _moved(
+    cam: FloatArray, rot: FloatArray, tgt: FloatArray | None, motion: Motion | None, t: float
+) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """The camera (centre, camera-from-WCS) and the target ``t`` [s] after the frame's time,
+    moved and turned by their velocities (the frame's own view at t = 0 or without motion)."""
+    if motion is None or t == 0.0:
+        return cam, rot, tgt
+    rot_t = rot @ Rotation.from_rotvec(motion.camera_angular_velocity * t).as_matrix().T
+    tgt_t = None if tgt is None else tgt + motion.target_velocity * t
+    return cam + motion.camera_velocity * t, rot_t, tgt_t

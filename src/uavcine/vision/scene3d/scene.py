@@ -44,6 +44,12 @@ class Scene3D:
         Sub-frames over the exposure (odd).
     noise_dn : float
         Sensor noise sigma [DN]; 0: none.
+    readout_s : float
+        Rolling shutter: the rows are exposed top to bottom over this readout time [s], centred
+        on the frame's time (:func:`~uavcine.vision.scene3d.artefacts.shutter_bands`; a consumer
+        drone's camera: ~0.02-0.03 s); 0: a global shutter.
+    shutter_slices : int
+        Bands of rows the readout is rendered in, each at its middle row's time (>= 1).
     lighting : Lighting, optional
         Lighting changes over a clip (:mod:`uavcine.vision.scene3d.lighting`: clouds passing
         in front of the sun, its drift); None: the sun and sky fixed (the frames as before).
@@ -68,6 +74,8 @@ class Scene3D:
     exposure_s: float = 0.01
     blur_samples: int = 3
     noise_dn: float = 2.0
+    readout_s: float = 0.0
+    shutter_slices: int = 8
     lighting: Lighting | None = None
     h264_bitrate_bps: float = 0.0
     seed: int = 0
@@ -75,22 +83,23 @@ class Scene3D:
     def __post_init__(self) -> None:
         if self.subject not in SUBJECTS:
             raise ValueError(f"'subject' must be one of {', '.join(SUBJECTS)}: {self.subject!r}")
-        values = (self.exposure_s, self.noise_dn, self.clutter_density, self.h264_bitrate_bps,
-                  self.parked_cars_per_km2)  # fmt: skip
-        if not all(v >= 0 for v in values):
-            raise ValueError(
-                "'exposure_s', 'noise_dn', 'clutter_density', 'h264_bitrate_bps' and "
-                "'parked_cars_per_km2' must be "
-                f">= 0: {', '.join(map(str, values))}"
-            )
+        names = ("exposure_s", "noise_dn", "clutter_density", "h264_bitrate_bps",
+                 "parked_cars_per_km2", "readout_s")  # fmt: skip
+        for name in names:
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"'{name}' must be >= 0: {getattr(self, name)}")
+        if self.shutter_slices < 1:
+            raise ValueError(f"'shutter_slices' must be an integer >= 1: {self.shutter_slices}")
         if self.blur_samples < 1 or self.blur_samples % 2 == 0:
             raise ValueError(f"'blur_samples' must be an odd integer >= 1: {self.blur_samples}")
 
 
 #: The 3D scenes the tools name (``--scene``; :data:`uavcine.loop.params.NAMES` ``["scene"]``
-#: after the sphere): the default scene, and the same under clouds passing in front of the sun
-#: (:data:`~uavcine.vision.scene3d.lighting.CLOUDS`). The tools replace the seed.
+#: after the sphere): the default scene, the same under clouds passing in front of the sun
+#: (:data:`~uavcine.vision.scene3d.lighting.CLOUDS`), and through a rolling shutter read out in
+#: 25 ms (a consumer drone's camera). The tools replace the seed.
 PRESETS: dict[str, Scene3D] = {
     "3d": Scene3D(),
     "3d-clouds": Scene3D(lighting=CLOUDS),
+    "3d-rolling": Scene3D(readout_s=0.025),
 }

@@ -3,7 +3,9 @@
 The sphere (``--scene sphere``) and the 3D scene's four subjects (``Scene3D(subject=...)``, the
 defaults otherwise: clutter, shadows, a 10 ms exposure over 3 sub-frames, noise), each seen from
 30 m, 12 m up, framed at coverage 0.5 and moving east at its own speed, plus the cyclist with a
-look-alike distractor and a 40 ms exposure. Same command, same bytes.
+look-alike distractor and a 40 ms exposure; and the cyclist under ``--scene 3d-clouds``'s
+lighting, in a clear moment and at the core of a cloud (side by side, each 320x180, no blur).
+Same command, same bytes.
 
 Run: ``.venv/bin/python benchmarks/scene_frames.py``.
 """
@@ -25,7 +27,8 @@ from uavcine.model.geometry import cam_from_wcs, tcs_from_wcs_rotation
 from uavcine.model.shots import focal_length_for_coverage
 from uavcine.vision import Renderer
 from uavcine.vision.clip import ClipViews
-from uavcine.vision.scene3d import Renderer3D, Scene3D
+from uavcine.vision.scene3d import PRESETS, Renderer3D, Scene3D
+from uavcine.vision.scene3d.lighting import cloud_cover
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "img"
 FPS = 25.0
@@ -48,6 +51,28 @@ def last(frames: Iterator[np.ndarray]) -> np.ndarray:
     return np.asarray(deque(frames, maxlen=1)[0])
 
 
+def clouds() -> np.ndarray:
+    """The cyclist under the ``3d-clouds`` lighting: clear (left) and at a cloud's core (right),
+    the single views of ``Renderer3D.render`` at those clip times (the clouds of clip key 0)."""
+    scene = PRESETS["3d-clouds"]
+    assert scene.lighting is not None
+    r = Renderer3D(output_size_px=(320, 180), scene=scene)
+    v = views(r.subject_radius, SPEED["cyclist"], 1)
+    times = np.arange(0.0, 60.0, 0.1)
+    cover = cloud_cover(scene.lighting, times, scene.seed)
+    # As clip_frames: the scene shifted vertically so that the ground is under the subject.
+    lift = np.array([0.0, 0.0, v.target_position[0, 2] - r.ground_below(r.subject_radius)])
+    halves = []
+    for t in (times[np.argmin(cover)], times[np.argmax(cover)]):
+        frame = r.render(
+            v.camera_position[0] - lift, v.cam_from_wcs[0], float(v.focal_length[0]),
+            v.target_position[0] - lift, r.subject_radius,
+            target_body_from_wcs=v.target_body_from_wcs[0], time_s=float(t),
+        )  # fmt: skip
+        halves.append(frame.image)
+    return np.hstack(halves)
+
+
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     written = []
@@ -61,6 +86,7 @@ def main() -> None:
     r = Renderer3D(scene=Scene3D(distractor=True, exposure_s=0.04))
     image = last(r.clip_frames(views(r.subject_radius, 10.0), r.subject_radius))
     written.append(("scene-3d-cyclist-distractor-blur.png", image))
+    written.append(("scene-3d-clouds.png", clouds()))
     for name, img in written:
         cv2.imwrite(str(OUT / name), img, [cv2.IMWRITE_PNG_COMPRESSION, 9])
         print(f"wrote {OUT / name}")

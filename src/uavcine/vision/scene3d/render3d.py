@@ -28,11 +28,19 @@ Camera artefacts, in order:
    times t_k. The middle sub-frame is at t = 0: with ``exposure_s = 0`` (or no motion) the frame
    is the plain one. The shadow map is the frame time's for every sub-frame (the subject's shadow
    is not blurred).
-2. **Sensor noise**: Gaussian, ``noise_dn`` [digital numbers of 0-255] per channel, seeded by the
+2. **Rolling shutter** (``readout_s``, 0: off): row v exposed readout_s ((v + 1/2) / H - 1/2)
+   after the frame's time, drawn in ``shutter_slices`` bands of rows, each from the views moved
+   to its middle row's time (:func:`~uavcine.vision.scene3d.artefacts.shutter_bands`); with blur,
+   every sub-frame is such a composite.
+3. **Sensor noise**: Gaussian, ``noise_dn`` [digital numbers of 0-255] per channel, seeded by the
    scene's seed, the frame's index and a hash of the view (same inputs, same bytes).
-3. **H.264** (off by default, ``h264_bitrate_bps``): a clip's frames through libx264 and back
+4. **H.264** (off by default, ``h264_bitrate_bps``): a clip's frames through libx264 and back
    at that bitrate (:mod:`uavcine.vision.scene3d.codec`, PyAV's wheel: OpenCV's has no H.264
    encoder).
+
+Lighting. The sun and ambient of each frame come from ``scene.lighting`` at the frame's clip time
+(:mod:`uavcine.vision.scene3d.lighting`; the clouds of a clip are keyed by its first camera
+position); the shadow map is drawn from that frame's sun. None: the fixed sun.
 
 Clutter and a distractor (another subject of the same look, beside the target at a fixed body
 offset, its own phase) are occluders drawn with the subject; ``clutter=False`` and
@@ -42,7 +50,6 @@ offset, its own phase) are occluders drawn with the subject; ``clutter=False`` a
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -56,111 +63,23 @@ from uavcine.vision.clip import ClipViews, Motion, motions
 from uavcine.vision.intrinsics import check_view, render_intrinsics, render_pixel_size
 from uavcine.vision.render import AMBIENT, SKY_BGR, SUN_WCS, RenderedFrame
 from uavcine.vision.scene3d import gl
-from uavcine.vision.scene3d.codec import h264_frames
-from uavcine.vision.scene3d.meshes import (
-    DEFAULT_SUBJECT,
-    SUBJECTS,
-    Mesh,
-    phases,
-    subject_half_height,
-    subject_mesh,
-    subject_radius,
+from uavcine.vision.scene3d.artefacts import (
+    SensorNoise,
+    blur_times,
+    mean_of_subframes,
+    shutter_bands,
 )
+from uavcine.vision.scene3d.codec import h264_frames
+from uavcine.vision.scene3d.draw import Gpu, Light, Model, View
+from uavcine.vision.scene3d.lighting import sun_light
+from uavcine.vision.scene3d.meshes import phases, subject_half_height, subject_mesh, subject_radius
+from uavcine.vision.scene3d.scene import Scene3D
 from uavcine.vision.scene3d.world import Clutter, clutter_mesh, layout_clutter
 from uavcine.vision.texture import GroundTexture, make_ground_texture
 
 __all__ = ["Renderer3D", "Scene3D"]
 
 BoolArray = NDArray[np.bool_]
-
-
-@dataclass(frozen=True, slots=True)
-class Scene3D:
-    """What the 3D scene holds and how the camera records it (module notes).
-
-    Attributes
-    ----------
-    subject : str
-        One of :data:`~uavcine.vision.scene3d.meshes.SUBJECTS`.
-    clutter : bool
-        Trees, poles and buildings (occluders).
-    clutter_density : float
-        Scale of :data:`~uavcine.vision.scene3d.world.DENSITY_PER_KM2`.
-    parked_cars_per_km2 : float
-        Parked cars (the car subject's mesh) among the clutter [1/km^2]; 0: none.
-    clutter_radius_m : float
-        Clutter is drawn within this distance of the subject [m].
-    clearance_m : float
-        Clutter keeps this far from the subject's path [m].
-    shadows : bool
-        The sun's shadow map (a square of 2 ``shadow_extent_m`` around the subject).
-    shadow_extent_m : float
-        Half side of the shadow map's square [m].
-    distractor : bool
-        A look-alike subject beside the target.
-    distractor_offset_m : (float, float)
-        Its offset in the target's body frame (forward, left) [m].
-    exposure_s : float
-        Exposure time of the motion blur [s]; 0: no blur.
-    blur_samples : int
-        Sub-frames over the exposure (odd).
-    noise_dn : float
-        Sensor noise sigma [DN]; 0: none.
-    h264_bitrate_bps : float
-        H.264 compression of a clip's frames at this bitrate [bit/s] before the tracker sees
-        them (:func:`uavcine.vision.scene3d.codec.h264_frames`; ``clip_frames`` only: a single
-        ``render`` is one uncompressed view); 0: none.
-    seed : int
-        Seed of the clutter layout, the ground texture and the noise.
-    """
-
-    subject: str = DEFAULT_SUBJECT
-    clutter: bool = True
-    clutter_density: float = 1.0
-    parked_cars_per_km2: float = 0.0
-    clutter_radius_m: float = 250.0
-    clearance_m: float = 3.0
-    shadows: bool = True
-    shadow_extent_m: float = 30.0
-    distractor: bool = False
-    distractor_offset_m: tuple[float, float] = (-3.0, 2.0)
-    exposure_s: float = 0.01
-    blur_samples: int = 3
-    noise_dn: float = 2.0
-    h264_bitrate_bps: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if self.subject not in SUBJECTS:
-            raise ValueError(f"'subject' must be one of {', '.join(SUBJECTS)}: {self.subject!r}")
-        values = (self.exposure_s, self.noise_dn, self.clutter_density, self.h264_bitrate_bps,
-                  self.parked_cars_per_km2)  # fmt: skip
-        if not all(v >= 0 for v in values):
-            raise ValueError(
-                "'exposure_s', 'noise_dn', 'clutter_density', 'h264_bitrate_bps' and "
-                "'parked_cars_per_km2' must be "
-                f">= 0: {', '.join(map(str, values))}"
-            )
-        if self.blur_samples < 1 or self.blur_samples % 2 == 0:
-            raise ValueError(f"'blur_samples' must be an odd integer >= 1: {self.blur_samples}")
-
-
-@dataclass(slots=True)
-class _Gpu:
-    """The GL objects of one renderer (created at the first frame)."""
-
-    ctx: Any
-    prog: Any
-    shadow_prog: Any
-    fbo: Any
-    shadow_fbo: Any
-    shadow_tex: Any
-    ground_tex: Any
-    ground_vao: Any
-    buffers: dict[str, Any] = field(default_factory=dict)
-
-
-_SHADOW_PX = 1024
 
 
 class Renderer3D:
@@ -210,8 +129,8 @@ class Renderer3D:
         )
         self._clutter_key: tuple[object, ...] | None = None
         self._clutter_origin = np.zeros(3)
-        self._gpu: _Gpu | None = None
-        self._noise_bank: np.ndarray | None = None
+        self._gpu: Gpu | None = None
+        self._noise = SensorNoise(sc.noise_dn, sc.seed)
 
     @property
     def subject_radius(self) -> float:
@@ -245,6 +164,7 @@ class Renderer3D:
         target_phase: float = 0.0,
         motion: Motion | None = None,
         frame_index: int = 0,
+        time_s: float = 0.0,
     ) -> RenderedFrame:
         """Render one view (as :meth:`uavcine.vision.render.Renderer.render`).
 
@@ -259,6 +179,8 @@ class Renderer3D:
             Velocities for the motion blur; None: no blur.
         frame_index : int
             Index of the frame in its clip (seeds the noise).
+        time_s : float
+            Clip time of the view [s], for ``scene.lighting`` (the clouds of clip key 0).
 
         ``texture_level`` of the result is 0 (OpenGL picks the mip level per pixel).
         """
@@ -274,8 +196,9 @@ class Renderer3D:
         )
         if tgt is not None:
             self._ensure_clutter(tgt[None, :2], tgt)
+        light = self._lights(np.array([float(time_s)]), 0)[0]
         return self._render(cam, rot, f, tgt, scale, body, float(target_phase), motion,
-                            int(frame_index), with_mask)  # fmt: skip
+                            int(frame_index), light, with_mask)  # fmt: skip
 
     def clip_rois(
         self, views: ClipViews, target_radius: float | None = None
@@ -311,18 +234,27 @@ class Renderer3D:
         moves = motions(views)
         path = views.target_position[:, :2]
         self._ensure_clutter(path, views.target_position[0])
-        blur = self.scene.exposure_s > 0
-        for m in range(views.focal_length.shape[0]):
+        moving = self.scene.exposure_s > 0 or self.scene.readout_s > 0
+        n = views.focal_length.shape[0]
+        key = zlib.crc32(np.ascontiguousarray(views.camera_position[0]).tobytes()) if n else 0
+        lights = self._lights(np.arange(n) / float(views.fps), key)
+        for m in range(n):
             lift = np.array([0.0, 0.0, views.target_position[m, 2] - below])
             frame = self._render(
                 views.camera_position[m] - lift, views.cam_from_wcs[m],
                 float(views.focal_length[m]), views.target_position[m] - lift, scale,
-                views.target_body_from_wcs[m], float(ph[m]), moves[m] if blur else None, m,
-                False,
+                views.target_body_from_wcs[m], float(ph[m]), moves[m] if moving else None, m,
+                lights[m], False,
             )  # fmt: skip
             yield frame.image
 
     # ----------------------------------------------------------------------------------------
+
+    def _lights(self, times_s: FloatArray, key: int) -> list[Light]:
+        """The sun and ambient (no shadow map yet) at clip times (M,) [s] of clip ``key``."""
+        sl = sun_light(self.scene.lighting, times_s, self._sun, AMBIENT, self.scene.seed, key)
+        return [Light(sl.sun[m], float(sl.ambient[m]), float(sl.sun_gain[m]), None)
+                for m in range(times_s.shape[0])]  # fmt: skip
 
     def _scale(self, target_radius: float | None) -> float:
         if target_radius is None:
@@ -364,67 +296,12 @@ class Renderer3D:
         self._clutter_key = key
         self._clutter_origin = np.array([centre[0], centre[1], 0.0])
         gpu = self._ensure_gpu()
-        self._upload(gpu, "clutter", mesh)
+        gpu.upload("clutter", mesh)
 
-    # ----------------------------------------------------------------------------------------
-    # OpenGL
-    # ----------------------------------------------------------------------------------------
-
-    def _ensure_gpu(self) -> _Gpu:
-        if self._gpu is not None:
-            return self._gpu
-        import moderngl  # the context below has required the extra
-
-        ctx = gl.create_context()
-        w, h = self.output_size_px
-        fbo = ctx.framebuffer(
-            color_attachments=[ctx.renderbuffer((w, h), 4)],
-            depth_attachment=ctx.depth_renderbuffer((w, h)),
-        )
-        shadow_tex = ctx.depth_texture((_SHADOW_PX, _SHADOW_PX))
-        shadow_tex.compare_func = "<="
-        shadow_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        shadow_fbo = ctx.framebuffer(depth_attachment=shadow_tex)
-        level0 = np.ascontiguousarray(self.texture.levels[0])
-        n = self.texture.size_px
-        ground_tex = ctx.texture((n, n), 4, level0.tobytes())
-        ground_tex.build_mipmaps()
-        ground_tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-        # Trilinear, not anisotropic: 8x anisotropy costs ~40 % more per frame on llvmpipe.
-        prog = gl.program(ctx)
-        shadow_prog = gl.shadow_program(ctx)
-        # The ground: one quad of side 2 far_m under the camera (camera-relative, z set per frame
-        # through model_off).
-        r = self.far_m
-        quad = np.array(
-            [[-r, -r, 0], [r, -r, 0], [r, r, 0], [-r, -r, 0], [r, r, 0], [-r, r, 0]], np.float32
-        )
-        data = np.hstack([quad, np.zeros((6, 4), np.float32)])
-        vbo = ctx.buffer(data.tobytes())
-        ground_vao = ctx.vertex_array(prog, [(vbo, "3f 3f 1f", "in_pos", "in_col", "in_tex")])
-        self._gpu = _Gpu(ctx, prog, shadow_prog, fbo, shadow_fbo, shadow_tex, ground_tex,
-                         ground_vao)  # fmt: skip
+    def _ensure_gpu(self) -> Gpu:
+        if self._gpu is None:
+            self._gpu = Gpu(self.texture, self.output_size_px, self.far_m)
         return self._gpu
-
-    def _upload(self, gpu: _Gpu, name: str, mesh: Mesh | None) -> None:
-        """(Re)fill the vertex buffer ``name`` with a mesh (None: draw nothing)."""
-        if mesh is None:
-            gpu.buffers.pop(name, None)
-            return
-        t = mesh.triangles.shape[0]
-        data = np.empty((t, 3, 7), np.float32)
-        data[..., :3] = mesh.triangles
-        data[..., 3:6] = mesh.colour[:, None, :]
-        data[..., 6] = mesh.texture[:, None]
-        raw = data.tobytes()
-        old = gpu.buffers.get(name)
-        if old is not None and old[0].size == len(raw):
-            old[0].write(raw)
-            return
-        vbo = gpu.ctx.buffer(raw)
-        vao = gpu.ctx.vertex_array(gpu.prog, [(vbo, "3f 3f 1f", "in_pos", "in_col", "in_tex")])
-        svao = gpu.ctx.vertex_array(gpu.shadow_prog, [(vbo, "3f 16x", "in_pos")])
-        gpu.buffers[name] = (vbo, vao, svao)
 
     def _render(
         self,
@@ -437,6 +314,7 @@ class Renderer3D:
         phase: float,
         motion: Motion | None,
         frame_index: int,
+        light: Light,
         with_mask: bool,
     ) -> RenderedFrame:
         gpu = self._ensure_gpu()
@@ -453,9 +331,9 @@ class Renderer3D:
                     [k[0, 0] * c[0] / c[2] + k[0, 2], k[1, 1] * c[1] / c[2] + k[1, 2]]
                 )
             subj = subject_mesh(self.scene.subject, phase)
-            self._upload(gpu, "subject", subj)
+            gpu.upload("subject", subj)
             if self.scene.distractor:
-                self._upload(gpu, "distractor", subject_mesh(self.scene.subject, phase + 2.1))
+                gpu.upload("distractor", subject_mesh(self.scene.subject, phase + 2.1))
         clipped = nan4.copy()
         if visible:
             x_lo, y_lo = max(roi[0] - 0.5, -0.5), max(roi[1] - 0.5, -0.5)
@@ -463,126 +341,58 @@ class Renderer3D:
             y_hi = min(roi[1] - 0.5 + roi[3], h - 0.5)
             clipped = np.array([x_lo + 0.5, y_lo + 0.5, x_hi - x_lo, y_hi - y_lo])
 
-        light = None
         if self.scene.shadows and tgt is not None:
-            light = gl.light_matrix(self._sun, tgt - cam, self.scene.shadow_extent_m)
-            self._shadow_pass(gpu, light, cam, tgt, scale, body)
+            shadow = gl.light_matrix(light.sun, tgt - cam, self.scene.shadow_extent_m)
+            gpu.shadow_pass(shadow, self._models(cam, tgt, scale, body))
+            light = light._replace(shadow=shadow)
+        proj = gl.projection(self.intrinsics(f), (w, h), self.far_m)
 
-        samples = self.scene.blur_samples if motion is not None else 1
-        mid = samples // 2
-        acc: np.ndarray | None = None
-        mask = None
-        for s in range(samples):
-            t = self.scene.exposure_s * ((s + 0.5) / samples - 0.5) if samples > 1 else 0.0
-            if s == mid:
-                t = 0.0
-            cam_t, rot_t, tgt_t = cam, rot, tgt
-            if motion is not None and t != 0.0:
-                cam_t = cam + motion.camera_velocity * t
-                rot_t = rot @ Rotation.from_rotvec(motion.camera_angular_velocity * t).as_matrix().T
-                tgt_t = None if tgt is None else tgt + motion.target_velocity * t
-            rgba = self._draw(gpu, cam_t, rot_t, f, tgt_t, scale, body, light)
-            if s == mid and with_mask:
+        sc = self.scene
+        blur = motion is not None and sc.exposure_s > 0
+        times = blur_times(sc.exposure_s, sc.blur_samples if blur else 1)
+        rolling = motion is not None and sc.readout_s > 0
+        bands = shutter_bands(h, sc.readout_s, sc.shutter_slices) if rolling else [(None, 0.0)]
+        subframes, mask = [], None
+        for s, t in enumerate(times):
+            views = []
+            for rows, dt in bands:
+                cam_t, rot_t, tgt_t = _moved(cam, rot, tgt, motion, t + dt)
+                shift = None if rows is None else cam_t - cam
+                models = self._models(cam_t, tgt_t, scale, body)
+                views.append(View(cam_t, rot_t, models, rows, shift))
+            rgba = gpu.draw(views, proj, light, self.sky_bgr)
+            if s == len(times) // 2 and with_mask:
                 mask = rgba[..., 3] > 127
-            if samples == 1:
-                acc = rgba[..., :3]
-            elif acc is None:
-                acc = rgba[..., :3].astype(np.uint16)
-            else:
-                acc += rgba[..., :3]
-        assert acc is not None  # samples >= 1
-        if samples > 1:
-            image = ((acc + samples // 2) // samples).astype(np.uint8)
-        else:
-            image = np.ascontiguousarray(acc)
+            subframes.append(rgba[..., :3])
+        image = mean_of_subframes(subframes)
         if self.scene.noise_dn > 0:
-            image = self._noise(image, cam, rot, frame_index)
+            image = self._noise.add(image, cam, rot, frame_index)
         return RenderedFrame(image, roi, clipped, centre, visible, 0, mask)
-
-    def _noise(
-        self, image: np.ndarray, cam: FloatArray, rot: FloatArray, frame_index: int
-    ) -> np.ndarray:
-        """Add the sensor noise: a window, at an offset drawn from the frame's seed, of a
-        seeded noise field twice the frame's size (one draw per renderer; a whole-frame Gaussian
-        draw per frame would cost more than the rasterisation)."""
-        h, w = image.shape[:2]
-        if self._noise_bank is None:
-            rng = np.random.default_rng([self.scene.seed, 7])
-            field = rng.standard_normal((2 * h, 2 * w, 3), dtype=np.float32)
-            self._noise_bank = np.round(field * np.float32(self.scene.noise_dn)).astype(np.int16)
-        view = zlib.crc32(np.concatenate([cam, rot.ravel()]).tobytes())
-        rng = np.random.default_rng([self.scene.seed, frame_index, view])
-        dy, dx = (int(v) for v in rng.integers(0, (h, w)))
-        noisy = image + self._noise_bank[dy : dy + h, dx : dx + w]
-        return np.clip(noisy, 0, 255).astype(np.uint8)
 
     def _models(
         self, cam: FloatArray, tgt: FloatArray | None, scale: float, body: FloatArray
-    ) -> list[tuple[str, FloatArray, FloatArray, float]]:
-        """(buffer, WCS-from-model rotation, camera-relative offset, subject flag) to draw."""
-        out: list[tuple[str, FloatArray, FloatArray, float]] = []
+    ) -> list[Model]:
+        """The meshes to draw from camera ``cam`` (WCS [m])."""
+        out: list[Model] = []
         if "clutter" in (self._gpu.buffers if self._gpu else {}):
-            out.append(("clutter", np.eye(3), self._clutter_origin - cam, 0.0))
+            out.append(Model("clutter", np.eye(3), self._clutter_origin - cam, 0.0))
         if tgt is not None:
             r = scale * body.T
-            out.append(("subject", r, tgt - cam, 1.0))
+            out.append(Model("subject", r, tgt - cam, 1.0))
             if self.scene.distractor:
                 fwd, left = self.scene.distractor_offset_m
                 off = body.T @ np.array([fwd, left, 0.0])
-                out.append(("distractor", r, tgt + off - cam, 0.0))
+                out.append(Model("distractor", r, tgt + off - cam, 0.0))
         return out
 
-    def _shadow_pass(
-        self, gpu: _Gpu, light: FloatArray, cam: FloatArray, tgt: FloatArray, scale: float,
-        body: FloatArray,
-    ) -> None:  # fmt: skip
-        gpu.shadow_fbo.use()
-        gpu.shadow_fbo.clear(depth=1.0)
-        gpu.ctx.enable(gpu.ctx.DEPTH_TEST)
-        prog = gpu.shadow_prog
-        prog["light"].write(gl.mat(light))
-        for name, r, off, _ in self._models(cam, tgt, scale, body):
-            prog["model_rot"].write(gl.mat(r))
-            prog["model_off"].write(gl.vec(off))
-            gpu.buffers[name][2].render()
 
-    def _draw(
-        self, gpu: _Gpu, cam: FloatArray, rot: FloatArray, f: float, tgt: FloatArray | None,
-        scale: float, body: FloatArray, light: FloatArray | None,
-    ) -> np.ndarray:  # fmt: skip
-        """One sub-frame: RGBA (H, W, 4) uint8 with BGR in RGB and the subject's mask in A."""
-        w, h = self.output_size_px
-        ctx, prog = gpu.ctx, gpu.prog
-        gpu.fbo.use()
-        sky = [v / 255.0 for v in self.sky_bgr]
-        gpu.fbo.clear(sky[0], sky[1], sky[2], 0.0, depth=1.0)
-        ctx.enable(ctx.DEPTH_TEST)
-        prog["view_rot"].write(gl.mat(rot))
-        prog["proj"].write(gl.mat(gl.projection(self.intrinsics(f), (w, h), self.far_m)))
-        prog["sun"].write(gl.vec(self._sun))
-        prog["ambient"].value = AMBIENT
-        prog["checker_m"].value = 0.25
-        prog["period_m"].value = self.texture.period_m
-        prog["shadows"].value = 1 if light is not None else 0
-        prog["light"].write(gl.mat(light if light is not None else np.eye(4)))
-        gpu.ground_tex.use(location=0)
-        gpu.shadow_tex.use(location=1)
-        prog["ground_tex"].value = 0
-        prog["shadow_map"].value = 1
-        # Ground: z = 0 in WCS, i.e. -cam_z relative to the camera; its texture coordinates are
-        # WCS x, y modulo the period (float precision however far the camera has travelled).
-        period = self.texture.period_m
-        prog["ground"].value = 1
-        prog["subject"].value = 0.0
-        prog["ground_shift"].write(gl.vec(np.mod(cam[:2], period)))
-        prog["model_rot"].write(gl.mat(np.eye(3)))
-        prog["model_off"].write(gl.vec([0.0, 0.0, -cam[2]]))
-        gpu.ground_vao.render()
-        prog["ground"].value = 0
-        for name, r, off, flag in self._models(cam, tgt, scale, body):
-            prog["subject"].value = flag
-            prog["model_rot"].write(gl.mat(r))
-            prog["model_off"].write(gl.vec(off))
-            gpu.buffers[name][1].render()
-        raw = gpu.fbo.read(components=4, alignment=1)
-        return np.frombuffer(raw, np.uint8).reshape(h, w, 4)
+def _moved(
+    cam: FloatArray, rot: FloatArray, tgt: FloatArray | None, motion: Motion | None, t: float
+) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """The camera (centre, camera-from-WCS) and the target ``t`` [s] after the frame's time,
+    moved and turned by their velocities (the frame's own view at t = 0 or without motion)."""
+    if motion is None or t == 0.0:
+        return cam, rot, tgt
+    rot_t = rot @ Rotation.from_rotvec(motion.camera_angular_velocity * t).as_matrix().T
+    tgt_t = None if tgt is None else tgt + motion.target_velocity * t
+    return cam + motion.camera_velocity * t, rot_t, tgt_t

@@ -27,7 +27,7 @@ __all__ = [
 MIN_STRETCH_FRAMES = 8
 
 #: Fixes denser than this [s] are averaged in bins of this width before the smoothing spline
-#: (whose cost is per fix, in Python): a DJI SRT logs every video frame, a PX4 log 10-50 Hz. A
+#: (whose cost grows with the fixes): a DJI SRT logs every video frame, a PX4 log 10-50 Hz. A
 #: bin average damps a period P by sinc(bin / P): 0.4 % at the 4 s the default spline already
 #: halves, < 0.1 % for the slower motion it keeps.
 THIN_BIN_S = 0.2

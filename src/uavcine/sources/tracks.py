@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 import pymap3d
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import make_smoothing_spline
 
 from uavcine.model.camera import DEFAULT_FPS
 from uavcine.model.trajectory import Trajectory
@@ -35,6 +34,7 @@ from uavcine.sources.readers import (
     read_track,
     shipped_tracks,
 )
+from uavcine.sources.smoothing_spline import smoothing_spline
 from uavcine.sources.track_checks import MIN_FIXES
 from uavcine.util.validation import (
     FloatArray,
@@ -257,10 +257,25 @@ def resample(
     weights = np.gradient(x)  # mean interval either side of each fix [s]
     # The 1e-9 keeps the last fix when the duration is a whole number of frames.
     grid = np.arange(math.floor(x[-1] * fps + 1e-9) + 1) / fps
+    if lam is None:
+        return _resample_gcv(x, xyz, weights, grid, fps, name)
+    spline = smoothing_spline(x, xyz, weights, lam)
+    return Trajectory(
+        t=grid, position=spline(grid), velocity=spline.derivative(grid), fps=fps, name=name
+    )
+
+
+def _resample_gcv(
+    x: FloatArray, xyz: FloatArray, weights: FloatArray, grid: FloatArray, fps: float, name: str
+) -> Trajectory:
+    """:func:`resample` with ``lam`` per axis by generalised cross-validation (scipy's)."""
+    # scipy.interpolate (with scipy.optimize) is a fifth of a second to import: only here.
+    from scipy.interpolate import make_smoothing_spline
+
     position = np.empty((grid.size, 3))
     velocity = np.empty((grid.size, 3))
     for axis in range(3):  # per axis: scipy < 1.13 has no batched axis argument
-        spline = make_smoothing_spline(x, xyz[:, axis], w=weights, lam=lam)
+        spline = make_smoothing_spline(x, xyz[:, axis], w=weights, lam=None)
         position[:, axis] = spline(grid)
         velocity[:, axis] = spline.derivative()(grid)
     return Trajectory(t=grid, position=position, velocity=velocity, fps=fps, name=name)

@@ -13,6 +13,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from clirun import run_cli
 from uavcine.model.camera import ZENMUSE_Z30, Camera
 from uavcine.onboard.mavlink import (
+    MAV_COMP_ID_CAMERA,
     ZOOM_TYPES,
     write_zoom_tlog,
     zoom_commands,
@@ -33,6 +34,9 @@ def test_zoom_types_are_the_spec_values() -> None:
     assert ZOOM_TYPES == {"range": 2, "focal-length": 3, "hfov": 4}
     assert mavlink.enums["CAMERA_ZOOM_TYPE"][ZOOM_TYPES["range"]].name == "ZOOM_TYPE_RANGE"
     assert mavlink.enums["CAMERA_ZOOM_TYPE"][4].name == "ZOOM_TYPE_HORIZONTAL_FOV"
+    names = {"range": "RANGE", "focal-length": "FOCAL_LENGTH", "hfov": "HORIZONTAL_FOV"}
+    assert {k: getattr(mavlink, f"ZOOM_TYPE_{v}") for k, v in names.items()} == ZOOM_TYPES
+    assert MAV_COMP_ID_CAMERA == mavlink.MAV_COMP_ID_CAMERA
 
 
 @pytest.mark.parametrize("zoom_type", list(ZOOM_TYPES))

@@ -47,13 +47,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from pymavlink.dialects.v20 import common as mavlink  # type: ignore[import-untyped]
 
 from uavcine.model.camera import ZENMUSE_Z30, Camera, horizontal_fov_deg, zoom_percent
 from uavcine.util.io import atomic_path
 
 __all__ = [
     "DEFAULT_ZOOM_TYPE",
+    "MAV_COMP_ID_CAMERA",
     "MAX_TIME_US",
     "ZOOM_TYPES",
     "ZoomCommand",
@@ -66,12 +66,13 @@ __all__ = [
 #: ``--zoom-type`` names -> MAVLink ``CAMERA_ZOOM_TYPE``: ``range`` percent of the lens's zoom
 #: range (what ArduPilot takes), ``focal-length`` millimetres, ``hfov`` horizontal field of view
 #: in degrees.
-ZOOM_TYPES: dict[str, int] = {
-    "range": mavlink.ZOOM_TYPE_RANGE,
-    "focal-length": mavlink.ZOOM_TYPE_FOCAL_LENGTH,
-    "hfov": mavlink.ZOOM_TYPE_HORIZONTAL_FOV,
-}
+#: The numbers are MAVLink's (common.xml; tests check them against pymavlink's dialect, which is
+#: imported only to write: it is a fiftieth of a second on every command that names these).
+ZOOM_TYPES: dict[str, int] = {"range": 2, "focal-length": 3, "hfov": 4}
 DEFAULT_ZOOM_TYPE = "focal-length"
+
+#: MAVLink's ``MAV_COMP_ID_CAMERA``: the component the zoom commands go to by default.
+MAV_COMP_ID_CAMERA = 100
 
 #: The latest time a ``.tlog`` record holds [us since the epoch]: its 8-byte unsigned field.
 MAX_TIME_US = 2**64 - 1
@@ -146,7 +147,7 @@ def write_zoom_tlog(
     camera: Camera = ZENMUSE_Z30,
     zoom_type: str = DEFAULT_ZOOM_TYPE,
     target_system: int = 1,
-    target_component: int = mavlink.MAV_COMP_ID_CAMERA,
+    target_component: int = MAV_COMP_ID_CAMERA,
 ) -> int:
     """Write ``commands`` as ``COMMAND_LONG`` records of a ``.tlog``; returns the number written.
 
@@ -157,6 +158,8 @@ def write_zoom_tlog(
     ``target_system`` / ``target_component``. Records: 8-byte big-endian time [us since the
     epoch], then the MAVLink 2 packet, as pymavlink's ``mavlogfile`` reads them.
     """
+    from pymavlink.dialects.v20 import common as mavlink  # type: ignore[import-untyped]
+
     kind = ZOOM_TYPES[check_zoom_type(zoom_type, "zoom_type")]
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:

@@ -6,7 +6,9 @@ The protocol's options (``--fps``, ``--noise``, ``--noise-model``, ``--q-estimat
 ``--drone-receiver``, ``--subject-receiver``) take their flag, default, help and validation
 from :data:`uavcine.loop.params.PARAMS`, the schema the plans and sweeps use too.
 ``--protocol NAME`` applies a named set of values (:data:`uavcine.loop.protocol_presets.PROTOCOLS`)
-first; explicit options override it. ``--reading-map DIR`` writes the reading map
+first; explicit options override it. ``--seeds N`` runs the seeds ``--seed`` .. ``--seed + N - 1``
+and adds Table 1's rows over them (:mod:`uavcine.experiments.over_seeds`; with ``--clip-start
+random`` the seeds move the clips too). ``--reading-map DIR`` writes the reading map
 (:mod:`uavcine.experiments.reading_map`) instead of the evaluation. The main app loads this
 module only when the command runs (or its help is asked for): it pulls in the evaluation stack
 (scipy, pydantic).
@@ -99,6 +101,13 @@ def evaluate(
             PARAMS["seed"].flag, help=_help("seed", " and the synthetic cyclists [default: 0]")
         ),
     ] = None,
+    seeds: Annotated[
+        int,
+        typer.Option(
+            help="Run the seeds --seed .. --seed + N - 1 and add Table 1's rows as mean and 95 % "
+            "t-interval over them (the tables above them are --seed's; the JSON's over_seeds)."
+        ),
+    ] = 1,
     clip_start: Annotated[
         str | None,
         typer.Option(PARAMS["clip_start"].flag, help=_with_default("clip_start")),
@@ -222,6 +231,10 @@ def evaluate(
             errors.add(f"--governor: unknown policy {governor!r} (expected one of: {names})")
     if workers < 1:
         errors.add(f"--workers must be >= 1: {workers}")
+    if not 1 <= seeds <= 100:
+        errors.add(f"--seeds must be in [1, 100]: {seeds}")
+    if seeds > 1 and (reading_map is not None or governor is not None):
+        errors.add("--seeds goes without --reading-map and --governor")
     if video is not None and not with_tracker:
         errors.add("--video needs --ground-truth tracker")
     if fs is not None and fs not in FS_READINGS:
@@ -329,29 +342,38 @@ def evaluate(
         _write_reading_map(config, reading_map)
         return
     result: EvaluationResult
+    run: Callable[[EvaluationConfig, bool], EvaluationResult]  # one seed's run
     # With the JSON on stdout, the tables go to stderr.
     tables = wide_console(stderr=to_stdout(json_out))
     if with_tracker:
-        from uavcine.experiments.tracker_eval import run_tracker_evaluation
+        from uavcine.experiments.tracker_eval import (
+            TrackerEvaluationResult,
+            run_tracker_evaluation,
+        )
         from uavcine.report.tracker_tables import print_agreement
         from uavcine.report.video import check_video_path, write_tracking_video
 
         name = values["tracker"]
         if video is not None:
             check_video_path(video)
-        tracked_result = _with_progress(
-            f"tracking ({name})",
-            lambda cb: run_tracker_evaluation(
-                config,
-                name,
-                keep_video=video is not None,
-                progress=cb,
-                workers=workers,
-                scene=scene,
-            ),
-            unit="frames",
-            per_step=round(values["duration_s"] * values["fps"]),  # the library counts clips
-        )
+
+        def track_one(cfg: EvaluationConfig, first: bool = True) -> TrackerEvaluationResult:
+            return _with_progress(
+                f"tracking ({name}{'' if first else f', seed {cfg.seed}'})",
+                lambda cb: run_tracker_evaluation(
+                    cfg,
+                    name,
+                    keep_video=first and video is not None,
+                    progress=cb,
+                    workers=workers,
+                    scene=scene,
+                ),
+                unit="frames",
+                per_step=round(values["duration_s"] * values["fps"]),  # the library counts clips
+            )
+
+        run = track_one
+        tracked_result = track_one(config)
         print_evaluation(tracked_result, tables)
         print_agreement(tracked_result, tables)
         result = tracked_result
@@ -359,10 +381,25 @@ def evaluate(
             write_tracking_video(video, tracked_result.video)
             typer.echo(f"wrote {video}", err=True)
     else:
-        result = _with_progress(
-            "simulating", lambda cb: run_evaluation(config, progress=cb), unit="cells"
-        )
+
+        def simulated(cfg: EvaluationConfig, first: bool = True) -> EvaluationResult:
+            at = "" if first else f" (seed {cfg.seed})"
+            return _with_progress(
+                f"simulating{at}", lambda cb: run_evaluation(cfg, progress=cb), unit="cells"
+            )
+
+        run = simulated
+        result = simulated(config)
         print_evaluation(result, tables)
+    over_seeds = None
+    if seeds > 1:
+        from uavcine.experiments.over_seeds import seed_list, table1_over_seeds, with_seed
+        from uavcine.report.tables import seeds_table
+
+        chosen = seed_list(config.seed, seeds)
+        runs = [result] + [run(with_seed(config, s, sweep=False), False) for s in chosen[1:]]
+        over_seeds = table1_over_seeds(runs, chosen)
+        typer.echo(seeds_table(over_seeds), err=to_stdout(json_out))
     if report is not None:  # before the JSON: a failing report leaves no result behind
         # Imported here: matplotlib is needed only for the report.
         from uavcine.report.evaluation import write_evaluation_report
@@ -377,7 +414,8 @@ def evaluate(
         except ValueError as exc:
             fail(f"--governor: {exc}")
         return
-    write_result(json_out, result.to_json())
+    doc = result.to_json()
+    write_result(json_out, doc if over_seeds is None else {**doc, "over_seeds": over_seeds})
 
 
 def _write_reading_map(config: EvaluationConfig, out: Path) -> None:

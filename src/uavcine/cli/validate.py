@@ -2,7 +2,8 @@
 
 Usage::
 
-    uavcine validate-rules [--tracker kcf ...] [--noise 0.25 ...] [--seed 0] [--workers N]
+    uavcine validate-rules [--tracker kcf ...] [--noise 0.25 ...] [--seed 0] [--seeds N]
+                           [--clip-start first|random] [--workers N]
                            [--scene sphere|3d] [--aim gnss|visual] [--dynamics NAME]
                            [--drone-receiver NAME --subject-receiver NAME]
                            [--cache DIR] [--json PATH]
@@ -12,7 +13,9 @@ per tracker and noise level) and prints the markdown table of
 :func:`uavcine.report.rule_validation.validation_table`. ``--cache`` keeps each cell's tracker
 ground truth, so a second run (e.g. with new tracker presets) only re-scores. ``--scene 3d``
 tracks the 3D scene (the ``render`` extra; docs/scenes.md) with the loop aiming at its subject's
-radius. ``--drone-receiver`` / ``--subject-receiver`` (the schema's receiver presets, as
+radius. ``--seeds N`` runs the seeds ``--seed`` .. ``--seed + N - 1`` and adds each score's
+mean and 95 % t-interval over them (:mod:`uavcine.experiments.over_seeds`).
+``--drone-receiver`` / ``--subject-receiver`` (the schema's receiver presets, as
 ``evaluate`` and ``replay``) replace the noise levels by the two receivers' errors. ``--aim
 visual`` servoes the gimbal on each tracker's own box (docs/model.md, "The servoed gimbal and
 its rule"); it needs a flying UAV (``--dynamics m210-z30``; the validation's loop teleports by
@@ -57,6 +60,13 @@ def validate_rules(
         list[float] | None, typer.Option(help="Noise sigma(s) [m] [0.1, 0.25, 0.5].")
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the noise draws and the cyclists.")] = 0,
+    seeds: Annotated[
+        int,
+        typer.Option(
+            help="Run the seeds --seed .. --seed + N - 1 and add kappa, F and the tracker's "
+            "failures as mean and 95 % t-interval over them (the table above them is --seed's)."
+        ),
+    ] = 1,
     clip_start: Annotated[
         str,
         typer.Option(
@@ -99,7 +109,7 @@ def validate_rules(
     if scene != NAMES["scene"][0]:
         ensure("render", "moderngl")
     from uavcine.experiments import rule_validation as rv
-    from uavcine.report.rule_validation import validation_table
+    from uavcine.report.rule_validation import seeds_table, validation_table
     from uavcine.vision.trackers import TRACKER_NAMES
 
     names = [t.lower() for t in (trackers or ["kcf", "csrt", "mosse"])]
@@ -114,6 +124,8 @@ def validate_rules(
         fail(f"--workers must be >= 1: {workers}")
     if seed < 0:
         fail(f"--seed must be >= 0: {seed}")
+    if not 1 <= seeds <= 100:
+        fail(f"--seeds must be in [1, 100]: {seeds}")
     try:
         clip_start = check_name("clip_start", clip_start, where="--clip-start")
     except ValueError as exc:
@@ -141,16 +153,29 @@ def validate_rules(
         check_aim_options(loop, scene=scene, tracker_truth=True)
     except ValueError as exc:
         fail(str(exc))
-    config = rv.validation_config(seed, scene, clip_start, receivers, **loop)
-    fit = rv.synthetic_clips(config)  # thresholds fitted there, every score on the real rides
-    scores = []
-    for t in names:
-        cells = rv.cell_inputs(config, t, sigmas)
-        print(f"{t}: tracking {len(cells)} cells ...", file=sys.stderr, flush=True)
-        truth = rv.track_ground_truth(config, cells, cache=cache, workers=workers, scene=scene)
-        scores += rv.score_rules(config, cells, truth, fit_clips=fit)
+    from uavcine.experiments.over_seeds import rules_over_seeds, seed_list
+
+    chosen = seed_list(seed, seeds)
+    runs = []  # (config, fit clips, scores) per seed
+    for s in chosen:
+        config = rv.validation_config(s, scene, clip_start, receivers, **loop)
+        fit = rv.synthetic_clips(config)  # thresholds fitted there, every score on the real rides
+        scores = []
+        for t in names:
+            cells = rv.cell_inputs(config, t, sigmas)
+            at = f", seed {s}" if seeds > 1 else ""
+            print(f"{t}: tracking {len(cells)} cells{at} ...", file=sys.stderr, flush=True)
+            truth = rv.track_ground_truth(config, cells, cache=cache, workers=workers, scene=scene)
+            scores += rv.score_rules(config, cells, truth, fit_clips=fit)
+        runs.append((config, fit, scores))
+    config, fit, scores = runs[0]  # the tables and files are --seed's
+    over_seeds = None
+    if seeds > 1:
+        over_seeds = rules_over_seeds([[x.as_dict() for x in r[2]] for r in runs], chosen)
     if not to_stdout(json_out):
         typer.echo(validation_table(scores))
+        if over_seeds is not None:
+            typer.echo("\n" + seeds_table(over_seeds))
     # The scene's key only off the default: the sphere's files stay byte for byte as before.
     where = {} if scene == NAMES["scene"][0] else {"scene": scene}
     write_result(
@@ -171,6 +196,7 @@ def validate_rules(
             **({"dynamics": loop["dynamics"]} if loop["dynamics"] != "teleport" else {}),
             "fit_clips": [c.name for i, c in enumerate(config.clips()) if i in fit],
             "report_clips": [c.name for i, c in enumerate(config.clips()) if i not in fit],
-            "scores": [s.as_dict() for s in scores],
+            "scores": [x.as_dict() for x in scores],
+            **({} if over_seeds is None else {"over_seeds": over_seeds}),
         },
     )

@@ -67,6 +67,7 @@ __all__ = [
     "EvaluationConfig",
     "EvaluationResult",
     "estimator_spec",
+    "failure_rates",
     "p_failure_summary",
     "run_evaluation",
 ]
@@ -136,7 +137,7 @@ class EvaluationResult:
             f"{sigma:g}": {
                 "by_shot": self.table(c)["by_shot"],
                 "mean": self.table(c)["mean"],
-                "failure_rate": _failure_rates(c, self.config.shots),
+                "failure_rate": failure_rates(c, self.config.shots),
             }
             for sigma, c in self.sweep.items()
         }
@@ -147,7 +148,7 @@ class EvaluationResult:
             "clips": len(self.clips),
             "frames_per_cell": self.frames,
             **main,
-            "failure_rate": _failure_rates(self.main, self.config.shots),
+            "failure_rate": failure_rates(self.main, self.config.shots),
             f"positive_{other}": self.table(flip=True),
             "variants": variants,
             "sigma_sweep": sweep,
@@ -225,7 +226,7 @@ def _achieved_json(
     return out
 
 
-def _failure_rates(
+def failure_rates(
     cells: dict[tuple[ShotType, MotionType], Confusion], shots: Sequence[ShotType]
 ) -> dict[str, float]:
     """Fraction of frames with a ground-truth tracking failure, per shot type."""

@@ -24,8 +24,9 @@ can be pooled over many runs from histograms (the sweeps' score histograms).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -45,6 +46,7 @@ __all__ = [
     "roc_curve",
     "roc_curve_from_counts",
     "summarize",
+    "table1_score",
 ]
 
 
@@ -144,6 +146,12 @@ def summarize(cells: Iterable[Confusion]) -> Scores:
     macro = aggregate(cells)
     own = macro.counts.scores()
     return Scores(own.precision, own.recall, own.f1, own.counts, macro)
+
+
+def table1_score(row: Mapping[str, Any], key: str) -> Any:
+    """The score ``key`` (f1, precision, recall) of a row as Table 1 aggregates it: the macro
+    average over the row's cells (``<key>_macro``) where the row has several, else its own."""
+    return row.get(f"{key}_macro", row[key])
 
 
 # --- ROC and precision-recall ------------------------------------------------------------

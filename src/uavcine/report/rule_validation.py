@@ -4,11 +4,13 @@ against a real tracker, per tracker x noise level x shot (markdown, for docs and
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from uavcine.experiments.rule_validation import RULE_VARIANTS, RuleScore
+from uavcine.report.tables import interval_text
 
-__all__ = ["COLUMNS", "validation_table"]
+__all__ = ["COLUMNS", "seeds_table", "validation_table"]
 
 #: The (rule variant, q) pairs the table shows, in its column order.
 COLUMNS: tuple[tuple[str, str], ...] = (
@@ -49,6 +51,36 @@ def validation_table(scores: Sequence[RuleScore], *, min_failure_rate: float = 0
                 text += f" ({_num(d['threshold'])})"
             cells.append(text)
         lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def seeds_table(block: Mapping[str, Any]) -> str:
+    """Markdown: the ``over_seeds`` block of ``validate-rules --seeds N``
+    (:func:`uavcine.experiments.over_seeds.rules_over_seeds`), one row per (tracker, sigma,
+    shot) and column of :data:`COLUMNS`: the tracker's failures, kappa and F as mean [95 %
+    t-interval over the seeds] (the fitted rule's threshold, fitted per seed, left out)."""
+    seeds = block["seeds"]
+    by_key = {(r["tracker"], r["sigma"], r["shot"], r["rule"], r["q"]): r for r in block["scores"]}
+    rows = sorted({k[:3] for k in by_key}, key=_order)
+    lines = [
+        f"Over seeds {seeds[0]}-{seeds[-1]} ({len(seeds)}): mean [{block['interval']}]",
+        "",
+        "| tracker | sigma [m] | shot | rule (q) | tracker fails | kappa | F |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for tracker, sigma, shot in rows:
+        for variant, q in COLUMNS:
+            r = by_key.get((tracker, sigma, shot, variant, q))
+            if r is None:
+                continue
+            cells = [
+                interval_text(r["tracker_failure_rate"], percent=True),
+                interval_text(r["kappa"]),
+                interval_text(r["f1"]),
+            ]
+            lines.append(
+                f"| {tracker} | {sigma:g} | {shot} | {variant} ({q}) | " + " | ".join(cells) + " |"
+            )
     return "\n".join(lines)
 
 

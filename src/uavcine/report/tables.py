@@ -9,22 +9,19 @@ from rich.console import Console
 from rich.table import Table
 
 from uavcine.experiments.evaluation import EstimatorEvaluationResult, EvaluationResult
+from uavcine.experiments.metrics import table1_score
 from uavcine.experiments.reading_map import PAPER_TABLE_1
 
 __all__ = [
     "PAPER_TABLE_1",
     "achieved_table",
+    "interval_text",
     "noise_text",
     "p_failure_table",
     "print_evaluation",
+    "seeds_table",
     "table1_score",
 ]
-
-
-def table1_score(row: Mapping[str, Any], key: str) -> Any:
-    """The score ``key`` (f1, precision, recall) of a row as Table 1 aggregates it: the macro
-    average over the row's cells (``<key>_macro``) where the row has several, else its own."""
-    return row.get(f"{key}_macro", row[key])
 
 
 def _f(value: object) -> str:
@@ -127,3 +124,34 @@ def p_failure_table(block: Mapping[str, Mapping[str, Any]]) -> Table:
     for name, r in rows.items():
         table.add_row(name, str(r["frames"]), *(_f(r[k]) for k in keys))
     return table
+
+
+def interval_text(d: Mapping[str, Any], percent: bool = False) -> str:
+    """``mean [low, high]`` of an :func:`uavcine.experiments.over_seeds.interval_json` block."""
+    if d["mean"] is None:
+        return "n/a"
+    scale, unit, digits = (100.0, " %", 1) if percent else (1.0, "", 3)
+    mean, (low, high) = d["mean"] * scale, (v * scale for v in d["ci95"])
+    if d["seeds"] < 2:
+        return f"{mean:.{digits}f}{unit}"
+    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]{unit}"
+
+
+def seeds_table(block: Mapping[str, Any]) -> str:
+    """Markdown: the ``over_seeds`` block of ``evaluate --seeds N``
+    (:func:`uavcine.experiments.over_seeds.table1_over_seeds`), per ground truth and shot row,
+    F-measure, precision, recall and the ground truth's failures as mean [95 % t-interval over
+    the seeds]."""
+    seeds = block["seeds"]
+    lines = [
+        f"Table 1 over seeds {seeds[0]}-{seeds[-1]} ({len(seeds)}): mean [{block['interval']}]",
+        "",
+        "| ground truth | shot | F-measure | Precision | Recall | failures |",
+        "|---|---|---|---|---|---|",
+    ]
+    for truth, rows in block["ground_truths"].items():
+        for name, r in rows.items():
+            cells = [interval_text(r[k]) for k in ("f1", "precision", "recall")]
+            cells.append(interval_text(r["failure_rate"], percent=True))
+            lines.append(f"| {truth} | {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

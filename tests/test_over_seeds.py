@@ -119,7 +119,7 @@ def test_the_tracker_ground_truth_is_reported_with_the_geometric_one(
 
 
 def test_bad_seeds_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
-    for cmd in ("evaluate", "validate-rules"):
+    for cmd in ("evaluate", "validate-rules", "govern"):
         code, _, err = run_cli(capsys, cmd, "--seeds", "0")
         assert code == 2 and "--seeds must be in [1, 100]: 0" in err and "Traceback" not in err
     code, _, err = run_cli(capsys, "evaluate", "--seeds", "2", "--governor", "smooth")

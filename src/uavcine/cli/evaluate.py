@@ -40,6 +40,7 @@ from uavcine.experiments.options import (
     check_aim_options,
     check_evaluation_options,
 )
+from uavcine.experiments.over_seeds import check_seeds
 from uavcine.loop.config import GroundTruth, SimulationConfig
 from uavcine.loop.params import FS_READINGS, NAMES, PARAMS, check_name
 from uavcine.loop.protocol import default_tracks
@@ -231,8 +232,8 @@ def evaluate(
             errors.add(f"--governor: unknown policy {governor!r} (expected one of: {names})")
     if workers < 1:
         errors.add(f"--workers must be >= 1: {workers}")
-    if not 1 <= seeds <= 100:
-        errors.add(f"--seeds must be in [1, 100]: {seeds}")
+    with errors.check():
+        check_seeds(seeds)
     if seeds > 1 and (reading_map is not None or governor is not None):
         errors.add("--seeds goes without --reading-map and --governor")
     if video is not None and not with_tracker:

@@ -143,6 +143,7 @@ def govern(
     """Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute."""
     from uavcine.experiments.governor_runs import Scores, run_scenarios, scenario_json, seed_json
     from uavcine.experiments.options import check_evaluation_options
+    from uavcine.experiments.over_seeds import check_seeds
     from uavcine.experiments.scenarios import SCENARIOS
     from uavcine.governing.policies import POLICIES
     from uavcine.loop.config import SimulationConfig
@@ -211,8 +212,8 @@ def govern(
         errors.add(f"--mavlink: the file must end in .tlog: {mavlink}")
     with errors.check():
         check_zoom_type(zoom_type)
-    if not 1 <= seeds <= 100:
-        errors.add(f"--seeds must be in [1, 100]: {seeds}")
+    with errors.check():
+        check_seeds(seeds)
     if not 1 <= clip_riders <= 100:
         errors.add(f"--clip-riders must be in [1, 100]: {clip_riders}")
     if video is not None and video.suffix.lower() not in (".mp4", ".gif"):

@@ -109,6 +109,7 @@ def validate_rules(
     if scene != NAMES["scene"][0]:
         ensure("render", "moderngl")
     from uavcine.experiments import rule_validation as rv
+    from uavcine.experiments.over_seeds import check_seeds, rules_over_seeds, seed_list
     from uavcine.report.rule_validation import seeds_table, validation_table
     from uavcine.vision.trackers import TRACKER_NAMES
 
@@ -124,8 +125,10 @@ def validate_rules(
         fail(f"--workers must be >= 1: {workers}")
     if seed < 0:
         fail(f"--seed must be >= 0: {seed}")
-    if not 1 <= seeds <= 100:
-        fail(f"--seeds must be in [1, 100]: {seeds}")
+    try:
+        check_seeds(seeds)
+    except ValueError as exc:
+        fail(str(exc))
     try:
         clip_start = check_name("clip_start", clip_start, where="--clip-start")
     except ValueError as exc:
@@ -153,7 +156,6 @@ def validate_rules(
         check_aim_options(loop, scene=scene, tracker_truth=True)
     except ValueError as exc:
         fail(str(exc))
-    from uavcine.experiments.over_seeds import rules_over_seeds, seed_list
 
     chosen = seed_list(seed, seeds)
     runs = []  # (config, fit clips, scores) per seed

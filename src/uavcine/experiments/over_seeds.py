@@ -24,8 +24,10 @@ from uavcine.experiments.metrics import Confusion, table1_score
 
 __all__ = [
     "INTERVAL",
+    "MAX_SEEDS",
     "RULE_KEYS",
     "TABLE1_KEYS",
+    "check_seeds",
     "interval_json",
     "rules_over_seeds",
     "seed_list",
@@ -42,6 +44,17 @@ TABLE1_KEYS = ("f1", "precision", "recall", "failure_rate")
 RULE_KEYS = ("kappa", "f1", "tracker_failure_rate")
 #: The row that pools every shot type (Table 1's Mean row).
 MEAN_ROW = "Mean"
+
+
+#: The most seeds a ``--seeds`` option takes (each is a whole run).
+MAX_SEEDS = 100
+
+
+def check_seeds(seeds: int) -> int:
+    """``--seeds``, checked: 1 .. :data:`MAX_SEEDS` (``ValueError`` naming the option)."""
+    if not 1 <= seeds <= MAX_SEEDS:
+        raise ValueError(f"--seeds must be in [1, {MAX_SEEDS}]: {seeds}")
+    return seeds
 
 
 def seed_list(seed: int, seeds: int) -> list[int]:

@@ -4,6 +4,7 @@ Usage::
 
     uavcine govern [--scenario canopy ...] [--policy smooth ...] [--shot CU] [--motion chase ...]
                    [--synthetic 6] [--duration 60] [--seed 0] [--rule tracker] [--tracker kcf]
+                   [--aim gnss|visual] [--dynamics m210-z30|teleport]
                    [--report DIR] [--json PATH]
                    [--mavlink OUT.tlog [--zoom-type range|focal-length|hfov]]
                    [--video OUT.mp4|gif] [--clip-seconds 10] [--start-us T]
@@ -11,7 +12,10 @@ Usage::
 Runs :func:`uavcine.experiments.governor_runs.run_scenarios` (every policy on one closed loop
 per cell, the geometric ground truth; the rule and radius model default to the tools'
 :data:`~uavcine.loop.params.TOOL_DEFAULTS`, as the on-line governor's; ``--rule paper --tracker
-paper`` is the paper's reading) and prints the markdown table of
+paper`` is the paper's reading; ``--aim`` and ``--dynamics`` the schema's, as ``evaluate``'s: under
+``--aim visual`` the gimbal is the servo's, on the subject's true image, and the governor judges
+its candidates by the servoed rule; with ``--tracker-truth`` the tracker's own box steers it) and
+prints the markdown table of
 :func:`uavcine.report.governor.scenario_table`. ``--report DIR`` writes ``DIR/pareto.png``
 (loss rate against fidelity per policy), ``DIR/governor.json`` and ``DIR/table.md``.
 ``--report DIR`` also writes ``DIR/report.html`` (:mod:`uavcine.report.governor_page`: the
@@ -44,7 +48,7 @@ from uavcine.cli.common import (
     write_result,
     zoom_type_option,
 )
-from uavcine.loop.params import NAMES, TOOL_DEFAULTS
+from uavcine.loop.params import NAMES, PARAMS, TOOL_DEFAULTS
 from uavcine.onboard.mavlink import DEFAULT_ZOOM_TYPE, check_zoom_type
 from uavcine.util.extras import ensure
 
@@ -98,6 +102,22 @@ def govern(
     tracker: Annotated[
         str, typer.Option(help="Radius model: paper, kcf, csrt, mosse, medianflow, mil [tools'].")
     ] = TOOL_DEFAULTS["tracker"],
+    aim: Annotated[
+        str,
+        typer.Option(
+            PARAMS["aim"].flag,
+            help=f"{PARAMS['aim'].help[0].upper()}"
+            f"{PARAMS['aim'].help[1:]} [{PARAMS['aim'].default}].",
+        ),
+    ] = PARAMS["aim"].default,
+    dynamics: Annotated[
+        str,
+        typer.Option(
+            PARAMS["dynamics"].flag,
+            help=f"{PARAMS['dynamics'].help[0].upper()}"
+            f"{PARAMS['dynamics'].help[1:]} [{PARAMS['dynamics'].default}].",
+        ),
+    ] = PARAMS["dynamics"].default,
     report: Annotated[
         Path | None,
         typer.Option(help="Write report.html, pareto.png, governor.json and table.md here."),
@@ -142,11 +162,11 @@ def govern(
 ) -> None:
     """Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute."""
     from uavcine.experiments.governor_runs import Scores, run_scenarios, scenario_json, seed_json
-    from uavcine.experiments.options import check_evaluation_options
+    from uavcine.experiments.options import check_aim_options, check_evaluation_options
     from uavcine.experiments.scenarios import SCENARIOS
     from uavcine.governing.policies import POLICIES
     from uavcine.loop.config import SimulationConfig
-    from uavcine.loop.params import PARAMS, check_all, check_name, default
+    from uavcine.loop.params import check_all, check_name, default
     from uavcine.model.motions import MotionType
     from uavcine.model.shots import ShotType
     from uavcine.report.governor import scenario_table, seed_table
@@ -193,7 +213,7 @@ def govern(
     with errors.check():
         # The schema's names and bounds (loop.params), and the one builder of the loop's config.
         given = {"rule": rule, "tracker": tracker, "synthetic": synthetic, "seed": seed}
-        given["duration_s"] = duration
+        given.update(duration_s=duration, aim=aim, dynamics=dynamics)
         values = check_all({k: (v, PARAMS[k].flag) for k, v in given.items()})
         if values["synthetic"] < 1:
             raise ValueError("--synthetic: govern needs at least one rider: 0")
@@ -204,6 +224,8 @@ def govern(
             values["target_radius"] = scene_radius(scene, default("target_radius"))
         sim = SimulationConfig.from_params(values)
         check_evaluation_options({**values, "fps": sim.fps}, ground_truth="geometric")
+        # The video's and the tracker truth's tracker steers a servoed gimbal as it runs.
+        check_aim_options(values, scene=scene, tracker_truth=tracker_truth or video is not None)
     if video is not None or tracker_truth:
         with errors.check():
             video_tracker = check_name("opencv_tracker", video_tracker, where="--video-tracker")
@@ -274,6 +296,7 @@ def govern(
         "rule": sim.rule,
         "tracker": values["tracker"],
         "dynamics": sim.dynamics,
+        **({"aim": sim.aim} if sim.aim != "gnss" else {}),  # gnss's bytes unchanged
         "synthetic": synthetic,
         "duration_s": duration,
         "seed": seed,

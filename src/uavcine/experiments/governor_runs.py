@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from uavcine.estimation.estimators import ESTIMATORS
 from uavcine.estimation.names import parse_estimator
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.governor_eval import GovernorScore, pool, score, t_interval
@@ -43,6 +44,7 @@ __all__ = [
     "scenario_json",
     "seed_json",
     "seed_rows",
+    "servoed_inputs",
 ]
 
 #: The estimator whose Gaussian gives the governor's P(failure) under the paper's readings
@@ -70,9 +72,15 @@ def run_cell(
 
     With ``sim.q_estimator`` an estimator (kf-cv, polyfit-N, ...) the loop is that estimator's
     (its q in Eq 1, the paper's placement) and its Gaussian gives P(failure); with the paper's
-    readings, the reading's q and the governor's default estimator's Gaussian."""
+    readings, the reading's q and the governor's default estimator's Gaussian. With ``sim.aim``
+    ``"visual"`` the loop's gimbal is the servo's on the subject's true image and the candidates
+    are judged for it (:func:`servoed_inputs`)."""
     spec = parse_estimator(sim.q_estimator)
-    if spec is None:
+    if sim.aim == "visual":
+        _, gi = servoed_inputs(
+            true, measured, uav_error, motion, shot, sim, sigma=sigma, sigma_t=sigma_t
+        )
+    elif spec is None:
         res = simulate(true, measured, uav_error, motion, shot.coverage, sim)
         gi = governor_inputs(
             res, true, measured, uav_error, sim, requested=shot.coverage,
@@ -95,6 +103,39 @@ def run_cell(
             requested_coverage=shot.coverage, fps=sim.fps, crop=crop,
         )  # fmt: skip
     return out
+
+
+def servoed_inputs(
+    true: FloatArray,
+    measured: FloatArray,
+    uav_error: FloatArray,
+    motion: Motion,
+    shot: ShotType,
+    sim: SimulationConfig,
+    *,
+    sigma: float,
+    sigma_t: FloatArray | None,
+) -> tuple[ClosedLoopResult, GovernorInputs]:
+    """``aim: visual``: the closed loop at ``shot`` with the servoed gimbal on the subject's true
+    image (the geometric ground truth's box) and the governor's inputs on it, from one estimator
+    pass (:func:`uavcine.loop.loop_state.estimate_loop`; the servo's pose is shared). The rule's
+    verdicts take the loop's own q (``sim.q_estimator``: a paper's reading or an estimator) and
+    P(failure) that estimator's Gaussian, or :data:`GOVERNOR_ESTIMATOR`'s for the paper's
+    readings, each candidate judged by :func:`uavcine.loop.judging.judge_state`
+    (:func:`uavcine.governing.batch.governor_inputs`)."""
+    spec = parse_estimator(sim.q_estimator)
+    belief = GOVERNOR_ESTIMATOR if spec is None else sim.q_estimator
+    specs = {sim.q_estimator: ESTIMATORS["paper"] if spec is None else spec}
+    specs[belief] = ESTIMATORS[belief] if spec is None else spec
+    s = max(sigma, 1e-3)
+    states = estimate_loop(true, measured, uav_error, motion, sim, specs, sigma=s)
+    verdict = states[sim.q_estimator]
+    res = judge_state(verdict, shot.coverage).result()
+    gi = governor_inputs(
+        res, true, measured, uav_error, sim, requested=shot.coverage, sigma=s, sigma_t=sigma_t,
+        state=states[belief], verdict=verdict,
+    )  # fmt: skip
+    return res, gi
 
 
 def _block(scores: Mapping[tuple[ShotType, MotionType], GovernorScore]) -> dict[str, object]:
@@ -241,7 +282,8 @@ def seed_rows(
 @dataclass(frozen=True, slots=True)
 class GovernedClip:
     """One clip of a scenario, its closed loop at the requested shot, the candidates and the
-    ``fixed`` and governed choices (``governed[policy]``, each (1, M))."""
+    ``fixed`` and governed choices (``governed[policy]``, each (1, M)); ``motion`` the UAV's
+    (a servoed gimbal's tracker ground truth flies the loop again, frame by frame)."""
 
     scenario: str
     policy: str
@@ -249,6 +291,7 @@ class GovernedClip:
     result: ClosedLoopResult
     inputs: GovernorInputs
     governed: dict[str, Governed]
+    motion: Motion
 
 
 def governed_clip(
@@ -265,21 +308,27 @@ def governed_clip(
     others: Sequence[str] = (),
 ) -> GovernedClip:
     """The first ``synthetic`` riders of scenario ``name`` (seed ``seed``) under ``policy``
-    (and ``fixed`` and ``others``: ``governed`` has each)."""
+    (and ``fixed`` and ``others``: ``governed`` has each); with ``sim.aim`` ``"visual"`` the
+    servoed loop (:func:`servoed_inputs`)."""
     for p in (policy, *others):
         if p not in POLICIES:
             raise ValueError(f"unknown policy {p!r} (expected one of: {', '.join(POLICIES)})")
     sc = scenario(name)
     d = sc.draw(synthetic=synthetic, duration_s=duration_s, fps=sim.fps, seed=seed)
     motion = sc.motion(motion_type, duration_s)
-    res = simulate(d.true, d.measured, d.uav_error, motion, shot.coverage, sim)
-    gi = governor_inputs(
-        res, d.true, d.measured, d.uav_error, sim, requested=shot.coverage,
-        sigma=max(sc.sigma, 1e-3), sigma_t=d.sigma_t,
-    )  # fmt: skip
+    if sim.aim == "visual":
+        res, gi = servoed_inputs(
+            d.true, d.measured, d.uav_error, motion, shot, sim, sigma=sc.sigma, sigma_t=d.sigma_t
+        )
+    else:
+        res = simulate(d.true, d.measured, d.uav_error, motion, shot.coverage, sim)
+        gi = governor_inputs(
+            res, d.true, d.measured, d.uav_error, sim, requested=shot.coverage,
+            sigma=max(sc.sigma, 1e-3), sigma_t=d.sigma_t,
+        )  # fmt: skip
     names = dict.fromkeys(["fixed", policy, *others])
     governed = {p: govern(gi, p, smoothness=smoothness) for p in names}
-    return GovernedClip(name, policy, d, res, gi, governed)
+    return GovernedClip(name, policy, d, res, gi, governed, motion)
 
 
 def governed_loop(clip: GovernedClip, policy: str) -> ClosedLoopResult:

@@ -21,7 +21,7 @@ until the tracker has seen this one.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -79,13 +79,17 @@ def track_servoed_cell(
     renderer: SceneRenderer,
     reinit: Reinit = "same",
     on_clip: Callable[[], None] | None = None,
+    lens: tuple[FloatArray, FloatArray] | None = None,
 ) -> ServoedCell:
     """Run the closed loop with the gimbal servoed on a real tracker's box (module docstring).
 
     Parameters are those of :func:`uavcine.loop.simulation.simulate_variants` (``sim.aim`` must
     be ``"visual"``) and of :func:`uavcine.experiments.tracker_cell.track_cell`; ``tracker`` is a
     name (:data:`uavcine.vision.TRACKER_NAMES`) or a tracker object (``init(frame, box)``,
-    ``update(frame) -> (ok, box)``).
+    ``update(frame) -> (ok, box)``). ``lens`` (focal length [m], the rule's radius R [px]),
+    (C, M) each: a zoom schedule to film instead of the shot's lens at ``coverage`` (a governed
+    clip's, :func:`uavcine.experiments.governor_runs.governed_loop`); the returned loop then
+    carries it.
     """
     if sim.aim != "visual":
         raise ValueError(f"track_servoed_cell needs aim 'visual': {sim.aim!r}")
@@ -108,7 +112,11 @@ def track_servoed_cell(
     target = true_positions[:, 3:]
     body = body_rotations(true_positions, sim.fps)
     cam = first.camera_position
-    focal = first.focal_length
+    focal = first.focal_length if lens is None else np.asarray(lens[0], dtype=np.float64)
+    if focal.shape != (c_count, m_count):
+        raise ValueError(
+            f"lens: focal lengths must be (C, M) = {(c_count, m_count)}: {focal.shape}"
+        )
     radius = sim.target_radius
     angles = np.empty((2, c_count, m_count))
     truth = np.full((c_count, m_count, 4), np.nan)
@@ -145,6 +153,11 @@ def track_servoed_cell(
     pan, tilt = angles[0], angles[1]
     variants = simulate_variants(*args, gimbal=(pan, tilt))
     loop = variants.base
+    if lens is not None:
+        loop = replace(
+            loop, focal_length=focal, r_max_px=np.asarray(lens[1], dtype=np.float64),
+            zoom_clamped=np.zeros(focal.shape, dtype=bool),
+        )  # fmt: skip
     scale = size[0] / sim.camera.width_px
     r_max = loop.r_max_px * scale
     tracked = TrackedCell(

@@ -28,6 +28,12 @@ metre of focal length* [px/m]:
 :func:`governor_inputs` builds these for a grid of candidate coverages, :func:`govern` runs a
 policy of :mod:`uavcine.governing.policies` and scores the governed focal lengths.
 
+Under ``aim: visual`` the ground truth is the same, seen by the servoed camera (the loop's own
+``cam_from_wcs``; rule ``paper``: the offset from the image centre, where nothing aims), and the
+rule's verdict and P(failure) of each candidate are :func:`uavcine.loop.judging.judge_state`'s:
+the servoed rule's f_max (the servo's attitude at t + 1 and the UAV's fix, docs/model.md, "The
+servoed gimbal and its rule") and its P(failure), judged over the candidate grid at once.
+
 Scale invariance: with a reach proportional to the ROI (the paper's w k r while the search region
 fits, k = 1, i.e. c <= 1 / w; the provisional KCF model 1.03 r), f d > R(c(f)) does not depend on
 f at all: zooming out shrinks the displacement and the reach alike. A governor gains only where
@@ -37,7 +43,7 @@ in pixels (an intercept), docs/governor.md.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -46,7 +52,7 @@ from uavcine.estimation.failure import disk_exceedance
 from uavcine.governing import policies as pol
 from uavcine.governing.candidates import SHOT_EDGE_TOL, candidate_grid
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
-from uavcine.loop.judging import image_gaussian
+from uavcine.loop.judging import image_gaussian, judge_state
 from uavcine.loop.loop_state import LoopState
 from uavcine.loop.params import TOOL_DEFAULTS
 from uavcine.model.camera import Camera
@@ -79,8 +85,10 @@ class GovernorInputs:
     rule_ok: np.ndarray  # (C, M, K)
     p_fail: FloatArray  # (C, M, K)
     fail: np.ndarray  # (C, M, K)
-    mean_per_m: FloatArray  # (C, M, 2) the estimator's image offset per metre of f [px/m]
-    cov_per_m: FloatArray  # (C, M, 2, 2) its covariance [px^2/m^2]
+    # The estimator's image offset per metre of f [px/m] and its covariance [px^2/m^2] for the
+    # commanded look-at pose; NaN under aim visual (its P(failure) is judging's, per candidate).
+    mean_per_m: FloatArray  # (C, M, 2)
+    cov_per_m: FloatArray  # (C, M, 2, 2)
     seen: np.ndarray  # (C, M) bool: the estimate is in front of the camera
     next_per_m: FloatArray  # (C, M, 2) the true target's image at t + 1 per metre [px/m]
 
@@ -116,7 +124,12 @@ class GovernorInputs:
 
     def p_failure(self, focal: FloatArray) -> FloatArray:
         """P(failure) at focal lengths (C, M): the Gaussian per metre of focal length against
-        R(c(f)) / f, as for the candidates."""
+        R(c(f)) / f, as for the candidates (``aim: gnss`` only: the servoed gimbal's P(failure)
+        is judged per candidate, ``p_fail``)."""
+        if self.config.aim == "visual":
+            raise ValueError(
+                "p_failure(focal) is the look-at pose's: under aim 'visual' use p_fail"
+            )
         r = self.reach(focal, self.achieved(focal))
         rho = np.where(r > 0, r / focal, 0.0)
         p = disk_exceedance(self.mean_per_m, self.cov_per_m, rho)
@@ -194,6 +207,7 @@ def governor_inputs(
     rule: str | None = None,
     estimator: str | EstimatorSpec | None = None,
     state: LoopState | None = None,
+    verdict: LoopState | None = None,
     sigma: float,
     sigma_t: FloatArray | None = None,
     grid: tuple[FloatArray, np.ndarray] | None = None,
@@ -221,7 +235,11 @@ def governor_inputs(
     state : LoopState, optional
         The loop's own state (:func:`uavcine.loop.loop_state.estimate_loop`): its estimate
         (whatever estimator the loop ran) and the UAV receiver's variance give P(failure), and
-        no estimator runs again.
+        no estimator runs again. Required with ``config.aim == "visual"``: the candidates are
+        judged on it (module docstring).
+    verdict : LoopState, optional
+        ``aim: visual``: the state whose q the rule's verdict takes (a paper's reading, beside
+        ``state``'s estimator for P(failure)); default ``state``. Both share the servo's pose.
     sigma : float
         The per-axis sigma the estimator assumes [m] (and, without ``state``, the UAV's).
     sigma_t : ndarray, shape (C, M + 3), optional
@@ -235,6 +253,9 @@ def governor_inputs(
         raise ValueError(f"unknown rule {rule!r} (expected one of: {', '.join(RULES)})")
     if state is not None and estimator is not None:
         raise ValueError("give 'estimator' or the loop's 'state' (it has its estimate), not both")
+    servoed = config.aim == "visual"
+    if servoed and state is None:
+        raise ValueError("aim 'visual': the candidates are judged on the loop's 'state'")
     if estimator is None:
         estimator = TOOL_DEFAULTS["q_estimator"]
     if isinstance(estimator, str):
@@ -256,9 +277,10 @@ def governor_inputs(
     u_prev = np.zeros(u_true.shape)
     if rule == "tracker":
         u_prev[:, 1:] = np.where(front[:, :-1, None], u_true[:, :-1], np.inf)
-    ok_front = front & front_p
+    ok_front = front if servoed else front & front_p
     if rule == "paper":
-        disp = np.linalg.norm(u_true - u_pred, axis=-1)
+        # The servoed gimbal is not on the prediction: the offset from the image centre.
+        disp = np.linalg.norm(u_true if servoed else u_true - u_pred, axis=-1)
     else:
         disp = np.linalg.norm(u_true - u_prev, axis=-1)
     disp = np.where(ok_front & ~np.isnan(disp), disp, np.inf)
@@ -277,45 +299,56 @@ def governor_inputs(
     )
     r_k = _reach(rad, cam, f_k[None], c_k[None], u_prev)  # (C or 1, M, K)
 
-    f_max = rule_f_max(
-        rule,
-        result.x_plan[:, None, :],
-        result.q[:, :, None, :],
-        r_k,
-        fps=config.fps,
-        pixel_size=pixel,
-        box_px=f_k[None, :, :, None] * u_prev[:, :, None, :] if rule == "tracker" else None,
-    )
-    rule_ok, _ = judge(f_k, f_max, -np.inf, np.inf)
     fail = f_k * disp[..., None] > r_k
-
-    # The estimator's Gaussian per metre of focal length, decided (as the loop's P(failure) and
-    # Eq 1) for the commanded pose: the setpoint and the look-at gimbal. With dynamics the UAV
-    # and gimbal lag behind them; the ground truth above sees that, the decision cannot (and the
-    # on-line ShotGovernor computes exactly this).
-    if state is None:
-        est = estimate(estimator, measured_positions, config.fps, sigma)
-        uav_var: FloatArray | float = sigma * sigma
+    if servoed and state is not None:  # state: checked above
+        rule_ok, p = _servoed_decisions(
+            state if verdict is None else verdict,
+            state if sigma_t is None else _reported(state, sigma_t, sigma),
+            cov_grid,
+            rule,
+            rad,
+        )
+        mean = np.full((*disp.shape, 2), np.nan)
+        cov = np.full((*disp.shape, 2, 2), np.nan)
+        seen = np.isfinite(disp)
     else:
-        est, uav_var = state.estimate, state.uav_variance
-    commanded = result.setpoint
-    rot = look_at_rotation(-result.x_plan) @ tcs_from_wcs_rotation(result.heading)
-    u_est, front_e = _image_per_metre(rot, commanded, est.position, pixel)
-    u_aim, _ = _image_per_metre(rot, commanded, result.predicted_target, pixel)
-    mean = u_est - (u_aim if rule == "paper" else u_prev)
-    # (1, M, 3); the UAV receiver's error only where it does not cancel (rule tracker: it moves
-    # the camera between t and t + 1; rule paper: the truth sees the target and the aim
-    # through the same displaced camera), as uavcine.loop.estimator_loop counts it.
-    var = est.variance[None] + (uav_var if rule == "tracker" else 0.0)
-    if sigma_t is not None:
-        scale = (np.asarray(sigma_t, float)[:, 2:-1] / sigma) ** 2
-        var = var * scale[..., None]
-    rows = (rot[:, :, 0], rot[:, :, 1], rot[:, :, 2])
-    _, cov, in_front = image_gaussian(rows, est.position - commanded, var, 1.0, pixel)
-    rho = np.where(r_k > 0, r_k / f_k, 0.0)  # reach per metre of focal length
-    p = disk_exceedance(mean[:, :, None, :], cov[:, :, None], rho)
-    seen = front_e & in_front
-    p = np.where(seen[..., None], p, 1.0)
+        f_max = rule_f_max(
+            rule,
+            result.x_plan[:, None, :],
+            result.q[:, :, None, :],
+            r_k,
+            fps=config.fps,
+            pixel_size=pixel,
+            box_px=f_k[None, :, :, None] * u_prev[:, :, None, :] if rule == "tracker" else None,
+        )
+        rule_ok, _ = judge(f_k, f_max, -np.inf, np.inf)
+        # The estimator's Gaussian per metre of focal length, decided (as the loop's P(failure) and
+        # Eq 1) for the commanded pose: the setpoint and the look-at gimbal. With dynamics the UAV
+        # and gimbal lag behind them; the ground truth above sees that, the decision cannot (and the
+        # on-line ShotGovernor computes exactly this).
+        if state is None:
+            est = estimate(estimator, measured_positions, config.fps, sigma)
+            uav_var: FloatArray | float = sigma * sigma
+        else:
+            est, uav_var = state.estimate, state.uav_variance
+        commanded = result.setpoint
+        rot = look_at_rotation(-result.x_plan) @ tcs_from_wcs_rotation(result.heading)
+        u_est, front_e = _image_per_metre(rot, commanded, est.position, pixel)
+        u_aim, _ = _image_per_metre(rot, commanded, result.predicted_target, pixel)
+        mean = u_est - (u_aim if rule == "paper" else u_prev)
+        # (1, M, 3); the UAV receiver's error only where it does not cancel (rule tracker: it moves
+        # the camera between t and t + 1; rule paper: the truth sees the target and the aim
+        # through the same displaced camera), as uavcine.loop.estimator_loop counts it.
+        var = est.variance[None] + (uav_var if rule == "tracker" else 0.0)
+        if sigma_t is not None:
+            scale = (np.asarray(sigma_t, float)[:, 2:-1] / sigma) ** 2
+            var = var * scale[..., None]
+        rows = (rot[:, :, 0], rot[:, :, 1], rot[:, :, 2])
+        _, cov, in_front = image_gaussian(rows, est.position - commanded, var, 1.0, pixel)
+        rho = np.where(r_k > 0, r_k / f_k, 0.0)  # reach per metre of focal length
+        p = disk_exceedance(mean[:, :, None, :], cov[:, :, None], rho)
+        seen = front_e & in_front
+        p = np.where(seen[..., None], p, 1.0)
     return GovernorInputs(
         config=config,
         radius_model=rad,
@@ -333,6 +366,35 @@ def governor_inputs(
         seen=seen,
         next_per_m=np.where(front[..., None], u_true, np.inf),
     )
+
+
+def _servoed_decisions(
+    verdict: LoopState,
+    belief: LoopState,
+    grid: FloatArray,
+    rule: str,
+    radius_model: RMaxPolicy,
+) -> tuple[np.ndarray, FloatArray]:
+    """``aim: visual``: every candidate coverage of ``grid`` (K,) judged at once by
+    :func:`uavcine.loop.judging.judge_state` (the servoed rule's f_max on ``verdict``'s q,
+    P(failure) under ``belief``'s Gaussian): (rule ok, P(failure)), (C, M, K) each."""
+    k = np.asarray(grid, dtype=np.float64)[:, None, None]
+    judged = judge_state(verdict, k, rule=rule, r_max=radius_model)
+    p = (
+        judged.p_fail
+        if belief is verdict
+        else judge_state(belief, k, rule=rule, r_max=radius_model).p_fail
+    )
+    return np.moveaxis(~judged.predicted_failure, 0, -1), np.moveaxis(p, 0, -1)
+
+
+def _reported(state: LoopState, sigma_t: FloatArray, sigma: float) -> LoopState:
+    """``state`` with its Gaussian's variance (the estimate's and the UAV fix's) scaled by
+    (sigma_t / sigma)^2 at the decision frame, as :func:`governor_inputs` scales the look-at
+    pose's: the receivers' reported sigma (C, M + 3) [m]."""
+    scale = ((np.asarray(sigma_t, float)[:, 2:-1] / sigma) ** 2)[..., None]  # (C, M, 1)
+    est = replace(state.estimate, variance=state.estimate.variance * scale)
+    return replace(state, estimate=est, uav_variance=state.uav_variance * scale)
 
 
 @dataclass(frozen=True, slots=True)

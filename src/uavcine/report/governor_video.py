@@ -5,7 +5,10 @@ Both render the closed loop with each policy's focal lengths
 (:func:`uavcine.experiments.governor_runs.governed_loop`: the camera poses do not depend on the
 shot) and run an OpenCV tracker on the views (:func:`uavcine.experiments.tracker_cell.track_cell`),
 in the sphere or the 3D ``scene`` (:func:`uavcine.vision.scenes.make_renderer`; docs/scenes.md).
-Needs the ``vision`` extra, and the ``render`` extra for the 3D scene."""
+Under ``aim: visual`` the tracker's own box steers the gimbal as it runs, with each policy's zoom
+schedule (:func:`uavcine.experiments.tracker_servo.track_servoed_cell`, the sphere only), so the
+views are the cameras the tracker filmed. Needs the ``vision`` extra, and the ``render`` extra for
+the 3D scene."""
 
 from __future__ import annotations
 
@@ -16,15 +19,38 @@ import numpy as np
 
 from uavcine.experiments.governor_eval import score
 from uavcine.experiments.governor_runs import GovernedClip, governed_loop
-from uavcine.experiments.tracker_cell import render_clip, track_cell
+from uavcine.experiments.tracker_cell import TrackedCell, render_clip, track_cell
+from uavcine.experiments.tracker_servo import track_servoed_cell
 from uavcine.governing.policies import crop_factor
+from uavcine.loop.params import Q_ESTIMATORS
 from uavcine.model.shots import ShotType
 from uavcine.report.video import annotate_frame, check_video_path, write_video
-from uavcine.vision.scenes import make_renderer
+from uavcine.vision.scenes import SceneRenderer, make_renderer
 
-__all__ = ["tracker_truth", "write_governed_video"]
+__all__ = ["policy_cell", "tracker_truth", "write_governed_video"]
 
 SHOT_NAMES = tuple(s.value for s in ShotType)
+
+
+def policy_cell(
+    clip: GovernedClip, policy: str, tracker: str, renderer: SceneRenderer
+) -> TrackedCell:
+    """A real tracker's run on ``policy``'s clip: on the governed loop's views (``aim: gnss``:
+    the cameras do not depend on the tracker), or steering the servoed gimbal with its box as
+    it runs, through the policy's zoom schedule (``aim: visual``)."""
+    sim = clip.inputs.config
+    if sim.aim != "visual":
+        return track_cell(
+            tracker, governed_loop(clip, policy), clip.draw.true, sim, renderer=renderer
+        )
+    g = clip.governed[policy]
+    d = clip.draw
+    servoed = track_servoed_cell(
+        tracker, d.true, d.measured, d.uav_error, clip.motion, clip.inputs.requested, sim,
+        ((Q_ESTIMATORS[0], "geometric"),), renderer=renderer,
+        lens=(g.focal, clip.inputs.reach(g.focal, g.coverage)),
+    )  # fmt: skip
+    return servoed.tracked
 
 
 def write_governed_video(
@@ -43,10 +69,7 @@ def write_governed_video(
     sim = clip.inputs.config
     renderer = make_renderer(scene, sim.camera, render_size)
     sides = list(clip.governed)
-    cells = {
-        p: track_cell(tracker, governed_loop(clip, p), clip.draw.true, sim, renderer=renderer)
-        for p in sides
-    }
+    cells = {p: policy_cell(clip, p, tracker, renderer) for p in sides}
     rates = {
         p: float(c.failure[c.judged].mean()) if c.judged.any() else 0.0 for p, c in cells.items()
     }
@@ -96,7 +119,7 @@ def tracker_truth(
     crop = crop_factor(sim.camera)
     out: dict[str, dict[str, float]] = {}
     for p, g in clip.governed.items():
-        cell = track_cell(tracker, governed_loop(clip, p), clip.draw.true, sim, renderer=renderer)
+        cell = policy_cell(clip, p, tracker, renderer)
         s = score(
             g.failure, g.shot, g.coverage, g.focal, requested_shot=requested,
             requested_coverage=clip.inputs.requested, fps=sim.fps, crop=crop,

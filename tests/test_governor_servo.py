@@ -174,3 +174,23 @@ def test_govern_takes_the_aim_and_refuses_what_it_cannot_run_with(
     assert outs[""] == outs["--aim gnss"] and b'"aim"' not in outs[""]
     doc = json.loads(outs["--aim visual"])
     assert doc["aim"] == "visual" and doc["scenarios"] != json.loads(outs[""])["scenarios"]
+
+
+def test_loss_shares_are_each_seeds_losses_over_fixeds_and_their_interval_is_over_seeds() -> None:
+    from uavcine.experiments.governor_runs import loss_shares, seed_rows
+
+    def row(tracker: float, geometric: float) -> dict[str, float]:
+        return {"tracker_loss_rate": tracker, "geometric_loss_rate": geometric}
+
+    seeds = [
+        loss_shares({"fixed": row(0.2, 0.1), "smooth": row(0.05, 0.0)}),
+        loss_shares({"fixed": row(0.1, 0.0), "smooth": row(0.04, 0.02)}),
+    ]
+    assert seeds[0]["smooth"]["tracker_loss_share"] == pytest.approx(0.25)
+    assert seeds[1]["smooth"]["tracker_loss_share"] == pytest.approx(0.4)
+    assert seeds[0]["fixed"]["tracker_loss_share"] == 1.0
+    assert np.isnan(seeds[1]["smooth"]["geometric_loss_share"])  # fixed lost nothing
+    out = seed_rows(seeds, ["tracker_loss_share"])["smooth"]["tracker_loss_share"]
+    assert out["mean"] == pytest.approx(0.325) and out["per_seed"] == [0.25, 0.4]
+    # Student-t, 1 degree of freedom: 12.706 s / sqrt(2), s = 0.15 / sqrt(2).
+    assert out["ci95"][1] - out["mean"] == pytest.approx(12.706 * 0.075, rel=1e-3)

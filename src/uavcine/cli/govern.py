@@ -422,22 +422,25 @@ def _one_clip(
 def _truth_over_seeds(
     truths: list[dict[str, object]], seeds: list[int], *, echo: bool
 ) -> dict[str, object]:
-    """``--tracker-truth --seeds N``: each policy's tracker and geometric loss and fidelity,
-    mean and 95 % t-interval over the seeds."""
+    """``--tracker-truth --seeds N``: each policy's tracker and geometric loss, each as a share
+    of ``fixed``'s on the same seed's clips, and fidelity, mean and 95 % t-interval over the
+    seeds."""
     from uavcine.experiments.governor_eval import t_interval
-    from uavcine.experiments.governor_runs import seed_rows
+    from uavcine.experiments.governor_runs import loss_shares, seed_rows
 
-    keys = ("tracker_loss_rate", "geometric_loss_rate", "fidelity")
-    rows = [t["by_policy"] for t in truths]
-    out = seed_rows(rows, keys)  # type: ignore[arg-type]
+    keys = ("tracker_loss_rate", "tracker_loss_share", "geometric_loss_rate",
+            "geometric_loss_share", "fidelity")  # fmt: skip
+    rows = [loss_shares(t["by_policy"]) for t in truths]  # type: ignore[arg-type]
+    out = seed_rows(rows, keys)
     if echo:
         tracker = truths[0]["tracker"]
         typer.echo(f"\n{tracker} ground truth over seeds {seeds[0]}-{seeds[-1]} ({len(seeds)}): "
                    "mean [95 % Student-t interval over the seeds]")  # fmt: skip
-        typer.echo(f"| policy | {tracker} loss | geometric loss | fidelity |")
-        typer.echo("|---|---|---|---|")
+        typer.echo(f"| policy | {tracker} loss | loss / fixed | geometric loss | loss / fixed "
+                   "| fidelity |")  # fmt: skip
+        typer.echo("|---|---|---|---|---|---|")
         for p in out:
-            cells = [t_interval([float(r[p][k]) for r in rows]).text() for k in keys]  # type: ignore[index]
+            cells = [t_interval([float(r[p][k]) for r in rows]).text() for k in keys]
             typer.echo(f"| {p} | " + " | ".join(cells) + " |")
     return {"seeds": seeds, "interval": "95 % Student-t over seeds", "by_policy": out}
 

@@ -38,6 +38,7 @@ __all__ = [
     "governed_clip",
     "governed_loop",
     "governor_json",
+    "loss_shares",
     "per_seed_scores",
     "run_cell",
     "run_scenarios",
@@ -263,6 +264,20 @@ def seed_json(per_seed: Sequence[Mapping[str, Scores]], seeds: Sequence[int]) ->
             for n, by_policy in rows.items()
         },
     }
+
+
+def loss_shares(rows: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, float]]:
+    """One seed's ``--tracker-truth`` rows ``{policy: {key: value}}`` with each loss rate also
+    as a share of ``fixed``'s on the same clips (``tracker_loss_share``,
+    ``geometric_loss_share``; NaN where ``fixed`` lost nothing): the goal's "losses <= 1/2 of
+    fixed's" per seed, whose interval over seeds :func:`seed_rows` gives."""
+    out = {p: dict(r) for p, r in rows.items()}
+    for kind in ("tracker", "geometric"):
+        base = float(rows["fixed"][f"{kind}_loss_rate"])
+        for r in out.values():
+            rate = float(r[f"{kind}_loss_rate"])
+            r[f"{kind}_loss_share"] = rate / base if base > 0 else math.nan
+    return out
 
 
 def seed_rows(

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from clirun import run_cli
+from fake_trackers import Drifting
 from uavcine.estimation.estimators import ESTIMATORS
 from uavcine.experiments.governor_runs import (
     GOVERNOR_ESTIMATOR,
@@ -96,22 +97,6 @@ def test_the_servoed_decisions_are_the_judgements_of_each_candidate() -> None:
                         sigma=sc.sigma)  # fmt: skip
 
 
-class _Drifting:
-    """A tracker whose box slides along image x by ``step`` px a frame from where it started:
-    drift, caught by the IoU test and re-detected on the true box."""
-
-    def __init__(self, step: float) -> None:
-        self.step = step
-        self.box = np.zeros(4)
-
-    def init(self, frame: np.ndarray, box: np.ndarray) -> None:
-        self.box = np.array(box, dtype=np.float64)
-
-    def update(self, frame: np.ndarray) -> tuple[bool, np.ndarray]:
-        self.box = self.box + np.array([self.step, 0.0, 0.0, 0.0])
-        return True, self.box.copy()
-
-
 def test_with_the_tracker_truth_the_trackers_boxes_steer_the_governed_camera() -> None:
     """The camera the tracker filmed under ``smooth`` is the servo kernel stepped on the boxes
     it returned (the true box on the frames where it (re)started), through the governed zoom."""
@@ -120,7 +105,7 @@ def test_with_the_tracker_truth_the_trackers_boxes_steer_the_governed_camera() -
 
     clip = _clip(VISUAL, seconds=3.0)
     size = (640, 360)
-    cell = policy_cell(clip, "smooth", _Drifting(2.0), make_renderer("sphere", VISUAL.camera, size))  # type: ignore[arg-type]
+    cell = policy_cell(clip, "smooth", Drifting(2.0), make_renderer("sphere", VISUAL.camera, size))  # type: ignore[arg-type]
     g = clip.governed["smooth"]
     loop = cell.loop
     np.testing.assert_array_equal(loop.focal_length, g.focal)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from clirun import run_cli
+from fake_trackers import Drifting
 from uavcine.experiments.tracker_servo import track_servoed_cell
 from uavcine.loop.config import SimulationConfig
 from uavcine.loop.dynamics import gimbal_rotation
@@ -61,22 +62,6 @@ def test_the_trackers_box_steers_the_gimbal_and_the_loop_is_judged_on_those_came
     assert cell.tracked.failure[cell.tracked.judged].mean() < 0.5
 
 
-class _Drifting:
-    """A tracker whose box slides along image x by ``step`` px a frame from where it started,
-    whatever the image shows: drift, as a tracker that has latched onto the background."""
-
-    def __init__(self, step: float) -> None:
-        self.step = step
-        self.box = np.zeros(4)
-
-    def init(self, frame: np.ndarray, box: np.ndarray) -> None:
-        self.box = np.array(box, dtype=np.float64)
-
-    def update(self, frame: np.ndarray) -> tuple[bool, np.ndarray]:
-        self.box = self.box + np.array([self.step, 0.0, 0.0, 0.0])
-        return True, self.box.copy()
-
-
 def test_a_drifting_box_drags_the_gimbal() -> None:
     """The servo centres the tracker's box: a box drifting right pans the camera right, so the
     true subject's image ends up further left than with a box that stays put (step 0: the box
@@ -87,7 +72,7 @@ def test_a_drifting_box_drags_the_gimbal() -> None:
     mean_x = {}
     for step in (3.0, 0.0, -3.0):
         cell = track_servoed_cell(
-            _Drifting(step), p, pm, ue, motion, ShotType.LS.coverage, sim,  # type: ignore[arg-type]
+            Drifting(step), p, pm, ue, motion, ShotType.LS.coverage, sim,  # type: ignore[arg-type]
             (("causal", "geometric"),), renderer=make_renderer("sphere", sim.camera, (640, 360)),
         )  # fmt: skip
         roi = cell.tracked.true_roi_px

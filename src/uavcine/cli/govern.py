@@ -35,7 +35,7 @@ beside governed with a real tracker's box (``--video-tracker``, KCF; the ``visio
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -67,6 +67,13 @@ REPORT_FILES = ("pareto.png", "governor.json", "table.md", "report.html")
 #: The policy ``--video`` and ``--mavlink`` govern the clip with when ``--video-policy`` is not
 #: given and ``--policy`` names more than one: the recommended one.
 RECOMMENDED_POLICY = "smooth"
+
+
+def _schema_option(name: str) -> Any:
+    """The option of the schema's parameter ``name``: its flag, help and default
+    (:data:`uavcine.loop.params.PARAMS`)."""
+    par = PARAMS[name]
+    return typer.Option(par.flag, help=f"{par.help[0].upper()}{par.help[1:]} [{par.default}].")
 
 
 def register(app: typer.Typer) -> None:
@@ -102,22 +109,8 @@ def govern(
     tracker: Annotated[
         str, typer.Option(help="Radius model: paper, kcf, csrt, mosse, medianflow, mil [tools'].")
     ] = TOOL_DEFAULTS["tracker"],
-    aim: Annotated[
-        str,
-        typer.Option(
-            PARAMS["aim"].flag,
-            help=f"{PARAMS['aim'].help[0].upper()}"
-            f"{PARAMS['aim'].help[1:]} [{PARAMS['aim'].default}].",
-        ),
-    ] = PARAMS["aim"].default,
-    dynamics: Annotated[
-        str,
-        typer.Option(
-            PARAMS["dynamics"].flag,
-            help=f"{PARAMS['dynamics'].help[0].upper()}"
-            f"{PARAMS['dynamics'].help[1:]} [{PARAMS['dynamics'].default}].",
-        ),
-    ] = PARAMS["dynamics"].default,
+    aim: Annotated[str, _schema_option("aim")] = PARAMS["aim"].default,
+    dynamics: Annotated[str, _schema_option("dynamics")] = PARAMS["dynamics"].default,
     report: Annotated[
         Path | None,
         typer.Option(help="Write report.html, pareto.png, governor.json and table.md here."),

@@ -179,3 +179,7 @@ def test_loss_shares_are_each_seeds_losses_over_fixeds_and_their_interval_is_ove
     assert out["mean"] == pytest.approx(0.325) and out["per_seed"] == [0.25, 0.4]
     # Student-t, 1 degree of freedom: 12.706 s / sqrt(2), s = 0.15 / sqrt(2).
     assert out["ci95"][1] - out["mean"] == pytest.approx(12.706 * 0.075, rel=1e-3)
+    # A share of a fixed that lost nothing is null in the JSON (no NaN: allow_nan=False).
+    geo = seed_rows(seeds, ["geometric_loss_share"])["smooth"]["geometric_loss_share"]
+    assert geo["per_seed"] == [0.0, None]
+    json.dumps(geo, allow_nan=False)

@@ -254,13 +254,7 @@ def seed_json(per_seed: Sequence[Mapping[str, Scores]], seeds: Sequence[int]) ->
         "seeds": list(seeds),
         "interval": "95 % Student-t over seeds",
         "scenarios": {
-            n: {
-                p: {
-                    k: {**t_interval(v).as_dict(), "per_seed": [round(x, 6) for x in v]}
-                    for k, v in r.items()
-                }
-                for p, r in by_policy.items()
-            }
+            n: {p: {k: _interval_json(v) for k, v in r.items()} for p, r in by_policy.items()}
             for n, by_policy in rows.items()
         },
     }
@@ -280,6 +274,22 @@ def loss_shares(rows: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, 
     return out
 
 
+def _interval_json(values: Sequence[float]) -> dict[str, object]:
+    """A score over seeds, JSON-ready: mean, 95 % t-interval and the values per seed, rounded
+    to 6 digits; null where a value is NaN (a share of a ``fixed`` that lost nothing)."""
+
+    def number(x: object) -> object:
+        return None if isinstance(x, float) and math.isnan(x) else x
+
+    iv = t_interval(values)
+    return {
+        **iv.as_dict(),
+        "mean": number(round(iv.mean, 6)),
+        "ci95": [number(round(iv.low, 6)), number(round(iv.high, 6))],
+        "per_seed": [number(round(x, 6)) for x in values],
+    }
+
+
 def seed_rows(
     per_seed: Sequence[Mapping[str, Mapping[str, float]]], keys: Sequence[str]
 ) -> dict[str, dict[str, dict[str, object]]]:
@@ -289,8 +299,7 @@ def seed_rows(
     for p in per_seed[0]:
         out[p] = {}
         for k in keys:
-            v = [float(rows[p][k]) for rows in per_seed]
-            out[p][k] = {**t_interval(v).as_dict(), "per_seed": [round(x, 6) for x in v]}
+            out[p][k] = _interval_json([float(rows[p][k]) for rows in per_seed])
     return out
 
 

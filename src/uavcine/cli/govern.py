@@ -4,6 +4,7 @@ Usage::
 
     uavcine govern [--scenario canopy ...] [--policy smooth ...] [--shot CU] [--motion chase ...]
                    [--synthetic 6] [--duration 60] [--seed 0] [--rule tracker] [--tracker kcf]
+                   [--aim gnss|visual] [--dynamics m210-z30|teleport]
                    [--report DIR] [--json PATH]
                    [--mavlink OUT.tlog [--zoom-type range|focal-length|hfov]]
                    [--video OUT.mp4|gif] [--clip-seconds 10] [--start-us T]
@@ -11,7 +12,10 @@ Usage::
 Runs :func:`uavcine.experiments.governor_runs.run_scenarios` (every policy on one closed loop
 per cell, the geometric ground truth; the rule and radius model default to the tools'
 :data:`~uavcine.loop.params.TOOL_DEFAULTS`, as the on-line governor's; ``--rule paper --tracker
-paper`` is the paper's reading) and prints the markdown table of
+paper`` is the paper's reading; ``--aim`` and ``--dynamics`` the schema's, as ``evaluate``'s: under
+``--aim visual`` the gimbal is the servo's, on the subject's true image, and the governor judges
+its candidates by the servoed rule; with ``--tracker-truth`` the tracker's own box steers it) and
+prints the markdown table of
 :func:`uavcine.report.governor.scenario_table`. ``--report DIR`` writes ``DIR/pareto.png``
 (loss rate against fidelity per policy), ``DIR/governor.json`` and ``DIR/table.md``.
 ``--report DIR`` also writes ``DIR/report.html`` (:mod:`uavcine.report.governor_page`: the
@@ -31,7 +35,7 @@ beside governed with a real tracker's box (``--video-tracker``, KCF; the ``visio
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -44,7 +48,7 @@ from uavcine.cli.common import (
     write_result,
     zoom_type_option,
 )
-from uavcine.loop.params import NAMES, TOOL_DEFAULTS
+from uavcine.loop.params import NAMES, PARAMS, TOOL_DEFAULTS
 from uavcine.onboard.mavlink import DEFAULT_ZOOM_TYPE, check_zoom_type
 from uavcine.util.extras import ensure
 
@@ -63,6 +67,13 @@ REPORT_FILES = ("pareto.png", "governor.json", "table.md", "report.html")
 #: The policy ``--video`` and ``--mavlink`` govern the clip with when ``--video-policy`` is not
 #: given and ``--policy`` names more than one: the recommended one.
 RECOMMENDED_POLICY = "smooth"
+
+
+def _schema_option(name: str) -> Any:
+    """The option of the schema's parameter ``name``: its flag, help and default
+    (:data:`uavcine.loop.params.PARAMS`)."""
+    par = PARAMS[name]
+    return typer.Option(par.flag, help=f"{par.help[0].upper()}{par.help[1:]} [{par.default}].")
 
 
 def register(app: typer.Typer) -> None:
@@ -98,6 +109,8 @@ def govern(
     tracker: Annotated[
         str, typer.Option(help="Radius model: paper, kcf, csrt, mosse, medianflow, mil [tools'].")
     ] = TOOL_DEFAULTS["tracker"],
+    aim: Annotated[str, _schema_option("aim")] = PARAMS["aim"].default,
+    dynamics: Annotated[str, _schema_option("dynamics")] = PARAMS["dynamics"].default,
     report: Annotated[
         Path | None,
         typer.Option(help="Write report.html, pareto.png, governor.json and table.md here."),
@@ -142,12 +155,12 @@ def govern(
 ) -> None:
     """Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute."""
     from uavcine.experiments.governor_runs import Scores, run_scenarios, scenario_json, seed_json
-    from uavcine.experiments.options import check_evaluation_options
+    from uavcine.experiments.options import check_aim_options, check_evaluation_options
     from uavcine.experiments.over_seeds import check_seeds
     from uavcine.experiments.scenarios import SCENARIOS
     from uavcine.governing.policies import POLICIES
     from uavcine.loop.config import SimulationConfig
-    from uavcine.loop.params import PARAMS, check_all, check_name, default
+    from uavcine.loop.params import check_all, check_name, default
     from uavcine.model.motions import MotionType
     from uavcine.model.shots import ShotType
     from uavcine.report.governor import scenario_table, seed_table
@@ -194,7 +207,7 @@ def govern(
     with errors.check():
         # The schema's names and bounds (loop.params), and the one builder of the loop's config.
         given = {"rule": rule, "tracker": tracker, "synthetic": synthetic, "seed": seed}
-        given["duration_s"] = duration
+        given.update(duration_s=duration, aim=aim, dynamics=dynamics)
         values = check_all({k: (v, PARAMS[k].flag) for k, v in given.items()})
         if values["synthetic"] < 1:
             raise ValueError("--synthetic: govern needs at least one rider: 0")
@@ -205,6 +218,8 @@ def govern(
             values["target_radius"] = scene_radius(scene, default("target_radius"))
         sim = SimulationConfig.from_params(values)
         check_evaluation_options({**values, "fps": sim.fps}, ground_truth="geometric")
+        # The video's and the tracker truth's tracker steers a servoed gimbal as it runs.
+        check_aim_options(values, scene=scene, tracker_truth=tracker_truth or video is not None)
     if video is not None or tracker_truth:
         with errors.check():
             video_tracker = check_name("opencv_tracker", video_tracker, where="--video-tracker")
@@ -275,6 +290,7 @@ def govern(
         "rule": sim.rule,
         "tracker": values["tracker"],
         "dynamics": sim.dynamics,
+        **({"aim": sim.aim} if sim.aim != "gnss" else {}),  # gnss's bytes unchanged
         "synthetic": synthetic,
         "duration_s": duration,
         "seed": seed,
@@ -400,22 +416,25 @@ def _one_clip(
 def _truth_over_seeds(
     truths: list[dict[str, object]], seeds: list[int], *, echo: bool
 ) -> dict[str, object]:
-    """``--tracker-truth --seeds N``: each policy's tracker and geometric loss and fidelity,
-    mean and 95 % t-interval over the seeds."""
+    """``--tracker-truth --seeds N``: each policy's tracker and geometric loss, each as a share
+    of ``fixed``'s on the same seed's clips, and fidelity, mean and 95 % t-interval over the
+    seeds."""
     from uavcine.experiments.governor_eval import t_interval
-    from uavcine.experiments.governor_runs import seed_rows
+    from uavcine.experiments.governor_runs import loss_shares, seed_rows
 
-    keys = ("tracker_loss_rate", "geometric_loss_rate", "fidelity")
-    rows = [t["by_policy"] for t in truths]
-    out = seed_rows(rows, keys)  # type: ignore[arg-type]
+    keys = ("tracker_loss_rate", "tracker_loss_share", "geometric_loss_rate",
+            "geometric_loss_share", "fidelity")  # fmt: skip
+    rows = [loss_shares(t["by_policy"]) for t in truths]  # type: ignore[arg-type]
+    out = seed_rows(rows, keys)
     if echo:
         tracker = truths[0]["tracker"]
         typer.echo(f"\n{tracker} ground truth over seeds {seeds[0]}-{seeds[-1]} ({len(seeds)}): "
                    "mean [95 % Student-t interval over the seeds]")  # fmt: skip
-        typer.echo(f"| policy | {tracker} loss | geometric loss | fidelity |")
-        typer.echo("|---|---|---|---|")
+        typer.echo(f"| policy | {tracker} loss | loss / fixed | geometric loss | loss / fixed "
+                   "| fidelity |")  # fmt: skip
+        typer.echo("|---|---|---|---|---|---|")
         for p in out:
-            cells = [t_interval([float(r[p][k]) for r in rows]).text() for k in keys]  # type: ignore[index]
+            cells = [t_interval([float(r[p][k]) for r in rows]).text() for k in keys]
             typer.echo(f"| {p} | " + " | ".join(cells) + " |")
     return {"seeds": seeds, "interval": "95 % Student-t over seeds", "by_policy": out}
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from uavcine.estimation.estimators import ESTIMATORS
 from uavcine.estimation.names import parse_estimator
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.governor_eval import GovernorScore, pool, score, t_interval
@@ -37,12 +38,14 @@ __all__ = [
     "governed_clip",
     "governed_loop",
     "governor_json",
+    "loss_shares",
     "per_seed_scores",
     "run_cell",
     "run_scenarios",
     "scenario_json",
     "seed_json",
     "seed_rows",
+    "servoed_inputs",
 ]
 
 #: The estimator whose Gaussian gives the governor's P(failure) under the paper's readings
@@ -70,9 +73,15 @@ def run_cell(
 
     With ``sim.q_estimator`` an estimator (kf-cv, polyfit-N, ...) the loop is that estimator's
     (its q in Eq 1, the paper's placement) and its Gaussian gives P(failure); with the paper's
-    readings, the reading's q and the governor's default estimator's Gaussian."""
+    readings, the reading's q and the governor's default estimator's Gaussian. With ``sim.aim``
+    ``"visual"`` the loop's gimbal is the servo's on the subject's true image and the candidates
+    are judged for it (:func:`servoed_inputs`)."""
     spec = parse_estimator(sim.q_estimator)
-    if spec is None:
+    if sim.aim == "visual":
+        _, gi = servoed_inputs(
+            true, measured, uav_error, motion, shot, sim, sigma=sigma, sigma_t=sigma_t
+        )
+    elif spec is None:
         res = simulate(true, measured, uav_error, motion, shot.coverage, sim)
         gi = governor_inputs(
             res, true, measured, uav_error, sim, requested=shot.coverage,
@@ -95,6 +104,39 @@ def run_cell(
             requested_coverage=shot.coverage, fps=sim.fps, crop=crop,
         )  # fmt: skip
     return out
+
+
+def servoed_inputs(
+    true: FloatArray,
+    measured: FloatArray,
+    uav_error: FloatArray,
+    motion: Motion,
+    shot: ShotType,
+    sim: SimulationConfig,
+    *,
+    sigma: float,
+    sigma_t: FloatArray | None,
+) -> tuple[ClosedLoopResult, GovernorInputs]:
+    """``aim: visual``: the closed loop at ``shot`` with the servoed gimbal on the subject's true
+    image (the geometric ground truth's box) and the governor's inputs on it, from one estimator
+    pass (:func:`uavcine.loop.loop_state.estimate_loop`; the servo's pose is shared). The rule's
+    verdicts take the loop's own q (``sim.q_estimator``: a paper's reading or an estimator) and
+    P(failure) that estimator's Gaussian, or :data:`GOVERNOR_ESTIMATOR`'s for the paper's
+    readings, each candidate judged by :func:`uavcine.loop.judging.judge_state`
+    (:func:`uavcine.governing.batch.governor_inputs`)."""
+    spec = parse_estimator(sim.q_estimator)
+    belief = GOVERNOR_ESTIMATOR if spec is None else sim.q_estimator
+    specs = {sim.q_estimator: ESTIMATORS["paper"] if spec is None else spec}
+    specs[belief] = ESTIMATORS[belief] if spec is None else spec
+    s = max(sigma, 1e-3)
+    states = estimate_loop(true, measured, uav_error, motion, sim, specs, sigma=s)
+    verdict = states[sim.q_estimator]
+    res = judge_state(verdict, shot.coverage).result()
+    gi = governor_inputs(
+        res, true, measured, uav_error, sim, requested=shot.coverage, sigma=s, sigma_t=sigma_t,
+        state=states[belief], verdict=verdict,
+    )  # fmt: skip
+    return res, gi
 
 
 def _block(scores: Mapping[tuple[ShotType, MotionType], GovernorScore]) -> dict[str, object]:
@@ -212,15 +254,39 @@ def seed_json(per_seed: Sequence[Mapping[str, Scores]], seeds: Sequence[int]) ->
         "seeds": list(seeds),
         "interval": "95 % Student-t over seeds",
         "scenarios": {
-            n: {
-                p: {
-                    k: {**t_interval(v).as_dict(), "per_seed": [round(x, 6) for x in v]}
-                    for k, v in r.items()
-                }
-                for p, r in by_policy.items()
-            }
+            n: {p: {k: _interval_json(v) for k, v in r.items()} for p, r in by_policy.items()}
             for n, by_policy in rows.items()
         },
+    }
+
+
+def loss_shares(rows: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, float]]:
+    """One seed's ``--tracker-truth`` rows ``{policy: {key: value}}`` with each loss rate also
+    as a share of ``fixed``'s on the same clips (``tracker_loss_share``,
+    ``geometric_loss_share``; NaN where ``fixed`` lost nothing): the goal's "losses <= 1/2 of
+    fixed's" per seed, whose interval over seeds :func:`seed_rows` gives."""
+    out = {p: dict(r) for p, r in rows.items()}
+    for kind in ("tracker", "geometric"):
+        base = float(rows["fixed"][f"{kind}_loss_rate"])
+        for r in out.values():
+            rate = float(r[f"{kind}_loss_rate"])
+            r[f"{kind}_loss_share"] = rate / base if base > 0 else math.nan
+    return out
+
+
+def _interval_json(values: Sequence[float]) -> dict[str, object]:
+    """A score over seeds, JSON-ready: mean, 95 % t-interval and the values per seed, rounded
+    to 6 digits; null where a value is NaN (a share of a ``fixed`` that lost nothing)."""
+
+    def number(x: object) -> object:
+        return None if isinstance(x, float) and math.isnan(x) else x
+
+    iv = t_interval(values)
+    return {
+        **iv.as_dict(),
+        "mean": number(round(iv.mean, 6)),
+        "ci95": [number(round(iv.low, 6)), number(round(iv.high, 6))],
+        "per_seed": [number(round(x, 6)) for x in values],
     }
 
 
@@ -233,15 +299,15 @@ def seed_rows(
     for p in per_seed[0]:
         out[p] = {}
         for k in keys:
-            v = [float(rows[p][k]) for rows in per_seed]
-            out[p][k] = {**t_interval(v).as_dict(), "per_seed": [round(x, 6) for x in v]}
+            out[p][k] = _interval_json([float(rows[p][k]) for rows in per_seed])
     return out
 
 
 @dataclass(frozen=True, slots=True)
 class GovernedClip:
     """One clip of a scenario, its closed loop at the requested shot, the candidates and the
-    ``fixed`` and governed choices (``governed[policy]``, each (1, M))."""
+    ``fixed`` and governed choices (``governed[policy]``, each (1, M)); ``motion`` the UAV's
+    (a servoed gimbal's tracker ground truth flies the loop again, frame by frame)."""
 
     scenario: str
     policy: str
@@ -249,6 +315,7 @@ class GovernedClip:
     result: ClosedLoopResult
     inputs: GovernorInputs
     governed: dict[str, Governed]
+    motion: Motion
 
 
 def governed_clip(
@@ -265,21 +332,27 @@ def governed_clip(
     others: Sequence[str] = (),
 ) -> GovernedClip:
     """The first ``synthetic`` riders of scenario ``name`` (seed ``seed``) under ``policy``
-    (and ``fixed`` and ``others``: ``governed`` has each)."""
+    (and ``fixed`` and ``others``: ``governed`` has each); with ``sim.aim`` ``"visual"`` the
+    servoed loop (:func:`servoed_inputs`)."""
     for p in (policy, *others):
         if p not in POLICIES:
             raise ValueError(f"unknown policy {p!r} (expected one of: {', '.join(POLICIES)})")
     sc = scenario(name)
     d = sc.draw(synthetic=synthetic, duration_s=duration_s, fps=sim.fps, seed=seed)
     motion = sc.motion(motion_type, duration_s)
-    res = simulate(d.true, d.measured, d.uav_error, motion, shot.coverage, sim)
-    gi = governor_inputs(
-        res, d.true, d.measured, d.uav_error, sim, requested=shot.coverage,
-        sigma=max(sc.sigma, 1e-3), sigma_t=d.sigma_t,
-    )  # fmt: skip
+    if sim.aim == "visual":
+        res, gi = servoed_inputs(
+            d.true, d.measured, d.uav_error, motion, shot, sim, sigma=sc.sigma, sigma_t=d.sigma_t
+        )
+    else:
+        res = simulate(d.true, d.measured, d.uav_error, motion, shot.coverage, sim)
+        gi = governor_inputs(
+            res, d.true, d.measured, d.uav_error, sim, requested=shot.coverage,
+            sigma=max(sc.sigma, 1e-3), sigma_t=d.sigma_t,
+        )  # fmt: skip
     names = dict.fromkeys(["fixed", policy, *others])
     governed = {p: govern(gi, p, smoothness=smoothness) for p in names}
-    return GovernedClip(name, policy, d, res, gi, governed)
+    return GovernedClip(name, policy, d, res, gi, governed, motion)
 
 
 def governed_loop(clip: GovernedClip, policy: str) -> ClosedLoopResult:

@@ -156,7 +156,7 @@ def govern(
     """Run the shot governor's policies on named scenarios: loss, fidelity, switches per minute."""
     from uavcine.experiments.governor_runs import Scores, run_scenarios, scenario_json, seed_json
     from uavcine.experiments.options import check_aim_options, check_evaluation_options
-    from uavcine.experiments.over_seeds import check_seeds
+    from uavcine.experiments.over_seeds import check_seeds, seed_list
     from uavcine.experiments.scenarios import SCENARIOS
     from uavcine.governing.policies import POLICIES
     from uavcine.loop.config import SimulationConfig
@@ -251,7 +251,7 @@ def govern(
         + [("--report", report / n) for n in REPORT_FILES if report is not None],
         [("--report", report)],
     )
-    seed_list = [seed + i for i in range(seeds)]
+    seeds_run = seed_list(seed, seeds)
     per_seed: list[dict[str, Scores]] = []
     per_scenario = {
         n: motion_types or [MotionType.parse(m) for m in SCENARIO_MOTIONS.get(n, DEFAULT_MOTIONS)]
@@ -264,7 +264,7 @@ def govern(
         at = f", seed {run_seed}" if seeds > 1 else ""
         typer.echo(f"govern: {what}{at} ({done + k + 1}/{cells} closed loops) ...", err=True)
 
-    for run_seed in seed_list:
+    for run_seed in seeds_run:
         one: dict[str, Scores] = {}
         for n, ms in per_scenario.items():
             one.update(
@@ -298,7 +298,7 @@ def govern(
         "scenarios": scenario_json(results),
     }
     if seeds > 1:
-        payload["over_seeds"] = seed_json(per_seed, seed_list)
+        payload["over_seeds"] = seed_json(per_seed, seeds_run)
     echo = not to_stdout(json_out)
     if echo:
         typer.echo(table)
@@ -306,7 +306,7 @@ def govern(
             typer.echo(line)
         if seeds > 1:
             typer.echo(
-                f"\nOver seeds {seed_list[0]}-{seed_list[-1]} ({seeds}): mean [95 % Student-t "
+                f"\nOver seeds {seeds_run[0]}-{seeds_run[-1]} ({seeds}): mean [95 % Student-t "
                 "interval over the seeds]"
             )
             typer.echo(seed_table(per_seed))
@@ -326,12 +326,12 @@ def govern(
                     echo=echo,
                     scene=scene,
                 )
-                for s in seed_list
+                for s in seeds_run
             ]
             payload["tracker_truth"] = truths[0]
             if seeds > 1:
                 payload["tracker_truth_over_seeds"] = _truth_over_seeds(
-                    truths, seed_list, echo=echo
+                    truths, seeds_run, echo=echo
                 )
         clip = None
         if mavlink is not None or video is not None:

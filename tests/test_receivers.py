@@ -84,6 +84,8 @@ def test_an_evaluation_with_white_receivers_scores_as_the_default_noise() -> Non
     assert b["params"]["subject_receiver"] == "white"  # type: ignore[index]
     assert "subject_receiver" not in a["params"]  # type: ignore[operator]
     del b["params"]["drone_receiver"], b["params"]["subject_receiver"]  # type: ignore[attr-defined]
+    # The receivers' run records its presets instead of a noise level and model.
+    del a["params"]["noise_sigma_m"], a["params"]["noise_model"]  # type: ignore[attr-defined]
     assert a == b
     c = run_evaluation(_config(drone_receiver="px4-fit", subject_receiver="phone")).to_json()
     assert c["failure_rate"] != a["failure_rate"]
@@ -107,7 +109,13 @@ def test_evaluate_takes_the_receivers(capsys: pytest.CaptureFixture[str], tmp_pa
     assert code == 0, err
     doc = json.loads(out.read_text())
     assert (doc["params"]["drone_receiver"], doc["params"]["subject_receiver"]) == ("rtk", "phone")
+    assert "noise_sigma_m" not in doc["params"] and "noise_model" not in doc["params"]
     assert doc["sigma_sweep"] == {}
+    receivers = ("--drone-receiver", "rtk", "--subject-receiver", "phone")
+    for given in (("--noise", "1.0"), ("--noise-model", "gnss")):
+        out.unlink(missing_ok=True)
+        code, _, err = run_cli(capsys, *args, *receivers, *given, "--json", str(out))
+        assert code == 2 and "--noise and --noise-model go without" in err and not out.exists()
 
 
 def test_validate_rules_refuses_a_bad_receiver(capsys: pytest.CaptureFixture[str]) -> None:
@@ -161,3 +169,54 @@ def test_the_evaluation_scores_shot_achieved_beside_tracker_held() -> None:
     # "held" is the main ground truth's: 1 - the failure rate.
     rate = rtk["failure_rate"]["CU"]  # type: ignore[index]
     assert rtk["shot_achieved"]["CU"]["held"] == pytest.approx(1 - rate, abs=1e-6)  # type: ignore[index]
+
+
+def test_the_receiver_aware_p_failure_is_decided_for_the_servoed_camera() -> None:
+    # At a clip's first decision the box-conditioned P(failure) is the unconditioned Gaussian's,
+    # which is failure_probability's with the correlated variance as the UAV's: equal on both
+    # aims only if both are decided for the same camera (the servo's under aim: visual).
+    from uavcine.estimation.estimators import ESTIMATORS
+    from uavcine.loop.judging import (
+        conditioned_failure_probability,
+        failure_probability,
+        judge_state,
+    )
+    from uavcine.loop.loop_state import estimate_loop
+    from uavcine.loop.protocol import protocol_motion
+    from uavcine.loop.simulation import SimulationConfig
+
+    config = _config(drone_receiver="px4-fit", subject_receiver="phone")
+    clips = config.clips()
+    positions = np.stack([c.position for c in clips])
+    draws = config.at_level(positions, config.noise(clips))
+    seen = {}
+    for aim in ("gnss", "visual"):
+        sim = SimulationConfig.from_params(
+            {"dynamics": "m210-z30", "aim": aim, "rule": "tracker", "tracker": "kcf"}
+        )
+        state = estimate_loop(
+            positions,
+            draws.measured,
+            draws.uav_errors,
+            protocol_motion(MotionType.CHASE, config.duration_s),
+            sim,
+            {"kf-cv": ESTIMATORS["kf-cv"]},
+            sigma=draws.sigma,
+            uav_sigma=draws.uav_sigma,
+            receivers=draws.receivers,
+        )["kf-cv"]
+        assert state.correlated is not None
+        judged = judge_state(state, 0.7)
+        cond = conditioned_failure_probability(
+            judged.loop, state.estimate, state.correlated, judged.config
+        )
+        np.testing.assert_array_equal(cond, judged.p_fail)
+        plain = failure_probability(
+            judged.loop,
+            replace(state.estimate, variance=state.estimate.variance + state.correlated.variance),
+            np.zeros_like(state.estimate.variance),
+            judged.config,
+        )
+        np.testing.assert_allclose(cond[..., 0], plain[..., 0], rtol=1e-12, atol=1e-15)
+        seen[aim] = cond
+    assert not np.array_equal(seen["gnss"], seen["visual"])

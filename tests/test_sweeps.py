@@ -618,3 +618,20 @@ def test_cli_command(tmp_path, cluster, capsys):
             args=["sweep", str(_write(tmp_path, "grid: {noise_sigma: -1}", "bad.yaml"))],
             standalone_mode=False,
         )
+
+
+def test_a_sweep_refuses_aim_visual_on_a_teleporting_uav(tmp_path: Path) -> None:
+    from uavcine.experiments.sweep_spec import SweepError, load_sweep
+
+    body = (
+        "name: t\ndata: {synthetic: 1, duration_s: 4, clips_per_track: 1}\n"
+        "loop: {aim: visual}\nfixed: {track: synthetic, dynamics: %s}\n"
+        "grid: {shot: [CU], motion: [lts]}\n"
+    )
+    bad = tmp_path / "teleport.yaml"
+    bad.write_text(body % "teleport", encoding="utf-8")
+    with pytest.raises(SweepError, match=r"teleport.yaml: loop.aim: --aim visual needs a flying"):
+        load_sweep(bad)
+    good = tmp_path / "flying.yaml"
+    good.write_text(body % "m210-z30", encoding="utf-8")
+    assert len(load_sweep(good).cells) == 1

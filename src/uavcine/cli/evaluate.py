@@ -288,6 +288,8 @@ def evaluate(
     with_receivers = values["subject_receiver"] is not None or values["drone_receiver"] is not None
     if with_receivers and (values["subject_receiver"] is None or values["drone_receiver"] is None):
         fail("--drone-receiver and --subject-receiver go together: give both")
+    if with_receivers and (noise is not None or noise_model is not None):
+        fail("--noise and --noise-model go without --drone-receiver: the receivers set the noise")
     if with_receivers and (reading_map is not None or governor is not None):
         fail("--drone-receiver goes without --reading-map and --governor (noise levels)")
     if reading_map is not None and (with_tracker or json_out or report or governor):

@@ -226,13 +226,12 @@ class EvaluationConfig:
             "max_gap_s": self.max_gap_s,
             "seed": self.seed,
             "fps": sim.fps,
-            "noise_sigma_m": self.noise_sigma,
-            "noise_model": self.noise_model,
-            # Recorded where given, so that the default outputs stay as they were.
+            # The receivers' presets where given (then no white or scaled noise was drawn);
+            # the noise level and model otherwise, as before the receivers existed.
             **(
                 {"drone_receiver": self.drone_receiver, "subject_receiver": self.subject_receiver}
                 if self.subject_receiver is not None
-                else {}
+                else {"noise_sigma_m": self.noise_sigma, "noise_model": self.noise_model}
             ),
             "target_radius_m": sim.target_radius,
             "camera": sim.camera.name,

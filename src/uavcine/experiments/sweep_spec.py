@@ -41,6 +41,7 @@ from pydantic import (
 )
 
 from uavcine.estimation.estimators import ESTIMATOR_KINDS, ESTIMATORS, EstimatorSpec
+from uavcine.experiments.options import check_aim_options
 from uavcine.experiments.sweep_data import TRACK_SETS, DataSettings, track_error, track_file
 from uavcine.loop.config import CONFIG_PARAMS
 from uavcine.loop.params import NAMES, PARAMS, Q_ESTIMATORS, Param, bounded, default
@@ -528,6 +529,14 @@ def _make_cell(
             f"tracker {params['tracker']!r}: the tracker ground truth needs placement 'ulm' and "
             f"distance {PROTOCOL_DISTANCE:g} (got {params['placement']!r}, {params['distance']:g})"
         )
+    try:  # what the CLIs refuse, a sweep refuses: aim visual on a teleporting UAV
+        check_aim_options(
+            {"aim": model.loop.aim, "dynamics": params["dynamics"]},  # type: ignore[attr-defined]
+            scene=data.scene,
+            tracker_truth=params["tracker"] is not None,
+        )
+    except ValueError as exc:
+        raise SweepError(f"loop.aim: {exc}") from None
     spec = estimators[params["estimator"]]
     if spec.kind != "paper":
         params["q_estimator"] = None  # irrelevant: those cells are one cell

@@ -186,6 +186,19 @@ def image_gaussian(
     return mean, cov, front
 
 
+def _decided_camera(loop: Loop, config: SimulationConfig) -> tuple[list[FloatArray], FloatArray]:
+    """The camera a P(failure) is decided for: rows r1, r2, r3 of cam_from_wcs in WCS, each
+    (..., M, 3), and its position (..., M, 3) [m]; one owner for both P(failure) forms."""
+    servoed = config.aim == "visual"
+    look = loop.look if loop.look.ndim == 3 or servoed else look_at_rotation(-loop.x_plan)
+    rows = [wcs_from_tcs_yaw(look[..., i, :], loop.cos, loop.sin) for i in range(3)]
+    # The servoed gimbal's rule takes the camera at the UAV's fix (loop.x_rule).
+    fix = loop.setpoint
+    if servoed and loop.x_rule is not None:
+        fix = loop.target + wcs_from_tcs_yaw(loop.x_rule, loop.cos, loop.sin)
+    return rows, fix
+
+
 def failure_probability(
     loop: Loop, est: Estimate, uav_var: FloatArray, config: SimulationConfig
 ) -> FloatArray:
@@ -196,13 +209,7 @@ def failure_probability(
     # A teleporting camera looks where commanded (loop.look is that rotation), or where a
     # replay's logged gimbal pitched it (uavcine.loop.placement.pitched_to).
     # A servoed gimbal (aim: visual) is where the servo put it, known at t (latency >= 1).
-    servoed = config.aim == "visual"
-    look = loop.look if loop.look.ndim == 3 or servoed else look_at_rotation(-loop.x_plan)
-    rows = [wcs_from_tcs_yaw(look[..., i, :], loop.cos, loop.sin) for i in range(3)]
-    # The servoed gimbal's rule takes the camera at the UAV's fix (loop.x_rule).
-    fix = loop.setpoint
-    if servoed and loop.x_rule is not None:
-        fix = loop.target + wcs_from_tcs_yaw(loop.x_rule, loop.cos, loop.sin)
+    rows, fix = _decided_camera(loop, config)
     rel = est.position - fix
     # (M, 3): per WCS axis, independent; the UAV's error only where it does not cancel.
     var = est.variance + uav_var if config.rule == "tracker" else est.variance
@@ -256,9 +263,8 @@ def conditioned_failure_probability(
     where frame t's image is unknown, the unconditioned Gaussian. The paper's rule (the offset
     from the centre) is not conditioned: there the whole of the correlated error counts.
     """
-    look = loop.look if loop.look.ndim == 3 else look_at_rotation(-loop.x_plan)
-    rows = [wcs_from_tcs_yaw(look[:, i], loop.cos, loop.sin) for i in range(3)]
-    rel = est.position - loop.setpoint
+    rows, fix = _decided_camera(loop, config)  # the servo's under aim: visual
+    rel = est.position - fix
     step = est.step_covariance if est.step_covariance is not None else 0.0
     tracker = config.rule == "tracker"
     # (M, 3): with the paper's rule the UAV's error cancels (failure_probability's comment).

@@ -295,7 +295,8 @@ PARAMETERS: tuple[Param, ...] = (
     # ActiveTrack, so they are a design, not a measurement. The plant is an integrator (a rate-
     # commanded gimbal) behind the capture-to-command latency tau = L + 1/2 frames (the command's
     # zero-order hold): 60 deg of phase margin puts the crossover at Kp = (pi / 6) / tau,
-    # 6.3 /s at L = 2 and 30 fps; the PI's zero a decade below it, Ki = Kp^2 / 10.
+    # 6.3 /s at L = 2 and 30 fps; the PI's zero a decade below it, Ki = Kp^2 / 10. The kernel's
+    # delay is L - 1/2 frames, so the margin is 67 deg at L = 2 (docs/model.md says how).
     Param(
         "servo_kp",
         bounded(0, 100, lo_open=True),

@@ -26,7 +26,8 @@ path steps it over the frames on (C,) arrays of all clips at once (a sequential 
 :func:`uavcine.loop.dynamics.fly`), the tracker's path on one clip, frame by frame.
 
 Defaults (:data:`uavcine.loop.params.PARAMS`): Kp = 6 /s and Ki = 3.6 /s^2 are a design for
-60 deg of phase margin behind L = 2 frames at 30 fps (params.py says how), the rate limit the
+60 deg of phase margin behind L + 1/2 frames at L = 2 and 30 fps (params.py says how; this
+kernel's delay is L - 1/2 frames, so the exact discrete loop has 67 deg), the rate limit the
 Zenmuse Z30's 180 deg/s pan (its 120 deg/s tilt is the m210-z30 dynamics' own limit, which the
 servo obeys too). DJI publishes no gains and no latency: those are assumptions.
 """

@@ -38,7 +38,7 @@ from uavcine.cli.common import (
     to_stdout,
     write_result,
 )
-from uavcine.experiments.options import check_aim_options
+from uavcine.experiments.options import VALIDATION_DYNAMICS, check_aim_options
 from uavcine.loop.params import NAMES, PARAMS, check, check_name
 from uavcine.sources.sensors import RECEIVERS
 from uavcine.util.extras import ensure
@@ -93,10 +93,10 @@ def validate_rules(
         str,
         typer.Option(
             PARAMS["dynamics"].flag,
-            help="UAV and gimbal dynamics of the validation's loop (teleport, or m210-z30 for "
-            "--aim visual).",
+            help="UAV and gimbal dynamics of the validation's loop "
+            f"({', '.join(NAMES['dynamics'])}; --aim visual needs a flying one).",
         ),
-    ] = "teleport",
+    ] = VALIDATION_DYNAMICS,
     json_out: Annotated[Path | None, typer.Option("--json", help=JSON_HELP)] = None,
 ) -> None:
     """Score every feasibility rule against real OpenCV trackers (kappa and F per shot)."""
@@ -195,7 +195,7 @@ def validate_rules(
             **({"clip_start": clip_start} if clip_start != "first" else {}),
             # Recorded off the validation's defaults: their files stay as they were.
             **({"aim": loop["aim"]} if loop["aim"] != "gnss" else {}),
-            **({"dynamics": loop["dynamics"]} if loop["dynamics"] != "teleport" else {}),
+            **({"dynamics": loop["dynamics"]} if loop["dynamics"] != VALIDATION_DYNAMICS else {}),
             "fit_clips": [c.name for i, c in enumerate(config.clips()) if i in fit],
             "report_clips": [c.name for i, c in enumerate(config.clips()) if i not in fit],
             "scores": [x.as_dict() for x in scores],

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from uavcine.loop.dynamics import TELEPORT
 from uavcine.loop.params import GROUND_TRUTHS, NAMES, PARAMS, check_name
 
 __all__ = [
@@ -26,6 +27,11 @@ EVALUATION_GROUND_TRUTHS: tuple[str, ...] = (*GROUND_TRUTHS, "tracker")
 
 #: Frames a clip needs: the estimator's three previous fixes and one judged frame.
 MIN_CLIP_FRAMES = 4
+
+
+#: The rule validation's UAV (``validate-rules --dynamics``): at every setpoint at once, as in
+#: issue 10's measurement, unless asked to fly (``aim: visual`` needs a flying one).
+VALIDATION_DYNAMICS = TELEPORT.name
 
 
 def check_evaluation_options(values: Mapping[str, Any], *, ground_truth: str) -> None:

@@ -34,6 +34,7 @@ import numpy as np
 from uavcine.estimation.estimators import ESTIMATORS
 from uavcine.experiments.evaluation import EvaluationConfig
 from uavcine.experiments.metrics import Confusion
+from uavcine.experiments.options import VALIDATION_DYNAMICS
 from uavcine.experiments.tracker_eval import agreement_row
 from uavcine.experiments.tracker_pool import CellJob, run_cell_jobs
 from uavcine.loop.config import SERVO_PARAMS, SimulationConfig
@@ -71,7 +72,7 @@ def validation_config(
     receivers: tuple[str, str] | None = None,
     *,
     aim: str = "gnss",
-    dynamics: str = "teleport",
+    dynamics: str = VALIDATION_DYNAMICS,
 ) -> EvaluationConfig:
     """The clips of the validation: one 8 s clip of each shipped cycling track and two 8 s
     synthetic cyclists, LTS and CHASE x LS / CU (the shots of issue 10's measurement, which

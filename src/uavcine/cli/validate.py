@@ -133,7 +133,7 @@ def validate_rules(
         clip_start = check_name("clip_start", clip_start, where="--clip-start")
     except ValueError as exc:
         fail(str(exc))
-    receivers = None
+    with_receivers = False
     try:
         for name, value in (
             ("drone_receiver", drone_receiver),
@@ -147,7 +147,7 @@ def validate_rules(
     if drone_receiver is not None and subject_receiver is not None:
         if noise:
             fail("--noise goes without --drone-receiver: the receivers set the noise")
-        receivers = (drone_receiver, subject_receiver)
+        with_receivers = True
         # The cells' label (rule_validation.cell_inputs): the subject's horizontal sigma.
         sigmas = [float(RECEIVERS[subject_receiver].total_sigma()[0])]
     try:
@@ -160,7 +160,14 @@ def validate_rules(
     chosen = seed_list(seed, seeds)
     runs = []  # (config, fit clips, scores) per seed
     for s in chosen:
-        config = rv.validation_config(s, scene, clip_start, receivers, **loop)
+        config = rv.validation_config(
+            s,
+            scene,
+            clip_start,
+            drone_receiver=drone_receiver,
+            subject_receiver=subject_receiver,
+            **loop,
+        )
         fit = rv.synthetic_clips(config)  # thresholds fitted there, every score on the real rides
         scores = []
         for t in names:
@@ -188,7 +195,7 @@ def validate_rules(
             "sigmas": sigmas,
             **(
                 {"drone_receiver": drone_receiver, "subject_receiver": subject_receiver}
-                if receivers
+                if with_receivers
                 else {}
             ),
             "seed": seed,

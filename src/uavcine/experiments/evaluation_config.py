@@ -32,7 +32,7 @@ from uavcine.loop.simulation import (
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
 from uavcine.model.tracker_models import TrackerModel
-from uavcine.sources.sensors import RECEIVERS, Receiver
+from uavcine.sources.sensors import RECEIVERS, ReceiverPair
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -59,7 +59,7 @@ class Draws(NamedTuple):
     uav_sigma: FloatArray | float  # the UAV's (0 with uav_noise "rule": no camera error) [m]
     #: The (subject, UAV) receivers that drew the errors, for the receiver-aware filter
     #: (:func:`uavcine.loop.loop_state.estimate_loop`); None: white draws.
-    receivers: tuple[Receiver, Receiver] | None = None
+    receivers: ReceiverPair | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,12 +185,14 @@ class EvaluationConfig:
                 raise ValueError("receivers have no noise levels")
             uav = RECEIVERS[self.drone_receiver].total_sigma()
             sub = RECEIVERS[self.subject_receiver].total_sigma()
-            pair = (RECEIVERS[self.subject_receiver], RECEIVERS[self.drone_receiver])
+            pair = ReceiverPair(
+                subject=RECEIVERS[self.subject_receiver], drone=RECEIVERS[self.drone_receiver]
+            )
             return Draws(positions + lag + z_target, z_uav, sub, uav if camera else 0.0, pair)
         s = self.noise_sigma if sigma is None else sigma
         gnss = None
         if self.noise_model == "gnss":  # unit_noise's receiver, scaled to this level
-            gnss = (scaled_gnss(s), scaled_gnss(s))
+            gnss = ReceiverPair(subject=scaled_gnss(s), drone=scaled_gnss(s))
         return Draws(positions + lag + s * z_target, s * z_uav, s, s if camera else 0.0, gnss)
 
     def params(self) -> dict[str, object]:

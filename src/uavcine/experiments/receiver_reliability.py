@@ -36,7 +36,7 @@ from uavcine.loop.protocol import protocol_motion
 from uavcine.model.feasibility import radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.sources.sensors import RECEIVERS
+from uavcine.sources.sensors import RECEIVERS, ReceiverPair
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -177,7 +177,9 @@ def _probabilities(
     evaluation.Draws`)."""
     if config.drone_receiver is None or config.subject_receiver is None:
         raise ValueError("the calibration under receivers needs both receivers")
-    pair = (RECEIVERS[config.subject_receiver], RECEIVERS[config.drone_receiver])
+    pair = ReceiverPair(
+        subject=RECEIVERS[config.subject_receiver], drone=RECEIVERS[config.drone_receiver]
+    )
     out = {}
     for model in MODELS:
         state = estimate_loop(
@@ -286,7 +288,7 @@ def run(
         cfg = tools_config(drone, subject, synthetic=synthetic, duration_s=duration_s, seed=seed)
         truths = {"geometric": geometric_samples(cfg)}
         if tracker:
-            vcfg = rv.validation_config(seed, receivers=(drone, subject))
+            vcfg = rv.validation_config(seed, drone_receiver=drone, subject_receiver=subject)
             truths["tracker"] = tracker_samples(vcfg, workers=workers, cache=cache)
         out[(drone, subject)] = {
             g: {m: calibration(*s[m], seed=seed) for m in MODELS} for g, s in truths.items()

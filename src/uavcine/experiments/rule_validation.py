@@ -45,7 +45,7 @@ from uavcine.loop.protocol import default_tracks, protocol_motion
 from uavcine.model.feasibility import PAPER_W, AdaptiveRMax, radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.sources.sensors import Receiver
+from uavcine.sources.sensors import ReceiverPair
 from uavcine.util.io import atomic_path
 from uavcine.util.validation import FloatArray
 from uavcine.vision.scenes import scene_radius
@@ -69,8 +69,9 @@ def validation_config(
     seed: int = 0,
     scene: str = "sphere",
     clip_start: str = "first",
-    receivers: tuple[str, str] | None = None,
     *,
+    drone_receiver: str | None = None,
+    subject_receiver: str | None = None,
     aim: str = "gnss",
     dynamics: str = VALIDATION_DYNAMICS,
 ) -> EvaluationConfig:
@@ -82,7 +83,8 @@ def validation_config(
     trackers at three noise levels. In the 3D ``scene`` the loop aims with the subject's
     enclosing radius (:func:`uavcine.vision.scenes.scene_radius`), as ``evaluate --scene 3d``.
     ``clip_start="random"``: each track's clip at a seeded random position in the ride instead
-    of its first 8 s. ``receivers`` (drone, subject): presets instead of the white noise.
+    of its first 8 s. ``drone_receiver``, ``subject_receiver``: presets instead of the white
+    noise (both or neither).
     ``aim``, ``dynamics``: the loop's (``aim: visual`` needs a flying UAV,
     :func:`uavcine.experiments.options.check_aim_options`)."""
     sim = SimulationConfig(dynamics=dynamics, aim=aim)  # type: ignore[arg-type]
@@ -94,8 +96,8 @@ def validation_config(
         clips_per_track=1,
         clip_start=clip_start,
         duration_s=8.0,
-        drone_receiver=None if receivers is None else receivers[0],
-        subject_receiver=None if receivers is None else receivers[1],
+        drone_receiver=drone_receiver,
+        subject_receiver=subject_receiver,
         seed=seed,
         sigma_sweep=(),
         motions=(MotionType.LTS, MotionType.CHASE),
@@ -126,7 +128,7 @@ class CellInputs:
     #: The (subject, UAV) sigmas the estimators assume (Draws); None: ``sigma`` for both.
     assumed: tuple[FloatArray | float, FloatArray | float] | None = None
     #: The (subject, UAV) receivers (Draws.receivers): the receiver-aware filter.
-    receivers: tuple[Receiver, Receiver] | None = None
+    receivers: ReceiverPair | None = None
 
 
 def cell_inputs(

@@ -27,7 +27,7 @@ from uavcine.loop.simulation import (
 )
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
-from uavcine.sources.sensors import Receiver
+from uavcine.sources.sensors import ReceiverPair
 from uavcine.util.extras import require
 from uavcine.util.validation import FloatArray
 from uavcine.vision.scenes import SceneRenderer, make_renderer
@@ -79,7 +79,7 @@ class CellJob:
     readings: tuple[tuple[str, str], ...]
     reinit: Reinit
     assumed: tuple[FloatArray | float, FloatArray | float] | None = None
-    receivers: tuple[Receiver, Receiver] | None = None  # (subject, UAV): receiver-aware filter
+    receivers: ReceiverPair | None = None  # the receiver-aware filter's
 
     @property
     def key(self) -> tuple[str, float, MotionType, ShotType]:

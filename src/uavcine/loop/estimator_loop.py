@@ -19,7 +19,7 @@ from uavcine.loop.config import ClosedLoopResult, Placement, SimulationConfig
 from uavcine.loop.judging import Judgement, image_gaussian, judge_state
 from uavcine.loop.loop_state import estimate_loop
 from uavcine.model.motions import Motion
-from uavcine.sources.sensors import Receiver
+from uavcine.sources.sensors import ReceiverPair
 from uavcine.util.validation import FloatArray
 
 __all__ = ["EstimatorScores", "image_gaussian", "simulate_estimators"]
@@ -87,7 +87,7 @@ def simulate_estimators(
     uav_sigma: ArrayLike | None = None,
     placement: Placement = "ulm",
     p_threshold: float = 0.5,
-    receivers: tuple[Receiver, Receiver] | None = None,
+    receivers: ReceiverPair | None = None,
     gimbal: tuple[FloatArray, FloatArray] | None = None,
 ) -> dict[str, EstimatorScores]:
     """Run the closed loop with several estimators of the next position and its uncertainty.

@@ -35,7 +35,7 @@ from uavcine.loop.placement import (
 )
 from uavcine.model.geometry import headings_from_velocities
 from uavcine.model.motions import Motion
-from uavcine.sources.sensors import GaussMarkovGNSS, Receiver, WhiteNoise
+from uavcine.sources.sensors import GaussMarkovGNSS, ReceiverPair, WhiteNoise
 from uavcine.util.validation import FloatArray
 
 __all__ = ["AIMS", "LoopState", "axis_variance", "estimate_loop", "receiver_estimate"]
@@ -103,7 +103,7 @@ def estimate_loop(
     uav_sigma: ArrayLike | None = None,
     placement: Placement = "ulm",
     aim: str = "placement",
-    receivers: tuple[Receiver, Receiver] | None = None,
+    receivers: ReceiverPair | None = None,
     gimbal: tuple[FloatArray, FloatArray] | None = None,
 ) -> dict[str, LoopState]:
     """Run each estimator once through the closed loop (module docstring).
@@ -202,7 +202,7 @@ def receiver_estimate(
     spec: EstimatorSpec,
     measured: FloatArray,
     fps: float,
-    receivers: tuple[Receiver, Receiver] | None,
+    receivers: ReceiverPair | None,
     camera: bool,
 ) -> tuple[Estimate, CorrelatedError] | None:
     """The receiver-aware constant-velocity filter of a Gauss-Markov subject receiver's held
@@ -213,7 +213,7 @@ def receiver_estimate(
     per-frame filter is then the exact one), or not a time-varying ``kalman-cv``."""
     if receivers is None or spec.kind != "kalman-cv" or spec.steady_state:
         return None
-    subject, drone = receivers
+    subject, drone = receivers.subject, receivers.drone
     if not isinstance(subject, GaussMarkovGNSS):
         return None
     t = np.arange(measured.shape[1]) / fps

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -42,6 +42,7 @@ __all__ = [
     "GaussMarkovGNSS",
     "PositionNoise",
     "Receiver",
+    "ReceiverPair",
     "WhiteNoise",
     "measure",
 ]
@@ -433,6 +434,14 @@ WHITE = WhiteNoise(0.25)
 
 #: What a receiver preset is: a held Gauss-Markov receiver or white noise.
 Receiver = GaussMarkovGNSS | WhiteNoise
+
+
+class ReceiverPair(NamedTuple):
+    """The receivers that made a run's fixes, by name, so that they cannot be swapped."""
+
+    subject: Receiver  #: the filmed subject's (its fixes are held: they lag)
+    drone: Receiver  #: the UAV's (fused with its IMU: no hold)
+
 
 #: The receiver presets, the one registry every tool names them from (``replay``'s and
 #: ``evaluate``'s ``--drone-receiver`` / ``--subject-receiver``, the reliability experiment):

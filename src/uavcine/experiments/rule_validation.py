@@ -42,6 +42,7 @@ from uavcine.loop.estimator_loop import EstimatorScores
 from uavcine.loop.judging import judge_state
 from uavcine.loop.loop_state import estimate_loop
 from uavcine.loop.protocol import default_tracks, protocol_motion
+from uavcine.loop.servo import GimbalAngles
 from uavcine.model.feasibility import PAPER_W, AdaptiveRMax, radius_model
 from uavcine.model.motions import MotionType
 from uavcine.model.shots import ShotType
@@ -177,7 +178,7 @@ class TrackerTruth(NamedTuple):
 
     failure: np.ndarray
     judged: np.ndarray
-    gimbal: tuple[FloatArray, FloatArray] | None = None
+    gimbal: GimbalAngles | None = None
 
 
 def _sim_key(sim: SimulationConfig) -> str:
@@ -231,7 +232,7 @@ def track_ground_truth(
         path = None if cache is None else cache / f"{_key(c, config, scene)}.npz"
         if path is not None and path.is_file():
             with np.load(path) as z:
-                gimbal = (z["pan"], z["tilt"]) if "pan" in z else None
+                gimbal = GimbalAngles(z["pan"], z["tilt"]) if "pan" in z else None
                 out[i] = TrackerTruth(z["failure"], z["judged"], gimbal)
         else:
             todo.append(i)
@@ -309,7 +310,7 @@ class RuleScore:
 def _predictions(
     cell: CellInputs,
     config: EvaluationConfig,
-    gimbal: tuple[FloatArray, FloatArray] | None = None,
+    gimbal: GimbalAngles | None = None,
 ) -> tuple[dict[tuple[str, str], np.ndarray], dict[str, FloatArray]]:
     """Every (variant, q)'s predicted failures (C, M) on the cell's closed loop, and each
     variant's kf-cv P(failure) (C, M)."""

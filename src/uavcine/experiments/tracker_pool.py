@@ -18,6 +18,7 @@ from uavcine.experiments.metrics import Confusion
 from uavcine.experiments.tracker_cell import BoolArray, Reinit, TrackedCell, track_cell
 from uavcine.experiments.tracker_servo import track_servoed_cell
 from uavcine.loop.protocol import protocol_motion
+from uavcine.loop.servo import GimbalAngles
 from uavcine.loop.simulation import (
     EstimatorScores,
     SimulationConfig,
@@ -45,7 +46,7 @@ class TrackedJob:
     tracked: TrackedCell
     estimated: EstimatorScores | None = None
     #: With ``aim: visual``, the pan and tilt (C, M) [rad] the tracker's box steered.
-    gimbal: tuple[FloatArray, FloatArray] | None = None
+    gimbal: GimbalAngles | None = None
 
     def judged_pair(self, predicted: BoolArray, actual: BoolArray) -> Confusion:
         """Confusion of two (C, M) label arrays over the tracker's judged frames."""
@@ -98,13 +99,13 @@ class CellJob:
             self.sim,
             self.readings,
         )
-        gimbal: tuple[FloatArray, FloatArray] | None = None
+        gimbal: GimbalAngles | None = None
         if self.sim.aim == "visual":
             servoed = track_servoed_cell(
                 self.tracker, *args, renderer=renderer, reinit=self.reinit, on_clip=on_clip
             )
             variants, tracked = servoed.variants, servoed.tracked
-            gimbal = (servoed.pan, servoed.tilt)
+            gimbal = GimbalAngles(servoed.pan, servoed.tilt)
         else:
             variants = simulate_variants(*args)
             tracked = track_cell(

@@ -34,7 +34,14 @@ from uavcine.experiments.tracker_cell import (
     jump_failures,
 )
 from uavcine.loop.dynamics import dynamics, gimbal_rotation
-from uavcine.loop.servo import GimbalServo, Servo, angle_error, line_of_sight_rates, ray_angles
+from uavcine.loop.servo import (
+    GimbalAngles,
+    GimbalServo,
+    Servo,
+    angle_error,
+    line_of_sight_rates,
+    ray_angles,
+)
 from uavcine.loop.simulation import SimulationConfig, Variants, simulate_variants
 from uavcine.model.motions import Motion
 from uavcine.util.validation import FloatArray
@@ -151,7 +158,7 @@ def track_servoed_cell(
         if on_clip is not None:
             on_clip()
     pan, tilt = angles[0], angles[1]
-    variants = simulate_variants(*args, gimbal=(pan, tilt))
+    variants = simulate_variants(*args, gimbal=GimbalAngles(pan, tilt))
     loop = variants.base
     if lens is not None:
         loop = replace(

@@ -18,6 +18,7 @@ from uavcine.estimation.estimators import EstimatorSpec
 from uavcine.loop.config import ClosedLoopResult, Placement, SimulationConfig
 from uavcine.loop.judging import Judgement, image_gaussian, judge_state
 from uavcine.loop.loop_state import estimate_loop
+from uavcine.loop.servo import GimbalAngles
 from uavcine.model.motions import Motion
 from uavcine.sources.sensors import ReceiverPair
 from uavcine.util.validation import FloatArray
@@ -88,7 +89,7 @@ def simulate_estimators(
     placement: Placement = "ulm",
     p_threshold: float = 0.5,
     receivers: ReceiverPair | None = None,
-    gimbal: tuple[FloatArray, FloatArray] | None = None,
+    gimbal: GimbalAngles | None = None,
 ) -> dict[str, EstimatorScores]:
     """Run the closed loop with several estimators of the next position and its uncertainty.
 

@@ -33,6 +33,7 @@ from uavcine.loop.placement import (
     pose,
     tcs_from_wcs_yaw,
 )
+from uavcine.loop.servo import GimbalAngles
 from uavcine.model.geometry import headings_from_velocities
 from uavcine.model.motions import Motion
 from uavcine.sources.sensors import GaussMarkovGNSS, ReceiverPair, WhiteNoise
@@ -104,7 +105,7 @@ def estimate_loop(
     placement: Placement = "ulm",
     aim: str = "placement",
     receivers: ReceiverPair | None = None,
-    gimbal: tuple[FloatArray, FloatArray] | None = None,
+    gimbal: GimbalAngles | None = None,
 ) -> dict[str, LoopState]:
     """Run each estimator once through the closed loop (module docstring).
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from uavcine.loop.config import ClosedLoopResult, SimulationConfig
 from uavcine.loop.dynamics import UavLimits, dynamics, fly, gimbal_rotation, point_gimbal
-from uavcine.loop.servo import Servo, servo_gimbal
+from uavcine.loop.servo import GimbalAngles, Servo, servo_gimbal
 from uavcine.model.feasibility import judge, rule_f_max, rule_radius
 from uavcine.model.geometry import (
     headings_from_velocities,
@@ -165,7 +165,7 @@ def pose(
     *,
     subject: FloatArray | None = None,
     subject_fix: FloatArray | None = None,
-    gimbal: tuple[FloatArray, FloatArray] | None = None,
+    gimbal: GimbalAngles | None = None,
 ) -> Pose:
     """Fly to the motion's planned position in the predicted TCS (origin ``p_pred`` (C, M, 3),
     ``heading`` (C, M)), look at ``p_pred``; the UAV's own error ``uav_errors`` (C, N, 3)

@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,6 +46,7 @@ from uavcine.loop.dynamics import UavLimits, gimbal_angles
 from uavcine.util.validation import FloatArray
 
 __all__ = [
+    "GimbalAngles",
     "GimbalServo",
     "Servo",
     "angle_error",
@@ -52,6 +54,14 @@ __all__ = [
     "ray_angles",
     "servo_gimbal",
 ]
+
+
+class GimbalAngles(NamedTuple):
+    """A gimbal's attitude over frames, by name: pan and tilt, each (C, M) [rad] (the axes of
+    :func:`uavcine.loop.dynamics.gimbal_rotation`)."""
+
+    pan: FloatArray
+    tilt: FloatArray
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,7 +188,7 @@ def servo_gimbal(
     estimated_subject: FloatArray,
     fps: float,
     servo: Servo,
-) -> tuple[FloatArray, FloatArray]:
+) -> GimbalAngles:
     """The servo's pan and tilt (C, M) [rad] over M frames of C clips, the box on the subject's
     true image (the geometric ground truth's box).
 
@@ -209,4 +219,4 @@ def servo_gimbal(
         out[:, :, k + 1] = run.advance(angle_error(truth[:, :, k], run.angle.copy()), ff[:, :, k])
     if not math.isfinite(float(np.abs(out).max(initial=0.0))):
         raise ValueError("the servo's angles are not finite (a subject at the camera?)")
-    return out[0], out[1]
+    return GimbalAngles(out[0], out[1])

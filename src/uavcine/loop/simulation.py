@@ -64,6 +64,7 @@ from uavcine.loop.placement import (
     with_lens,
     with_tracker_state,
 )
+from uavcine.loop.servo import GimbalAngles
 from uavcine.model.motions import Motion
 from uavcine.util.validation import FloatArray
 
@@ -180,7 +181,7 @@ def simulate_variants(
     config: SimulationConfig,
     readings: Sequence[tuple[str, str]],
     *,
-    gimbal: tuple[FloatArray, FloatArray] | None = None,
+    gimbal: GimbalAngles | None = None,
 ) -> Variants:
     """:func:`simulate` for several (q_estimator, ground_truth) readings, sharing the geometry.
 
@@ -208,7 +209,7 @@ def simulate_shot_variants(
     config: SimulationConfig,
     readings: Sequence[tuple[str, str]],
     *,
-    gimbal: tuple[FloatArray, FloatArray] | None = None,
+    gimbal: GimbalAngles | None = None,
 ) -> list[Variants]:
     """:func:`simulate_variants` for several shots (``coverages``) of one loop, in order.
 

@@ -370,3 +370,13 @@ def test_tracker_ground_truth_labels_and_a_narrow_paths_title(result: Evaluation
     assert box is not None
     assert box.x0 >= -0.01 and box.x1 <= one.get_figwidth() + 0.01
     assert box.y1 <= one.get_figheight() + 0.01
+
+
+def test_the_scores_title_names_the_receivers_not_a_noise_level(result: EvaluationResult) -> None:
+    doc = result.to_json()
+    plain = figures.scores_figure(doc, result.config.noise_sigma).axes[0].get_title()
+    assert plain.endswith(f"noise sigma = {result.config.noise_sigma:g} m")
+    params = {k: v for k, v in doc["params"].items() if not k.startswith("noise_")}
+    doc = {**doc, "params": {**params, "drone_receiver": "rtk", "subject_receiver": "phone"}}
+    title = figures.scores_figure(doc, result.config.noise_sigma).axes[0].get_title()
+    assert title.endswith("receivers rtk (drone), phone (subject)") and "sigma" not in title

@@ -36,7 +36,7 @@ from uavcine.model.motions import MotionType
 from uavcine.report.kit import DPI, fmt_score, mpl_text
 from uavcine.report.palette import shot_colour
 from uavcine.report.samples import WINDOW_S, Sample, load_samples, sliced, window
-from uavcine.report.tables import PAPER_TABLE_1, table1_score
+from uavcine.report.tables import PAPER_TABLE_1, noise_text, table1_score
 from uavcine.util.validation import FloatArray
 
 __all__ = [
@@ -441,7 +441,13 @@ def scores_figure(doc: Mapping[str, Any], noise_sigma: float) -> Figure:
         ncols=4,
         fontsize=8,
     )
-    ax1.set_title(f"This run (solid) vs the paper (hatched); noise sigma = {noise_sigma:g} m")
+    params = doc.get("params", {})
+    noise = (  # a receivers' run has no noise level: name its presets
+        noise_text(params)
+        if params.get("subject_receiver") is not None
+        else f"noise sigma = {noise_sigma:g} m"
+    )
+    ax1.set_title(f"This run (solid) vs the paper (hatched); {noise}")
 
     if not sweep:
         return fig

@@ -225,6 +225,19 @@ def receiver_option(name: str, note: str = "") -> Any:
     return typer.Option(p.flag, metavar="NAME", help=f"{p.help[0].upper()}{p.help[1:]}{note}.")
 
 
+def check_receivers(drone_receiver: str | None, subject_receiver: str | None) -> bool:
+    """``--drone-receiver`` / ``--subject-receiver``, checked as every tool takes them: each
+    name through the schema, both or neither (a ``ValueError`` of one line naming the
+    options); whether they were given."""
+    from uavcine.loop.params import PARAMS, check  # the parameter table: not at start-up
+
+    for name, value in (("drone_receiver", drone_receiver), ("subject_receiver", subject_receiver)):
+        check(name, value, where=PARAMS[name].flag)
+    if (drone_receiver is None) != (subject_receiver is None):
+        raise ValueError("--drone-receiver and --subject-receiver go together: give both")
+    return drone_receiver is not None
+
+
 def estimator_options(**values: str | None) -> dict[str, str | None]:
     """The values of ``--rule``, ``--tracker``, ``--q-estimator`` (keyword = field name),
     checked: a ``ValueError`` of one line naming the option. None stays None (not given)."""

@@ -27,6 +27,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from uavcine.cli.common import (
     JSON_HELP,
     OptionErrors,
+    check_receivers,
     fail,
     receiver_option,
     scene_option,
@@ -285,9 +286,10 @@ def evaluate(
         check_aim_options(values, scene=scene, tracker_truth=with_tracker)
     except ValueError as exc:
         fail(str(exc))
-    with_receivers = values["subject_receiver"] is not None or values["drone_receiver"] is not None
-    if with_receivers and (values["subject_receiver"] is None or values["drone_receiver"] is None):
-        fail("--drone-receiver and --subject-receiver go together: give both")
+    try:
+        with_receivers = check_receivers(values["drone_receiver"], values["subject_receiver"])
+    except ValueError as exc:
+        fail(str(exc))
     if with_receivers and (noise is not None or noise_model is not None):
         fail("--noise and --noise-model go without --drone-receiver: the receivers set the noise")
     if with_receivers and (reading_map is not None or governor is not None):

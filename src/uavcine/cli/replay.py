@@ -18,6 +18,7 @@ import typer
 from uavcine.cli.common import (
     JSON_HELP,
     OptionErrors,
+    check_receivers,
     estimator_options,
     mcap_option,
     q_estimator_option,
@@ -311,15 +312,7 @@ def replay_command(
     with errors.check():
         in_range(smoothing, "--smoothing", 0.0, MAX_SMOOTHING_S)
     with errors.check():
-        if (drone_receiver is None) != (subject_receiver is None):
-            raise ValueError("--drone-receiver and --subject-receiver go together: give both")
-        if drone_receiver is not None and subject_receiver is not None:
-            for option, name in (
-                ("--drone-receiver", drone_receiver),
-                ("--subject-receiver", subject_receiver),
-            ):
-                if name not in RECEIVERS:
-                    raise ValueError(f"{option} must be one of {', '.join(RECEIVERS)}: {name!r}")
+        check_receivers(drone_receiver, subject_receiver)
     errors.done()
     try:
         requested = ShotType.parse(govern_shot) if govern_shot is not None else shots[-1]

@@ -32,6 +32,7 @@ import typer
 
 from uavcine.cli.common import (
     JSON_HELP,
+    check_receivers,
     fail,
     receiver_option,
     scene_option,
@@ -133,21 +134,13 @@ def validate_rules(
         clip_start = check_name("clip_start", clip_start, where="--clip-start")
     except ValueError as exc:
         fail(str(exc))
-    with_receivers = False
     try:
-        for name, value in (
-            ("drone_receiver", drone_receiver),
-            ("subject_receiver", subject_receiver),
-        ):
-            check(name, value, where=PARAMS[name].flag)
+        with_receivers = check_receivers(drone_receiver, subject_receiver)
     except ValueError as exc:
         fail(str(exc))
-    if (drone_receiver is None) != (subject_receiver is None):
-        fail("--drone-receiver and --subject-receiver go together: give both")
-    if drone_receiver is not None and subject_receiver is not None:
+    if subject_receiver is not None:  # and so the drone's (check_receivers)
         if noise:
             fail("--noise goes without --drone-receiver: the receivers set the noise")
-        with_receivers = True
         # The cells' label (rule_validation.cell_inputs): the subject's horizontal sigma.
         sigmas = [float(RECEIVERS[subject_receiver].total_sigma()[0])]
     try:

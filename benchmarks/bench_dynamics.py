@@ -22,16 +22,13 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import json
-import statistics
 import sys
-import time
-from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from benchkit import machine
+from benchkit import machine, median_seconds
 from uavcine import ShotType
 from uavcine.loop.dynamics import M210_Z30, TELEPORT, fly, point_gimbal
 from uavcine.loop.protocol import protocol_motion
@@ -40,15 +37,6 @@ from uavcine.model.motions import MotionType
 from uavcine.sources.synthetic import synthetic_cyclist
 
 OUT = Path(__file__).parent / "results" / "dynamics.json"
-
-
-def _median_s(fn: Callable[[], object], runs: int = 5) -> float:
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> int:
@@ -62,11 +50,11 @@ def main() -> int:
         uav = rng.normal(0, 0.25, true.shape)
         m = true.shape[1] - 3
         commanded = measured[:, 3:] + motion.position(np.arange(3, true.shape[1]) / fps)
-        fly_s = _median_s(partial(fly, commanded, fps, M210_Z30))
-        gimbal_s = _median_s(partial(point_gimbal, commanded, measured[:, 3:], fps, M210_Z30))
+        fly_s = median_seconds(partial(fly, commanded, fps, M210_Z30))
+        gimbal_s = median_seconds(partial(point_gimbal, commanded, measured[:, 3:], fps, M210_Z30))
         loop = partial(simulate, true, measured, uav, motion, ShotType.CU.coverage)
         # The teleporting baseline named: the closed loop's default flies since issue 10.
-        loop_s = _median_s(partial(loop, SimulationConfig(dynamics=TELEPORT.name)))
+        loop_s = median_seconds(partial(loop, SimulationConfig(dynamics=TELEPORT.name)))
         row = {
             "clips": clips,
             "frames": clips * m,
@@ -77,7 +65,7 @@ def main() -> int:
             "closed_loop_teleport_ms": loop_s * 1e3,
             "closed_loop_frames_per_s": clips * m / loop_s,
         }
-        dyn_s = _median_s(partial(loop, SimulationConfig(dynamics=M210_Z30.name)))
+        dyn_s = median_seconds(partial(loop, SimulationConfig(dynamics=M210_Z30.name)))
         row["closed_loop_dynamics_ms"] = dyn_s * 1e3
         row["dynamics_over_teleport"] = dyn_s / loop_s
         rows.append(row)

@@ -21,16 +21,13 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import json
-import statistics
 import sys
-import time
-from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from benchkit import machine
+from benchkit import machine, median_seconds
 from uavcine import ShotType
 from uavcine.loop.dynamics import M210_Z30
 from uavcine.loop.protocol import protocol_motion
@@ -40,15 +37,6 @@ from uavcine.model.motions import MotionType
 from uavcine.sources.synthetic import synthetic_cyclist
 
 OUT = Path(__file__).parent / "results" / "servo.json"
-
-
-def _median_s(fn: Callable[[], object], runs: int = 5) -> float:
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> int:
@@ -63,12 +51,12 @@ def main() -> int:
         uav = rng.normal(0, 0.25, true.shape)
         m = true.shape[1] - 3
         camera = measured[:, 3:] + motion.position(np.arange(3, true.shape[1]) / fps)
-        servo_s = _median_s(
+        servo_s = median_seconds(
             partial(servo_gimbal, camera, true[:, 3:], camera, measured[:, 3:], fps, servo)
         )
         loop = partial(simulate, true, measured, uav, motion, ShotType.CU.coverage)
-        gnss_s = _median_s(partial(loop, SimulationConfig(aim="gnss")))
-        visual_s = _median_s(partial(loop, SimulationConfig(aim="visual")))
+        gnss_s = median_seconds(partial(loop, SimulationConfig(aim="gnss")))
+        visual_s = median_seconds(partial(loop, SimulationConfig(aim="visual")))
         row = {
             "clips": clips,
             "frames": clips * m,

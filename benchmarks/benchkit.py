@@ -1,4 +1,5 @@
-"""What the benchmarks share: latency statistics, the CPU's name and the machine record.
+"""What the benchmarks share: latency statistics, a median wall time, the CPU's name and the
+machine record.
 
 Imported by the ``bench_*.py`` scripts, which run from this folder (``python benchmarks/...``
 puts it on ``sys.path``).
@@ -9,9 +10,21 @@ from __future__ import annotations
 import os
 import platform
 import statistics
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+
+def median_seconds(fn: Callable[[], object], runs: int = 5) -> float:
+    """The median wall time of ``runs`` calls of ``fn`` [s]."""
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
 
 
 def latency_stats(ns: list[int]) -> dict[str, float]:

@@ -192,7 +192,8 @@ class EvaluationConfig:
         s = self.noise_sigma if sigma is None else sigma
         gnss = None
         if self.noise_model == "gnss":  # unit_noise's receiver, scaled to this level
-            gnss = ReceiverPair(subject=scaled_gnss(s), drone=scaled_gnss(s))
+            receiver = scaled_gnss(s)  # the same receiver model on both
+            gnss = ReceiverPair(subject=receiver, drone=receiver)
         return Draws(positions + lag + s * z_target, s * z_uav, s, s if camera else 0.0, gnss)
 
     def params(self) -> dict[str, object]:

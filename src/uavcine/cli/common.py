@@ -215,14 +215,22 @@ def scene_option(what: str, *, needs: str = "") -> Any:
     )
 
 
+def schema_help(name: str, note: str = "") -> str:
+    """The help of the schema's parameter ``name`` (:data:`uavcine.loop.params.PARAMS`) as an
+    option's: capitalised, a ``note`` of the tool's own, a full stop."""
+    from uavcine.loop.params import PARAMS  # here: every command imports this module
+
+    p = PARAMS[name]
+    return f"{p.help[0].upper()}{p.help[1:]}{note}."
+
+
 def receiver_option(name: str, note: str = "") -> Any:
     """``--drone-receiver`` / ``--subject-receiver`` (``name``: ``drone_receiver`` or
     ``subject_receiver`` of :data:`uavcine.loop.params.PARAMS`): flag and help from the
     schema, one meaning in every tool, and a ``note`` of the tool's own."""
     from uavcine.loop.params import PARAMS  # here: every command imports this module
 
-    p = PARAMS[name]
-    return typer.Option(p.flag, metavar="NAME", help=f"{p.help[0].upper()}{p.help[1:]}{note}.")
+    return typer.Option(PARAMS[name].flag, metavar="NAME", help=schema_help(name, note))
 
 
 def check_receivers(drone_receiver: str | None, subject_receiver: str | None) -> bool:

@@ -31,6 +31,7 @@ from uavcine.cli.common import (
     fail,
     receiver_option,
     scene_option,
+    schema_help,
     to_stdout,
     wide_console,
     write_result,
@@ -60,18 +61,13 @@ T = TypeVar("T")
 GROUND_TRUTH_CHOICES = EVALUATION_GROUND_TRUTHS
 
 
-def _help(name: str, note: str = "") -> str:
-    p = PARAMS[name]
-    return f"{p.help[0].upper()}{p.help[1:]}{note}."
-
-
 def _with_default(name: str, shown: object = None) -> str:
     """Help of an option the protocol may set: its default is the ``uavcine`` protocol's."""
-    return _help(name, f" [default: {PARAMS[name].default if shown is None else shown}]")
+    return schema_help(name, f" [default: {PARAMS[name].default if shown is None else shown}]")
 
 
 def _with_tracker_note(name: str) -> str:
-    return _help(name, f" [{PARAMS[name].default}; another with --ground-truth tracker]")
+    return schema_help(name, f" [{PARAMS[name].default}; another with --ground-truth tracker]")
 
 
 def evaluate(
@@ -100,7 +96,8 @@ def evaluate(
     seed: Annotated[
         int | None,
         typer.Option(
-            PARAMS["seed"].flag, help=_help("seed", " and the synthetic cyclists [default: 0]")
+            PARAMS["seed"].flag,
+            help=schema_help("seed", " and the synthetic cyclists [default: 0]"),
         ),
     ] = None,
     seeds: Annotated[

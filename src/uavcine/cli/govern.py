@@ -44,6 +44,7 @@ from uavcine.cli.common import (
     OptionErrors,
     fail,
     scene_option,
+    schema_help,
     to_stdout,
     write_result,
     zoom_type_option,
@@ -72,8 +73,7 @@ RECOMMENDED_POLICY = "smooth"
 def _schema_option(name: str) -> Any:
     """The option of the schema's parameter ``name``: its flag, help and default
     (:data:`uavcine.loop.params.PARAMS`)."""
-    par = PARAMS[name]
-    return typer.Option(par.flag, help=f"{par.help[0].upper()}{par.help[1:]} [{par.default}].")
+    return typer.Option(PARAMS[name].flag, help=schema_help(name, f" [{PARAMS[name].default}]"))
 
 
 def register(app: typer.Typer) -> None:

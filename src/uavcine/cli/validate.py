@@ -36,6 +36,7 @@ from uavcine.cli.common import (
     fail,
     receiver_option,
     scene_option,
+    schema_help,
     to_stdout,
     write_result,
 )
@@ -86,9 +87,7 @@ def validate_rules(
     subject_receiver: Annotated[str | None, receiver_option("subject_receiver")] = None,
     aim: Annotated[
         str,
-        typer.Option(
-            PARAMS["aim"].flag, help=f"{PARAMS['aim'].help[0].upper()}{PARAMS['aim'].help[1:]}."
-        ),
+        typer.Option(PARAMS["aim"].flag, help=schema_help("aim")),
     ] = PARAMS["aim"].default,
     dynamics: Annotated[
         str,
